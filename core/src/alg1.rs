@@ -1,0 +1,891 @@
+//! The iterative loop of Alg. 1 and the methods compared in the paper.
+//!
+//! ```text
+//! for k = 0..K:
+//!     for e = 0..E:   collect τ_k^e ~ p(τ, o=1 | π_{θ^D}, ψ_k)      [collect_episode]
+//!     π_{θ^R}^k  ← Eq. (rw_dart_policy)                             [update_policy]
+//!     ψ_{k+1}    ← Eq. (rw_dart_disturbance)                        [update_disturbance]
+//!     test π^k n times                                              [evaluate]
+//! ```
+//!
+//! Every method is this loop with two switches: which trajectories count and
+//! with what weight ([`Method::selection`]), and whether the demonstrator's
+//! actions are disturbed ([`Method::injects_disturbance`]). DAgger, an extra
+//! baseline, rolls out the learner and has the demonstrator label its states.
+//!
+//! [`run`] is the loop as one readable function; [`Session`] is the same loop
+//! cut into small ticks for callers with a frame budget (the browser demo).
+//! Both call the same [`Learner`] steps and give identical results (tested).
+
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::{Dataset, EpisodeHeader, Rollout, Trajectory};
+use crate::disturbance::{Disturbance, Residuals, estimate_sigma};
+use crate::linalg::Matrix;
+use crate::policy::{Policy, PolicyConfig, Trainer, TrainingData};
+use crate::rng::{TawdiRng, derive_seed, rng_from_seed};
+use crate::task::{Demonstrator, Scenario, Task};
+use crate::weighting::{achievement_weights, effective_sample_size, threshold_weights};
+
+/// The methods of the paper's evaluation, plus DAgger.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Method {
+    /// Behaviour cloning on the demonstrations above the optimality threshold.
+    #[serde(rename = "BC*")]
+    BcStar,
+    /// Behaviour cloning on all demonstrations, uniformly.
+    #[serde(rename = "BC°")]
+    BcAll,
+    /// DART on the demonstrations above the threshold.
+    #[serde(rename = "DART*")]
+    DartStar,
+    /// DART on all demonstrations, uniformly.
+    #[serde(rename = "DART°")]
+    DartAll,
+    /// Task-achievement weighting without disturbance injection (ablation).
+    #[serde(rename = "TAW-BC")]
+    TawBc,
+    /// Task-achievement-weighted disturbance injection (the paper's method).
+    #[serde(rename = "TAW-DI")]
+    TawDi,
+    /// DAgger: the learner acts, the demonstrators label (extra baseline).
+    #[serde(rename = "DAgger")]
+    Dagger,
+}
+
+/// How trajectories enter the policy and disturbance updates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Selection {
+    /// Every trajectory with weight 1 (plain BC / DART).
+    Uniform,
+    /// Weight 1 at or above the optimality threshold, else 0.
+    Threshold,
+    /// `w ∝ exp(R/β)`, Eq. (distribution_optimality_variable).
+    AchievementWeighted,
+}
+
+impl Method {
+    pub const ALL: [Method; 7] =
+        [Method::TawDi, Method::TawBc, Method::DartAll, Method::DartStar, Method::BcAll, Method::BcStar, Method::Dagger];
+
+    /// The paper's name: "TAW-DI", "DART°", "BC*", …
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::BcStar => "BC*",
+            Method::BcAll => "BC°",
+            Method::DartStar => "DART*",
+            Method::DartAll => "DART°",
+            Method::TawBc => "TAW-BC",
+            Method::TawDi => "TAW-DI",
+            Method::Dagger => "DAgger",
+        }
+    }
+
+    /// Parse a paper name; ASCII spellings `BCo`, `DARTo`, `BC-all`,
+    /// `DART-all`, `BC-star`, `DART-star` and lower case are accepted too.
+    pub fn from_name(name: &str) -> Option<Method> {
+        let n = name.to_ascii_lowercase().replace('°', "o");
+        Some(match n.as_str() {
+            "bc*" | "bc-star" | "bcstar" => Method::BcStar,
+            "bco" | "bc-all" | "bcall" => Method::BcAll,
+            "dart*" | "dart-star" | "dartstar" => Method::DartStar,
+            "darto" | "dart-all" | "dartall" => Method::DartAll,
+            "taw-bc" | "tawbc" => Method::TawBc,
+            "taw-di" | "tawdi" => Method::TawDi,
+            "dagger" => Method::Dagger,
+            _ => return None,
+        })
+    }
+
+    pub fn selection(self) -> Selection {
+        match self {
+            Method::BcStar | Method::DartStar => Selection::Threshold,
+            Method::BcAll | Method::DartAll | Method::Dagger => Selection::Uniform,
+            Method::TawBc | Method::TawDi => Selection::AchievementWeighted,
+        }
+    }
+
+    pub fn injects_disturbance(self) -> bool {
+        matches!(self, Method::DartStar | Method::DartAll | Method::TawDi)
+    }
+
+    /// One sentence for a student.
+    pub fn summary(self) -> &'static str {
+        match self {
+            Method::BcStar => "Copy only the demonstrations judged optimal by a threshold; no disturbances.",
+            Method::BcAll => "Copy every demonstration equally; no disturbances.",
+            Method::DartStar => "Copy only the optimal demonstrations, collected while noise pushes the demonstrator off course so that it shows how to recover.",
+            Method::DartAll => "Copy every demonstration equally, collected under noise that teaches recovery.",
+            Method::TawBc => "Copy every demonstration, weighted by how well it achieved the task; no disturbances.",
+            Method::TawDi => "Weight every demonstration by its task achievement, and inject noise whose size is estimated from the well-weighted demonstrations.",
+            Method::Dagger => "Let the learner drive and have the demonstrators label the states it visits.",
+        }
+    }
+}
+
+/// The experiment protocol and hyperparameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MethodConfig {
+    /// Iterations K (paper: 10).
+    pub iterations: usize,
+    /// Episodes per iteration E (paper: 2, one per demonstrator).
+    pub episodes_per_iteration: usize,
+    /// Test episodes of each iteration's policy (paper: 3).
+    pub tests_per_iteration: usize,
+    /// Temperature β of the weights, in achievement units.
+    pub temperature: f64,
+    /// Achievement at or above which a demonstration is optimal (BC*, DART*).
+    pub optimal_threshold: f64,
+    /// Optional cap on tr(Σ).
+    pub max_disturbance_trace: Option<f64>,
+    /// Multiplier on the estimated Σ (DART's α; 1 = the estimate itself).
+    pub disturbance_scale: f64,
+    pub policy: PolicyConfig,
+}
+
+impl Default for MethodConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 10,
+            episodes_per_iteration: 2,
+            tests_per_iteration: 3,
+            temperature: 1.0,
+            optimal_threshold: 0.0,
+            max_disturbance_trace: None,
+            disturbance_scale: 1.0,
+            policy: PolicyConfig::default(),
+        }
+    }
+}
+
+impl MethodConfig {
+    /// The paper's protocol with a task's suggested β, threshold and cap.
+    pub fn for_task(defaults: &crate::task::TaskDefaults) -> Self {
+        Self {
+            temperature: defaults.temperature,
+            optimal_threshold: defaults.optimal_threshold,
+            max_disturbance_trace: defaults.max_disturbance_trace,
+            ..Self::default()
+        }
+    }
+}
+
+/// What one iteration produced.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IterationRecord {
+    pub iteration: usize,
+    /// Σ_k, in force while this iteration's demonstrations were collected.
+    pub sigma: Vec<Vec<f64>>,
+    pub sigma_trace: f64,
+    /// Achievement of this iteration's collected episodes.
+    pub collected_achievements: Vec<f64>,
+    /// Weights of every trajectory collected so far, as used by the policy
+    /// update of this iteration (in collection order).
+    pub policy_weights: Vec<f64>,
+    /// Effective number of trajectories behind the policy.
+    pub effective_trajectories: f64,
+    /// Training samples with non-zero weight.
+    pub num_samples: usize,
+    pub num_trajectories: usize,
+    /// Loss per epoch of this iteration's training.
+    pub train_losses: Vec<f64>,
+    /// Test achievements of π^k.
+    pub test_achievements: Vec<f64>,
+    /// tr(Σ_{k+1}), the estimate made after this iteration.
+    pub next_sigma_trace: f64,
+}
+
+/// A whole run of one method on one seed.
+#[derive(Clone, Debug)]
+pub struct RunRecord {
+    pub method: Method,
+    pub seed: u64,
+    pub iterations: Vec<IterationRecord>,
+    pub dataset: Dataset,
+    pub policy: Option<Policy>,
+    /// The last iteration's test episodes.
+    pub last_tests: Vec<Trajectory>,
+}
+
+// ---------------------------------------------------------------------------
+// One episode, step by step.
+// ---------------------------------------------------------------------------
+
+/// Who acts in an episode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EpisodeKind {
+    /// The demonstrator acts, disturbed by `N(0, Σ)`; its clean action is the label.
+    Demonstration,
+    /// The learner acts; the demonstrator labels (DAgger).
+    LearnerLabelled,
+    /// The learner acts alone (testing).
+    Test,
+}
+
+/// An episode in progress. Holds no borrow, so it can live in a state machine.
+#[derive(Clone, Debug)]
+pub struct Episode {
+    pub kind: EpisodeKind,
+    pub trajectory: Trajectory,
+    noise_rng: TawdiRng,
+    obs: Vec<f32>,
+    label: Vec<f32>,
+    executed: Vec<f32>,
+    eps: Vec<f64>,
+}
+
+/// Seeds of episode `e` of iteration `k`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EpisodeSeeds {
+    pub task: u64,
+    pub demonstrator: u64,
+    pub noise: u64,
+}
+
+impl EpisodeSeeds {
+    pub fn collection(seed: u64, k: usize, e: usize) -> Self {
+        let idx = [k as u64, e as u64];
+        Self {
+            task: derive_seed(seed, "episode", &idx),
+            demonstrator: derive_seed(seed, "demonstrator", &idx),
+            noise: derive_seed(seed, "noise", &idx),
+        }
+    }
+
+    pub fn test(seed: u64, k: usize, j: usize) -> Self {
+        let idx = [k as u64, j as u64];
+        Self { task: derive_seed(seed, "test", &idx), demonstrator: derive_seed(seed, "test-demo", &idx), noise: 0 }
+    }
+}
+
+impl Episode {
+    /// Reset the task (and the demonstrator, if any) and start recording.
+    pub fn start(
+        kind: EpisodeKind,
+        task: &mut dyn Task,
+        demonstrator: Option<&mut dyn Demonstrator>,
+        seeds: EpisodeSeeds,
+        sigma: &Matrix,
+    ) -> Self {
+        task.reset(seeds.task);
+        let mut obs = vec![0.0; task.obs_dim()];
+        task.observe(&mut obs);
+        let name = match demonstrator {
+            Some(d) => {
+                d.reset(seeds.demonstrator, &obs);
+                d.name().to_string()
+            }
+            None => "policy".to_string(),
+        };
+        let rollout = if kind == EpisodeKind::Demonstration { Rollout::Demonstrator } else { Rollout::Learner };
+        let mut header = EpisodeHeader::new(task.name(), &name, rollout, task.obs_dim(), task.action_dim());
+        header.seed = seeds.task;
+        header.sigma = sigma.rows();
+        let ad = task.action_dim();
+        Self {
+            kind,
+            trajectory: Trajectory::new(header),
+            noise_rng: rng_from_seed(seeds.noise),
+            obs,
+            label: vec![0.0; ad],
+            executed: vec![0.0; ad],
+            eps: vec![0.0; ad],
+        }
+    }
+
+    /// Advance one control step. Returns true when the episode is over.
+    pub fn step(
+        &mut self,
+        task: &mut dyn Task,
+        demonstrator: Option<&mut dyn Demonstrator>,
+        policy: Option<&Policy>,
+        disturbance: &Disturbance,
+    ) -> bool {
+        if task.done() {
+            return true;
+        }
+        task.observe(&mut self.obs);
+        match self.kind {
+            EpisodeKind::Demonstration => {
+                let d = demonstrator.expect("a demonstration needs a demonstrator");
+                d.act(&self.obs, &mut self.label);
+                // Executed action a^D + ε, ε ~ N(0, Σ_k): Eq. (prob_traj_noise).
+                disturbance.sample(&mut self.noise_rng, &mut self.eps);
+                for i in 0..self.label.len() {
+                    self.executed[i] = self.label[i] + self.eps[i] as f32;
+                }
+            }
+            EpisodeKind::LearnerLabelled | EpisodeKind::Test => {
+                act_or_stop(policy, &self.obs, &mut self.executed);
+                match demonstrator {
+                    Some(d) => d.act(&self.obs, &mut self.label),
+                    None => self.label.copy_from_slice(&self.executed),
+                }
+            }
+        }
+        self.trajectory.push(&self.obs, &self.label, &self.executed, 0);
+        task.step(&self.executed);
+        task.done()
+    }
+
+    /// Score the episode and return it.
+    pub fn finish(mut self, task: &dyn Task) -> Trajectory {
+        self.trajectory.footer.achievement = task.achievement();
+        self.trajectory.footer.steps = self.trajectory.len();
+        self.trajectory
+    }
+}
+
+/// The learner's action, or zero (stop) without a policy or on a non-finite
+/// output.
+fn act_or_stop(policy: Option<&Policy>, obs: &[f32], action: &mut [f32]) {
+    match policy {
+        Some(p) => {
+            p.act(obs, action);
+            if action.iter().any(|a| !a.is_finite()) {
+                action.iter_mut().for_each(|a| *a = 0.0);
+            }
+        }
+        None => action.iter_mut().for_each(|a| *a = 0.0),
+    }
+}
+
+fn reborrow<'a>(d: &'a mut Option<&mut dyn Demonstrator>) -> Option<&'a mut dyn Demonstrator> {
+    match d {
+        Some(d) => Some(&mut **d),
+        None => None,
+    }
+}
+
+/// Run one episode to its end.
+pub fn run_episode(
+    kind: EpisodeKind,
+    task: &mut dyn Task,
+    mut demonstrator: Option<&mut dyn Demonstrator>,
+    policy: Option<&Policy>,
+    disturbance: &Disturbance,
+    seeds: EpisodeSeeds,
+) -> Trajectory {
+    let mut ep = Episode::start(kind, task, reborrow(&mut demonstrator), seeds, &disturbance.sigma);
+    while !ep.step(task, reborrow(&mut demonstrator), policy, disturbance) {}
+    ep.finish(task)
+}
+
+// ---------------------------------------------------------------------------
+// The learner: state carried across iterations, and the steps of Alg. 1.
+// ---------------------------------------------------------------------------
+
+/// State of one method's run between the steps of Alg. 1.
+#[derive(Clone, Debug)]
+pub struct Learner {
+    pub method: Method,
+    pub config: MethodConfig,
+    pub seed: u64,
+    pub obs_dim: usize,
+    pub action_dim: usize,
+    /// Every trajectory collected so far (τ_0^0 … τ_k^E).
+    pub dataset: Dataset,
+    /// π^k, once trained.
+    pub policy: Option<Policy>,
+    /// Σ_k, the disturbance in force for the next collection.
+    pub disturbance: Disturbance,
+    pub history: Vec<IterationRecord>,
+    /// Scratch for the iteration in progress.
+    pending: Option<IterationRecord>,
+}
+
+impl Learner {
+    pub fn new(method: Method, config: MethodConfig, seed: u64, obs_dim: usize, action_dim: usize) -> Self {
+        Self {
+            method,
+            config,
+            seed,
+            obs_dim,
+            action_dim,
+            dataset: Dataset::default(),
+            policy: None,
+            // Σ_0 = 0: the first iteration is plain demonstration (DART's
+            // reference starts the same way).
+            disturbance: Disturbance::zero(action_dim),
+            history: Vec::new(),
+            pending: None,
+        }
+    }
+
+    /// The iteration the next episode belongs to.
+    pub fn iteration(&self) -> usize {
+        self.history.len()
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.history.len() >= self.config.iterations
+    }
+
+    fn pending(&mut self) -> &mut IterationRecord {
+        let k = self.history.len();
+        let sigma = self.disturbance.sigma.clone();
+        self.pending.get_or_insert_with(|| IterationRecord {
+            iteration: k,
+            sigma_trace: sigma.trace(),
+            sigma: sigma.rows(),
+            collected_achievements: Vec::new(),
+            policy_weights: Vec::new(),
+            effective_trajectories: 0.0,
+            num_samples: 0,
+            num_trajectories: 0,
+            train_losses: Vec::new(),
+            test_achievements: Vec::new(),
+            next_sigma_trace: 0.0,
+        })
+    }
+
+    /// What kind of episode `e` of the current iteration is.
+    pub fn episode_kind(&self) -> EpisodeKind {
+        if self.method == Method::Dagger && self.policy.is_some() {
+            EpisodeKind::LearnerLabelled
+        } else {
+            EpisodeKind::Demonstration
+        }
+    }
+
+    /// The disturbance the next demonstration is collected under.
+    pub fn collection_disturbance(&self) -> Disturbance {
+        if self.method.injects_disturbance() { self.disturbance.clone() } else { Disturbance::zero(self.action_dim) }
+    }
+
+    /// Alg. 1 line 3: start collecting `τ_k^e ~ p(τ, o=1 | π_{θ^D}, ψ_k)`.
+    pub fn start_collection(&mut self, task: &mut dyn Task, demonstrator: &mut dyn Demonstrator, e: usize) -> Episode {
+        let k = self.iteration();
+        let sigma = self.collection_disturbance().sigma;
+        Episode::start(self.episode_kind(), task, Some(demonstrator), EpisodeSeeds::collection(self.seed, k, e), &sigma)
+    }
+
+    /// File a finished collected episode.
+    pub fn add_trajectory(&mut self, mut tau: Trajectory, e: usize) {
+        tau.header.iteration = self.iteration();
+        tau.header.episode = e;
+        let r = tau.achievement();
+        self.pending().collected_achievements.push(r);
+        self.dataset.trajectories.push(tau);
+    }
+
+    /// Collect episode `e` of the current iteration in one call.
+    pub fn collect_episode(&mut self, task: &mut dyn Task, demonstrator: &mut dyn Demonstrator, e: usize) {
+        let disturbance = self.collection_disturbance();
+        let mut ep = self.start_collection(task, demonstrator, e);
+        while !ep.step(task, Some(demonstrator), self.policy.as_ref(), &disturbance) {}
+        let tau = ep.finish(task);
+        self.add_trajectory(tau, e);
+    }
+
+    /// Weights of trajectories in scope for this method.
+    pub fn weights(&self, achievements: &[f64]) -> Vec<f64> {
+        match self.method.selection() {
+            Selection::Uniform => achievement_weights(achievements, f64::INFINITY),
+            Selection::Threshold => threshold_weights(achievements, self.config.optimal_threshold),
+            Selection::AchievementWeighted => achievement_weights(achievements, self.config.temperature),
+        }
+    }
+
+    /// The training set of Eq. (rw_dart_policy): every step of every
+    /// trajectory so far, with its trajectory's weight. Uniform methods train
+    /// without weights (plain BC); zero-weight trajectories are left out.
+    pub fn training_data(&mut self) -> TrainingData {
+        let achievements: Vec<f64> = self.dataset.trajectories.iter().map(|t| t.achievement()).collect();
+        let weights = self.weights(&achievements);
+        let uniform = self.method.selection() == Selection::Uniform;
+        let mut data = TrainingData::new(self.obs_dim, self.action_dim);
+        let mut w = Vec::new();
+        let mut num_trajectories = 0;
+        for (tau, &wt) in self.dataset.trajectories.iter().zip(&weights) {
+            if wt <= 0.0 || tau.is_empty() {
+                continue;
+            }
+            num_trajectories += 1;
+            data.obs.extend_from_slice(&tau.obs);
+            data.labels.extend_from_slice(&tau.labels);
+            w.extend(std::iter::repeat_n(wt as f32, tau.len()));
+        }
+        if !uniform {
+            data.weights = Some(w);
+        }
+        let rec = self.pending();
+        rec.effective_trajectories = effective_sample_size(&weights);
+        rec.policy_weights = weights;
+        rec.num_samples = data.len();
+        rec.num_trajectories = num_trajectories;
+        data
+    }
+
+    /// Seed of this iteration's training.
+    pub fn training_seed(&self) -> u64 {
+        derive_seed(self.seed, "train", &[self.iteration() as u64])
+    }
+
+    /// A trainer for Eq. (rw_dart_policy), or `None` when no data is in scope
+    /// (e.g. BC* before any demonstration passed the threshold).
+    pub fn start_training(&mut self) -> Option<Trainer> {
+        let data = self.training_data();
+        if data.is_empty() {
+            return None;
+        }
+        Some(Trainer::new(&self.config.policy, data, self.training_seed()).expect("collected data is finite"))
+    }
+
+    /// Install π^k from a finished trainer.
+    pub fn finish_training(&mut self, trainer: Option<Trainer>) {
+        if let Some(t) = trainer {
+            let (policy, losses) = t.finish();
+            self.pending().train_losses = losses;
+            self.policy = Some(policy);
+        }
+    }
+
+    /// Alg. 1 line 5: `π^k` by Eq. (rw_dart_policy), in one call.
+    pub fn update_policy(&mut self) {
+        let mut trainer = self.start_training();
+        if let Some(t) = trainer.as_mut() {
+            t.step_batches(usize::MAX);
+        }
+        self.finish_training(trainer);
+    }
+
+    /// Alg. 1 line 6: `Σ_{k+1}` by Eq. (rw_dart_disturbance), solved as
+    /// Eq. (loss_dart) over this iteration's trajectories with their weights
+    /// (normalised over the iteration). Methods without disturbance keep Σ = 0.
+    pub fn update_disturbance(&mut self) {
+        let k = self.iteration();
+        let next = match (&self.policy, self.method.injects_disturbance()) {
+            (Some(policy), true) => {
+                let latest: Vec<&Trajectory> =
+                    self.dataset.trajectories.iter().filter(|t| t.header.iteration == k).collect();
+                let achievements: Vec<f64> = latest.iter().map(|t| t.achievement()).collect();
+                let weights = self.weights(&achievements);
+                let residuals: Vec<Residuals> = latest.iter().map(|t| residuals(policy, t)).collect();
+                let mut sigma = estimate_sigma(&residuals, &weights, self.action_dim);
+                sigma.scale(self.config.disturbance_scale);
+                if weights.iter().all(|w| *w <= 0.0) {
+                    // Nothing in scope this iteration: keep the current Σ.
+                    self.disturbance.clone()
+                } else {
+                    Disturbance::new(sigma).capped(self.config.max_disturbance_trace)
+                }
+            }
+            _ => Disturbance::zero(self.action_dim),
+        };
+        self.pending().next_sigma_trace = next.trace();
+        self.disturbance = next;
+    }
+
+    /// Start test episode `j` of π^k.
+    pub fn start_test(&self, task: &mut dyn Task, j: usize) -> Episode {
+        let seeds = EpisodeSeeds::test(self.seed, self.iteration(), j);
+        Episode::start(EpisodeKind::Test, task, None, seeds, &Matrix::zeros(self.action_dim))
+    }
+
+    /// File a finished test episode.
+    pub fn add_test(&mut self, tau: &Trajectory) {
+        self.pending().test_achievements.push(tau.achievement());
+    }
+
+    /// Test π^k `tests_per_iteration` times; returns the test episodes.
+    pub fn evaluate(&mut self, task: &mut dyn Task) -> Vec<Trajectory> {
+        let zero = Disturbance::zero(self.action_dim);
+        let mut out = Vec::new();
+        for j in 0..self.config.tests_per_iteration {
+            let mut ep = self.start_test(task, j);
+            while !ep.step(task, None, self.policy.as_ref(), &zero) {}
+            let tau = ep.finish(task);
+            self.add_test(&tau);
+            out.push(tau);
+        }
+        out
+    }
+
+    /// Close the iteration.
+    pub fn end_iteration(&mut self) {
+        let rec = self.pending().clone();
+        self.pending = None;
+        self.history.push(rec);
+    }
+}
+
+/// `π_θ(s_t) − a_t^D` along a trajectory: the residuals of Eq. (loss_dart).
+pub fn residuals(policy: &Policy, tau: &Trajectory) -> Residuals {
+    let n = tau.len();
+    let pred = policy.forward_batch(&tau.obs, n);
+    let values = pred.iter().zip(&tau.labels).map(|(p, a)| (*p - *a) as f64).collect();
+    Residuals { values, dim: tau.header.action_dim }
+}
+
+/// Alg. 1 for one method and one seed, top to bottom.
+pub fn run(scenario: &mut Scenario, method: Method, config: &MethodConfig, seed: u64) -> RunRecord {
+    let task = scenario.task.as_mut();
+    let mut learner = Learner::new(method, config.clone(), seed, task.obs_dim(), task.action_dim());
+    let mut last_tests = Vec::new();
+    for _k in 0..config.iterations {
+        for e in 0..config.episodes_per_iteration {
+            let num_demos = scenario.demonstrators.len();
+            let demonstrator = scenario.demonstrators[e % num_demos].as_mut();
+            learner.collect_episode(task, demonstrator, e);
+        }
+        learner.update_policy();
+        learner.update_disturbance();
+        last_tests = learner.evaluate(task);
+        learner.end_iteration();
+    }
+    RunRecord {
+        method,
+        seed,
+        iterations: learner.history,
+        dataset: learner.dataset,
+        policy: learner.policy,
+        last_tests,
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The same loop in small ticks.
+// ---------------------------------------------------------------------------
+
+/// Where a [`Session`] is in Alg. 1.
+#[derive(Clone, Debug)]
+pub enum Phase {
+    Collect { e: usize, episode: Episode },
+    Train { trainer: Option<Trainer> },
+    Test { j: usize, episode: Episode },
+    Done,
+}
+
+/// What a tick did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TickEvent {
+    /// Work inside a phase.
+    Progress,
+    /// An episode was collected.
+    EpisodeCollected,
+    /// π^k was trained and Σ_{k+1} estimated.
+    PolicyUpdated,
+    /// An iteration (with its tests) is complete.
+    IterationDone,
+    /// All K iterations are complete.
+    Finished,
+}
+
+/// Alg. 1 as a state machine: each [`Session::tick`] is one control step or
+/// `batches_per_tick` training batches, so a caller can fill a frame budget.
+pub struct Session {
+    pub scenario: Scenario,
+    pub learner: Learner,
+    pub phase: Phase,
+    pub batches_per_tick: usize,
+    /// Test episodes of the latest finished iteration.
+    pub last_tests: Vec<Trajectory>,
+    current_tests: Vec<Trajectory>,
+}
+
+impl Session {
+    pub fn new(mut scenario: Scenario, method: Method, config: MethodConfig, seed: u64) -> Self {
+        let (od, ad) = (scenario.task.obs_dim(), scenario.task.action_dim());
+        let mut learner = Learner::new(method, config, seed, od, ad);
+        let phase = Self::collect_phase(&mut scenario, &mut learner, 0);
+        Self { scenario, learner, phase, batches_per_tick: 1, last_tests: Vec::new(), current_tests: Vec::new() }
+    }
+
+    fn collect_phase(scenario: &mut Scenario, learner: &mut Learner, e: usize) -> Phase {
+        if learner.is_done() {
+            return Phase::Done;
+        }
+        let num_demos = scenario.demonstrators.len();
+        let demonstrator = scenario.demonstrators[e % num_demos].as_mut();
+        let episode = learner.start_collection(scenario.task.as_mut(), demonstrator, e);
+        Phase::Collect { e, episode }
+    }
+
+    pub fn is_done(&self) -> bool {
+        matches!(self.phase, Phase::Done)
+    }
+
+    /// The disturbance demonstrations are being collected under.
+    pub fn collection_disturbance(&self) -> Disturbance {
+        self.learner.collection_disturbance()
+    }
+
+    /// Do one small piece of work.
+    pub fn tick(&mut self) -> TickEvent {
+        let phase = std::mem::replace(&mut self.phase, Phase::Done);
+        let task = self.scenario.task.as_mut();
+        let (next, event) = match phase {
+            Phase::Collect { e, mut episode } => {
+                let num_demos = self.scenario.demonstrators.len();
+                let demonstrator = self.scenario.demonstrators[e % num_demos].as_mut();
+                let disturbance = self.learner.collection_disturbance();
+                if episode.step(task, Some(demonstrator), self.learner.policy.as_ref(), &disturbance) {
+                    let tau = episode.finish(task);
+                    self.learner.add_trajectory(tau, e);
+                    if e + 1 < self.learner.config.episodes_per_iteration {
+                        (Self::collect_phase(&mut self.scenario, &mut self.learner, e + 1), TickEvent::EpisodeCollected)
+                    } else {
+                        (Phase::Train { trainer: self.learner.start_training() }, TickEvent::EpisodeCollected)
+                    }
+                } else {
+                    (Phase::Collect { e, episode }, TickEvent::Progress)
+                }
+            }
+            Phase::Train { mut trainer } => {
+                let finished = trainer.as_mut().is_none_or(|t| t.step_batches(self.batches_per_tick));
+                if finished {
+                    self.learner.finish_training(trainer);
+                    self.learner.update_disturbance();
+                    self.current_tests.clear();
+                    if self.learner.config.tests_per_iteration == 0 {
+                        self.learner.end_iteration();
+                        (Self::collect_phase(&mut self.scenario, &mut self.learner, 0), TickEvent::IterationDone)
+                    } else {
+                        (Phase::Test { j: 0, episode: self.learner.start_test(task, 0) }, TickEvent::PolicyUpdated)
+                    }
+                } else {
+                    (Phase::Train { trainer }, TickEvent::Progress)
+                }
+            }
+            Phase::Test { j, mut episode } => {
+                let zero = Disturbance::zero(self.learner.action_dim);
+                if episode.step(task, None, self.learner.policy.as_ref(), &zero) {
+                    let tau = episode.finish(task);
+                    self.learner.add_test(&tau);
+                    self.current_tests.push(tau);
+                    if j + 1 < self.learner.config.tests_per_iteration {
+                        (Phase::Test { j: j + 1, episode: self.learner.start_test(task, j + 1) }, TickEvent::Progress)
+                    } else {
+                        self.learner.end_iteration();
+                        self.last_tests = std::mem::take(&mut self.current_tests);
+                        (Self::collect_phase(&mut self.scenario, &mut self.learner, 0), TickEvent::IterationDone)
+                    }
+                } else {
+                    (Phase::Test { j, episode }, TickEvent::Progress)
+                }
+            }
+            Phase::Done => (Phase::Done, TickEvent::Finished),
+        };
+        self.phase = next;
+        if self.is_done() && event == TickEvent::IterationDone { TickEvent::Finished } else { event }
+    }
+
+    /// Tick until the current iteration ends (or the run finishes).
+    pub fn run_iteration(&mut self) {
+        loop {
+            match self.tick() {
+                TickEvent::IterationDone | TickEvent::Finished => return,
+                _ => {}
+            }
+        }
+    }
+
+    /// Tick to the end.
+    pub fn run_to_end(&mut self) {
+        while self.tick() != TickEvent::Finished {}
+    }
+
+    /// Add a trajectory recorded elsewhere (a human demonstration) to the
+    /// current iteration; it is weighted by its achievement like any other.
+    pub fn add_external_trajectory(&mut self, tau: Trajectory) {
+        let e = self.learner.dataset.trajectories.iter().filter(|t| t.header.iteration == self.learner.iteration()).count();
+        self.learner.add_trajectory(tau, e);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::TaskKind;
+
+    fn quick_config() -> MethodConfig {
+        let defaults = TaskKind::Reaching.scenario().defaults;
+        MethodConfig {
+            iterations: 3,
+            tests_per_iteration: 2,
+            policy: PolicyConfig { epochs: 8, ..Default::default() },
+            ..MethodConfig::for_task(&defaults)
+        }
+    }
+
+    #[test]
+    fn method_names_round_trip() {
+        for m in Method::ALL {
+            assert_eq!(Method::from_name(m.name()), Some(m));
+            let json = serde_json::to_string(&m).unwrap();
+            assert_eq!(json, format!("\"{}\"", m.name()));
+        }
+        assert_eq!(Method::from_name("DARTo"), Some(Method::DartAll));
+    }
+
+    #[test]
+    fn same_seed_same_run() {
+        for method in [Method::TawDi, Method::Dagger] {
+            let a = run(&mut TaskKind::Reaching.scenario(), method, &quick_config(), 9);
+            let b = run(&mut TaskKind::Reaching.scenario(), method, &quick_config(), 9);
+            assert_eq!(a.iterations, b.iterations);
+            assert_eq!(a.dataset, b.dataset);
+            assert_eq!(a.policy, b.policy);
+            let c = run(&mut TaskKind::Reaching.scenario(), method, &quick_config(), 10);
+            assert_ne!(a.dataset, c.dataset);
+        }
+    }
+
+    #[test]
+    fn session_ticks_equal_the_readable_loop() {
+        for method in Method::ALL {
+            let a = run(&mut TaskKind::Reaching.scenario(), method, &quick_config(), 4);
+            let mut s = Session::new(TaskKind::Reaching.scenario(), method, quick_config(), 4);
+            s.batches_per_tick = 3;
+            s.run_to_end();
+            assert_eq!(a.iterations, s.learner.history, "{}", method.name());
+            assert_eq!(a.dataset, s.learner.dataset);
+            assert_eq!(a.last_tests, s.last_tests);
+        }
+    }
+
+    #[test]
+    fn records_are_complete_and_disturbance_follows_the_method() {
+        let cfg = quick_config();
+        for method in Method::ALL {
+            let r = run(&mut TaskKind::Reaching.scenario(), method, &cfg, 1);
+            assert_eq!(r.iterations.len(), cfg.iterations);
+            for (k, it) in r.iterations.iter().enumerate() {
+                assert_eq!(it.iteration, k);
+                assert_eq!(it.collected_achievements.len(), cfg.episodes_per_iteration);
+                assert_eq!(it.test_achievements.len(), cfg.tests_per_iteration);
+                assert_eq!(it.policy_weights.len(), (k + 1) * cfg.episodes_per_iteration);
+                if !method.injects_disturbance() {
+                    assert_eq!(it.sigma_trace, 0.0);
+                }
+            }
+            // Σ_0 = 0 for everyone; disturbance methods then estimate a Σ > 0.
+            assert_eq!(r.iterations[0].sigma_trace, 0.0);
+            if method.injects_disturbance() {
+                assert!(r.iterations[1].sigma_trace > 0.0, "{}", method.name());
+                // Executed − label is exactly the injected noise.
+                let tau = r.dataset.trajectories.iter().find(|t| t.header.iteration == 1).unwrap();
+                assert!(tau.executed.iter().zip(&tau.labels).any(|(x, l)| x != l));
+            }
+        }
+    }
+
+    #[test]
+    fn weighting_follows_the_method() {
+        let cfg = quick_config();
+        let taw = run(&mut TaskKind::Reaching.scenario(), Method::TawBc, &cfg, 2);
+        let bc = run(&mut TaskKind::Reaching.scenario(), Method::BcAll, &cfg, 2);
+        let star = run(&mut TaskKind::Reaching.scenario(), Method::BcStar, &cfg, 2);
+        let last = |r: &RunRecord| r.iterations.last().unwrap().policy_weights.clone();
+        assert!(last(&bc).iter().all(|w| *w == 1.0));
+        // Episode 0 is the optimal demonstrator, episode 1 the sub-optimal one.
+        let w = last(&taw);
+        assert!(w[0] > 10.0 * w[1], "{w:?}");
+        let s = last(&star);
+        assert!(s.iter().all(|w| *w == 0.0 || *w == 1.0));
+        assert_eq!(s[0], 1.0);
+        assert_eq!(s[1], 0.0);
+    }
+}

@@ -1,0 +1,306 @@
+//! Gaussian disturbance injection `N(0, Σ)` and its task-achievement-weighted
+//! estimate.
+//!
+//! The demonstrator's clean action `a_t^D` is the label; the executed action
+//! is `a_t^D + ε_t` with `ε_t ~ N(0, Σ_k)` (Eq. (prob_traj_noise) with the
+//! Gaussian disturbance of Sec. IV-B).
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::linalg::Matrix;
+
+/// The disturbance distribution `N(0, Σ)` with a cached sampling factor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Disturbance {
+    /// The covariance `Σ`, `d × d`.
+    pub sigma: Matrix,
+    /// `L` with `L Lᵀ = Σ + jitter·I` (see [`Disturbance::new`]).
+    #[serde(skip)]
+    factor: Option<Matrix>,
+}
+
+impl Disturbance {
+    /// No disturbance: `Σ = 0` (BC, and DART's first iteration).
+    pub fn zero(dim: usize) -> Self {
+        Self::new(Matrix::zeros(dim))
+    }
+
+    /// `N(0, Σ)`. Non-finite entries make the whole disturbance zero (a safe
+    /// stop rather than NaN actions).
+    ///
+    /// A singular or slightly indefinite `Σ` (a joint that never moved, round
+    /// off in the estimate) has no Cholesky factor. The fix: symmetrise, then
+    /// add `jitter·I` with `jitter = 1e-12·max(tr Σ / d, 1e-300)`, growing ×10
+    /// up to 1e-3·tr Σ / d, until the factorisation succeeds; if it never does
+    /// (an indefinite input), fall back to the diagonal of `Σ` clipped at 0.
+    /// The jitter is far below any physically meaningful noise level.
+    pub fn new(sigma: Matrix) -> Self {
+        let d = sigma.dim;
+        if !sigma.is_finite() {
+            return Self { sigma: Matrix::zeros(d), factor: None };
+        }
+        let mut sym = sigma.clone();
+        for i in 0..d {
+            for j in 0..i {
+                let m = 0.5 * (sym.get(i, j) + sym.get(j, i));
+                sym.set(i, j, m);
+                sym.set(j, i, m);
+            }
+        }
+        let tr = sym.trace();
+        if tr <= 0.0 {
+            return Self { sigma: Matrix::zeros(d), factor: None };
+        }
+        let scale = tr / d as f64;
+        let mut jitter = 1e-12 * scale;
+        let factor = loop {
+            let mut m = sym.clone();
+            for i in 0..d {
+                m.set(i, i, m.get(i, i) + jitter);
+            }
+            if let Some(l) = m.cholesky() {
+                break l;
+            }
+            jitter *= 10.0;
+            if jitter > 1e-3 * scale {
+                let diag: Vec<f64> = (0..d).map(|i| crate::math::sqrt(sym.get(i, i).max(0.0))).collect();
+                break Matrix::diagonal(&diag);
+            }
+        };
+        Self { sigma: sym, factor: Some(factor) }
+    }
+
+    pub fn dim(&self) -> usize {
+        self.sigma.dim
+    }
+
+    /// The disturbance level tr(Σ) plotted per iteration.
+    pub fn trace(&self) -> f64 {
+        self.sigma.trace()
+    }
+
+    pub fn is_zero(&self) -> bool {
+        self.factor.is_none()
+    }
+
+    /// Scale `Σ` down so that `tr Σ ≤ max_trace` (no-op below the cap).
+    pub fn capped(self, max_trace: Option<f64>) -> Self {
+        match max_trace {
+            Some(cap) if self.trace() > cap => {
+                let mut s = self.sigma;
+                s.scale(cap / s.trace());
+                Self::new(s)
+            }
+            _ => self,
+        }
+    }
+
+    /// Draw `ε = L z`, `z ~ N(0, I)`, into `eps`.
+    pub fn sample(&self, rng: &mut impl Rng, eps: &mut [f64]) {
+        let Some(l) = &self.factor else {
+            eps.iter_mut().for_each(|e| *e = 0.0);
+            return;
+        };
+        let z: Vec<f64> = (0..self.dim()).map(|_| crate::rng::standard_normal(rng)).collect();
+        l.mul_vec(&z, eps);
+    }
+}
+
+// The factor is derived data: rebuild it after deserialising.
+impl Disturbance {
+    /// Rebuild the sampling factor (after deserialisation).
+    pub fn refreshed(self) -> Self {
+        Self::new(self.sigma)
+    }
+}
+
+/// The residuals of one trajectory: `π_θ(s_t) − a_t^D` for each step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Residuals {
+    /// `(T, d)` row-major.
+    pub values: Vec<f64>,
+    pub dim: usize,
+}
+
+impl Residuals {
+    pub fn len(&self) -> usize {
+        self.values.len().checked_div(self.dim).unwrap_or(0)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// The weighted covariance estimate of the next disturbance:
+///
+/// ```text
+/// Σ̂_{k+1} = Σ_e w_e (1/T_e) Σ_t (π(s_t) − a_t^D)(π(s_t) − a_t^D)ᵀ / Σ_e w_e
+/// ```
+///
+/// over the trajectories `e` of the latest iteration, where `w_e` is the
+/// trajectory's weight from [`crate::weighting`].
+///
+/// Implements Eq. (loss_dart), the Monte-Carlo solution of
+/// Eq. (rw_dart_disturbance). Symbols → code: `π_{θ^NN}(s_t) − a_t^D` is
+/// `residuals[e].values[t]`, `w_e` is `weights[e]` (the paper writes
+/// `c(τ_k^e)` where the weight belongs, see `docs/decisions.md`), `E` and
+/// `T_e` are `residuals.len()` and `residuals[e].len()`. With uniform weights
+/// this is DART's estimate `(1/E) Σ_e (1/T_e) Σ_t d dᵀ` exactly.
+///
+/// Returns the zero matrix when the total weight is zero (nothing in scope).
+pub fn estimate_sigma(residuals: &[Residuals], weights: &[f64], dim: usize) -> Matrix {
+    assert_eq!(residuals.len(), weights.len(), "one weight per trajectory");
+    let mut sigma = Matrix::zeros(dim);
+    let mut total_weight = 0.0;
+    for (res, &w) in residuals.iter().zip(weights) {
+        assert_eq!(res.dim, dim, "residual dimension");
+        if w <= 0.0 || res.is_empty() {
+            continue;
+        }
+        let mut per_traj = Matrix::zeros(dim);
+        for d in res.values.chunks_exact(dim) {
+            per_traj.add_outer(d, 1.0);
+        }
+        per_traj.scale(1.0 / res.len() as f64);
+        for (s, p) in sigma.data.iter_mut().zip(&per_traj.data) {
+            *s += w * p;
+        }
+        total_weight += w;
+    }
+    if total_weight > 0.0 {
+        sigma.scale(1.0 / total_weight);
+    }
+    sigma
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::rng_from_seed;
+    use proptest::prelude::*;
+
+    fn res(rows: &[[f64; 2]]) -> Residuals {
+        Residuals { values: rows.iter().flatten().copied().collect(), dim: 2 }
+    }
+
+    /// A hand-computed example.
+    ///
+    /// Trajectory 1, residuals (1, 0), (0, 2): mean outer product
+    /// [[0.5, 0], [0, 2]]. Trajectory 2, residual (1, 1): [[1, 1], [1, 1]].
+    /// Weights 3 and 1: Σ̂ = (3·[[0.5,0],[0,2]] + [[1,1],[1,1]]) / 4
+    ///                    = [[0.625, 0.25], [0.25, 1.75]].
+    #[test]
+    fn hand_computed_example() {
+        let r = vec![res(&[[1.0, 0.0], [0.0, 2.0]]), res(&[[1.0, 1.0]])];
+        let s = estimate_sigma(&r, &[3.0, 1.0], 2);
+        assert_eq!(s, Matrix::from_rows(&[vec![0.625, 0.25], vec![0.25, 1.75]]));
+    }
+
+    /// DART's reference estimate, written independently: the mean over
+    /// trajectories of the per-trajectory covariance of residuals (about 0).
+    fn dart_reference(rs: &[Residuals], dim: usize) -> Matrix {
+        let mut m = Matrix::zeros(dim);
+        for r in rs {
+            for i in 0..dim {
+                for j in 0..dim {
+                    let s: f64 = (0..r.len()).map(|t| r.values[t * dim + i] * r.values[t * dim + j]).sum();
+                    m.data[i * dim + j] += s / r.len() as f64 / rs.len() as f64;
+                }
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn uniform_weights_give_darts_estimate() {
+        let mut rng = rng_from_seed(5);
+        let rs: Vec<Residuals> = (0..4)
+            .map(|e| Residuals { values: (0..(10 + e) * 3).map(|_| rng.random_range(-1.0..1.0)).collect(), dim: 3 })
+            .collect();
+        let w = crate::weighting::achievement_weights(&[0.1, 5.0, -2.0, 0.0], f64::INFINITY);
+        let ours = estimate_sigma(&rs, &w, 3);
+        let dart = dart_reference(&rs, 3);
+        for (a, b) in ours.data.iter().zip(&dart.data) {
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn zero_weight_excludes_a_trajectory() {
+        let a = res(&[[1.0, 0.0]]);
+        let b = res(&[[10.0, 10.0]]);
+        assert_eq!(estimate_sigma(&[a.clone(), b], &[1.0, 0.0], 2), estimate_sigma(&[a], &[1.0], 2));
+        assert_eq!(estimate_sigma(&[], &[], 2), Matrix::zeros(2));
+    }
+
+    #[test]
+    fn samples_have_the_covariance() {
+        let sigma = Matrix::from_rows(&[vec![0.04, 0.01], vec![0.01, 0.09]]);
+        let d = Disturbance::new(sigma.clone());
+        let mut rng = rng_from_seed(1);
+        let n = 100_000;
+        let mut acc = Matrix::zeros(2);
+        let mut eps = [0.0; 2];
+        for _ in 0..n {
+            d.sample(&mut rng, &mut eps);
+            acc.add_outer(&eps, 1.0 / n as f64);
+        }
+        for (a, b) in acc.data.iter().zip(&sigma.data) {
+            assert!((a - b).abs() < 2e-3, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn singular_and_bad_sigma_are_handled() {
+        // Rank one: one direction never moved.
+        let d = Disturbance::new(Matrix::from_rows(&[vec![1.0, 1.0], vec![1.0, 1.0]]));
+        assert!(!d.is_zero());
+        let mut eps = [0.0; 2];
+        d.sample(&mut rng_from_seed(2), &mut eps);
+        assert!(eps.iter().all(|e| e.is_finite()));
+        assert!((eps[0] - eps[1]).abs() < 1e-3 * eps[0].abs().max(1.0));
+        // NaN → no disturbance at all.
+        let d = Disturbance::new(Matrix::from_rows(&[vec![f64::NAN, 0.0], vec![0.0, 1.0]]));
+        assert!(d.is_zero());
+        d.sample(&mut rng_from_seed(2), &mut eps);
+        assert_eq!(eps, [0.0, 0.0]);
+        // Indefinite → diagonal fallback, still finite.
+        let d = Disturbance::new(Matrix::from_rows(&[vec![1.0, 2.0], vec![2.0, 1.0]]));
+        d.sample(&mut rng_from_seed(3), &mut eps);
+        assert!(eps.iter().all(|e| e.is_finite()));
+    }
+
+    #[test]
+    fn trace_cap() {
+        let d = Disturbance::new(Matrix::diagonal(&[3.0, 1.0])).capped(Some(2.0));
+        assert!((d.trace() - 2.0).abs() < 1e-12);
+        assert!((d.sigma.get(0, 0) - 1.5).abs() < 1e-12);
+        let d = Disturbance::new(Matrix::diagonal(&[0.3, 0.1])).capped(Some(2.0));
+        assert!((d.trace() - 0.4).abs() < 1e-12);
+    }
+
+    proptest! {
+        /// Σ̂ is symmetric positive semi-definite for any residuals and weights.
+        #[test]
+        fn estimate_is_symmetric_psd(
+            dim in 1usize..5,
+            trajs in proptest::collection::vec((proptest::collection::vec(-100.0f64..100.0, 1..60), 0.0f64..10.0), 1..6),
+        ) {
+            let mut rs = Vec::new();
+            let mut ws = Vec::new();
+            for (vals, w) in trajs {
+                let t = vals.len() / dim;
+                if t == 0 { continue; }
+                rs.push(Residuals { values: vals[..t * dim].to_vec(), dim });
+                ws.push(w);
+            }
+            let s = estimate_sigma(&rs, &ws, dim);
+            prop_assert!(s.asymmetry() == 0.0);
+            let ev = s.symmetric_eigenvalues();
+            let scale = s.trace().abs().max(1.0);
+            prop_assert!(ev[0] >= -1e-9 * scale, "eigenvalues {:?}", ev);
+        }
+    }
+}

@@ -1,0 +1,182 @@
+//! The paper's protocol over many seeds, and its summary (`results.json`).
+//!
+//! Pure: the caller runs [`crate::alg1::run`] for each (method, seed) however
+//! it likes (the native CLI uses one thread per core) and hands the records
+//! to [`aggregate`].
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::alg1::{EpisodeKind, EpisodeSeeds, Method, MethodConfig, RunRecord, run_episode};
+use crate::disturbance::Disturbance;
+use crate::stats::{Summary, summarize};
+use crate::task::Scenario;
+
+/// Per-iteration statistics over seeds.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SeriesSummary {
+    pub mean: Vec<f64>,
+    pub std: Vec<f64>,
+    pub ci95: Vec<[f64; 2]>,
+}
+
+impl SeriesSummary {
+    /// `per_seed[s][k]` → statistics over `s` for each `k`.
+    pub fn over_seeds(per_seed: &[Vec<f64>]) -> Self {
+        let k_max = per_seed.iter().map(|v| v.len()).max().unwrap_or(0);
+        let mut out = Self::default();
+        for k in 0..k_max {
+            let xs: Vec<f64> = per_seed.iter().filter_map(|v| v.get(k).copied()).collect();
+            let s = summarize(&xs);
+            out.mean.push(s.mean);
+            out.std.push(s.std);
+            out.ci95.push(s.ci95);
+        }
+        out
+    }
+}
+
+/// One method's results.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MethodResults {
+    /// Test task achievement of π^k (per seed: the mean of its tests).
+    pub achievement: SeriesSummary,
+    /// tr(Σ_k), the disturbance level in force during iteration k.
+    pub disturbance_trace: SeriesSummary,
+    /// Training samples with non-zero weight.
+    pub samples: SeriesSummary,
+    /// Effective number of trajectories behind π^k.
+    pub effective_trajectories: SeriesSummary,
+    /// Last epoch's training loss.
+    pub final_train_loss: SeriesSummary,
+    /// The last iteration's achievement per seed, in seed order.
+    pub final_achievement_per_seed: Vec<f64>,
+    pub final_achievement: Summary,
+}
+
+/// `results.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Results {
+    pub task: String,
+    pub seeds: Vec<u64>,
+    pub iterations: usize,
+    pub episodes_per_iteration: usize,
+    pub tests_per_iteration: usize,
+    pub config: MethodConfig,
+    /// Achievement of each demonstrator without disturbance.
+    pub demonstrators: BTreeMap<String, Summary>,
+    /// Keyed by the paper's method names.
+    pub methods: BTreeMap<String, MethodResults>,
+}
+
+impl Results {
+    pub fn method(&self, m: Method) -> Option<&MethodResults> {
+        self.methods.get(m.name())
+    }
+}
+
+/// Each demonstrator's achievement without disturbance: `episodes` episodes
+/// for each seed, on episodes drawn like the test episodes.
+pub fn demonstrator_levels(scenario: &mut Scenario, seeds: &[u64], episodes: usize) -> BTreeMap<String, Summary> {
+    let mut out = BTreeMap::new();
+    let zero = Disturbance::zero(scenario.task.action_dim());
+    for d in scenario.demonstrators.iter_mut() {
+        let mut xs = Vec::new();
+        for &seed in seeds {
+            for j in 0..episodes {
+                let seeds = EpisodeSeeds::test(crate::rng::derive_seed(seed, "demonstrator-level", &[]), 0, j);
+                let tau = run_episode(EpisodeKind::Demonstration, scenario.task.as_mut(), Some(d.as_mut()), None, &zero, seeds);
+                xs.push(tau.achievement());
+            }
+        }
+        out.insert(d.name().to_string(), summarize(&xs));
+    }
+    out
+}
+
+/// Summarise runs (any order) into [`Results`].
+pub fn aggregate(
+    task: &str,
+    config: &MethodConfig,
+    seeds: &[u64],
+    runs: &[RunRecord],
+    demonstrators: BTreeMap<String, Summary>,
+) -> Results {
+    let mut methods = BTreeMap::new();
+    for method in Method::ALL {
+        let mut mine: Vec<&RunRecord> = runs.iter().filter(|r| r.method == method).collect();
+        if mine.is_empty() {
+            continue;
+        }
+        mine.sort_by_key(|r| seeds.iter().position(|s| *s == r.seed));
+        let series = |f: &dyn Fn(&crate::alg1::IterationRecord) -> f64| -> SeriesSummary {
+            let per_seed: Vec<Vec<f64>> = mine.iter().map(|r| r.iterations.iter().map(f).collect()).collect();
+            SeriesSummary::over_seeds(&per_seed)
+        };
+        let mean_test = |it: &crate::alg1::IterationRecord| summarize(&it.test_achievements).mean;
+        let final_per_seed: Vec<f64> =
+            mine.iter().map(|r| r.iterations.last().map(mean_test).unwrap_or(f64::NAN)).collect();
+        methods.insert(
+            method.name().to_string(),
+            MethodResults {
+                achievement: series(&mean_test),
+                disturbance_trace: series(&|it| it.sigma_trace),
+                samples: series(&|it| it.num_samples as f64),
+                effective_trajectories: series(&|it| it.effective_trajectories),
+                final_train_loss: series(&|it| it.train_losses.last().copied().unwrap_or(f64::NAN)),
+                final_achievement: summarize(&final_per_seed),
+                final_achievement_per_seed: final_per_seed,
+            },
+        );
+    }
+    Results {
+        task: task.to_string(),
+        seeds: seeds.to_vec(),
+        iterations: config.iterations,
+        episodes_per_iteration: config.episodes_per_iteration,
+        tests_per_iteration: config.tests_per_iteration,
+        config: config.clone(),
+        demonstrators,
+        methods,
+    }
+}
+
+/// The first iteration whose mean achievement is at least `level`.
+pub fn first_iteration_reaching(series: &SeriesSummary, level: f64) -> Option<usize> {
+    series.mean.iter().position(|m| *m >= level)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::TaskKind;
+
+    #[test]
+    fn aggregate_has_every_method_and_iteration() {
+        let defaults = TaskKind::Reaching.scenario().defaults;
+        let config = MethodConfig {
+            iterations: 2,
+            tests_per_iteration: 1,
+            policy: crate::PolicyConfig { epochs: 3, ..Default::default() },
+            ..MethodConfig::for_task(&defaults)
+        };
+        let seeds = [0u64, 1];
+        let mut runs = Vec::new();
+        for m in [Method::TawDi, Method::BcAll] {
+            for &s in &seeds {
+                runs.push(crate::alg1::run(&mut TaskKind::Reaching.scenario(), m, &config, s));
+            }
+        }
+        let levels = demonstrator_levels(&mut TaskKind::Reaching.scenario(), &seeds, 2);
+        let r = aggregate("reaching", &config, &seeds, &runs, levels);
+        assert_eq!(r.methods.len(), 2);
+        let taw = r.method(Method::TawDi).unwrap();
+        assert_eq!(taw.achievement.mean.len(), 2);
+        assert_eq!(taw.final_achievement.n, 2);
+        assert!(r.demonstrators["optimal"].mean > r.demonstrators["sub_optimal"].mean);
+        let json = serde_json::to_string(&r).unwrap();
+        let back: Results = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.methods.len(), 2);
+    }
+}

@@ -1,0 +1,979 @@
+//! The policy `π_θ(s)`: a deterministic multilayer perceptron trained by
+//! weighted behaviour cloning.
+//!
+//! Implements Eq. (rw_dart_policy) with the squared-error objective of
+//! Eq. (bc_objective): the parameters `θ` minimise
+//!
+//! ```text
+//! L(θ) = (1/B) Σ_i w_i ‖π_θ(s_i) − a_i^D‖²      over mini-batches of size B
+//! ```
+//!
+//! where `s_i` is an observation (`obs`), `a_i^D` the demonstrator's label
+//! (`labels`) and `w_i` the weight of the trajectory the sample came from
+//! (`weights`, from [`crate::weighting`]). The expectation over
+//! `p(τ, o=1 | π_{θ^D}, ψ_i)` is the weighted sum; the sum over `i = 1..k`
+//! is training on all data collected so far.
+//!
+//! Shapes: a batch of observations is `(B, obs_dim)` row-major; layer `l`
+//! computes `h_{l+1} = act(h_l · W_lᵀ + b_l)` with `W_l` of shape
+//! `(out, in)` (PyTorch's `nn.Linear` convention in files; stored transposed
+//! in memory so that the inner loops run over contiguous outputs). The last
+//! layer is linear. Inputs are whitened, `(s − μ) / σ`, with the statistics of
+//! the training data, stored with the policy.
+//!
+//! Defaults follow DART's reference implementation (Laskey et al. 2017): tanh
+//! activations, two hidden layers of 64, Adam with learning rate 0.01,
+//! 100 epochs, batch 128.
+//!
+//! Training is sliceable ([`Trainer::step_batches`]) so that a browser can
+//! train inside its frame budget; [`train`] runs it to the end.
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::rng::{TawdiRng, rng_from_seed};
+
+/// Hidden-layer activation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Activation {
+    Tanh,
+    Relu,
+}
+
+/// Architecture and training hyperparameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PolicyConfig {
+    /// Hidden layer widths. Default `[64, 64]` (the paper, Sec. V-A).
+    pub hidden: Vec<usize>,
+    /// Default tanh (DART's reference).
+    pub activation: Activation,
+    /// Passes over the training set. Default 100 (DART's reference).
+    pub epochs: usize,
+    /// Mini-batch size B. Default 128 (DART's reference).
+    pub batch_size: usize,
+    /// Adam step size. Default 0.01 (DART's reference).
+    pub learning_rate: f32,
+    /// Adam β₁, β₂, ε (Kingma & Ba defaults).
+    pub adam_beta1: f32,
+    pub adam_beta2: f32,
+    pub adam_eps: f32,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        Self {
+            hidden: vec![64, 64],
+            activation: Activation::Tanh,
+            epochs: 100,
+            batch_size: 128,
+            learning_rate: 0.01,
+            adam_beta1: 0.9,
+            adam_beta2: 0.999,
+            adam_eps: 1e-8,
+        }
+    }
+}
+
+/// Errors of training, loading and saving policies.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum PolicyError {
+    #[error("the training set is empty")]
+    EmptyTrainingSet,
+    #[error("training data has {got} values, expected a multiple of {dim}")]
+    DimensionMismatch { dim: usize, got: usize },
+    #[error("training data is not finite at sample {0}")]
+    NonFiniteData(usize),
+    #[error("invalid configuration: {0}")]
+    InvalidConfig(String),
+    #[error("policy file is truncated ({0})")]
+    Truncated(&'static str),
+    #[error("policy file header is invalid: {0}")]
+    InvalidHeader(String),
+    #[error("policy file is not a tawdi policy: {0}")]
+    NotAPolicy(String),
+    #[error("tensor `{0}` is missing")]
+    MissingTensor(String),
+    #[error("tensor `{name}` has shape {got:?}, expected {expected:?}")]
+    ShapeMismatch { name: String, expected: Vec<usize>, got: Vec<usize> },
+    #[error("tensor `{0}` has an unsupported dtype (only F32 is read)")]
+    UnsupportedDtype(String),
+    #[error("tensor `{0}` holds non-finite values")]
+    NonFiniteTensor(String),
+}
+
+/// One affine layer, weights stored transposed: `w_t[i * out + o] = W[o][i]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dense {
+    pub in_dim: usize,
+    pub out_dim: usize,
+    pub w_t: Vec<f32>,
+    pub b: Vec<f32>,
+}
+
+impl Dense {
+    fn init(in_dim: usize, out_dim: usize, rng: &mut TawdiRng) -> Self {
+        // PyTorch nn.Linear default: U(−1/√in, 1/√in) for weights and biases.
+        let bound = 1.0 / (in_dim as f64).sqrt();
+        let mut u = || (crate::rng::symmetric_uniform(rng, bound)) as f32;
+        let w_t = (0..in_dim * out_dim).map(|_| u()).collect();
+        let b = (0..out_dim).map(|_| u()).collect();
+        Self { in_dim, out_dim, w_t, b }
+    }
+
+    /// `y = x · Wᵀ + b` for a batch `x` of shape `(n, in)`.
+    fn forward(&self, x: &[f32], n: usize, y: &mut Vec<f32>) {
+        let (i_dim, o_dim) = (self.in_dim, self.out_dim);
+        y.clear();
+        y.resize(n * o_dim, 0.0);
+        for r in 0..n {
+            let yr = &mut y[r * o_dim..(r + 1) * o_dim];
+            yr.copy_from_slice(&self.b);
+            let xr = &x[r * i_dim..(r + 1) * i_dim];
+            for (i, &xi) in xr.iter().enumerate() {
+                let wi = &self.w_t[i * o_dim..(i + 1) * o_dim];
+                for (yo, &w) in yr.iter_mut().zip(wi) {
+                    *yo += xi * w;
+                }
+            }
+        }
+    }
+}
+
+/// A trained (or initialised) policy: the network and its input whitening.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Policy {
+    pub config: PolicyConfig,
+    pub layers: Vec<Dense>,
+    /// Whitening: `ŝ = (s − input_mean) / input_std`.
+    pub input_mean: Vec<f32>,
+    pub input_std: Vec<f32>,
+}
+
+impl Policy {
+    /// A randomly initialised network with identity whitening.
+    pub fn new(obs_dim: usize, action_dim: usize, config: &PolicyConfig, seed: u64) -> Self {
+        let mut rng = rng_from_seed(seed);
+        let mut sizes = vec![obs_dim];
+        sizes.extend(&config.hidden);
+        sizes.push(action_dim);
+        let layers = sizes.windows(2).map(|w| Dense::init(w[0], w[1], &mut rng)).collect();
+        Self { config: config.clone(), layers, input_mean: vec![0.0; obs_dim], input_std: vec![1.0; obs_dim] }
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        self.layers[0].in_dim
+    }
+
+    pub fn action_dim(&self) -> usize {
+        self.layers.last().map(|l| l.out_dim).unwrap_or(0)
+    }
+
+    pub fn num_parameters(&self) -> usize {
+        self.layers.iter().map(|l| l.w_t.len() + l.b.len()).sum()
+    }
+
+    fn whiten(&self, obs: &[f32], n: usize, out: &mut Vec<f32>) {
+        let d = self.obs_dim();
+        out.clear();
+        out.extend_from_slice(&obs[..n * d]);
+        for r in 0..n {
+            for j in 0..d {
+                out[r * d + j] = (out[r * d + j] - self.input_mean[j]) / self.input_std[j];
+            }
+        }
+    }
+
+    /// `π_θ(s)` for a batch of `n` observations (row-major `(n, obs_dim)`).
+    pub fn forward_batch(&self, obs: &[f32], n: usize) -> Vec<f32> {
+        let mut a = Vec::new();
+        let mut b = Vec::new();
+        self.whiten(obs, n, &mut a);
+        let last = self.layers.len() - 1;
+        for (l, layer) in self.layers.iter().enumerate() {
+            layer.forward(&a, n, &mut b);
+            if l < last {
+                activate(self.config.activation, &mut b);
+            }
+            std::mem::swap(&mut a, &mut b);
+        }
+        a
+    }
+
+    /// `a = π_θ(s)` for one observation.
+    pub fn act(&self, obs: &[f32], action: &mut [f32]) {
+        let out = self.forward_batch(obs, 1);
+        action.copy_from_slice(&out);
+    }
+
+    /// Weighted squared error `Σ_i w_i ‖π(s_i) − a_i‖² / n` over a data set.
+    pub fn loss(&self, data: &TrainingData) -> f64 {
+        let n = data.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let y = self.forward_batch(&data.obs, n);
+        let od = data.action_dim;
+        let mut total = 0.0f64;
+        for r in 0..n {
+            let w = data.weights.as_ref().map_or(1.0, |w| w[r]) as f64;
+            let mut e2 = 0.0f64;
+            for o in 0..od {
+                let e = (y[r * od + o] - data.labels[r * od + o]) as f64;
+                e2 += e * e;
+            }
+            total += w * e2;
+        }
+        total / n as f64
+    }
+}
+
+fn activate(act: Activation, x: &mut [f32]) {
+    match act {
+        Activation::Tanh => x.iter_mut().for_each(|v| *v = crate::math::tanh_fast(*v)),
+        Activation::Relu => x.iter_mut().for_each(|v| *v = v.max(0.0)),
+    }
+}
+
+/// Training samples: observations, demonstrator labels and optional weights.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TrainingData {
+    pub obs_dim: usize,
+    pub action_dim: usize,
+    /// `(n, obs_dim)` row-major.
+    pub obs: Vec<f32>,
+    /// `(n, action_dim)` row-major: the labels `a^D`.
+    pub labels: Vec<f32>,
+    /// Per-sample weights `w_i`; `None` is plain (unweighted) BC.
+    pub weights: Option<Vec<f32>>,
+}
+
+impl TrainingData {
+    pub fn new(obs_dim: usize, action_dim: usize) -> Self {
+        Self { obs_dim, action_dim, ..Default::default() }
+    }
+
+    pub fn len(&self) -> usize {
+        self.obs.len().checked_div(self.obs_dim).unwrap_or(0)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn validate(&self) -> Result<(), PolicyError> {
+        if self.obs_dim == 0 || self.obs.len() % self.obs_dim != 0 {
+            return Err(PolicyError::DimensionMismatch { dim: self.obs_dim, got: self.obs.len() });
+        }
+        let n = self.len();
+        if self.labels.len() != n * self.action_dim {
+            return Err(PolicyError::DimensionMismatch { dim: self.action_dim, got: self.labels.len() });
+        }
+        if let Some(w) = &self.weights
+            && w.len() != n
+        {
+            return Err(PolicyError::DimensionMismatch { dim: 1, got: w.len() });
+        }
+        if n == 0 {
+            return Err(PolicyError::EmptyTrainingSet);
+        }
+        for r in 0..n {
+            let ok = self.obs[r * self.obs_dim..(r + 1) * self.obs_dim].iter().all(|v| v.is_finite())
+                && self.labels[r * self.action_dim..(r + 1) * self.action_dim].iter().all(|v| v.is_finite())
+                && self.weights.as_ref().is_none_or(|w| w[r].is_finite() && w[r] >= 0.0);
+            if !ok {
+                return Err(PolicyError::NonFiniteData(r));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Adam moments for one layer.
+#[derive(Clone, Debug)]
+struct AdamState {
+    m_w: Vec<f32>,
+    v_w: Vec<f32>,
+    m_b: Vec<f32>,
+    v_b: Vec<f32>,
+}
+
+/// Gradients of one layer (same layout as [`Dense`]).
+#[derive(Clone, Debug)]
+pub struct Gradients {
+    pub w_t: Vec<Vec<f32>>,
+    pub b: Vec<Vec<f32>>,
+}
+
+/// Mini-batch Adam training of a [`Policy`], resumable between calls.
+#[derive(Clone, Debug)]
+pub struct Trainer {
+    policy: Policy,
+    data: TrainingData,
+    adam: Vec<AdamState>,
+    /// β₁ᵗ and β₂ᵗ, kept as running products (portable, unlike `powi`).
+    beta1_t: f32,
+    beta2_t: f32,
+    rng: TawdiRng,
+    order: Vec<u32>,
+    cursor: usize,
+    epoch: usize,
+    epoch_loss_sum: f64,
+    epoch_losses: Vec<f64>,
+    grads: Gradients,
+    // Scratch: activations per layer (input included) and back-propagated errors.
+    acts: Vec<Vec<f32>>,
+    delta: Vec<f32>,
+    delta_prev: Vec<f32>,
+    w_scratch: Vec<f32>,
+}
+
+impl Trainer {
+    /// Whitening statistics from `data`, a fresh network from `seed`.
+    pub fn new(config: &PolicyConfig, data: TrainingData, seed: u64) -> Result<Self, PolicyError> {
+        if config.batch_size == 0 || config.learning_rate.is_nan() || config.learning_rate <= 0.0 {
+            return Err(PolicyError::InvalidConfig("batch_size and learning_rate must be positive".into()));
+        }
+        if config.hidden.contains(&0) {
+            return Err(PolicyError::InvalidConfig("hidden layers must have at least one unit".into()));
+        }
+        data.validate()?;
+        let mut policy = Policy::new(data.obs_dim, data.action_dim, config, crate::rng::derive_seed(seed, "init", &[]));
+        let (mean, std) = whitening_stats(&data);
+        policy.input_mean = mean;
+        policy.input_std = std;
+        let adam = policy
+            .layers
+            .iter()
+            .map(|l| AdamState {
+                m_w: vec![0.0; l.w_t.len()],
+                v_w: vec![0.0; l.w_t.len()],
+                m_b: vec![0.0; l.b.len()],
+                v_b: vec![0.0; l.b.len()],
+            })
+            .collect();
+        let grads = Gradients {
+            w_t: policy.layers.iter().map(|l| vec![0.0; l.w_t.len()]).collect(),
+            b: policy.layers.iter().map(|l| vec![0.0; l.b.len()]).collect(),
+        };
+        let n = data.len();
+        let mut trainer = Self {
+            policy,
+            data,
+            adam,
+            beta1_t: 1.0,
+            beta2_t: 1.0,
+            rng: rng_from_seed(crate::rng::derive_seed(seed, "shuffle", &[])),
+            order: (0..n as u32).collect(),
+            cursor: 0,
+            epoch: 0,
+            epoch_loss_sum: 0.0,
+            epoch_losses: Vec::new(),
+            grads,
+            acts: Vec::new(),
+            delta: Vec::new(),
+            delta_prev: Vec::new(),
+            w_scratch: Vec::new(),
+        };
+        trainer.shuffle();
+        Ok(trainer)
+    }
+
+    fn shuffle(&mut self) {
+        // Fisher–Yates with the seeded generator.
+        for i in (1..self.order.len()).rev() {
+            let j = self.rng.random_range(0..=i);
+            self.order.swap(i, j);
+        }
+    }
+
+    pub fn policy(&self) -> &Policy {
+        &self.policy
+    }
+
+    pub fn epoch(&self) -> usize {
+        self.epoch
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.epoch >= self.policy.config.epochs
+    }
+
+    /// Mean weighted loss of each finished epoch (as seen during the epoch).
+    pub fn epoch_losses(&self) -> &[f64] {
+        &self.epoch_losses
+    }
+
+    /// Number of mini-batches per epoch.
+    pub fn batches_per_epoch(&self) -> usize {
+        self.data.len().div_ceil(self.policy.config.batch_size)
+    }
+
+    /// Run up to `max_batches` Adam steps. Returns true when training is done.
+    pub fn step_batches(&mut self, max_batches: usize) -> bool {
+        let n = self.data.len();
+        let bs = self.policy.config.batch_size;
+        let mut done_batches = 0;
+        let mut batch_obs = Vec::with_capacity(bs * self.data.obs_dim);
+        let mut batch_lab = Vec::with_capacity(bs * self.data.action_dim);
+        let mut batch_w = Vec::with_capacity(bs);
+        while !self.is_done() && done_batches < max_batches {
+            let end = (self.cursor + bs).min(n);
+            batch_obs.clear();
+            batch_lab.clear();
+            batch_w.clear();
+            for &idx in &self.order[self.cursor..end] {
+                let i = idx as usize;
+                let (od, ad) = (self.data.obs_dim, self.data.action_dim);
+                batch_obs.extend_from_slice(&self.data.obs[i * od..(i + 1) * od]);
+                batch_lab.extend_from_slice(&self.data.labels[i * ad..(i + 1) * ad]);
+                if let Some(w) = &self.data.weights {
+                    batch_w.push(w[i]);
+                }
+            }
+            let weights = if self.data.weights.is_some() { Some(&batch_w[..]) } else { None };
+            let batch_loss = self.gradients(&batch_obs, &batch_lab, weights, end - self.cursor);
+            self.epoch_loss_sum += batch_loss * (end - self.cursor) as f64;
+            self.adam_step();
+            self.cursor = end;
+            done_batches += 1;
+            if self.cursor >= n {
+                self.epoch_losses.push(self.epoch_loss_sum / n as f64);
+                self.epoch_loss_sum = 0.0;
+                self.cursor = 0;
+                self.epoch += 1;
+                self.shuffle();
+            }
+        }
+        self.is_done()
+    }
+
+    /// Forward and backward pass on one batch; fills `self.grads`, returns
+    /// the batch loss `(1/B) Σ_i w_i ‖π(s_i) − a_i‖²`.
+    fn gradients(&mut self, obs: &[f32], labels: &[f32], weights: Option<&[f32]>, n: usize) -> f64 {
+        let policy = &self.policy;
+        let num_layers = policy.layers.len();
+        self.acts.resize_with(num_layers + 1, Vec::new);
+        policy.whiten(obs, n, &mut self.acts[0]);
+        for l in 0..num_layers {
+            let (before, after) = self.acts.split_at_mut(l + 1);
+            policy.layers[l].forward(&before[l], n, &mut after[0]);
+            if l + 1 < num_layers {
+                activate(policy.config.activation, &mut after[0]);
+            }
+        }
+        // dL/dy = 2 w_i (y − a) / B.
+        let od = policy.action_dim();
+        let y = &self.acts[num_layers];
+        let inv_b = 1.0 / n as f32;
+        self.delta.clear();
+        self.delta.resize(n * od, 0.0);
+        let mut loss = 0.0f64;
+        for r in 0..n {
+            let mut e2 = 0.0f64;
+            for o in 0..od {
+                let e = y[r * od + o] - labels[r * od + o];
+                e2 += (e as f64) * (e as f64);
+                let g = 2.0 * e * inv_b;
+                self.delta[r * od + o] = match weights {
+                    Some(w) => w[r] * g,
+                    None => g,
+                };
+            }
+            loss += weights.map_or(1.0, |w| w[r] as f64) * e2;
+        }
+        loss /= n as f64;
+        for l in (0..num_layers).rev() {
+            let layer = &policy.layers[l];
+            let (i_dim, o_dim) = (layer.in_dim, layer.out_dim);
+            let x = &self.acts[l];
+            let gw = &mut self.grads.w_t[l];
+            let gb = &mut self.grads.b[l];
+            gw.iter_mut().for_each(|v| *v = 0.0);
+            gb.iter_mut().for_each(|v| *v = 0.0);
+            for r in 0..n {
+                let dr = &self.delta[r * o_dim..(r + 1) * o_dim];
+                for (b, &d) in gb.iter_mut().zip(dr) {
+                    *b += d;
+                }
+                for i in 0..i_dim {
+                    let xi = x[r * i_dim + i];
+                    let gwi = &mut gw[i * o_dim..(i + 1) * o_dim];
+                    for (g, &d) in gwi.iter_mut().zip(dr) {
+                        *g += xi * d;
+                    }
+                }
+            }
+            if l == 0 {
+                break;
+            }
+            // delta_prev = (delta · W) ⊙ act'(x); W (out, in) = transpose of w_t.
+            self.w_scratch.clear();
+            self.w_scratch.resize(o_dim * i_dim, 0.0);
+            for i in 0..i_dim {
+                for o in 0..o_dim {
+                    self.w_scratch[o * i_dim + i] = layer.w_t[i * o_dim + o];
+                }
+            }
+            self.delta_prev.clear();
+            self.delta_prev.resize(n * i_dim, 0.0);
+            for r in 0..n {
+                let dp = &mut self.delta_prev[r * i_dim..(r + 1) * i_dim];
+                for o in 0..o_dim {
+                    let d = self.delta[r * o_dim + o];
+                    let wo = &self.w_scratch[o * i_dim..(o + 1) * i_dim];
+                    for (p, &w) in dp.iter_mut().zip(wo) {
+                        *p += d * w;
+                    }
+                }
+                let xr = &x[r * i_dim..(r + 1) * i_dim];
+                match policy.config.activation {
+                    Activation::Tanh => dp.iter_mut().zip(xr).for_each(|(p, &h)| *p *= 1.0 - h * h),
+                    Activation::Relu => dp.iter_mut().zip(xr).for_each(|(p, &h)| {
+                        if h <= 0.0 {
+                            *p = 0.0
+                        }
+                    }),
+                }
+            }
+            std::mem::swap(&mut self.delta, &mut self.delta_prev);
+        }
+        loss
+    }
+
+    fn adam_step(&mut self) {
+        let c = &self.policy.config;
+        let (b1, b2, eps, lr) = (c.adam_beta1, c.adam_beta2, c.adam_eps, c.learning_rate);
+        self.beta1_t *= b1;
+        self.beta2_t *= b2;
+        let bc1 = 1.0 - self.beta1_t;
+        let bc2 = 1.0 - self.beta2_t;
+        for (l, layer) in self.policy.layers.iter_mut().enumerate() {
+            let st = &mut self.adam[l];
+            adam_update(&mut layer.w_t, &self.grads.w_t[l], &mut st.m_w, &mut st.v_w, b1, b2, eps, lr, bc1, bc2);
+            adam_update(&mut layer.b, &self.grads.b[l], &mut st.m_b, &mut st.v_b, b1, b2, eps, lr, bc1, bc2);
+        }
+    }
+
+    /// The policy and the per-epoch losses.
+    pub fn finish(self) -> (Policy, Vec<f64>) {
+        (self.policy, self.epoch_losses)
+    }
+
+    /// Gradients of the loss on the whole data set at the current parameters
+    /// (for tests and diagnostics).
+    pub fn full_gradients(&mut self) -> (f64, Gradients) {
+        let d = self.data.clone();
+        let loss = self.gradients(&d.obs, &d.labels, d.weights.as_deref(), d.len());
+        (loss, self.grads.clone())
+    }
+}
+
+fn adam_update(
+    theta: &mut [f32],
+    g: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    b1: f32,
+    b2: f32,
+    eps: f32,
+    lr: f32,
+    bc1: f32,
+    bc2: f32,
+) {
+    for k in 0..theta.len() {
+        m[k] = b1 * m[k] + (1.0 - b1) * g[k];
+        v[k] = b2 * v[k] + (1.0 - b2) * g[k] * g[k];
+        let m_hat = m[k] / bc1;
+        let v_hat = v[k] / bc2;
+        theta[k] -= lr * m_hat / (v_hat.sqrt() + eps);
+    }
+}
+
+/// Per-dimension mean and standard deviation of the observations; a constant
+/// dimension (σ < 1e-6) gets σ = 1 so that whitening leaves it centred.
+fn whitening_stats(data: &TrainingData) -> (Vec<f32>, Vec<f32>) {
+    let (n, d) = (data.len(), data.obs_dim);
+    let mut mean = vec![0.0f64; d];
+    for r in 0..n {
+        for j in 0..d {
+            mean[j] += data.obs[r * d + j] as f64;
+        }
+    }
+    mean.iter_mut().for_each(|m| *m /= n as f64);
+    let mut var = vec![0.0f64; d];
+    for r in 0..n {
+        for j in 0..d {
+            let e = data.obs[r * d + j] as f64 - mean[j];
+            var[j] += e * e;
+        }
+    }
+    let std = var
+        .iter()
+        .map(|v| {
+            let s = crate::math::sqrt(v / n as f64);
+            if s < 1e-6 { 1.0 } else { s as f32 }
+        })
+        .collect();
+    (mean.iter().map(|m| *m as f32).collect(), std)
+}
+
+/// Train a policy to the end: Eq. (rw_dart_policy) solved by Adam.
+pub fn train(config: &PolicyConfig, data: TrainingData, seed: u64) -> Result<(Policy, Vec<f64>), PolicyError> {
+    let mut trainer = Trainer::new(config, data, seed)?;
+    trainer.step_batches(usize::MAX);
+    Ok(trainer.finish())
+}
+
+// ---------------------------------------------------------------------------
+// Saving and loading: the safetensors format.
+// ---------------------------------------------------------------------------
+
+/// The safetensors header of one tensor.
+#[derive(Serialize, Deserialize)]
+struct TensorInfo {
+    dtype: String,
+    shape: Vec<usize>,
+    data_offsets: [usize; 2],
+}
+
+const FORMAT_NAME: &str = "tawdi-policy";
+const FORMAT_VERSION: &str = "1";
+/// Refuse headers larger than this (the safetensors reference does the same).
+const MAX_HEADER: usize = 100 * 1024 * 1024;
+
+impl Policy {
+    /// Serialise to the safetensors format: an 8-byte little-endian header
+    /// length, a JSON header, and the raw little-endian F32 data. Tensors:
+    /// `input_mean [obs]`, `input_std [obs]`, `layers.{l}.weight [out, in]`,
+    /// `layers.{l}.bias [out]`; `__metadata__` holds the format name and the
+    /// [`PolicyConfig`] as JSON. Python reads it with
+    /// `safetensors.numpy.load_file` (or by hand with `struct` and `json`).
+    pub fn to_safetensors(&self) -> Vec<u8> {
+        let mut tensors: Vec<(String, Vec<usize>, Vec<f32>)> = vec![
+            ("input_mean".into(), vec![self.obs_dim()], self.input_mean.clone()),
+            ("input_std".into(), vec![self.obs_dim()], self.input_std.clone()),
+        ];
+        for (l, layer) in self.layers.iter().enumerate() {
+            let mut w = vec![0.0f32; layer.w_t.len()];
+            for i in 0..layer.in_dim {
+                for o in 0..layer.out_dim {
+                    w[o * layer.in_dim + i] = layer.w_t[i * layer.out_dim + o];
+                }
+            }
+            tensors.push((format!("layers.{l}.weight"), vec![layer.out_dim, layer.in_dim], w));
+            tensors.push((format!("layers.{l}.bias"), vec![layer.out_dim], layer.b.clone()));
+        }
+        let mut header = serde_json::Map::new();
+        let mut meta = serde_json::Map::new();
+        meta.insert("format".into(), FORMAT_NAME.into());
+        meta.insert("version".into(), FORMAT_VERSION.into());
+        meta.insert("num_layers".into(), self.layers.len().to_string().into());
+        meta.insert("config".into(), serde_json::to_string(&self.config).expect("config serialises").into());
+        header.insert("__metadata__".into(), meta.into());
+        let mut offset = 0;
+        for (name, shape, data) in &tensors {
+            let len = data.len() * 4;
+            let info = TensorInfo { dtype: "F32".into(), shape: shape.clone(), data_offsets: [offset, offset + len] };
+            header.insert(name.clone(), serde_json::to_value(info).expect("tensor info serialises"));
+            offset += len;
+        }
+        let mut header_bytes = serde_json::to_vec(&header).expect("header serialises");
+        // Pad the header with spaces to an 8-byte boundary, as the reference does.
+        while header_bytes.len() % 8 != 0 {
+            header_bytes.push(b' ');
+        }
+        let mut out = Vec::with_capacity(8 + header_bytes.len() + offset);
+        out.extend_from_slice(&(header_bytes.len() as u64).to_le_bytes());
+        out.extend_from_slice(&header_bytes);
+        for (_, _, data) in &tensors {
+            for v in data {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        out
+    }
+
+    /// Parse a policy written by [`Policy::to_safetensors`]. Truncated,
+    /// corrupt or foreign files give a [`PolicyError`], never a panic.
+    pub fn from_safetensors(bytes: &[u8]) -> Result<Policy, PolicyError> {
+        if bytes.len() < 8 {
+            return Err(PolicyError::Truncated("no header length"));
+        }
+        let header_len = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes"));
+        if header_len > MAX_HEADER as u64 {
+            return Err(PolicyError::InvalidHeader(format!("header length {header_len} is implausible")));
+        }
+        let header_len = header_len as usize;
+        let Some(header_bytes) = bytes.get(8..8 + header_len) else {
+            return Err(PolicyError::Truncated("header"));
+        };
+        let header: serde_json::Map<String, serde_json::Value> =
+            serde_json::from_slice(header_bytes).map_err(|e| PolicyError::InvalidHeader(e.to_string()))?;
+        let data = &bytes[8 + header_len..];
+        let meta = header
+            .get("__metadata__")
+            .and_then(|m| m.as_object())
+            .ok_or_else(|| PolicyError::NotAPolicy("no __metadata__".into()))?;
+        if meta.get("format").and_then(|f| f.as_str()) != Some(FORMAT_NAME) {
+            return Err(PolicyError::NotAPolicy("metadata format is not tawdi-policy".into()));
+        }
+        let config: PolicyConfig = meta
+            .get("config")
+            .and_then(|c| c.as_str())
+            .ok_or_else(|| PolicyError::NotAPolicy("no config".into()))
+            .and_then(|c| serde_json::from_str(c).map_err(|e| PolicyError::InvalidHeader(e.to_string())))?;
+        let num_layers: usize = meta
+            .get("num_layers")
+            .and_then(|c| c.as_str())
+            .and_then(|s| s.parse().ok())
+            .ok_or_else(|| PolicyError::NotAPolicy("no num_layers".into()))?;
+        if num_layers == 0 || num_layers > 64 {
+            return Err(PolicyError::NotAPolicy(format!("{num_layers} layers")));
+        }
+        let tensor = |name: &str| -> Result<(Vec<usize>, Vec<f32>), PolicyError> {
+            let value = header.get(name).ok_or_else(|| PolicyError::MissingTensor(name.into()))?;
+            let info: TensorInfo =
+                serde_json::from_value(value.clone()).map_err(|e| PolicyError::InvalidHeader(format!("{name}: {e}")))?;
+            if info.dtype != "F32" {
+                return Err(PolicyError::UnsupportedDtype(name.into()));
+            }
+            let [start, end] = info.data_offsets;
+            let count = info.shape.iter().try_fold(1usize, |acc, &s| acc.checked_mul(s));
+            if start > end || count.and_then(|c| c.checked_mul(4)) != Some(end - start) {
+                return Err(PolicyError::InvalidHeader(format!("{name}: offsets do not match shape")));
+            }
+            let raw = data.get(start..end).ok_or(PolicyError::Truncated("tensor data"))?;
+            let values: Vec<f32> =
+                raw.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect();
+            if values.iter().any(|v| !v.is_finite()) {
+                return Err(PolicyError::NonFiniteTensor(name.into()));
+            }
+            Ok((info.shape, values))
+        };
+        let expect_shape = |name: &str, got: &[usize], expected: &[usize]| -> Result<(), PolicyError> {
+            if got != expected {
+                return Err(PolicyError::ShapeMismatch { name: name.into(), expected: expected.to_vec(), got: got.to_vec() });
+            }
+            Ok(())
+        };
+        let (mean_shape, input_mean) = tensor("input_mean")?;
+        if mean_shape.len() != 1 {
+            return Err(PolicyError::ShapeMismatch { name: "input_mean".into(), expected: vec![0], got: mean_shape });
+        }
+        let obs_dim = mean_shape[0];
+        let (std_shape, input_std) = tensor("input_std")?;
+        expect_shape("input_std", &std_shape, &[obs_dim])?;
+        if input_std.iter().any(|s| *s <= 0.0) {
+            return Err(PolicyError::InvalidHeader("input_std must be positive".into()));
+        }
+        let mut layers = Vec::with_capacity(num_layers);
+        let mut in_dim = obs_dim;
+        for l in 0..num_layers {
+            let wname = format!("layers.{l}.weight");
+            let (wshape, w) = tensor(&wname)?;
+            if wshape.len() != 2 || wshape[1] != in_dim {
+                return Err(PolicyError::ShapeMismatch { name: wname, expected: vec![0, in_dim], got: wshape });
+            }
+            let out_dim = wshape[0];
+            if l + 1 < num_layers && config.hidden.get(l) != Some(&out_dim) {
+                return Err(PolicyError::ShapeMismatch { name: wname, expected: config.hidden.clone(), got: wshape });
+            }
+            let bname = format!("layers.{l}.bias");
+            let (bshape, b) = tensor(&bname)?;
+            expect_shape(&bname, &bshape, &[out_dim])?;
+            let mut w_t = vec![0.0f32; w.len()];
+            for o in 0..out_dim {
+                for i in 0..in_dim {
+                    w_t[i * out_dim + o] = w[o * in_dim + i];
+                }
+            }
+            layers.push(Dense { in_dim, out_dim, w_t, b });
+            in_dim = out_dim;
+        }
+        if config.hidden.len() + 1 != num_layers {
+            return Err(PolicyError::NotAPolicy("config.hidden does not match the layers".into()));
+        }
+        Ok(Policy { config, layers, input_mean, input_std })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn toy_data(n: usize, weighted: bool, seed: u64) -> TrainingData {
+        let mut rng = rng_from_seed(seed);
+        let mut d = TrainingData::new(3, 2);
+        let mut w = Vec::new();
+        for _ in 0..n {
+            let s: Vec<f32> = (0..3).map(|_| rng.random_range(-2.0f32..2.0)).collect();
+            d.labels.push(libm::sinf(s[0]) + 0.5 * s[1]);
+            d.labels.push(s[2] * s[0] - 0.3);
+            d.obs.extend(s);
+            w.push(rng.random_range(0.1f32..2.0));
+        }
+        if weighted {
+            d.weights = Some(w);
+        }
+        d
+    }
+
+    /// Central finite differences of the loss agree with back-propagation.
+    #[test]
+    fn gradients_match_finite_differences() {
+        for activation in [Activation::Tanh, Activation::Relu] {
+            let config = PolicyConfig { hidden: vec![5, 4], activation, ..Default::default() };
+            let data = toy_data(7, true, 3);
+            let mut trainer = Trainer::new(&config, data.clone(), 11).unwrap();
+            let (_, grads) = trainer.full_gradients();
+            let base = trainer.policy().clone();
+            let h = 1e-2f32;
+            let mut checked = 0;
+            for l in 0..base.layers.len() {
+                for k in 0..base.layers[l].w_t.len() {
+                    let mut plus = base.clone();
+                    plus.layers[l].w_t[k] += h;
+                    let mut minus = base.clone();
+                    minus.layers[l].w_t[k] -= h;
+                    let fd = (plus.loss(&data) - minus.loss(&data)) / (2.0 * h as f64);
+                    let bp = grads.w_t[l][k] as f64;
+                    assert!((fd - bp).abs() < 2e-3 + 2e-2 * bp.abs(), "{activation:?} layer {l} w[{k}]: fd {fd} bp {bp}");
+                    checked += 1;
+                }
+                for k in 0..base.layers[l].b.len() {
+                    let mut plus = base.clone();
+                    plus.layers[l].b[k] += h;
+                    let mut minus = base.clone();
+                    minus.layers[l].b[k] -= h;
+                    let fd = (plus.loss(&data) - minus.loss(&data)) / (2.0 * h as f64);
+                    let bp = grads.b[l][k] as f64;
+                    assert!((fd - bp).abs() < 2e-3 + 2e-2 * bp.abs(), "{activation:?} layer {l} b[{k}]: fd {fd} bp {bp}");
+                }
+            }
+            assert!(checked > 30);
+        }
+    }
+
+    #[test]
+    fn training_reduces_loss() {
+        let config = PolicyConfig { epochs: 60, batch_size: 32, ..Default::default() };
+        let data = toy_data(400, false, 5);
+        let init = Trainer::new(&config, data.clone(), 1).unwrap().policy().loss(&data);
+        let (policy, losses) = train(&config, data.clone(), 1).unwrap();
+        let fin = policy.loss(&data);
+        assert_eq!(losses.len(), 60);
+        assert!(fin < 0.05 * init, "loss {init} -> {fin}");
+    }
+
+    /// Weights of exactly 1.0 are plain BC, bit for bit.
+    #[test]
+    fn unit_weights_equal_unweighted_training() {
+        let config = PolicyConfig { epochs: 5, batch_size: 16, ..Default::default() };
+        let plain = toy_data(100, false, 8);
+        let mut ones = plain.clone();
+        ones.weights = Some(vec![1.0; 100]);
+        let (a, la) = train(&config, plain, 2).unwrap();
+        let (b, lb) = train(&config, ones, 2).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(la, lb);
+    }
+
+    /// A zero weight removes a sample: training on (A ∪ B, w_B = 0) follows
+    /// the same loss landscape as A alone.
+    #[test]
+    fn zero_weights_ignore_samples() {
+        let config = PolicyConfig { epochs: 40, batch_size: 1000, ..Default::default() };
+        let mut data = toy_data(50, false, 9);
+        let clean = data.clone();
+        // Corrupt labels on the second half and give them weight 0.
+        let mut w = vec![1.0f32; 50];
+        for r in 25..50 {
+            data.labels[r * 2] = 100.0;
+            w[r] = 0.0;
+        }
+        data.weights = Some(w.clone());
+        let (policy, _) = train(&config, data, 4).unwrap();
+        let mut first_half = clean.clone();
+        first_half.weights = Some(w);
+        assert!(policy.loss(&first_half) < 0.5, "loss {}", policy.loss(&first_half));
+    }
+
+    #[test]
+    fn same_seed_same_policy() {
+        let config = PolicyConfig { epochs: 3, ..Default::default() };
+        let a = train(&config, toy_data(200, true, 1), 42).unwrap();
+        let b = train(&config, toy_data(200, true, 1), 42).unwrap();
+        let c = train(&config, toy_data(200, true, 1), 43).unwrap();
+        assert_eq!(a, b);
+        assert_ne!(a.0, c.0);
+    }
+
+    #[test]
+    fn sliced_training_equals_one_call() {
+        let config = PolicyConfig { epochs: 4, batch_size: 30, ..Default::default() };
+        let data = toy_data(100, true, 1);
+        let (a, _) = train(&config, data.clone(), 3).unwrap();
+        let mut t = Trainer::new(&config, data, 3).unwrap();
+        while !t.step_batches(3) {}
+        assert_eq!(a, t.finish().0);
+    }
+
+    #[test]
+    fn bad_training_data_is_an_error() {
+        let config = PolicyConfig::default();
+        assert_eq!(Trainer::new(&config, TrainingData::new(3, 2), 0).err(), Some(PolicyError::EmptyTrainingSet));
+        let mut d = toy_data(5, false, 1);
+        d.obs[4] = f32::NAN;
+        assert_eq!(Trainer::new(&config, d, 0).err(), Some(PolicyError::NonFiniteData(1)));
+        let mut d = toy_data(5, false, 1);
+        d.labels.pop();
+        assert!(matches!(Trainer::new(&config, d, 0), Err(PolicyError::DimensionMismatch { .. })));
+    }
+
+    #[test]
+    fn safetensors_round_trip() {
+        let config = PolicyConfig { epochs: 2, hidden: vec![8, 6], ..Default::default() };
+        let (policy, _) = train(&config, toy_data(50, true, 1), 7).unwrap();
+        let bytes = policy.to_safetensors();
+        let back = Policy::from_safetensors(&bytes).unwrap();
+        assert_eq!(policy, back);
+        let obs = [0.3f32, -0.2, 1.0];
+        let (mut a, mut b) = ([0.0f32; 2], [0.0f32; 2]);
+        policy.act(&obs, &mut a);
+        back.act(&obs, &mut b);
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn corrupt_policy_files_are_typed_errors() {
+        let (policy, _) = train(&PolicyConfig { epochs: 1, ..Default::default() }, toy_data(20, false, 1), 7).unwrap();
+        let bytes = policy.to_safetensors();
+        // Every truncation is an error, never a panic.
+        for cut in [0, 4, 8, 20, bytes.len() / 2, bytes.len() - 1] {
+            assert!(Policy::from_safetensors(&bytes[..cut]).is_err(), "cut at {cut}");
+        }
+        assert!(matches!(Policy::from_safetensors(&bytes[..bytes.len() - 1]), Err(PolicyError::Truncated(_))));
+        // A huge header length.
+        let mut b = bytes.clone();
+        b[..8].copy_from_slice(&u64::MAX.to_le_bytes());
+        assert!(matches!(Policy::from_safetensors(&b), Err(PolicyError::InvalidHeader(_))));
+        // Garbage in the JSON header.
+        let mut b = bytes.clone();
+        b[9] = b'!';
+        assert!(matches!(Policy::from_safetensors(&b), Err(PolicyError::InvalidHeader(_))));
+        // A NaN weight.
+        let mut b = bytes.clone();
+        let n = b.len();
+        b[n - 4..].copy_from_slice(&f32::NAN.to_le_bytes());
+        assert!(matches!(Policy::from_safetensors(&b), Err(PolicyError::NonFiniteTensor(_))));
+        // Random bytes.
+        let mut rng = rng_from_seed(1);
+        for _ in 0..200 {
+            let len = rng.random_range(0..300);
+            let junk: Vec<u8> = (0..len).map(|_| rng.random()).collect();
+            assert!(Policy::from_safetensors(&junk).is_err());
+        }
+    }
+}

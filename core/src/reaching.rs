@@ -1,0 +1,265 @@
+//! A 2-D reaching task in which errors compound (the paper's Fig. 1).
+//!
+//! A point mass at `p = (x, y)` is velocity-controlled towards a goal at
+//! `G = (1, 0)` m; the plant is laterally unstable,
+//!
+//! ```text
+//! p_{t+1} = p_t + dt · (clamp(a_t, ±v_max) + (0, λ · y_t))
+//! ```
+//!
+//! so that a policy which does not push back against lateral error drifts away
+//! exponentially (rate `λ`), the covariate shift that disturbance injection is
+//! meant to cure. The observation is `s = (x, y)`, the action the commanded
+//! velocity `a = (v_x, v_y)`, and the task achievement is the negative final
+//! distance to the goal, `R(τ) = −‖p_T − G‖` (metres; 0 is perfect).
+//!
+//! Two scripted demonstrators, both proportional feedback controllers that
+//! cancel the instability and so label any state:
+//! - *optimal*: heads for `G`;
+//! - *sub-optimal*: drifts to the side and stops short, heading for
+//!   `G + (−0.15, 0.45)` — a demonstrator who is "good enough" but not right.
+//!
+//! Each episode draws its start from `U(−σ_s, σ_s)²` around the origin and each
+//! demonstrator draws its aim point from `U(−σ_g, σ_g)²` around its nominal one.
+
+use crate::task::{Demonstrator, Scenario, Task, TaskDefaults};
+
+/// Parameters of the reaching task.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct ReachingParams {
+    /// Goal `G` (m).
+    pub goal: [f64; 2],
+    /// Nominal start (m).
+    pub start: [f64; 2],
+    /// Half-width σ_s of the uniform start noise (m).
+    pub start_noise: f64,
+    /// Lateral instability rate λ (1/s).
+    pub instability: f64,
+    /// Velocity limit per axis (m/s).
+    pub max_speed: f64,
+    /// Control period (s).
+    pub dt: f64,
+    /// Steps per episode T.
+    pub horizon: usize,
+}
+
+impl Default for ReachingParams {
+    fn default() -> Self {
+        Self { goal: [1.0, 0.0], start: [0.0, 0.0], start_noise: 0.1, instability: 2.0, max_speed: 1.0, dt: 0.05, horizon: 60 }
+    }
+}
+
+/// The reaching task.
+#[derive(Clone, Debug)]
+pub struct Reaching {
+    pub params: ReachingParams,
+    pub position: [f64; 2],
+    t: usize,
+}
+
+impl Reaching {
+    pub fn new(params: ReachingParams) -> Self {
+        let position = params.start;
+        Self { params, position, t: 0 }
+    }
+
+    pub fn distance_to_goal(&self) -> f64 {
+        let dx = self.position[0] - self.params.goal[0];
+        let dy = self.position[1] - self.params.goal[1];
+        crate::math::sqrt(dx * dx + dy * dy)
+    }
+}
+
+impl Task for Reaching {
+    fn name(&self) -> &'static str {
+        "reaching"
+    }
+    fn obs_dim(&self) -> usize {
+        2
+    }
+    fn action_dim(&self) -> usize {
+        2
+    }
+    fn horizon(&self) -> usize {
+        self.params.horizon
+    }
+    fn dt(&self) -> f64 {
+        self.params.dt
+    }
+    fn reset(&mut self, seed: u64) {
+        let mut rng = crate::rng::rng_from_seed(seed);
+        let s = self.params.start_noise;
+        self.position = [
+            self.params.start[0] + crate::rng::symmetric_uniform(&mut rng, s),
+            self.params.start[1] + crate::rng::symmetric_uniform(&mut rng, s),
+        ];
+        self.t = 0;
+    }
+    fn observe(&self, obs: &mut [f32]) {
+        obs[0] = self.position[0] as f32;
+        obs[1] = self.position[1] as f32;
+    }
+    fn step(&mut self, action: &[f32]) {
+        let v = self.params.max_speed;
+        let clamp = |a: f32| if a.is_finite() { (a as f64).clamp(-v, v) } else { 0.0 };
+        let (vx, vy) = (clamp(action[0]), clamp(action[1]));
+        let drift = self.params.instability * self.position[1];
+        self.position[0] += self.params.dt * vx;
+        self.position[1] += self.params.dt * (vy + drift);
+        // Keep the state bounded (an arena of ±5 m) so that a diverging
+        // policy gives a finite, very poor score rather than overflow.
+        self.position[0] = self.position[0].clamp(-5.0, 5.0);
+        self.position[1] = self.position[1].clamp(-5.0, 5.0);
+        self.t += 1;
+    }
+    fn t(&self) -> usize {
+        self.t
+    }
+    fn achievement(&self) -> f64 {
+        -self.distance_to_goal()
+    }
+    fn action_limits(&self) -> Vec<f32> {
+        vec![self.params.max_speed as f32; 2]
+    }
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+}
+
+/// A proportional controller towards an aim point that cancels the known
+/// lateral instability.
+#[derive(Clone, Debug)]
+pub struct ReachingDemonstrator {
+    pub name: String,
+    /// Nominal aim point (m).
+    pub aim: [f64; 2],
+    /// Half-width σ_g of the per-episode uniform noise on the aim (m).
+    pub aim_noise: f64,
+    /// Proportional gain (1/s).
+    pub gain: f64,
+    /// The plant's λ, which the demonstrator compensates.
+    pub instability: f64,
+    pub max_speed: f64,
+    /// This episode's aim.
+    pub current_aim: [f64; 2],
+}
+
+impl ReachingDemonstrator {
+    pub fn optimal(params: &ReachingParams) -> Self {
+        Self::new("optimal", params.goal, 0.02, params)
+    }
+
+    pub fn sub_optimal(params: &ReachingParams) -> Self {
+        Self::new("sub_optimal", [params.goal[0] - 0.15, params.goal[1] + 0.45], 0.1, params)
+    }
+
+    pub fn new(name: &str, aim: [f64; 2], aim_noise: f64, params: &ReachingParams) -> Self {
+        Self {
+            name: name.into(),
+            aim,
+            aim_noise,
+            gain: 3.0,
+            instability: params.instability,
+            max_speed: params.max_speed,
+            current_aim: aim,
+        }
+    }
+}
+
+impl Demonstrator for ReachingDemonstrator {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn reset(&mut self, seed: u64, _obs: &[f32]) {
+        let mut rng = crate::rng::rng_from_seed(seed);
+        self.current_aim = [
+            self.aim[0] + crate::rng::symmetric_uniform(&mut rng, self.aim_noise),
+            self.aim[1] + crate::rng::symmetric_uniform(&mut rng, self.aim_noise),
+        ];
+    }
+    fn act(&mut self, obs: &[f32], action: &mut [f32]) {
+        let (x, y) = (obs[0] as f64, obs[1] as f64);
+        let v = self.max_speed;
+        let ax = self.gain * (self.current_aim[0] - x);
+        let ay = self.gain * (self.current_aim[1] - y) - self.instability * y;
+        action[0] = ax.clamp(-v, v) as f32;
+        action[1] = ay.clamp(-v, v) as f32;
+    }
+}
+
+/// The reaching task with its optimal and sub-optimal demonstrators.
+pub fn scenario() -> Scenario {
+    scenario_with(ReachingParams::default())
+}
+
+pub fn scenario_with(params: ReachingParams) -> Scenario {
+    Scenario {
+        demonstrators: vec![
+            Box::new(ReachingDemonstrator::optimal(&params)),
+            Box::new(ReachingDemonstrator::sub_optimal(&params)),
+        ],
+        task: Box::new(Reaching::new(params)),
+        defaults: TaskDefaults {
+            // 5 cm of final error costs a factor e in weight.
+            temperature: 0.05,
+            // Within 10 cm of the goal counts as optimal for BC*/DART*.
+            optimal_threshold: -0.1,
+            max_disturbance_trace: Some(2.0),
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::alg1::{EpisodeKind, EpisodeSeeds, run_episode};
+    use crate::disturbance::Disturbance;
+
+    fn demo_achievement(which: usize, seed: u64) -> f64 {
+        let mut sc = scenario();
+        let d = sc.demonstrators[which].as_mut();
+        let tau = run_episode(
+            EpisodeKind::Demonstration,
+            sc.task.as_mut(),
+            Some(d),
+            None,
+            &Disturbance::zero(2),
+            EpisodeSeeds::collection(seed, 0, 0),
+        );
+        tau.achievement()
+    }
+
+    #[test]
+    fn optimal_demonstrator_beats_sub_optimal() {
+        for seed in 0..20 {
+            let opt = demo_achievement(0, seed);
+            let sub = demo_achievement(1, seed);
+            assert!(opt > -0.06, "optimal {opt}");
+            assert!(sub < -0.25, "sub-optimal {sub}");
+        }
+    }
+
+    #[test]
+    fn open_loop_errors_compound() {
+        // Pushing straight right with no lateral feedback drifts away.
+        let mut task = Reaching::new(ReachingParams::default());
+        task.reset(3);
+        let y0 = task.position[1];
+        while !task.done() {
+            task.step(&[1.0, 0.0]);
+        }
+        assert!(task.position[1].abs() > 10.0 * y0.abs().max(1e-3) || task.position[1].abs() >= 5.0);
+    }
+
+    #[test]
+    fn non_finite_actions_stop() {
+        let mut task = Reaching::new(ReachingParams { instability: 0.0, ..Default::default() });
+        task.reset(1);
+        let p = task.position;
+        task.step(&[f32::NAN, f32::INFINITY]);
+        assert_eq!(task.position, p);
+        task.step(&[100.0, -100.0]);
+        assert!((task.position[0] - p[0] - 0.05).abs() < 1e-12);
+    }
+}

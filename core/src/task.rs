@@ -1,0 +1,115 @@
+//! The task and demonstrator interfaces.
+//!
+//! A [`Task`] is an episodic environment with the dynamics
+//! `p(s_{t+1} | s_t, a_t)` of Eq. (prob_traj): it resets from a seed (the
+//! uniform noise on the initial state is drawn from it), exposes an
+//! observation `s_t`, advances with an action `a_t`, and scores the finished
+//! episode with its *task achievement* `R(τ)` (higher is better; the paper's
+//! cost is `c(τ) = −R(τ)`).
+//!
+//! A [`Demonstrator`] is the paper's `π_{θ^D}`: a feedback policy that labels
+//! *any* observation, so that it keeps demonstrating sensibly after an injected
+//! disturbance pushed the system off its path (DART's requirement) and so that
+//! it can label the learner's states for DAgger.
+
+use std::any::Any;
+
+/// An episodic task.
+///
+/// Implementations are deterministic given the seed of [`Task::reset`] and the
+/// sequence of actions: no hidden randomness.
+pub trait Task: Send {
+    /// A short stable name (`"reaching"`, `"excavation"`).
+    fn name(&self) -> &'static str;
+    /// Dimension of the observation `s_t`.
+    fn obs_dim(&self) -> usize;
+    /// Dimension of the action `a_t`.
+    fn action_dim(&self) -> usize;
+    /// Maximum number of steps `T` of an episode.
+    fn horizon(&self) -> usize;
+    /// Control period in seconds.
+    fn dt(&self) -> f64;
+    /// Start a new episode; the initial-state noise is drawn from `seed`.
+    fn reset(&mut self, seed: u64);
+    /// Write the current observation `s_t` into `obs` (length [`Task::obs_dim`]).
+    fn observe(&self, obs: &mut [f32]);
+    /// Apply `action` for one control period. Implementations clamp the
+    /// action to their actuator limits and treat non-finite components as 0.
+    fn step(&mut self, action: &[f32]);
+    /// Steps taken since the last reset.
+    fn t(&self) -> usize;
+    /// True when the episode is over (the horizon is reached, or the task
+    /// ended early).
+    fn done(&self) -> bool {
+        self.t() >= self.horizon()
+    }
+    /// Task achievement `R(τ)` of the episode so far (meaningful when
+    /// [`Task::done`]). Higher is better.
+    fn achievement(&self) -> f64;
+    /// Per-dimension actuator limit `|a_i| ≤ limit_i`.
+    fn action_limits(&self) -> Vec<f32>;
+    /// For viewers that know the concrete type.
+    fn as_any(&self) -> &dyn Any;
+}
+
+/// A demonstrator `π_{θ^D}`: a feedback policy over observations.
+pub trait Demonstrator: Send {
+    /// A short stable name, recorded with every trajectory
+    /// (`"optimal"`, `"sub_optimal"`).
+    fn name(&self) -> &str;
+    /// Prepare for a new episode. Scripted demonstrators draw their episode
+    /// variation (e.g. noise on support points) from `seed`; `obs` is the
+    /// initial observation.
+    fn reset(&mut self, seed: u64, obs: &[f32]);
+    /// The demonstrator's action `a_t^D` for observation `obs`.
+    fn act(&mut self, obs: &[f32], action: &mut [f32]);
+}
+
+/// Defaults a task suggests for the experiment protocol.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TaskDefaults {
+    /// Temperature β of the weights, in units of the task achievement.
+    pub temperature: f64,
+    /// Achievement at or above which a demonstration counts as optimal for
+    /// the starred baselines (BC*, DART*).
+    pub optimal_threshold: f64,
+    /// Optional cap on tr(Σ) for disturbance injection.
+    pub max_disturbance_trace: Option<f64>,
+}
+
+/// A task together with its demonstrators, ready for an experiment.
+pub struct Scenario {
+    pub task: Box<dyn Task>,
+    /// Demonstrators, in the order episodes of an iteration use them
+    /// (episode `e` uses `demonstrators[e % len]`).
+    pub demonstrators: Vec<Box<dyn Demonstrator>>,
+    pub defaults: TaskDefaults,
+}
+
+/// The tasks this crate provides.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskKind {
+    Reaching,
+}
+
+impl TaskKind {
+    pub const ALL: &'static [TaskKind] = &[TaskKind::Reaching];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskKind::Reaching => "reaching",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<TaskKind> {
+        Self::ALL.iter().copied().find(|k| k.name() == name)
+    }
+
+    /// The task with its optimal and sub-optimal demonstrators.
+    pub fn scenario(self) -> Scenario {
+        match self {
+            TaskKind::Reaching => crate::reaching::scenario(),
+        }
+    }
+}
