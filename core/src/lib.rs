@@ -19,13 +19,15 @@
 //!   Eq. (loss_dart).
 //! - [`alg1`]: the iterative loop of Alg. 1 and the methods.
 //! - [`task`]: the task and demonstrator interfaces; [`reaching`] is the 2-D
-//!   reaching task of the paper's Fig. 1.
+//!   reaching task of the paper's Fig. 1; [`excavation`] is the paper's
+//!   soil-stripping experiment, a 2-D excavator on granular soil (rapier2d).
 //! - [`dataset`]: trajectories and their JSON Lines serialisation.
 //! - [`stats`]: means and 95 % intervals over seeds for reproduction reports.
 
 pub mod alg1;
 pub mod dataset;
 pub mod disturbance;
+pub mod excavation;
 pub mod experiment;
 pub mod linalg;
 pub mod math;

@@ -91,14 +91,16 @@ pub struct Scenario {
 #[serde(rename_all = "snake_case")]
 pub enum TaskKind {
     Reaching,
+    Excavation,
 }
 
 impl TaskKind {
-    pub const ALL: &'static [TaskKind] = &[TaskKind::Reaching];
+    pub const ALL: &'static [TaskKind] = &[TaskKind::Reaching, TaskKind::Excavation];
 
     pub fn name(self) -> &'static str {
         match self {
             TaskKind::Reaching => "reaching",
+            TaskKind::Excavation => "excavation",
         }
     }
 
@@ -110,6 +112,7 @@ impl TaskKind {
     pub fn scenario(self) -> Scenario {
         match self {
             TaskKind::Reaching => crate::reaching::scenario(),
+            TaskKind::Excavation => crate::excavation::scenario(),
         }
     }
 }
