@@ -1,0 +1,536 @@
+//! The bridge subcommands of the `tawdi` binary. `main.rs` only dispatches.
+
+use std::io::Write;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use tawdi::alg1::{EpisodeSeeds, Method};
+use tawdi::{Disturbance, Policy};
+
+use crate::config::BridgeConfig;
+use crate::emulator::{self, ClockMode};
+use crate::episode::{Actor, EpisodeOutcome, EpisodeSpec, Progress, run_episode};
+use crate::link::RobotLink;
+use crate::safety::{SafetyConfig, SafetyLayer};
+use crate::teleop::{KeyboardTeleop, ScriptedTeleop, Teleop};
+use crate::train::SigmaFile;
+use crate::transport::UdpTransport;
+
+/// Options shared by the commands that talk to a robot.
+#[derive(Args, Debug, Clone)]
+pub struct RobotArgs {
+    /// TOML configuration file.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The robot's (or emulator's) UDP address; overrides the config.
+    #[arg(long)]
+    pub robot: Option<SocketAddr>,
+    /// Control rate (Hz); default from the config, else 1/dt of the task.
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    /// Task expected on the robot (sets default rate and limits).
+    #[arg(long)]
+    pub task: Option<String>,
+}
+
+impl RobotArgs {
+    pub fn load(&self) -> Result<BridgeConfig> {
+        let mut c = BridgeConfig::load(self.config.as_deref())?;
+        if let Some(r) = self.robot {
+            c.robot = r;
+        }
+        if let Some(r) = self.rate_hz {
+            c.rate_hz = Some(r);
+        }
+        if let Some(t) = &self.task {
+            c.task = t.clone();
+        }
+        Ok(c)
+    }
+}
+
+fn connect(c: &BridgeConfig) -> Result<RobotLink> {
+    let bind = if c.robot.ip().is_loopback() { "127.0.0.1:0".parse()? } else { c.bind };
+    let t = UdpTransport::connect(bind, c.robot).with_context(|| format!("binding {bind}"))?;
+    Ok(RobotLink::new(Box::new(t)))
+}
+
+fn progress_bar(label: String) -> impl FnMut(Progress) {
+    let mut last = usize::MAX;
+    move |p: Progress| {
+        let h = p.horizon.max(1);
+        let pct = (p.t + 1) * 100 / h;
+        if pct / 5 != last {
+            last = pct / 5;
+            let filled = (pct / 5).min(20);
+            eprint!("\r{label} [{}{}] {:>3}% step {}/{}", "#".repeat(filled), ".".repeat(20 - filled), pct.min(100), p.t + 1, h);
+            let _ = std::io::stderr().flush();
+        }
+    }
+}
+
+fn summary(o: &EpisodeOutcome) -> String {
+    let mass = o.moved_mass_kg.map(|m| format!("{m:.3} kg")).unwrap_or_else(|| "n/a".into());
+    format!(
+        "{} steps, achievement {:.4}, moved mass {}, lost {} late {} malformed {}, safety stops {}, overruns {}{}{}",
+        o.trajectory.len(),
+        o.achievement,
+        mass,
+        o.link.states_lost,
+        o.link.states_late,
+        o.link.transport.malformed,
+        o.safety.stopped,
+        o.loop_stats.overruns,
+        o.latched.map(|r| format!(", latched {r:?}")).unwrap_or_default(),
+        o.aborted.as_ref().map(|a| format!(", ABORTED: {a}")).unwrap_or_default(),
+    )
+}
+
+// ---------------------------------------------------------------------------
+// emulate
+// ---------------------------------------------------------------------------
+
+#[derive(Args, Debug)]
+pub struct EmulateArgs {
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Address to serve on (default 127.0.0.1:47800).
+    #[arg(long)]
+    pub bind: Option<SocketAddr>,
+    /// Task to serve (default: excavation when available).
+    #[arg(long)]
+    pub task: Option<String>,
+    #[arg(long, value_enum)]
+    pub clock: Option<ClockMode>,
+    /// Command watchdog (ms): zero velocity when commands stop.
+    #[arg(long)]
+    pub command_timeout_ms: Option<f64>,
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    #[arg(long)]
+    pub drop_rate: Option<f64>,
+    #[arg(long)]
+    pub delay_ms: Option<f64>,
+    #[arg(long)]
+    pub jitter_ms: Option<f64>,
+    #[arg(long)]
+    pub duplicate_rate: Option<f64>,
+    #[arg(long)]
+    pub reorder_rate: Option<f64>,
+    #[arg(long)]
+    pub frozen_sensor: bool,
+    #[arg(long)]
+    pub dead_link: bool,
+    #[arg(long)]
+    pub fault_seed: Option<u64>,
+    /// Stop after this many seconds (default: run until killed).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+}
+
+pub fn emulate(a: EmulateArgs) -> Result<()> {
+    let mut c = BridgeConfig::load(a.config.as_deref())?.emulator;
+    macro_rules! set {
+        ($field:expr, $v:expr) => {
+            if let Some(v) = $v {
+                $field = v;
+            }
+        };
+    }
+    set!(c.bind, a.bind);
+    set!(c.task, a.task);
+    set!(c.clock, a.clock);
+    set!(c.command_timeout_ms, a.command_timeout_ms);
+    set!(c.fault_seed, a.fault_seed);
+    set!(c.faults.drop_rate, a.drop_rate);
+    set!(c.faults.delay_ms, a.delay_ms);
+    set!(c.faults.jitter_ms, a.jitter_ms);
+    set!(c.faults.duplicate_rate, a.duplicate_rate);
+    set!(c.faults.reorder_rate, a.reorder_rate);
+    if a.rate_hz.is_some() {
+        c.rate_hz = a.rate_hz;
+    }
+    c.faults.frozen_sensor |= a.frozen_sensor;
+    c.faults.dead_link |= a.dead_link;
+    let task = c.task.clone();
+    let h = emulator::spawn(c)?;
+    eprintln!("tawdi emulate: serving task {task:?} on {} (ctrl-c to stop)", h.addr);
+    let start = std::time::Instant::now();
+    loop {
+        std::thread::sleep(Duration::from_secs(1));
+        let s = &h.stats;
+        use std::sync::atomic::Ordering::Relaxed;
+        eprintln!(
+            "resets {} commands {} steps {} states {} dropped {} watchdog trips {} malformed {}",
+            s.resets.load(Relaxed),
+            s.commands.load(Relaxed),
+            s.steps.load(Relaxed),
+            s.states_generated.load(Relaxed),
+            s.states_dropped.load(Relaxed),
+            s.watchdog_trips.load(Relaxed),
+            s.malformed.load(Relaxed),
+        );
+        if a.duration_s.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
+            h.shutdown();
+            return Ok(());
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// record / teleop
+// ---------------------------------------------------------------------------
+
+#[derive(Args, Debug)]
+pub struct RecordArgs {
+    #[command(flatten)]
+    pub robot: RobotArgs,
+    /// Episodes to record.
+    #[arg(long, default_value_t = 2)]
+    pub episodes: usize,
+    /// Iteration k of Alg. 1 these demonstrations belong to.
+    #[arg(long, default_value_t = 0)]
+    pub iteration: usize,
+    /// Σ_k to inject (a sigma.json written by `train`); default Σ = 0.
+    #[arg(long)]
+    pub sigma: Option<PathBuf>,
+    /// Output directory of the episode files.
+    #[arg(long, default_value = "episodes")]
+    pub out: PathBuf,
+    /// Only this scripted demonstrator (default: alternate, as Alg. 1 does).
+    #[arg(long)]
+    pub demonstrator: Option<String>,
+    /// First episode index (for resuming).
+    #[arg(long, default_value_t = 0)]
+    pub first_episode: usize,
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+fn load_sigma(path: Option<&Path>, iteration: usize, dim: usize) -> Result<Disturbance> {
+    let Some(p) = path else { return Ok(Disturbance::zero(dim)) };
+    let f: SigmaFile = serde_json::from_slice(&std::fs::read(p).with_context(|| p.display().to_string())?)
+        .with_context(|| format!("{}: not a sigma file", p.display()))?;
+    if f.iteration != iteration {
+        eprintln!("warning: {} is Σ for iteration {}, recording iteration {iteration}", p.display(), f.iteration);
+    }
+    let d = f.disturbance();
+    if d.dim() != dim {
+        bail!("{}: Σ is {}x{}, the task has {dim} actions", p.display(), d.dim(), d.dim());
+    }
+    Ok(d)
+}
+
+pub fn record(a: RecordArgs) -> Result<()> {
+    let c = a.robot.load()?;
+    let kind = c.task_kind()?;
+    let scenario = kind.scenario();
+    let ad = scenario.task.action_dim();
+    let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad)?;
+    let safety_cfg = c.safety()?;
+    let rate = c.rate_hz()?;
+    let seed = a.seed.unwrap_or(c.seed);
+    let mut demos = scenario.demonstrators;
+    if let Some(name) = &a.demonstrator {
+        demos.retain(|d| d.name() == name);
+        if demos.is_empty() {
+            bail!("no demonstrator named {name:?} for task {}", kind.name());
+        }
+    }
+    let mut link = connect(&c)?;
+    let (k, episodes, first, out) = (a.iteration, a.episodes, a.first_episode, a.out.clone());
+    let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
+        let mut safety = SafetyLayer::new(safety_cfg);
+        let mut actors: Vec<Actor> = demos.into_iter().map(Actor::Demonstrator).collect();
+        for e in first..first + episodes {
+            let n = actors.len();
+            let actor = &mut actors[e % n];
+            let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(seed, k, e), rate);
+            spec.iteration = k;
+            spec.episode = e;
+            spec.disturbance = sigma.clone();
+            spec.record = Some((out.clone(), format!("k{k:02}_e{e:03}_{}", actor.name())));
+            let o = run_episode(&mut link, actor, &mut safety, None, &spec, &mut progress_bar(format!("episode {e}")))?;
+            eprintln!();
+            println!("episode {e}: {} → {}", summary(&o), o.path.as_ref().map(|p| p.display().to_string()).unwrap_or_default());
+            if o.latched.is_some() {
+                eprintln!("safety latched; reset for the next episode");
+                safety.reset();
+            }
+        }
+        Ok(())
+    })?;
+    handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TeleopSource {
+    Keyboard,
+    /// Gamepad (needs the `gamepad` feature).
+    Gamepad,
+}
+
+#[derive(Args, Debug)]
+pub struct TeleopArgs {
+    #[command(flatten)]
+    pub robot: RobotArgs,
+    #[arg(long, value_enum, default_value = "keyboard")]
+    pub source: TeleopSource,
+    /// Joint speed at full deflection (rad/s).
+    #[arg(long, default_value_t = 0.3)]
+    pub speed: f32,
+    /// Record the demonstrations into this directory.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    #[arg(long, default_value_t = 1)]
+    pub episodes: usize,
+    #[arg(long, default_value_t = 0)]
+    pub iteration: usize,
+    #[arg(long)]
+    pub sigma: Option<PathBuf>,
+}
+
+fn teleop_source(s: TeleopSource, speed: f32) -> Result<Box<dyn Teleop>> {
+    match s {
+        TeleopSource::Keyboard => Ok(Box::new(KeyboardTeleop::start(speed)?)),
+        #[cfg(feature = "gamepad")]
+        TeleopSource::Gamepad => Ok(Box::new(crate::teleop::GamepadTeleop::start(speed).map_err(anyhow::Error::msg)?)),
+        #[cfg(not(feature = "gamepad"))]
+        TeleopSource::Gamepad => bail!("this build has no gamepad support: rebuild with `--features gamepad` (needs libudev-dev)"),
+    }
+}
+
+pub fn teleop(a: TeleopArgs) -> Result<()> {
+    let c = a.robot.load()?;
+    let ad = c.task_kind()?.scenario().task.action_dim();
+    let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad)?;
+    let mut safety_cfg = c.safety()?;
+    safety_cfg.require_deadman = true;
+    let rate = c.rate_hz()?;
+    let mut link = connect(&c)?;
+    let source = teleop_source(a.source, a.speed)?;
+    eprintln!("teleop: q/a w/s e/d move joints 1-3 (hold = deadman), space e-stop, r reset, x quit");
+    let (k, episodes, out, seed) = (a.iteration, a.episodes, a.record.clone(), c.seed);
+    let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
+        let mut safety = SafetyLayer::new(safety_cfg);
+        let mut actor = Actor::Teleop(source);
+        for e in 0..episodes {
+            let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(seed, k, e), rate);
+            spec.iteration = k;
+            spec.episode = e;
+            spec.disturbance = sigma.clone();
+            spec.abort_after_silent_ticks = u32::MAX;
+            spec.record = out.as_ref().map(|d| (d.clone(), format!("k{k:02}_e{e:03}_teleop")));
+            let o = run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut progress_bar(format!("teleop {e}")))?;
+            eprintln!();
+            println!("episode {e}: {}", summary(&o));
+            if o.aborted.is_some() {
+                break;
+            }
+        }
+        Ok(())
+    })?;
+    handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
+}
+
+// ---------------------------------------------------------------------------
+// train
+// ---------------------------------------------------------------------------
+
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    /// Directory of recorded episodes (all iterations so far).
+    #[arg(long, default_value = "episodes")]
+    pub episodes: PathBuf,
+    /// Output directory: policy.safetensors, sigma.json, train.json.
+    #[arg(long, default_value = "model")]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Method (TAW-DI, DART°, BC°, …); default from the config.
+    #[arg(long)]
+    pub method: Option<String>,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Override the training epochs.
+    #[arg(long)]
+    pub epochs: Option<usize>,
+}
+
+pub fn train(a: TrainArgs) -> Result<()> {
+    let mut c = BridgeConfig::load(a.config.as_deref())?;
+    if let Some(m) = a.method {
+        c.method = m;
+    }
+    let method = Method::from_name(&c.method).with_context(|| format!("unknown method {:?}", c.method))?;
+    let dir = crate::recorder::read_dir(&a.episodes)?;
+    for (p, e) in &dir.errors {
+        eprintln!("skipping {}: {e}", p.display());
+    }
+    for (p, r) in &dir.partial {
+        eprintln!("skipping incomplete {} ({} steps recoverable)", p.display(), r.partial.as_ref().map(|t| t.len()).unwrap_or(0));
+    }
+    let ds = dir.dataset();
+    let Some(first) = ds.trajectories.first() else { bail!("no complete episodes in {}", a.episodes.display()) };
+    if let Some(kind) = tawdi::TaskKind::from_name(&first.header.task) {
+        c.task = kind.name().into();
+    }
+    let mut cfg = c.training()?;
+    if let Some(e) = a.epochs {
+        cfg.policy.epochs = e;
+    }
+    let safety = c.safety()?;
+    eprintln!("training {} on {} episodes …", method.name(), ds.len());
+    let o = crate::train::train_iteration(&ds, method, &cfg, a.seed.unwrap_or(c.seed), safety.max_sigma_trace)?;
+    crate::train::write_outputs(&a.out, &o)?;
+    println!(
+        "iteration {}: {} trajectories, weights {:?}, final loss {:.5}, tr Σ_{} = {:.5} → {}",
+        o.iteration,
+        o.num_trajectories,
+        o.record.policy_weights.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>(),
+        o.record.train_losses.last().copied().unwrap_or(f64::NAN),
+        o.iteration + 1,
+        o.next_sigma.trace(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// deploy
+// ---------------------------------------------------------------------------
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DeadmanSource {
+    /// Hold any key on the terminal.
+    Keyboard,
+    /// Always held — refused unless the robot is on a loopback address
+    /// (i.e. the emulator).
+    HeldOnLoopback,
+}
+
+#[derive(Args, Debug)]
+pub struct DeployArgs {
+    #[command(flatten)]
+    pub robot: RobotArgs,
+    /// The policy (policy.safetensors from `train`).
+    #[arg(long)]
+    pub policy: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    pub episodes: usize,
+    #[arg(long, value_enum, default_value = "keyboard")]
+    pub deadman: DeadmanSource,
+    /// Record the deployed episodes into this directory.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+pub fn deploy(a: DeployArgs) -> Result<()> {
+    let c = a.robot.load()?;
+    let bytes = std::fs::read(&a.policy).with_context(|| a.policy.display().to_string())?;
+    let policy = Policy::from_safetensors(&bytes).with_context(|| format!("{}: not a policy", a.policy.display()))?;
+    let mut safety_cfg = c.safety()?;
+    safety_cfg.require_deadman = true;
+    let rate = c.rate_hz()?;
+    let operator: Box<dyn Teleop> = match a.deadman {
+        DeadmanSource::Keyboard => Box::new(KeyboardTeleop::start(0.0)?),
+        DeadmanSource::HeldOnLoopback => {
+            if !c.robot.ip().is_loopback() {
+                bail!("--deadman held-on-loopback is only allowed with a robot on 127.0.0.1 (the emulator)");
+            }
+            Box::new(ScriptedTeleop::deadman_held())
+        }
+    };
+    let mut link = connect(&c)?;
+    let (episodes, out, seed) = (a.episodes, a.record.clone(), a.seed.unwrap_or(c.seed));
+    let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
+        let mut operator = operator;
+        let mut safety = SafetyLayer::new(safety_cfg);
+        let mut actor = Actor::Policy(policy);
+        for j in 0..episodes {
+            let mut spec = EpisodeSpec::new(EpisodeSeeds::test(seed, 0, j), rate);
+            spec.episode = j;
+            spec.record = out.as_ref().map(|d| (d.clone(), format!("deploy_e{j:03}")));
+            let o = run_episode(&mut link, &mut actor, &mut safety, Some(operator.as_mut()), &spec, &mut progress_bar(format!("deploy {j}")))?;
+            eprintln!();
+            println!("deploy {j}: {}", summary(&o));
+        }
+        Ok(())
+    })?;
+    handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
+}
+
+// ---------------------------------------------------------------------------
+// replay / export
+// ---------------------------------------------------------------------------
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    #[command(flatten)]
+    pub robot: RobotArgs,
+    /// The episode file (.jsonl, or a .jsonl.partial left by a crash).
+    pub episode: PathBuf,
+    /// Do not talk to the robot: replay on the core simulator in-process.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+pub fn replay(a: ReplayArgs) -> Result<()> {
+    let mut c = a.robot.load()?;
+    let tau = crate::recorder::read_episode(&a.episode).map_err(anyhow::Error::msg)?;
+    if tawdi::TaskKind::from_name(&tau.header.task).is_some() && a.robot.task.is_none() {
+        c.task = tau.header.task.clone();
+    }
+    let safety: SafetyConfig = c.safety()?;
+    let report = if a.dry_run {
+        crate::replay::dry_run(&tau, safety)?
+    } else {
+        let mut link = connect(&c)?;
+        let rate = c.rate_hz()?;
+        crate::replay::replay_on_robot(&mut link, &tau, safety, rate)?
+    };
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+pub struct ExportArgs {
+    /// Episode files or directories.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Output MCAP file.
+    #[arg(long, short, default_value = "episodes.mcap")]
+    pub out: PathBuf,
+    /// Control period for the time stamps (s); default from the task.
+    #[arg(long)]
+    pub dt: Option<f64>,
+}
+
+pub fn export(a: ExportArgs) -> Result<()> {
+    let mut trajectories = Vec::new();
+    for p in &a.inputs {
+        if p.is_dir() {
+            let d = crate::recorder::read_dir(p)?;
+            trajectories.extend(d.complete.into_iter().map(|(_, t)| t));
+            trajectories.extend(d.partial.into_iter().filter_map(|(_, r)| r.partial));
+        } else {
+            trajectories.push(crate::recorder::read_episode(p).map_err(anyhow::Error::msg)?);
+        }
+    }
+    let dt = a.dt.unwrap_or_else(|| {
+        trajectories
+            .first()
+            .and_then(|t| t.header.extra.get("rate_hz").and_then(|r| r.as_f64()))
+            .map(|r| 1.0 / r)
+            .unwrap_or(0.1)
+    });
+    let bytes = crate::mcap::export(&trajectories, dt);
+    std::fs::write(&a.out, &bytes).with_context(|| a.out.display().to_string())?;
+    println!("wrote {} episodes ({} bytes) to {}", trajectories.len(), bytes.len(), a.out.display());
+    Ok(())
+}

@@ -1,0 +1,489 @@
+//! The emulated robot: the core's simulator served over the wire protocol.
+//!
+//! `tawdi emulate` binds a UDP socket (127.0.0.1 in tests) and behaves like
+//! the excavator: it answers [`Reset`] by resetting the simulator with the
+//! given seed, applies joint velocity [`Command`]s and streams [`State`]s
+//! (and [`Mass`] readings when the task has a moved mass).
+//!
+//! Two clocks:
+//! - [`ClockMode::Lockstep`] (default): one simulator step per new command,
+//!   answered at once with the state. Deterministic given the seed and the
+//!   commands, so `replay` reproduces a recorded trajectory exactly.
+//! - [`ClockMode::Realtime`]: the simulator steps at its own rate with the
+//!   latest command, like hardware.
+//!
+//! In both, a command watchdog: no command for `command_timeout` → the robot
+//! applies zero velocity (and reports `timed_out`) until commands resume.
+//!
+//! Fault knobs ([`Faults`], changeable while running): drop rate, delay and
+//! jitter, duplicates, reordering of state packets, a frozen sensor (state
+//! packets keep coming with the same frame and observation) and a dead link
+//! (nothing in, nothing out).
+
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use tawdi::rng::{TawdiRng, rng_from_seed};
+use tawdi::task::{Task, TaskKind};
+
+use crate::protocol::{self, Command, Kind, MAX_DATAGRAM, Mass, Message, ResetAck, State};
+use crate::transport::monotonic_us;
+
+/// How the emulator advances its simulator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum ClockMode {
+    Lockstep,
+    Realtime,
+}
+
+/// Fault injection on the emulator's link.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Faults {
+    /// Probability of dropping a state packet.
+    pub drop_rate: f64,
+    /// Fixed delay of outgoing packets (ms).
+    pub delay_ms: f64,
+    /// Extra uniform delay `U(0, jitter)` (ms).
+    pub jitter_ms: f64,
+    /// Probability of sending a state packet twice.
+    pub duplicate_rate: f64,
+    /// Probability of holding a state packet back so the next overtakes it.
+    pub reorder_rate: f64,
+    /// The sensor freezes: frame and observation stop changing.
+    pub frozen_sensor: bool,
+    /// Nothing is received or sent.
+    pub dead_link: bool,
+}
+
+/// Emulator configuration (the `[emulator]` table of the TOML config).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct EmulatorConfig {
+    pub bind: SocketAddr,
+    /// Task name (`excavation`, `reaching`).
+    pub task: String,
+    pub clock: ClockMode,
+    /// Command watchdog (ms).
+    pub command_timeout_ms: f64,
+    /// Realtime step rate; default 1/dt of the task.
+    pub rate_hz: Option<f64>,
+    /// Seed of the fault injector.
+    pub fault_seed: u64,
+    pub faults: Faults,
+}
+
+impl Default for EmulatorConfig {
+    fn default() -> Self {
+        Self {
+            bind: "127.0.0.1:47800".parse().expect("valid address"),
+            task: default_task_name().into(),
+            clock: ClockMode::Lockstep,
+            command_timeout_ms: 200.0,
+            rate_hz: None,
+            fault_seed: 0,
+            faults: Faults::default(),
+        }
+    }
+}
+
+/// The task the emulator serves by default.
+pub fn default_task_name() -> &'static str {
+    if TaskKind::from_name("excavation").is_some() { "excavation" } else { "reaching" }
+}
+
+/// Moved soil mass (kg) if the task has one.
+pub fn moved_mass(task: &dyn Task) -> Option<f64> {
+    crate::tasks::moved_mass(task)
+}
+
+/// Counters of a running emulator.
+#[derive(Debug, Default)]
+pub struct EmulatorStats {
+    pub commands: AtomicU64,
+    /// Commands with a sequence number not newer than the last applied.
+    pub stale_commands: AtomicU64,
+    pub malformed: AtomicU64,
+    pub resets: AtomicU64,
+    pub steps: AtomicU64,
+    pub states_generated: AtomicU64,
+    pub states_dropped: AtomicU64,
+    pub states_duplicated: AtomicU64,
+    pub states_reordered: AtomicU64,
+    pub dead_link_drops: AtomicU64,
+    pub watchdog_trips: AtomicU64,
+    /// Time from the last command to the watchdog's zero velocity (µs).
+    pub last_stop_delay_us: AtomicU64,
+    /// Sequence numbers of the dropped state packets.
+    pub dropped_seqs: Mutex<Vec<u32>>,
+    /// The velocity currently applied.
+    pub applied: Mutex<Vec<f32>>,
+}
+
+/// A running emulator.
+pub struct EmulatorHandle {
+    pub addr: SocketAddr,
+    pub faults: Arc<Mutex<Faults>>,
+    pub stats: Arc<EmulatorStats>,
+    stop: Arc<AtomicBool>,
+    join: Option<std::thread::JoinHandle<()>>,
+}
+
+impl EmulatorHandle {
+    pub fn set_faults(&self, f: Faults) {
+        *self.faults.lock().expect("faults lock") = f;
+    }
+
+    pub fn update_faults(&self, f: impl FnOnce(&mut Faults)) {
+        f(&mut self.faults.lock().expect("faults lock"));
+    }
+
+    pub fn applied(&self) -> Vec<f32> {
+        self.stats.applied.lock().expect("applied lock").clone()
+    }
+
+    /// Stop the emulator thread and wait for it.
+    pub fn shutdown(mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(j) = self.join.take() {
+            let _ = j.join();
+        }
+    }
+
+    /// Block until the thread ends (the CLI).
+    pub fn wait(mut self) {
+        if let Some(j) = self.join.take() {
+            let _ = j.join();
+        }
+    }
+}
+
+impl Drop for EmulatorHandle {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(j) = self.join.take() {
+            let _ = j.join();
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EmulatorError {
+    #[error("unknown task {0:?}")]
+    UnknownTask(String),
+    #[error("i/o: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// Start an emulator on its own thread.
+pub fn spawn(config: EmulatorConfig) -> Result<EmulatorHandle, EmulatorError> {
+    let kind = TaskKind::from_name(&config.task).ok_or_else(|| EmulatorError::UnknownTask(config.task.clone()))?;
+    let socket = UdpSocket::bind(config.bind)?;
+    let addr = socket.local_addr()?;
+    let faults = Arc::new(Mutex::new(config.faults.clone()));
+    let stats = Arc::new(EmulatorStats::default());
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut emu = Emulator::new(kind, config, socket, faults.clone(), stats.clone());
+    let stop2 = stop.clone();
+    let join = std::thread::Builder::new().name("tawdi-emulator".into()).spawn(move || emu.run(&stop2))?;
+    Ok(EmulatorHandle { addr, faults, stats, stop, join: Some(join) })
+}
+
+struct Outgoing {
+    due: Instant,
+    bytes: Vec<u8>,
+}
+
+struct Emulator {
+    task: Box<dyn Task>,
+    config: EmulatorConfig,
+    socket: UdpSocket,
+    faults: Arc<Mutex<Faults>>,
+    stats: Arc<EmulatorStats>,
+    rng: TawdiRng,
+    peer: Option<SocketAddr>,
+    last_command_seq: Option<u32>,
+    last_command_at: Option<Instant>,
+    command: Vec<f32>,
+    applied: Vec<f32>,
+    timed_out: bool,
+    frame: u64,
+    frozen: Option<(u64, Vec<f32>)>,
+    state_seq: u32,
+    other_seq: u32,
+    queue: Vec<Outgoing>,
+    started: bool,
+}
+
+impl Emulator {
+    fn new(
+        kind: TaskKind,
+        config: EmulatorConfig,
+        socket: UdpSocket,
+        faults: Arc<Mutex<Faults>>,
+        stats: Arc<EmulatorStats>,
+    ) -> Self {
+        let task = kind.scenario().task;
+        let ad = task.action_dim();
+        let rng = rng_from_seed(config.fault_seed);
+        *stats.applied.lock().expect("applied lock") = vec![0.0; ad];
+        Self {
+            task,
+            config,
+            socket,
+            faults,
+            stats,
+            rng,
+            peer: None,
+            last_command_seq: None,
+            last_command_at: None,
+            command: vec![0.0; ad],
+            applied: vec![0.0; ad],
+            timed_out: false,
+            frame: 0,
+            frozen: None,
+            state_seq: 0,
+            other_seq: 0,
+            queue: Vec::new(),
+            started: false,
+        }
+    }
+
+    fn faults(&self) -> Faults {
+        self.faults.lock().expect("faults lock").clone()
+    }
+
+    fn run(&mut self, stop: &AtomicBool) {
+        let period = Duration::from_secs_f64(1.0 / self.config.rate_hz.unwrap_or(1.0 / self.task.dt()).max(1e-3));
+        let mut next_tick = Instant::now() + period;
+        let mut buf = [0u8; MAX_DATAGRAM + 64];
+        while !stop.load(Ordering::Relaxed) {
+            let now = Instant::now();
+            let mut wait = Duration::from_millis(1);
+            if self.config.clock == ClockMode::Realtime {
+                wait = wait.min(next_tick.saturating_duration_since(now));
+            }
+            if let Some(due) = self.queue.iter().map(|o| o.due).min() {
+                wait = wait.min(due.saturating_duration_since(now));
+            }
+            let _ = self.socket.set_read_timeout(Some(wait.max(Duration::from_micros(50))));
+            match self.socket.recv_from(&mut buf) {
+                Ok((n, from)) => {
+                    let bytes = buf[..n].to_vec();
+                    self.on_datagram(&bytes, from);
+                }
+                Err(_) => {}
+            }
+            self.watchdog();
+            if self.config.clock == ClockMode::Realtime && Instant::now() >= next_tick {
+                next_tick += period;
+                if Instant::now() > next_tick {
+                    next_tick = Instant::now() + period;
+                }
+                if self.started {
+                    self.step_and_publish();
+                }
+            }
+            self.flush();
+        }
+    }
+
+    fn on_datagram(&mut self, bytes: &[u8], from: SocketAddr) {
+        if self.faults().dead_link {
+            self.stats.dead_link_drops.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        let Ok((header, msg)) = protocol::decode(bytes) else {
+            self.stats.malformed.fetch_add(1, Ordering::Relaxed);
+            return;
+        };
+        match msg {
+            Message::Reset(r) => {
+                self.peer = Some(from);
+                self.stats.resets.fetch_add(1, Ordering::Relaxed);
+                self.task.reset(r.seed);
+                self.last_command_seq = None;
+                self.last_command_at = None;
+                self.command.iter_mut().for_each(|c| *c = 0.0);
+                self.applied.iter_mut().for_each(|c| *c = 0.0);
+                self.timed_out = false;
+                self.started = true;
+                self.frame += 1;
+                let obs = self.observe();
+                let ack = ResetAck {
+                    seed: r.seed,
+                    task: self.task.name().into(),
+                    obs_dim: self.task.obs_dim() as u32,
+                    action_dim: self.task.action_dim() as u32,
+                    horizon: self.task.horizon() as u32,
+                    dt: self.task.dt(),
+                    obs,
+                    frame: self.frame,
+                };
+                self.send_now(Message::ResetAck(ack));
+            }
+            Message::Command(c) => {
+                if Some(from) != self.peer {
+                    self.stats.stale_commands.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
+                self.stats.commands.fetch_add(1, Ordering::Relaxed);
+                if self.last_command_seq.is_some_and(|s| header.seq <= s) {
+                    self.stats.stale_commands.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
+                self.last_command_seq = Some(header.seq);
+                self.last_command_at = Some(Instant::now());
+                self.timed_out = false;
+                self.set_command(&c);
+                if self.config.clock == ClockMode::Lockstep {
+                    self.step_and_publish();
+                }
+            }
+            // A robot ignores what robots send.
+            Message::State(_) | Message::ResetAck(_) | Message::Mass(_) => {}
+        }
+    }
+
+    fn set_command(&mut self, c: &Command) {
+        let ad = self.task.action_dim();
+        for i in 0..ad {
+            let v = c.velocity.get(i).copied().unwrap_or(0.0);
+            self.command[i] = if c.stop || !v.is_finite() { 0.0 } else { v };
+        }
+    }
+
+    fn watchdog(&mut self) {
+        let timeout = Duration::from_secs_f64(self.config.command_timeout_ms.max(0.0) / 1e3);
+        if let Some(at) = self.last_command_at {
+            let since = at.elapsed();
+            if !self.timed_out && since > timeout {
+                self.timed_out = true;
+                self.command.iter_mut().for_each(|c| *c = 0.0);
+                self.applied.iter_mut().for_each(|c| *c = 0.0);
+                *self.stats.applied.lock().expect("applied lock") = self.applied.clone();
+                self.stats.watchdog_trips.fetch_add(1, Ordering::Relaxed);
+                self.stats.last_stop_delay_us.store(since.as_micros() as u64, Ordering::Relaxed);
+            }
+        }
+    }
+
+    fn observe(&mut self) -> Vec<f32> {
+        let mut obs = vec![0.0; self.task.obs_dim()];
+        self.task.observe(&mut obs);
+        obs
+    }
+
+    fn step_and_publish(&mut self) {
+        if !self.task.done() {
+            self.applied.copy_from_slice(&self.command);
+            if self.timed_out {
+                self.applied.iter_mut().for_each(|c| *c = 0.0);
+            }
+            let a = self.applied.clone();
+            self.task.step(&a);
+            self.stats.steps.fetch_add(1, Ordering::Relaxed);
+            *self.stats.applied.lock().expect("applied lock") = self.applied.clone();
+        }
+        let faults = self.faults();
+        let mut obs = self.observe();
+        let mut frame = self.frame + 1;
+        if faults.frozen_sensor {
+            let (f, o) = self.frozen.get_or_insert_with(|| (frame - 1, obs.clone())).clone();
+            frame = f;
+            obs = o;
+        } else {
+            self.frozen = None;
+            self.frame = frame;
+        }
+        let done = self.task.done();
+        let state = State {
+            step: self.task.t() as u32,
+            frame,
+            obs,
+            applied: self.applied.clone(),
+            command_seq: self.last_command_seq.unwrap_or(0),
+            done,
+            achievement: if done { Some(self.task.achievement()) } else { None },
+            timed_out: self.timed_out,
+        };
+        self.publish_state(state, &faults);
+        if let Some(kg) = moved_mass(self.task.as_ref()) {
+            self.send_now(Message::Mass(Mass { kg, step: self.task.t() as u32 }));
+        }
+    }
+
+    fn publish_state(&mut self, state: State, faults: &Faults) {
+        self.stats.states_generated.fetch_add(1, Ordering::Relaxed);
+        let seq = self.state_seq;
+        self.state_seq = self.state_seq.wrapping_add(1);
+        if faults.drop_rate > 0.0 && self.rng.random::<f64>() < faults.drop_rate {
+            self.stats.states_dropped.fetch_add(1, Ordering::Relaxed);
+            self.stats.dropped_seqs.lock().expect("dropped lock").push(seq);
+            return;
+        }
+        let Ok(bytes) = protocol::encode(seq, monotonic_us(), &Message::State(state)) else {
+            return;
+        };
+        let mut delay = faults.delay_ms.max(0.0);
+        if faults.jitter_ms > 0.0 {
+            delay += faults.jitter_ms * self.rng.random::<f64>();
+        }
+        if faults.reorder_rate > 0.0 && self.rng.random::<f64>() < faults.reorder_rate {
+            // Held back by more than a control period: the next one overtakes.
+            delay += 2.0 * self.task.dt() * 1e3;
+            self.stats.states_reordered.fetch_add(1, Ordering::Relaxed);
+        }
+        let due = Instant::now() + Duration::from_secs_f64(delay / 1e3);
+        let dup = faults.duplicate_rate > 0.0 && self.rng.random::<f64>() < faults.duplicate_rate;
+        if dup {
+            self.stats.states_duplicated.fetch_add(1, Ordering::Relaxed);
+            self.queue.push(Outgoing { due, bytes: bytes.clone() });
+        }
+        self.queue.push(Outgoing { due, bytes });
+        self.flush();
+    }
+
+    fn send_now(&mut self, msg: Message) {
+        let seq = self.other_seq;
+        self.other_seq = self.other_seq.wrapping_add(1);
+        if let Ok(bytes) = protocol::encode(seq, monotonic_us(), &msg) {
+            self.queue.push(Outgoing { due: Instant::now(), bytes });
+            self.flush();
+        }
+    }
+
+    fn flush(&mut self) {
+        let Some(peer) = self.peer else {
+            self.queue.clear();
+            return;
+        };
+        let dead = self.faults().dead_link;
+        let now = Instant::now();
+        // Stable order by due time.
+        self.queue.sort_by_key(|o| o.due);
+        let mut i = 0;
+        while i < self.queue.len() {
+            if self.queue[i].due <= now {
+                let o = self.queue.remove(i);
+                if dead {
+                    self.stats.dead_link_drops.fetch_add(1, Ordering::Relaxed);
+                } else {
+                    let _ = self.socket.send_to(&o.bytes, peer);
+                }
+            } else {
+                i += 1;
+            }
+        }
+    }
+}
+
+/// The kind byte of a datagram, for tools that only route.
+pub fn peek_kind(bytes: &[u8]) -> Option<Kind> {
+    bytes.get(5).and_then(|b| Kind::from_u8(*b))
+}

@@ -1,0 +1,334 @@
+//! One episode on the robot: the control loop of the bridge.
+//!
+//! Each tick, on the control thread, at an absolute deadline
+//! ([`crate::clock::Ticker`]):
+//!
+//! 1. take the state answering the previous command (waiting at most half a
+//!    period), counting sequence gaps and sensor freshness;
+//! 2. the actor labels the observation: `a_t^D` from the scripted
+//!    demonstrator or the teleoperator, `π(s_t)` from a policy, or the
+//!    recorded command for a replay;
+//! 3. the disturbance is added *before* the safety layer — the executed
+//!    command is `a_t^D + ε_t`, `ε_t ~ N(0, Σ_k)` (Eq. (prob_traj_noise)) —
+//!    and the clean `a_t^D` stays the label;
+//! 4. the safety layer turns it into a safe velocity, which is sent;
+//! 5. the step (observation, label, executed, flags) is written and flushed.
+//!
+//! The recorded `executed` is the command *before* the safety layer (the
+//! core's convention: before actuator clamping); what the limiter did is in
+//! the flags ([`crate::safety::flags`]), and the replay reproduces it by
+//! running the same layer again.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use tawdi::alg1::EpisodeSeeds;
+use tawdi::dataset::{EpisodeFooter, EpisodeHeader, Rollout, StepRecord, Trajectory};
+use tawdi::rng::rng_from_seed;
+use tawdi::task::Demonstrator;
+use tawdi::{Disturbance, Policy};
+
+use crate::clock::{LoopStats, Ticker};
+use crate::link::{LinkError, LinkStats, RobotLink};
+use crate::recorder::{EpisodeRecorder, RecordError};
+use crate::safety::{SafetyCounters, SafetyLayer, StopReason, TickInputs, flags};
+use crate::teleop::{Teleop, TeleopInput};
+
+/// Who chooses the commands.
+pub enum Actor {
+    /// A scripted demonstrator `π_{θ^D}` (labels any observation).
+    Demonstrator(Box<dyn Demonstrator>),
+    /// A human operator.
+    Teleop(Box<dyn Teleop>),
+    /// A learned policy `π_θ`.
+    Policy(Policy),
+    /// Recorded commands, replayed one per step.
+    Replay(Vec<Vec<f32>>),
+}
+
+impl Actor {
+    pub fn name(&self) -> String {
+        match self {
+            Actor::Demonstrator(d) => d.name().to_string(),
+            Actor::Teleop(t) => format!("teleop:{}", t.name()),
+            Actor::Policy(_) => "policy".into(),
+            Actor::Replay(_) => "replay".into(),
+        }
+    }
+
+    fn rollout(&self) -> Rollout {
+        match self {
+            Actor::Policy(_) => Rollout::Learner,
+            _ => Rollout::Demonstrator,
+        }
+    }
+}
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct EpisodeSpec {
+    pub iteration: usize,
+    pub episode: usize,
+    pub seeds: EpisodeSeeds,
+    /// Σ_k injected on demonstrations (ignored for policies and replays).
+    pub disturbance: Disturbance,
+    pub rate_hz: f64,
+    /// Record to `<dir>/<name>.jsonl`.
+    pub record: Option<(PathBuf, String)>,
+    /// Stop after this many steps even if the robot does not say done.
+    pub max_steps: Option<usize>,
+    /// End the episode (aborted) after this many ticks without any state.
+    pub abort_after_silent_ticks: u32,
+}
+
+impl EpisodeSpec {
+    pub fn new(seeds: EpisodeSeeds, rate_hz: f64) -> Self {
+        Self {
+            iteration: 0,
+            episode: 0,
+            seeds,
+            disturbance: Disturbance::zero(0),
+            rate_hz,
+            record: None,
+            max_steps: None,
+            abort_after_silent_ticks: 50,
+        }
+    }
+}
+
+/// Progress of an episode, for the CLI.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    pub t: usize,
+    pub horizon: usize,
+    pub flags: u32,
+}
+
+/// What an episode produced.
+#[derive(Debug)]
+pub struct EpisodeOutcome {
+    pub trajectory: Trajectory,
+    pub path: Option<PathBuf>,
+    /// The observation after the last step.
+    pub final_obs: Vec<f32>,
+    /// The safe commands sent, one per step.
+    pub sent: Vec<Vec<f32>>,
+    pub achievement: f64,
+    pub moved_mass_kg: Option<f64>,
+    pub link: LinkStats,
+    pub safety: SafetyCounters,
+    pub latched: Option<StopReason>,
+    pub loop_stats: LoopStats,
+    pub aborted: Option<String>,
+    pub duration_s: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EpisodeError {
+    #[error("link: {0}")]
+    Link(#[from] LinkError),
+    #[error("record: {0}")]
+    Record(#[from] RecordError),
+    #[error("the robot's task has obs_dim {obs_dim}, action_dim {action_dim}; the actor needs {expected_obs}/{expected_action}")]
+    Dimension { obs_dim: usize, action_dim: usize, expected_obs: usize, expected_action: usize },
+}
+
+/// Run one episode on the robot behind `link`.
+///
+/// `operator` supplies the deadman, e-stop and reset buttons when the actor is
+/// not itself a teleoperator (deploy); `None` means no buttons (a deadman
+/// then reads as released, so a layer that requires it stays stopped).
+pub fn run_episode(
+    link: &mut RobotLink,
+    actor: &mut Actor,
+    safety: &mut SafetyLayer,
+    mut operator: Option<&mut dyn Teleop>,
+    spec: &EpisodeSpec,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<EpisodeOutcome, EpisodeError> {
+    let started = Instant::now();
+    let ack = link.reset(spec.seeds.task, 20, Duration::from_millis(250))?;
+    let (od, ad, horizon) = (ack.obs_dim as usize, ack.action_dim as usize, ack.horizon as usize);
+    if let Actor::Policy(p) = actor
+        && (p.obs_dim() != od || p.action_dim() != ad)
+    {
+        return Err(EpisodeError::Dimension {
+            obs_dim: od,
+            action_dim: ad,
+            expected_obs: p.obs_dim(),
+            expected_action: p.action_dim(),
+        });
+    }
+    if safety.num_joints() != ad {
+        return Err(EpisodeError::Dimension { obs_dim: od, action_dim: ad, expected_obs: od, expected_action: safety.num_joints() });
+    }
+    let mut obs = ack.obs.clone();
+    let name = actor.name();
+    if let Actor::Demonstrator(d) = actor {
+        d.reset(spec.seeds.demonstrator, &obs);
+    }
+    // Σ applies to demonstrations only, capped by the safety layer.
+    let injects = matches!(actor, Actor::Demonstrator(_) | Actor::Teleop(_));
+    let disturbance = if injects && spec.disturbance.dim() == ad {
+        safety.config.cap_disturbance(spec.disturbance.clone())
+    } else {
+        Disturbance::zero(ad)
+    };
+    let mut header = EpisodeHeader::new(&ack.task, &name, actor.rollout(), od, ad);
+    header.iteration = spec.iteration;
+    header.episode = spec.episode;
+    header.seed = spec.seeds.task;
+    header.sigma = disturbance.sigma.rows();
+    header.extra.insert("source".into(), "tawdi-bridge".into());
+    header.extra.insert("rate_hz".into(), spec.rate_hz.into());
+    header.extra.insert("demonstrator_seed".into(), spec.seeds.demonstrator.into());
+    header.extra.insert("noise_seed".into(), spec.seeds.noise.into());
+    let mut recorder = match &spec.record {
+        Some((dir, name)) => Some(EpisodeRecorder::create(dir, name, &header)?),
+        None => None,
+    };
+    let mut trajectory = Trajectory::new(header);
+    let mut noise_rng = rng_from_seed(spec.seeds.noise);
+    let mut eps = vec![0.0f64; ad];
+    let mut label = vec![0.0f32; ad];
+    let mut executed = vec![0.0f32; ad];
+    let mut sent = Vec::new();
+    let mut ticker = Ticker::from_rate_hz(spec.rate_hz);
+    let half = ticker.period() / 2;
+    let mut awaited: Option<u32> = None;
+    let mut silent = 0u32;
+    let mut aborted = None;
+    let mut fresh = true;
+    let max_steps = spec.max_steps.unwrap_or(horizon).min(horizon.max(1) * 4);
+    let mut t = 0usize;
+    loop {
+        let (_, _next) = ticker.wait();
+        let mut lost_in_gap = 0;
+        if awaited.is_some() {
+            let p = link.poll(awaited, Instant::now() + half)?;
+            lost_in_gap = p.lost_in_gap;
+            fresh = p.fresh_sensor;
+            if p.answered {
+                silent = 0;
+            } else {
+                silent += 1;
+            }
+            if let Some(s) = link.latest() {
+                if s.obs.len() == od {
+                    obs.clone_from(&s.obs);
+                }
+                if s.done {
+                    break;
+                }
+            }
+        }
+        if t >= max_steps {
+            break;
+        }
+        if silent > spec.abort_after_silent_ticks {
+            aborted = Some(format!("no state from the robot for {silent} ticks"));
+            break;
+        }
+        // 2. The actor's label.
+        let mut buttons = TeleopInput::default();
+        let mut replay_done = false;
+        match actor {
+            Actor::Demonstrator(d) => d.act(&obs, &mut label),
+            Actor::Teleop(op) => {
+                buttons = op.poll(ad);
+                label.copy_from_slice(&buttons.velocity[..ad]);
+            }
+            Actor::Policy(p) => p.act(&obs, &mut label),
+            Actor::Replay(cmds) => match cmds.get(t) {
+                Some(c) if c.len() == ad => label.copy_from_slice(c),
+                _ => replay_done = true,
+            },
+        }
+        if replay_done {
+            break;
+        }
+        if let Some(op) = operator.as_deref_mut() {
+            let b = op.poll(ad);
+            buttons.deadman = b.deadman;
+            buttons.estop |= b.estop;
+            buttons.reset |= b.reset;
+            buttons.quit |= b.quit;
+        }
+        if buttons.quit {
+            aborted = Some("operator quit".into());
+            break;
+        }
+        if buttons.reset {
+            safety.reset();
+        }
+        if buttons.estop {
+            safety.estop();
+        }
+        // 3. Disturbance before the limiter: executed = a^D + ε.
+        disturbance.sample(&mut noise_rng, &mut eps);
+        for i in 0..ad {
+            executed[i] = label[i] + eps[i] as f32;
+        }
+        // 4. Safety, then send.
+        let inputs = TickInputs { obs: Some(&obs), deadman: buttons.deadman, fresh_sensor: fresh, lost_in_gap };
+        let safe = safety.filter(&executed, inputs);
+        let seq = link.send_command(&safe.velocity, safe.is_stopped())?;
+        awaited = Some(seq);
+        let mut step_flags = safe.flags;
+        if !fresh {
+            step_flags |= flags::STALE_OBSERVATION;
+        }
+        // 5. Record (JSON has no NaN: a non-finite label or command is logged as 0
+        //    with the NON_FINITE flag, the robot got zero anyway).
+        let finite = |v: &[f32]| v.iter().map(|x| if x.is_finite() { *x } else { 0.0 }).collect::<Vec<f32>>();
+        let (l, e) = (finite(&label), finite(&executed));
+        trajectory.push(&obs, &l, &e, step_flags);
+        if let Some(r) = recorder.as_mut() {
+            r.step(&StepRecord { t, obs: obs.clone(), label: l, executed: e, flags: step_flags })?;
+        }
+        sent.push(safe.velocity);
+        progress(Progress { t, horizon, flags: step_flags });
+        t += 1;
+    }
+    let final_obs = link.latest().map(|s| s.obs.clone()).unwrap_or(obs);
+    let moved_mass_kg = link.mass().map(|m| m.kg);
+    let achievement = link.latest().and_then(|s| s.achievement).or(moved_mass_kg).unwrap_or(f64::NAN);
+    let link_stats = link.stats();
+    let duration_s = started.elapsed().as_secs_f64();
+    let mut footer = EpisodeFooter { steps: trajectory.len(), achievement, extra: Default::default() };
+    if let Some(m) = moved_mass_kg {
+        footer.extra.insert("moved_mass_kg".into(), m.into());
+    }
+    footer.extra.insert("duration_s".into(), duration_s.into());
+    footer.extra.insert("states_lost".into(), link_stats.states_lost.into());
+    footer.extra.insert("states_late".into(), link_stats.states_late.into());
+    footer.extra.insert("malformed".into(), link_stats.transport.malformed.into());
+    footer.extra.insert("overruns".into(), ticker.stats.overruns.into());
+    footer.extra.insert("safety_stops".into(), safety.counters.stopped.into());
+    if let Some(r) = safety.latched() {
+        footer.extra.insert("latched".into(), serde_json::to_value(r).unwrap_or_default());
+    }
+    if let Some(a) = &aborted {
+        footer.extra.insert("aborted".into(), true.into());
+        footer.extra.insert("abort_reason".into(), a.clone().into());
+    }
+    trajectory.footer = footer.clone();
+    let path = match recorder {
+        Some(r) => Some(r.finish(&footer)?),
+        None => None,
+    };
+    Ok(EpisodeOutcome {
+        trajectory,
+        path,
+        final_obs,
+        sent,
+        achievement,
+        moved_mass_kg,
+        link: link_stats,
+        safety: safety.counters,
+        latched: safety.latched(),
+        loop_stats: ticker.stats,
+        aborted,
+        duration_s,
+    })
+}

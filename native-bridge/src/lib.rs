@@ -1,0 +1,38 @@
+//! `tawdi_bridge`: the same core on a real excavator.
+//!
+//! The bridge links the pure `tawdi` core (policy, weights, Σ estimate,
+//! trajectories) to a robot over a documented wire protocol, and serves the
+//! core's simulator as an emulated robot for tests on 127.0.0.1. Reading
+//! order:
+//!
+//! - [`protocol`] and [`transport`]: datagrams (`docs/protocol.md`);
+//! - [`emulator`]: the simulated robot with its fault knobs;
+//! - [`link`]: the bridge's view of the robot (resets, commands, gaps);
+//! - [`safety`]: the layer between every command source and the robot;
+//! - [`clock`]: the fixed-rate control loop;
+//! - [`episode`]: one episode, tick by tick; [`recorder`]: crash-safe logs;
+//! - [`train`]: Alg. 1's updates from recorded episodes; [`replay`];
+//! - sensors: [`natnet`] (motion capture → joint angles), [`depth`]
+//!   (depth image → height profile), the mass sensor as a protocol message;
+//! - [`teleop`]: operator input; [`mcap`]: export for Foxglove;
+//! - [`cli`]: the subcommands of the `tawdi` binary; [`config`]: TOML.
+//!
+//! Threads and `std::net` only: no async runtime.
+
+pub mod cli;
+pub mod clock;
+pub mod config;
+pub mod depth;
+pub mod emulator;
+pub mod episode;
+pub mod link;
+pub mod mcap;
+pub mod natnet;
+pub mod protocol;
+pub mod recorder;
+pub mod replay;
+pub mod safety;
+pub mod tasks;
+pub mod teleop;
+pub mod train;
+pub mod transport;

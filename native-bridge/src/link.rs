@@ -1,0 +1,198 @@
+//! The bridge's side of the robot link: resets, commands, and the latest
+//! state with sequence-gap accounting.
+
+use std::time::{Duration, Instant};
+
+use crate::protocol::{Command, Mass, Message, Reset, ResetAck, State};
+use crate::transport::{StatsSnapshot, Transport, TransportError};
+
+/// Link statistics.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct LinkStats {
+    pub commands_sent: u64,
+    pub states_received: u64,
+    /// State packets missing from sequence gaps (`seq − last − 1` summed).
+    pub states_lost: u64,
+    /// State packets that arrived with an old or repeated sequence number
+    /// (duplicates, reordered late arrivals); dropped.
+    pub states_late: u64,
+    /// Largest single gap.
+    pub max_gap: u32,
+    pub transport: StatsSnapshot,
+}
+
+/// What the latest poll produced.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PollResult {
+    /// A state with a newer sensor frame than at the previous poll arrived.
+    pub fresh_sensor: bool,
+    /// A state answering (or following) the awaited command arrived.
+    pub answered: bool,
+    /// Largest gap of lost state packets seen in this poll.
+    pub lost_in_gap: u32,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    #[error("transport: {0}")]
+    Transport(#[from] TransportError),
+    #[error("the robot did not acknowledge the reset after {0} attempts")]
+    NoResetAck(u32),
+}
+
+/// The robot as the bridge sees it.
+pub struct RobotLink {
+    transport: Box<dyn Transport>,
+    command_seq: u32,
+    reset_seq: u32,
+    last_state_seq: Option<u32>,
+    latest: Option<State>,
+    last_frame: u64,
+    mass: Option<Mass>,
+    stats: LinkStats,
+    sent_at: Vec<(u32, Instant)>,
+    /// Command → state latencies (µs) of answered commands, when enabled.
+    pub latencies_us: Option<Vec<u64>>,
+}
+
+impl RobotLink {
+    pub fn new(transport: Box<dyn Transport>) -> Self {
+        Self {
+            transport,
+            command_seq: 0,
+            reset_seq: 0,
+            last_state_seq: None,
+            latest: None,
+            last_frame: 0,
+            mass: None,
+            stats: LinkStats::default(),
+            sent_at: Vec::new(),
+            latencies_us: None,
+        }
+    }
+
+    pub fn stats(&self) -> LinkStats {
+        LinkStats { transport: self.transport.stats(), ..self.stats }
+    }
+
+    pub fn latest(&self) -> Option<&State> {
+        self.latest.as_ref()
+    }
+
+    pub fn mass(&self) -> Option<&Mass> {
+        self.mass.as_ref()
+    }
+
+    /// Start an episode: send `Reset` until acknowledged (`attempts` tries,
+    /// `timeout` each).
+    pub fn reset(&mut self, seed: u64, attempts: u32, timeout: Duration) -> Result<ResetAck, LinkError> {
+        self.latest = None;
+        self.mass = None;
+        self.sent_at.clear();
+        for _ in 0..attempts {
+            let seq = self.reset_seq;
+            self.reset_seq = self.reset_seq.wrapping_add(1);
+            self.transport.send(seq, &Message::Reset(Reset { seed }))?;
+            let deadline = Instant::now() + timeout;
+            while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+                match self.transport.recv(left)? {
+                    Some((_, Message::ResetAck(ack))) if ack.seed == seed => {
+                        self.last_frame = ack.frame;
+                        // The robot restarts its command stream check at a
+                        // reset; ours continues, which it accepts (newer).
+                        return Ok(ack);
+                    }
+                    Some((h, Message::State(s))) => self.on_state(h.seq, s),
+                    Some(_) => {}
+                    None => break,
+                }
+            }
+        }
+        Err(LinkError::NoResetAck(attempts))
+    }
+
+    /// Send a (safe) command; returns its sequence number.
+    pub fn send_command(&mut self, velocity: &[f32], stop: bool) -> Result<u32, LinkError> {
+        self.command_seq = self.command_seq.wrapping_add(1);
+        let seq = self.command_seq;
+        let msg = Message::Command(Command { velocity: velocity.to_vec(), stop });
+        self.transport.send(seq, &msg)?;
+        self.stats.commands_sent += 1;
+        if self.latencies_us.is_some() {
+            self.sent_at.push((seq, Instant::now()));
+            if self.sent_at.len() > 64 {
+                self.sent_at.remove(0);
+            }
+        }
+        Ok(seq)
+    }
+
+    fn on_state(&mut self, seq: u32, s: State) {
+        if let Some(last) = self.last_state_seq {
+            if seq <= last {
+                self.stats.states_late += 1;
+                return;
+            }
+            let gap = seq - last - 1;
+            self.stats.states_lost += gap as u64;
+            self.stats.max_gap = self.stats.max_gap.max(gap);
+        }
+        self.last_state_seq = Some(seq);
+        self.stats.states_received += 1;
+        if let Some(lat) = self.latencies_us.as_mut()
+            && let Some(pos) = self.sent_at.iter().position(|(q, _)| *q == s.command_seq)
+        {
+            lat.push(self.sent_at[pos].1.elapsed().as_micros() as u64);
+            self.sent_at.drain(..=pos);
+        }
+        self.latest = Some(s);
+    }
+
+    /// Receive until a state answering command `awaited` (or newer) arrives,
+    /// or `deadline`; then take whatever else is already queued.
+    pub fn poll(&mut self, awaited: Option<u32>, deadline: Instant) -> Result<PollResult, LinkError> {
+        let mut result = PollResult::default();
+        let lost_before = self.stats.states_lost;
+        let mut max_gap_here = 0u32;
+        let answered = |l: &Option<State>| match (awaited, l) {
+            (Some(a), Some(s)) => s.command_seq >= a,
+            (None, _) => true,
+            _ => false,
+        };
+        loop {
+            let now = Instant::now();
+            let done = answered(&self.latest);
+            let wait = if done || now >= deadline { Duration::ZERO } else { deadline - now };
+            let got = if wait.is_zero() {
+                // Drain without blocking (a minimal wait).
+                self.transport.recv(Duration::from_micros(1))?
+            } else {
+                self.transport.recv(wait)?
+            };
+            match got {
+                Some((h, Message::State(s))) => {
+                    let before = self.stats.states_lost;
+                    self.on_state(h.seq, s);
+                    max_gap_here = max_gap_here.max((self.stats.states_lost - before) as u32);
+                }
+                Some((_, Message::Mass(m))) => self.mass = Some(m),
+                Some(_) => {}
+                None => {
+                    if done || Instant::now() >= deadline {
+                        break;
+                    }
+                }
+            }
+        }
+        let _ = lost_before;
+        result.answered = answered(&self.latest);
+        result.lost_in_gap = max_gap_here;
+        if let Some(s) = &self.latest
+            && s.frame > self.last_frame
+        {
+            result.fresh_sensor = true;
+            self.last_frame = s.frame;
+        }
+        Ok(result)
+    }
+}
