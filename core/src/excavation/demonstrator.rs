@@ -11,10 +11,10 @@
 //! |---|-----------|---------------------------------|-----------------|
 //! | 1 | approach  | `(x_far + 0.2, y_s + 1.0)`      | −95°            |
 //! | 2 | penetrate | `(x_far, y_s − d)`              | −100°           |
-//! | 3 | drag      | `(x_near, y_s − d)`             | −140°           |
-//! | 4 | curl      | `(x_near, y_s − d + 0.9)`       | −185°           |
-//! | 5 | lift      | `(x_near − 0.2, 2.0)`           | −185°           |
-//! | 6 | carry     | `w + L₃ (cos φ₃, sin φ₃)`       | −185°           |
+//! | 3 | drag      | `(x_near, y_s − d)`             | −120°           |
+//! | 4 | curl      | `(x_near, y_s − d + 0.9)`       | −180°           |
+//! | 5 | lift      | `(x_near − 0.2, 2.0)`           | −180°           |
+//! | 6 | carry     | `w + L₃ (cos φ₃, sin φ₃)`       | −180°           |
 //! | 7 | dump      | `w + L₃ (cos φ₃, sin φ₃)`, dwell 1.5 s | −50°     |
 //!
 //! where `w = (x_bin − 0.2, 2.5)` is the bucket pivot above the bin centre
@@ -27,11 +27,13 @@
 //! It is a feedback controller over the observation: the joint angles give
 //! the tip by forward kinematics; a pure-pursuit carrot runs `lookahead`
 //! metres ahead of the tip's projection on the segment to the next support
-//! point; inverse kinematics turns the carrot (and the interpolated bucket
-//! angle) into joint targets `q*`; the command is `a = K (q* − q)`, scaled as a whole into the actuator
+//! point (the bucket angle is interpolated along the segment 0.15 m ahead of
+//! the tip); inverse kinematics turns the carrot and that angle into joint
+//! targets `q*`; the command is `a = K (q* − q)`, scaled as a whole into the actuator
 //! limits.
 //! A support point counts as reached when the tip is within 0.15 m of it
-//! (of its reachable projection) and the bucket angle within 7°. So it labels
+//! (of its reachable projection) and the bucket angle within 7°, or when
+//! the arm has stalled for 10 steps (a joint limit in the way). So it labels
 //! any state and recovers from injected disturbances; its only memory is the
 //! index of the next support point (and the dwell timer).
 
@@ -73,7 +75,7 @@ pub fn nominal_support_points(p: &ExcavationParams, depth: f64) -> Vec<SupportPo
             w[1] + l3 * crate::math::sin(angle * deg),
         ]
     };
-    let (carry, dump) = (tip_at(-185.0), tip_at(-50.0));
+    let (carry, dump) = (tip_at(-180.0), tip_at(-50.0));
     let hold = (1.5 / p.dt).round() as usize;
     let sp = |x: f64, y: f64, a: f64, dwell: usize| SupportPoint {
         tip: [x, y],
@@ -86,10 +88,10 @@ pub fn nominal_support_points(p: &ExcavationParams, depth: f64) -> Vec<SupportPo
         let x_near = p.pit_x[1] - (j + 1) as f64 * strip + 0.1;
         out.push(sp(x_far + 0.2, ys + 1.0, -95.0, 0));
         out.push(sp(x_far, ys - depth, -100.0, 0));
-        out.push(sp(x_near, ys - depth, -140.0, 0));
-        out.push(sp(x_near, ys - depth + 0.9, -185.0, 0));
-        out.push(sp(x_near - 0.2, 2.0, -185.0, 0));
-        out.push(sp(carry[0], carry[1], -185.0, 0));
+        out.push(sp(x_near, ys - depth, -120.0, 0));
+        out.push(sp(x_near, ys - depth + 0.9, -180.0, 0));
+        out.push(sp(x_near - 0.2, 2.0, -180.0, 0));
+        out.push(sp(carry[0], carry[1], -180.0, 0));
         out.push(sp(dump[0], dump[1], -50.0, hold));
     }
     out.push(SupportPoint {
@@ -115,11 +117,19 @@ pub struct ExcavationDemonstrator {
     /// Start of the current segment (tip, bucket angle).
     segment_start: ([f64; 2], f64),
     dwell_left: usize,
+    /// Consecutive steps without joint motion.
+    stalled: usize,
 }
 
 /// Tolerances for "support point reached".
 const REACHED_DISTANCE: f64 = 0.15;
 const REACHED_ANGLE: f64 = 0.12;
+/// How far ahead of the tip the bucket-angle target runs (m).
+const ANGLE_LEAD: f64 = 0.15;
+/// Joint speed below which the arm counts as not moving (rad/s), and for
+/// how many steps.
+const STALL_SPEED: f32 = 0.005;
+const STALL_STEPS: usize = 10;
 
 impl ExcavationDemonstrator {
     pub fn new(name: &str, depth: f64, params: &ExcavationParams) -> Self {
@@ -135,6 +145,7 @@ impl ExcavationDemonstrator {
             plan,
             index: 0,
             dwell_left: 0,
+            stalled: 0,
         }
     }
 
@@ -182,6 +193,7 @@ impl Demonstrator for ExcavationDemonstrator {
         }
         self.index = 0;
         self.dwell_left = 0;
+        self.stalled = 0;
         let pose = self.kin.forward(self.kin.clamp_joints(Self::joints(obs)));
         self.segment_start = (pose.tip, pose.angles[2]);
     }
@@ -197,7 +209,19 @@ impl Demonstrator for ExcavationDemonstrator {
         let (goal_tip, goal_phi) = self.reachable(&target);
         let dist = ((tip[0] - goal_tip[0]).powi(2) + (tip[1] - goal_tip[1]).powi(2)).sqrt();
         let dphi = (wrap_near(phi, goal_phi) - goal_phi).abs();
-        if self.index < last && dist < REACHED_DISTANCE && dphi < REACHED_ANGLE {
+        // A joint limit can leave the arm stalled short of a support point:
+        // after `STALL_STEPS` steps without motion, move on.
+        let moving = obs
+            .get(3..6)
+            .is_some_and(|w| w.iter().any(|v| v.is_finite() && v.abs() > STALL_SPEED));
+        self.stalled = if moving || self.dwell_left > 0 {
+            0
+        } else {
+            self.stalled + 1
+        };
+        let stalled = self.stalled >= STALL_STEPS;
+        if self.index < last && ((dist < REACHED_DISTANCE && dphi < REACHED_ANGLE) || stalled) {
+            self.stalled = 0;
             if self.dwell_left == 0 && target.dwell_steps > 0 {
                 self.dwell_left = target.dwell_steps;
             }
@@ -216,16 +240,24 @@ impl Demonstrator for ExcavationDemonstrator {
         let b = target.tip;
         let ab = [b[0] - a[0], b[1] - a[1]];
         let len2 = ab[0] * ab[0] + ab[1] * ab[1];
-        let s_carrot = if len2 > 1e-12 {
+        // The position target runs `lookahead` ahead of the tip's projection
+        // `s` on the segment; the bucket angle follows `s` with a short lead
+        // (0.15 m), so that the bucket turns as the tip progresses rather than
+        // ahead of it (turning early would dig the bucket's bottom in).
+        let (s_carrot, s_angle) = if len2 > 1e-12 {
             let len = len2.sqrt();
             let s = (((tip[0] - a[0]) * ab[0] + (tip[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0);
-            (s + self.params.demonstrator_lookahead / len).min(1.0)
+            let lead = ANGLE_LEAD.min(self.params.demonstrator_lookahead);
+            (
+                (s + self.params.demonstrator_lookahead / len).min(1.0),
+                (s + lead / len).min(1.0),
+            )
         } else {
-            1.0
+            (1.0, 1.0)
         };
         let carrot = [a[0] + s_carrot * ab[0], a[1] + s_carrot * ab[1]];
         let phi_b = wrap_near(target.bucket_angle, phi_a);
-        let phi_carrot = phi_a + s_carrot * (phi_b - phi_a);
+        let phi_carrot = phi_a + s_angle * (phi_b - phi_a);
         let q_star = self.kin.inverse(carrot, phi_carrot);
 
         // a = K (q* − q), scaled down as a whole if any joint would exceed its

@@ -363,7 +363,7 @@ pub fn scenario_with(params: ExcavationParams) -> Scenario {
             // 500 kg (about 8 particles) less soil costs a factor e in weight.
             temperature: 500.0,
             // Between the demonstrators' typical achievements (docs/excavation.md).
-            optimal_threshold: 2500.0,
+            optimal_threshold: 1600.0,
             max_disturbance_trace: Some(0.1),
         },
     }

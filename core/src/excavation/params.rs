@@ -65,7 +65,10 @@ pub struct ExcavationParams {
     /// Height above the bench, up to which particles count as in the bin
     /// (walls plus a heap allowance) (m).
     pub bin_count_height: f64,
-    /// World bounds `[x_min, y_min, x_max, y_max]`, walled in (m).
+    /// World bounds `[x_min, y_min, x_max, y_max]`, walled in (m). Chosen
+    /// beyond the bucket's reach, and the ground deeper than twice the depth
+    /// the bucket can reach into it: kinematic links pass through fixed
+    /// ground, and soil they push into it must come out on top.
     pub world: [f64; 4],
 
     // ---- Task achievement ------------------------------------------------
@@ -123,7 +126,7 @@ impl Default for ExcavationParams {
             bin_x: [3.0, 4.6],
             bin_wall_height: 0.6,
             bin_count_height: 1.2,
-            world: [-4.0, -6.0, 12.0, 8.0],
+            world: [-4.0, -12.0, 12.0, 13.0],
             dangerous_depth: 1.5,
             deep_penalty_per_metre: 10_000.0,
             support_point_noise: 0.3,

@@ -1,32 +1,394 @@
 //! Tests of the excavation task that need the whole simulator.
 
 use super::*;
-use crate::alg1::{EpisodeKind, EpisodeSeeds, run_episode};
+use crate::alg1::{EpisodeKind, EpisodeSeeds, Method, MethodConfig, run, run_episode};
+use crate::dataset::Trajectory;
 use crate::disturbance::Disturbance;
+use crate::policy::PolicyConfig;
+use rand::Rng;
 
-fn demo_episode(which: usize, seed: u64) -> (f64, f64, usize) {
-    let mut sc = scenario();
+/// One undisturbed demonstration by demonstrator `which` (0 optimal, 1
+/// sub-optimal), with the task left at the episode's end.
+fn demonstration(sc: &mut Scenario, which: usize, seed: u64) -> Trajectory {
     let d = sc.demonstrators[which].as_mut();
-    let tau = run_episode(
+    run_episode(
         EpisodeKind::Demonstration,
         sc.task.as_mut(),
         Some(d),
         None,
-        &Disturbance::zero(3),
-        EpisodeSeeds::collection(seed, 0, 0),
+        &Disturbance::zero(NUM_JOINTS),
+        EpisodeSeeds::collection(seed, 0, which),
+    )
+}
+
+fn excavation(sc: &Scenario) -> &Excavation {
+    sc.task.as_any().downcast_ref::<Excavation>().unwrap()
+}
+
+fn assert_state_valid(task: &Excavation, context: &str) {
+    let p = &task.params;
+    let q = task.joint_angles();
+    let w = task.joint_velocities();
+    for i in 0..NUM_JOINTS {
+        assert!(
+            q[i].is_finite() && q[i] >= p.joint_min[i] && q[i] <= p.joint_max[i],
+            "{context}: q{i} = {}",
+            q[i]
+        );
+        assert!(
+            w[i].is_finite() && w[i].abs() <= p.max_joint_speed[i] * (1.0 + 1e-9),
+            "{context}: q̇{i} = {}",
+            w[i]
+        );
+    }
+    let [x0, y0, x1, y1] = p.world;
+    let r = task.particle_radius();
+    let positions = task.particle_positions();
+    assert_eq!(
+        positions.len(),
+        lattice_count(p),
+        "{context}: particle count changed"
     );
-    let ex = sc.task.as_any().downcast_ref::<Excavation>().unwrap();
-    (tau.achievement(), ex.max_depth(), ex.num_particles())
+    // Inside the walls, up to the contact solver's slack.
+    let slack = 0.5 * r;
+    for (k, c) in positions.iter().enumerate() {
+        assert!(
+            c[0].is_finite()
+                && c[1].is_finite()
+                && c[0] - r > x0 - slack
+                && c[0] + r < x1 + slack
+                && c[1] - r > y0 - slack
+                && c[1] + r < y1 + slack,
+            "{context}: particle {k} left the world at {c:?}"
+        );
+    }
+}
+
+fn lattice_count(p: &ExcavationParams) -> usize {
+    world::lattice(p).len()
 }
 
 #[test]
-#[ignore = "diagnostic print-out"]
-fn diag_demonstrators() {
-    for seed in 0..6 {
-        for which in 0..2 {
-            println!("seed {seed} demo {which}: {:?}", demo_episode(which, seed));
+fn joint_limits_hold_for_random_and_non_finite_commands() {
+    let mut task = Excavation::new(ExcavationParams {
+        horizon: 400,
+        ..Default::default()
+    });
+    let mut rng = crate::rng::rng_from_seed(11);
+    let specials = [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::MAX,
+        -f32::MAX,
+        1e30,
+        -1e30,
+    ];
+    let mut hit_limit = [false; 3];
+    task.reset(5);
+    let mut a = [0.0f32; 3];
+    // Hold a random command for a random number of steps (so the arm really
+    // travels into its limits), with non-finite values mixed in.
+    let mut hold = 0;
+    while !task.done() {
+        if hold == 0 {
+            hold = rng.random_range(1..40);
+            for ai in a.iter_mut() {
+                *ai = if rng.random::<f64>() < 0.2 {
+                    specials[rng.random_range(0..specials.len())]
+                } else {
+                    rng.random_range(-10.0..10.0)
+                };
+            }
+        }
+        hold -= 1;
+        task.step(&a);
+        assert_state_valid(&task, &format!("step {} command {a:?}", task.t()));
+        let q = task.joint_angles();
+        for i in 0..3 {
+            let p = &task.params;
+            hit_limit[i] |= q[i] == p.joint_min[i] || q[i] == p.joint_max[i];
         }
     }
+    // The commands were violent enough to drive every joint into a limit.
+    assert!(hit_limit.iter().all(|h| *h), "{hit_limit:?}");
+    // A non-finite command is a stop command: the velocity decays towards 0.
+    let w0 = task.joint_velocities();
+    task.step(&[f32::NAN; 3]);
+    let w1 = task.joint_velocities();
+    for i in 0..3 {
+        assert!(w1[i].abs() <= w0[i].abs() + 1e-12, "{w0:?} → {w1:?}");
+    }
+    // Short and over-long action slices are tolerated.
+    task.step(&[]);
+    task.step(&[0.1, 0.1, 0.1, 5.0]);
+    assert_state_valid(&task, "odd action lengths");
+}
+
+#[test]
+fn particles_are_conserved_and_stay_in_the_world() {
+    // A demonstration (digging, carrying, dumping), a deep dig and random
+    // flailing through the soil.
+    let mut sc = scenario();
+    let tau = demonstration(&mut sc, 0, 3);
+    assert_state_valid(excavation(&sc), "after a demonstration");
+    assert!(tau.achievement() > 0.0);
+
+    let p = ExcavationParams {
+        horizon: 300,
+        optimal_depth: 2.6,
+        ..Default::default()
+    };
+    let mut task = Excavation::new(p.clone());
+    let mut deep = ExcavationDemonstrator::optimal(&p);
+    task.reset(1);
+    let mut obs = vec![0.0; OBS_DIM];
+    task.observe(&mut obs);
+    deep.reset(2, &obs);
+    let mut a = [0.0f32; 3];
+    let mut rng = crate::rng::rng_from_seed(3);
+    while !task.done() {
+        task.observe(&mut obs);
+        deep.act(&obs, &mut a);
+        if task.t() > 150 {
+            // Thrash the bucket about inside the soil.
+            for ai in a.iter_mut() {
+                *ai = rng.random_range(-1.0..1.0);
+            }
+        }
+        task.step(&a);
+        if task.t() % 10 == 0 {
+            assert_state_valid(&task, &format!("deep dig, step {}", task.t()));
+        }
+    }
+}
+
+#[test]
+fn optimal_demonstrator_moves_more_soil_than_sub_optimal() {
+    let mut sc = scenario();
+    let seeds: Vec<u64> = (0..10).collect();
+    let mut opt = Vec::new();
+    let mut sub = Vec::new();
+    let mut depth = [Vec::new(), Vec::new()];
+    for &seed in &seeds {
+        opt.push(demonstration(&mut sc, 0, seed).achievement());
+        depth[0].push(excavation(&sc).max_depth());
+        sub.push(demonstration(&mut sc, 1, seed).achievement());
+        depth[1].push(excavation(&sc).max_depth());
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let fmt = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:.0}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    println!(
+        "optimal     R (kg): mean {:.0}  [{}]",
+        mean(&opt),
+        fmt(&opt)
+    );
+    println!(
+        "sub-optimal R (kg): mean {:.0}  [{}]",
+        mean(&sub),
+        fmt(&sub)
+    );
+    println!(
+        "optimal max depth (m):     {:?}",
+        depth[0]
+            .iter()
+            .map(|d| (d * 100.0).round() / 100.0)
+            .collect::<Vec<_>>()
+    );
+    println!(
+        "sub-optimal max depth (m): {:?}",
+        depth[1]
+            .iter()
+            .map(|d| (d * 100.0).round() / 100.0)
+            .collect::<Vec<_>>()
+    );
+    // "Clearly more": the optimal mean exceeds the sub-optimal mean by more
+    // than twice the larger of the two standard deviations.
+    let sd = |v: &[f64]| {
+        let m = mean(v);
+        (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+    };
+    assert!(
+        mean(&opt) - mean(&sub) > 2.0 * sd(&opt).max(sd(&sub)),
+        "optimal {opt:?} vs sub-optimal {sub:?}"
+    );
+    // The demonstrators dig where they are meant to (paper: ~1.0 m vs < 0.5 m,
+    // here with ±0.3 m support-point noise).
+    assert!(mean(&depth[0]) > 0.8 && mean(&depth[1]) < 0.8, "{depth:?}");
+    assert!(mean(&depth[1]) < mean(&depth[0]) - 0.4);
+    // The suggested threshold separates them on average.
+    let t = sc.defaults.optimal_threshold;
+    assert!(mean(&sub) < t && t < mean(&opt));
+}
+
+#[test]
+fn same_seed_same_trajectory_bit_for_bit() {
+    let mut a = scenario();
+    let mut b = scenario();
+    let ta = demonstration(&mut a, 0, 7);
+    let tb = demonstration(&mut b, 0, 7);
+    assert_eq!(ta, tb);
+    let pa = excavation(&a).particle_positions();
+    let pb = excavation(&b).particle_positions();
+    assert!(
+        pa.iter()
+            .zip(&pb)
+            .all(|(x, y)| x[0].to_bits() == y[0].to_bits() && x[1].to_bits() == y[1].to_bits())
+    );
+    // Re-running on the same (reused) task gives the same again: reset
+    // restores the settled soil completely.
+    let ta2 = demonstration(&mut a, 0, 7);
+    assert_eq!(ta, ta2);
+    // And another seed gives another trajectory.
+    let tc = demonstration(&mut a, 0, 8);
+    assert_ne!(ta.obs, tc.obs);
+}
+
+#[test]
+fn observation_layout_and_initial_profile() {
+    let mut task = Excavation::new(ExcavationParams::default());
+    task.reset(3);
+    let mut obs = vec![f32::NAN; OBS_DIM];
+    task.observe(&mut obs);
+    assert!(obs.iter().all(|v| v.is_finite()));
+    let q = task.joint_angles();
+    assert_eq!(
+        [obs[0], obs[1], obs[2]],
+        [q[0] as f32, q[1] as f32, q[2] as f32]
+    );
+    assert_eq!(&obs[3..6], &[0.0, 0.0, 0.0]);
+    let (tip_obs, tip) = (bucket_tip_from_obs(&obs), task.bucket_tip());
+    assert!(
+        (tip_obs[0] - tip[0]).abs() < 1e-5 && (tip_obs[1] - tip[1]).abs() < 1e-5,
+        "{tip_obs:?} vs {tip:?}"
+    );
+    // The settled soil is flat: every column sees a height within a particle
+    // diameter of the lattice's top.
+    let p = &task.params;
+    let r = p.particle_radius;
+    let top = world::lattice(p)
+        .iter()
+        .map(|c| c[1] + r)
+        .fold(f64::MIN, f64::max);
+    let heights: Vec<f64> = obs[6..].iter().map(|h| *h as f64).collect();
+    for (j, h) in heights.iter().enumerate() {
+        assert!(
+            *h <= top + 0.05 && *h > top - 4.0 * r,
+            "column {j}: {h} (lattice top {top})"
+        );
+    }
+    let mean = heights.iter().sum::<f64>() / heights.len() as f64;
+    assert!(
+        (mean - top).abs() < r,
+        "mean height {mean} vs lattice top {top}"
+    );
+    // The bucket starts clear of the soil: nothing moved, no depth.
+    assert_eq!(task.moved_mass(), 0.0);
+    assert_eq!(task.max_depth(), 0.0);
+    assert_eq!(task.achievement(), 0.0);
+}
+
+#[test]
+fn digging_deeper_than_the_dangerous_depth_is_penalised() {
+    // The same support-point controller told to dig 2.2 m deep.
+    let p = ExcavationParams {
+        horizon: 120,
+        optimal_depth: 2.2,
+        support_point_noise: 0.0,
+        ..Default::default()
+    };
+    let mut task = Excavation::new(p.clone());
+    let mut d = ExcavationDemonstrator::optimal(&p);
+    task.reset(0);
+    let mut obs = vec![0.0; OBS_DIM];
+    task.observe(&mut obs);
+    d.reset(0, &obs);
+    let mut a = [0.0f32; 3];
+    while !task.done() {
+        task.observe(&mut obs);
+        d.act(&obs, &mut a);
+        task.step(&a);
+    }
+    assert!(
+        task.dangerous_depth_reached(),
+        "max depth {}",
+        task.max_depth()
+    );
+    let penalty = p.deep_penalty_per_metre * (task.max_depth() - p.dangerous_depth);
+    assert!(penalty > 0.0);
+    assert!((task.depth_penalty() - penalty).abs() < 1e-9);
+    assert!((task.achievement() - (task.moved_mass() - penalty)).abs() < 1e-9);
+    // The shallow demonstrator stays clear of it.
+    let mut sc = scenario();
+    demonstration(&mut sc, 1, 0);
+    let ex = excavation(&sc);
+    assert!(!ex.dangerous_depth_reached() && ex.depth_penalty() == 0.0 && ex.max_depth() > 0.0);
+    assert_eq!(sc.task.achievement(), ex.moved_mass());
+}
+
+#[test]
+fn demonstrator_labels_any_state() {
+    let p = ExcavationParams::default();
+    let mut d = ExcavationDemonstrator::optimal(&p);
+    let mut obs = vec![0.0f32; OBS_DIM];
+    d.reset(1, &obs);
+    let mut a = [0.0f32; 3];
+    let mut rng = crate::rng::rng_from_seed(4);
+    for k in 0..500 {
+        for o in obs.iter_mut() {
+            *o = if k % 7 == 0 {
+                f32::NAN
+            } else {
+                rng.random_range(-4.0..4.0)
+            };
+        }
+        d.act(&obs, &mut a);
+        for i in 0..3 {
+            assert!(
+                a[i].is_finite() && (a[i] as f64).abs() <= p.max_joint_speed[i] + 1e-6,
+                "{a:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn taw_di_runs_end_to_end_on_excavation() {
+    let params = ExcavationParams {
+        horizon: 150,
+        ..Default::default()
+    };
+    let mut sc = scenario_with(params);
+    let config = MethodConfig {
+        iterations: 2,
+        tests_per_iteration: 1,
+        policy: PolicyConfig {
+            epochs: 3,
+            ..Default::default()
+        },
+        ..MethodConfig::for_task(&sc.defaults)
+    };
+    let rec = run(&mut sc, Method::TawDi, &config, 1);
+    assert_eq!(rec.iterations.len(), 2);
+    for it in &rec.iterations {
+        assert!(
+            it.collected_achievements
+                .iter()
+                .chain(&it.test_achievements)
+                .all(|r| r.is_finite())
+        );
+        assert!(it.train_losses.iter().all(|l| l.is_finite()) && !it.train_losses.is_empty());
+        assert!(it.sigma_trace.is_finite() && it.next_sigma_trace.is_finite());
+        assert!(it.policy_weights.iter().all(|w| w.is_finite() && *w >= 0.0));
+    }
+    // The disturbance was estimated after the first iteration.
+    assert!(rec.iterations[1].sigma_trace > 0.0);
+    assert!(rec.last_tests.iter().all(|t| t.len() == 150));
 }
 
 /// Step-by-step trace of one demonstration (`DEMO=0|1 SEED=n`), a tuning aid.
@@ -48,38 +410,31 @@ fn diag_trace() {
     } else {
         ExcavationDemonstrator::sub_optimal(&p)
     };
-    task.reset(seed);
+    let seeds = EpisodeSeeds::collection(seed, 0, which);
+    task.reset(seeds.task);
     let mut obs = vec![0.0; OBS_DIM];
     task.observe(&mut obs);
-    d.reset(seed + 1, &obs);
+    d.reset(seeds.demonstrator, &obs);
     let mut a = [0.0f32; 3];
     while !task.done() {
         task.observe(&mut obs);
         d.act(&obs, &mut a);
+        let depth_before = task.max_depth();
         task.step(&a);
-        if task.t() % 10 == 0 {
+        if task.t() % 10 == 0 || task.max_depth() > depth_before + 0.02 {
             let tip = task.bucket_tip();
             let phi = task.chain_pose().angles[2].to_degrees();
             println!(
-                "t {:3} idx {:2} tip ({:5.2},{:5.2}) phi {:6.1} q {:?} mass {:6.0} depth {:.2} awake {}",
+                "t {:3} idx {:2} tip ({:5.2},{:5.2}) phi {:6.1} mass {:6.0} depth {:.2} awake {}",
                 task.t(),
                 d.index,
                 tip[0],
                 tip[1],
                 phi,
-                task.joint_angles()
-                    .map(|v| (v.to_degrees() * 10.0).round() / 10.0),
                 task.moved_mass(),
                 task.max_depth(),
                 task.world.num_awake()
             );
         }
     }
-    println!(
-        "plan {:?}",
-        d.plan
-            .iter()
-            .map(|s| (s.tip, s.bucket_angle.to_degrees()))
-            .collect::<Vec<_>>()
-    );
 }

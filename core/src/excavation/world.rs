@@ -146,10 +146,10 @@ impl World {
         fixed_box(wx0, wy0, px0, 0.0); // bench on the cab side
         fixed_box(px0, wy0, px1, floor); // pit floor
         fixed_box(px1, wy0, wx1, 0.0); // bench beyond the pit
-        fixed_box(wx0 - 1.0, wy0 - 1.0, wx0, wy1 + 1.0); // walls and ceiling
-        fixed_box(wx1, wy0 - 1.0, wx1 + 1.0, wy1 + 1.0);
-        fixed_box(wx0, wy1, wx1, wy1 + 1.0);
-        fixed_box(wx0, wy0 - 1.0, wx1, wy0);
+        fixed_box(wx0 - 2.0, wy0 - 2.0, wx0, wy1 + 2.0); // walls and ceiling
+        fixed_box(wx1, wy0 - 2.0, wx1 + 2.0, wy1 + 2.0);
+        fixed_box(wx0, wy1, wx1, wy1 + 2.0);
+        fixed_box(wx0, wy0 - 2.0, wx1, wy0);
         let wall = 0.1;
         fixed_box(p.bin_x[0] - wall, 0.0, p.bin_x[0], p.bin_wall_height);
         fixed_box(p.bin_x[1], 0.0, p.bin_x[1] + wall, p.bin_wall_height);
