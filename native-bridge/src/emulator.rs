@@ -324,6 +324,7 @@ impl Emulator {
                     dt: self.task.dt(),
                     obs,
                     frame: self.frame,
+                    next_state_seq: self.state_seq,
                 };
                 self.send_now(Message::ResetAck(ack));
             }

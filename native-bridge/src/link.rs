@@ -46,6 +46,7 @@ pub struct RobotLink {
     command_seq: u32,
     reset_seq: u32,
     last_state_seq: Option<u32>,
+    next_expected: Option<u32>,
     latest: Option<State>,
     last_frame: u64,
     mass: Option<Mass>,
@@ -62,6 +63,7 @@ impl RobotLink {
             command_seq: 0,
             reset_seq: 0,
             last_state_seq: None,
+            next_expected: None,
             latest: None,
             last_frame: 0,
             mass: None,
@@ -73,6 +75,11 @@ impl RobotLink {
 
     pub fn stats(&self) -> LinkStats {
         LinkStats { transport: self.transport.stats(), ..self.stats }
+    }
+
+    /// Sequence number of the newest state received.
+    pub fn last_state_seq(&self) -> Option<u32> {
+        self.last_state_seq
     }
 
     pub fn latest(&self) -> Option<&State> {
@@ -98,6 +105,7 @@ impl RobotLink {
                 match self.transport.recv(left)? {
                     Some((_, Message::ResetAck(ack))) if ack.seed == seed => {
                         self.last_frame = ack.frame;
+                        self.next_expected = Some(ack.next_state_seq);
                         // The robot restarts its command stream check at a
                         // reset; ours continues, which it accepts (newer).
                         return Ok(ack);
@@ -128,16 +136,17 @@ impl RobotLink {
     }
 
     fn on_state(&mut self, seq: u32, s: State) {
-        if let Some(last) = self.last_state_seq {
-            if seq <= last {
+        if let Some(next) = self.next_expected {
+            if seq < next {
                 self.stats.states_late += 1;
                 return;
             }
-            let gap = seq - last - 1;
+            let gap = seq - next;
             self.stats.states_lost += gap as u64;
             self.stats.max_gap = self.stats.max_gap.max(gap);
         }
         self.last_state_seq = Some(seq);
+        self.next_expected = Some(seq.wrapping_add(1));
         self.stats.states_received += 1;
         if let Some(lat) = self.latencies_us.as_mut()
             && let Some(pos) = self.sent_at.iter().position(|(q, _)| *q == s.command_seq)

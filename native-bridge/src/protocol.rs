@@ -120,6 +120,10 @@ pub struct ResetAck {
     pub dt: f64,
     pub obs: Vec<f32>,
     pub frame: u64,
+    /// Sequence number the next `State` will carry, so that the bridge counts
+    /// a loss of the very first state packet too.
+    #[serde(default)]
+    pub next_state_seq: u32,
 }
 
 /// Mass sensor: the soil moved so far in this episode (kg).
@@ -275,6 +279,7 @@ mod tests {
                 dt: 0.1,
                 obs: vec![1.5; 31],
                 frame: 0,
+                next_state_seq: 17,
             }),
             Message::Mass(Mass { kg: 1.25, step: 9 }),
         ];
