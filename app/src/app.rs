@@ -1,0 +1,526 @@
+//! The app: controls, the live scene, the plots and the teaching text.
+
+use eframe::egui::{self, Key, RichText};
+use tawdi::alg1::{EpisodeKind, EpisodeSeeds, run_episode};
+use tawdi::disturbance::Disturbance;
+use tawdi::{Dataset, Method, Policy, TaskKind};
+use web_time::{Duration, Instant};
+
+use crate::human::HumanDemo;
+use crate::platform;
+use crate::runner::{Runner, Status};
+use crate::settings::{RunConfig, Settings};
+use crate::tasks::{HumanInput, Scene, view_for};
+
+/// Work done per frame at watchable speed and in fast-forward.
+const BUDGET: Duration = Duration::from_millis(8);
+const FAST_BUDGET: Duration = Duration::from_millis(14);
+
+pub struct TawdiApp {
+    settings: Settings,
+    runner: Runner,
+    human: Option<HumanDemo>,
+    num_human_demos: u64,
+    message: Option<(String, bool)>,
+    frames: FrameStats,
+    picker: platform::FilePicker,
+    /// The hash we last read or wrote (with `#`).
+    last_hash: String,
+    /// Natively: the path typed into the import field.
+    import_path: String,
+    first_frame_ms: Option<f64>,
+    title: String,
+}
+
+impl TawdiApp {
+    /// Shared by the web and native shells.
+    pub fn new(cc: &eframe::CreationContext<'_>) -> Self {
+        let stored: Settings = cc.storage.and_then(|s| eframe::get_value(s, eframe::APP_KEY)).unwrap_or_default();
+        Self::with_settings(stored)
+    }
+
+    pub fn with_settings(mut settings: Settings) -> Self {
+        let mut message = None;
+        let mut start = false;
+        let hash = platform::read_hash().unwrap_or_default();
+        if hash.len() > 1 {
+            let (run, go, problems) = RunConfig::from_hash(&hash, &RunConfig::for_task(settings.run.task));
+            settings.run = run;
+            start = go;
+            if !problems.is_empty() {
+                message = Some((format!("URL: {}", problems.join("; ")), true));
+            }
+        }
+        let mut runner = Runner::new(settings.run.clone());
+        if start {
+            runner.run();
+        }
+        Self {
+            settings,
+            runner,
+            human: None,
+            num_human_demos: 0,
+            message,
+            frames: FrameStats::default(),
+            picker: platform::FilePicker::default(),
+            last_hash: hash,
+            import_path: String::new(),
+            first_frame_ms: None,
+            title: String::new(),
+        }
+    }
+
+    fn reset(&mut self) {
+        self.human = None;
+        self.runner = Runner::new(self.settings.run.clone());
+        self.frames.run_intervals.clear();
+    }
+
+    fn say(&mut self, text: impl Into<String>, error: bool) {
+        let text = text.into();
+        if error {
+            log::warn!("{text}");
+        }
+        self.message = Some((text, error));
+    }
+
+    // --- the frame -------------------------------------------------------
+
+    fn sync_hash(&mut self) {
+        let Some(hash) = platform::read_hash() else { return };
+        if hash != self.last_hash {
+            // The student (or a test) edited the URL: apply it.
+            self.last_hash = hash.clone();
+            let (run, go, problems) = RunConfig::from_hash(&hash, &self.settings.run);
+            if !problems.is_empty() {
+                self.say(format!("URL: {}", problems.join("; ")), true);
+            }
+            if run != self.runner.config || go != (self.runner.status != Status::Ready) {
+                self.settings.run = run;
+                self.reset();
+                if go {
+                    self.runner.run();
+                }
+            }
+            return;
+        }
+        let wanted = format!("#{}", self.settings.run.to_hash(self.runner.status != Status::Ready));
+        if wanted != self.last_hash {
+            platform::write_hash(&wanted[1..]);
+            self.last_hash = wanted;
+        }
+    }
+
+    fn human_input(ctx: &egui::Context) -> HumanInput {
+        let mut axes = platform::gamepad_axes().unwrap_or_default();
+        ctx.input(|i| {
+            let axis = |neg: &[Key], pos: &[Key]| -> f32 {
+                let down = |keys: &[Key]| keys.iter().any(|k| i.key_down(*k));
+                f32::from(u8::from(down(pos))) - f32::from(u8::from(down(neg)))
+            };
+            let keys = [
+                axis(&[Key::ArrowLeft, Key::A], &[Key::ArrowRight, Key::D]),
+                axis(&[Key::ArrowDown, Key::S], &[Key::ArrowUp, Key::W]),
+                axis(&[Key::J], &[Key::L]),
+                axis(&[Key::K], &[Key::I]),
+            ];
+            for (a, k) in axes.iter_mut().zip(keys) {
+                if k != 0.0 {
+                    *a = k;
+                }
+            }
+        });
+        HumanInput { axes }
+    }
+
+    fn update_human(&mut self, ctx: &egui::Context) {
+        let Some(demo) = self.human.as_mut() else { return };
+        let input = Self::human_input(ctx);
+        let dt = ctx.input(|i| i.stable_dt as f64);
+        if let Some(tau) = demo.update(dt, &input) {
+            let r = tau.achievement();
+            for s in &mut self.runner.sessions {
+                s.add_external_trajectory(tau.clone());
+            }
+            self.human = None;
+            self.num_human_demos += 1;
+            self.say(format!("Your demonstration scored R = {r:.3}; it joined the data set and will be weighted like the others."), false);
+        }
+        ctx.request_repaint();
+    }
+
+    fn import(&mut self, name: &str, bytes: &[u8]) {
+        let task = self.runner.config.task;
+        let view = view_for(task);
+        let probe = view.scenario(None);
+        let (od, ad) = (probe.task.obs_dim(), probe.task.action_dim());
+        let looks_like_policy = name.ends_with(".safetensors") || bytes.first() != Some(&b'{');
+        if looks_like_policy {
+            match Policy::from_safetensors(bytes) {
+                Ok(p) if p.obs_dim() == od && p.action_dim() == ad => {
+                    let mut scenario = probe;
+                    let seeds = EpisodeSeeds::test(self.runner.config.seed, 0, 0);
+                    let zero = Disturbance::zero(ad);
+                    let tau = run_episode(EpisodeKind::Test, scenario.task.as_mut(), None, Some(&p), &zero, seeds);
+                    let focus = self.runner.focus;
+                    let session = &mut self.runner.sessions[focus];
+                    session.learner.policy = Some(p);
+                    session.last_tests = vec![tau.clone()];
+                    self.say(format!("Loaded policy {name}: a test rollout scores R = {:.3}.", tau.achievement()), false);
+                }
+                Ok(p) => self.say(
+                    format!("{name} is a policy for {}→{} dimensions, but {} needs {od}→{ad}; nothing changed.", p.obs_dim(), p.action_dim(), task.name()),
+                    true,
+                ),
+                Err(e) => self.say(format!("{name} is not a tawdi policy ({e}); nothing changed."), true),
+            }
+            return;
+        }
+        match Dataset::from_jsonl(bytes) {
+            Ok(ds) if ds.is_empty() => self.say(format!("{name} holds no trajectory; nothing changed."), true),
+            Ok(ds) => {
+                if let Some(t) = ds.trajectories.iter().find(|t| t.header.task != task.name() || t.header.obs_dim != od || t.header.action_dim != ad) {
+                    self.say(format!("{name} holds {} trajectories, not {}; nothing changed.", t.header.task, task.name()), true);
+                    return;
+                }
+                let n = ds.len();
+                for s in &mut self.runner.sessions {
+                    for tau in &ds.trajectories {
+                        s.add_external_trajectory(tau.clone());
+                    }
+                }
+                self.say(format!("Added {n} trajectories from {name} to the data set."), false);
+            }
+            Err(e) => self.say(format!("{name} is not a tawdi data set ({e}); nothing changed."), true),
+        }
+    }
+
+    fn export_dataset(&mut self) {
+        let s = self.runner.focused();
+        let name = format!("tawdi-{}-{}-seed{}.jsonl", self.runner.config.task.name(), crate::settings::ascii_method_name(s.learner.method), s.learner.seed);
+        let result = s.learner.dataset.to_jsonl().map_err(|e| e.to_string()).and_then(|text| platform::save_file(&name, text.as_bytes(), "application/jsonl"));
+        match result {
+            Ok(m) => self.say(m, false),
+            Err(e) => self.say(format!("export failed: {e}"), true),
+        }
+    }
+
+    fn export_policy(&mut self) {
+        let s = self.runner.focused();
+        let Some(policy) = &s.learner.policy else {
+            self.say("No policy yet: run at least one iteration first.", true);
+            return;
+        };
+        let name = format!("tawdi-{}-{}-seed{}.safetensors", self.runner.config.task.name(), crate::settings::ascii_method_name(s.learner.method), s.learner.seed);
+        match platform::save_file(&name, &policy.to_safetensors(), "application/octet-stream") {
+            Ok(m) => self.say(m, false),
+            Err(e) => self.say(format!("export failed: {e}"), true),
+        }
+    }
+
+    fn status_json(&self) -> String {
+        let s = self.runner.focused();
+        let last = s.learner.history.last().map(|r| r.test_achievements.iter().sum::<f64>() / r.test_achievements.len().max(1) as f64);
+        serde_json::json!({
+            "app": "tawdi",
+            "frames": self.frames.count,
+            "first_frame_ms": self.first_frame_ms,
+            "task": self.runner.config.task.name(),
+            "method": s.learner.method.name(),
+            "compare": self.runner.config.compare,
+            "status": self.runner.status.name(),
+            "iteration": self.runner.completed_iterations(),
+            "iterations": self.runner.iterations(),
+            "trajectories": s.learner.dataset.len(),
+            "ticks": self.frames.ticks,
+            "fps_median": self.frames.fps_median(),
+            "fps_p5": self.frames.fps_percentile(0.05),
+            "run_frames": self.frames.run_intervals.len(),
+            "last_test_achievement": last,
+            "human": self.human.is_some(),
+            "message": self.message.as_ref().map(|m| m.0.clone()),
+        })
+        .to_string()
+    }
+
+    // --- panels ----------------------------------------------------------
+
+    fn top_bar_ui(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal_wrapped(|ui| {
+            ui.heading("tawdi");
+            ui.label("learning from demonstrations of mixed quality");
+            ui.separator();
+            let mut task = self.settings.run.task;
+            egui::ComboBox::from_label("task").selected_text(task.name()).show_ui(ui, |ui| {
+                for t in TaskKind::ALL {
+                    ui.selectable_value(&mut task, *t, t.name());
+                }
+            });
+            if task != self.settings.run.task {
+                self.settings.run = RunConfig { seed: self.settings.run.seed, compare: self.settings.run.compare, method: self.settings.run.method, ..RunConfig::for_task(task) };
+                self.reset();
+            }
+            let mut method = self.settings.run.method;
+            egui::ComboBox::from_label("method").selected_text(method.name()).show_ui(ui, |ui| {
+                for m in Method::ALL {
+                    ui.selectable_value(&mut method, m, m.name()).on_hover_text(m.summary());
+                }
+            });
+            if method != self.settings.run.method {
+                self.settings.run.method = method;
+                if let Some(i) = self.runner.sessions.iter().position(|s| s.learner.method == method) {
+                    // Compare mode: just look at another method's session.
+                    self.runner.focus = i;
+                    self.runner.config.method = method;
+                }
+            }
+            ui.checkbox(&mut self.settings.run.compare, "compare all methods");
+            ui.separator();
+            let running = self.runner.status == Status::Running;
+            let idle_human = self.human.is_none();
+            if ui.add_enabled(!running && idle_human && !self.runner.is_done(), egui::Button::new("⏭ Step")).on_hover_text("Run one iteration of Alg. 1, then pause").clicked() {
+                self.apply_pending_config();
+                self.runner.step_iteration();
+            }
+            if running {
+                if ui.button("⏸ Pause").clicked() {
+                    self.runner.pause();
+                }
+            } else if ui.add_enabled(idle_human && !self.runner.is_done(), egui::Button::new("▶ Run")).clicked() {
+                self.apply_pending_config();
+                self.runner.run();
+            }
+            if ui.button("⟲ Reset").on_hover_text("Start over with the current settings").clicked() {
+                self.reset();
+            }
+            ui.checkbox(&mut self.settings.fast_forward, "⏩ fast-forward");
+            ui.add_enabled(!self.settings.fast_forward, egui::Slider::new(&mut self.settings.steps_per_frame, 1..=30).text("steps/frame"));
+            ui.separator();
+            let k = self.runner.completed_iterations();
+            ui.label(format!("{} · iteration {k}/{} · {:.0} fps", self.runner.status.name(), self.runner.iterations(), self.frames.fps_median().unwrap_or(0.0)));
+        });
+        if let Some((text, error)) = &self.message {
+            let color = if *error { egui::Color32::from_rgb(255, 120, 100) } else { egui::Color32::from_rgb(150, 220, 150) };
+            ui.colored_label(color, text);
+        }
+    }
+
+    /// Settings edits take effect immediately before a run starts, else on Reset.
+    fn apply_pending_config(&mut self) {
+        if self.runner.status == Status::Ready && self.runner.config != self.settings.run {
+            self.reset();
+        }
+    }
+
+    fn settings_ui(&mut self, ui: &mut egui::Ui) {
+        let run = &mut self.settings.run;
+        ui.label(RichText::new("Experiment").strong());
+        egui::Grid::new("settings").num_columns(2).show(ui, |ui| {
+            ui.label("iterations K");
+            ui.add(egui::Slider::new(&mut run.iterations, 1..=30));
+            ui.end_row();
+            ui.label("episodes per iteration E");
+            ui.add(egui::Slider::new(&mut run.episodes, 1..=8));
+            ui.end_row();
+            ui.label("temperature β");
+            ui.add(egui::Slider::new(&mut run.temperature, 0.005..=2.0).logarithmic(true));
+            ui.end_row();
+            ui.label("support-point noise σ (m)");
+            ui.add(egui::Slider::new(&mut run.support_noise, 0.0..=0.6));
+            ui.end_row();
+            ui.label("epochs");
+            ui.add(egui::Slider::new(&mut run.epochs, 1..=300));
+            ui.end_row();
+            ui.label("seed");
+            ui.add(egui::DragValue::new(&mut run.seed));
+            ui.end_row();
+        });
+        let mut pending = self.runner.config.clone();
+        pending.method = self.settings.run.method;
+        if pending != self.settings.run {
+            if self.runner.status == Status::Ready {
+                self.reset();
+            } else {
+                ui.colored_label(egui::Color32::YELLOW, "Changed settings apply on Reset.");
+            }
+        }
+    }
+
+    fn human_ui(&mut self, ui: &mut egui::Ui) {
+        let view = view_for(self.runner.config.task);
+        ui.label(RichText::new("Your demonstration").strong());
+        ui.label(view.controls_help());
+        match &self.human {
+            None => {
+                let sigma = self.runner.focused().collection_disturbance().trace();
+                if ui.button("🎮 Demonstrate").on_hover_text("Drive one episode yourself; the current Σ is injected").clicked() {
+                    self.runner.pause();
+                    let focused = self.runner.focused();
+                    self.human = Some(HumanDemo::start(self.runner.config.task, self.runner.config.support_noise, focused, self.num_human_demos));
+                }
+                ui.label(format!("Σ injected now: tr Σ = {sigma:.4}"));
+            }
+            Some(_) => {
+                ui.colored_label(egui::Color32::from_rgb(170, 90, 220), "Driving… (the episode ends by itself)");
+                if ui.button("Cancel").clicked() {
+                    self.human = None;
+                }
+            }
+        }
+    }
+
+    fn files_ui(&mut self, ui: &mut egui::Ui) {
+        ui.label(RichText::new("Files").strong());
+        ui.horizontal(|ui| {
+            if ui.button("⬇ data set (.jsonl)").clicked() {
+                self.export_dataset();
+            }
+            if ui.button("⬇ policy (.safetensors)").clicked() {
+                self.export_policy();
+            }
+        });
+        if platform::HAS_FILE_PICKER {
+            if ui.button("⬆ import data set or policy…").clicked() {
+                self.picker.open(ui.ctx(), ".jsonl,.json,.safetensors");
+            }
+        } else {
+            ui.horizontal(|ui| {
+                ui.add(egui::TextEdit::singleline(&mut self.import_path).hint_text("path to .jsonl or .safetensors").desired_width(180.0));
+                if ui.button("⬆ import").clicked() {
+                    let path = self.import_path.clone();
+                    match std::fs::read(&path) {
+                        Ok(bytes) => self.import(&path, &bytes),
+                        Err(e) => self.say(format!("reading {path}: {e}"), true),
+                    }
+                }
+            });
+        }
+        ui.small("You can also drop a file on the window.");
+    }
+
+    fn side_panel_ui(&mut self, ui: &mut egui::Ui) {
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            let view = view_for(self.runner.config.task);
+            ui.label(view.description());
+            ui.separator();
+            self.settings_ui(ui);
+            ui.separator();
+            crate::teaching::method_ui(ui, self.runner.focused().learner.method);
+            ui.separator();
+            self.human_ui(ui);
+            ui.separator();
+            self.files_ui(ui);
+        });
+    }
+
+    fn plots_ui(&self, ui: &mut egui::Ui) {
+        let h = ((ui.available_height() - 60.0) / 4.0).max(90.0);
+        let sessions = &self.runner.sessions;
+        ui.label(RichText::new("Test achievement (mean, band = worst…best test)").small());
+        crate::plots::achievement_ui(ui, sessions, h);
+        ui.label(RichText::new("Disturbance level tr Σ_k").small());
+        crate::plots::disturbance_ui(ui, sessions, h);
+        ui.label(RichText::new("Training loss").small());
+        crate::plots::loss_ui(ui, sessions, h);
+        ui.label(RichText::new(format!("Trajectory weights ({})", self.runner.focused().learner.method.name())).small());
+        crate::plots::weights_ui(ui, self.runner.focused(), h);
+    }
+
+    fn scene_ui(&self, ui: &mut egui::Ui) {
+        let view = view_for(self.runner.config.task);
+        let session = self.runner.focused();
+        match &self.human {
+            Some(demo) => view.scene_ui(ui, &demo.scene(session)),
+            None => view.scene_ui(ui, &Scene::of_session(session)),
+        }
+    }
+}
+
+impl eframe::App for TawdiApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let ctx = ui.ctx().clone();
+        if self.first_frame_ms.is_none() {
+            self.first_frame_ms = platform::page_time_ms();
+        }
+        self.frames.tick(self.runner.status == Status::Running);
+        self.sync_hash();
+        platform::read_dropped_files(&ctx, &self.picker);
+        for (name, bytes) in self.picker.take() {
+            match bytes {
+                Ok(bytes) => self.import(&name, &bytes),
+                Err(e) => self.say(format!("reading {name}: {e}"), true),
+            }
+        }
+
+        self.update_human(&ctx);
+        let budget = if self.settings.fast_forward { FAST_BUDGET } else { BUDGET };
+        self.frames.ticks += self.runner.advance(budget, self.settings.steps_per_frame, self.settings.fast_forward) as u64;
+        if self.runner.status == Status::Running {
+            ctx.request_repaint();
+        }
+
+        egui::Panel::top("top").show(ui, |ui| self.top_bar_ui(ui));
+        egui::Panel::left("side").resizable(true).default_size(300.0).show(ui, |ui| self.side_panel_ui(ui));
+        egui::Panel::right("plots").resizable(true).default_size(420.0).show(ui, |ui| self.plots_ui(ui));
+        egui::CentralPanel::default().show(ui, |ui| self.scene_ui(ui));
+
+        let s = self.runner.focused();
+        let title = format!(
+            "tawdi · {} · {} · {} {}/{}",
+            self.runner.config.task.name(),
+            s.learner.method.name(),
+            self.runner.status.name(),
+            self.runner.completed_iterations(),
+            self.runner.iterations()
+        );
+        if title != self.title {
+            platform::set_title(&ctx, &title);
+            self.title = title;
+        }
+        platform::set_status(&self.status_json());
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        eframe::set_value(storage, eframe::APP_KEY, &self.settings);
+    }
+}
+
+/// Frame timing, for the fps shown and reported.
+#[derive(Default)]
+struct FrameStats {
+    last: Option<Instant>,
+    count: u64,
+    ticks: u64,
+    /// Frame intervals (s) while a run was in progress (the last 2000).
+    run_intervals: Vec<f32>,
+}
+
+impl FrameStats {
+    fn tick(&mut self, running: bool) {
+        let now = Instant::now();
+        if let Some(last) = self.last.replace(now)
+            && running
+        {
+            if self.run_intervals.len() >= 2000 {
+                self.run_intervals.remove(0);
+            }
+            self.run_intervals.push((now - last).as_secs_f32());
+        }
+        self.count += 1;
+    }
+
+    /// fps at the `q`-quantile of frame rates (0.5 = median, 0.05 = the slow frames).
+    fn fps_percentile(&self, q: f64) -> Option<f64> {
+        if self.run_intervals.is_empty() {
+            return None;
+        }
+        let mut v = self.run_intervals.clone();
+        v.sort_by(|a, b| b.total_cmp(a));
+        let i = ((v.len() - 1) as f64 * q).round() as usize;
+        Some(1.0 / v[i].max(1e-6) as f64)
+    }
+
+    fn fps_median(&self) -> Option<f64> {
+        self.fps_percentile(0.5)
+    }
+}

@@ -1,0 +1,15 @@
+//! The tawdi teaching demo: an eframe app that runs every method of the
+//! paper live on both tasks, on the web (trunk, `www/index.html`) and
+//! natively (`cargo run -p tawdi-app`). The two entry points in `main.rs`
+//! only build start-up options and call [`TawdiApp::new`].
+
+pub mod app;
+pub mod human;
+pub mod platform;
+pub mod plots;
+pub mod runner;
+pub mod settings;
+pub mod tasks;
+pub mod teaching;
+
+pub use app::TawdiApp;

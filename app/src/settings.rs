@@ -1,0 +1,225 @@
+//! What the student chose: the run configuration (shared through the URL
+//! hash) and the persisted UI settings (eframe storage, localStorage on the
+//! web).
+
+use serde::{Deserialize, Serialize};
+use tawdi::{Method, MethodConfig, PolicyConfig, TaskKind};
+
+/// One run's configuration: everything a link needs to reproduce a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RunConfig {
+    pub task: TaskKind,
+    pub method: Method,
+    /// Iterations K of Alg. 1.
+    pub iterations: usize,
+    /// Episodes per iteration E (they alternate between the optimal and the
+    /// sub-optimal demonstrator).
+    pub episodes: usize,
+    /// Temperature β of the trajectory weights, in units of task achievement.
+    pub temperature: f64,
+    /// Half-width σ of the uniform noise on the demonstrators' support points
+    /// (the reaching aim point / the excavation support points), metres.
+    pub support_noise: f64,
+    /// Training epochs per iteration.
+    pub epochs: usize,
+    pub seed: u64,
+    /// Run every method on the same seed side by side.
+    pub compare: bool,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self::for_task(TaskKind::Reaching)
+    }
+}
+
+impl RunConfig {
+    /// The paper's protocol with the task's suggested β and σ.
+    pub fn for_task(task: TaskKind) -> Self {
+        let defaults = crate::tasks::defaults(task);
+        Self {
+            task,
+            method: Method::TawDi,
+            iterations: 10,
+            episodes: 2,
+            temperature: defaults.temperature,
+            support_noise: crate::tasks::view_for(task).default_support_noise(),
+            epochs: 100,
+            seed: 1,
+            compare: false,
+        }
+    }
+
+    /// The core's configuration for this run.
+    pub fn method_config(&self, defaults: &tawdi::task::TaskDefaults) -> MethodConfig {
+        MethodConfig {
+            iterations: self.iterations.max(1),
+            episodes_per_iteration: self.episodes.max(1),
+            temperature: self.temperature.max(1e-6),
+            policy: PolicyConfig { epochs: self.epochs.max(1), ..Default::default() },
+            ..MethodConfig::for_task(defaults)
+        }
+    }
+
+    /// The methods this run trains: one, or all of them in compare mode.
+    pub fn methods(&self) -> Vec<Method> {
+        if self.compare { Method::ALL.to_vec() } else { vec![self.method] }
+    }
+
+    /// `task=reaching&method=taw-di&K=10&E=2&beta=0.05&sigma=0.1&epochs=100&seed=1&compare=0`,
+    /// plus `&run=1` when the link should start the run on load.
+    pub fn to_hash(&self, run: bool) -> String {
+        format!(
+            "task={}&method={}&K={}&E={}&beta={}&sigma={}&epochs={}&seed={}&compare={}{}",
+            self.task.name(),
+            ascii_method_name(self.method),
+            self.iterations,
+            self.episodes,
+            self.temperature,
+            self.support_noise,
+            self.epochs,
+            self.seed,
+            u8::from(self.compare),
+            if run { "&run=1" } else { "" }
+        )
+    }
+
+    /// Parse a URL hash (with or without the leading `#`) on top of `base`.
+    /// Unknown keys are ignored; a bad value is reported and leaves the base
+    /// value. Returns the config, whether `run=1` was given, and the problems.
+    pub fn from_hash(hash: &str, base: &RunConfig) -> (RunConfig, bool, Vec<String>) {
+        let hash = hash.trim_start_matches('#');
+        let mut c = base.clone();
+        let mut run = false;
+        let mut problems = Vec::new();
+        // The task first: it changes the defaults of the other keys.
+        for (k, v) in pairs(hash) {
+            if k == "task" {
+                match TaskKind::from_name(&v) {
+                    Some(t) if t != c.task => c = RunConfig { seed: c.seed, ..RunConfig::for_task(t) },
+                    Some(_) => {}
+                    None => problems.push(format!("unknown task {v:?}")),
+                }
+            }
+        }
+        for (k, v) in pairs(hash) {
+            let bad = |problems: &mut Vec<String>| problems.push(format!("bad value {v:?} for {k}"));
+            match k.as_str() {
+                "task" => {}
+                "method" => match Method::from_name(&v) {
+                    Some(m) => c.method = m,
+                    None => bad(&mut problems),
+                },
+                "K" | "k" => parse_into(&v, &mut c.iterations, |x| (1..=100).contains(x)).unwrap_or_else(|| bad(&mut problems)),
+                "E" | "e" => parse_into(&v, &mut c.episodes, |x| (1..=20).contains(x)).unwrap_or_else(|| bad(&mut problems)),
+                "beta" => parse_into(&v, &mut c.temperature, |x: &f64| *x > 0.0 && x.is_finite()).unwrap_or_else(|| bad(&mut problems)),
+                "sigma" => parse_into(&v, &mut c.support_noise, |x: &f64| *x >= 0.0 && *x <= 2.0).unwrap_or_else(|| bad(&mut problems)),
+                "epochs" => parse_into(&v, &mut c.epochs, |x| (1..=1000).contains(x)).unwrap_or_else(|| bad(&mut problems)),
+                "seed" => parse_into(&v, &mut c.seed, |_| true).unwrap_or_else(|| bad(&mut problems)),
+                "compare" => c.compare = v == "1" || v == "true",
+                "run" => run = v == "1" || v == "true",
+                _ => {}
+            }
+        }
+        (c, run, problems)
+    }
+}
+
+fn pairs(hash: &str) -> impl Iterator<Item = (String, String)> + '_ {
+    hash.split('&').filter(|p| !p.is_empty()).map(|p| {
+        let (k, v) = p.split_once('=').unwrap_or((p, ""));
+        (k.to_string(), percent_decode(v))
+    })
+}
+
+fn parse_into<T: std::str::FromStr>(v: &str, out: &mut T, ok: impl Fn(&T) -> bool) -> Option<()> {
+    let x: T = v.parse().ok()?;
+    if !ok(&x) {
+        return None;
+    }
+    *out = x;
+    Some(())
+}
+
+/// `%C2%B0` → `°` and friends (browsers percent-encode the hash).
+fn percent_decode(s: &str) -> String {
+    let bytes = s.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' && i + 2 < bytes.len() {
+            let hex = std::str::from_utf8(&bytes[i + 1..i + 3]).ok();
+            if let Some(b) = hex.and_then(|h| u8::from_str_radix(h, 16).ok()) {
+                out.push(b);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(bytes[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// A spelling of the method name that needs no escaping in a URL.
+pub fn ascii_method_name(m: Method) -> String {
+    m.name().to_ascii_lowercase().replace('°', "o").replace('*', "-star")
+}
+
+/// UI settings kept between visits.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Settings {
+    pub run: RunConfig,
+    /// Control steps per frame at normal speed.
+    pub steps_per_frame: usize,
+    /// Fill each frame's budget with work instead of playing at watchable speed.
+    pub fast_forward: bool,
+    pub show_teaching: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self { run: RunConfig::default(), steps_per_frame: 2, fast_forward: false, show_teaching: true }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hash_round_trips_every_method() {
+        for m in Method::ALL {
+            let c = RunConfig { method: m, iterations: 7, seed: 99, temperature: 0.125, compare: true, ..Default::default() };
+            let (back, run, problems) = RunConfig::from_hash(&format!("#{}", c.to_hash(true)), &RunConfig::default());
+            assert_eq!(back, c);
+            assert!(run);
+            assert!(problems.is_empty(), "{problems:?}");
+        }
+    }
+
+    #[test]
+    fn bad_hash_values_are_reported_and_ignored() {
+        let base = RunConfig::default();
+        let (c, run, problems) = RunConfig::from_hash("K=0&seed=abc&method=nope&beta=-1&foo=1", &base);
+        assert_eq!(c, base);
+        assert!(!run);
+        assert_eq!(problems.len(), 4, "{problems:?}");
+    }
+
+    #[test]
+    fn percent_encoded_names_parse() {
+        let (c, _, problems) = RunConfig::from_hash("method=DART%C2%B0", &RunConfig::default());
+        assert!(problems.is_empty());
+        assert_eq!(c.method, Method::DartAll);
+    }
+
+    #[test]
+    fn old_saves_keep_loading() {
+        let s: Settings = serde_json::from_str(r#"{"fast_forward":true,"unknown":1}"#).unwrap();
+        assert!(s.fast_forward);
+        assert_eq!(s.run, RunConfig::default());
+    }
+}

@@ -1,0 +1,171 @@
+//! One view per task: how to build its scenario from the UI's settings, how
+//! to draw it, and how a human drives it. One task per file.
+
+use eframe::egui;
+use tawdi::alg1::{Phase, Session};
+use tawdi::dataset::{Dataset, Trajectory};
+use tawdi::linalg::Matrix;
+use tawdi::task::{Scenario, Task, TaskDefaults};
+use tawdi::TaskKind;
+
+pub mod excavation;
+pub mod reaching;
+
+/// What a scene shows in one frame.
+pub struct Scene<'a> {
+    /// The task in its current state (the agent's pose).
+    pub task: &'a dyn Task,
+    /// The episode in progress, if any, and who is acting in it.
+    pub current: Option<(&'a Trajectory, Actor)>,
+    /// Every trajectory collected so far.
+    pub dataset: &'a Dataset,
+    /// The weight of each trajectory of `dataset` in the latest policy update,
+    /// normalised so that the largest is 1 (missing: not yet weighted).
+    pub weights: Vec<f64>,
+    /// The latest test rollouts of the learned policy.
+    pub tests: &'a [Trajectory],
+    /// Σ injected into the demonstrator's actions right now.
+    pub sigma: Matrix,
+}
+
+/// Who acts in the episode being drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Actor {
+    Demonstrator,
+    Learner,
+    Test,
+    Human,
+}
+
+impl<'a> Scene<'a> {
+    /// The scene of a session: its task and current episode.
+    pub fn of_session(session: &'a Session) -> Self {
+        let current = match &session.phase {
+            Phase::Collect { episode, .. } => Some((
+                &episode.trajectory,
+                if episode.kind == tawdi::alg1::EpisodeKind::Demonstration { Actor::Demonstrator } else { Actor::Learner },
+            )),
+            Phase::Test { episode, .. } => Some((&episode.trajectory, Actor::Test)),
+            _ => None,
+        };
+        let weights = match session.learner.history.last() {
+            Some(rec) => {
+                let max = rec.policy_weights.iter().copied().fold(0.0, f64::max);
+                rec.policy_weights.iter().map(|w| if max > 0.0 { w / max } else { 0.0 }).collect()
+            }
+            None => Vec::new(),
+        };
+        Scene {
+            task: session.scenario.task.as_ref(),
+            current,
+            dataset: &session.learner.dataset,
+            weights,
+            tests: &session.last_tests,
+            sigma: session.collection_disturbance().sigma,
+        }
+    }
+}
+
+/// A human's stick input: up to four axes in `[-1, 1]` (left stick x, y;
+/// right stick x, y), from the keyboard or a gamepad. `y` is up-positive.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HumanInput {
+    pub axes: [f32; 4],
+}
+
+/// A task as the app shows it.
+pub trait TaskView {
+    fn kind(&self) -> TaskKind;
+    /// The support-point noise σ the core's scenario uses.
+    fn default_support_noise(&self) -> f64;
+    /// The scenario, with the demonstrators' support-point noise set to σ
+    /// (`None`: the core's defaults).
+    fn scenario(&self, support_noise: Option<f64>) -> Scenario;
+    /// A line for the student: what the task is and what "achievement" means.
+    fn description(&self) -> &'static str;
+    /// Which keys / sticks do what.
+    fn controls_help(&self) -> &'static str;
+    /// Real seconds per simulated second when a human drives.
+    fn human_slowdown(&self) -> f64 {
+        2.0
+    }
+    /// The action for a human's input.
+    fn human_action(&self, task: &dyn Task, input: &HumanInput) -> Vec<f32>;
+    /// Draw the scene into the available space.
+    fn scene_ui(&self, ui: &mut egui::Ui, scene: &Scene<'_>);
+}
+
+pub fn view_for(kind: TaskKind) -> Box<dyn TaskView> {
+    match kind {
+        TaskKind::Reaching => Box::new(reaching::ReachingView),
+        TaskKind::Excavation => Box::new(excavation::ExcavationView),
+    }
+}
+
+/// The task's suggested β, threshold and Σ cap, computed once per task
+/// (building the excavation site settles its soil, which takes a moment).
+pub fn defaults(kind: TaskKind) -> TaskDefaults {
+    thread_local! {
+        static CACHE: std::cell::RefCell<Vec<(TaskKind, TaskDefaults)>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    CACHE.with(|c| {
+        if let Some((_, d)) = c.borrow().iter().find(|(k, _)| *k == kind) {
+            return d.clone();
+        }
+        let d = view_for(kind).scenario(None).defaults;
+        c.borrow_mut().push((kind, d.clone()));
+        d
+    })
+}
+
+/// Every scene paints this background first (the end-to-end test looks for it).
+pub const SCENE_BACKGROUND: egui::Color32 = egui::Color32::from_rgb(24, 28, 36);
+
+/// Colour of a trajectory by where it came from.
+pub fn source_color(demonstrator: &str) -> egui::Color32 {
+    match demonstrator {
+        "optimal" => egui::Color32::from_rgb(60, 170, 90),
+        "sub_optimal" => egui::Color32::from_rgb(230, 140, 40),
+        "human" => egui::Color32::from_rgb(170, 90, 220),
+        _ => egui::Color32::from_rgb(90, 140, 230),
+    }
+}
+
+/// Semi-axes and angle of the 1-σ ellipse of a 2×2 covariance.
+pub fn ellipse_axes(sigma: &Matrix, i: usize, j: usize) -> (f64, f64, f64) {
+    let (a, b, d) = (sigma.get(i, i), 0.5 * (sigma.get(i, j) + sigma.get(j, i)), sigma.get(j, j));
+    let mean = 0.5 * (a + d);
+    let diff = (0.25 * (a - d) * (a - d) + b * b).sqrt();
+    let (l1, l2) = ((mean + diff).max(0.0), (mean - diff).max(0.0));
+    let angle = 0.5 * (2.0 * b).atan2(a - d);
+    (l1.sqrt(), l2.sqrt(), angle)
+}
+
+/// Points of an ellipse with semi-axes `(r1, r2)` rotated by `angle`.
+pub fn ellipse_points(center: egui::Pos2, r1: f32, r2: f32, angle: f32, flip_y: bool) -> Vec<egui::Pos2> {
+    let (s, c) = angle.sin_cos();
+    (0..48)
+        .map(|n| {
+            let t = n as f32 / 48.0 * std::f32::consts::TAU;
+            let (x, y) = (r1 * t.cos(), r2 * t.sin());
+            let (dx, dy) = (c * x - s * y, s * x + c * y);
+            center + egui::vec2(dx, if flip_y { -dy } else { dy })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ellipse_of_a_diagonal_covariance() {
+        let m = Matrix::diagonal(&[4.0, 1.0]);
+        let (r1, r2, a) = ellipse_axes(&m, 0, 1);
+        assert!((r1 - 2.0).abs() < 1e-12 && (r2 - 1.0).abs() < 1e-12 && a.abs() < 1e-12);
+        let rot = Matrix::from_rows(&[vec![2.5, 1.5], vec![1.5, 2.5]]);
+        let (r1, r2, a) = ellipse_axes(&rot, 0, 1);
+        assert!((r1 - 2.0).abs() < 1e-12 && (r2 - 1.0).abs() < 1e-12);
+        assert!((a - std::f64::consts::FRAC_PI_4).abs() < 1e-12);
+    }
+}

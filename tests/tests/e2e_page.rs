@@ -1,0 +1,146 @@
+//! End to end in a real headless Chromium: load the trunk-built page from
+//! 127.0.0.1, wait for the app, check that the canvas shows the scene (not
+//! blank, not an error), start a run through the URL hash and see it
+//! progress; for every task. Screenshots are saved as artefacts.
+//!
+//! Needs `dist/` built by `trunk build --release` and chromedriver; run by
+//! `cargo xtask test`, or by hand:
+//! `trunk build --release && cargo test -p tawdi-tests --test e2e_page -- --ignored --nocapture`.
+//! Environment: `TAWDI_DIST` (default `<workspace>/dist`), `CHROMIUM`
+//! (default `/usr/bin/chromium`), `CHROMEDRIVER` (default
+//! `/usr/bin/chromedriver`), `TAWDI_ARTEFACTS` (default `<target>/tmp/e2e`).
+#![cfg(not(target_arch = "wasm32"))]
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use tawdi::TaskKind;
+use tawdi_tests::webdriver::{ChromeDriver, Session, StaticServer};
+
+/// The scene's background colour (`tasks::SCENE_BACKGROUND` in the app).
+const SCENE_BACKGROUND: [u8; 3] = [24, 28, 36];
+
+fn env_path(key: &str, default: &str) -> PathBuf {
+    std::env::var_os(key).map(PathBuf::from).unwrap_or_else(|| PathBuf::from(default))
+}
+
+fn status(session: &Session) -> Value {
+    let script = "var e = document.getElementById('tawdi-status'); return e ? e.textContent : null;";
+    match session.execute(script) {
+        Ok(Value::String(s)) => serde_json::from_str(&s).unwrap_or(Value::Null),
+        _ => Value::Null,
+    }
+}
+
+/// Poll the status element until `pred` holds; fail on an app error.
+fn wait_for(session: &Session, what: &str, timeout: Duration, pred: impl Fn(&Value) -> bool) -> Value {
+    let start = Instant::now();
+    loop {
+        let s = status(session);
+        if let Some(err) = s.get("error") {
+            panic!("the app reported an error while waiting for {what}: {err}");
+        }
+        if pred(&s) {
+            return s;
+        }
+        if start.elapsed() > timeout {
+            let console = session.console().unwrap_or_default().join("\n");
+            panic!("timed out after {timeout:?} waiting for {what}; last status {s}\nconsole:\n{console}");
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+/// Decode a PNG into (width, height, RGB pixels).
+fn decode_png(bytes: &[u8]) -> (usize, usize, Vec<[u8; 3]>) {
+    let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
+    let mut reader = decoder.read_info().expect("screenshot is a PNG");
+    let mut buf = vec![0; reader.output_buffer_size().expect("PNG size")];
+    let info = reader.next_frame(&mut buf).expect("PNG frame");
+    let channels = info.color_type.samples();
+    assert_eq!(info.bit_depth, png::BitDepth::Eight, "8-bit screenshot");
+    let pixels = buf[..info.buffer_size()].chunks(channels).map(|p| [p[0], p[1], p[2]]).collect();
+    (info.width as usize, info.height as usize, pixels)
+}
+
+/// The screenshot shows the app's scene: not one flat colour, many colours
+/// (text, plots, trajectories), and a good share of the scene background.
+fn assert_scene_drawn(png_bytes: &[u8], label: &str) {
+    let (w, h, pixels) = decode_png(png_bytes);
+    assert!(w >= 800 && h >= 500, "{label}: screenshot is {w}×{h}");
+    let mut counts = std::collections::HashMap::new();
+    for p in &pixels {
+        *counts.entry([p[0] >> 3, p[1] >> 3, p[2] >> 3]).or_insert(0usize) += 1;
+    }
+    let most = counts.values().copied().max().unwrap_or(0) as f64 / pixels.len() as f64;
+    let near = |p: &[u8; 3], c: [u8; 3]| p.iter().zip(c).all(|(a, b)| (i16::from(*a) - i16::from(b)).abs() <= 3);
+    let scene = pixels.iter().filter(|p| near(p, SCENE_BACKGROUND)).count() as f64 / pixels.len() as f64;
+    println!("{label}: {w}×{h}, {} colours (5-bit), largest colour {:.0} %, scene background {:.0} %", counts.len(), 100.0 * most, 100.0 * scene);
+    assert!(counts.len() > 40, "{label}: only {} colours: blank page?", counts.len());
+    assert!(most < 0.9, "{label}: {:.0} % of the page is one colour: blank page?", 100.0 * most);
+    assert!(scene > 0.05, "{label}: the scene's background covers only {:.1} % of the page", 100.0 * scene);
+}
+
+#[test]
+#[ignore = "needs a trunk-built dist/ and chromedriver: run by `cargo xtask test`"]
+fn page_loads_draws_the_scene_and_runs_from_the_hash() {
+    let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
+    assert!(dist.join("index.html").is_file(), "no {}/index.html: run `trunk build --release` first", dist.display());
+    let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
+    let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
+    let artefacts = env_path("TAWDI_ARTEFACTS", concat!(env!("CARGO_TARGET_TMPDIR"), "/e2e"));
+    std::fs::create_dir_all(&artefacts).unwrap();
+
+    let server = StaticServer::start(&dist).unwrap();
+    let driver = ChromeDriver::start(&chromedriver.to_string_lossy()).unwrap();
+    println!("serving {} at {}; chromedriver at {}", dist.display(), server.url(""), driver.addr);
+
+    for task in TaskKind::ALL {
+        let name = task.name();
+        let profile = std::env::temp_dir().join(format!("tawdi-e2e-profile-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&profile);
+        let session = driver.session(&chromium.to_string_lossy(), 1400, 860, &profile).unwrap();
+
+        // 1. Load the page and wait for the app's first frames.
+        let t0 = Instant::now();
+        session.navigate(&server.url(&format!("index.html#task={name}"))).unwrap();
+        let ready = wait_for(&session, "the app's first frames", Duration::from_secs(120), |s| {
+            s["app"] == "tawdi" && s["frames"].as_u64().unwrap_or(0) >= 5
+        });
+        println!("{name}: app ready after {:.2} s; first frame at {} ms after navigation start", t0.elapsed().as_secs_f64(), ready["first_frame_ms"]);
+        assert_eq!(ready["task"], name);
+        assert_eq!(ready["status"], "ready", "{ready}");
+        let panic = session.execute("return document.getElementById('tawdi-panic') ? document.getElementById('tawdi-panic').textContent : null").unwrap();
+        assert!(panic.is_null(), "the page shows an error: {panic}");
+        let shot = session.screenshot().unwrap();
+        std::fs::write(artefacts.join(format!("{name}-ready.png")), &shot).unwrap();
+        assert_scene_drawn(&shot, &format!("{name} ready"));
+
+        // 2. Start a run through the URL hash and see it progress.
+        let hash = format!("task={name}&method=taw-di&K=4&E=2&epochs=30&seed=3&compare=0&run=1");
+        session.execute(&format!("location.hash = '{hash}'; return null;")).unwrap();
+        let running = wait_for(&session, "the run to start", Duration::from_secs(30), |s| s["status"] == "running" || s["status"] == "finished");
+        assert_eq!(running["method"], "TAW-DI");
+        let first = wait_for(&session, "two iterations", Duration::from_secs(600), |s| s["iteration"].as_u64().unwrap_or(0) >= 2);
+        let shot = session.screenshot().unwrap();
+        let path = artefacts.join(format!("{name}-running.png"));
+        std::fs::write(&path, &shot).unwrap();
+        assert_scene_drawn(&shot, &format!("{name} running"));
+        println!("{name}: screenshot mid-run saved to {}", path.display());
+        let title = session.title().unwrap();
+        assert!(title.contains(name) && title.contains("TAW-DI"), "title {title:?}");
+        let k = first["iteration"].as_u64().unwrap();
+        let later = wait_for(&session, "more progress", Duration::from_secs(600), |s| {
+            s["iteration"].as_u64().unwrap_or(0) > k || s["status"] == "finished"
+        });
+        assert!(later["ticks"].as_u64() > first["ticks"].as_u64(), "{later}");
+        assert!(later["last_test_achievement"].is_number(), "{later}");
+        println!(
+            "{name}: during the run fps median {} (5th percentile {}) over {} frames; iteration {} of {}; title {title:?}",
+            later["fps_median"], later["fps_p5"], later["run_frames"], later["iteration"], later["iterations"]
+        );
+        drop(session);
+        let _ = std::fs::remove_dir_all(&profile);
+    }
+}

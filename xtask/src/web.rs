@@ -1,0 +1,291 @@
+//! The web parts of the project automation.
+//!
+//! - [`demo`] (`cargo xtask demo`): install trunk and the wasm target if
+//!   missing, build the release bundle, serve it on 127.0.0.1.
+//! - [`test`] (called by `cargo xtask test`): install what the browser tests
+//!   need if missing, run the wasm-bindgen tests in headless Chromium and the
+//!   end-to-end page test.
+//!
+//! Everything runs from the workspace root; `CARGO_TARGET_DIR` is honoured.
+
+use std::io::{BufRead, BufReader, Write};
+use std::net::{TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+
+const TRUNK_VERSION: &str = "0.21.14";
+const CHROMIUM: &str = "/usr/bin/chromium";
+const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
+const WASM_TARGET: &str = "wasm32-unknown-unknown";
+
+/// `cargo xtask demo`: build the release bundle and serve it on 127.0.0.1.
+pub fn demo() -> Result<()> {
+    let root = workspace_root();
+    ensure_wasm_target()?;
+    ensure_wasm_bindgen(&root)?;
+    ensure_trunk()?;
+    build_bundle(&root)?;
+    let dist = root.join("dist");
+    bundle_size(&dist)?;
+    serve(&dist)
+}
+
+/// The browser half of `cargo xtask test`.
+pub fn test() -> Result<()> {
+    let root = workspace_root();
+    let started = Instant::now();
+    ensure_wasm_target()?;
+    ensure_wasm_bindgen(&root)?;
+    ensure_chromium()?;
+    ensure_trunk()?;
+
+    // The browser's numbers are compared with native ones computed now.
+    let native = target_dir(&root).join("tmp").join("parity-native.json");
+    std::fs::create_dir_all(native.parent().expect("has a parent"))?;
+    step(&format!("native fingerprints for the native/browser parity test -> {}", native.display()));
+    run(cargo(&root).args(["test", "-p", "tawdi-tests", "--test", "parity"]).env("TAWDI_BLESS_TO", &native), "native parity run")?;
+
+    step("wasm-bindgen tests in headless Chromium (the core trains and runs every task in the browser)");
+    let mut wasm_tests = cargo(&root);
+    wasm_tests
+        .args(["test", "-p", "tawdi-tests", "--target", WASM_TARGET])
+        .env("TAWDI_PARITY_GOLDEN", &native)
+        .env("CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER", "wasm-bindgen-test-runner")
+        .env("CHROMEDRIVER", CHROMEDRIVER)
+        .env("WASM_BINDGEN_TEST_TIMEOUT", "900");
+    run(&mut wasm_tests, "wasm-bindgen tests")?;
+
+    build_bundle(&root)?;
+    bundle_size(&root.join("dist"))?;
+
+    step("end-to-end page test in headless Chromium");
+    let mut e2e = cargo(&root);
+    e2e.args(["test", "-p", "tawdi-tests", "--test", "e2e_page", "--", "--ignored", "--nocapture"])
+        .env("TAWDI_DIST", root.join("dist"))
+        .env("CHROMIUM", CHROMIUM)
+        .env("CHROMEDRIVER", CHROMEDRIVER);
+    run(&mut e2e, "end-to-end page test")?;
+    println!("[web] all browser tests passed in {:.0} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// Installing what is missing.
+// ---------------------------------------------------------------------------
+
+fn step(what: &str) {
+    println!("[web] {what}");
+    let _ = std::io::stdout().flush();
+}
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
+}
+
+fn target_dir(root: &Path) -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| root.join("target"))
+}
+
+/// Cargo's bin directory, where `cargo install` puts tools.
+fn cargo_bin_dir() -> PathBuf {
+    let home = std::env::var_os("CARGO_HOME")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(std::env::var_os("HOME").unwrap_or_default()).join(".cargo"));
+    home.join("bin")
+}
+
+/// PATH with cargo's bin directory first, so freshly installed tools are found.
+fn path_env() -> std::ffi::OsString {
+    let mut paths = vec![cargo_bin_dir()];
+    if let Some(p) = std::env::var_os("PATH") {
+        paths.extend(std::env::split_paths(&p));
+    }
+    std::env::join_paths(paths).unwrap_or_default()
+}
+
+fn tool(name: &str) -> Command {
+    let mut c = Command::new(name);
+    c.env("PATH", path_env());
+    c
+}
+
+fn cargo(root: &Path) -> Command {
+    let mut c = tool(&std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    c.current_dir(root);
+    c
+}
+
+fn run(cmd: &mut Command, what: &str) -> Result<()> {
+    let status = cmd.status().with_context(|| format!("starting {what}"))?;
+    if !status.success() {
+        bail!("{what} failed ({status})");
+    }
+    Ok(())
+}
+
+/// The first line a tool prints for `--version`, if it runs.
+fn version_of(name: &str) -> Option<String> {
+    let out = tool(name).arg("--version").output().ok()?;
+    out.status.success().then(|| String::from_utf8_lossy(&out.stdout).lines().next().unwrap_or("").trim().to_string())
+}
+
+fn ensure_wasm_target() -> Result<()> {
+    let installed = tool("rustup").args(["target", "list", "--installed"]).output().ok();
+    let has = installed.is_some_and(|o| String::from_utf8_lossy(&o.stdout).lines().any(|l| l.trim() == WASM_TARGET));
+    if has {
+        step(&format!("{WASM_TARGET} target: installed"));
+        return Ok(());
+    }
+    step(&format!("installing the {WASM_TARGET} target"));
+    run(tool("rustup").args(["target", "add", WASM_TARGET]), "rustup target add")
+}
+
+fn ensure_trunk() -> Result<()> {
+    if let Some(v) = version_of("trunk")
+        && v.contains(TRUNK_VERSION)
+    {
+        step(&format!("trunk: {v}"));
+        return Ok(());
+    }
+    step(&format!("installing trunk {TRUNK_VERSION} (cargo install, a few minutes)"));
+    run(tool("cargo").args(["install", "trunk", "--version", TRUNK_VERSION, "--locked"]), "cargo install trunk")
+}
+
+/// The wasm-bindgen version in Cargo.lock: the CLI must be the same.
+pub fn locked_wasm_bindgen_version(lock: &str) -> Option<String> {
+    let mut lines = lock.lines();
+    while let Some(line) = lines.next() {
+        if line.trim() == "name = \"wasm-bindgen\"" {
+            let v = lines.next()?.trim().strip_prefix("version = \"")?.strip_suffix('"')?;
+            return Some(v.to_string());
+        }
+    }
+    None
+}
+
+fn ensure_wasm_bindgen(root: &Path) -> Result<()> {
+    let lock = std::fs::read_to_string(root.join("Cargo.lock")).context("reading Cargo.lock")?;
+    let version = locked_wasm_bindgen_version(&lock).context("no wasm-bindgen in Cargo.lock")?;
+    let have = version_of("wasm-bindgen");
+    let runner = version_of("wasm-bindgen-test-runner");
+    if have.as_deref().is_some_and(|v| v.ends_with(&version)) && runner.is_some() {
+        step(&format!("wasm-bindgen-cli: {version}"));
+        return Ok(());
+    }
+    step(&format!("installing wasm-bindgen-cli {version} (found {have:?}; cargo install, a few minutes)"));
+    run(tool("cargo").args(["install", "wasm-bindgen-cli", "--version", &version, "--force"]), "cargo install wasm-bindgen-cli")
+}
+
+fn ensure_chromium() -> Result<()> {
+    if Path::new(CHROMIUM).exists() && Path::new(CHROMEDRIVER).exists() {
+        step(&format!("chromium: {}", version_of(CHROMIUM).unwrap_or_else(|| "present".into())));
+        return Ok(());
+    }
+    step("installing chromium and chromium-driver (apt-get)");
+    run(tool("apt-get").arg("update"), "apt-get update")?;
+    run(tool("apt-get").args(["install", "-y", "chromium", "chromium-driver"]).env("DEBIAN_FRONTEND", "noninteractive"), "apt-get install chromium")
+}
+
+// ---------------------------------------------------------------------------
+// Building, measuring and serving the bundle.
+// ---------------------------------------------------------------------------
+
+fn build_bundle(root: &Path) -> Result<()> {
+    step("building the release bundle: trunk build --release (dist/)");
+    let start = Instant::now();
+    run(tool("trunk").current_dir(root).args(["build", "--release"]), "trunk build --release")?;
+    step(&format!("bundle built in {:.0} s", start.elapsed().as_secs_f64()));
+    Ok(())
+}
+
+/// Print the bundle's size, raw and gzip-compressed (`gzip -9`), per file and in total.
+fn bundle_size(dist: &Path) -> Result<()> {
+    let mut total = (0u64, 0u64);
+    let mut entries: Vec<PathBuf> = std::fs::read_dir(dist)
+        .with_context(|| format!("reading {}", dist.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file())
+        .collect();
+    entries.sort();
+    for path in entries {
+        let raw = std::fs::metadata(&path)?.len();
+        let gz = Command::new("gzip").args(["-9", "-c"]).arg(&path).output().ok().filter(|o| o.status.success()).map(|o| o.stdout.len() as u64);
+        let gz = gz.unwrap_or(raw);
+        total.0 += raw;
+        total.1 += gz;
+        println!("[web]   {:<40} {:>9.1} KiB raw {:>9.1} KiB gzip", path.file_name().unwrap_or_default().to_string_lossy(), raw as f64 / 1024.0, gz as f64 / 1024.0);
+    }
+    println!("[web] bundle size: {:.2} MB raw, {:.2} MB gzip (budget 3 MB gzip)", total.0 as f64 / 1e6, total.1 as f64 / 1e6);
+    Ok(())
+}
+
+/// Serve `dist` on 127.0.0.1 (port 8080, or any free one) until interrupted.
+fn serve(dist: &Path) -> Result<()> {
+    let listener = TcpListener::bind("127.0.0.1:8080").or_else(|_| TcpListener::bind("127.0.0.1:0")).context("binding 127.0.0.1")?;
+    let addr = listener.local_addr()?;
+    println!("[web] serving {} — open http://{addr}/ (Ctrl-C to stop)", dist.display());
+    let _ = std::io::stdout().flush();
+    for stream in listener.incoming().flatten() {
+        let dist = dist.to_path_buf();
+        std::thread::spawn(move || {
+            let _ = serve_one(stream, &dist);
+        });
+    }
+    Ok(())
+}
+
+fn content_type(path: &Path) -> &'static str {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("html") => "text/html; charset=utf-8",
+        Some("js") => "text/javascript",
+        Some("wasm") => "application/wasm",
+        Some("css") => "text/css",
+        Some("json") => "application/json",
+        Some("png") => "image/png",
+        _ => "application/octet-stream",
+    }
+}
+
+fn serve_one(stream: TcpStream, root: &Path) -> std::io::Result<()> {
+    let mut reader = BufReader::new(stream.try_clone()?);
+    let mut request_line = String::new();
+    reader.read_line(&mut request_line)?;
+    loop {
+        let mut line = String::new();
+        if reader.read_line(&mut line)? == 0 || line.trim().is_empty() {
+            break;
+        }
+    }
+    let path = request_line.split_whitespace().nth(1).unwrap_or("/");
+    let path = path.split(['?', '#']).next().unwrap_or("/");
+    let rel = if path == "/" { "index.html" } else { path.trim_start_matches('/') };
+    let mut stream = stream;
+    let file = root.join(rel);
+    match std::fs::read(&file) {
+        Ok(body) if !rel.split('/').any(|c| c == "..") => {
+            write!(
+                stream,
+                "HTTP/1.1 200 OK\r\nContent-Type: {}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+                content_type(&file),
+                body.len()
+            )?;
+            stream.write_all(&body)
+        }
+        _ => write!(stream, "HTTP/1.1 404 Not Found\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_the_locked_wasm_bindgen_version() {
+        let lock = "[[package]]\nname = \"wasm-bindgen-macro\"\nversion = \"0.2.1\"\n\n[[package]]\nname = \"wasm-bindgen\"\nversion = \"0.2.130\"\n";
+        assert_eq!(locked_wasm_bindgen_version(lock).as_deref(), Some("0.2.130"));
+        assert_eq!(locked_wasm_bindgen_version("[[package]]\nname = \"serde\"\n"), None);
+    }
+}
