@@ -438,6 +438,17 @@ impl TawdiApp {
 
 impl eframe::App for TawdiApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.frame_ui(ui);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        eframe::set_value(storage, eframe::APP_KEY, &self.settings);
+    }
+}
+
+impl TawdiApp {
+    /// One frame: input, a slice of work, then the panels.
+    pub fn frame_ui(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         if self.first_frame_ms.is_none() {
             self.first_frame_ms = platform::page_time_ms();
@@ -479,10 +490,6 @@ impl eframe::App for TawdiApp {
         }
         platform::set_status(&self.status_json());
     }
-
-    fn save(&mut self, storage: &mut dyn eframe::Storage) {
-        eframe::set_value(storage, eframe::APP_KEY, &self.settings);
-    }
 }
 
 /// Frame timing, for the fps shown and reported.
@@ -522,5 +529,114 @@ impl FrameStats {
 
     fn fps_median(&self) -> Option<f64> {
         self.fps_percentile(0.5)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small_app(task: TaskKind, compare: bool) -> TawdiApp {
+        let run = RunConfig { iterations: 2, epochs: 3, compare, ..RunConfig::for_task(task) };
+        TawdiApp::with_settings(Settings { run, fast_forward: true, ..Default::default() })
+    }
+
+    fn frame(ctx: &egui::Context, app: &mut TawdiApp) -> egui::FullOutput {
+        let input = egui::RawInput {
+            screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(1400.0, 860.0))),
+            ..Default::default()
+        };
+        let mut out = ctx.run_ui(input, |ui| app.frame_ui(ui));
+        out.textures_delta.clear(); // no renderer here
+        out
+    }
+
+    #[test]
+    fn every_task_draws_and_runs_to_the_end_headless() {
+        for task in TaskKind::ALL {
+            for compare in [false, true] {
+                if compare && *task == TaskKind::Excavation {
+                    continue; // seven excavation runs: too slow for a unit test
+                }
+                let ctx = egui::Context::default();
+                let mut app = small_app(*task, compare);
+                let out = frame(&ctx, &mut app);
+                assert!(!out.shapes.is_empty());
+                app.runner.run();
+                let mut frames = 0;
+                while app.runner.status == Status::Running && frames < 20_000 {
+                    frame(&ctx, &mut app);
+                    frames += 1;
+                }
+                assert_eq!(app.runner.status, Status::Finished, "{} compare={compare} after {frames} frames", task.name());
+                let status: serde_json::Value = serde_json::from_str(&app.status_json()).unwrap();
+                assert_eq!(status["iteration"], 2);
+                assert_eq!(status["status"], "finished");
+                assert!(status["last_test_achievement"].is_number());
+                // The finished state draws too.
+                assert!(!frame(&ctx, &mut app).shapes.is_empty());
+            }
+        }
+    }
+
+    #[test]
+    fn bad_or_foreign_files_keep_the_state() {
+        let mut app = small_app(TaskKind::Reaching, false);
+        app.runner.step_iteration();
+        while app.runner.status == Status::Running {
+            app.runner.advance(Duration::from_millis(50), 1000, true);
+        }
+        let before = app.runner.focused().learner.dataset.clone();
+        let policy_before = app.runner.focused().learner.policy.clone();
+        let dataset_text = before.to_jsonl().unwrap();
+        let policy_bytes = policy_before.as_ref().unwrap().to_safetensors();
+
+        for (name, bytes) in [
+            ("garbage.jsonl", b"{not json".to_vec()),
+            ("empty.jsonl", Vec::new()),
+            ("cut.jsonl", dataset_text.as_bytes()[..dataset_text.len() / 2].to_vec()),
+            ("garbage.safetensors", vec![7u8; 40]),
+            ("cut.safetensors", policy_bytes[..policy_bytes.len() / 2].to_vec()),
+        ] {
+            app.import(name, &bytes);
+            let (text, error) = app.message.clone().unwrap();
+            assert!(error, "{name}: {text}");
+            assert_eq!(app.runner.focused().learner.dataset, before, "{name}");
+            assert_eq!(app.runner.focused().learner.policy, policy_before, "{name}");
+        }
+
+        // A reaching data set is foreign to the excavation task.
+        let mut other = small_app(TaskKind::Excavation, false);
+        let n = other.runner.focused().learner.dataset.len();
+        other.import("reaching.jsonl", dataset_text.as_bytes());
+        assert!(other.message.clone().unwrap().1);
+        assert_eq!(other.runner.focused().learner.dataset.len(), n);
+        other.import("reaching.safetensors", &policy_bytes);
+        assert!(other.message.clone().unwrap().1);
+        assert!(other.runner.focused().learner.policy.is_none());
+
+        // Our own files load back.
+        let mut fresh = small_app(TaskKind::Reaching, false);
+        fresh.import("mine.jsonl", dataset_text.as_bytes());
+        assert!(!fresh.message.clone().unwrap().1, "{:?}", fresh.message);
+        assert_eq!(fresh.runner.focused().learner.dataset.len(), before.len());
+        fresh.import("mine.safetensors", &policy_bytes);
+        assert!(!fresh.message.clone().unwrap().1, "{:?}", fresh.message);
+        assert_eq!(fresh.runner.focused().learner.policy, policy_before);
+    }
+
+    #[test]
+    fn a_hash_change_restarts_the_run_it_describes() {
+        let mut app = small_app(TaskKind::Reaching, false);
+        let wanted = RunConfig { seed: 42, method: Method::DartAll, ..app.settings.run.clone() };
+        // What sync_hash does when the URL changes (natively there is no URL).
+        let (run, go, problems) = RunConfig::from_hash(&format!("#{}", wanted.to_hash(true)), &app.settings.run);
+        assert!(problems.is_empty() && go);
+        app.settings.run = run;
+        app.reset();
+        app.runner.run();
+        assert_eq!(app.runner.config, wanted);
+        assert_eq!(app.runner.focused().learner.method, Method::DartAll);
+        assert_eq!(app.runner.status, Status::Running);
     }
 }
