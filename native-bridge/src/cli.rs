@@ -208,6 +208,10 @@ pub struct RecordArgs {
     pub first_episode: usize,
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Wait this long for each command's answer (strict lockstep with the
+    /// emulator); default half a control period.
+    #[arg(long)]
+    pub answer_timeout_ms: Option<f64>,
 }
 
 fn load_sigma(path: Option<&Path>, iteration: usize, dim: usize) -> Result<Disturbance> {
@@ -242,6 +246,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
     }
     let mut link = connect(&c)?;
     let (k, episodes, first, out) = (a.iteration, a.episodes, a.first_episode, a.out.clone());
+    let answer_timeout = a.answer_timeout_ms.map(|ms| Duration::from_secs_f64(ms / 1e3));
     let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
         let mut safety = SafetyLayer::new(safety_cfg);
         let mut actors: Vec<Actor> = demos.into_iter().map(Actor::Demonstrator).collect();
@@ -253,6 +258,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
             spec.episode = e;
             spec.disturbance = sigma.clone();
             spec.record = Some((out.clone(), format!("k{k:02}_e{e:03}_{}", actor.name())));
+            spec.answer_timeout = answer_timeout;
             let o = run_episode(&mut link, actor, &mut safety, None, &spec, &mut progress_bar(format!("episode {e}")))?;
             eprintln!();
             println!("episode {e}: {} → {}", summary(&o), o.path.as_ref().map(|p| p.display().to_string()).unwrap_or_default());
@@ -322,7 +328,7 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
             spec.iteration = k;
             spec.episode = e;
             spec.disturbance = sigma.clone();
-            spec.abort_after_silent_ticks = u32::MAX;
+            spec.abort_after_silence = Duration::from_secs(3600);
             spec.record = out.as_ref().map(|d| (d.clone(), format!("k{k:02}_e{e:03}_teleop")));
             let o = run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut progress_bar(format!("teleop {e}")))?;
             eprintln!();

@@ -77,8 +77,15 @@ pub struct EpisodeSpec {
     pub record: Option<(PathBuf, String)>,
     /// Stop after this many steps even if the robot does not say done.
     pub max_steps: Option<usize>,
-    /// End the episode (aborted) after this many ticks without any state.
-    pub abort_after_silent_ticks: u32,
+    /// End the episode (aborted) after this long without an answer from the
+    /// robot. (The safety layer has stopped it long before: `max_stale_ticks`.)
+    pub abort_after_silence: Duration,
+    /// How long to wait for the state answering a command. `None`: half a
+    /// control period (a late state is used at the next tick and the step is
+    /// flagged `STALE_OBSERVATION`). A longer wait makes the loop strictly
+    /// lockstep with an emulator (deterministic under CPU load; a slow answer
+    /// costs an overrun instead of a stale observation).
+    pub answer_timeout: Option<Duration>,
 }
 
 impl EpisodeSpec {
@@ -91,7 +98,8 @@ impl EpisodeSpec {
             rate_hz,
             record: None,
             max_steps: None,
-            abort_after_silent_ticks: 50,
+            abort_after_silence: Duration::from_secs(3),
+            answer_timeout: None,
         }
     }
 }
@@ -196,20 +204,26 @@ pub fn run_episode(
     let mut ticker = Ticker::from_rate_hz(spec.rate_hz);
     let half = ticker.period() / 2;
     let mut awaited: Option<u32> = None;
+    let mut last_answer = Instant::now();
     let mut silent = 0u32;
     let mut aborted = None;
     let mut fresh = true;
+    let mut after_send: Option<crate::link::PollResult> = None;
     let max_steps = spec.max_steps.unwrap_or(horizon).min(horizon.max(1) * 4);
     let mut t = 0usize;
     loop {
         let (_, _next) = ticker.wait();
         let mut lost_in_gap = 0;
         if awaited.is_some() {
-            let p = link.poll(awaited, Instant::now() + half)?;
-            lost_in_gap = p.lost_in_gap;
-            fresh = p.fresh_sensor;
-            if p.answered {
+            // 1. What arrived since the answer to the last command (nothing
+            //    more in lockstep; newer frames from a free-running robot).
+            let late = link.poll(None, Instant::now())?;
+            let p = after_send.take().unwrap_or_default();
+            lost_in_gap = p.lost_in_gap.max(late.lost_in_gap);
+            fresh = p.fresh_sensor || late.fresh_sensor;
+            if p.answered || late.answered && link.latest().is_some_and(|s| Some(s.command_seq) >= awaited) {
                 silent = 0;
+                last_answer = Instant::now();
             } else {
                 silent += 1;
             }
@@ -225,8 +239,8 @@ pub fn run_episode(
         if t >= max_steps {
             break;
         }
-        if silent > spec.abort_after_silent_ticks {
-            aborted = Some(format!("no state from the robot for {silent} ticks"));
+        if last_answer.elapsed() > spec.abort_after_silence {
+            aborted = Some(format!("no state from the robot for {silent} ticks ({:.1} s)", last_answer.elapsed().as_secs_f64()));
             break;
         }
         // 2. The actor's label.
@@ -274,6 +288,8 @@ pub fn run_episode(
         let safe = safety.filter(&executed, inputs);
         let seq = link.send_command(&safe.velocity, safe.is_stopped())?;
         awaited = Some(seq);
+        // Wait (half a period, or `answer_timeout`) for the state answering this command.
+        after_send = Some(link.poll(awaited, Instant::now() + spec.answer_timeout.unwrap_or(half))?);
         let mut step_flags = safe.flags;
         if !fresh {
             step_flags |= flags::STALE_OBSERVATION;

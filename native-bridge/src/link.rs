@@ -174,7 +174,7 @@ impl RobotLink {
             let wait = if done || now >= deadline { Duration::ZERO } else { deadline - now };
             let got = if wait.is_zero() {
                 // Drain without blocking (a minimal wait).
-                self.transport.recv(Duration::from_micros(1))?
+                self.transport.recv(Duration::ZERO)?
             } else {
                 self.transport.recv(wait)?
             };

@@ -54,6 +54,8 @@ pub fn replay_on_robot(
     let seeds = EpisodeSeeds { task: recorded.header.seed, demonstrator: 0, noise: 0 };
     let mut spec = EpisodeSpec::new(seeds, rate_hz);
     spec.max_steps = Some(recorded.len());
+    // Strict lockstep: the replay must see every answer to compare it.
+    spec.answer_timeout = Some(std::time::Duration::from_secs(1));
     let out = run_episode(link, &mut actor, &mut layer, None, &spec, &mut |_| {})?;
     let obs: Vec<Vec<f32>> = (0..out.trajectory.len()).map(|t| out.trajectory.obs_at(t).to_vec()).collect();
     let flags = &out.trajectory.flags;

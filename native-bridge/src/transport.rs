@@ -61,7 +61,8 @@ pub trait Transport: Send {
     /// Send `msg` with sequence number `seq`.
     fn send(&self, seq: u32, msg: &Message) -> Result<(), TransportError>;
     /// Wait up to `timeout` for one valid message. Malformed datagrams are
-    /// counted and skipped (the wait continues until the deadline).
+    /// counted and skipped (the wait continues until the deadline). A zero
+    /// timeout only takes what is already queued, without blocking.
     fn recv(&self, timeout: Duration) -> Result<Option<(Header, Message)>, TransportError>;
     fn stats(&self) -> StatsSnapshot;
 }
@@ -133,8 +134,31 @@ impl Transport for UdpTransport {
     }
 
     fn recv(&self, timeout: Duration) -> Result<Option<(Header, Message)>, TransportError> {
-        let deadline = Instant::now() + timeout;
         let mut buf = [0u8; MAX_DATAGRAM + 64];
+        if timeout.is_zero() {
+            // Socket time-outs are rounded up to the kernel's tick (several
+            // ms): a drain must not block at all.
+            self.socket.set_nonblocking(true)?;
+            let got = loop {
+                match self.socket.recv_from(&mut buf) {
+                    Ok((n, from)) => {
+                        if from != self.peer {
+                            self.stats.foreign_peer.fetch_add(1, Ordering::Relaxed);
+                            continue;
+                        }
+                        if let Some(m) = classify(&buf[..n], &self.stats) {
+                            break Ok(Some(m));
+                        }
+                    }
+                    Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break Ok(None),
+                    Err(e) if matches!(e.kind(), std::io::ErrorKind::ConnectionRefused | std::io::ErrorKind::ConnectionReset) => continue,
+                    Err(e) => break Err(e.into()),
+                }
+            };
+            self.socket.set_nonblocking(false)?;
+            return got;
+        }
+        let deadline = Instant::now() + timeout;
         loop {
             let now = Instant::now();
             if now >= deadline {

@@ -92,8 +92,10 @@ fn thousand_cycles_lose_nothing() {
     for (e, steps) in [(0usize, 600usize), (1, 400)] {
         let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(SEED, 0, e), 200.0);
         spec.max_steps = Some(steps);
+        spec.answer_timeout = Some(std::time::Duration::from_secs(1));
         let o = run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut |_| {}).unwrap();
         assert_eq!(o.trajectory.len(), steps);
+        println!("episode {e}: loop {:?}, {:.2} s", o.loop_stats, o.duration_s);
         trajectories.push(o.trajectory);
     }
     let s = link.stats();

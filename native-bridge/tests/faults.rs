@@ -162,6 +162,12 @@ fn garbage_on_the_wire_is_counted_and_dropped() {
         }
         stranger.send_to(&bytes, emu.addr).unwrap();
         sent += 1;
+        // Pace the flood (bounded wait) so that the socket buffer never
+        // overflows: every datagram must reach the emulator to be counted.
+        let until = Instant::now() + Duration::from_secs(5);
+        while emu.stats.malformed.load(Relaxed) + emu.stats.stale_commands.load(Relaxed) < sent && Instant::now() < until {
+            std::thread::yield_now();
+        }
     }
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
