@@ -591,28 +591,38 @@ fn adam_update(
     }
 }
 
-/// Per-dimension mean and standard deviation of the observations; a constant
-/// dimension (σ < 1e-6) gets σ = 1 so that whitening leaves it centred.
+/// Per-dimension mean and standard deviation of the observations, weighted by
+/// the sample weights when there are any (so that trajectories the objective
+/// ignores do not stretch the input scale: with TAW weighting, the sub-optimal
+/// demonstrations would otherwise dominate the spread the network sees). A
+/// constant dimension (σ < 1e-6) gets σ = 1 so that whitening leaves it
+/// centred. With weights of exactly 1 this equals the unweighted statistics
+/// bit for bit.
 fn whitening_stats(data: &TrainingData) -> (Vec<f32>, Vec<f32>) {
     let (n, d) = (data.len(), data.obs_dim);
+    let w = |r: usize| data.weights.as_ref().map_or(1.0, |w| w[r] as f64);
+    let total: f64 = (0..n).map(w).sum();
+    if !(total > 0.0) {
+        return (vec![0.0; d], vec![1.0; d]);
+    }
     let mut mean = vec![0.0f64; d];
     for r in 0..n {
         for j in 0..d {
-            mean[j] += data.obs[r * d + j] as f64;
+            mean[j] += w(r) * data.obs[r * d + j] as f64;
         }
     }
-    mean.iter_mut().for_each(|m| *m /= n as f64);
+    mean.iter_mut().for_each(|m| *m /= total);
     let mut var = vec![0.0f64; d];
     for r in 0..n {
         for j in 0..d {
             let e = data.obs[r * d + j] as f64 - mean[j];
-            var[j] += e * e;
+            var[j] += w(r) * e * e;
         }
     }
     let std = var
         .iter()
         .map(|v| {
-            let s = crate::math::sqrt(v / n as f64);
+            let s = crate::math::sqrt(v / total);
             if s < 1e-6 { 1.0 } else { s as f32 }
         })
         .collect();
@@ -829,7 +839,7 @@ mod tests {
             let mut trainer = Trainer::new(&config, data.clone(), 11).unwrap();
             let (_, grads) = trainer.full_gradients();
             let base = trainer.policy().clone();
-            let h = 1e-2f32;
+            let h = 1e-3f32;
             let mut checked = 0;
             for l in 0..base.layers.len() {
                 for k in 0..base.layers[l].w_t.len() {

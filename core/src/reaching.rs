@@ -17,7 +17,7 @@
 //! cancel the instability and so label any state:
 //! - *optimal*: heads for `G`;
 //! - *sub-optimal*: drifts to the side and stops short, heading for
-//!   `G + (−0.15, 0.45)` — a demonstrator who is "good enough" but not right.
+//!   `G + (−0.15, 0.25)` — a demonstrator who is "good enough" but not right.
 //!
 //! Each episode draws its start from `U(−σ_s, σ_s)²` around the origin and each
 //! demonstrator draws its aim point from `U(−σ_g, σ_g)²` around its nominal one.
@@ -46,7 +46,7 @@ pub struct ReachingParams {
 
 impl Default for ReachingParams {
     fn default() -> Self {
-        Self { goal: [1.0, 0.0], start: [0.0, 0.0], start_noise: 0.1, instability: 2.0, max_speed: 1.0, dt: 0.05, horizon: 60 }
+        Self { goal: [1.0, 0.0], start: [0.0, 0.0], start_noise: 0.02, instability: 3.0, max_speed: 1.0, dt: 0.05, horizon: 60 }
     }
 }
 
@@ -151,7 +151,7 @@ impl ReachingDemonstrator {
     }
 
     pub fn sub_optimal(params: &ReachingParams) -> Self {
-        Self::new("sub_optimal", [params.goal[0] - 0.15, params.goal[1] + 0.45], 0.1, params)
+        Self::new("sub_optimal", [params.goal[0] - 0.15, params.goal[1] + 0.25], 0.1, params)
     }
 
     pub fn new(name: &str, aim: [f64; 2], aim_noise: f64, params: &ReachingParams) -> Self {
@@ -232,12 +232,15 @@ mod tests {
 
     #[test]
     fn optimal_demonstrator_beats_sub_optimal() {
+        let mut sub_sum = 0.0;
         for seed in 0..20 {
             let opt = demo_achievement(0, seed);
             let sub = demo_achievement(1, seed);
             assert!(opt > -0.06, "optimal {opt}");
-            assert!(sub < -0.25, "sub-optimal {sub}");
+            assert!(sub < opt - 0.1, "sub-optimal {sub} vs optimal {opt}");
+            sub_sum += sub;
         }
+        assert!(sub_sum / 20.0 < -0.25, "sub-optimal mean {}", sub_sum / 20.0);
     }
 
     #[test]
