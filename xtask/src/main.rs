@@ -1,1 +1,119 @@
-fn main() {}
+//! Project automation, run as `cargo xtask <command>` (alias in `.cargo/config.toml`).
+//!
+//! - `cargo xtask demo`: the main job: build the browser teaching demo and serve it on
+//!   127.0.0.1 (installs trunk and the wasm target if missing).
+//! - `cargo xtask test`: every test, as CI runs it: formatting, the layering check, the
+//!   core's wasm32 build, the native tests of the whole workspace, then the browser tests in
+//!   headless Chromium (installs the wasm target, wasm-bindgen-cli, trunk and Chromium if
+//!   missing).
+//! - `cargo xtask lint`: clippy with warnings denied (not part of `test`: it would compile
+//!   the whole tree a second time).
+
+mod web;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        Some("demo") => web::demo(),
+        Some("test") => test(),
+        Some("lint") => lint(),
+        _ => {
+            eprintln!("usage: cargo xtask <demo|test|lint>");
+            bail!("unknown or missing command");
+        }
+    }
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
+}
+
+fn cargo() -> Command {
+    let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    c.current_dir(root());
+    c
+}
+
+fn step(what: &str) {
+    println!("[xtask] {what}");
+}
+
+fn run(cmd: &mut Command, what: &str) -> Result<()> {
+    let t0 = Instant::now();
+    let status = cmd.status().with_context(|| format!("starting {what}"))?;
+    if !status.success() {
+        bail!("{what} failed ({status})");
+    }
+    step(&format!("{what}: ok ({:.0} s)", t0.elapsed().as_secs_f64()));
+    Ok(())
+}
+
+fn test() -> Result<()> {
+    let started = Instant::now();
+    step("cargo fmt --check");
+    run(cargo().args(["fmt", "--all", "--check"]), "formatting")?;
+
+    step("layering: the core must not pull in UI or browser crates");
+    check_layers()?;
+
+    step("the core builds for wasm32-unknown-unknown");
+    ensure_wasm_target()?;
+    run(cargo().args(["build", "-p", "tawdi", "--target", "wasm32-unknown-unknown"]), "core wasm32 build")?;
+
+    step("native tests of the whole workspace");
+    run(cargo().args(["test", "--workspace"]), "native tests")?;
+
+    web::test()?;
+    println!("[xtask] all tests passed in {:.0} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn ensure_wasm_target() -> Result<()> {
+    let out = Command::new("rustup").args(["target", "list", "--installed"]).current_dir(root()).output();
+    let has = out.is_ok_and(|o| String::from_utf8_lossy(&o.stdout).lines().any(|l| l.trim() == "wasm32-unknown-unknown"));
+    if has {
+        return Ok(());
+    }
+    run(Command::new("rustup").args(["target", "add", "wasm32-unknown-unknown"]).current_dir(root()), "rustup target add wasm32")
+}
+
+/// Crates each crate must never depend on (see ARCHITECTURE.md).
+const FORBIDDEN: &[(&str, &[&str])] = &[
+    ("tawdi", &["egui", "eframe", "winit", "web-sys", "js-sys", "wasm-bindgen", "tokio", "getrandom", "tawdi-app", "tawdi-bridge"]),
+    ("tawdi-bridge", &["egui", "eframe", "winit", "web-sys", "tawdi-app"]),
+    ("tawdi-app", &["tawdi-bridge"]),
+];
+
+fn check_layers() -> Result<()> {
+    for (krate, banned) in FORBIDDEN {
+        let out = cargo()
+            .args(["tree", "-p", krate, "-e", "normal", "--prefix", "none", "--target", "all"])
+            .output()
+            .context("running cargo tree")?;
+        if !out.status.success() {
+            bail!("cargo tree -p {krate} failed: {}", String::from_utf8_lossy(&out.stderr));
+        }
+        let tree = String::from_utf8_lossy(&out.stdout);
+        let found: Vec<&str> = banned
+            .iter()
+            .copied()
+            .filter(|b| tree.lines().any(|l| l.split_whitespace().next() == Some(*b)))
+            .collect();
+        if !found.is_empty() {
+            bail!("layering violation: {krate} depends on {}", found.join(", "));
+        }
+        step(&format!("  {krate}: no {}", banned.join(", ")));
+    }
+    Ok(())
+}
+
+fn lint() -> Result<()> {
+    run(cargo().args(["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]), "clippy (native)")?;
+    run(cargo().args(["clippy", "-p", "tawdi", "--target", "wasm32-unknown-unknown", "--", "-D", "warnings"]), "clippy (core, wasm32)")
+}
