@@ -404,6 +404,95 @@ impl VelocityEstimator {
     }
 }
 
+/// Joint state from one motion-capture frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointState {
+    pub frame_number: i32,
+    /// rad
+    pub angles: [f64; 3],
+    /// rad/s
+    pub velocities: [f64; 3],
+}
+
+/// Receives NatNet frames over UDP (unicast, or multicast when a group is
+/// given — Motive's default is 239.255.42.99 on port 1511) and turns them
+/// into joint states.
+pub struct MocapReceiver {
+    socket: std::net::UdpSocket,
+    pub version: Version,
+    pub model: JointModel,
+    velocity: VelocityEstimator,
+    start: std::time::Instant,
+    last_frame: Option<i32>,
+    /// Datagrams that were not usable frames (counted, dropped).
+    pub rejected: u64,
+}
+
+impl MocapReceiver {
+    pub fn bind(
+        addr: std::net::SocketAddr,
+        multicast: Option<std::net::Ipv4Addr>,
+        version: Version,
+        model: JointModel,
+        cutoff_hz: Option<f64>,
+    ) -> std::io::Result<Self> {
+        let socket = std::net::UdpSocket::bind(addr)?;
+        if let Some(group) = multicast {
+            socket.join_multicast_v4(&group, &std::net::Ipv4Addr::UNSPECIFIED)?;
+        }
+        Ok(Self {
+            socket,
+            version,
+            model,
+            velocity: VelocityEstimator::new(cutoff_hz),
+            start: std::time::Instant::now(),
+            last_frame: None,
+            rejected: 0,
+        })
+    }
+
+    pub fn local_addr(&self) -> std::io::Result<std::net::SocketAddr> {
+        self.socket.local_addr()
+    }
+
+    /// Wait up to `timeout` for the next new frame. Velocities use the
+    /// receive time (NatNet's own time stamp sits in the suffix, which is not
+    /// decoded).
+    pub fn poll(&mut self, timeout: std::time::Duration) -> std::io::Result<Option<JointState>> {
+        let deadline = std::time::Instant::now() + timeout;
+        let mut buf = vec![0u8; 65_536];
+        loop {
+            let now = std::time::Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            self.socket.set_read_timeout(Some((deadline - now).max(std::time::Duration::from_micros(100))))?;
+            let n = match self.socket.recv_from(&mut buf) {
+                Ok((n, _)) => n,
+                Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => return Ok(None),
+                Err(e) => return Err(e),
+            };
+            let frame = match decode_frame(&buf[..n], self.version) {
+                Ok(f) => f,
+                Err(_) => {
+                    self.rejected += 1;
+                    continue;
+                }
+            };
+            if self.last_frame.is_some_and(|l| frame.frame_number <= l) {
+                continue; // a repeated or late frame
+            }
+            let Ok(angles) = self.model.joint_angles(&frame) else {
+                self.rejected += 1;
+                continue;
+            };
+            self.last_frame = Some(frame.frame_number);
+            let velocities = self.velocity.update(self.start.elapsed().as_secs_f64(), angles);
+            return Ok(Some(JointState { frame_number: frame.frame_number, angles, velocities }));
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -436,5 +525,32 @@ mod tests {
         }
         assert!((out[0] - 0.5).abs() < 1e-6 && (out[1] + 0.25).abs() < 1e-6, "{out:?}");
         assert!((out[2] - 3.0).abs() < 1e-6, "unwrapping across ±π: {out:?}");
+    }
+
+    #[test]
+    fn receiver_over_loopback() {
+        let mut rx = MocapReceiver::bind("127.0.0.1:0".parse().unwrap(), None, Version::V4_1, JointModel::default(), None).unwrap();
+        let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let q = [0.2, -0.7, 0.1];
+        let mut bodies = Vec::new();
+        let mut link = Quat::from_axis_angle([0.0, 0.0, 1.0], 0.5);
+        for i in 0..4 {
+            if i > 0 {
+                link = link.mul(Quat::from_axis_angle([0.0, 1.0, 0.0], q[i - 1]));
+            }
+            bodies.push(RigidBody { id: i as i32 + 1, position: [0.0; 3], orientation: link.to_natnet(), mean_error: 0.0, tracking_valid: true });
+        }
+        tx.send_to(b"junk", rx.local_addr().unwrap()).unwrap();
+        let bytes = encode_frame(&Frame { frame_number: 5, rigid_bodies: bodies }, Version::V4_1);
+        tx.send_to(&bytes, rx.local_addr().unwrap()).unwrap();
+        let js = rx.poll(std::time::Duration::from_secs(5)).unwrap().unwrap();
+        assert_eq!(js.frame_number, 5);
+        for i in 0..3 {
+            assert!((js.angles[i] - q[i]).abs() < 1e-5, "{js:?}");
+        }
+        assert_eq!(rx.rejected, 1);
+        // The same frame again is not new.
+        tx.send_to(&bytes, rx.local_addr().unwrap()).unwrap();
+        assert_eq!(rx.poll(std::time::Duration::from_millis(200)).unwrap(), None);
     }
 }
