@@ -98,7 +98,11 @@ struct Reader<'a> {
 
 impl<'a> Reader<'a> {
     fn take(&mut self, n: usize) -> Result<&'a [u8], NatNetError> {
-        let end = self.i.checked_add(n).filter(|e| *e <= self.b.len()).ok_or(NatNetError::Truncated(self.i))?;
+        let end = self
+            .i
+            .checked_add(n)
+            .filter(|e| *e <= self.b.len())
+            .ok_or(NatNetError::Truncated(self.i))?;
         let s = &self.b[self.i..end];
         self.i = end;
         Ok(s)
@@ -125,7 +129,10 @@ impl<'a> Reader<'a> {
     }
     fn cstring(&mut self) -> Result<(), NatNetError> {
         let rest = &self.b[self.i..];
-        let n = rest.iter().position(|c| *c == 0).ok_or(NatNetError::Truncated(self.b.len()))?;
+        let n = rest
+            .iter()
+            .position(|c| *c == 0)
+            .ok_or(NatNetError::Truncated(self.b.len()))?;
         self.i += n + 1;
         Ok(())
     }
@@ -134,7 +141,10 @@ impl<'a> Reader<'a> {
 /// Decode the rigid bodies of a `NAT_FRAMEOFDATA` packet. Never panics.
 pub fn decode_frame(packet: &[u8], version: Version) -> Result<Frame, NatNetError> {
     if version.major < 3 {
-        return Err(NatNetError::UnsupportedVersion(version.major, version.minor));
+        return Err(NatNetError::UnsupportedVersion(
+            version.major,
+            version.minor,
+        ));
     }
     let mut r = Reader { b: packet, i: 0 };
     let id = r.u16()?;
@@ -172,9 +182,18 @@ pub fn decode_frame(packet: &[u8], version: Version) -> Result<Frame, NatNetErro
         let orientation = [r.f32()?, r.f32()?, r.f32()?, r.f32()?];
         let mean_error = r.f32()?;
         let params = r.u16()?;
-        rigid_bodies.push(RigidBody { id, position, orientation, mean_error, tracking_valid: params & 1 != 0 });
+        rigid_bodies.push(RigidBody {
+            id,
+            position,
+            orientation,
+            mean_error,
+            tracking_valid: params & 1 != 0,
+        });
     }
-    Ok(Frame { frame_number, rigid_bodies })
+    Ok(Frame {
+        frame_number,
+        rigid_bodies,
+    })
 }
 
 /// Encode a synthetic frame (no marker sets, no legacy markers, the rigid
@@ -192,7 +211,11 @@ pub fn encode_frame(frame: &Frame, version: Version) -> Vec<u8> {
     };
     section(&mut p, 0, 0); // marker sets
     section(&mut p, 0, 0); // legacy markers
-    section(&mut p, frame.rigid_bodies.len() as i32, 38 * frame.rigid_bodies.len() as i32);
+    section(
+        &mut p,
+        frame.rigid_bodies.len() as i32,
+        38 * frame.rigid_bodies.len() as i32,
+    );
     for b in &frame.rigid_bodies {
         p.extend_from_slice(&b.id.to_le_bytes());
         for v in b.position.iter().chain(&b.orientation) {
@@ -243,7 +266,7 @@ impl Quat {
         Quat([c, s * axis[0] / n, s * axis[1] / n, s * axis[2] / n])
     }
 
-    pub fn mul(self, o: Quat) -> Quat {
+    pub fn times(self, o: Quat) -> Quat {
         let [w1, x1, y1, z1] = self.0;
         let [w2, x2, y2, z2] = o.0;
         Quat([
@@ -261,13 +284,17 @@ impl Quat {
 
     pub fn normalized(self) -> Quat {
         let n = self.0.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if n > 0.0 && n.is_finite() { Quat(self.0.map(|v| v / n)) } else { Quat::IDENTITY }
+        if n > 0.0 && n.is_finite() {
+            Quat(self.0.map(|v| v / n))
+        } else {
+            Quat::IDENTITY
+        }
     }
 
     /// Rotate a vector.
     pub fn rotate(self, v: [f64; 3]) -> [f64; 3] {
         let p = Quat([0.0, v[0], v[1], v[2]]);
-        let r = self.mul(p).mul(self.conj());
+        let r = self.times(p).times(self.conj());
         [r.0[1], r.0[2], r.0[3]]
     }
 
@@ -328,7 +355,11 @@ impl Default for JointModel {
 }
 
 fn body(frame: &Frame, id: i32) -> Result<&RigidBody, NatNetError> {
-    let b = frame.rigid_bodies.iter().find(|b| b.id == id).ok_or(NatNetError::MissingBody(id))?;
+    let b = frame
+        .rigid_bodies
+        .iter()
+        .find(|b| b.id == id)
+        .ok_or(NatNetError::MissingBody(id))?;
     if !b.tracking_valid {
         return Err(NatNetError::Untracked(id));
     }
@@ -341,7 +372,11 @@ impl JointModel {
         for (i, id) in self.body_ids.iter().enumerate() {
             q[i] = Quat::from_natnet(body(frame, *id)?.orientation);
         }
-        Ok([q[0].conj().mul(q[1]), q[1].conj().mul(q[2]), q[2].conj().mul(q[3])])
+        Ok([
+            q[0].conj().times(q[1]),
+            q[1].conj().times(q[2]),
+            q[2].conj().times(q[3]),
+        ])
     }
 
     /// Record the current frame as the pose with joint angles `angles`.
@@ -360,7 +395,7 @@ impl JointModel {
         let mut out = [0.0; 3];
         for i in 0..3 {
             // Rotation since calibration, in the parent's frame.
-            let delta = rel[i].mul(Quat(self.zero_relative[i]).conj());
+            let delta = rel[i].times(Quat(self.zero_relative[i]).conj());
             out[i] = wrap(self.zero_angles[i] + self.signs[i] * delta.twist_angle(self.axes[i]));
         }
         Ok(out)
@@ -378,7 +413,11 @@ pub struct VelocityEstimator {
 
 impl VelocityEstimator {
     pub fn new(cutoff_hz: Option<f64>) -> Self {
-        Self { cutoff_hz, last: None, velocity: [0.0; 3] }
+        Self {
+            cutoff_hz,
+            last: None,
+            velocity: [0.0; 3],
+        }
     }
 
     /// Feed angles at time `t` (s); returns the filtered velocities (rad/s).
@@ -466,10 +505,19 @@ impl MocapReceiver {
             if now >= deadline {
                 return Ok(None);
             }
-            self.socket.set_read_timeout(Some((deadline - now).max(std::time::Duration::from_micros(100))))?;
+            self.socket.set_read_timeout(Some(
+                (deadline - now).max(std::time::Duration::from_micros(100)),
+            ))?;
             let n = match self.socket.recv_from(&mut buf) {
                 Ok((n, _)) => n,
-                Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => return Ok(None),
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    return Ok(None);
+                }
                 Err(e) => return Err(e),
             };
             let frame = match decode_frame(&buf[..n], self.version) {
@@ -487,8 +535,14 @@ impl MocapReceiver {
                 continue;
             };
             self.last_frame = Some(frame.frame_number);
-            let velocities = self.velocity.update(self.start.elapsed().as_secs_f64(), angles);
-            return Ok(Some(JointState { frame_number: frame.frame_number, angles, velocities }));
+            let velocities = self
+                .velocity
+                .update(self.start.elapsed().as_secs_f64(), angles);
+            return Ok(Some(JointState {
+                frame_number: frame.frame_number,
+                angles,
+                velocities,
+            }));
         }
     }
 }
@@ -501,7 +555,13 @@ mod tests {
     fn truncations_and_garbage_never_panic() {
         let f = Frame {
             frame_number: 3,
-            rigid_bodies: vec![RigidBody { id: 1, position: [0.0; 3], orientation: [0.0, 0.0, 0.0, 1.0], mean_error: 0.0, tracking_valid: true }],
+            rigid_bodies: vec![RigidBody {
+                id: 1,
+                position: [0.0; 3],
+                orientation: [0.0, 0.0, 0.0, 1.0],
+                mean_error: 0.0,
+                tracking_valid: true,
+            }],
         };
         for v in [Version::V3_0, Version::V4_0, Version::V4_1] {
             let bytes = encode_frame(&f, v);
@@ -510,9 +570,21 @@ mod tests {
                 let _ = decode_frame(&bytes[..cut], v);
             }
         }
-        assert_eq!(decode_frame(&[1, 0, 0, 0], Version::V3_0), Err(NatNetError::NotAFrame(1)));
-        assert!(matches!(decode_frame(&[7, 0, 0, 0, 1, 0, 0, 0, 0xff, 0xff, 0xff, 0x7f], Version::V3_0), Err(NatNetError::BadCount(_))));
-        assert_eq!(decode_frame(&[7, 0], Version { major: 2, minor: 9 }), Err(NatNetError::UnsupportedVersion(2, 9)));
+        assert_eq!(
+            decode_frame(&[1, 0, 0, 0], Version::V3_0),
+            Err(NatNetError::NotAFrame(1))
+        );
+        assert!(matches!(
+            decode_frame(
+                &[7, 0, 0, 0, 1, 0, 0, 0, 0xff, 0xff, 0xff, 0x7f],
+                Version::V3_0
+            ),
+            Err(NatNetError::BadCount(_))
+        ));
+        assert_eq!(
+            decode_frame(&[7, 0], Version { major: 2, minor: 9 }),
+            Err(NatNetError::UnsupportedVersion(2, 9))
+        );
     }
 
     #[test]
@@ -523,25 +595,47 @@ mod tests {
             let t = k as f64 / 120.0;
             out = v.update(t, [0.5 * t, -0.25 * t, wrap(3.0 * t)]);
         }
-        assert!((out[0] - 0.5).abs() < 1e-6 && (out[1] + 0.25).abs() < 1e-6, "{out:?}");
+        assert!(
+            (out[0] - 0.5).abs() < 1e-6 && (out[1] + 0.25).abs() < 1e-6,
+            "{out:?}"
+        );
         assert!((out[2] - 3.0).abs() < 1e-6, "unwrapping across ±π: {out:?}");
     }
 
     #[test]
     fn receiver_over_loopback() {
-        let mut rx = MocapReceiver::bind("127.0.0.1:0".parse().unwrap(), None, Version::V4_1, JointModel::default(), None).unwrap();
+        let mut rx = MocapReceiver::bind(
+            "127.0.0.1:0".parse().unwrap(),
+            None,
+            Version::V4_1,
+            JointModel::default(),
+            None,
+        )
+        .unwrap();
         let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
         let q = [0.2, -0.7, 0.1];
         let mut bodies = Vec::new();
         let mut link = Quat::from_axis_angle([0.0, 0.0, 1.0], 0.5);
         for i in 0..4 {
             if i > 0 {
-                link = link.mul(Quat::from_axis_angle([0.0, 1.0, 0.0], q[i - 1]));
+                link = link.times(Quat::from_axis_angle([0.0, 1.0, 0.0], q[i - 1]));
             }
-            bodies.push(RigidBody { id: i as i32 + 1, position: [0.0; 3], orientation: link.to_natnet(), mean_error: 0.0, tracking_valid: true });
+            bodies.push(RigidBody {
+                id: i as i32 + 1,
+                position: [0.0; 3],
+                orientation: link.to_natnet(),
+                mean_error: 0.0,
+                tracking_valid: true,
+            });
         }
         tx.send_to(b"junk", rx.local_addr().unwrap()).unwrap();
-        let bytes = encode_frame(&Frame { frame_number: 5, rigid_bodies: bodies }, Version::V4_1);
+        let bytes = encode_frame(
+            &Frame {
+                frame_number: 5,
+                rigid_bodies: bodies,
+            },
+            Version::V4_1,
+        );
         tx.send_to(&bytes, rx.local_addr().unwrap()).unwrap();
         let js = rx.poll(std::time::Duration::from_secs(5)).unwrap().unwrap();
         assert_eq!(js.frame_number, 5);
@@ -551,6 +645,9 @@ mod tests {
         assert_eq!(rx.rejected, 1);
         // The same frame again is not new.
         tx.send_to(&bytes, rx.local_addr().unwrap()).unwrap();
-        assert_eq!(rx.poll(std::time::Duration::from_millis(200)).unwrap(), None);
+        assert_eq!(
+            rx.poll(std::time::Duration::from_millis(200)).unwrap(),
+            None
+        );
     }
 }

@@ -22,13 +22,24 @@ fn demonstrator() -> Actor {
 /// sequence gaps, and (no gap beyond the limit) the episode runs on.
 #[test]
 fn dropped_sensor_packets_are_counted_from_sequence_gaps() {
-    let faults = Faults { drop_rate: 0.2, ..Faults::default() };
+    let faults = Faults {
+        drop_rate: 0.2,
+        ..Faults::default()
+    };
     let emu = common::emulator_with("excavation", ClockMode::Lockstep, faults, 1000.0);
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(1, 0, 0), 500.0);
     spec.max_steps = Some(500);
-    let o = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).unwrap();
+    let o = run_episode(
+        &mut link,
+        &mut demonstrator(),
+        &mut safety,
+        None,
+        &spec,
+        &mut |_| {},
+    )
+    .unwrap();
     let last = link.last_state_seq().unwrap();
     let dropped = emu.stats.dropped_seqs.lock().unwrap().clone();
     let dropped_before_last = dropped.iter().filter(|s| **s < last).count() as u64;
@@ -40,10 +51,22 @@ fn dropped_sensor_packets_are_counted_from_sequence_gaps() {
         o.link.states_lost,
         o.link.max_gap
     );
-    assert!(dropped_before_last > 50, "the fault injector dropped packets");
+    assert!(
+        dropped_before_last > 50,
+        "the fault injector dropped packets"
+    );
     assert_eq!(o.link.states_lost, dropped_before_last);
-    assert_eq!(o.latched, None, "no gap beyond the limit of {}", safety.config.max_sequence_gap);
-    let stale_steps = o.trajectory.flags.iter().filter(|f| *f & flags::STALE_OBSERVATION != 0).count();
+    assert_eq!(
+        o.latched, None,
+        "no gap beyond the limit of {}",
+        safety.config.max_sequence_gap
+    );
+    let stale_steps = o
+        .trajectory
+        .flags
+        .iter()
+        .filter(|f| *f & flags::STALE_OBSERVATION != 0)
+        .count();
     assert!(stale_steps > 0, "steps after a lost state are flagged");
 }
 
@@ -63,12 +86,31 @@ fn frozen_sensor_latches_the_stop() {
             emu.update_faults(|f| f.frozen_sensor = true);
         }
     };
-    let o = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut on_progress).unwrap();
+    let o = run_episode(
+        &mut link,
+        &mut demonstrator(),
+        &mut safety,
+        None,
+        &spec,
+        &mut on_progress,
+    )
+    .unwrap();
     assert_eq!(o.latched, Some(StopReason::SensorStale));
-    let first = o.trajectory.flags.iter().position(|f| f & flags::SENSOR_STALE != 0).expect("a stale step");
-    assert!(first > freeze_at && first <= freeze_at + max_stale + 2, "latched at step {first}");
+    let first = o
+        .trajectory
+        .flags
+        .iter()
+        .position(|f| f & flags::SENSOR_STALE != 0)
+        .expect("a stale step");
+    assert!(
+        first > freeze_at && first <= freeze_at + max_stale + 2,
+        "latched at step {first}"
+    );
     assert!(o.sent[..first].iter().any(|v| v.iter().any(|x| *x != 0.0)));
-    assert!(o.sent[first..].iter().all(|v| v.iter().all(|x| *x == 0.0)), "zero after the latch");
+    assert!(
+        o.sent[first..].iter().all(|v| v.iter().all(|x| *x == 0.0)),
+        "zero after the latch"
+    );
     // Packets kept arriving: it was the frame that froze, not the link.
     assert_eq!(o.link.states_lost, 0);
 }
@@ -78,7 +120,12 @@ fn frozen_sensor_latches_the_stop() {
 #[test]
 fn killed_bridge_makes_the_emulator_stop() {
     let timeout_ms = 100.0;
-    let emu = common::emulator_with("excavation", ClockMode::Realtime, Faults::default(), timeout_ms);
+    let emu = common::emulator_with(
+        "excavation",
+        ClockMode::Realtime,
+        Faults::default(),
+        timeout_ms,
+    );
     let mut link = common::link(&emu);
     link.reset(3, 20, Duration::from_millis(250)).unwrap();
     let cmd = [0.05f32, -0.05, 0.05];
@@ -165,7 +212,9 @@ fn garbage_on_the_wire_is_counted_and_dropped() {
         // Pace the flood (bounded wait) so that the socket buffer never
         // overflows: every datagram must reach the emulator to be counted.
         let until = Instant::now() + Duration::from_secs(5);
-        while emu.stats.malformed.load(Relaxed) + emu.stats.stale_commands.load(Relaxed) < sent && Instant::now() < until {
+        while emu.stats.malformed.load(Relaxed) + emu.stats.stale_commands.load(Relaxed) < sent
+            && Instant::now() < until
+        {
             std::thread::yield_now();
         }
     }
@@ -173,8 +222,19 @@ fn garbage_on_the_wire_is_counted_and_dropped() {
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(5, 0, 0), 500.0);
     spec.max_steps = Some(100);
-    let o = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).unwrap();
+    let o = run_episode(
+        &mut link,
+        &mut demonstrator(),
+        &mut safety,
+        None,
+        &spec,
+        &mut |_| {},
+    )
+    .unwrap();
     assert_eq!(o.trajectory.len(), 100);
     assert_eq!(o.link.states_lost, 0);
-    assert_eq!(emu.stats.malformed.load(Relaxed) + emu.stats.stale_commands.load(Relaxed), sent);
+    assert_eq!(
+        emu.stats.malformed.load(Relaxed) + emu.stats.stale_commands.load(Relaxed),
+        sent
+    );
 }

@@ -9,7 +9,11 @@ use tawdi_bridge::natnet::{self, Frame, JointModel, Quat, RigidBody, VelocityEst
 const Y: [f64; 3] = [0.0, 1.0, 0.0];
 
 fn random_rotation(rng: &mut impl Rng) -> Quat {
-    let axis = [symmetric_uniform(rng, 1.0), symmetric_uniform(rng, 1.0), symmetric_uniform(rng, 1.0)];
+    let axis = [
+        symmetric_uniform(rng, 1.0),
+        symmetric_uniform(rng, 1.0),
+        symmetric_uniform(rng, 1.0),
+    ];
     Quat::from_axis_angle(axis, uniform(rng, 0.0, std::f64::consts::PI))
 }
 
@@ -26,40 +30,65 @@ impl Rig {
         let mut bodies = Vec::new();
         for i in 0..4 {
             if i > 0 {
-                link = link.mul(Quat::from_axis_angle(Y, q[i - 1]));
+                link = link.times(Quat::from_axis_angle(Y, q[i - 1]));
             }
-            let body = link.mul(self.mounts[i]);
+            let body = link.times(self.mounts[i]);
             bodies.push(RigidBody {
                 id: [11, 12, 13, 14][i],
-                position: [uniform(rng, -3.0, 3.0) as f32, uniform(rng, 0.0, 2.0) as f32, uniform(rng, -3.0, 3.0) as f32],
+                position: [
+                    uniform(rng, -3.0, 3.0) as f32,
+                    uniform(rng, 0.0, 2.0) as f32,
+                    uniform(rng, -3.0, 3.0) as f32,
+                ],
                 orientation: body.to_natnet(),
                 mean_error: 0.0004,
                 tracking_valid: true,
             });
         }
         // An unrelated body in the same frame.
-        bodies.insert(2, RigidBody { id: 99, position: [0.0; 3], orientation: [0.0, 0.0, 0.0, 1.0], mean_error: 0.0, tracking_valid: true });
-        Frame { frame_number: number, rigid_bodies: bodies }
+        bodies.insert(
+            2,
+            RigidBody {
+                id: 99,
+                position: [0.0; 3],
+                orientation: [0.0, 0.0, 0.0, 1.0],
+                mean_error: 0.0,
+                tracking_valid: true,
+            },
+        );
+        Frame {
+            frame_number: number,
+            rigid_bodies: bodies,
+        }
     }
 
     fn model(&self) -> JointModel {
         // Joint i's axis in the parent body's frame: mount_{i-1}⁻¹ · y.
         let axes = [0, 1, 2].map(|i| self.mounts[i].conj().rotate(Y));
-        JointModel { body_ids: [11, 12, 13, 14], axes, ..JointModel::default() }
+        JointModel {
+            body_ids: [11, 12, 13, 14],
+            axes,
+            ..JointModel::default()
+        }
     }
 }
 
 #[test]
 fn natnet_poses_give_joint_angles_within_1e_3_rad() {
     let mut rng = rng_from_seed(8);
-    let rig = Rig { mounts: [0; 4].map(|_| random_rotation(&mut rng)) };
+    let rig = Rig {
+        mounts: [0; 4].map(|_| random_rotation(&mut rng)),
+    };
     let mut model = rig.model();
     // Calibrate at a known pose (the excavation task's joint convention).
     let q0 = [0.3, -1.6, 0.4];
     let calib = rig.frame(0, random_rotation(&mut rng), q0, &mut rng);
     model.calibrate(&calib, q0).unwrap();
     let deg = std::f64::consts::PI / 180.0;
-    let (lo, hi) = ([-30.0 * deg, -170.0 * deg, -175.0 * deg], [75.0 * deg, -15.0 * deg, 80.0 * deg]);
+    let (lo, hi) = (
+        [-30.0 * deg, -170.0 * deg, -175.0 * deg],
+        [75.0 * deg, -15.0 * deg, 80.0 * deg],
+    );
     let mut worst = 0.0f64;
     for k in 1..=500 {
         let q = [0, 1, 2].map(|i| uniform(&mut rng, lo[i], hi[i]));
@@ -80,25 +109,39 @@ fn natnet_poses_give_joint_angles_within_1e_3_rad() {
     // A lost body is an error, not a guess.
     let mut f = rig.frame(1, Quat::IDENTITY, q0, &mut rng);
     f.rigid_bodies.retain(|b| b.id != 13);
-    assert_eq!(model.joint_angles(&f), Err(natnet::NatNetError::MissingBody(13)));
+    assert_eq!(
+        model.joint_angles(&f),
+        Err(natnet::NatNetError::MissingBody(13))
+    );
     let mut f = rig.frame(1, Quat::IDENTITY, q0, &mut rng);
     f.rigid_bodies[0].tracking_valid = false;
-    assert_eq!(model.joint_angles(&f), Err(natnet::NatNetError::Untracked(11)));
+    assert_eq!(
+        model.joint_angles(&f),
+        Err(natnet::NatNetError::Untracked(11))
+    );
 }
 
 #[test]
 fn natnet_velocities_by_filtered_differencing() {
     let mut rng = rng_from_seed(3);
-    let rig = Rig { mounts: [0; 4].map(|_| random_rotation(&mut rng)) };
+    let rig = Rig {
+        mounts: [0; 4].map(|_| random_rotation(&mut rng)),
+    };
     let mut model = rig.model();
-    model.calibrate(&rig.frame(0, Quat::IDENTITY, [0.0; 3], &mut rng), [0.0; 3]).unwrap();
+    model
+        .calibrate(&rig.frame(0, Quat::IDENTITY, [0.0; 3], &mut rng), [0.0; 3])
+        .unwrap();
     let mut est = VelocityEstimator::new(Some(30.0));
     let (rate, w) = (120.0, 1.5);
     let mut worst = 0.0f64;
     for k in 0..600 {
         let t = k as f64 / rate;
         let q = [0.4 * (w * t).sin(), -1.0 + 0.3 * (w * t).cos(), 0.2 * t];
-        let frame = natnet::decode_frame(&natnet::encode_frame(&rig.frame(k, Quat::IDENTITY, q, &mut rng), Version::V4_1), Version::V4_1).unwrap();
+        let frame = natnet::decode_frame(
+            &natnet::encode_frame(&rig.frame(k, Quat::IDENTITY, q, &mut rng), Version::V4_1),
+            Version::V4_1,
+        )
+        .unwrap();
         let v = est.update(t, model.joint_angles(&frame).unwrap());
         let truth = [0.4 * w * (w * t).cos(), -0.3 * w * (w * t).sin(), 0.2];
         if k > 60 {
@@ -119,7 +162,13 @@ fn camera() -> DepthCamera {
 }
 
 fn strip() -> ProfileConfig {
-    ProfileConfig { columns: 25, x_min: 5.0, x_max: 8.0, y_center: 0.0, half_width: 0.06 }
+    ProfileConfig {
+        columns: 25,
+        x_min: 5.0,
+        x_max: 8.0,
+        y_center: 0.0,
+        half_width: 0.06,
+    }
 }
 
 #[test]
@@ -134,11 +183,20 @@ fn depth_profile_of_a_flat_surface_and_a_trench() {
     let img = depth::render_height_field(&cam, 160, 120, &trench);
     let p = depth::height_profile(&cam, &img, &cfg).unwrap();
     let centres = depth::column_centres(&cfg);
-    let worst = p.iter().zip(&centres).map(|(h, x)| (*h as f64 - trench(*x)).abs()).fold(0.0, f64::max);
+    let worst = p
+        .iter()
+        .zip(&centres)
+        .map(|(h, x)| (*h as f64 - trench(*x)).abs())
+        .fold(0.0, f64::max);
     println!("trench profile: worst error {:.1} mm", worst * 1e3);
     assert!(worst < 0.01, "{worst}");
     // The deepest column is the middle one.
-    let deepest = p.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
+    let deepest = p
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .unwrap()
+        .0;
     assert_eq!(deepest, 12);
 }
 
@@ -151,7 +209,11 @@ fn depth_holes_are_interpolated_and_bad_images_are_errors() {
     // Blind out two columns' worth of pixels (no depth returned).
     for v in 0..120 {
         for u in 0..160 {
-            let p = cam.world_point(u as f64, v as f64, img.data[v * 160 + u] as f64 * cam.depth_scale);
+            let p = cam.world_point(
+                u as f64,
+                v as f64,
+                img.data[v * 160 + u] as f64 * cam.depth_scale,
+            );
             if (6.0..6.24).contains(&p[0]) {
                 img.data[v * 160 + u] = 0;
             }
@@ -160,10 +222,28 @@ fn depth_holes_are_interpolated_and_bad_images_are_errors() {
     let p = depth::height_profile(&cam, &img, &cfg).unwrap();
     let centres = depth::column_centres(&cfg);
     for (h, x) in p.iter().zip(&centres) {
-        assert!((*h as f64 - ramp(*x)).abs() < 0.005, "x {x}: {h} vs {}", ramp(*x));
+        assert!(
+            (*h as f64 - ramp(*x)).abs() < 0.005,
+            "x {x}: {h} vs {}",
+            ramp(*x)
+        );
     }
-    let empty = DepthImage { width: 160, height: 120, data: vec![0; 160 * 120] };
-    assert_eq!(depth::height_profile(&cam, &empty, &cfg), Err(DepthError::Empty));
-    let wrong = DepthImage { width: 160, height: 120, data: vec![1000; 10] };
-    assert!(matches!(depth::height_profile(&cam, &wrong, &cfg), Err(DepthError::Size { .. })));
+    let empty = DepthImage {
+        width: 160,
+        height: 120,
+        data: vec![0; 160 * 120],
+    };
+    assert_eq!(
+        depth::height_profile(&cam, &empty, &cfg),
+        Err(DepthError::Empty)
+    );
+    let wrong = DepthImage {
+        width: 160,
+        height: 120,
+        data: vec![1000; 10],
+    };
+    assert!(matches!(
+        depth::height_profile(&cam, &wrong, &cfg),
+        Err(DepthError::Size { .. })
+    ));
 }
