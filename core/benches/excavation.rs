@@ -1,1 +1,239 @@
-fn main() {}
+//! Speed of the excavation simulator, and of one whole TAW-DI run on it.
+//!
+//! ```text
+//! cargo bench -p tawdi --bench excavation                 # the numbers
+//! cargo bench -p tawdi --bench excavation -- sanity [K] [seeds] [TAW-DI,DARTo,...]
+//! EXCAVATION_PARAMS='{"particle_radius": 0.1}' cargo bench ... -- sanity
+//! ```
+//!
+//! Prints (medians of several repeats): control steps per second of a
+//! demonstration episode, milliseconds per control step and per physics step,
+//! the real-time factor (simulated seconds per wall-clock second), the cost
+//! of building and resetting the site, and the wall time of one TAW-DI run
+//! with the paper's protocol (K = 10, E = 2, 3 tests per iteration, default
+//! `PolicyConfig`). `sanity` instead runs TAW-DI and DART° for a few seeds
+//! and prints the achievements per iteration (a check that learning works).
+
+use std::time::Instant;
+
+use tawdi::alg1::{EpisodeKind, EpisodeSeeds, Method, MethodConfig, run, run_episode};
+use tawdi::disturbance::Disturbance;
+use tawdi::excavation::{self, Excavation, ExcavationParams};
+use tawdi::task::Task;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn speed() {
+    let params = ExcavationParams::default();
+    println!(
+        "excavation: {} control steps of {} s, {} physics substeps, {} solver iterations",
+        params.horizon, params.dt, params.physics_substeps, params.solver_iterations
+    );
+
+    let t0 = Instant::now();
+    let mut sc = excavation::scenario();
+    let build = t0.elapsed().as_secs_f64();
+    let ex = sc.task.as_any().downcast_ref::<Excavation>().unwrap();
+    println!(
+        "particles: {} of radius {} m, {:.1} kg each",
+        ex.num_particles(),
+        ex.particle_radius(),
+        ex.particle_mass()
+    );
+    println!("build + settle the site: {:.1} ms", build * 1e3);
+
+    let mut resets = Vec::new();
+    for s in 0..20 {
+        let t = Instant::now();
+        sc.task.reset(s);
+        resets.push(t.elapsed().as_secs_f64());
+    }
+    println!(
+        "reset (clone of the settled site): {:.3} ms (median of 20)",
+        median(resets) * 1e3
+    );
+
+    let repeats = 7;
+    for (which, label) in [(0, "optimal"), (1, "sub-optimal")] {
+        let mut per_step = Vec::new();
+        let mut achieved = 0.0;
+        for r in 0..repeats {
+            let d = sc.demonstrators[which].as_mut();
+            let t = Instant::now();
+            let tau = run_episode(
+                EpisodeKind::Demonstration,
+                sc.task.as_mut(),
+                Some(d),
+                None,
+                &Disturbance::zero(3),
+                EpisodeSeeds::collection(r as u64 % 2, 0, which),
+            );
+            per_step.push(t.elapsed().as_secs_f64() / tau.len() as f64);
+            achieved = tau.achievement();
+        }
+        let step = median(per_step);
+        let dt = params.dt;
+        println!(
+            "{label} demonstration: {:.0} control steps/s, {:.3} ms/control step, {:.3} ms/physics step, real-time factor {:.0}x (last R = {achieved:.0} kg)",
+            1.0 / step,
+            step * 1e3,
+            step * 1e3 / params.physics_substeps as f64,
+            dt / step
+        );
+    }
+
+    // Random-ish flailing keeps every particle awake: the worst case.
+    let mut task = Excavation::new(params.clone());
+    let mut per_step = Vec::new();
+    for r in 0..3u64 {
+        task.reset(r);
+        let t = Instant::now();
+        let mut k = 0u64;
+        while !task.done() {
+            k += 1;
+            let a = [
+                ((k / 37) % 3) as f32 - 1.0,
+                ((k / 23) % 3) as f32 - 1.0,
+                ((k / 11) % 3) as f32 - 1.0,
+            ];
+            task.step(&a);
+        }
+        per_step.push(t.elapsed().as_secs_f64() / task.horizon() as f64);
+    }
+    let step = median(per_step);
+    println!(
+        "bang-bang flailing: {:.3} ms/control step, real-time factor {:.0}x",
+        step * 1e3,
+        params.dt / step
+    );
+
+    let mut sc = excavation::scenario();
+    let config = MethodConfig::for_task(&sc.defaults);
+    let t = Instant::now();
+    let rec = run(&mut sc, Method::TawDi, &config, 0);
+    let wall = t.elapsed().as_secs_f64();
+    let last = rec.iterations.last().unwrap();
+    println!(
+        "one TAW-DI run (K = {}, E = {}, {} tests/iteration, {} epochs): {:.1} s wall; final test R = {:?} kg",
+        config.iterations,
+        config.episodes_per_iteration,
+        config.tests_per_iteration,
+        config.policy.epochs,
+        wall,
+        last.test_achievements
+            .iter()
+            .map(|r| r.round())
+            .collect::<Vec<_>>()
+    );
+}
+
+/// Parameters from the `EXCAVATION_PARAMS` environment variable (JSON,
+/// missing fields default), for trying variants without recompiling.
+fn params_from_env() -> ExcavationParams {
+    match std::env::var("EXCAVATION_PARAMS") {
+        Ok(json) => serde_json::from_str(&json)
+            .expect("EXCAVATION_PARAMS is not valid ExcavationParams JSON"),
+        Err(_) => ExcavationParams::default(),
+    }
+}
+
+fn sanity(iterations: usize, num_seeds: u64, methods: &[Method]) {
+    let params = params_from_env();
+    println!("params: {}", serde_json::to_string(&params).unwrap());
+    let mut sc = excavation::scenario_with(params);
+    let seeds: Vec<u64> = (0..num_seeds).collect();
+    let levels = tawdi::experiment::demonstrator_levels(&mut sc, &seeds, 2);
+    for (name, s) in &levels {
+        println!("demonstrator {name}: {s:?}");
+    }
+    let config = MethodConfig {
+        iterations,
+        ..MethodConfig::for_task(&sc.defaults)
+    };
+    for &method in methods {
+        for &seed in &seeds {
+            let t = Instant::now();
+            let rec = run(&mut sc, method, &config, seed);
+            let tests: Vec<String> = rec
+                .iterations
+                .iter()
+                .map(|it| {
+                    format!(
+                        "{:.0}",
+                        it.test_achievements.iter().sum::<f64>()
+                            / it.test_achievements.len() as f64
+                    )
+                })
+                .collect();
+            let traces: Vec<String> = rec
+                .iterations
+                .iter()
+                .map(|it| format!("{:.3}", it.next_sigma_trace))
+                .collect();
+            println!(
+                "{:7} seed {seed}: test R per iteration [{}]  tr(Σ) [{}]  ({:.0} s)",
+                method.name(),
+                tests.join(" "),
+                traces.join(" "),
+                t.elapsed().as_secs_f64()
+            );
+        }
+    }
+}
+
+/// Train TAW-DI for `iterations`, then print the tip path of one test
+/// episode of the final policy (a diagnostic of what the policy does).
+fn trace(iterations: usize, seed: u64) {
+    let mut sc = excavation::scenario_with(params_from_env());
+    let config = MethodConfig {
+        iterations,
+        ..MethodConfig::for_task(&sc.defaults)
+    };
+    let rec = run(&mut sc, Method::TawDi, &config, seed);
+    for it in &rec.iterations {
+        println!(
+            "iteration {}: collected {:?} tests {:?}",
+            it.iteration, it.collected_achievements, it.test_achievements
+        );
+    }
+    let tau = &rec.last_tests[0];
+    for (t, o) in tau.obs.chunks(tau.header.obs_dim).enumerate().step_by(10) {
+        let tip = excavation::bucket_tip_from_obs(o);
+        let a = &tau.executed[t * 3..t * 3 + 3];
+        println!(
+            "t {t:3} tip ({:5.2},{:5.2}) q [{:6.2} {:6.2} {:6.2}] q̇ [{:5.2} {:5.2} {:5.2}] a [{:5.2} {:5.2} {:5.2}]",
+            tip[0], tip[1], o[0], o[1], o[2], o[3], o[4], o[5], a[0], a[1], a[2]
+        );
+    }
+    println!("R = {}", tau.achievement());
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    if args.first().map(String::as_str) == Some("sanity") {
+        let k = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
+        let n = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3);
+        let methods: Vec<Method> = match args.get(3) {
+            Some(list) => list.split(',').filter_map(Method::from_name).collect(),
+            None => vec![Method::TawDi, Method::DartAll, Method::BcAll],
+        };
+        sanity(k, n, &methods);
+    } else if args.first().map(String::as_str) == Some("trace") {
+        let k = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
+        let seed = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
+        trace(k, seed);
+    } else {
+        speed();
+    }
+}

@@ -15,7 +15,7 @@
 //! | 4 | curl      | `(x_near, y_s − d + 0.9)`       | −180°           |
 //! | 5 | lift      | `(x_near − 0.2, 2.0)`           | −180°           |
 //! | 6 | carry     | `w + L₃ (cos φ₃, sin φ₃)`       | −180°           |
-//! | 7 | dump      | `w + L₃ (cos φ₃, sin φ₃)`, dwell 1.5 s | −50°     |
+//! | 7 | dump      | `w + L₃ (cos φ₃, sin φ₃)`       | −50°            |
 //!
 //! where `w = (x_bin − 0.2, 2.5)` is the bucket pivot above the bin centre
 //! `x_bin`: dumping is a rotation of the bucket about its pivot.
@@ -76,7 +76,9 @@ pub fn nominal_support_points(p: &ExcavationParams, depth: f64) -> Vec<SupportPo
         ]
     };
     let (carry, dump) = (tip_at(-180.0), tip_at(-50.0));
-    let hold = (1.5 / p.dt).round() as usize;
+    // No dwell at the dump: the soil pours out while the bucket turns, and a
+    // dwell would show the learner identical states with different labels.
+    let hold = 0;
     let sp = |x: f64, y: f64, a: f64, dwell: usize| SupportPoint {
         tip: [x, y],
         bucket_angle: a * deg,
@@ -119,6 +121,8 @@ pub struct ExcavationDemonstrator {
     dwell_left: usize,
     /// Consecutive steps without joint motion.
     stalled: usize,
+    /// Joint angles at the previous call of `act`.
+    previous_q: Option<[f64; 3]>,
 }
 
 /// Tolerances for "support point reached".
@@ -128,7 +132,7 @@ const REACHED_ANGLE: f64 = 0.12;
 const ANGLE_LEAD: f64 = 0.15;
 /// Joint speed below which the arm counts as not moving (rad/s), and for
 /// how many steps.
-const STALL_SPEED: f32 = 0.005;
+const STALL_SPEED: f64 = 0.005;
 const STALL_STEPS: usize = 10;
 
 impl ExcavationDemonstrator {
@@ -146,6 +150,7 @@ impl ExcavationDemonstrator {
             index: 0,
             dwell_left: 0,
             stalled: 0,
+            previous_q: None,
         }
     }
 
@@ -194,6 +199,7 @@ impl Demonstrator for ExcavationDemonstrator {
         self.index = 0;
         self.dwell_left = 0;
         self.stalled = 0;
+        self.previous_q = None;
         let pose = self.kin.forward(self.kin.clamp_joints(Self::joints(obs)));
         self.segment_start = (pose.tip, pose.angles[2]);
     }
@@ -211,9 +217,13 @@ impl Demonstrator for ExcavationDemonstrator {
         let dphi = (wrap_near(phi, goal_phi) - goal_phi).abs();
         // A joint limit can leave the arm stalled short of a support point:
         // after `STALL_STEPS` steps without motion, move on.
-        let moving = obs
-            .get(3..6)
-            .is_some_and(|w| w.iter().any(|v| v.is_finite() && v.abs() > STALL_SPEED));
+        // (Judged from the change of the joint angles, so that it does not
+        // depend on the velocity entries of the observation.)
+        let step = self.params.dt * STALL_SPEED;
+        let moving = self
+            .previous_q
+            .is_none_or(|p| (0..3).any(|i| (q[i] - p[i]).abs() > step));
+        self.previous_q = Some(q);
         self.stalled = if moving || self.dwell_left > 0 {
             0
         } else {

@@ -20,11 +20,12 @@
 //!   their limits, so the limits hold for any command.
 //! - **Task achievement** `R(τ)` (kg): the soil mass in the dump bin at the
 //!   end of the episode (the paper's "total amount of moved soil"), minus a
-//!   penalty for excavating deeper than 1.5 m: `R = m_dump − λ · max(0,
-//!   d_max − 1.5)`, where `d_max` is the deepest point any bucket outline
-//!   vertex reached below the initial soil surface while over the excavation
-//!   area and `λ = 10 000 kg/m` (`deep_penalty_per_metre`). 10 cm too deep
-//!   cost 1 t, about a third of the gap between the two demonstrators.
+//!   penalty for excavating deeper than 1.5 m: `R = m_dump − min(P, λ ·
+//!   max(0, d_max − 1.5))`, where `d_max` is the deepest point any bucket
+//!   outline vertex reached below the initial soil surface while over the
+//!   excavation area, `λ = 10 000 kg/m` (`deep_penalty_per_metre`) and `P =
+//!   2 000 kg` (`deep_penalty_cap`): 10 cm too deep cost 1 t, 20 cm or more
+//!   2 t, more than the sub-optimal demonstrator moves.
 //!   [`Excavation::dangerous_depth_reached`] flags it as well.
 //! - **Episode**: 600 control steps of 0.1 s (60 s simulated); each control
 //!   step runs 3 physics steps of rapier.
@@ -236,7 +237,9 @@ impl Excavation {
 
     /// The achievement's penalty for excess depth (kg).
     pub fn depth_penalty(&self) -> f64 {
-        self.params.deep_penalty_per_metre * (self.max_depth - self.params.dangerous_depth).max(0.0)
+        let p = &self.params;
+        (p.deep_penalty_per_metre * (self.max_depth - p.dangerous_depth).max(0.0))
+            .min(p.deep_penalty_cap)
     }
 
     fn update_depth(&mut self) {
@@ -290,7 +293,11 @@ impl Task for Excavation {
     fn observe(&self, obs: &mut [f32]) {
         for i in 0..NUM_JOINTS {
             obs[i] = self.q[i] as f32;
-            obs[NUM_JOINTS + i] = self.q_dot[i] as f32;
+            obs[NUM_JOINTS + i] = if self.params.observe_velocities {
+                self.q_dot[i] as f32
+            } else {
+                0.0
+            };
         }
         let h = self.surface_heights();
         for j in 0..NUM_COLUMNS {
@@ -327,7 +334,7 @@ impl Task for Excavation {
         self.t
     }
 
-    /// `R = m_dump − λ · max(0, d_max − 1.5 m)` (kg), module docs.
+    /// `R = m_dump − min(P, λ · max(0, d_max − 1.5 m))` (kg), module docs.
     fn achievement(&self) -> f64 {
         self.moved_mass() - self.depth_penalty()
     }

@@ -78,6 +78,10 @@ pub struct ExcavationParams {
     /// Penalty on the task achievement per metre of the deepest excess depth
     /// (kg/m).
     pub deep_penalty_per_metre: f64,
+    /// Upper bound of that penalty (kg): danger is a yes-or-no matter beyond
+    /// a few decimetres, and a bound keeps one reckless test episode from
+    /// swamping a mean over seeds.
+    pub deep_penalty_cap: f64,
 
     // ---- Demonstrators and episode variation -----------------------------
     /// Half-width σ of the uniform noise `U(−σ, σ)` on every support point's
@@ -99,6 +103,13 @@ pub struct ExcavationParams {
     pub demonstrator_gain: f64,
     /// Look-ahead distance of the demonstrators' path follower (m).
     pub demonstrator_lookahead: f64,
+
+    // ---- Sensors ---------------------------------------------------------
+    /// Report the joint angular velocities in the observation (the paper's
+    /// state). `false` writes zeros in their place: an ablation switch for
+    /// studying the learner's reliance on them (the observation keeps its
+    /// 31-D layout).
+    pub observe_velocities: bool,
 }
 
 impl Default for ExcavationParams {
@@ -129,6 +140,7 @@ impl Default for ExcavationParams {
             world: [-4.0, -12.0, 12.0, 13.0],
             dangerous_depth: 1.5,
             deep_penalty_per_metre: 10_000.0,
+            deep_penalty_cap: 2_000.0,
             support_point_noise: 0.3,
             initial_pose_noise: 0.3,
             initial_tip: [6.2, 1.5],
@@ -137,6 +149,7 @@ impl Default for ExcavationParams {
             sub_optimal_depth: 0.3,
             demonstrator_gain: 2.0,
             demonstrator_lookahead: 0.6,
+            observe_velocities: true,
         }
     }
 }
@@ -205,6 +218,7 @@ impl ExcavationParams {
         }
         p.dangerous_depth = pos(p.dangerous_depth, d.dangerous_depth);
         p.deep_penalty_per_metre = fin(p.deep_penalty_per_metre, d.deep_penalty_per_metre).max(0.0);
+        p.deep_penalty_cap = fin(p.deep_penalty_cap, d.deep_penalty_cap).max(0.0);
         p.support_point_noise = fin(p.support_point_noise, d.support_point_noise).abs();
         p.initial_pose_noise = fin(p.initial_pose_noise, d.initial_pose_noise).abs();
         p.initial_bucket_angle = fin(p.initial_bucket_angle, d.initial_bucket_angle);

@@ -157,7 +157,7 @@ fn particles_are_conserved_and_stay_in_the_world() {
             }
         }
         task.step(&a);
-        if task.t() % 10 == 0 {
+        if task.t().is_multiple_of(10) {
             assert_state_valid(&task, &format!("deep dig, step {}", task.t()));
         }
     }
@@ -319,8 +319,15 @@ fn digging_deeper_than_the_dangerous_depth_is_penalised() {
         "max depth {}",
         task.max_depth()
     );
-    let penalty = p.deep_penalty_per_metre * (task.max_depth() - p.dangerous_depth);
+    let penalty =
+        (p.deep_penalty_per_metre * (task.max_depth() - p.dangerous_depth)).min(p.deep_penalty_cap);
     assert!(penalty > 0.0);
+    // 2.2 m is 0.7 m too deep: the cap applies.
+    assert!(
+        task.max_depth() > 1.9 && penalty == p.deep_penalty_cap,
+        "{}",
+        task.max_depth()
+    );
     assert!((task.depth_penalty() - penalty).abs() < 1e-9);
     assert!((task.achievement() - (task.moved_mass() - penalty)).abs() < 1e-9);
     // The shallow demonstrator stays clear of it.
@@ -421,7 +428,7 @@ fn diag_trace() {
         d.act(&obs, &mut a);
         let depth_before = task.max_depth();
         task.step(&a);
-        if task.t() % 10 == 0 || task.max_depth() > depth_before + 0.02 {
+        if task.t().is_multiple_of(10) || task.max_depth() > depth_before + 0.02 {
             let tip = task.bucket_tip();
             let phi = task.chain_pose().angles[2].to_degrees();
             println!(

@@ -127,9 +127,11 @@ impl World {
     /// Build the site with the links at joint angles `q` and let the soil
     /// settle (until every particle sleeps, or 20 simulated seconds).
     pub fn new(p: &ExcavationParams, kin: &Kinematics, q: [f64; 3]) -> Self {
-        let mut integration = IntegrationParameters::default();
-        integration.dt = (p.dt / p.physics_substeps as f64) as f32;
-        integration.num_solver_iterations = p.solver_iterations;
+        let integration = IntegrationParameters {
+            dt: (p.dt / p.physics_substeps as f64) as f32,
+            num_solver_iterations: p.solver_iterations,
+            ..Default::default()
+        };
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let [wx0, wy0, wx1, wy1] = p.world;
