@@ -285,6 +285,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
     let answer_timeout = a
         .answer_timeout_ms
         .map(|ms| Duration::from_secs_f64(ms / 1e3));
+    let task_name = kind.name().to_string();
     let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
         let mut safety = SafetyLayer::new(safety_cfg);
         let mut actors: Vec<Actor> = demos.into_iter().map(Actor::Demonstrator).collect();
@@ -297,6 +298,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
             spec.disturbance = sigma.clone();
             spec.record = Some((out.clone(), format!("k{k:02}_e{e:03}_{}", actor.name())));
             spec.answer_timeout = answer_timeout;
+            spec.expected_task = Some(task_name.clone());
             let o = run_episode(
                 &mut link,
                 actor,

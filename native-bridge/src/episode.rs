@@ -86,6 +86,9 @@ pub struct EpisodeSpec {
     /// lockstep with an emulator (deterministic under CPU load; a slow answer
     /// costs an overrun instead of a stale observation).
     pub answer_timeout: Option<Duration>,
+    /// Refuse to run unless the robot serves this task (a scripted
+    /// demonstrator only understands its own task's observation).
+    pub expected_task: Option<String>,
 }
 
 impl EpisodeSpec {
@@ -100,6 +103,7 @@ impl EpisodeSpec {
             max_steps: None,
             abort_after_silence: Duration::from_secs(3),
             answer_timeout: None,
+            expected_task: None,
         }
     }
 }
@@ -137,6 +141,8 @@ pub enum EpisodeError {
     Link(#[from] LinkError),
     #[error("record: {0}")]
     Record(#[from] RecordError),
+    #[error("the robot serves task {got:?}, this episode needs {expected:?}")]
+    Task { got: String, expected: String },
     #[error(
         "the robot's task has obs_dim {obs_dim}, action_dim {action_dim}; the actor needs {expected_obs}/{expected_action}"
     )]
@@ -168,6 +174,22 @@ pub fn run_episode(
         ack.action_dim as usize,
         ack.horizon as usize,
     );
+    if let Some(expected) = &spec.expected_task
+        && *expected != ack.task
+    {
+        return Err(EpisodeError::Task {
+            got: ack.task.clone(),
+            expected: expected.clone(),
+        });
+    }
+    if ack.obs.len() != od {
+        return Err(EpisodeError::Dimension {
+            obs_dim: ack.obs.len(),
+            action_dim: ad,
+            expected_obs: od,
+            expected_action: ad,
+        });
+    }
     if let Actor::Policy(p) = actor
         && (p.obs_dim() != od || p.action_dim() != ad)
     {
@@ -278,7 +300,8 @@ pub fn run_episode(
             Actor::Demonstrator(d) => d.act(&obs, &mut label),
             Actor::Teleop(op) => {
                 buttons = op.poll(ad);
-                label.copy_from_slice(&buttons.velocity[..ad]);
+                buttons.velocity.resize(ad, 0.0);
+                label.copy_from_slice(&buttons.velocity);
             }
             Actor::Policy(p) => p.act(&obs, &mut label),
             Actor::Replay(cmds) => match cmds.get(t) {

@@ -333,13 +333,23 @@ mod tests {
     #[test]
     fn documented_example_round_trips() {
         let mut bytes = vec![
-            0x54, 0x57, 0x44, 0x49, 0x01, 0x01, 0x28, 0x00, 0x07, 0x00, 0x00, 0x00, 0x87, 0xd6, 0x12, 0x00, 0x00, 0x00,
-            0x00, 0x00,
+            0x54, 0x57, 0x44, 0x49, 0x01, 0x01, 0x28, 0x00, 0x07, 0x00, 0x00, 0x00, 0x87, 0xd6,
+            0x12, 0x00, 0x00, 0x00, 0x00, 0x00,
         ];
         bytes.extend_from_slice(br#"{"velocity":[0.1,-0.2,0.3],"stop":false}"#);
         let (h, m) = decode(&bytes).unwrap();
-        assert_eq!(h, Header { kind: Kind::Command, seq: 7, stamp_us: 1_234_567 });
-        let cmd = Message::Command(Command { velocity: vec![0.1, -0.2, 0.3], stop: false });
+        assert_eq!(
+            h,
+            Header {
+                kind: Kind::Command,
+                seq: 7,
+                stamp_us: 1_234_567
+            }
+        );
+        let cmd = Message::Command(Command {
+            velocity: vec![0.1, -0.2, 0.3],
+            stop: false,
+        });
         assert_eq!(m, cmd);
         assert_eq!(encode(7, 1_234_567, &cmd).unwrap(), bytes);
     }

@@ -238,3 +238,154 @@ fn garbage_on_the_wire_is_counted_and_dropped() {
         sent
     );
 }
+
+/// Duplicated and reordered state packets are counted late and dropped, never
+/// applied twice; a reordered packet first shows as a gap (lost), then late.
+#[test]
+fn duplicates_and_reordering_are_dropped_not_applied() {
+    let faults = Faults {
+        duplicate_rate: 0.2,
+        reorder_rate: 0.05,
+        jitter_ms: 0.2,
+        ..Faults::default()
+    };
+    let emu = common::emulator_with("excavation", ClockMode::Lockstep, faults, 1000.0);
+    let mut link = common::link(&emu);
+    let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
+    let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(6, 0, 0), 200.0);
+    spec.max_steps = Some(400);
+    let o = run_episode(
+        &mut link,
+        &mut demonstrator(),
+        &mut safety,
+        None,
+        &spec,
+        &mut |_| {},
+    )
+    .unwrap();
+    let duplicated = emu.stats.states_duplicated.load(Relaxed);
+    let reordered = emu.stats.states_reordered.load(Relaxed);
+    println!(
+        "duplicated {duplicated}, reordered {reordered}; bridge: lost {} late {}",
+        o.link.states_lost, o.link.states_late
+    );
+    assert!(duplicated > 20 && reordered > 5);
+    // Each command applied once: one simulator step per command.
+    assert_eq!(
+        emu.stats.steps.load(Relaxed),
+        emu.stats.commands.load(Relaxed)
+    );
+    assert_eq!(emu.stats.stale_commands.load(Relaxed), 0);
+    // A reordered packet is overtaken (a gap), nothing is really lost.
+    assert!(
+        o.link.states_lost <= reordered,
+        "lost {} > reordered {reordered}",
+        o.link.states_lost
+    );
+    assert!(
+        o.link.states_late >= duplicated.saturating_sub(reordered),
+        "duplicates are late"
+    );
+    assert_eq!(o.latched, None);
+}
+
+/// A dead link: no states reach the bridge (stale → latched stop) and no
+/// commands reach the robot (its watchdog zeroes the velocity); the episode
+/// ends as aborted after the silence limit and is marked so in its log.
+#[test]
+fn dead_link_stops_both_sides() {
+    let emu = common::emulator_with("excavation", ClockMode::Lockstep, Faults::default(), 100.0);
+    let mut link = common::link(&emu);
+    let dir = common::scratch("deadlink");
+    let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
+    let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(7, 0, 0), 200.0);
+    spec.abort_after_silence = Duration::from_millis(500);
+    spec.record = Some((dir.clone(), "dead".into()));
+    let mut on_progress = |p: tawdi_bridge::episode::Progress| {
+        if p.t == 30 {
+            emu.update_faults(|f| f.dead_link = true);
+        }
+    };
+    let o = run_episode(
+        &mut link,
+        &mut demonstrator(),
+        &mut safety,
+        None,
+        &spec,
+        &mut on_progress,
+    )
+    .unwrap();
+    assert_eq!(o.latched, Some(StopReason::SensorStale));
+    assert!(o.aborted.is_some());
+    let stale_from = o
+        .trajectory
+        .flags
+        .iter()
+        .position(|f| f & flags::SENSOR_STALE != 0)
+        .unwrap();
+    assert!(
+        o.sent[stale_from..]
+            .iter()
+            .all(|v| v.iter().all(|x| *x == 0.0))
+    );
+    let until = Instant::now() + Duration::from_secs(10);
+    while emu.stats.watchdog_trips.load(Relaxed) == 0 && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert_eq!(emu.stats.watchdog_trips.load(Relaxed), 1);
+    assert_eq!(emu.applied(), vec![0.0; 3]);
+    // The aborted episode is complete on disk but excluded from training.
+    let d = tawdi_bridge::recorder::read_dir(&dir).unwrap();
+    assert_eq!(d.complete.len(), 1);
+    assert!(d.dataset().is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A robot serving another task is refused with an error, not a panic.
+#[test]
+fn wrong_task_on_the_robot_is_an_error() {
+    let emu = common::emulator("reaching");
+    let mut link = common::link(&emu);
+    let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
+    let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(8, 0, 0), 200.0);
+    spec.expected_task = Some("excavation".into());
+    let err = run_episode(
+        &mut link,
+        &mut demonstrator(),
+        &mut safety,
+        None,
+        &spec,
+        &mut |_| {},
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("reaching"), "{err}");
+    // Without the task check, the dimensions still do not match the safety layer.
+    spec.expected_task = None;
+    let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
+    let mut safety2 = SafetyLayer::new(tawdi_bridge::safety::SafetyConfig {
+        joints: vec![Default::default(); 3],
+        ..Default::default()
+    });
+    assert!(
+        run_episode(
+            &mut link,
+            &mut demonstrator(),
+            &mut safety,
+            None,
+            &spec,
+            &mut |_| {}
+        )
+        .is_err()
+    );
+    assert!(
+        run_episode(
+            &mut link,
+            &mut demonstrator(),
+            &mut safety2,
+            None,
+            &spec,
+            &mut |_| {}
+        )
+        .is_err()
+    );
+}
