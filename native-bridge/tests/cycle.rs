@@ -32,6 +32,7 @@ fn whole_tawdi_cycle_over_the_wire() {
     let mut achievements = Vec::new();
     for e in 0..2 {
         let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(SEED, 0, e), 500.0);
+        spec.answer_timeout = Some(std::time::Duration::from_secs(1));
         spec.episode = e;
         spec.record = Some((dir.clone(), format!("k00_e{e:03}")));
         let o = run_episode(
@@ -91,7 +92,8 @@ fn whole_tawdi_cycle_over_the_wire() {
     let mut safety = SafetyLayer::new(cfg.clone());
     let mut deadman = ScriptedTeleop::deadman_held();
     let mut actor = Actor::Policy(policy.clone());
-    let spec = EpisodeSpec::new(EpisodeSeeds::test(SEED, 0, 0), 500.0);
+    let mut spec = EpisodeSpec::new(EpisodeSeeds::test(SEED, 0, 0), 500.0);
+    spec.answer_timeout = Some(std::time::Duration::from_secs(1));
     let o = run_episode(
         &mut link,
         &mut actor,
@@ -117,6 +119,7 @@ fn whole_tawdi_cycle_over_the_wire() {
     let mut safety = SafetyLayer::new(cfg);
     let mut actor = Actor::Policy(policy);
     let mut spec = EpisodeSpec::new(EpisodeSeeds::test(SEED, 0, 1), 500.0);
+    spec.answer_timeout = Some(std::time::Duration::from_secs(1));
     spec.max_steps = Some(30);
     let o = run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut |_| {}).unwrap();
     assert!(o.sent.iter().all(|v| v.iter().all(|x| *x == 0.0)));
@@ -202,6 +205,7 @@ fn executed_minus_label_has_covariance_sigma() {
     let mut d: Vec<[f64; 3]> = Vec::new();
     for e in 0..3 {
         let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(SEED, 1, e), 500.0);
+        spec.answer_timeout = Some(std::time::Duration::from_secs(1));
         spec.iteration = 1;
         spec.disturbance = Disturbance::new(sigma.clone());
         let o = run_episode(

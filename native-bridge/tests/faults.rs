@@ -30,6 +30,8 @@ fn dropped_sensor_packets_are_counted_from_sequence_gaps() {
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(1, 0, 0), 500.0);
+    // A dropped answer costs 20 ms of waiting; a slow one (CPU load) is waited for.
+    spec.answer_timeout = Some(Duration::from_millis(20));
     spec.max_steps = Some(500);
     let o = run_episode(
         &mut link,
@@ -79,6 +81,7 @@ fn frozen_sensor_latches_the_stop() {
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let max_stale = safety.config.max_stale_ticks as usize;
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(2, 0, 0), 500.0);
+    spec.answer_timeout = Some(Duration::from_secs(1)); // stale only once frozen, even under load
     spec.max_steps = Some(100);
     let freeze_at = 40;
     let mut on_progress = |p: tawdi_bridge::episode::Progress| {
@@ -175,6 +178,7 @@ fn estop_latched_until_reset_and_deadman_release_stops_next_tick() {
     let mut safety = SafetyLayer::new(cfg);
     let mut actor = Actor::Teleop(Box::new(ScriptedTeleop::new(script)));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(4, 0, 0), 500.0);
+    spec.answer_timeout = Some(Duration::from_secs(1));
     spec.max_steps = Some(50);
     let o = run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut |_| {}).unwrap();
     let zero = vec![0.0f32; 3];
@@ -253,6 +257,7 @@ fn duplicates_and_reordering_are_dropped_not_applied() {
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(6, 0, 0), 200.0);
+    spec.answer_timeout = Some(Duration::from_millis(20));
     spec.max_steps = Some(400);
     let o = run_episode(
         &mut link,
