@@ -29,6 +29,7 @@ fn emulator(task: &str) -> emulator::EmulatorHandle {
         rate_hz: None,
         fault_seed: 0,
         faults: Faults::default(),
+        natnet_out: None,
     })
     .unwrap()
 }

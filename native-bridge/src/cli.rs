@@ -34,6 +34,13 @@ pub struct RobotArgs {
     /// Task expected on the robot (sets default rate and limits).
     #[arg(long)]
     pub task: Option<String>,
+    /// Receive NatNet motion capture on this address and take the joint
+    /// state from it (`[mocap]` in the config for the rest).
+    #[arg(long)]
+    pub mocap: Option<SocketAddr>,
+    /// Frame rate of the motion capture (Hz), the velocities' time base.
+    #[arg(long)]
+    pub mocap_rate_hz: Option<f64>,
 }
 
 impl RobotArgs {
@@ -48,6 +55,12 @@ impl RobotArgs {
         if let Some(t) = &self.task {
             c.task = t.clone();
         }
+        if let Some(m) = self.mocap {
+            c.mocap.get_or_insert_with(Default::default).bind = m;
+        }
+        if let (Some(r), Some(m)) = (self.mocap_rate_hz, c.mocap.as_mut()) {
+            m.frame_rate_hz = Some(r);
+        }
         Ok(c)
     }
 }
@@ -59,7 +72,18 @@ fn connect(c: &BridgeConfig) -> Result<RobotLink> {
         c.bind
     };
     let t = UdpTransport::connect(bind, c.robot).with_context(|| format!("binding {bind}"))?;
-    Ok(RobotLink::new(Box::new(t)))
+    let mut link = RobotLink::new(Box::new(t));
+    if let Some(m) = &c.mocap {
+        let rx = m
+            .receiver()
+            .with_context(|| format!("motion capture on {}", m.bind))?;
+        eprintln!(
+            "joint state from NatNet {}.{} on {}",
+            m.version.major, m.version.minor, m.bind
+        );
+        link.set_mocap(rx);
+    }
+    Ok(link)
 }
 
 fn progress_bar(label: String) -> impl FnMut(Progress) {
@@ -145,6 +169,9 @@ pub struct EmulateArgs {
     pub dead_link: bool,
     #[arg(long)]
     pub fault_seed: Option<u64>,
+    /// Stream synthetic NatNet frames of the excavator to this address.
+    #[arg(long)]
+    pub natnet_out: Option<SocketAddr>,
     /// Stop after this many seconds (default: run until killed).
     #[arg(long)]
     pub duration_s: Option<f64>,
@@ -171,6 +198,9 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
     set!(c.faults.reorder_rate, a.reorder_rate);
     if a.rate_hz.is_some() {
         c.rate_hz = a.rate_hz;
+    }
+    if a.natnet_out.is_some() {
+        c.natnet_out = a.natnet_out;
     }
     c.faults.frozen_sensor |= a.frozen_sensor;
     c.faults.dead_link |= a.dead_link;

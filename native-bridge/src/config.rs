@@ -53,6 +53,51 @@ pub struct BridgeConfig {
     pub safety: Option<SafetyConfig>,
     pub training: Option<MethodConfig>,
     pub emulator: EmulatorConfig,
+    /// Joint state from motion capture (NatNet) instead of the robot's state.
+    pub mocap: Option<MocapConfig>,
+}
+
+/// The `[mocap]` table: where NatNet frames arrive and how to read them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MocapConfig {
+    /// Local address to receive on (Motive's data port is 1511).
+    pub bind: SocketAddr,
+    /// Multicast group to join (Motive's default 239.255.42.99), if any.
+    pub multicast: Option<std::net::Ipv4Addr>,
+    pub version: crate::natnet::Version,
+    /// Motive's frame rate (velocities use frame numbers as the time base).
+    pub frame_rate_hz: Option<f64>,
+    /// Low-pass cutoff of the velocity estimate.
+    pub cutoff_hz: Option<f64>,
+    pub model: crate::natnet::JointModel,
+}
+
+impl Default for MocapConfig {
+    fn default() -> Self {
+        Self {
+            bind: "0.0.0.0:1511".parse().expect("valid address"),
+            multicast: None,
+            version: crate::natnet::Version::V4_1,
+            frame_rate_hz: Some(120.0),
+            cutoff_hz: Some(20.0),
+            model: crate::natnet::JointModel::default(),
+        }
+    }
+}
+
+impl MocapConfig {
+    pub fn receiver(&self) -> std::io::Result<crate::natnet::MocapReceiver> {
+        let mut rx = crate::natnet::MocapReceiver::bind(
+            self.bind,
+            self.multicast,
+            self.version,
+            self.model.clone(),
+            self.cutoff_hz,
+        )?;
+        rx.frame_rate_hz = self.frame_rate_hz;
+        Ok(rx)
+    }
 }
 
 impl Default for BridgeConfig {
@@ -67,6 +112,7 @@ impl Default for BridgeConfig {
             safety: None,
             training: None,
             emulator: EmulatorConfig::default(),
+            mocap: None,
         }
     }
 }

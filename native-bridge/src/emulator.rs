@@ -76,6 +76,10 @@ pub struct EmulatorConfig {
     /// Seed of the fault injector.
     pub fault_seed: u64,
     pub faults: Faults,
+    /// Also stream synthetic NatNet 4.1 frames of the excavator's rigid
+    /// bodies (cab, boom, arm, bucket; [`crate::natnet::excavator_frame`]) to
+    /// this address, one per sensor frame, sent before the state.
+    pub natnet_out: Option<SocketAddr>,
 }
 
 impl Default for EmulatorConfig {
@@ -88,6 +92,7 @@ impl Default for EmulatorConfig {
             rate_hz: None,
             fault_seed: 0,
             faults: Faults::default(),
+            natnet_out: None,
         }
     }
 }
@@ -332,6 +337,7 @@ impl Emulator {
                 self.timed_out = false;
                 self.started = true;
                 self.frame += 1;
+                self.send_natnet(self.frame);
                 let obs = self.observe();
                 let ack = ResetAck {
                     seed: r.seed,
@@ -425,6 +431,9 @@ impl Emulator {
             self.frozen = None;
             self.frame = frame;
         }
+        if !faults.frozen_sensor && !faults.dead_link {
+            self.send_natnet(frame);
+        }
         let done = self.task.done();
         let state = State {
             step: self.task.t() as u32,
@@ -447,6 +456,24 @@ impl Emulator {
                 step: self.task.t() as u32,
             }));
         }
+    }
+
+    fn send_natnet(&self, frame: u64) {
+        let Some(addr) = self.config.natnet_out else {
+            return;
+        };
+        let Some(ex) = self
+            .task
+            .as_any()
+            .downcast_ref::<tawdi::excavation::Excavation>()
+        else {
+            return;
+        };
+        let f = crate::natnet::excavator_frame(frame as i32, ex.joint_angles());
+        let _ = self.socket.send_to(
+            &crate::natnet::encode_frame(&f, crate::natnet::Version::V4_1),
+            addr,
+        );
     }
 
     fn publish_state(&mut self, state: State, faults: &Faults) {

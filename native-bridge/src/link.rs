@@ -54,6 +54,10 @@ pub struct RobotLink {
     sent_at: Vec<(u32, Instant)>,
     /// Command → state latencies (µs) of answered commands, when enabled.
     pub latencies_us: Option<Vec<u64>>,
+    /// Joint state from motion capture, overriding the robot's own.
+    mocap: Option<crate::natnet::MocapReceiver>,
+    mocap_frame: Option<i32>,
+    prev_mocap_obs: Option<Vec<f32>>,
 }
 
 impl RobotLink {
@@ -70,6 +74,9 @@ impl RobotLink {
             stats: LinkStats::default(),
             sent_at: Vec::new(),
             latencies_us: None,
+            mocap: None,
+            mocap_frame: None,
+            prev_mocap_obs: None,
         }
     }
 
@@ -78,6 +85,37 @@ impl RobotLink {
             transport: self.transport.stats(),
             ..self.stats
         }
+    }
+
+    /// Take joint angles and velocities (`obs[0..3]`, `obs[3..6]`) from
+    /// motion capture instead of the robot's state, and judge sensor
+    /// freshness by the motion-capture frame number.
+    pub fn set_mocap(&mut self, rx: crate::natnet::MocapReceiver) {
+        self.mocap = Some(rx);
+    }
+
+    pub fn mocap(&self) -> Option<&crate::natnet::MocapReceiver> {
+        self.mocap.as_ref()
+    }
+
+    /// Patch `obs` with the newest motion-capture joint state; true if a new
+    /// frame arrived.
+    fn apply_mocap(&mut self, obs: &mut [f32]) -> Result<bool, LinkError> {
+        let Some(rx) = self.mocap.as_mut() else {
+            return Ok(false);
+        };
+        let js = rx.latest().map_err(TransportError::from)?;
+        if let Some(js) = js {
+            self.mocap_frame = Some(js.frame_number);
+            if obs.len() >= 6 {
+                for i in 0..3 {
+                    obs[i] = js.angles[i] as f32;
+                    obs[3 + i] = js.velocities[i] as f32;
+                }
+            }
+            return Ok(true);
+        }
+        Ok(false)
     }
 
     /// Sequence number of the newest state received.
@@ -111,9 +149,18 @@ impl RobotLink {
             let deadline = Instant::now() + timeout;
             while let Some(left) = deadline.checked_duration_since(Instant::now()) {
                 match self.transport.recv(left)? {
-                    Some((_, Message::ResetAck(ack))) if ack.seed == seed => {
+                    Some((_, Message::ResetAck(mut ack))) if ack.seed == seed => {
                         self.last_frame = ack.frame;
                         self.next_expected = Some(ack.next_state_seq);
+                        if let Some(rx) = self.mocap.as_mut() {
+                            rx.reset_velocity();
+                        }
+                        let mut obs = std::mem::take(&mut ack.obs);
+                        self.apply_mocap(&mut obs)?;
+                        ack.obs = obs;
+                        if self.mocap.is_some() && ack.obs.len() >= 6 {
+                            self.prev_mocap_obs = Some(ack.obs[..6].to_vec());
+                        }
                         // The robot restarts its command stream check at a
                         // reset; ours continues, which it accepts (newer).
                         return Ok(ack);
@@ -215,7 +262,29 @@ impl RobotLink {
         let _ = lost_before;
         result.answered = answered(&self.latest);
         result.lost_in_gap = max_gap_here;
-        if let Some(s) = &self.latest
+        if self.mocap.is_some() {
+            if let Some(mut s) = self.latest.take() {
+                let mut obs = std::mem::take(&mut s.obs);
+                let patched = self.apply_mocap(&mut obs);
+                s.obs = obs;
+                self.latest = Some(s);
+                result.fresh_sensor = patched?;
+            } else {
+                result.fresh_sensor = self.apply_mocap(&mut [])?;
+            }
+            // A state arriving without a new frame keeps the last frame's values.
+            if !result.fresh_sensor
+                && let (Some(s), Some(prev)) = (self.latest.as_mut(), self.prev_mocap_obs.as_ref())
+                && s.obs.len() >= 6
+            {
+                s.obs[..6].copy_from_slice(prev);
+            }
+            if let Some(s) = &self.latest
+                && s.obs.len() >= 6
+            {
+                self.prev_mocap_obs = Some(s.obs[..6].to_vec());
+            }
+        } else if let Some(s) = &self.latest
             && s.frame > self.last_frame
         {
             result.fresh_sensor = true;

@@ -460,11 +460,18 @@ pub struct MocapReceiver {
     socket: std::net::UdpSocket,
     pub version: Version,
     pub model: JointModel,
+    /// Time base of the velocities: `frame_number / frame_rate_hz` when set
+    /// (Motive streams at a fixed rate; the emulator at 1/dt of its task),
+    /// else the receive time (the frame suffix's timestamp is not decoded).
+    pub frame_rate_hz: Option<f64>,
     velocity: VelocityEstimator,
+    cutoff_hz: Option<f64>,
     start: std::time::Instant,
     last_frame: Option<i32>,
     /// Datagrams that were not usable frames (counted, dropped).
     pub rejected: u64,
+    /// Frames turned into joint states.
+    pub accepted: u64,
 }
 
 impl MocapReceiver {
@@ -483,10 +490,13 @@ impl MocapReceiver {
             socket,
             version,
             model,
+            frame_rate_hz: None,
             velocity: VelocityEstimator::new(cutoff_hz),
+            cutoff_hz,
             start: std::time::Instant::now(),
             last_frame: None,
             rejected: 0,
+            accepted: 0,
         })
     }
 
@@ -494,20 +504,28 @@ impl MocapReceiver {
         self.socket.local_addr()
     }
 
-    /// Wait up to `timeout` for the next new frame. Velocities use the
-    /// receive time (NatNet's own time stamp sits in the suffix, which is not
-    /// decoded).
+    /// Forget the velocity history (a new episode: the machine was homed).
+    pub fn reset_velocity(&mut self) {
+        self.velocity = VelocityEstimator::new(self.cutoff_hz);
+    }
+
+    /// Wait up to `timeout` for the next new frame; a zero timeout only looks
+    /// at what is queued (without blocking).
     pub fn poll(&mut self, timeout: std::time::Duration) -> std::io::Result<Option<JointState>> {
         let deadline = std::time::Instant::now() + timeout;
         let mut buf = vec![0u8; 65_536];
+        let nonblocking = timeout.is_zero();
+        self.socket.set_nonblocking(nonblocking)?;
         loop {
             let now = std::time::Instant::now();
-            if now >= deadline {
-                return Ok(None);
+            if !nonblocking {
+                if now >= deadline {
+                    return Ok(None);
+                }
+                self.socket.set_read_timeout(Some(
+                    (deadline - now).max(std::time::Duration::from_micros(100)),
+                ))?;
             }
-            self.socket.set_read_timeout(Some(
-                (deadline - now).max(std::time::Duration::from_micros(100)),
-            ))?;
             let n = match self.socket.recv_from(&mut buf) {
                 Ok((n, _)) => n,
                 Err(e)
@@ -535,15 +553,52 @@ impl MocapReceiver {
                 continue;
             };
             self.last_frame = Some(frame.frame_number);
-            let velocities = self
-                .velocity
-                .update(self.start.elapsed().as_secs_f64(), angles);
+            self.accepted += 1;
+            let t = match self.frame_rate_hz {
+                Some(r) if r > 0.0 => frame.frame_number as f64 / r,
+                _ => self.start.elapsed().as_secs_f64(),
+            };
+            let velocities = self.velocity.update(t, angles);
             return Ok(Some(JointState {
                 frame_number: frame.frame_number,
                 angles,
                 velocities,
             }));
         }
+    }
+
+    /// The newest joint state among the queued frames, without blocking.
+    pub fn latest(&mut self) -> std::io::Result<Option<JointState>> {
+        let mut last = None;
+        while let Some(js) = self.poll(std::time::Duration::ZERO)? {
+            last = Some(js);
+        }
+        Ok(last)
+    }
+}
+
+/// The synthetic motion capture of an excavator whose boom, arm and bucket
+/// angles are `q` (rad, each relative to its parent, rotating about +y):
+/// rigid bodies 1 (cab, identity), 2 (boom), 3 (arm), 4 (bucket). The
+/// emulator streams these; [`JointModel::default`] reads them back.
+pub fn excavator_frame(frame_number: i32, q: [f64; 3]) -> Frame {
+    let mut link = Quat::IDENTITY;
+    let mut rigid_bodies = Vec::with_capacity(4);
+    for i in 0..4 {
+        if i > 0 {
+            link = link.times(Quat::from_axis_angle([0.0, 1.0, 0.0], q[i - 1]));
+        }
+        rigid_bodies.push(RigidBody {
+            id: i as i32 + 1,
+            position: [0.0; 3],
+            orientation: link.to_natnet(),
+            mean_error: 0.0,
+            tracking_valid: true,
+        });
+    }
+    Frame {
+        frame_number,
+        rigid_bodies,
     }
 }
 

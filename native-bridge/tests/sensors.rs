@@ -247,3 +247,67 @@ fn depth_holes_are_interpolated_and_bad_images_are_errors() {
         Err(DepthError::Size { .. })
     ));
 }
+
+/// The joint state of a whole episode from motion capture: the emulator
+/// streams NatNet frames of its rigid bodies, the bridge decodes them into
+/// joint angles and velocities and acts on those; they match the simulator's
+/// own state (checked by replaying the recorded commands in-process).
+#[test]
+fn episode_on_motion_capture_joint_state() {
+    use tawdi::TaskKind;
+    use tawdi::alg1::EpisodeSeeds;
+    use tawdi_bridge::emulator::{self, ClockMode, EmulatorConfig, Faults};
+    use tawdi_bridge::episode::{Actor, EpisodeSpec, run_episode};
+    use tawdi_bridge::link::RobotLink;
+    use tawdi_bridge::natnet::MocapReceiver;
+    use tawdi_bridge::safety::SafetyLayer;
+    use tawdi_bridge::tasks::default_safety;
+    use tawdi_bridge::transport::UdpTransport;
+
+    let mut rx = MocapReceiver::bind(
+        "127.0.0.1:0".parse().unwrap(),
+        None,
+        Version::V4_1,
+        JointModel::default(),
+        None,
+    )
+    .unwrap();
+    rx.frame_rate_hz = Some(10.0); // the emulator's sensor rate: 1/dt
+    let emu = emulator::spawn(EmulatorConfig {
+        bind: "127.0.0.1:0".parse().unwrap(),
+        task: "excavation".into(),
+        clock: ClockMode::Lockstep,
+        command_timeout_ms: 1000.0,
+        rate_hz: None,
+        fault_seed: 0,
+        faults: Faults::default(),
+        natnet_out: Some(rx.local_addr().unwrap()),
+    })
+    .unwrap();
+    let t = UdpTransport::connect("127.0.0.1:0".parse().unwrap(), emu.addr).unwrap();
+    let mut link = RobotLink::new(Box::new(t));
+    link.set_mocap(rx);
+    let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
+    let mut actor = Actor::Demonstrator(TaskKind::Excavation.scenario().demonstrators.remove(0));
+    let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(3, 0, 0), 500.0);
+    spec.max_steps = Some(150);
+    spec.answer_timeout = Some(std::time::Duration::from_secs(1));
+    let o = run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut |_| {}).unwrap();
+    assert_eq!(o.trajectory.len(), 150);
+    assert!(
+        link.mocap().unwrap().accepted >= 150,
+        "frames decoded: {}",
+        link.mocap().unwrap().accepted
+    );
+    assert_eq!(o.latched, None);
+    let r =
+        tawdi_bridge::replay::dry_run(&o.trajectory, default_safety(TaskKind::Excavation)).unwrap();
+    println!(
+        "motion-capture joint state vs simulator: max deviation {:.2e}",
+        r.max_obs_error
+    );
+    assert!(r.max_obs_error < 1e-3, "{r:?}");
+    // The joints really moved (the comparison is not trivially zero).
+    let q0 = o.trajectory.obs_at(0)[0];
+    assert!((0..150).any(|t| (o.trajectory.obs_at(t)[0] - q0).abs() > 0.05));
+}

@@ -22,6 +22,7 @@ pub fn emulator_with(
         rate_hz: None,
         fault_seed: 7,
         faults,
+        natnet_out: None,
     };
     emulator::spawn(cfg).expect("emulator starts")
 }
