@@ -1,7 +1,7 @@
 //! The emulated robot: the core's simulator served over the wire protocol.
 //!
 //! `tawdi emulate` binds a UDP socket (127.0.0.1 in tests) and behaves like
-//! the excavator: it answers [`Reset`] by resetting the simulator with the
+//! the excavator: it answers [`Reset`](crate::protocol::Reset) by resetting the simulator with the
 //! given seed, applies joint velocity [`Command`]s and streams [`State`]s
 //! (and [`Mass`] readings when the task has a moved mass).
 //!

@@ -394,3 +394,42 @@ fn wrong_task_on_the_robot_is_an_error() {
         .is_err()
     );
 }
+
+/// A free-running (realtime) robot: the simulator steps at its own clock
+/// with the latest command; the bridge runs at the same rate without lockstep.
+#[test]
+fn realtime_robot_episode() {
+    let emu = {
+        let mut cfg = tawdi_bridge::emulator::EmulatorConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            task: "excavation".into(),
+            clock: ClockMode::Realtime,
+            command_timeout_ms: 200.0,
+            ..Default::default()
+        };
+        cfg.rate_hz = Some(100.0);
+        tawdi_bridge::emulator::spawn(cfg).unwrap()
+    };
+    let mut link = common::link(&emu);
+    let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
+    let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(9, 0, 0), 100.0);
+    spec.max_steps = Some(100);
+    let o = run_episode(
+        &mut link,
+        &mut demonstrator(),
+        &mut safety,
+        None,
+        &spec,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(o.trajectory.len(), 100);
+    assert!(o.aborted.is_none());
+    assert_eq!(o.latched, None, "{:?}", o.link);
+    // The robot stepped on its own clock while commands streamed in.
+    assert!(emu.stats.steps.load(Relaxed) >= 50);
+    assert_eq!(emu.stats.watchdog_trips.load(Relaxed), 0);
+    let moved =
+        (1..100).any(|t| (o.trajectory.obs_at(t)[0] - o.trajectory.obs_at(0)[0]).abs() > 1e-3);
+    assert!(moved, "the boom moved");
+}
