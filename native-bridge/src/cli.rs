@@ -260,6 +260,7 @@ pub struct RecordArgs {
     /// First episode index (for resuming).
     #[arg(long, default_value_t = 0)]
     pub first_episode: usize,
+    /// Seed of the episodes (task reset, demonstrator variation, noise).
     #[arg(long)]
     pub seed: Option<u64>,
     /// Wait this long for each command's answer (strict lockstep with the
