@@ -334,7 +334,9 @@ impl Task for Excavation {
         self.t
     }
 
-    /// `R = m_dump − min(P, λ · max(0, d_max − 1.5 m))` (kg), module docs.
+    /// `R = m_dump − min(P, λ · max(0, d_max − 1.5 m))` (kg), module docs:
+    /// the task achievement whose negative is the cost `c(τ)` of
+    /// Eq. (distribution_optimality_variable).
     fn achievement(&self) -> f64 {
         self.moved_mass() - self.depth_penalty()
     }
