@@ -47,6 +47,9 @@ impl TawdiApp {
             let (run, go, problems) = RunConfig::from_hash(&hash, &RunConfig::for_task(settings.run.task));
             settings.run = run;
             start = go;
+            if let Some(ff) = crate::settings::hash_flag(&hash, "ff") {
+                settings.fast_forward = ff;
+            }
             if !problems.is_empty() {
                 message = Some((format!("URL: {}", problems.join("; ")), true));
             }
@@ -95,6 +98,9 @@ impl TawdiApp {
             if !problems.is_empty() {
                 self.say(format!("URL: {}", problems.join("; ")), true);
             }
+            if let Some(ff) = crate::settings::hash_flag(&hash, "ff") {
+                self.settings.fast_forward = ff;
+            }
             if run != self.runner.config || go != (self.runner.status != Status::Ready) {
                 self.settings.run = run;
                 self.reset();
@@ -104,7 +110,8 @@ impl TawdiApp {
             }
             return;
         }
-        let wanted = format!("#{}", self.settings.run.to_hash(self.runner.status != Status::Ready));
+        let ff = if self.settings.fast_forward { "&ff=1" } else { "" };
+        let wanted = format!("#{}{ff}", self.settings.run.to_hash(self.runner.status != Status::Ready));
         if wanted != self.last_hash {
             platform::write_hash(&wanted[1..]);
             self.last_hash = wanted;
@@ -236,6 +243,8 @@ impl TawdiApp {
             "fps_median": self.frames.fps_median(),
             "fps_p5": self.frames.fps_percentile(0.05),
             "run_frames": self.frames.run_intervals.len(),
+            "work_ms_median": self.frames.work_ms_median(),
+            "fast_forward": self.settings.fast_forward,
             "last_test_achievement": last,
             "human": self.human.is_some(),
             "message": self.message.as_ref().map(|m| m.0.clone()),
@@ -278,22 +287,22 @@ impl TawdiApp {
             ui.separator();
             let running = self.runner.status == Status::Running;
             let idle_human = self.human.is_none();
-            if ui.add_enabled(!running && idle_human && !self.runner.is_done(), egui::Button::new("⏭ Step")).on_hover_text("Run one iteration of Alg. 1, then pause").clicked() {
+            if ui.add_enabled(!running && idle_human && !self.runner.is_done(), egui::Button::new("Step")).on_hover_text("Run one iteration of Alg. 1, then pause").clicked() {
                 self.apply_pending_config();
                 self.runner.step_iteration();
             }
             if running {
-                if ui.button("⏸ Pause").clicked() {
+                if ui.button("Pause").clicked() {
                     self.runner.pause();
                 }
-            } else if ui.add_enabled(idle_human && !self.runner.is_done(), egui::Button::new("▶ Run")).clicked() {
+            } else if ui.add_enabled(idle_human && !self.runner.is_done(), egui::Button::new("Run")).clicked() {
                 self.apply_pending_config();
                 self.runner.run();
             }
-            if ui.button("⟲ Reset").on_hover_text("Start over with the current settings").clicked() {
+            if ui.button("Reset").on_hover_text("Start over with the current settings").clicked() {
                 self.reset();
             }
-            ui.checkbox(&mut self.settings.fast_forward, "⏩ fast-forward");
+            ui.checkbox(&mut self.settings.fast_forward, "fast-forward");
             ui.add_enabled(!self.settings.fast_forward, egui::Slider::new(&mut self.settings.steps_per_frame, 1..=30).text("steps/frame"));
             ui.separator();
             let k = self.runner.completed_iterations();
@@ -313,6 +322,8 @@ impl TawdiApp {
     }
 
     fn settings_ui(&mut self, ui: &mut egui::Ui) {
+        // β is in units of task achievement: metres for reaching, kg for excavation.
+        let beta = crate::tasks::defaults(self.settings.run.task).temperature;
         let run = &mut self.settings.run;
         ui.label(RichText::new("Experiment").strong());
         egui::Grid::new("settings").num_columns(2).show(ui, |ui| {
@@ -323,7 +334,7 @@ impl TawdiApp {
             ui.add(egui::Slider::new(&mut run.episodes, 1..=8));
             ui.end_row();
             ui.label("temperature β");
-            ui.add(egui::Slider::new(&mut run.temperature, 0.005..=2.0).logarithmic(true));
+            ui.add(egui::Slider::new(&mut run.temperature, beta / 100.0..=beta * 100.0).logarithmic(true));
             ui.end_row();
             ui.label("support-point noise σ (m)");
             ui.add(egui::Slider::new(&mut run.support_noise, 0.0..=0.6));
@@ -353,7 +364,7 @@ impl TawdiApp {
         match &self.human {
             None => {
                 let sigma = self.runner.focused().collection_disturbance().trace();
-                if ui.button("🎮 Demonstrate").on_hover_text("Drive one episode yourself; the current Σ is injected").clicked() {
+                if ui.button("Demonstrate").on_hover_text("Drive one episode yourself; the current Σ is injected").clicked() {
                     self.runner.pause();
                     let focused = self.runner.focused();
                     self.human = Some(HumanDemo::start(self.runner.config.task, self.runner.config.support_noise, focused, self.num_human_demos));
@@ -372,21 +383,21 @@ impl TawdiApp {
     fn files_ui(&mut self, ui: &mut egui::Ui) {
         ui.label(RichText::new("Files").strong());
         ui.horizontal(|ui| {
-            if ui.button("⬇ data set (.jsonl)").clicked() {
+            if ui.button("Download data set (.jsonl)").clicked() {
                 self.export_dataset();
             }
-            if ui.button("⬇ policy (.safetensors)").clicked() {
+            if ui.button("Download policy (.safetensors)").clicked() {
                 self.export_policy();
             }
         });
         if platform::HAS_FILE_PICKER {
-            if ui.button("⬆ import data set or policy…").clicked() {
+            if ui.button("Import data set or policy…").clicked() {
                 self.picker.open(ui.ctx(), ".jsonl,.json,.safetensors");
             }
         } else {
             ui.horizontal(|ui| {
                 ui.add(egui::TextEdit::singleline(&mut self.import_path).hint_text("path to .jsonl or .safetensors").desired_width(180.0));
-                if ui.button("⬆ import").clicked() {
+                if ui.button("Import").clicked() {
                     let path = self.import_path.clone();
                     match std::fs::read(&path) {
                         Ok(bytes) => self.import(&path, &bytes),
@@ -449,6 +460,7 @@ impl eframe::App for TawdiApp {
 impl TawdiApp {
     /// One frame: input, a slice of work, then the panels.
     pub fn frame_ui(&mut self, ui: &mut egui::Ui) {
+        let work_start = Instant::now();
         let ctx = ui.ctx().clone();
         if self.first_frame_ms.is_none() {
             self.first_frame_ms = platform::page_time_ms();
@@ -489,6 +501,9 @@ impl TawdiApp {
             self.title = title;
         }
         platform::set_status(&self.status_json());
+        if self.runner.status == Status::Running {
+            self.frames.push_work(work_start.elapsed().as_secs_f32());
+        }
     }
 }
 
@@ -500,6 +515,9 @@ struct FrameStats {
     ticks: u64,
     /// Frame intervals (s) while a run was in progress (the last 2000).
     run_intervals: Vec<f32>,
+    /// Time spent in the app's own frame code (a slice of training or
+    /// simulation plus the UI layout; not the browser's painting), s.
+    work: Vec<f32>,
 }
 
 impl FrameStats {
@@ -525,6 +543,23 @@ impl FrameStats {
         v.sort_by(|a, b| b.total_cmp(a));
         let i = ((v.len() - 1) as f64 * q).round() as usize;
         Some(1.0 / v[i].max(1e-6) as f64)
+    }
+
+    fn push_work(&mut self, seconds: f32) {
+        if self.work.len() >= 2000 {
+            self.work.remove(0);
+        }
+        self.work.push(seconds);
+    }
+
+    /// Median time of the app's own frame code, ms.
+    fn work_ms_median(&self) -> Option<f64> {
+        if self.work.is_empty() {
+            return None;
+        }
+        let mut v = self.work.clone();
+        v.sort_by(f32::total_cmp);
+        Some(1000.0 * v[v.len() / 2] as f64)
     }
 
     fn fps_median(&self) -> Option<f64> {

@@ -119,11 +119,18 @@ impl RunConfig {
                 "seed" => parse_into(&v, &mut c.seed, |_| true).unwrap_or_else(|| bad(&mut problems)),
                 "compare" => c.compare = v == "1" || v == "true",
                 "run" => run = v == "1" || v == "true",
+                "ff" => {} // a UI setting: see hash_flag
                 _ => {}
             }
         }
         (c, run, problems)
     }
+}
+
+/// A boolean key of the hash that is a UI setting, not part of the run
+/// (`ff=1`: fast-forward).
+pub fn hash_flag(hash: &str, key: &str) -> Option<bool> {
+    pairs(hash.trim_start_matches('#')).find(|(k, _)| k == key).map(|(_, v)| v == "1" || v == "true")
 }
 
 fn pairs(hash: &str) -> impl Iterator<Item = (String, String)> + '_ {
@@ -207,6 +214,16 @@ mod tests {
         assert_eq!(c, base);
         assert!(!run);
         assert_eq!(problems.len(), 4, "{problems:?}");
+    }
+
+    #[test]
+    fn fast_forward_flag_is_read_apart_from_the_run() {
+        assert_eq!(hash_flag("#task=reaching&ff=1", "ff"), Some(true));
+        assert_eq!(hash_flag("#ff=0", "ff"), Some(false));
+        assert_eq!(hash_flag("#task=reaching", "ff"), None);
+        let (c, _, problems) = RunConfig::from_hash("#ff=1&seed=5", &RunConfig::default());
+        assert!(problems.is_empty());
+        assert_eq!(c.seed, 5);
     }
 
     #[test]

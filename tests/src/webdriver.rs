@@ -100,11 +100,7 @@ fn http(addr: SocketAddr, method: &str, path: &str, body: Option<&Value>) -> Res
         body.len()
     )
     .map_err(|e| e.to_string())?;
-    let mut raw = Vec::new();
-    stream.read_to_end(&mut raw).map_err(|e| format!("{method} {path}: {e}"))?;
-    let text = String::from_utf8_lossy(&raw);
-    let (head, body) = text.split_once("\r\n\r\n").ok_or_else(|| format!("{method} {path}: bad HTTP response"))?;
-    let body = if head.to_ascii_lowercase().contains("transfer-encoding: chunked") { dechunk(body) } else { body.to_string() };
+    let body = read_response(&mut stream).map_err(|e| format!("{method} {path}: {e}"))?;
     let value: Value = serde_json::from_str(&body).map_err(|e| format!("{method} {path}: {e}: {body:.200}"))?;
     if let Some(err) = value.get("value").and_then(|v| v.get("error")) {
         let msg = value["value"].get("message").and_then(Value::as_str).unwrap_or("");
@@ -113,6 +109,53 @@ fn http(addr: SocketAddr, method: &str, path: &str, body: Option<&Value>) -> Res
     Ok(value)
 }
 
+/// Read one HTTP/1.1 response body (by Content-Length, chunked, or to EOF):
+/// chromedriver keeps connections alive, so reading to EOF would hang.
+fn read_response(stream: &mut TcpStream) -> std::io::Result<String> {
+    let mut reader = BufReader::new(stream);
+    let mut length = None;
+    let mut chunked = false;
+    loop {
+        let mut line = String::new();
+        if reader.read_line(&mut line)? == 0 {
+            break;
+        }
+        let line = line.trim_end();
+        if line.is_empty() {
+            break;
+        }
+        if let Some((k, v)) = line.split_once(':') {
+            let k = k.trim().to_ascii_lowercase();
+            if k == "content-length" {
+                length = v.trim().parse::<usize>().ok();
+            } else if k == "transfer-encoding" && v.to_ascii_lowercase().contains("chunked") {
+                chunked = true;
+            }
+        }
+    }
+    let mut body = Vec::new();
+    if chunked {
+        loop {
+            let mut size = String::new();
+            reader.read_line(&mut size)?;
+            let n = usize::from_str_radix(size.trim(), 16).unwrap_or(0);
+            if n == 0 {
+                break;
+            }
+            let mut chunk = vec![0; n + 2];
+            reader.read_exact(&mut chunk)?;
+            body.extend_from_slice(&chunk[..n]);
+        }
+    } else if let Some(n) = length {
+        body.resize(n, 0);
+        reader.read_exact(&mut body)?;
+    } else {
+        reader.read_to_end(&mut body)?;
+    }
+    Ok(String::from_utf8_lossy(&body).into_owned())
+}
+
+#[cfg(test)]
 fn dechunk(body: &str) -> String {
     let mut out = String::new();
     let mut rest = body;

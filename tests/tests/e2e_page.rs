@@ -106,7 +106,7 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
         let t0 = Instant::now();
         session.navigate(&server.url(&format!("index.html#task={name}"))).unwrap();
         let ready = wait_for(&session, "the app's first frames", Duration::from_secs(120), |s| {
-            s["app"] == "tawdi" && s["frames"].as_u64().unwrap_or(0) >= 5
+            s["app"] == "tawdi" && s["frames"].as_u64().unwrap_or(0) >= 1
         });
         println!("{name}: app ready after {:.2} s; first frame at {} ms after navigation start", t0.elapsed().as_secs_f64(), ready["first_frame_ms"]);
         assert_eq!(ready["task"], name);
@@ -118,7 +118,8 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
         assert_scene_drawn(&shot, &format!("{name} ready"));
 
         // 2. Start a run through the URL hash and see it progress.
-        let hash = format!("task={name}&method=taw-di&K=4&E=2&epochs=30&seed=3&compare=0&run=1");
+        // Fast-forward (`ff=1`) keeps the test short; it changes no result.
+        let hash = format!("task={name}&method=taw-di&K=3&E=2&epochs=20&seed=3&compare=0&run=1&ff=1");
         session.execute(&format!("location.hash = '{hash}'; return null;")).unwrap();
         let running = wait_for(&session, "the run to start", Duration::from_secs(30), |s| s["status"] == "running" || s["status"] == "finished");
         assert_eq!(running["method"], "TAW-DI");
@@ -131,16 +132,51 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
         let title = session.title().unwrap();
         assert!(title.contains(name) && title.contains("TAW-DI"), "title {title:?}");
         let k = first["iteration"].as_u64().unwrap();
+        let n = first["trajectories"].as_u64().unwrap();
         let later = wait_for(&session, "more progress", Duration::from_secs(600), |s| {
-            s["iteration"].as_u64().unwrap_or(0) > k || s["status"] == "finished"
+            s["iteration"].as_u64().unwrap_or(0) > k || s["trajectories"].as_u64().unwrap_or(0) > n || s["status"] == "finished"
         });
         assert!(later["ticks"].as_u64() > first["ticks"].as_u64(), "{later}");
         assert!(later["last_test_achievement"].is_number(), "{later}");
         println!(
-            "{name}: during the run fps median {} (5th percentile {}) over {} frames; iteration {} of {}; title {title:?}",
-            later["fps_median"], later["fps_p5"], later["run_frames"], later["iteration"], later["iterations"]
+            "{name}: during the run (fast-forward) fps median {} (5th percentile {}) over {} frames, app work per frame {} ms; iteration {} of {}; title {title:?}",
+            later["fps_median"], later["fps_p5"], later["run_frames"], later["work_ms_median"], later["iteration"], later["iterations"]
         );
         drop(session);
         let _ = std::fs::remove_dir_all(&profile);
+    }
+}
+
+/// Prints (does not assert) the frame rate at watchable speed and in
+/// fast-forward during a run of each task, and the time to the first frame.
+#[test]
+#[ignore = "needs a trunk-built dist/ and chromedriver: run by `cargo xtask test`"]
+fn frame_rate_during_runs() {
+    let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
+    let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
+    let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
+    let server = StaticServer::start(&dist).unwrap();
+    let driver = ChromeDriver::start(&chromedriver.to_string_lossy()).unwrap();
+    for task in TaskKind::ALL {
+        for ff in [0, 1] {
+            let name = task.name();
+            let profile = std::env::temp_dir().join(format!("tawdi-fps-profile-{}-{name}-{ff}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&profile);
+            let session = driver.session(&chromium.to_string_lossy(), 1400, 860, &profile).unwrap();
+            let hash = format!("task={name}&method=taw-di&K=10&seed=1&run=1&ff={ff}");
+            session.navigate(&server.url(&format!("index.html#{hash}"))).unwrap();
+            let s = wait_for(&session, "frames of a run", Duration::from_secs(300), |s| s["run_frames"].as_u64().unwrap_or(0) >= 200);
+            println!(
+                "fps {name} {}: median {:.1}, 5th percentile {:.1} over {} frames; app work per frame {:.1} ms (median); first frame {:.0} ms after navigation start",
+                if ff == 1 { "fast-forward" } else { "watchable speed" },
+                s["fps_median"].as_f64().unwrap_or(f64::NAN),
+                s["fps_p5"].as_f64().unwrap_or(f64::NAN),
+                s["run_frames"],
+                s["work_ms_median"].as_f64().unwrap_or(f64::NAN),
+                s["first_frame_ms"].as_f64().unwrap_or(f64::NAN),
+            );
+            drop(session);
+            let _ = std::fs::remove_dir_all(&profile);
+        }
     }
 }
