@@ -122,22 +122,17 @@ impl Dense {
         Self { in_dim, out_dim, w_t, b }
     }
 
-    /// `y = x · Wᵀ + b` for a batch `x` of shape `(n, in)`.
-    fn forward(&self, x: &[f32], n: usize, y: &mut Vec<f32>) {
+    /// `y = x · Wᵀ + b` for a batch `x` of shape `(n, in)`: for every output,
+    /// `y[r][o] = (…((b[o] + x[r][0]·W[o][0]) + x[r][1]·W[o][1]) + …)`, the
+    /// inputs summed in ascending order (see [`kernels`]).
+    fn forward(&self, x: &[f32], n: usize, y: &mut Vec<f32>, pad: &mut Vec<f32>) {
         let (i_dim, o_dim) = (self.in_dim, self.out_dim);
         y.clear();
-        y.resize(n * o_dim, 0.0);
-        for r in 0..n {
-            let yr = &mut y[r * o_dim..(r + 1) * o_dim];
-            yr.copy_from_slice(&self.b);
-            let xr = &x[r * i_dim..(r + 1) * i_dim];
-            for (i, &xi) in xr.iter().enumerate() {
-                let wi = &self.w_t[i * o_dim..(i + 1) * o_dim];
-                for (yo, &w) in yr.iter_mut().zip(wi) {
-                    *yo += xi * w;
-                }
-            }
+        y.reserve(n * o_dim);
+        for _ in 0..n {
+            y.extend_from_slice(&self.b);
         }
+        kernels::gemm_acc(n, o_dim, i_dim, x, i_dim, 1, &self.w_t, o_dim, y, o_dim, pad);
     }
 }
 
@@ -178,9 +173,9 @@ impl Policy {
         let d = self.obs_dim();
         out.clear();
         out.extend_from_slice(&obs[..n * d]);
-        for r in 0..n {
-            for j in 0..d {
-                out[r * d + j] = (out[r * d + j] - self.input_mean[j]) / self.input_std[j];
+        for row in out.chunks_exact_mut(d) {
+            for ((v, &m), &s) in row.iter_mut().zip(&self.input_mean).zip(&self.input_std) {
+                *v = (*v - m) / s;
             }
         }
     }
@@ -189,10 +184,11 @@ impl Policy {
     pub fn forward_batch(&self, obs: &[f32], n: usize) -> Vec<f32> {
         let mut a = Vec::new();
         let mut b = Vec::new();
+        let mut pad = Vec::new();
         self.whiten(obs, n, &mut a);
         let last = self.layers.len() - 1;
         for (l, layer) in self.layers.iter().enumerate() {
-            layer.forward(&a, n, &mut b);
+            layer.forward(&a, n, &mut b, &mut pad);
             if l < last {
                 activate(self.config.activation, &mut b);
             }
@@ -327,6 +323,7 @@ pub struct Trainer {
     delta: Vec<f32>,
     delta_prev: Vec<f32>,
     w_scratch: Vec<f32>,
+    pad: Vec<f32>,
 }
 
 impl Trainer {
@@ -375,6 +372,7 @@ impl Trainer {
             delta: Vec::new(),
             delta_prev: Vec::new(),
             w_scratch: Vec::new(),
+            pad: Vec::new(),
         };
         trainer.shuffle();
         Ok(trainer)
@@ -458,7 +456,7 @@ impl Trainer {
         policy.whiten(obs, n, &mut self.acts[0]);
         for l in 0..num_layers {
             let (before, after) = self.acts.split_at_mut(l + 1);
-            policy.layers[l].forward(&before[l], n, &mut after[0]);
+            policy.layers[l].forward(&before[l], n, &mut after[0], &mut self.pad);
             if l + 1 < num_layers {
                 activate(policy.config.activation, &mut after[0]);
             }
@@ -492,19 +490,14 @@ impl Trainer {
             let gb = &mut self.grads.b[l];
             gw.iter_mut().for_each(|v| *v = 0.0);
             gb.iter_mut().for_each(|v| *v = 0.0);
-            for r in 0..n {
-                let dr = &self.delta[r * o_dim..(r + 1) * o_dim];
+            // gb[o] = Σ_r delta[r][o] and gw[i][o] = Σ_r x[r][i]·delta[r][o],
+            // both over the samples in ascending order.
+            for dr in self.delta[..n * o_dim].chunks_exact(o_dim) {
                 for (b, &d) in gb.iter_mut().zip(dr) {
                     *b += d;
                 }
-                for i in 0..i_dim {
-                    let xi = x[r * i_dim + i];
-                    let gwi = &mut gw[i * o_dim..(i + 1) * o_dim];
-                    for (g, &d) in gwi.iter_mut().zip(dr) {
-                        *g += xi * d;
-                    }
-                }
             }
+            kernels::gemm_acc(i_dim, o_dim, n, x, 1, i_dim, &self.delta, o_dim, gw, o_dim, &mut self.pad);
             if l == 0 {
                 break;
             }
@@ -518,16 +511,9 @@ impl Trainer {
             }
             self.delta_prev.clear();
             self.delta_prev.resize(n * i_dim, 0.0);
-            for r in 0..n {
-                let dp = &mut self.delta_prev[r * i_dim..(r + 1) * i_dim];
-                for o in 0..o_dim {
-                    let d = self.delta[r * o_dim + o];
-                    let wo = &self.w_scratch[o * i_dim..(o + 1) * i_dim];
-                    for (p, &w) in dp.iter_mut().zip(wo) {
-                        *p += d * w;
-                    }
-                }
-                let xr = &x[r * i_dim..(r + 1) * i_dim];
+            // delta_prev[r][i] = Σ_o delta[r][o]·W[o][i], outputs ascending.
+            kernels::gemm_acc(n, i_dim, o_dim, &self.delta, o_dim, 1, &self.w_scratch, i_dim, &mut self.delta_prev, i_dim, &mut self.pad);
+            for (dp, xr) in self.delta_prev.chunks_exact_mut(i_dim).zip(x.chunks_exact(i_dim)) {
                 match policy.config.activation {
                     Activation::Tanh => dp.iter_mut().zip(xr).for_each(|(p, &h)| *p *= 1.0 - h * h),
                     Activation::Relu => dp.iter_mut().zip(xr).for_each(|(p, &h)| {
@@ -582,12 +568,142 @@ fn adam_update(
     bc1: f32,
     bc2: f32,
 ) {
-    for k in 0..theta.len() {
+    let n = theta.len();
+    let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+    for k in 0..n {
         m[k] = b1 * m[k] + (1.0 - b1) * g[k];
         v[k] = b2 * v[k] + (1.0 - b2) * g[k] * g[k];
         let m_hat = m[k] / bc1;
         let v_hat = v[k] / bc2;
         theta[k] -= lr * m_hat / (v_hat.sqrt() + eps);
+    }
+}
+
+/// The matrix products of the forward and backward passes.
+///
+/// One kernel, `C += A·B`, serves all three products (`y = x·Wᵀ + b`, the
+/// weight gradients `xᵀ·δ` and the back-propagated errors `δ·W`). It is
+/// register-blocked (tiles of [`MR`] rows × [`NR`] columns kept in
+/// accumulators that the compiler maps to SIMD registers: SSE2 on the portable
+/// x86-64 target, simd128 on wasm32, AVX with target-cpu=native) but every
+/// element `C[i][j]` is still the plain left-to-right sum
+/// `(…((C[i][j] + A[i][0]·B[0][j]) + A[i][1]·B[1][j]) + …)` over `p`
+/// ascending, with separate multiplications and additions (Rust never
+/// contracts them into FMA). The result is therefore bit for bit that of the
+/// naive triple loop, whatever the tile sizes and whatever SIMD width the
+/// target has: native and wasm32 give the same numbers.
+mod kernels {
+    /// Rows of a register tile.
+    pub const MR: usize = 2;
+    /// Columns of a register tile (a multiple of 4, the SIMD width of SSE2
+    /// and simd128).
+    pub const NR: usize = 16;
+
+    /// `c[i·ldc + j] += Σ_{p<k} a[i·ars + p·acs] · b[p·ldb + j]` for
+    /// `i < m`, `j < n`, `p` ascending. `A` is read through strides so that
+    /// both `x` and `xᵀ` are views of the same buffer. `pad` is scratch for
+    /// a column panel narrower than a tile.
+    #[allow(clippy::too_many_arguments)]
+    pub fn gemm_acc(
+        m: usize,
+        n: usize,
+        k: usize,
+        a: &[f32],
+        ars: usize,
+        acs: usize,
+        b: &[f32],
+        ldb: usize,
+        c: &mut [f32],
+        ldc: usize,
+        pad: &mut Vec<f32>,
+    ) {
+        if m == 0 || n == 0 || k == 0 {
+            return;
+        }
+        let mut j0 = 0;
+        while j0 < n {
+            let nb = (n - j0).min(NR);
+            if nb == NR {
+                panel::<NR>(m, k, a, ars, acs, &b[j0..], ldb, &mut c[j0..], ldc, nb);
+            } else {
+                // Copy the narrow panel into a zero-padded one of width 4 or
+                // NR; the padding columns are computed and thrown away.
+                let w = if nb <= 4 { 4 } else { NR };
+                pad.clear();
+                pad.resize(k * w, 0.0);
+                for p in 0..k {
+                    pad[p * w..p * w + nb].copy_from_slice(&b[p * ldb + j0..p * ldb + j0 + nb]);
+                }
+                if w == 4 {
+                    panel::<4>(m, k, a, ars, acs, pad, 4, &mut c[j0..], ldc, nb);
+                } else {
+                    panel::<NR>(m, k, a, ars, acs, pad, NR, &mut c[j0..], ldc, nb);
+                }
+            }
+            j0 += nb;
+        }
+    }
+
+    /// All rows of one column panel of width `W` (of which `nb` are real).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn panel<const W: usize>(
+        m: usize,
+        k: usize,
+        a: &[f32],
+        ars: usize,
+        acs: usize,
+        b: &[f32],
+        ldb: usize,
+        c: &mut [f32],
+        ldc: usize,
+        nb: usize,
+    ) {
+        let mut i0 = 0;
+        while i0 + MR <= m {
+            tile::<MR, W>(k, &a[i0 * ars..], ars, acs, b, ldb, &mut c[i0 * ldc..], ldc, nb);
+            i0 += MR;
+        }
+        while i0 < m {
+            tile::<1, W>(k, &a[i0 * ars..], ars, acs, b, ldb, &mut c[i0 * ldc..], ldc, nb);
+            i0 += 1;
+        }
+    }
+
+    /// One `R × W` tile: accumulators loaded from `c`, `k` rank-1 updates,
+    /// stored back (only the first `nb` columns).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn tile<const R: usize, const W: usize>(
+        k: usize,
+        a: &[f32],
+        ars: usize,
+        acs: usize,
+        b: &[f32],
+        ldb: usize,
+        c: &mut [f32],
+        ldc: usize,
+        nb: usize,
+    ) {
+        let mut acc = [[0.0f32; W]; R];
+        for r in 0..R {
+            acc[r][..nb].copy_from_slice(&c[r * ldc..r * ldc + nb]);
+        }
+        // The last element any (r, p) reads; checked once so that the loop
+        // below has no bounds checks the optimiser cannot remove.
+        assert!((R - 1) * ars + (k - 1) * acs < a.len() && (k - 1) * ldb + W <= b.len());
+        for p in 0..k {
+            let bp: &[f32; W] = b[p * ldb..p * ldb + W].try_into().expect("W columns");
+            for r in 0..R {
+                let x = a[r * ars + p * acs];
+                for j in 0..W {
+                    acc[r][j] += x * bp[j];
+                }
+            }
+        }
+        for r in 0..R {
+            c[r * ldc..r * ldc + nb].copy_from_slice(&acc[r][..nb]);
+        }
     }
 }
 
@@ -918,6 +1034,38 @@ mod tests {
         let c = train(&config, toy_data(200, true, 1), 43).unwrap();
         assert_eq!(a, b);
         assert_ne!(a.0, c.0);
+    }
+
+    /// The register-blocked product is the naive triple loop bit for bit,
+    /// for every shape (full tiles, row and column remainders, narrow
+    /// panels) and for strided (transposed) views of `A`.
+    #[test]
+    fn blocked_gemm_equals_naive_loops_bit_for_bit() {
+        let mut rng = rng_from_seed(17);
+        let mut pad = Vec::new();
+        for &(m, n, k) in &[(1, 1, 1), (1, 3, 64), (7, 3, 5), (256, 64, 31), (31, 64, 256), (5, 17, 9), (3, 33, 2), (2, 16, 1), (9, 20, 4)] {
+            for transposed in [false, true] {
+                let a: Vec<f32> = (0..m * k).map(|_| rng.random_range(-3.0f32..3.0)).collect();
+                let b: Vec<f32> = (0..k * n).map(|_| rng.random_range(-3.0f32..3.0)).collect();
+                let c0: Vec<f32> = (0..m * n).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+                // A(i, p) is a[i * k + p] (row-major) or a[p * m + i] (a view of Aᵀ).
+                let (ars, acs) = if transposed { (1, m) } else { (k, 1) };
+                let mut naive = c0.clone();
+                for i in 0..m {
+                    for j in 0..n {
+                        let mut s = naive[i * n + j];
+                        for p in 0..k {
+                            s += a[i * ars + p * acs] * b[p * n + j];
+                        }
+                        naive[i * n + j] = s;
+                    }
+                }
+                let mut fast = c0.clone();
+                kernels::gemm_acc(m, n, k, &a, ars, acs, &b, n, &mut fast, n, &mut pad);
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&naive), bits(&fast), "m {m} n {n} k {k} transposed {transposed}");
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,383 @@
+//! Speed of policy training and inference, side by side with PyTorch, and of
+//! the simulators and the whole TAW-DI loop.
+//!
+//! ```text
+//! cargo bench -p tawdi --bench train                  # everything
+//! cargo bench -p tawdi --bench train -- train         # training + inference + sgemm only
+//! cargo bench -p tawdi --bench train -- quick         # fewer repeats, no TAW-DI run
+//! TAWDI_BENCH_JSON=out.json cargo bench ...           # also write the figures as JSON
+//! ```
+//!
+//! Prints medians over repeats (wall clock, and the thread's on-CPU time from
+//! `/proc/thread-self/schedstat` where it exists: this machine is shared, and
+//! on-CPU time is the figure that other processes disturb least) of:
+//! - training samples/s of the paper's network 31 → 64 → 64 → 3 (tanh and
+//!   relu), batch 256, Adam, weighted MSE, f32, one thread, on 12,000 and
+//!   120,000 synthetic samples;
+//! - single-state inference latency;
+//! - one core's sgemm peak (`matrixmultiply` at 256×256×256, which picks the
+//!   widest SIMD the CPU has at run time) and the fraction of it training
+//!   reaches;
+//! - PyTorch on the same network and data (`bench/pytorch_mlp.py`) when
+//!   `python3 -c "import torch"` works, and the ratio;
+//! - excavation and reaching control steps/s and the real-time factor, and the
+//!   wall time of one TAW-DI excavation run (K = 10, E = 2, 3 tests/iteration).
+//!
+//! The synthetic data is defined so that Python can regenerate it exactly
+//! (see [`synthetic`]); a checksum of the trained policy is printed so that
+//! builds (portable, target-cpu=native, wasm) can be compared bit for bit.
+
+use std::process::Command;
+use std::time::Instant;
+
+use tawdi::alg1::{EpisodeKind, EpisodeSeeds, Method, MethodConfig, run, run_episode};
+use tawdi::disturbance::Disturbance;
+use tawdi::policy::{Activation, PolicyConfig, Trainer, TrainingData};
+
+/// Network of the paper (Sec. V-A) on the excavation state.
+const OBS: usize = 31;
+const HIDDEN: [usize; 2] = [64, 64];
+const ACT: usize = 3;
+const BATCH: usize = 256;
+
+/// Multiply–adds of the three layers, ×2 for FLOPs.
+fn layer_macs() -> (usize, usize) {
+    let sizes = [OBS, HIDDEN[0], HIDDEN[1], ACT];
+    let all: usize = sizes.windows(2).map(|w| w[0] * w[1]).sum();
+    // Back-propagated errors are computed for every layer but the first.
+    let not_first: usize = sizes.windows(2).skip(1).map(|w| w[0] * w[1]).sum();
+    (all, not_first)
+}
+
+/// FLOPs of one sample's forward + backward pass: forward `2·Σ in·out`,
+/// weight gradients `2·Σ in·out`, back-propagated errors `2·Σ_{l>1} in·out`
+/// (≈ 33.7 kFLOP for 31 → 64 → 64 → 3; activations, biases and Adam are not
+/// counted, as in a GEMM count).
+fn flops_per_sample() -> f64 {
+    let (all, not_first) = layer_macs();
+    (2 * all + 2 * all + 2 * not_first) as f64
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// The calling thread's on-CPU time in seconds (Linux), if available.
+fn cpu_time() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+/// Wall and on-CPU seconds of `f`.
+fn timed<T>(f: impl FnOnce() -> T) -> (T, f64, Option<f64>) {
+    let c0 = cpu_time();
+    let t0 = Instant::now();
+    let out = f();
+    let wall = t0.elapsed().as_secs_f64();
+    let cpu = match (c0, cpu_time()) {
+        (Some(a), Some(b)) => Some(b - a),
+        _ => None,
+    };
+    (out, wall, cpu)
+}
+
+/// A 64-bit xorshift* generator, reproduced in `bench/pytorch_mlp.py`.
+struct XorShift(u64);
+
+impl XorShift {
+    fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    /// Uniform in [-1, 1) with 24 bits.
+    fn unit(&mut self) -> f32 {
+        ((self.next_u64() >> 40) as f32) * (2.0 / 16_777_216.0) - 1.0
+    }
+}
+
+/// Synthetic data, the same in `bench/pytorch_mlp.py`: `s ~ U(-1, 1)^31`,
+/// labels `a_o = sin(s_o + s_{o+3}) + s_{o+6}·s_{o+9}` (nonlinear, bounded),
+/// weights `w ~ 0.5 + 0.5·U(-1, 1)` ∈ [0, 1).
+fn synthetic(n: usize) -> TrainingData {
+    let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
+    let mut d = TrainingData::new(OBS, ACT);
+    let mut w = Vec::with_capacity(n);
+    for _ in 0..n {
+        let s: Vec<f32> = (0..OBS).map(|_| rng.unit()).collect();
+        for o in 0..ACT {
+            d.labels.push(tawdi::math::sinf(s[o] + s[o + 3]) + s[o + 6] * s[o + 9]);
+        }
+        d.obs.extend(s);
+        w.push(0.5 + 0.5 * rng.unit());
+    }
+    d.weights = Some(w);
+    d
+}
+
+fn config(activation: Activation, epochs: usize) -> PolicyConfig {
+    PolicyConfig { hidden: HIDDEN.to_vec(), activation, epochs, batch_size: BATCH, ..Default::default() }
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+struct TrainResult {
+    wall_sps: f64,
+    cpu_sps: Option<f64>,
+    checksum: u64,
+    final_loss: f64,
+}
+
+/// Median samples/s of training on `n` samples for `epochs` (whitening and
+/// set-up excluded: they are done once per data set, not per step).
+fn bench_train(activation: Activation, n: usize, epochs: usize, repeats: usize) -> TrainResult {
+    let data = synthetic(n);
+    let cfg = config(activation, epochs);
+    let (mut walls, mut cpus) = (Vec::new(), Vec::new());
+    let mut checksum = 0;
+    let mut final_loss = f64::NAN;
+    for _ in 0..repeats {
+        let mut trainer = Trainer::new(&cfg, data.clone(), 1).expect("valid data");
+        let (_, wall, cpu) = timed(|| trainer.step_batches(usize::MAX));
+        let samples = (n * epochs) as f64;
+        walls.push(samples / wall);
+        if let Some(c) = cpu {
+            cpus.push(samples / c);
+        }
+        let (policy, losses) = trainer.finish();
+        checksum = fnv1a(&policy.to_safetensors());
+        final_loss = *losses.last().unwrap_or(&f64::NAN);
+    }
+    TrainResult {
+        wall_sps: median(walls),
+        cpu_sps: if cpus.is_empty() { None } else { Some(median(cpus)) },
+        checksum,
+        final_loss,
+    }
+}
+
+/// Median µs of `Policy::act` on one state.
+fn bench_inference(repeats: usize) -> f64 {
+    let data = synthetic(2000);
+    let policy = Trainer::new(&config(Activation::Tanh, 1), data.clone(), 1).expect("valid").finish().0;
+    let mut action = [0.0f32; ACT];
+    let mut per_call = Vec::new();
+    let calls = 2000;
+    for _ in 0..repeats {
+        let t = Instant::now();
+        for k in 0..calls {
+            policy.act(&data.obs[k * OBS..(k + 1) * OBS], &mut action);
+            std::hint::black_box(&action);
+        }
+        per_call.push(t.elapsed().as_secs_f64() / calls as f64);
+    }
+    median(per_call) * 1e6
+}
+
+/// One core's sgemm peak, GFLOP/s, with matrixmultiply at 256³.
+fn bench_sgemm(repeats: usize) -> f64 {
+    let n = 256;
+    let a: Vec<f32> = (0..n * n).map(|i| ((i * 7 % 13) as f32) * 0.1).collect();
+    let b: Vec<f32> = (0..n * n).map(|i| ((i * 5 % 11) as f32) * 0.1).collect();
+    let mut c = vec![0.0f32; n * n];
+    let mut gflops = Vec::new();
+    let reps = 40;
+    for _ in 0..repeats {
+        let t = Instant::now();
+        for _ in 0..reps {
+            #[allow(unsafe_code)]
+            // SAFETY: the pointers and strides describe the three n×n buffers above.
+            unsafe {
+                matrixmultiply::sgemm(
+                    n,
+                    n,
+                    n,
+                    1.0,
+                    a.as_ptr(),
+                    n as isize,
+                    1,
+                    b.as_ptr(),
+                    n as isize,
+                    1,
+                    0.0,
+                    c.as_mut_ptr(),
+                    n as isize,
+                    1,
+                );
+            }
+            std::hint::black_box(&c);
+        }
+        gflops.push((2 * n * n * n * reps) as f64 / t.elapsed().as_secs_f64() * 1e-9);
+    }
+    // The peak: the best repeat, not the median.
+    gflops.into_iter().fold(0.0, f64::max)
+}
+
+/// PyTorch figures from `bench/pytorch_mlp.py`, or `None` with the reason.
+fn pytorch(quick: bool) -> Result<serde_json::Value, String> {
+    let python = std::env::var("TAWDI_PYTHON").unwrap_or_else(|_| "python3".into());
+    let ok = Command::new(&python).args(["-c", "import torch"]).output().map(|o| o.status.success()).unwrap_or(false);
+    if !ok {
+        return Err(format!("`{python} -c \"import torch\"` failed (pip install torch to compare)"));
+    }
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../bench/pytorch_mlp.py");
+    let mut cmd = Command::new(&python);
+    cmd.arg(script);
+    if quick {
+        cmd.arg("--quick");
+    }
+    let out = cmd.output().map_err(|e| format!("running {script}: {e}"))?;
+    if !out.status.success() {
+        return Err(format!("{script} failed: {}", String::from_utf8_lossy(&out.stderr)));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().rev().find(|l| l.trim_start().starts_with('{')).ok_or("no JSON line from the script")?;
+    serde_json::from_str(line).map_err(|e| format!("bad JSON from the script: {e}"))
+}
+
+/// Control steps/s of a demonstration episode (median over repeats) and
+/// the simulated seconds per step.
+fn bench_task(sc: &mut tawdi::task::Scenario, repeats: usize) -> (f64, f64) {
+    let dt = sc.task.dt();
+    let zero = Disturbance::zero(sc.task.action_dim());
+    let mut per_step = Vec::new();
+    for r in 0..repeats {
+        let d = sc.demonstrators[0].as_mut();
+        let t = Instant::now();
+        let tau = run_episode(
+            EpisodeKind::Demonstration,
+            sc.task.as_mut(),
+            Some(d),
+            None,
+            &zero,
+            EpisodeSeeds::collection(r as u64, 0, 0),
+        );
+        per_step.push(t.elapsed().as_secs_f64() / tau.len().max(1) as f64);
+    }
+    (1.0 / median(per_step), dt)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let only_train = args.iter().any(|a| a == "train");
+    let quick = args.iter().any(|a| a == "quick");
+    let repeats = if quick { 3 } else { 7 };
+    let mut json = serde_json::Map::new();
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    println!("machine load average: {}", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
+    json.insert("load_average".into(), load.split_whitespace().next().and_then(|s| s.parse::<f64>().ok()).into());
+
+    let flops = flops_per_sample();
+    println!("network {OBS} → {} → {} → {ACT}, batch {BATCH}, Adam, weighted MSE, f32, one thread", HIDDEN[0], HIDDEN[1]);
+    println!("one sample's forward + backward: {:.1} kFLOP", flops * 1e-3);
+    json.insert("flops_per_sample".into(), flops.into());
+
+    let sgemm = bench_sgemm(repeats);
+    println!("sgemm peak (matrixmultiply 256³, best of {repeats}): {sgemm:.1} GFLOP/s");
+    json.insert("sgemm_peak_gflops".into(), sgemm.into());
+
+    let mut headline = None;
+    for activation in [Activation::Tanh, Activation::Relu] {
+        for (n, epochs) in [(12_000usize, 20usize), (120_000, 2)] {
+            let r = bench_train(activation, n, if quick { epochs.div_ceil(2) } else { epochs }, repeats);
+            let name = format!("{activation:?}").to_lowercase();
+            let best = r.cpu_sps.unwrap_or(r.wall_sps);
+            println!(
+                "train {name:4} n = {n:6}: {:.3} M samples/s wall, {} on-CPU; {:.1} GFLOP/s = {:.1} % of sgemm peak; loss {:.4}; policy fnv1a {:016x}",
+                r.wall_sps * 1e-6,
+                r.cpu_sps.map_or("n/a".into(), |c| format!("{:.3} M samples/s", c * 1e-6)),
+                best * flops * 1e-9,
+                100.0 * best * flops * 1e-9 / sgemm,
+                r.final_loss,
+                r.checksum
+            );
+            let key = format!("train_{name}_{n}");
+            json.insert(
+                key,
+                serde_json::json!({
+                    "wall_samples_per_s": r.wall_sps,
+                    "cpu_samples_per_s": r.cpu_sps,
+                    "policy_fnv1a": format!("{:016x}", r.checksum),
+                    "final_loss": r.final_loss,
+                }),
+            );
+            if activation == Activation::Tanh && n == 12_000 {
+                headline = Some(r);
+            }
+        }
+    }
+    let head = headline.expect("tanh 12k measured");
+    let train_sps = head.cpu_sps.unwrap_or(head.wall_sps);
+    json.insert("train_samples_per_s".into(), train_sps.into());
+    json.insert("train_samples_per_s_wall".into(), head.wall_sps.into());
+    json.insert("train_gflops".into(), (train_sps * flops * 1e-9).into());
+    json.insert("train_fraction_of_sgemm_peak".into(), (train_sps * flops * 1e-9 / sgemm).into());
+
+    let inf = bench_inference(repeats);
+    println!("inference, one state (Policy::act): {inf:.2} µs");
+    json.insert("inference_us".into(), inf.into());
+
+    match pytorch(quick) {
+        Ok(v) => {
+            let pt = v.get("train_samples_per_s").and_then(|x| x.as_f64());
+            println!("pytorch: {v}");
+            if let Some(pt) = pt {
+                println!("tawdi / pytorch training: {:.2}x (tanh, n = 12,000)", train_sps / pt);
+            }
+            json.insert("pytorch_samples_per_s".into(), pt.into());
+            json.insert("pytorch".into(), v);
+        }
+        Err(why) => {
+            println!("pytorch: skipped: {why}");
+            json.insert("pytorch_samples_per_s".into(), serde_json::Value::Null);
+        }
+    }
+
+    if !only_train {
+        let mut sc = tawdi::TaskKind::Excavation.scenario();
+        let (sps, dt) = bench_task(&mut sc, if quick { 2 } else { 5 });
+        println!("excavation: {sps:.0} control steps/s, real-time factor {:.1}x (dt = {dt} s)", sps * dt);
+        json.insert("excavation_steps_per_s".into(), sps.into());
+        json.insert("excavation_real_time_factor".into(), (sps * dt).into());
+        let mut sc = tawdi::TaskKind::Reaching.scenario();
+        let (sps, dt) = bench_task(&mut sc, if quick { 5 } else { 21 });
+        println!("reaching: {sps:.0} control steps/s, real-time factor {:.0}x (dt = {dt} s)", sps * dt);
+        json.insert("reaching_steps_per_s".into(), sps.into());
+        if !quick {
+            let mut sc = tawdi::TaskKind::Excavation.scenario();
+            let cfg = MethodConfig::for_task(&sc.defaults);
+            let (rec, wall, cpu) = timed(|| run(&mut sc, Method::TawDi, &cfg, 0));
+            println!(
+                "one TAW-DI excavation run (K = {}, E = {}, {} tests/iteration, {} epochs, batch {}): {wall:.1} s wall, {} on-CPU; {} iterations",
+                cfg.iterations,
+                cfg.episodes_per_iteration,
+                cfg.tests_per_iteration,
+                cfg.policy.epochs,
+                cfg.policy.batch_size,
+                cpu.map_or("n/a".into(), |c| format!("{c:.1} s")),
+                rec.iterations.len()
+            );
+            json.insert("tawdi_excavation_run_s".into(), cpu.unwrap_or(wall).into());
+            json.insert("tawdi_excavation_run_wall_s".into(), wall.into());
+        }
+    }
+    if let Ok(path) = std::env::var("TAWDI_BENCH_JSON") {
+        let text = serde_json::to_string_pretty(&serde_json::Value::Object(json)).expect("JSON") + "\n";
+        std::fs::write(&path, text).unwrap_or_else(|e| panic!("writing {path}: {e}"));
+        println!("wrote {path}");
+    }
+}
