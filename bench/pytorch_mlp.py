@@ -9,7 +9,8 @@ L = (1/B) sum_i w_i ||pi(s_i) - a_i||^2, float32, one thread
 (torch.set_num_threads(1)), reshuffled every epoch.
 
 Prints a human-readable report and, as its last line, one JSON object:
-  train_samples_per_s   tanh, 12,000 samples (the headline figure)
+  train_samples_per_s   tanh, 12,000 samples, on process CPU time (the headline
+                        figure; wall-clock figures are reported beside it)
   train_<act>_<n>       samples/s for tanh/relu and n = 12,000 / 120,000
   inference_us          one state, torch.no_grad()
 Run: python3 bench/pytorch_mlp.py [--quick]
@@ -63,12 +64,12 @@ def model(activation):
 def train_speed(activation, s, a, w, epochs, repeats):
     n = s.shape[0]
     x, y, wt = torch.from_numpy(s), torch.from_numpy(a), torch.from_numpy(w)
-    rates, final = [], float("nan")
+    rates, cpu_rates, final = [], [], float("nan")
     for rep in range(repeats):
         torch.manual_seed(rep)
         net = model(activation)
         opt = torch.optim.Adam(net.parameters(), lr=0.01, betas=(0.9, 0.999), eps=1e-8)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(epochs):
             order = torch.randperm(n)
             total = 0.0
@@ -82,7 +83,8 @@ def train_speed(activation, s, a, w, epochs, repeats):
                 total += loss.item() * idx.shape[0]
             final = total / n
         rates.append(n * epochs / (time.perf_counter() - t0))
-    return statistics.median(rates), final
+        cpu_rates.append(n * epochs / (time.process_time() - c0))
+    return statistics.median(rates), statistics.median(cpu_rates), final
 
 
 def inference_us(repeats):
@@ -109,10 +111,19 @@ def main():
         s = weighted_whitening(s, w)
         for activation in ("tanh", "relu"):
             e = max(1, math.ceil(epochs / 2)) if quick else epochs
-            rate, loss = train_speed(activation, s, a, w, e, repeats)
-            report[f"train_{activation}_{n}"] = {"samples_per_s": rate, "final_loss": loss}
-            print(f"train {activation:4} n = {n:6}: {rate / 1e6:.3f} M samples/s; loss {loss:.4f}")
-    report["train_samples_per_s"] = report["train_tanh_12000"]["samples_per_s"]
+            rate, cpu_rate, loss = train_speed(activation, s, a, w, e, repeats)
+            report[f"train_{activation}_{n}"] = {
+                "wall_samples_per_s": rate,
+                "cpu_samples_per_s": cpu_rate,
+                "final_loss": loss,
+            }
+            print(
+                f"train {activation:4} n = {n:6}: {rate / 1e6:.3f} M samples/s wall, "
+                f"{cpu_rate / 1e6:.3f} M samples/s on-CPU; loss {loss:.4f}"
+            )
+    # The headline, like the Rust bench's: on-CPU time (the machine is shared).
+    report["train_samples_per_s"] = report["train_tanh_12000"]["cpu_samples_per_s"]
+    report["train_samples_per_s_wall"] = report["train_tanh_12000"]["wall_samples_per_s"]
     report["inference_us"] = inference_us(repeats)
     print(f"inference, one state: {report['inference_us']:.1f} us")
     print(json.dumps(report))

@@ -375,6 +375,18 @@ fn main() {
             json.insert("tawdi_excavation_run_wall_s".into(), wall.into());
         }
     }
+    // Measured by `cargo xtask bench` (bench/wasm-train under Node) and passed in.
+    let wasm = std::env::var("TAWDI_WASM_TRAIN_SPS").ok().and_then(|v| v.parse::<f64>().ok());
+    match wasm {
+        Some(w) => println!(
+            "wasm (simd128, Node) training: {:.3} M samples/s on-CPU = {:.2}x native{}",
+            w * 1e-6,
+            w / train_sps,
+            json.get("pytorch_samples_per_s").and_then(|p| p.as_f64()).map_or(String::new(), |p| format!(", {:.2}x PyTorch", w / p))
+        ),
+        None => println!("wasm training: not measured here (cargo xtask bench measures it under Node)"),
+    }
+    json.insert("wasm_train_samples_per_s".into(), wasm.into());
     if let Ok(path) = std::env::var("TAWDI_BENCH_JSON") {
         let text = serde_json::to_string_pretty(&serde_json::Value::Object(json)).expect("JSON") + "\n";
         std::fs::write(&path, text).unwrap_or_else(|e| panic!("writing {path}: {e}"));

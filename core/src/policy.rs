@@ -228,7 +228,11 @@ impl Policy {
 fn activate(act: Activation, x: &mut [f32]) {
     match act {
         Activation::Tanh => x.iter_mut().for_each(|v| *v = crate::math::tanh_fast(*v)),
-        Activation::Relu => x.iter_mut().for_each(|v| *v = v.max(0.0)),
+        // `max(v, 0)` as a select: the same value for every input (NaN → 0)
+        // except that −0 gives +0 on every target (`f32::max` leaves the
+        // sign of a zero to the platform), and it vectorises on SSE2 and
+        // simd128 (whose `max` propagates NaN, unlike `f32::max`).
+        Activation::Relu => x.iter_mut().for_each(|v| *v = if *v > 0.0 { *v } else { 0.0 }),
     }
 }
 
@@ -516,11 +520,7 @@ impl Trainer {
             for (dp, xr) in self.delta_prev.chunks_exact_mut(i_dim).zip(x.chunks_exact(i_dim)) {
                 match policy.config.activation {
                     Activation::Tanh => dp.iter_mut().zip(xr).for_each(|(p, &h)| *p *= 1.0 - h * h),
-                    Activation::Relu => dp.iter_mut().zip(xr).for_each(|(p, &h)| {
-                        if h <= 0.0 {
-                            *p = 0.0
-                        }
-                    }),
+                    Activation::Relu => dp.iter_mut().zip(xr).for_each(|(p, &h)| *p = if h > 0.0 { *p } else { 0.0 }),
                 }
             }
             std::mem::swap(&mut self.delta, &mut self.delta_prev);

@@ -9,6 +9,7 @@
 //! - `cargo xtask lint`: clippy with warnings denied (not part of `test`: it would compile
 //!   the whole tree a second time).
 
+mod bench;
 mod web;
 
 use std::path::{Path, PathBuf};
@@ -23,6 +24,7 @@ fn main() -> Result<()> {
         Some("demo") => web::demo(),
         Some("test") => test(),
         Some("lint") => lint(),
+        Some("bench") => bench::bench(),
         _ => {
             eprintln!("usage: cargo xtask <demo|test|lint>");
             bail!("unknown or missing command");

@@ -1,0 +1,77 @@
+//! `cargo xtask bench [quick]`: every performance figure, and `bench.json`.
+//!
+//! 1. Policy training in WebAssembly (simd128) under Node, when the wasm32
+//!    target, `wasm-bindgen` and `node` are there: `bench/wasm-train`
+//!    (skipped with a message otherwise; `wasm_train_samples_per_s` is null).
+//! 2. `cargo bench -p tawdi --bench train`: training and inference (native,
+//!    portable build), the sgemm peak, PyTorch (`bench/pytorch_mlp.py`, when
+//!    torch is importable), the simulators and one TAW-DI excavation run.
+//!    That bench writes `bench.json` at the workspace root
+//!    (`TAWDI_BENCH_JSON`), with the wasm figure passed in
+//!    `TAWDI_WASM_TRAIN_SPS`.
+//!
+//! `quick` passes fewer repeats and skips the TAW-DI run.
+
+use std::process::Command;
+
+use anyhow::{Context, Result};
+
+use crate::{cargo, root, run, step};
+
+pub fn bench() -> Result<()> {
+    let quick = std::env::args().any(|a| a == "quick");
+    let wasm = match wasm_train(quick) {
+        Ok(sps) => Some(sps),
+        Err(e) => {
+            step(&format!("wasm training: skipped ({e:#})"));
+            None
+        }
+    };
+    let json = root().join("bench.json");
+    let mut cmd = cargo();
+    cmd.args(["bench", "-p", "tawdi", "--bench", "train", "--"]);
+    if quick {
+        cmd.arg("quick");
+    }
+    cmd.env("TAWDI_BENCH_JSON", &json);
+    if let Some(sps) = wasm {
+        cmd.env("TAWDI_WASM_TRAIN_SPS", format!("{sps}"));
+    }
+    run(&mut cmd, "cargo bench -p tawdi --bench train")?;
+    step(&format!("wrote {}", json.display()));
+    Ok(())
+}
+
+/// Build `bench/wasm-train` for wasm32 (simd128, from `.cargo/config.toml`),
+/// bind it for Node and time it; the on-CPU samples/s of tanh, n = 12,000.
+fn wasm_train(quick: bool) -> Result<f64> {
+    let manifest = root().join("bench/wasm-train/Cargo.toml");
+    run(
+        cargo().args(["build", "--release", "--target", "wasm32-unknown-unknown", "--manifest-path"]).arg(&manifest),
+        "wasm32 build of bench/wasm-train",
+    )?;
+    let target = std::env::var("CARGO_TARGET_DIR").map(Into::into).unwrap_or_else(|_| root().join("bench/wasm-train/target"));
+    let wasm = std::path::PathBuf::from(&target).join("wasm32-unknown-unknown/release/tawdi_wasm_train.wasm");
+    let pkg = std::path::PathBuf::from(&target).join("wasm-train-pkg");
+    run(
+        Command::new("wasm-bindgen").args(["--target", "nodejs", "--out-dir"]).arg(&pkg).arg(&wasm),
+        "wasm-bindgen --target nodejs",
+    )?;
+    let size = std::fs::metadata(pkg.join("tawdi_wasm_train_bg.wasm")).map(|m| m.len()).unwrap_or(0);
+    step(&format!("wasm module: {:.2} MB", size as f64 / 1e6));
+    let mut node = Command::new("node");
+    node.arg(root().join("bench/wasm-train/run.js")).arg(&pkg);
+    if quick {
+        node.arg("quick");
+    }
+    let out = node.output().context("running node")?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    print!("{text}");
+    if !out.status.success() {
+        anyhow::bail!("node failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    text.lines()
+        .find_map(|l| l.strip_prefix("wasm_train_samples_per_s="))
+        .and_then(|v| v.trim().parse().ok())
+        .context("no wasm_train_samples_per_s line from run.js")
+}
