@@ -6,6 +6,8 @@
 //! cargo bench -p tawdi --bench train -- train         # training + inference + sgemm only
 //! cargo bench -p tawdi --bench train -- quick         # fewer repeats, no TAW-DI run
 //! TAWDI_BENCH_JSON=out.json cargo bench ...           # also write the figures as JSON
+//! cargo bench -p tawdi --bench train -- profile       # 2 epochs of tanh, n = 12,000 only
+//!                                                     # (for valgrind --tool=callgrind)
 //! ```
 //!
 //! Prints medians over repeats (wall clock, and the thread's on-CPU time from
@@ -276,6 +278,11 @@ fn main() {
     let only_train = args.iter().any(|a| a == "train");
     let quick = args.iter().any(|a| a == "quick");
     let repeats = if quick { 3 } else { 7 };
+    if args.iter().any(|a| a == "profile") {
+        let r = bench_train(Activation::Tanh, 12_000, 2, 1);
+        println!("profile run: {:.3} M samples/s wall, policy fnv1a {:016x}", r.wall_sps * 1e-6, r.checksum);
+        return;
+    }
     let mut json = serde_json::Map::new();
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!("machine load average: {}", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
