@@ -90,7 +90,7 @@ impl Frame {
     }
 }
 
-fn header(out: &mut String, title: &str, xlabel: &str, ylabel: &str, f: &Frame) {
+fn header(out: &mut String, title: &str, xlabel: &str, ylabel: &str, f: &Frame, integer_x: bool) {
     let _ = write!(
         out,
         r##"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="12">
@@ -122,14 +122,18 @@ fn header(out: &mut String, title: &str, xlabel: &str, ylabel: &str, f: &Frame) 
             tick(y),
             py = f.py(y)
         );
-        let x = f.x0 + (f.x1 - f.x0) * i as f64 / 5.0;
-        let _ = writeln!(
-            out,
-            r##"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"##,
-            f.px(x),
-            H - BOTTOM + 16.0,
-            tick(x)
-        );
+        if !integer_x {
+            let x = f.x0 + (f.x1 - f.x0) * i as f64 / 5.0;
+            let _ = writeln!(out, r##"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"##, f.px(x), H - BOTTOM + 16.0, tick(x));
+        }
+    }
+    if integer_x {
+        // One tick per iteration.
+        let (k0, k1) = (f.x0.ceil() as i64, f.x1.floor() as i64);
+        let stride = ((k1 - k0) / 12 + 1).max(1);
+        for k in (k0..=k1).step_by(stride as usize) {
+            let _ = writeln!(out, r##"<text x="{:.1}" y="{}" text-anchor="middle">{k}</text>"##, f.px(k as f64), H - BOTTOM + 16.0);
+        }
     }
 }
 
@@ -166,7 +170,7 @@ pub fn line_plot(title: &str, xlabel: &str, ylabel: &str, series: &[Series<'_>],
         .collect::<Vec<_>>();
     let f = Frame::new([0.0, (n.max(2) - 1) as f64].into_iter(), ys.iter().copied(), false);
     let mut out = String::new();
-    header(&mut out, title, xlabel, ylabel, &f);
+    header(&mut out, title, xlabel, ylabel, &f, true);
     for s in series {
         if let Some(band) = s.band {
             let mut pts = String::new();
@@ -218,7 +222,7 @@ pub fn xy_plot(title: &str, xlabel: &str, ylabel: &str, paths: &[Path<'_>], mark
     let ys: Vec<f64> = paths.iter().flat_map(|p| p.points.iter().map(|q| q[1])).chain(marks.iter().map(|m| m.0[1])).collect();
     let f = Frame::new(xs.iter().copied(), ys.iter().copied(), true);
     let mut out = String::new();
-    header(&mut out, title, xlabel, ylabel, &f);
+    header(&mut out, title, xlabel, ylabel, &f, false);
     let mut names: Vec<(&str, &str)> = Vec::new();
     for p in paths {
         let pts: String = p
