@@ -50,6 +50,9 @@ impl TawdiApp {
             if let Some(ff) = crate::settings::hash_flag(&hash, "ff") {
                 settings.fast_forward = ff;
             }
+            if let Some(spf) = crate::settings::hash_number(&hash, "spf") {
+                settings.steps_per_frame = spf.clamp(1, 200);
+            }
             if !problems.is_empty() {
                 message = Some((format!("URL: {}", problems.join("; ")), true));
             }
@@ -101,6 +104,9 @@ impl TawdiApp {
             if let Some(ff) = crate::settings::hash_flag(&hash, "ff") {
                 self.settings.fast_forward = ff;
             }
+            if let Some(spf) = crate::settings::hash_number(&hash, "spf") {
+                self.settings.steps_per_frame = spf.clamp(1, 200);
+            }
             if run != self.runner.config || go != (self.runner.status != Status::Ready) {
                 self.settings.run = run;
                 self.reset();
@@ -111,7 +117,8 @@ impl TawdiApp {
             return;
         }
         let ff = if self.settings.fast_forward { "&ff=1" } else { "" };
-        let wanted = format!("#{}{ff}", self.settings.run.to_hash(self.runner.status != Status::Ready));
+        let spf = self.settings.steps_per_frame;
+        let wanted = format!("#{}{ff}&spf={spf}", self.settings.run.to_hash(self.runner.status != Status::Ready));
         if wanted != self.last_hash {
             platform::write_hash(&wanted[1..]);
             self.last_hash = wanted;
@@ -244,6 +251,8 @@ impl TawdiApp {
             "fps_p5": self.frames.fps_percentile(0.05),
             "run_frames": self.frames.run_intervals.len(),
             "work_ms_median": self.frames.work_ms_median(),
+            "compute_ms_median": self.frames.compute_ms_median(),
+            "steps_per_frame": self.settings.steps_per_frame,
             "fast_forward": self.settings.fast_forward,
             "last_test_achievement": last,
             "human": self.human.is_some(),
@@ -303,7 +312,7 @@ impl TawdiApp {
                 self.reset();
             }
             ui.checkbox(&mut self.settings.fast_forward, "fast-forward");
-            ui.add_enabled(!self.settings.fast_forward, egui::Slider::new(&mut self.settings.steps_per_frame, 1..=30).text("steps/frame"));
+            ui.add_enabled(!self.settings.fast_forward, egui::Slider::new(&mut self.settings.steps_per_frame, 1..=100).logarithmic(true).text("steps/frame"));
             ui.separator();
             let k = self.runner.completed_iterations();
             ui.label(format!("{} · iteration {k}/{} · {:.0} fps", self.runner.status.name(), self.runner.iterations(), self.frames.fps_median().unwrap_or(0.0)));
@@ -477,7 +486,9 @@ impl TawdiApp {
 
         self.update_human(&ctx);
         let budget = if self.settings.fast_forward { FAST_BUDGET } else { BUDGET };
+        let compute_start = Instant::now();
         self.frames.ticks += self.runner.advance(budget, self.settings.steps_per_frame, self.settings.fast_forward) as u64;
+        let compute = compute_start.elapsed().as_secs_f32();
         if self.runner.status == Status::Running {
             ctx.request_repaint();
         }
@@ -502,7 +513,7 @@ impl TawdiApp {
         }
         platform::set_status(&self.status_json());
         if self.runner.status == Status::Running {
-            self.frames.push_work(work_start.elapsed().as_secs_f32());
+            self.frames.push_work(work_start.elapsed().as_secs_f32(), compute);
         }
     }
 }
@@ -518,6 +529,8 @@ struct FrameStats {
     /// Time spent in the app's own frame code (a slice of training or
     /// simulation plus the UI layout; not the browser's painting), s.
     work: Vec<f32>,
+    /// The part of `work` spent training and simulating, s.
+    compute: Vec<f32>,
 }
 
 impl FrameStats {
@@ -545,21 +558,31 @@ impl FrameStats {
         Some(1.0 / v[i].max(1e-6) as f64)
     }
 
-    fn push_work(&mut self, seconds: f32) {
+    fn push_work(&mut self, seconds: f32, compute: f32) {
         if self.work.len() >= 2000 {
             self.work.remove(0);
+            self.compute.remove(0);
         }
         self.work.push(seconds);
+        self.compute.push(compute);
+    }
+
+    fn median_ms(xs: &[f32]) -> Option<f64> {
+        if xs.is_empty() {
+            return None;
+        }
+        let mut v = xs.to_vec();
+        v.sort_by(f32::total_cmp);
+        Some(1000.0 * v[v.len() / 2] as f64)
     }
 
     /// Median time of the app's own frame code, ms.
     fn work_ms_median(&self) -> Option<f64> {
-        if self.work.is_empty() {
-            return None;
-        }
-        let mut v = self.work.clone();
-        v.sort_by(f32::total_cmp);
-        Some(1000.0 * v[v.len() / 2] as f64)
+        Self::median_ms(&self.work)
+    }
+
+    fn compute_ms_median(&self) -> Option<f64> {
+        Self::median_ms(&self.compute)
     }
 
     fn fps_median(&self) -> Option<f64> {
@@ -673,5 +696,35 @@ mod tests {
         assert_eq!(app.runner.config, wanted);
         assert_eq!(app.runner.focused().learner.method, Method::DartAll);
         assert_eq!(app.runner.status, Status::Running);
+    }
+
+    /// Prints the native cost of one frame of the UI code (layout, scene,
+    /// plots; no rendering), idle and with a finished run on screen.
+    /// `cargo test -p tawdi-app --release -- --ignored --nocapture frame_cost`
+    #[test]
+    #[ignore = "a measurement, not a check"]
+    fn frame_cost() {
+        for task in TaskKind::ALL {
+            let ctx = egui::Context::default();
+            let mut app = small_app(*task, true);
+            let mut time = |app: &mut TawdiApp| {
+                let mut v: Vec<f64> = (0..60)
+                    .map(|_| {
+                        let t = Instant::now();
+                        frame(&ctx, app);
+                        t.elapsed().as_secs_f64() * 1000.0
+                    })
+                    .collect();
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            let idle = time(&mut app);
+            app.runner.run();
+            while app.runner.status == Status::Running {
+                app.runner.advance(Duration::from_millis(100), 1000, true);
+            }
+            let done = time(&mut app);
+            println!("{}: frame code {idle:.2} ms idle, {done:.2} ms with a finished compare run (medians of 60)", task.name());
+        }
     }
 }

@@ -119,7 +119,7 @@ impl RunConfig {
                 "seed" => parse_into(&v, &mut c.seed, |_| true).unwrap_or_else(|| bad(&mut problems)),
                 "compare" => c.compare = v == "1" || v == "true",
                 "run" => run = v == "1" || v == "true",
-                "ff" => {} // a UI setting: see hash_flag
+                "ff" | "spf" => {} // UI settings: see hash_flag, hash_number
                 _ => {}
             }
         }
@@ -131,6 +131,11 @@ impl RunConfig {
 /// (`ff=1`: fast-forward).
 pub fn hash_flag(hash: &str, key: &str) -> Option<bool> {
     pairs(hash.trim_start_matches('#')).find(|(k, _)| k == key).map(|(_, v)| v == "1" || v == "true")
+}
+
+/// A numeric UI setting in the hash (`spf=N`: control steps per frame).
+pub fn hash_number(hash: &str, key: &str) -> Option<usize> {
+    pairs(hash.trim_start_matches('#')).find(|(k, _)| k == key).and_then(|(_, v)| v.parse().ok())
 }
 
 fn pairs(hash: &str) -> impl Iterator<Item = (String, String)> + '_ {
@@ -221,6 +226,8 @@ mod tests {
         assert_eq!(hash_flag("#task=reaching&ff=1", "ff"), Some(true));
         assert_eq!(hash_flag("#ff=0", "ff"), Some(false));
         assert_eq!(hash_flag("#task=reaching", "ff"), None);
+        assert_eq!(hash_number("#spf=12&ff=0", "spf"), Some(12));
+        assert_eq!(hash_number("#spf=x", "spf"), None);
         let (c, _, problems) = RunConfig::from_hash("#ff=1&seed=5", &RunConfig::default());
         assert!(problems.is_empty());
         assert_eq!(c.seed, 5);

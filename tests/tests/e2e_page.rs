@@ -118,8 +118,10 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
         assert_scene_drawn(&shot, &format!("{name} ready"));
 
         // 2. Start a run through the URL hash and see it progress.
-        // Fast-forward (`ff=1`) keeps the test short; it changes no result.
-        let hash = format!("task={name}&method=taw-di&K=3&E=2&epochs=20&seed=3&compare=0&run=1&ff=1");
+        // Watchable speed, with more control steps per frame (`spf`) for the
+        // long excavation episodes; the speed changes no result.
+        let spf = if *task == TaskKind::Excavation { 40 } else { 3 };
+        let hash = format!("task={name}&method=taw-di&K=3&E=2&epochs=20&seed=3&compare=0&run=1&ff=0&spf={spf}");
         session.execute(&format!("location.hash = '{hash}'; return null;")).unwrap();
         let running = wait_for(&session, "the run to start", Duration::from_secs(30), |s| s["status"] == "running" || s["status"] == "finished");
         assert_eq!(running["method"], "TAW-DI");
@@ -139,8 +141,8 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
         assert!(later["ticks"].as_u64() > first["ticks"].as_u64(), "{later}");
         assert!(later["last_test_achievement"].is_number(), "{later}");
         println!(
-            "{name}: during the run (fast-forward) fps median {} (5th percentile {}) over {} frames, app work per frame {} ms; iteration {} of {}; title {title:?}",
-            later["fps_median"], later["fps_p5"], later["run_frames"], later["work_ms_median"], later["iteration"], later["iterations"]
+            "{name}: during the run ({spf} steps/frame) fps median {} (5th percentile {}) over {} frames, app work per frame {} ms (compute {} ms); iteration {} of {}; title {title:?}",
+            later["fps_median"], later["fps_p5"], later["run_frames"], later["work_ms_median"], later["compute_ms_median"], later["iteration"], later["iterations"]
         );
         drop(session);
         let _ = std::fs::remove_dir_all(&profile);
@@ -157,22 +159,25 @@ fn frame_rate_during_runs() {
     let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
     let server = StaticServer::start(&dist).unwrap();
     let driver = ChromeDriver::start(&chromedriver.to_string_lossy()).unwrap();
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    println!("fps: machine load average before: {}", load.trim());
     for task in TaskKind::ALL {
         for ff in [0, 1] {
             let name = task.name();
             let profile = std::env::temp_dir().join(format!("tawdi-fps-profile-{}-{name}-{ff}", std::process::id()));
             let _ = std::fs::remove_dir_all(&profile);
             let session = driver.session(&chromium.to_string_lossy(), 1400, 860, &profile).unwrap();
-            let hash = format!("task={name}&method=taw-di&K=10&seed=1&run=1&ff={ff}");
+            let hash = format!("task={name}&method=taw-di&K=10&seed=1&run=1&ff={ff}&spf=2");
             session.navigate(&server.url(&format!("index.html#{hash}"))).unwrap();
-            let s = wait_for(&session, "frames of a run", Duration::from_secs(300), |s| s["run_frames"].as_u64().unwrap_or(0) >= 200);
+            let s = wait_for(&session, "frames of a run", Duration::from_secs(300), |s| s["run_frames"].as_u64().unwrap_or(0) >= 120 || s["status"] == "finished");
             println!(
-                "fps {name} {}: median {:.1}, 5th percentile {:.1} over {} frames; app work per frame {:.1} ms (median); first frame {:.0} ms after navigation start",
+                "fps {name} {}: median {:.1}, 5th percentile {:.1} over {} frames; app work per frame {:.1} ms, of which compute {:.1} ms (medians); first frame {:.0} ms after navigation start",
                 if ff == 1 { "fast-forward" } else { "watchable speed" },
                 s["fps_median"].as_f64().unwrap_or(f64::NAN),
                 s["fps_p5"].as_f64().unwrap_or(f64::NAN),
                 s["run_frames"],
                 s["work_ms_median"].as_f64().unwrap_or(f64::NAN),
+                s["compute_ms_median"].as_f64().unwrap_or(f64::NAN),
                 s["first_frame_ms"].as_f64().unwrap_or(f64::NAN),
             );
             drop(session);
