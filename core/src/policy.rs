@@ -263,7 +263,7 @@ impl TrainingData {
     }
 
     fn validate(&self) -> Result<(), PolicyError> {
-        if self.obs_dim == 0 || self.obs.len() % self.obs_dim != 0 {
+        if self.obs_dim == 0 || !self.obs.len().is_multiple_of(self.obs_dim) {
             return Err(PolicyError::DimensionMismatch { dim: self.obs_dim, got: self.obs.len() });
         }
         let n = self.len();
@@ -718,7 +718,7 @@ fn whitening_stats(data: &TrainingData) -> (Vec<f32>, Vec<f32>) {
     let (n, d) = (data.len(), data.obs_dim);
     let w = |r: usize| data.weights.as_ref().map_or(1.0, |w| w[r] as f64);
     let total: f64 = (0..n).map(w).sum();
-    if !(total > 0.0) {
+    if total.is_nan() || total <= 0.0 {
         return (vec![0.0; d], vec![1.0; d]);
     }
     let mut mean = vec![0.0f64; d];
@@ -807,7 +807,7 @@ impl Policy {
         }
         let mut header_bytes = serde_json::to_vec(&header).expect("header serialises");
         // Pad the header with spaces to an 8-byte boundary, as the reference does.
-        while header_bytes.len() % 8 != 0 {
+        while !header_bytes.len().is_multiple_of(8) {
             header_bytes.push(b' ');
         }
         let mut out = Vec::with_capacity(8 + header_bytes.len() + offset);
