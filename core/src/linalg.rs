@@ -101,7 +101,7 @@ impl Matrix {
             for k in 0..j {
                 s -= l.get(j, k) * l.get(j, k);
             }
-            if !(s > 0.0) || !s.is_finite() {
+            if s.is_nan() || s <= 0.0 || !s.is_finite() {
                 return None;
             }
             let ljj = crate::math::sqrt(s);

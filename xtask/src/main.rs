@@ -6,6 +6,7 @@
 //!   core's wasm32 build, the native tests of the whole workspace, then the browser tests in
 //!   headless Chromium (installs the wasm target, wasm-bindgen-cli, trunk and Chromium if
 //!   missing).
+//! - `cargo xtask bench [quick]`: the performance benchmarks; writes `bench.json`.
 //! - `cargo xtask lint`: clippy with warnings denied (not part of `test`: it would compile
 //!   the whole tree a second time).
 
@@ -26,7 +27,7 @@ fn main() -> Result<()> {
         Some("lint") => lint(),
         Some("bench") => bench::bench(),
         _ => {
-            eprintln!("usage: cargo xtask <demo|test|lint>");
+            eprintln!("usage: cargo xtask <demo|test|lint|bench [quick]>");
             bail!("unknown or missing command");
         }
     }
