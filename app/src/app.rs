@@ -158,7 +158,12 @@ impl TawdiApp {
             }
             self.human = None;
             self.num_human_demos += 1;
-            self.say(format!("Your demonstration scored R = {r:.3}; it joined the data set and will be weighted like the others."), false);
+            self.say(
+                format!(
+                    "Your demonstration scored R = {r:.3}; it joined the data set and will be weighted like the others."
+                ),
+                false,
+            );
         }
         ctx.request_repaint();
     }
@@ -180,10 +185,18 @@ impl TawdiApp {
                     let session = &mut self.runner.sessions[focus];
                     session.learner.policy = Some(p);
                     session.last_tests = vec![tau.clone()];
-                    self.say(format!("Loaded policy {name}: a test rollout scores R = {:.3}.", tau.achievement()), false);
+                    self.say(
+                        format!("Loaded policy {name}: a test rollout scores R = {:.3}.", tau.achievement()),
+                        false,
+                    );
                 }
                 Ok(p) => self.say(
-                    format!("{name} is a policy for {}→{} dimensions, but {} needs {od}→{ad}; nothing changed.", p.obs_dim(), p.action_dim(), task.name()),
+                    format!(
+                        "{name} is a policy for {}→{} dimensions, but {} needs {od}→{ad}; nothing changed.",
+                        p.obs_dim(),
+                        p.action_dim(),
+                        task.name()
+                    ),
                     true,
                 ),
                 Err(e) => self.say(format!("{name} is not a tawdi policy ({e}); nothing changed."), true),
@@ -193,8 +206,15 @@ impl TawdiApp {
         match Dataset::from_jsonl(bytes) {
             Ok(ds) if ds.is_empty() => self.say(format!("{name} holds no trajectory; nothing changed."), true),
             Ok(ds) => {
-                if let Some(t) = ds.trajectories.iter().find(|t| t.header.task != task.name() || t.header.obs_dim != od || t.header.action_dim != ad) {
-                    self.say(format!("{name} holds {} trajectories, not {}; nothing changed.", t.header.task, task.name()), true);
+                if let Some(t) = ds
+                    .trajectories
+                    .iter()
+                    .find(|t| t.header.task != task.name() || t.header.obs_dim != od || t.header.action_dim != ad)
+                {
+                    self.say(
+                        format!("{name} holds {} trajectories, not {}; nothing changed.", t.header.task, task.name()),
+                        true,
+                    );
                     return;
                 }
                 let n = ds.len();
@@ -211,8 +231,18 @@ impl TawdiApp {
 
     fn export_dataset(&mut self) {
         let s = self.runner.focused();
-        let name = format!("tawdi-{}-{}-seed{}.jsonl", self.runner.config.task.name(), crate::settings::ascii_method_name(s.learner.method), s.learner.seed);
-        let result = s.learner.dataset.to_jsonl().map_err(|e| e.to_string()).and_then(|text| platform::save_file(&name, text.as_bytes(), "application/jsonl"));
+        let name = format!(
+            "tawdi-{}-{}-seed{}.jsonl",
+            self.runner.config.task.name(),
+            crate::settings::ascii_method_name(s.learner.method),
+            s.learner.seed
+        );
+        let result = s
+            .learner
+            .dataset
+            .to_jsonl()
+            .map_err(|e| e.to_string())
+            .and_then(|text| platform::save_file(&name, text.as_bytes(), "application/jsonl"));
         match result {
             Ok(m) => self.say(m, false),
             Err(e) => self.say(format!("export failed: {e}"), true),
@@ -225,7 +255,12 @@ impl TawdiApp {
             self.say("No policy yet: run at least one iteration first.", true);
             return;
         };
-        let name = format!("tawdi-{}-{}-seed{}.safetensors", self.runner.config.task.name(), crate::settings::ascii_method_name(s.learner.method), s.learner.seed);
+        let name = format!(
+            "tawdi-{}-{}-seed{}.safetensors",
+            self.runner.config.task.name(),
+            crate::settings::ascii_method_name(s.learner.method),
+            s.learner.seed
+        );
         match platform::save_file(&name, &policy.to_safetensors(), "application/octet-stream") {
             Ok(m) => self.say(m, false),
             Err(e) => self.say(format!("export failed: {e}"), true),
@@ -234,7 +269,11 @@ impl TawdiApp {
 
     fn status_json(&self) -> String {
         let s = self.runner.focused();
-        let last = s.learner.history.last().map(|r| r.test_achievements.iter().sum::<f64>() / r.test_achievements.len().max(1) as f64);
+        let last = s
+            .learner
+            .history
+            .last()
+            .map(|r| r.test_achievements.iter().sum::<f64>() / r.test_achievements.len().max(1) as f64);
         serde_json::json!({
             "app": "tawdi",
             "frames": self.frames.count,
@@ -275,7 +314,12 @@ impl TawdiApp {
                 }
             });
             if task != self.settings.run.task {
-                self.settings.run = RunConfig { seed: self.settings.run.seed, compare: self.settings.run.compare, method: self.settings.run.method, ..RunConfig::for_task(task) };
+                self.settings.run = RunConfig {
+                    seed: self.settings.run.seed,
+                    compare: self.settings.run.compare,
+                    method: self.settings.run.method,
+                    ..RunConfig::for_task(task)
+                };
                 self.reset();
             }
             let mut method = self.settings.run.method;
@@ -296,7 +340,11 @@ impl TawdiApp {
             ui.separator();
             let running = self.runner.status == Status::Running;
             let idle_human = self.human.is_none();
-            if ui.add_enabled(!running && idle_human && !self.runner.is_done(), egui::Button::new("Step")).on_hover_text("Run one iteration of Alg. 1, then pause").clicked() {
+            if ui
+                .add_enabled(!running && idle_human && !self.runner.is_done(), egui::Button::new("Step"))
+                .on_hover_text("Run one iteration of Alg. 1, then pause")
+                .clicked()
+            {
                 self.apply_pending_config();
                 self.runner.step_iteration();
             }
@@ -312,13 +360,22 @@ impl TawdiApp {
                 self.reset();
             }
             ui.checkbox(&mut self.settings.fast_forward, "fast-forward");
-            ui.add_enabled(!self.settings.fast_forward, egui::Slider::new(&mut self.settings.steps_per_frame, 1..=100).logarithmic(true).text("steps/frame"));
+            ui.add_enabled(
+                !self.settings.fast_forward,
+                egui::Slider::new(&mut self.settings.steps_per_frame, 1..=100).logarithmic(true).text("steps/frame"),
+            );
             ui.separator();
             let k = self.runner.completed_iterations();
-            ui.label(format!("{} · iteration {k}/{} · {:.0} fps", self.runner.status.name(), self.runner.iterations(), self.frames.fps_median().unwrap_or(0.0)));
+            ui.label(format!(
+                "{} · iteration {k}/{} · {:.0} fps",
+                self.runner.status.name(),
+                self.runner.iterations(),
+                self.frames.fps_median().unwrap_or(0.0)
+            ));
         });
         if let Some((text, error)) = &self.message {
-            let color = if *error { egui::Color32::from_rgb(255, 120, 100) } else { egui::Color32::from_rgb(150, 220, 150) };
+            let color =
+                if *error { egui::Color32::from_rgb(255, 120, 100) } else { egui::Color32::from_rgb(150, 220, 150) };
             ui.colored_label(color, text);
         }
     }
@@ -373,10 +430,19 @@ impl TawdiApp {
         match &self.human {
             None => {
                 let sigma = self.runner.focused().collection_disturbance().trace();
-                if ui.button("Demonstrate").on_hover_text("Drive one episode yourself; the current Σ is injected").clicked() {
+                if ui
+                    .button("Demonstrate")
+                    .on_hover_text("Drive one episode yourself; the current Σ is injected")
+                    .clicked()
+                {
                     self.runner.pause();
                     let focused = self.runner.focused();
-                    self.human = Some(HumanDemo::start(self.runner.config.task, self.runner.config.support_noise, focused, self.num_human_demos));
+                    self.human = Some(HumanDemo::start(
+                        self.runner.config.task,
+                        self.runner.config.support_noise,
+                        focused,
+                        self.num_human_demos,
+                    ));
                 }
                 ui.label(format!("Σ injected now: tr Σ = {sigma:.4}"));
             }
@@ -405,7 +471,11 @@ impl TawdiApp {
             }
         } else {
             ui.horizontal(|ui| {
-                ui.add(egui::TextEdit::singleline(&mut self.import_path).hint_text("path to .jsonl or .safetensors").desired_width(180.0));
+                ui.add(
+                    egui::TextEdit::singleline(&mut self.import_path)
+                        .hint_text("path to .jsonl or .safetensors")
+                        .desired_width(180.0),
+                );
                 if ui.button("Import").clicked() {
                     let path = self.import_path.clone();
                     match std::fs::read(&path) {
@@ -442,7 +512,9 @@ impl TawdiApp {
         crate::plots::disturbance_ui(ui, sessions, h);
         ui.label(RichText::new("Training loss").small());
         crate::plots::loss_ui(ui, sessions, h);
-        ui.label(RichText::new(format!("Trajectory weights ({})", self.runner.focused().learner.method.name())).small());
+        ui.label(
+            RichText::new(format!("Trajectory weights ({})", self.runner.focused().learner.method.name())).small(),
+        );
         crate::plots::weights_ui(ui, self.runner.focused(), h);
     }
 
@@ -487,7 +559,8 @@ impl TawdiApp {
         self.update_human(&ctx);
         let budget = if self.settings.fast_forward { FAST_BUDGET } else { BUDGET };
         let compute_start = Instant::now();
-        self.frames.ticks += self.runner.advance(budget, self.settings.steps_per_frame, self.settings.fast_forward) as u64;
+        self.frames.ticks +=
+            self.runner.advance(budget, self.settings.steps_per_frame, self.settings.fast_forward) as u64;
         let compute = compute_start.elapsed().as_secs_f32();
         if self.runner.status == Status::Running {
             ctx.request_repaint();
@@ -626,7 +699,12 @@ mod tests {
                     frame(&ctx, &mut app);
                     frames += 1;
                 }
-                assert_eq!(app.runner.status, Status::Finished, "{} compare={compare} after {frames} frames", task.name());
+                assert_eq!(
+                    app.runner.status,
+                    Status::Finished,
+                    "{} compare={compare} after {frames} frames",
+                    task.name()
+                );
                 let status: serde_json::Value = serde_json::from_str(&app.status_json()).unwrap();
                 assert_eq!(status["iteration"], 2);
                 assert_eq!(status["status"], "finished");
@@ -724,7 +802,10 @@ mod tests {
                 app.runner.advance(Duration::from_millis(100), 1000, true);
             }
             let done = time(&mut app);
-            println!("{}: frame code {idle:.2} ms idle, {done:.2} ms with a finished compare run (medians of 60)", task.name());
+            println!(
+                "{}: frame code {idle:.2} ms idle, {done:.2} ms with a finished compare run (medians of 60)",
+                task.name()
+            );
         }
     }
 }

@@ -3,11 +3,11 @@
 //! scripted demonstrator; the finished episode is scored by its task
 //! achievement and joins the data set.
 
+use tawdi::TaskKind;
 use tawdi::alg1::{Episode, EpisodeKind, EpisodeSeeds, Session};
 use tawdi::dataset::Trajectory;
 use tawdi::disturbance::Disturbance;
 use tawdi::task::{Demonstrator, Scenario};
-use tawdi::TaskKind;
 
 use crate::tasks::{Actor, HumanInput, Scene};
 
@@ -49,8 +49,13 @@ impl HumanDemo {
         let mut demonstrator = HumanDemonstrator { action: vec![0.0; scenario.task.action_dim()] };
         let k = session.learner.iteration();
         let seeds = EpisodeSeeds::collection(tawdi::rng::derive_seed(session.learner.seed, "human", &[number]), k, 0);
-        let episode =
-            Episode::start(EpisodeKind::Demonstration, scenario.task.as_mut(), Some(&mut demonstrator), seeds, &disturbance.sigma);
+        let episode = Episode::start(
+            EpisodeKind::Demonstration,
+            scenario.task.as_mut(),
+            Some(&mut demonstrator),
+            seeds,
+            &disturbance.sigma,
+        );
         Self { kind, scenario, demonstrator, episode: Some(episode), disturbance, backlog: 0.0 }
     }
 

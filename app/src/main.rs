@@ -17,7 +17,9 @@ fn main() {
     let options = eframe::WebOptions::default();
     wasm_bindgen_futures::spawn_local(async move {
         let Some(document) = web_sys::window().and_then(|w| w.document()) else { return };
-        let Some(canvas) = document.get_element_by_id("the_canvas_id").and_then(|c| c.dyn_into::<web_sys::HtmlCanvasElement>().ok()) else {
+        let Some(canvas) =
+            document.get_element_by_id("the_canvas_id").and_then(|c| c.dyn_into::<web_sys::HtmlCanvasElement>().ok())
+        else {
             log::error!("no <canvas id=\"the_canvas_id\">");
             return;
         };

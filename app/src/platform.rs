@@ -65,7 +65,8 @@ mod web {
         options.set_type(mime);
         let blob = web_sys::Blob::new_with_u8_array_sequence_and_options(&parts, &options).map_err(err)?;
         let url = web_sys::Url::create_object_url_with_blob(&blob).map_err(err)?;
-        let a: web_sys::HtmlAnchorElement = document.create_element("a").map_err(err)?.dyn_into().map_err(|_| "no anchor")?;
+        let a: web_sys::HtmlAnchorElement =
+            document.create_element("a").map_err(err)?.dyn_into().map_err(|_| "no anchor")?;
         a.set_href(&url);
         a.set_download(name);
         a.click();
@@ -82,7 +83,8 @@ mod web {
     impl FilePicker {
         pub fn open(&self, ctx: &egui::Context, accept: &str) {
             let Some(document) = document() else { return };
-            let Ok(input) = document.create_element("input").map(|e| e.unchecked_into::<web_sys::HtmlInputElement>()) else {
+            let Ok(input) = document.create_element("input").map(|e| e.unchecked_into::<web_sys::HtmlInputElement>())
+            else {
                 return;
             };
             input.set_type("file");

@@ -3,8 +3,8 @@
 
 use eframe::egui::{self, Color32};
 use egui_plot::{Bar, BarChart, FilledArea, Legend, Line, Plot, PlotPoints, Points};
-use tawdi::alg1::Session;
 use tawdi::Method;
+use tawdi::alg1::Session;
 
 use crate::tasks::source_color;
 
@@ -65,7 +65,8 @@ pub fn disturbance_ui(ui: &mut egui::Ui, sessions: &[Session], height: f32) {
         .show(ui, |plot_ui| {
             for s in sessions {
                 let m = s.learner.method;
-                let mut pts: Vec<[f64; 2]> = s.learner.history.iter().map(|r| [r.iteration as f64, r.sigma_trace]).collect();
+                let mut pts: Vec<[f64; 2]> =
+                    s.learner.history.iter().map(|r| [r.iteration as f64, r.sigma_trace]).collect();
                 // The level that the next iteration will use.
                 if let Some(last) = s.learner.history.last() {
                     pts.push([last.iteration as f64 + 1.0, last.next_sigma_trace]);
@@ -111,10 +112,13 @@ pub fn weights_ui(ui: &mut egui::Ui, session: &Session, height: f32) {
     let mut by_source: std::collections::BTreeMap<String, Vec<Bar>> = Default::default();
     for (n, (tau, w)) in session.learner.dataset.trajectories.iter().zip(&rec.policy_weights).enumerate() {
         let w = if total > 0.0 { w / total } else { 0.0 };
-        by_source
-            .entry(tau.header.demonstrator.clone())
-            .or_default()
-            .push(Bar::new(n as f64, w).width(0.8).name(format!("τ{n} {} R={:.3}", tau.header.demonstrator, tau.achievement())));
+        by_source.entry(tau.header.demonstrator.clone()).or_default().push(
+            Bar::new(n as f64, w).width(0.8).name(format!(
+                "τ{n} {} R={:.3}",
+                tau.header.demonstrator,
+                tau.achievement()
+            )),
+        );
     }
     Plot::new("weights")
         .height(height)

@@ -1,8 +1,8 @@
 //! Runs of Alg. 1 advanced in slices inside each frame's time budget (wasm
 //! has no threads): one [`Session`] per method, ticked round robin.
 
-use tawdi::alg1::{Phase, Session, TickEvent};
 use tawdi::Method;
+use tawdi::alg1::{Phase, Session, TickEvent};
 use web_time::{Duration, Instant};
 
 use crate::settings::RunConfig;

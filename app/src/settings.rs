@@ -111,11 +111,19 @@ impl RunConfig {
                     Some(m) => c.method = m,
                     None => bad(&mut problems),
                 },
-                "K" | "k" => parse_into(&v, &mut c.iterations, |x| (1..=100).contains(x)).unwrap_or_else(|| bad(&mut problems)),
-                "E" | "e" => parse_into(&v, &mut c.episodes, |x| (1..=20).contains(x)).unwrap_or_else(|| bad(&mut problems)),
-                "beta" => parse_into(&v, &mut c.temperature, |x: &f64| *x > 0.0 && x.is_finite()).unwrap_or_else(|| bad(&mut problems)),
-                "sigma" => parse_into(&v, &mut c.support_noise, |x: &f64| *x >= 0.0 && *x <= 2.0).unwrap_or_else(|| bad(&mut problems)),
-                "epochs" => parse_into(&v, &mut c.epochs, |x| (1..=1000).contains(x)).unwrap_or_else(|| bad(&mut problems)),
+                "K" | "k" => {
+                    parse_into(&v, &mut c.iterations, |x| (1..=100).contains(x)).unwrap_or_else(|| bad(&mut problems))
+                }
+                "E" | "e" => {
+                    parse_into(&v, &mut c.episodes, |x| (1..=20).contains(x)).unwrap_or_else(|| bad(&mut problems))
+                }
+                "beta" => parse_into(&v, &mut c.temperature, |x: &f64| *x > 0.0 && x.is_finite())
+                    .unwrap_or_else(|| bad(&mut problems)),
+                "sigma" => parse_into(&v, &mut c.support_noise, |x: &f64| *x >= 0.0 && *x <= 2.0)
+                    .unwrap_or_else(|| bad(&mut problems)),
+                "epochs" => {
+                    parse_into(&v, &mut c.epochs, |x| (1..=1000).contains(x)).unwrap_or_else(|| bad(&mut problems))
+                }
                 "seed" => parse_into(&v, &mut c.seed, |_| true).unwrap_or_else(|| bad(&mut problems)),
                 "compare" => c.compare = v == "1" || v == "true",
                 "run" => run = v == "1" || v == "true",
@@ -204,7 +212,14 @@ mod tests {
     #[test]
     fn hash_round_trips_every_method() {
         for m in Method::ALL {
-            let c = RunConfig { method: m, iterations: 7, seed: 99, temperature: 0.125, compare: true, ..Default::default() };
+            let c = RunConfig {
+                method: m,
+                iterations: 7,
+                seed: 99,
+                temperature: 0.125,
+                compare: true,
+                ..Default::default()
+            };
             let (back, run, problems) = RunConfig::from_hash(&format!("#{}", c.to_hash(true)), &RunConfig::default());
             assert_eq!(back, c);
             assert!(run);

@@ -48,7 +48,9 @@ pub fn equation(method: Method) -> &'static str {
         Method::DartStar | Method::DartAll => {
             "a_t = a_t^D + ε,  ε ~ N(0, Σ_k)\nΣ_{k+1} = 1/(ET) Σ_e Σ_t (π(s_t) − a_t^D)(π(s_t) − a_t^D)ᵀ        (dart_disturbance)"
         }
-        Method::TawBc => "w(τ) = p(o=1|τ) ∝ exp(R(τ)/β)        (distribution_optimality_variable)\nθ = argmin_θ Σ_τ w(τ) Σ_t ‖π_θ(s_t) − a_t^D‖²        (rw_dart_policy, Σ = 0)",
+        Method::TawBc => {
+            "w(τ) = p(o=1|τ) ∝ exp(R(τ)/β)        (distribution_optimality_variable)\nθ = argmin_θ Σ_τ w(τ) Σ_t ‖π_θ(s_t) − a_t^D‖²        (rw_dart_policy, Σ = 0)"
+        }
         Method::TawDi => {
             "w(τ) ∝ exp(R(τ)/β)        (distribution_optimality_variable)\n\
              θ = argmin_θ Σ_τ w(τ) Σ_t ‖π_θ(s_t) − a_t^D‖²        (rw_dart_policy)\n\

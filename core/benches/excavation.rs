@@ -24,11 +24,7 @@ use tawdi::task::Task;
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
 fn speed() {
@@ -56,10 +52,7 @@ fn speed() {
         sc.task.reset(s);
         resets.push(t.elapsed().as_secs_f64());
     }
-    println!(
-        "reset (clone of the settled site): {:.3} ms (median of 20)",
-        median(resets) * 1e3
-    );
+    println!("reset (clone of the settled site): {:.3} ms (median of 20)", median(resets) * 1e3);
 
     let repeats = 7;
     for (which, label) in [(0, "optimal"), (1, "sub-optimal")] {
@@ -99,21 +92,13 @@ fn speed() {
         let mut k = 0u64;
         while !task.done() {
             k += 1;
-            let a = [
-                ((k / 37) % 3) as f32 - 1.0,
-                ((k / 23) % 3) as f32 - 1.0,
-                ((k / 11) % 3) as f32 - 1.0,
-            ];
+            let a = [((k / 37) % 3) as f32 - 1.0, ((k / 23) % 3) as f32 - 1.0, ((k / 11) % 3) as f32 - 1.0];
             task.step(&a);
         }
         per_step.push(t.elapsed().as_secs_f64() / task.horizon() as f64);
     }
     let step = median(per_step);
-    println!(
-        "bang-bang flailing: {:.3} ms/control step, real-time factor {:.0}x",
-        step * 1e3,
-        params.dt / step
-    );
+    println!("bang-bang flailing: {:.3} ms/control step, real-time factor {:.0}x", step * 1e3, params.dt / step);
 
     let mut sc = excavation::scenario();
     let config = MethodConfig::for_task(&sc.defaults);
@@ -128,10 +113,7 @@ fn speed() {
         config.tests_per_iteration,
         config.policy.epochs,
         wall,
-        last.test_achievements
-            .iter()
-            .map(|r| r.round())
-            .collect::<Vec<_>>()
+        last.test_achievements.iter().map(|r| r.round()).collect::<Vec<_>>()
     );
 }
 
@@ -139,8 +121,7 @@ fn speed() {
 /// missing fields default), for trying variants without recompiling.
 fn params_from_env() -> ExcavationParams {
     match std::env::var("EXCAVATION_PARAMS") {
-        Ok(json) => serde_json::from_str(&json)
-            .expect("EXCAVATION_PARAMS is not valid ExcavationParams JSON"),
+        Ok(json) => serde_json::from_str(&json).expect("EXCAVATION_PARAMS is not valid ExcavationParams JSON"),
         Err(_) => ExcavationParams::default(),
     }
 }
@@ -154,10 +135,7 @@ fn sanity(iterations: usize, num_seeds: u64, methods: &[Method]) {
     for (name, s) in &levels {
         println!("demonstrator {name}: {s:?}");
     }
-    let config = MethodConfig {
-        iterations,
-        ..MethodConfig::for_task(&sc.defaults)
-    };
+    let config = MethodConfig { iterations, ..MethodConfig::for_task(&sc.defaults) };
     for &method in methods {
         for &seed in &seeds {
             let t = Instant::now();
@@ -166,18 +144,10 @@ fn sanity(iterations: usize, num_seeds: u64, methods: &[Method]) {
                 .iterations
                 .iter()
                 .map(|it| {
-                    format!(
-                        "{:.0}",
-                        it.test_achievements.iter().sum::<f64>()
-                            / it.test_achievements.len() as f64
-                    )
+                    format!("{:.0}", it.test_achievements.iter().sum::<f64>() / it.test_achievements.len() as f64)
                 })
                 .collect();
-            let traces: Vec<String> = rec
-                .iterations
-                .iter()
-                .map(|it| format!("{:.3}", it.next_sigma_trace))
-                .collect();
+            let traces: Vec<String> = rec.iterations.iter().map(|it| format!("{:.3}", it.next_sigma_trace)).collect();
             println!(
                 "{:7} seed {seed}: test R per iteration [{}]  tr(Σ) [{}]  ({:.0} s)",
                 method.name(),
@@ -193,10 +163,7 @@ fn sanity(iterations: usize, num_seeds: u64, methods: &[Method]) {
 /// episode of the final policy (a diagnostic of what the policy does).
 fn trace(iterations: usize, seed: u64) {
     let mut sc = excavation::scenario_with(params_from_env());
-    let config = MethodConfig {
-        iterations,
-        ..MethodConfig::for_task(&sc.defaults)
-    };
+    let config = MethodConfig { iterations, ..MethodConfig::for_task(&sc.defaults) };
     let rec = run(&mut sc, Method::TawDi, &config, seed);
     for it in &rec.iterations {
         println!(
@@ -217,10 +184,7 @@ fn trace(iterations: usize, seed: u64) {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with("--"))
-        .collect();
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
     if args.first().map(String::as_str) == Some("sanity") {
         let k = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
         let n = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3);

@@ -289,7 +289,10 @@ fn main() {
     json.insert("load_average".into(), load.split_whitespace().next().and_then(|s| s.parse::<f64>().ok()).into());
 
     let flops = flops_per_sample();
-    println!("network {OBS} → {} → {} → {ACT}, batch {BATCH}, Adam, weighted MSE, f32, one thread", HIDDEN[0], HIDDEN[1]);
+    println!(
+        "network {OBS} → {} → {} → {ACT}, batch {BATCH}, Adam, weighted MSE, f32, one thread",
+        HIDDEN[0], HIDDEN[1]
+    );
     println!("one sample's forward + backward: {:.1} kFLOP", flops * 1e-3);
     json.insert("flops_per_sample".into(), flops.into());
 
@@ -389,7 +392,9 @@ fn main() {
             "wasm (simd128, Node) training: {:.3} M samples/s on-CPU = {:.2}x native{}",
             w * 1e-6,
             w / train_sps,
-            json.get("pytorch_samples_per_s").and_then(|p| p.as_f64()).map_or(String::new(), |p| format!(", {:.2}x PyTorch", w / p))
+            json.get("pytorch_samples_per_s")
+                .and_then(|p| p.as_f64())
+                .map_or(String::new(), |p| format!(", {:.2}x PyTorch", w / p))
         ),
         None => println!("wasm training: not measured here (cargo xtask bench measures it under Node)"),
     }

@@ -17,7 +17,15 @@ fn main() {
                 summarize(&r.iterations.last().unwrap().test_achievements).mean
             })
             .collect();
-        let traces: Vec<f64> = (0..1).map(|s| run(&mut scenario_with(params.clone()), m, &config, s).iterations.last().unwrap().sigma_trace).collect();
-        println!("noise {noise} λ {lambda} T {horizon} {:7} final {:.4} ± {:.4}  trΣ {:.5}", m.name(), summarize(&fins).mean, summarize(&fins).std, traces[0]);
+        let traces: Vec<f64> = (0..1)
+            .map(|s| run(&mut scenario_with(params.clone()), m, &config, s).iterations.last().unwrap().sigma_trace)
+            .collect();
+        println!(
+            "noise {noise} λ {lambda} T {horizon} {:7} final {:.4} ± {:.4}  trΣ {:.5}",
+            m.name(),
+            summarize(&fins).mean,
+            summarize(&fins).std,
+            traces[0]
+        );
     }
 }

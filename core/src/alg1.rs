@@ -65,8 +65,15 @@ pub enum Selection {
 }
 
 impl Method {
-    pub const ALL: [Method; 7] =
-        [Method::TawDi, Method::TawBc, Method::DartAll, Method::DartStar, Method::BcAll, Method::BcStar, Method::Dagger];
+    pub const ALL: [Method; 7] = [
+        Method::TawDi,
+        Method::TawBc,
+        Method::DartAll,
+        Method::DartStar,
+        Method::BcAll,
+        Method::BcStar,
+        Method::Dagger,
+    ];
 
     /// The paper's name: "TAW-DI", "DART°", "BC*", …
     pub fn name(self) -> &'static str {
@@ -114,10 +121,14 @@ impl Method {
         match self {
             Method::BcStar => "Copy only the demonstrations judged optimal by a threshold; no disturbances.",
             Method::BcAll => "Copy every demonstration equally; no disturbances.",
-            Method::DartStar => "Copy only the optimal demonstrations, collected while noise pushes the demonstrator off course so that it shows how to recover.",
+            Method::DartStar => {
+                "Copy only the optimal demonstrations, collected while noise pushes the demonstrator off course so that it shows how to recover."
+            }
             Method::DartAll => "Copy every demonstration equally, collected under noise that teaches recovery.",
             Method::TawBc => "Copy every demonstration, weighted by how well it achieved the task; no disturbances.",
-            Method::TawDi => "Weight every demonstration by its task achievement, and inject noise whose size is estimated from the well-weighted demonstrations.",
+            Method::TawDi => {
+                "Weight every demonstration by its task achievement, and inject noise whose size is estimated from the well-weighted demonstrations."
+            }
             Method::Dagger => "Let the learner drive and have the demonstrators label the states it visits.",
         }
     }
@@ -790,7 +801,8 @@ impl Session {
     /// Add a trajectory recorded elsewhere (a human demonstration) to the
     /// current iteration; it is weighted by its achievement like any other.
     pub fn add_external_trajectory(&mut self, tau: Trajectory) {
-        let e = self.learner.dataset.trajectories.iter().filter(|t| t.header.iteration == self.learner.iteration()).count();
+        let e =
+            self.learner.dataset.trajectories.iter().filter(|t| t.header.iteration == self.learner.iteration()).count();
         self.learner.add_trajectory(tau, e);
     }
 }

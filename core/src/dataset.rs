@@ -315,7 +315,8 @@ fn parse(bytes: &[u8]) -> Recovered {
         Err(e) => {
             // Keep the valid prefix.
             let valid = &bytes[..e.valid_up_to()];
-            rec.error = Some(DatasetError::Parse { line: 0, message: format!("invalid UTF-8 at byte {}", e.valid_up_to()) });
+            rec.error =
+                Some(DatasetError::Parse { line: 0, message: format!("invalid UTF-8 at byte {}", e.valid_up_to()) });
             let mut inner = parse(valid);
             if inner.error.is_none() {
                 inner.error = rec.error;
@@ -338,11 +339,8 @@ fn parse(bytes: &[u8]) -> Recovered {
             Err(e) => {
                 // A torn last line (no newline after it) is the expected
                 // result of a crash mid-write: report it, keep the rest.
-                let message = if is_last && !ends_with_newline {
-                    format!("torn last line ({e})")
-                } else {
-                    e.to_string()
-                };
+                let message =
+                    if is_last && !ends_with_newline { format!("torn last line ({e})") } else { e.to_string() };
                 rec.error = Some(DatasetError::Parse { line: line_no, message });
                 break;
             }
@@ -350,7 +348,8 @@ fn parse(bytes: &[u8]) -> Recovered {
         match parsed {
             Line::Episode(h) => {
                 if current.is_some() {
-                    rec.error = Some(DatasetError::Structure { line: line_no, expected: "an end line before a new episode" });
+                    rec.error =
+                        Some(DatasetError::Structure { line: line_no, expected: "an end line before a new episode" });
                     break;
                 }
                 if h.format != TRAJECTORY_FORMAT || h.version != TRAJECTORY_VERSION {
@@ -374,7 +373,8 @@ fn parse(bytes: &[u8]) -> Recovered {
                     break;
                 };
                 let (od, ad) = (tau.header.obs_dim, tau.header.action_dim);
-                let checks = [("obs", s.obs.len(), od), ("label", s.label.len(), ad), ("executed", s.executed.len(), ad)];
+                let checks =
+                    [("obs", s.obs.len(), od), ("label", s.label.len(), ad), ("executed", s.executed.len(), ad)];
                 if let Some(&(field, got, expected)) = checks.iter().find(|(_, g, e)| g != e) {
                     rec.error = Some(DatasetError::Dimension { line: line_no, field, expected, got });
                     break;

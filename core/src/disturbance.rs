@@ -217,7 +217,10 @@ mod tests {
     fn uniform_weights_give_darts_estimate() {
         let mut rng = rng_from_seed(5);
         let rs: Vec<Residuals> = (0..4)
-            .map(|e| Residuals { values: (0..(10 + e) * 3).map(|_| rand::Rng::random_range(&mut rng, -1.0..1.0)).collect(), dim: 3 })
+            .map(|e| Residuals {
+                values: (0..(10 + e) * 3).map(|_| rand::Rng::random_range(&mut rng, -1.0..1.0)).collect(),
+                dim: 3,
+            })
             .collect();
         let w = crate::weighting::achievement_weights(&[0.1, 5.0, -2.0, 0.0], f64::INFINITY);
         let ours = estimate_sigma(&rs, &w, 3);

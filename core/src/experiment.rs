@@ -86,7 +86,14 @@ pub fn demonstrator_levels(scenario: &mut Scenario, seeds: &[u64], episodes: usi
         for &seed in seeds {
             for j in 0..episodes {
                 let seeds = EpisodeSeeds::test(crate::rng::derive_seed(seed, "demonstrator-level", &[]), 0, j);
-                let tau = run_episode(EpisodeKind::Demonstration, scenario.task.as_mut(), Some(d.as_mut()), None, &zero, seeds);
+                let tau = run_episode(
+                    EpisodeKind::Demonstration,
+                    scenario.task.as_mut(),
+                    Some(d.as_mut()),
+                    None,
+                    &zero,
+                    seeds,
+                );
                 xs.push(tau.achievement());
             }
         }

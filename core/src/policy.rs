@@ -516,7 +516,19 @@ impl Trainer {
             self.delta_prev.clear();
             self.delta_prev.resize(n * i_dim, 0.0);
             // delta_prev[r][i] = Σ_o delta[r][o]·W[o][i], outputs ascending.
-            kernels::gemm_acc(n, i_dim, o_dim, &self.delta, o_dim, 1, &self.w_scratch, i_dim, &mut self.delta_prev, i_dim, &mut self.pad);
+            kernels::gemm_acc(
+                n,
+                i_dim,
+                o_dim,
+                &self.delta,
+                o_dim,
+                1,
+                &self.w_scratch,
+                i_dim,
+                &mut self.delta_prev,
+                i_dim,
+                &mut self.pad,
+            );
             for (dp, xr) in self.delta_prev.chunks_exact_mut(i_dim).zip(x.chunks_exact(i_dim)) {
                 match policy.config.activation {
                     Activation::Tanh => dp.iter_mut().zip(xr).for_each(|(p, &h)| *p *= 1.0 - h * h),
@@ -860,8 +872,8 @@ impl Policy {
         }
         let tensor = |name: &str| -> Result<(Vec<usize>, Vec<f32>), PolicyError> {
             let value = header.get(name).ok_or_else(|| PolicyError::MissingTensor(name.into()))?;
-            let info: TensorInfo =
-                serde_json::from_value(value.clone()).map_err(|e| PolicyError::InvalidHeader(format!("{name}: {e}")))?;
+            let info: TensorInfo = serde_json::from_value(value.clone())
+                .map_err(|e| PolicyError::InvalidHeader(format!("{name}: {e}")))?;
             if info.dtype != "F32" {
                 return Err(PolicyError::UnsupportedDtype(name.into()));
             }
@@ -880,7 +892,11 @@ impl Policy {
         };
         let expect_shape = |name: &str, got: &[usize], expected: &[usize]| -> Result<(), PolicyError> {
             if got != expected {
-                return Err(PolicyError::ShapeMismatch { name: name.into(), expected: expected.to_vec(), got: got.to_vec() });
+                return Err(PolicyError::ShapeMismatch {
+                    name: name.into(),
+                    expected: expected.to_vec(),
+                    got: got.to_vec(),
+                });
             }
             Ok(())
         };
@@ -965,7 +981,10 @@ mod tests {
                     minus.layers[l].w_t[k] -= h;
                     let fd = (plus.loss(&data) - minus.loss(&data)) / (2.0 * h as f64);
                     let bp = grads.w_t[l][k] as f64;
-                    assert!((fd - bp).abs() < 2e-3 + 2e-2 * bp.abs(), "{activation:?} layer {l} w[{k}]: fd {fd} bp {bp}");
+                    assert!(
+                        (fd - bp).abs() < 2e-3 + 2e-2 * bp.abs(),
+                        "{activation:?} layer {l} w[{k}]: fd {fd} bp {bp}"
+                    );
                     checked += 1;
                 }
                 for k in 0..base.layers[l].b.len() {
@@ -975,7 +994,10 @@ mod tests {
                     minus.layers[l].b[k] -= h;
                     let fd = (plus.loss(&data) - minus.loss(&data)) / (2.0 * h as f64);
                     let bp = grads.b[l][k] as f64;
-                    assert!((fd - bp).abs() < 2e-3 + 2e-2 * bp.abs(), "{activation:?} layer {l} b[{k}]: fd {fd} bp {bp}");
+                    assert!(
+                        (fd - bp).abs() < 2e-3 + 2e-2 * bp.abs(),
+                        "{activation:?} layer {l} b[{k}]: fd {fd} bp {bp}"
+                    );
                 }
             }
             assert!(checked > 30);
@@ -1043,7 +1065,17 @@ mod tests {
     fn blocked_gemm_equals_naive_loops_bit_for_bit() {
         let mut rng = rng_from_seed(17);
         let mut pad = Vec::new();
-        for &(m, n, k) in &[(1, 1, 1), (1, 3, 64), (7, 3, 5), (256, 64, 31), (31, 64, 256), (5, 17, 9), (3, 33, 2), (2, 16, 1), (9, 20, 4)] {
+        for &(m, n, k) in &[
+            (1, 1, 1),
+            (1, 3, 64),
+            (7, 3, 5),
+            (256, 64, 31),
+            (31, 64, 256),
+            (5, 17, 9),
+            (3, 33, 2),
+            (2, 16, 1),
+            (9, 20, 4),
+        ] {
             for transposed in [false, true] {
                 let a: Vec<f32> = (0..m * k).map(|_| rng.random_range(-3.0f32..3.0)).collect();
                 let b: Vec<f32> = (0..k * n).map(|_| rng.random_range(-3.0f32..3.0)).collect();

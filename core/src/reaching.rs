@@ -46,7 +46,15 @@ pub struct ReachingParams {
 
 impl Default for ReachingParams {
     fn default() -> Self {
-        Self { goal: [1.0, 0.0], start: [0.0, 0.0], start_noise: 0.02, instability: 3.0, max_speed: 1.0, dt: 0.05, horizon: 60 }
+        Self {
+            goal: [1.0, 0.0],
+            start: [0.0, 0.0],
+            start_noise: 0.02,
+            instability: 3.0,
+            max_speed: 1.0,
+            dt: 0.05,
+            horizon: 60,
+        }
     }
 }
 

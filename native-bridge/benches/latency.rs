@@ -35,9 +35,7 @@ fn emulator(task: &str) -> emulator::EmulatorHandle {
 }
 
 fn link(emu: &emulator::EmulatorHandle) -> RobotLink {
-    RobotLink::new(Box::new(
-        UdpTransport::connect("127.0.0.1:0".parse().unwrap(), emu.addr).unwrap(),
-    ))
+    RobotLink::new(Box::new(UdpTransport::connect("127.0.0.1:0".parse().unwrap(), emu.addr).unwrap()))
 }
 
 /// Back-to-back round trips: send a command, wait for the state answering it.
@@ -51,22 +49,17 @@ fn round_trips(task: &str, n: usize) {
     while done < n {
         let t0 = Instant::now();
         let seq = link.send_command(&zero, false).unwrap();
-        let p = link
-            .poll(Some(seq), Instant::now() + Duration::from_secs(1))
-            .unwrap();
+        let p = link.poll(Some(seq), Instant::now() + Duration::from_secs(1)).unwrap();
         if p.answered {
             lat.push(t0.elapsed().as_micros() as u64);
         }
         done += 1;
         if link.latest().is_some_and(|s| s.done) {
-            link.reset(done as u64, 20, Duration::from_millis(250))
-                .unwrap();
+            link.reset(done as u64, 20, Duration::from_millis(250)).unwrap();
         }
     }
     let (p50, p99, max) = percentiles(lat);
-    println!(
-        "round trip, {task:<10} ({n} commands): p50 {p50:>5} µs  p99 {p99:>5} µs  max {max:>6} µs"
-    );
+    println!("round trip, {task:<10} ({n} commands): p50 {p50:>5} µs  p99 {p99:>5} µs  max {max:>6} µs");
 }
 
 /// The episode loop at a fixed rate (answers arrive within the tick).
@@ -93,10 +86,7 @@ fn per_op(name: &str, n: usize, mut f: impl FnMut()) {
     for _ in 0..n {
         f();
     }
-    println!(
-        "{name:<40} {:>8.2} µs/op",
-        start.elapsed().as_secs_f64() * 1e6 / n as f64
-    );
+    println!("{name:<40} {:>8.2} µs/op", start.elapsed().as_secs_f64() * 1e6 / n as f64);
 }
 
 fn main() {
@@ -124,12 +114,7 @@ fn main() {
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let obs = [0.3f32; 31];
     per_op("safety filter (3 joints)", 1_000_000, || {
-        let inputs = TickInputs {
-            obs: Some(&obs),
-            deadman: true,
-            fresh_sensor: true,
-            lost_in_gap: 0,
-        };
+        let inputs = TickInputs { obs: Some(&obs), deadman: true, fresh_sensor: true, lost_in_gap: 0 };
         std::hint::black_box(safety.filter(&[0.1, -0.2, 0.3], inputs));
     });
 }

@@ -66,21 +66,12 @@ impl RobotArgs {
 }
 
 fn connect(c: &BridgeConfig) -> Result<RobotLink> {
-    let bind = if c.robot.ip().is_loopback() {
-        "127.0.0.1:0".parse()?
-    } else {
-        c.bind
-    };
+    let bind = if c.robot.ip().is_loopback() { "127.0.0.1:0".parse()? } else { c.bind };
     let t = UdpTransport::connect(bind, c.robot).with_context(|| format!("binding {bind}"))?;
     let mut link = RobotLink::new(Box::new(t));
     if let Some(m) = &c.mocap {
-        let rx = m
-            .receiver()
-            .with_context(|| format!("motion capture on {}", m.bind))?;
-        eprintln!(
-            "joint state from NatNet {}.{} on {}",
-            m.version.major, m.version.minor, m.bind
-        );
+        let rx = m.receiver().with_context(|| format!("motion capture on {}", m.bind))?;
+        eprintln!("joint state from NatNet {}.{} on {}", m.version.major, m.version.minor, m.bind);
         link.set_mocap(rx);
     }
     Ok(link)
@@ -108,10 +99,7 @@ fn progress_bar(label: String) -> impl FnMut(Progress) {
 }
 
 fn summary(o: &EpisodeOutcome) -> String {
-    let mass = o
-        .moved_mass_kg
-        .map(|m| format!("{m:.3} kg"))
-        .unwrap_or_else(|| "n/a".into());
+    let mass = o.moved_mass_kg.map(|m| format!("{m:.3} kg")).unwrap_or_else(|| "n/a".into());
     format!(
         "{} steps, achievement {:.4}, moved mass {}, lost {} late {} malformed {}, safety stops {}, overruns {}{}{}",
         o.trajectory.len(),
@@ -122,13 +110,8 @@ fn summary(o: &EpisodeOutcome) -> String {
         o.link.transport.malformed,
         o.safety.stopped,
         o.loop_stats.overruns,
-        o.latched
-            .map(|r| format!(", latched {r:?}"))
-            .unwrap_or_default(),
-        o.aborted
-            .as_ref()
-            .map(|a| format!(", ABORTED: {a}"))
-            .unwrap_or_default(),
+        o.latched.map(|r| format!(", latched {r:?}")).unwrap_or_default(),
+        o.aborted.as_ref().map(|a| format!(", ABORTED: {a}")).unwrap_or_default(),
     )
 }
 
@@ -206,10 +189,7 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
     c.faults.dead_link |= a.dead_link;
     let task = c.task.clone();
     let h = emulator::spawn(c)?;
-    eprintln!(
-        "tawdi emulate: serving task {task:?} on {} (ctrl-c to stop)",
-        h.addr
-    );
+    eprintln!("tawdi emulate: serving task {task:?} on {} (ctrl-c to stop)", h.addr);
     let start = std::time::Instant::now();
     loop {
         std::thread::sleep(Duration::from_secs(1));
@@ -225,9 +205,7 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
             s.watchdog_trips.load(Relaxed),
             s.malformed.load(Relaxed),
         );
-        if a.duration_s
-            .is_some_and(|d| start.elapsed().as_secs_f64() >= d)
-        {
+        if a.duration_s.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
             h.shutdown();
             return Ok(());
         }
@@ -273,24 +251,14 @@ fn load_sigma(path: Option<&Path>, iteration: usize, dim: usize) -> Result<Distu
     let Some(p) = path else {
         return Ok(Disturbance::zero(dim));
     };
-    let f: SigmaFile =
-        serde_json::from_slice(&std::fs::read(p).with_context(|| p.display().to_string())?)
-            .with_context(|| format!("{}: not a sigma file", p.display()))?;
+    let f: SigmaFile = serde_json::from_slice(&std::fs::read(p).with_context(|| p.display().to_string())?)
+        .with_context(|| format!("{}: not a sigma file", p.display()))?;
     if f.iteration != iteration {
-        eprintln!(
-            "warning: {} is Σ for iteration {}, recording iteration {iteration}",
-            p.display(),
-            f.iteration
-        );
+        eprintln!("warning: {} is Σ for iteration {}, recording iteration {iteration}", p.display(), f.iteration);
     }
     let d = f.disturbance();
     if d.dim() != dim {
-        bail!(
-            "{}: Σ is {}x{}, the task has {dim} actions",
-            p.display(),
-            d.dim(),
-            d.dim()
-        );
+        bail!("{}: Σ is {}x{}, the task has {dim} actions", p.display(), d.dim(), d.dim());
     }
     Ok(d)
 }
@@ -313,9 +281,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
     }
     let mut link = connect(&c)?;
     let (k, episodes, first, out) = (a.iteration, a.episodes, a.first_episode, a.out.clone());
-    let answer_timeout = a
-        .answer_timeout_ms
-        .map(|ms| Duration::from_secs_f64(ms / 1e3));
+    let answer_timeout = a.answer_timeout_ms.map(|ms| Duration::from_secs_f64(ms / 1e3));
     let task_name = kind.name().to_string();
     let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
         let mut safety = SafetyLayer::new(safety_cfg);
@@ -330,22 +296,12 @@ pub fn record(a: RecordArgs) -> Result<()> {
             spec.record = Some((out.clone(), format!("k{k:02}_e{e:03}_{}", actor.name())));
             spec.answer_timeout = answer_timeout;
             spec.expected_task = Some(task_name.clone());
-            let o = run_episode(
-                &mut link,
-                actor,
-                &mut safety,
-                None,
-                &spec,
-                &mut progress_bar(format!("episode {e}")),
-            )?;
+            let o = run_episode(&mut link, actor, &mut safety, None, &spec, &mut progress_bar(format!("episode {e}")))?;
             eprintln!();
             println!(
                 "episode {e}: {} → {}",
                 summary(&o),
-                o.path
-                    .as_ref()
-                    .map(|p| p.display().to_string())
-                    .unwrap_or_default()
+                o.path.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
             );
             if o.latched.is_some() {
                 eprintln!("safety latched; reset for the next episode");
@@ -354,9 +310,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
         }
         Ok(())
     })?;
-    handle
-        .join()
-        .map_err(|_| anyhow::anyhow!("control thread panicked"))?
+    handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -390,13 +344,11 @@ fn teleop_source(s: TeleopSource, speed: f32) -> Result<Box<dyn Teleop>> {
     match s {
         TeleopSource::Keyboard => Ok(Box::new(KeyboardTeleop::start(speed)?)),
         #[cfg(feature = "gamepad")]
-        TeleopSource::Gamepad => Ok(Box::new(
-            crate::teleop::GamepadTeleop::start(speed).map_err(anyhow::Error::msg)?,
-        )),
+        TeleopSource::Gamepad => Ok(Box::new(crate::teleop::GamepadTeleop::start(speed).map_err(anyhow::Error::msg)?)),
         #[cfg(not(feature = "gamepad"))]
-        TeleopSource::Gamepad => bail!(
-            "this build has no gamepad support: rebuild with `--features gamepad` (needs libudev-dev)"
-        ),
+        TeleopSource::Gamepad => {
+            bail!("this build has no gamepad support: rebuild with `--features gamepad` (needs libudev-dev)")
+        }
     }
 }
 
@@ -409,9 +361,7 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
     let rate = c.rate_hz()?;
     let mut link = connect(&c)?;
     let source = teleop_source(a.source, a.speed)?;
-    eprintln!(
-        "teleop: q/a w/s e/d move joints 1-3 (hold = deadman), space e-stop, r reset, x quit"
-    );
+    eprintln!("teleop: q/a w/s e/d move joints 1-3 (hold = deadman), space e-stop, r reset, x quit");
     let (k, episodes, out, seed) = (a.iteration, a.episodes, a.record.clone(), c.seed);
     let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
         let mut safety = SafetyLayer::new(safety_cfg);
@@ -422,17 +372,9 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
             spec.episode = e;
             spec.disturbance = sigma.clone();
             spec.abort_after_silence = Duration::from_secs(3600);
-            spec.record = out
-                .as_ref()
-                .map(|d| (d.clone(), format!("k{k:02}_e{e:03}_teleop")));
-            let o = run_episode(
-                &mut link,
-                &mut actor,
-                &mut safety,
-                None,
-                &spec,
-                &mut progress_bar(format!("teleop {e}")),
-            )?;
+            spec.record = out.as_ref().map(|d| (d.clone(), format!("k{k:02}_e{e:03}_teleop")));
+            let o =
+                run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut progress_bar(format!("teleop {e}")))?;
             eprintln!();
             println!("episode {e}: {}", summary(&o));
             if o.aborted.is_some() {
@@ -441,9 +383,7 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
         }
         Ok(())
     })?;
-    handle
-        .join()
-        .map_err(|_| anyhow::anyhow!("control thread panicked"))?
+    handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
 }
 
 // ---------------------------------------------------------------------------
@@ -475,8 +415,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
     if let Some(m) = a.method {
         c.method = m;
     }
-    let method =
-        Method::from_name(&c.method).with_context(|| format!("unknown method {:?}", c.method))?;
+    let method = Method::from_name(&c.method).with_context(|| format!("unknown method {:?}", c.method))?;
     let dir = crate::recorder::read_dir(&a.episodes)?;
     for (p, e) in &dir.errors {
         eprintln!("skipping {}: {e}", p.display());
@@ -489,9 +428,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
         );
     }
     let ds = dir.dataset();
-    let Some(first) = ds.trajectories.first() else {
-        bail!("no complete episodes in {}", a.episodes.display())
-    };
+    let Some(first) = ds.trajectories.first() else { bail!("no complete episodes in {}", a.episodes.display()) };
     if let Some(kind) = tawdi::TaskKind::from_name(&first.header.task) {
         c.task = kind.name().into();
     }
@@ -501,23 +438,13 @@ pub fn train(a: TrainArgs) -> Result<()> {
     }
     let safety = c.safety()?;
     eprintln!("training {} on {} episodes …", method.name(), ds.len());
-    let o = crate::train::train_iteration(
-        &ds,
-        method,
-        &cfg,
-        a.seed.unwrap_or(c.seed),
-        safety.max_sigma_trace,
-    )?;
+    let o = crate::train::train_iteration(&ds, method, &cfg, a.seed.unwrap_or(c.seed), safety.max_sigma_trace)?;
     crate::train::write_outputs(&a.out, &o)?;
     println!(
         "iteration {}: {} trajectories, weights {:?}, final loss {:.5}, tr Σ_{} = {:.5} → {}",
         o.iteration,
         o.num_trajectories,
-        o.record
-            .policy_weights
-            .iter()
-            .map(|w| format!("{w:.3}"))
-            .collect::<Vec<_>>(),
+        o.record.policy_weights.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>(),
         o.record.train_losses.last().copied().unwrap_or(f64::NAN),
         o.iteration + 1,
         o.next_sigma.trace(),
@@ -560,8 +487,7 @@ pub struct DeployArgs {
 pub fn deploy(a: DeployArgs) -> Result<()> {
     let c = a.robot.load()?;
     let bytes = std::fs::read(&a.policy).with_context(|| a.policy.display().to_string())?;
-    let policy = Policy::from_safetensors(&bytes)
-        .with_context(|| format!("{}: not a policy", a.policy.display()))?;
+    let policy = Policy::from_safetensors(&bytes).with_context(|| format!("{}: not a policy", a.policy.display()))?;
     let mut safety_cfg = c.safety()?;
     safety_cfg.require_deadman = true;
     let rate = c.rate_hz()?;
@@ -569,9 +495,7 @@ pub fn deploy(a: DeployArgs) -> Result<()> {
         DeadmanSource::Keyboard => Box::new(KeyboardTeleop::start(0.0)?),
         DeadmanSource::HeldOnLoopback => {
             if !c.robot.ip().is_loopback() {
-                bail!(
-                    "--deadman held-on-loopback is only allowed with a robot on 127.0.0.1 (the emulator)"
-                );
+                bail!("--deadman held-on-loopback is only allowed with a robot on 127.0.0.1 (the emulator)");
             }
             Box::new(ScriptedTeleop::deadman_held())
         }
@@ -599,9 +523,7 @@ pub fn deploy(a: DeployArgs) -> Result<()> {
         }
         Ok(())
     })?;
-    handle
-        .join()
-        .map_err(|_| anyhow::anyhow!("control thread panicked"))?
+    handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
 }
 
 // ---------------------------------------------------------------------------
@@ -670,11 +592,6 @@ pub fn export(a: ExportArgs) -> Result<()> {
     });
     let bytes = crate::mcap::export(&trajectories, dt);
     std::fs::write(&a.out, &bytes).with_context(|| a.out.display().to_string())?;
-    println!(
-        "wrote {} episodes ({} bytes) to {}",
-        trajectories.len(),
-        bytes.len(),
-        a.out.display()
-    );
+    println!("wrote {} episodes ({} bytes) to {}", trajectories.len(), bytes.len(), a.out.display());
     Ok(())
 }

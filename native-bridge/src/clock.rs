@@ -32,12 +32,7 @@ pub struct Ticker {
 
 impl Ticker {
     pub fn new(period: Duration) -> Self {
-        Self {
-            period,
-            start: Instant::now(),
-            k: 0,
-            stats: LoopStats::default(),
-        }
+        Self { period, start: Instant::now(), k: 0, stats: LoopStats::default() }
     }
 
     pub fn from_rate_hz(rate_hz: f64) -> Self {
@@ -81,9 +76,7 @@ pub fn spawn_control_thread<T: Send + 'static>(
     name: &str,
     body: impl FnOnce() -> T + Send + 'static,
 ) -> std::io::Result<std::thread::JoinHandle<T>> {
-    std::thread::Builder::new()
-        .name(name.to_string())
-        .spawn(body)
+    std::thread::Builder::new().name(name.to_string()).spawn(body)
 }
 
 #[cfg(test)]

@@ -132,8 +132,7 @@ impl BridgeConfig {
         match path {
             None => Ok(Self::default()),
             Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .map_err(|e| ConfigError::Io(p.display().to_string(), e))?;
+                let text = std::fs::read_to_string(p).map_err(|e| ConfigError::Io(p.display().to_string(), e))?;
                 Self::parse(&text).map_err(|e| ConfigError::Toml(p.display().to_string(), e))
             }
         }
@@ -167,9 +166,7 @@ impl BridgeConfig {
     pub fn training(&self) -> Result<MethodConfig, ConfigError> {
         match &self.training {
             Some(t) => Ok(t.clone()),
-            None => Ok(MethodConfig::for_task(
-                &self.task_kind()?.scenario().defaults,
-            )),
+            None => Ok(MethodConfig::for_task(&self.task_kind()?.scenario().defaults)),
         }
     }
 }
@@ -205,9 +202,6 @@ drop_rate = 0.2
         assert_eq!(s.joints.len(), 2);
         assert!(s.joints[1].has_position_limits);
         assert_eq!(c.emulator.faults.drop_rate, 0.2);
-        assert!(
-            BridgeConfig::parse("robto = 1").is_err(),
-            "typos are errors"
-        );
+        assert!(BridgeConfig::parse("robto = 1").is_err(), "typos are errors");
     }
 }

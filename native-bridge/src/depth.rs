@@ -83,24 +83,14 @@ pub struct ProfileConfig {
 
 impl Default for ProfileConfig {
     fn default() -> Self {
-        Self {
-            columns: 25,
-            x_min: 0.0,
-            x_max: 1.0,
-            y_center: 0.0,
-            half_width: 0.05,
-        }
+        Self { columns: 25, x_min: 0.0, x_max: 1.0, y_center: 0.0, half_width: 0.05 }
     }
 }
 
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum DepthError {
     #[error("image is {width}x{height} but holds {len} values")]
-    Size {
-        width: usize,
-        height: usize,
-        len: usize,
-    },
+    Size { width: usize, height: usize, len: usize },
     #[error("no valid depth in the digging strip")]
     Empty,
     #[error("invalid profile configuration")]
@@ -110,23 +100,13 @@ pub enum DepthError {
 /// Column centres (m) of a profile.
 pub fn column_centres(cfg: &ProfileConfig) -> Vec<f64> {
     let w = (cfg.x_max - cfg.x_min) / cfg.columns as f64;
-    (0..cfg.columns)
-        .map(|i| cfg.x_min + (i as f64 + 0.5) * w)
-        .collect()
+    (0..cfg.columns).map(|i| cfg.x_min + (i as f64 + 0.5) * w).collect()
 }
 
 /// The height profile (m) of a depth image.
-pub fn height_profile(
-    cam: &DepthCamera,
-    image: &DepthImage,
-    cfg: &ProfileConfig,
-) -> Result<Vec<f32>, DepthError> {
+pub fn height_profile(cam: &DepthCamera, image: &DepthImage, cfg: &ProfileConfig) -> Result<Vec<f32>, DepthError> {
     if image.data.len() != image.width * image.height {
-        return Err(DepthError::Size {
-            width: image.width,
-            height: image.height,
-            len: image.data.len(),
-        });
+        return Err(DepthError::Size { width: image.width, height: image.height, len: image.data.len() });
     }
     if cfg.columns == 0 || cfg.x_max.partial_cmp(&cfg.x_min) != Some(std::cmp::Ordering::Greater) {
         return Err(DepthError::Config);
@@ -140,8 +120,7 @@ pub fn height_profile(
                 continue;
             }
             let p = cam.world_point(u as f64, v as f64, raw as f64 * cam.depth_scale);
-            if (p[1] - cfg.y_center).abs() > cfg.half_width || p[0] < cfg.x_min || p[0] >= cfg.x_max
-            {
+            if (p[1] - cfg.y_center).abs() > cfg.half_width || p[0] < cfg.x_min || p[0] >= cfg.x_max {
                 continue;
             }
             let i = (((p[0] - cfg.x_min) / bin_w) as usize).min(cfg.columns - 1);
@@ -156,16 +135,10 @@ pub fn height_profile(
             }
             b.sort_by(|a, c| a.total_cmp(c));
             let n = b.len();
-            Some(if n % 2 == 1 {
-                b[n / 2]
-            } else {
-                0.5 * (b[n / 2 - 1] + b[n / 2])
-            })
+            Some(if n % 2 == 1 { b[n / 2] } else { 0.5 * (b[n / 2 - 1] + b[n / 2]) })
         })
         .collect();
-    let filled: Vec<usize> = (0..heights.len())
-        .filter(|i| heights[*i].is_some())
-        .collect();
+    let filled: Vec<usize> = (0..heights.len()).filter(|i| heights[*i].is_some()).collect();
     if filled.is_empty() {
         return Err(DepthError::Empty);
     }
@@ -185,21 +158,13 @@ pub fn height_profile(
             (None, None) => 0.0,
         });
     }
-    Ok(heights
-        .into_iter()
-        .map(|h| h.unwrap_or(0.0) as f32)
-        .collect())
+    Ok(heights.into_iter().map(|h| h.unwrap_or(0.0) as f32).collect())
 }
 
 /// Render a synthetic depth image of a height field `h(x)` (m) seen by `cam`:
 /// each pixel's ray is intersected with the surface by bisection. Test
 /// fixture, and a reference for what the sensor sees.
-pub fn render_height_field(
-    cam: &DepthCamera,
-    width: usize,
-    height: usize,
-    h: &dyn Fn(f64) -> f64,
-) -> DepthImage {
+pub fn render_height_field(cam: &DepthCamera, width: usize, height: usize, h: &dyn Fn(f64) -> f64) -> DepthImage {
     let mut data = vec![0u16; width * height];
     for v in 0..height {
         for u in 0..width {
@@ -220,11 +185,7 @@ pub fn render_height_field(
             data[v * width + u] = z.round().clamp(1.0, u16::MAX as f64) as u16;
         }
     }
-    DepthImage {
-        width,
-        height,
-        data,
-    }
+    DepthImage { width, height, data }
 }
 
 #[cfg(feature = "realsense")]

@@ -99,11 +99,7 @@ impl Default for EmulatorConfig {
 
 /// The task the emulator serves by default.
 pub fn default_task_name() -> &'static str {
-    if TaskKind::from_name("excavation").is_some() {
-        "excavation"
-    } else {
-        "reaching"
-    }
+    if TaskKind::from_name("excavation").is_some() { "excavation" } else { "reaching" }
 }
 
 /// Moved soil mass (kg) if the task has one.
@@ -191,8 +187,7 @@ pub enum EmulatorError {
 
 /// Start an emulator on its own thread.
 pub fn spawn(config: EmulatorConfig) -> Result<EmulatorHandle, EmulatorError> {
-    let kind = TaskKind::from_name(&config.task)
-        .ok_or_else(|| EmulatorError::UnknownTask(config.task.clone()))?;
+    let kind = TaskKind::from_name(&config.task).ok_or_else(|| EmulatorError::UnknownTask(config.task.clone()))?;
     let socket = UdpSocket::bind(config.bind)?;
     let addr = socket.local_addr()?;
     let faults = Arc::new(Mutex::new(config.faults.clone()));
@@ -200,16 +195,8 @@ pub fn spawn(config: EmulatorConfig) -> Result<EmulatorHandle, EmulatorError> {
     let stop = Arc::new(AtomicBool::new(false));
     let mut emu = Emulator::new(kind, config, socket, faults.clone(), stats.clone());
     let stop2 = stop.clone();
-    let join = std::thread::Builder::new()
-        .name("tawdi-emulator".into())
-        .spawn(move || emu.run(&stop2))?;
-    Ok(EmulatorHandle {
-        addr,
-        faults,
-        stats,
-        stop,
-        join: Some(join),
-    })
+    let join = std::thread::Builder::new().name("tawdi-emulator".into()).spawn(move || emu.run(&stop2))?;
+    Ok(EmulatorHandle { addr, faults, stats, stop, join: Some(join) })
 }
 
 struct Outgoing {
@@ -277,13 +264,7 @@ impl Emulator {
     }
 
     fn run(&mut self, stop: &AtomicBool) {
-        let period = Duration::from_secs_f64(
-            1.0 / self
-                .config
-                .rate_hz
-                .unwrap_or(1.0 / self.task.dt())
-                .max(1e-3),
-        );
+        let period = Duration::from_secs_f64(1.0 / self.config.rate_hz.unwrap_or(1.0 / self.task.dt()).max(1e-3));
         let mut next_tick = Instant::now() + period;
         let mut buf = [0u8; MAX_DATAGRAM + 64];
         while !stop.load(Ordering::Relaxed) {
@@ -295,9 +276,7 @@ impl Emulator {
             if let Some(due) = self.queue.iter().map(|o| o.due).min() {
                 wait = wait.min(due.saturating_duration_since(now));
             }
-            let _ = self
-                .socket
-                .set_read_timeout(Some(wait.max(Duration::from_micros(50))));
+            let _ = self.socket.set_read_timeout(Some(wait.max(Duration::from_micros(50))));
             if let Ok((n, from)) = self.socket.recv_from(&mut buf) {
                 let bytes = buf[..n].to_vec();
                 self.on_datagram(&bytes, from);
@@ -393,9 +372,7 @@ impl Emulator {
                 self.applied.iter_mut().for_each(|c| *c = 0.0);
                 *self.stats.applied.lock().expect("applied lock") = self.applied.clone();
                 self.stats.watchdog_trips.fetch_add(1, Ordering::Relaxed);
-                self.stats
-                    .last_stop_delay_us
-                    .store(since.as_micros() as u64, Ordering::Relaxed);
+                self.stats.last_stop_delay_us.store(since.as_micros() as u64, Ordering::Relaxed);
             }
         }
     }
@@ -421,10 +398,7 @@ impl Emulator {
         let mut obs = self.observe();
         let mut frame = self.frame + 1;
         if faults.frozen_sensor {
-            let (f, o) = self
-                .frozen
-                .get_or_insert_with(|| (frame - 1, obs.clone()))
-                .clone();
+            let (f, o) = self.frozen.get_or_insert_with(|| (frame - 1, obs.clone())).clone();
             frame = f;
             obs = o;
         } else {
@@ -442,19 +416,12 @@ impl Emulator {
             applied: self.applied.clone(),
             command_seq: self.last_command_seq.unwrap_or(0),
             done,
-            achievement: if done {
-                Some(self.task.achievement())
-            } else {
-                None
-            },
+            achievement: if done { Some(self.task.achievement()) } else { None },
             timed_out: self.timed_out,
         };
         self.publish_state(state, &faults);
         if let Some(kg) = moved_mass(self.task.as_ref()) {
-            self.send_now(Message::Mass(Mass {
-                kg,
-                step: self.task.t() as u32,
-            }));
+            self.send_now(Message::Mass(Mass { kg, step: self.task.t() as u32 }));
         }
     }
 
@@ -462,18 +429,11 @@ impl Emulator {
         let Some(addr) = self.config.natnet_out else {
             return;
         };
-        let Some(ex) = self
-            .task
-            .as_any()
-            .downcast_ref::<tawdi::excavation::Excavation>()
-        else {
+        let Some(ex) = self.task.as_any().downcast_ref::<tawdi::excavation::Excavation>() else {
             return;
         };
         let f = crate::natnet::excavator_frame(frame as i32, ex.joint_angles());
-        let _ = self.socket.send_to(
-            &crate::natnet::encode_frame(&f, crate::natnet::Version::V4_1),
-            addr,
-        );
+        let _ = self.socket.send_to(&crate::natnet::encode_frame(&f, crate::natnet::Version::V4_1), addr);
     }
 
     fn publish_state(&mut self, state: State, faults: &Faults) {
@@ -482,11 +442,7 @@ impl Emulator {
         self.state_seq = self.state_seq.wrapping_add(1);
         if faults.drop_rate > 0.0 && self.rng.random::<f64>() < faults.drop_rate {
             self.stats.states_dropped.fetch_add(1, Ordering::Relaxed);
-            self.stats
-                .dropped_seqs
-                .lock()
-                .expect("dropped lock")
-                .push(seq);
+            self.stats.dropped_seqs.lock().expect("dropped lock").push(seq);
             return;
         }
         let Ok(bytes) = protocol::encode(seq, monotonic_us(), &Message::State(state)) else {
@@ -505,10 +461,7 @@ impl Emulator {
         let dup = faults.duplicate_rate > 0.0 && self.rng.random::<f64>() < faults.duplicate_rate;
         if dup {
             self.stats.states_duplicated.fetch_add(1, Ordering::Relaxed);
-            self.queue.push(Outgoing {
-                due,
-                bytes: bytes.clone(),
-            });
+            self.queue.push(Outgoing { due, bytes: bytes.clone() });
         }
         self.queue.push(Outgoing { due, bytes });
         self.flush();
@@ -518,10 +471,7 @@ impl Emulator {
         let seq = self.other_seq;
         self.other_seq = self.other_seq.wrapping_add(1);
         if let Ok(bytes) = protocol::encode(seq, monotonic_us(), &msg) {
-            self.queue.push(Outgoing {
-                due: Instant::now(),
-                bytes,
-            });
+            self.queue.push(Outgoing { due: Instant::now(), bytes });
             self.flush();
         }
     }

@@ -146,12 +146,7 @@ pub enum EpisodeError {
     #[error(
         "the robot's task has obs_dim {obs_dim}, action_dim {action_dim}; the actor needs {expected_obs}/{expected_action}"
     )]
-    Dimension {
-        obs_dim: usize,
-        action_dim: usize,
-        expected_obs: usize,
-        expected_action: usize,
-    },
+    Dimension { obs_dim: usize, action_dim: usize, expected_obs: usize, expected_action: usize },
 }
 
 /// Run one episode on the robot behind `link`.
@@ -169,18 +164,11 @@ pub fn run_episode(
 ) -> Result<EpisodeOutcome, EpisodeError> {
     let started = Instant::now();
     let ack = link.reset(spec.seeds.task, 20, Duration::from_millis(250))?;
-    let (od, ad, horizon) = (
-        ack.obs_dim as usize,
-        ack.action_dim as usize,
-        ack.horizon as usize,
-    );
+    let (od, ad, horizon) = (ack.obs_dim as usize, ack.action_dim as usize, ack.horizon as usize);
     if let Some(expected) = &spec.expected_task
         && *expected != ack.task
     {
-        return Err(EpisodeError::Task {
-            got: ack.task.clone(),
-            expected: expected.clone(),
-        });
+        return Err(EpisodeError::Task { got: ack.task.clone(), expected: expected.clone() });
     }
     if ack.obs.len() != od {
         return Err(EpisodeError::Dimension {
@@ -227,12 +215,8 @@ pub fn run_episode(
     header.sigma = disturbance.sigma.rows();
     header.extra.insert("source".into(), "tawdi-bridge".into());
     header.extra.insert("rate_hz".into(), spec.rate_hz.into());
-    header
-        .extra
-        .insert("demonstrator_seed".into(), spec.seeds.demonstrator.into());
-    header
-        .extra
-        .insert("noise_seed".into(), spec.seeds.noise.into());
+    header.extra.insert("demonstrator_seed".into(), spec.seeds.demonstrator.into());
+    header.extra.insert("noise_seed".into(), spec.seeds.noise.into());
     let mut recorder = match &spec.record {
         Some((dir, name)) => Some(EpisodeRecorder::create(dir, name, &header)?),
         None => None,
@@ -263,12 +247,7 @@ pub fn run_episode(
             let p = after_send.take().unwrap_or_default();
             lost_in_gap = p.lost_in_gap.max(late.lost_in_gap);
             fresh = p.fresh_sensor || late.fresh_sensor;
-            if p.answered
-                || late.answered
-                    && link
-                        .latest()
-                        .is_some_and(|s| Some(s.command_seq) >= awaited)
-            {
+            if p.answered || late.answered && link.latest().is_some_and(|s| Some(s.command_seq) >= awaited) {
                 silent = 0;
                 last_answer = Instant::now();
             } else {
@@ -335,88 +314,45 @@ pub fn run_episode(
             executed[i] = label[i] + eps[i] as f32;
         }
         // 4. Safety, then send.
-        let inputs = TickInputs {
-            obs: Some(&obs),
-            deadman: buttons.deadman,
-            fresh_sensor: fresh,
-            lost_in_gap,
-        };
+        let inputs = TickInputs { obs: Some(&obs), deadman: buttons.deadman, fresh_sensor: fresh, lost_in_gap };
         let safe = safety.filter(&executed, inputs);
         let seq = link.send_command(&safe.velocity, safe.is_stopped())?;
         awaited = Some(seq);
         // Wait (half a period, or `answer_timeout`) for the state answering this command.
-        after_send = Some(link.poll(
-            awaited,
-            Instant::now() + spec.answer_timeout.unwrap_or(half),
-        )?);
+        after_send = Some(link.poll(awaited, Instant::now() + spec.answer_timeout.unwrap_or(half))?);
         let mut step_flags = safe.flags;
         if !fresh {
             step_flags |= flags::STALE_OBSERVATION;
         }
         // 5. Record (JSON has no NaN: a non-finite label or command is logged as 0
         //    with the NON_FINITE flag, the robot got zero anyway).
-        let finite = |v: &[f32]| {
-            v.iter()
-                .map(|x| if x.is_finite() { *x } else { 0.0 })
-                .collect::<Vec<f32>>()
-        };
+        let finite = |v: &[f32]| v.iter().map(|x| if x.is_finite() { *x } else { 0.0 }).collect::<Vec<f32>>();
         let (l, e) = (finite(&label), finite(&executed));
         trajectory.push(&obs, &l, &e, step_flags);
         if let Some(r) = recorder.as_mut() {
-            r.step(&StepRecord {
-                t,
-                obs: obs.clone(),
-                label: l,
-                executed: e,
-                flags: step_flags,
-            })?;
+            r.step(&StepRecord { t, obs: obs.clone(), label: l, executed: e, flags: step_flags })?;
         }
         sent.push(safe.velocity);
-        progress(Progress {
-            t,
-            horizon,
-            flags: step_flags,
-        });
+        progress(Progress { t, horizon, flags: step_flags });
         t += 1;
     }
     let final_obs = link.latest().map(|s| s.obs.clone()).unwrap_or(obs);
     let moved_mass_kg = link.mass().map(|m| m.kg);
-    let achievement = link
-        .latest()
-        .and_then(|s| s.achievement)
-        .or(moved_mass_kg)
-        .unwrap_or(f64::NAN);
+    let achievement = link.latest().and_then(|s| s.achievement).or(moved_mass_kg).unwrap_or(f64::NAN);
     let link_stats = link.stats();
     let duration_s = started.elapsed().as_secs_f64();
-    let mut footer = EpisodeFooter {
-        steps: trajectory.len(),
-        achievement,
-        extra: Default::default(),
-    };
+    let mut footer = EpisodeFooter { steps: trajectory.len(), achievement, extra: Default::default() };
     if let Some(m) = moved_mass_kg {
         footer.extra.insert("moved_mass_kg".into(), m.into());
     }
     footer.extra.insert("duration_s".into(), duration_s.into());
-    footer
-        .extra
-        .insert("states_lost".into(), link_stats.states_lost.into());
-    footer
-        .extra
-        .insert("states_late".into(), link_stats.states_late.into());
-    footer
-        .extra
-        .insert("malformed".into(), link_stats.transport.malformed.into());
-    footer
-        .extra
-        .insert("overruns".into(), ticker.stats.overruns.into());
-    footer
-        .extra
-        .insert("safety_stops".into(), safety.counters.stopped.into());
+    footer.extra.insert("states_lost".into(), link_stats.states_lost.into());
+    footer.extra.insert("states_late".into(), link_stats.states_late.into());
+    footer.extra.insert("malformed".into(), link_stats.transport.malformed.into());
+    footer.extra.insert("overruns".into(), ticker.stats.overruns.into());
+    footer.extra.insert("safety_stops".into(), safety.counters.stopped.into());
     if let Some(r) = safety.latched() {
-        footer.extra.insert(
-            "latched".into(),
-            serde_json::to_value(r).unwrap_or_default(),
-        );
+        footer.extra.insert("latched".into(), serde_json::to_value(r).unwrap_or_default());
     }
     if let Some(a) = &aborted {
         footer.extra.insert("aborted".into(), true.into());

@@ -81,10 +81,7 @@ impl RobotLink {
     }
 
     pub fn stats(&self) -> LinkStats {
-        LinkStats {
-            transport: self.transport.stats(),
-            ..self.stats
-        }
+        LinkStats { transport: self.transport.stats(), ..self.stats }
     }
 
     /// Take joint angles and velocities (`obs[0..3]`, `obs[3..6]`) from
@@ -133,12 +130,7 @@ impl RobotLink {
 
     /// Start an episode: send `Reset` until acknowledged (`attempts` tries,
     /// `timeout` each).
-    pub fn reset(
-        &mut self,
-        seed: u64,
-        attempts: u32,
-        timeout: Duration,
-    ) -> Result<ResetAck, LinkError> {
+    pub fn reset(&mut self, seed: u64, attempts: u32, timeout: Duration) -> Result<ResetAck, LinkError> {
         self.latest = None;
         self.mass = None;
         self.sent_at.clear();
@@ -178,10 +170,7 @@ impl RobotLink {
     pub fn send_command(&mut self, velocity: &[f32], stop: bool) -> Result<u32, LinkError> {
         self.command_seq = self.command_seq.wrapping_add(1);
         let seq = self.command_seq;
-        let msg = Message::Command(Command {
-            velocity: velocity.to_vec(),
-            stop,
-        });
+        let msg = Message::Command(Command { velocity: velocity.to_vec(), stop });
         self.transport.send(seq, &msg)?;
         self.stats.commands_sent += 1;
         if self.latencies_us.is_some() {
@@ -217,11 +206,7 @@ impl RobotLink {
 
     /// Receive until a state answering command `awaited` (or newer) arrives,
     /// or `deadline`; then take whatever else is already queued.
-    pub fn poll(
-        &mut self,
-        awaited: Option<u32>,
-        deadline: Instant,
-    ) -> Result<PollResult, LinkError> {
+    pub fn poll(&mut self, awaited: Option<u32>, deadline: Instant) -> Result<PollResult, LinkError> {
         let mut result = PollResult::default();
         let lost_before = self.stats.states_lost;
         let mut max_gap_here = 0u32;
@@ -233,11 +218,7 @@ impl RobotLink {
         loop {
             let now = Instant::now();
             let done = answered(&self.latest);
-            let wait = if done || now >= deadline {
-                Duration::ZERO
-            } else {
-                deadline - now
-            };
+            let wait = if done || now >= deadline { Duration::ZERO } else { deadline - now };
             let got = if wait.is_zero() {
                 // Drain without blocking (a minimal wait).
                 self.transport.recv(Duration::ZERO)?

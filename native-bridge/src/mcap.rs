@@ -60,12 +60,7 @@ impl McapWriter {
         put_str(&mut c, ""); // profile
         put_str(&mut c, "tawdi-bridge");
         record(&mut out, OP_HEADER, &c);
-        Self {
-            out,
-            next_schema: 1,
-            next_channel: 1,
-            sequence: 0,
-        }
+        Self { out, next_schema: 1, next_channel: 1, sequence: 0 }
     }
 
     /// Add a JSON-Schema schema and a JSON channel on `topic`; returns the channel id.
@@ -128,8 +123,7 @@ pub fn export(trajectories: &[Trajectory], dt: f64) -> Vec<u8> {
     let mut t0 = 0.0f64;
     for tau in trajectories {
         let ns = |s: f64| (s.max(0.0) * 1e9) as u64;
-        let header = serde_json::from_str::<serde_json::Value>(tau.header.to_line().trim())
-            .unwrap_or_default();
+        let header = serde_json::from_str::<serde_json::Value>(tau.header.to_line().trim()).unwrap_or_default();
         w.message(ep_ch, ns(t0), header.to_string().as_bytes());
         for t in 0..tau.len() {
             let time_s = t0 + t as f64 * dt;
@@ -150,8 +144,7 @@ pub fn export(trajectories: &[Trajectory], dt: f64) -> Vec<u8> {
             w.message(step_ch, ns(time_s), v.to_string().as_bytes());
         }
         let end_t = t0 + tau.len() as f64 * dt;
-        let footer = serde_json::from_str::<serde_json::Value>(tau.footer.to_line().trim())
-            .unwrap_or_default();
+        let footer = serde_json::from_str::<serde_json::Value>(tau.footer.to_line().trim()).unwrap_or_default();
         w.message(ep_ch, ns(end_t), footer.to_string().as_bytes());
         t0 = end_t + dt;
     }
@@ -182,14 +175,8 @@ pub fn read_records(bytes: &[u8]) -> Result<Vec<RawRecord>, String> {
         l.copy_from_slice(&body[i + 1..i + 9]);
         let len = u64::from_le_bytes(l) as usize;
         let start = i + 9;
-        let end = start
-            .checked_add(len)
-            .filter(|e| *e <= body.len())
-            .ok_or(format!("record at {i} overruns"))?;
-        out.push(RawRecord {
-            op,
-            content: body[start..end].to_vec(),
-        });
+        let end = start.checked_add(len).filter(|e| *e <= body.len()).ok_or(format!("record at {i} overruns"))?;
+        out.push(RawRecord { op, content: body[start..end].to_vec() });
         i = end;
     }
     Ok(out)
@@ -202,13 +189,7 @@ mod tests {
 
     #[test]
     fn export_is_well_formed() {
-        let mut tau = Trajectory::new(EpisodeHeader::new(
-            "reaching",
-            "optimal",
-            Rollout::Demonstrator,
-            2,
-            2,
-        ));
+        let mut tau = Trajectory::new(EpisodeHeader::new("reaching", "optimal", Rollout::Demonstrator, 2, 2));
         for t in 0..5 {
             tau.push(&[t as f32, 0.5], &[1.0, 0.0], &[1.1, -0.1], 0);
         }
@@ -218,16 +199,10 @@ mod tests {
         let ops: Vec<u8> = recs.iter().map(|r| r.op).collect();
         assert_eq!(ops[0], OP_HEADER);
         assert_eq!(&ops[1..5], &[OP_SCHEMA, OP_CHANNEL, OP_SCHEMA, OP_CHANNEL]);
-        assert_eq!(
-            ops.iter().filter(|o| **o == OP_MESSAGE).count(),
-            2 * (5 + 2)
-        );
+        assert_eq!(ops.iter().filter(|o| **o == OP_MESSAGE).count(), 2 * (5 + 2));
         assert_eq!(&ops[ops.len() - 2..], &[OP_DATA_END, OP_FOOTER]);
         // Message: channel u16, sequence u32, log_time u64, publish_time u64, JSON.
-        let m = recs
-            .iter()
-            .find(|r| r.op == OP_MESSAGE && r.content[0] == 1)
-            .unwrap();
+        let m = recs.iter().find(|r| r.op == OP_MESSAGE && r.content[0] == 1).unwrap();
         let v: serde_json::Value = serde_json::from_slice(&m.content[22..]).unwrap();
         assert_eq!(v["t"], 0);
         assert_eq!(v["executed"][0].as_f64().unwrap() as f32, 1.1);

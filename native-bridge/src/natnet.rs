@@ -98,11 +98,7 @@ struct Reader<'a> {
 
 impl<'a> Reader<'a> {
     fn take(&mut self, n: usize) -> Result<&'a [u8], NatNetError> {
-        let end = self
-            .i
-            .checked_add(n)
-            .filter(|e| *e <= self.b.len())
-            .ok_or(NatNetError::Truncated(self.i))?;
+        let end = self.i.checked_add(n).filter(|e| *e <= self.b.len()).ok_or(NatNetError::Truncated(self.i))?;
         let s = &self.b[self.i..end];
         self.i = end;
         Ok(s)
@@ -129,10 +125,7 @@ impl<'a> Reader<'a> {
     }
     fn cstring(&mut self) -> Result<(), NatNetError> {
         let rest = &self.b[self.i..];
-        let n = rest
-            .iter()
-            .position(|c| *c == 0)
-            .ok_or(NatNetError::Truncated(self.b.len()))?;
+        let n = rest.iter().position(|c| *c == 0).ok_or(NatNetError::Truncated(self.b.len()))?;
         self.i += n + 1;
         Ok(())
     }
@@ -141,10 +134,7 @@ impl<'a> Reader<'a> {
 /// Decode the rigid bodies of a `NAT_FRAMEOFDATA` packet. Never panics.
 pub fn decode_frame(packet: &[u8], version: Version) -> Result<Frame, NatNetError> {
     if version.major < 3 {
-        return Err(NatNetError::UnsupportedVersion(
-            version.major,
-            version.minor,
-        ));
+        return Err(NatNetError::UnsupportedVersion(version.major, version.minor));
     }
     let mut r = Reader { b: packet, i: 0 };
     let id = r.u16()?;
@@ -182,18 +172,9 @@ pub fn decode_frame(packet: &[u8], version: Version) -> Result<Frame, NatNetErro
         let orientation = [r.f32()?, r.f32()?, r.f32()?, r.f32()?];
         let mean_error = r.f32()?;
         let params = r.u16()?;
-        rigid_bodies.push(RigidBody {
-            id,
-            position,
-            orientation,
-            mean_error,
-            tracking_valid: params & 1 != 0,
-        });
+        rigid_bodies.push(RigidBody { id, position, orientation, mean_error, tracking_valid: params & 1 != 0 });
     }
-    Ok(Frame {
-        frame_number,
-        rigid_bodies,
-    })
+    Ok(Frame { frame_number, rigid_bodies })
 }
 
 /// Encode a synthetic frame (no marker sets, no legacy markers, the rigid
@@ -211,11 +192,7 @@ pub fn encode_frame(frame: &Frame, version: Version) -> Vec<u8> {
     };
     section(&mut p, 0, 0); // marker sets
     section(&mut p, 0, 0); // legacy markers
-    section(
-        &mut p,
-        frame.rigid_bodies.len() as i32,
-        38 * frame.rigid_bodies.len() as i32,
-    );
+    section(&mut p, frame.rigid_bodies.len() as i32, 38 * frame.rigid_bodies.len() as i32);
     for b in &frame.rigid_bodies {
         p.extend_from_slice(&b.id.to_le_bytes());
         for v in b.position.iter().chain(&b.orientation) {
@@ -284,11 +261,7 @@ impl Quat {
 
     pub fn normalized(self) -> Quat {
         let n = self.0.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if n > 0.0 && n.is_finite() {
-            Quat(self.0.map(|v| v / n))
-        } else {
-            Quat::IDENTITY
-        }
+        if n > 0.0 && n.is_finite() { Quat(self.0.map(|v| v / n)) } else { Quat::IDENTITY }
     }
 
     /// Rotate a vector.
@@ -355,11 +328,7 @@ impl Default for JointModel {
 }
 
 fn body(frame: &Frame, id: i32) -> Result<&RigidBody, NatNetError> {
-    let b = frame
-        .rigid_bodies
-        .iter()
-        .find(|b| b.id == id)
-        .ok_or(NatNetError::MissingBody(id))?;
+    let b = frame.rigid_bodies.iter().find(|b| b.id == id).ok_or(NatNetError::MissingBody(id))?;
     if !b.tracking_valid {
         return Err(NatNetError::Untracked(id));
     }
@@ -372,11 +341,7 @@ impl JointModel {
         for (i, id) in self.body_ids.iter().enumerate() {
             q[i] = Quat::from_natnet(body(frame, *id)?.orientation);
         }
-        Ok([
-            q[0].conj().times(q[1]),
-            q[1].conj().times(q[2]),
-            q[2].conj().times(q[3]),
-        ])
+        Ok([q[0].conj().times(q[1]), q[1].conj().times(q[2]), q[2].conj().times(q[3])])
     }
 
     /// Record the current frame as the pose with joint angles `angles`.
@@ -413,11 +378,7 @@ pub struct VelocityEstimator {
 
 impl VelocityEstimator {
     pub fn new(cutoff_hz: Option<f64>) -> Self {
-        Self {
-            cutoff_hz,
-            last: None,
-            velocity: [0.0; 3],
-        }
+        Self { cutoff_hz, last: None, velocity: [0.0; 3] }
     }
 
     /// Feed angles at time `t` (s); returns the filtered velocities (rad/s).
@@ -522,18 +483,11 @@ impl MocapReceiver {
                 if now >= deadline {
                     return Ok(None);
                 }
-                self.socket.set_read_timeout(Some(
-                    (deadline - now).max(std::time::Duration::from_micros(100)),
-                ))?;
+                self.socket.set_read_timeout(Some((deadline - now).max(std::time::Duration::from_micros(100))))?;
             }
             let n = match self.socket.recv_from(&mut buf) {
                 Ok((n, _)) => n,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                    ) =>
-                {
+                Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
                     return Ok(None);
                 }
                 Err(e) => return Err(e),
@@ -559,11 +513,7 @@ impl MocapReceiver {
                 _ => self.start.elapsed().as_secs_f64(),
             };
             let velocities = self.velocity.update(t, angles);
-            return Ok(Some(JointState {
-                frame_number: frame.frame_number,
-                angles,
-                velocities,
-            }));
+            return Ok(Some(JointState { frame_number: frame.frame_number, angles, velocities }));
         }
     }
 
@@ -596,10 +546,7 @@ pub fn excavator_frame(frame_number: i32, q: [f64; 3]) -> Frame {
             tracking_valid: true,
         });
     }
-    Frame {
-        frame_number,
-        rigid_bodies,
-    }
+    Frame { frame_number, rigid_bodies }
 }
 
 #[cfg(test)]
@@ -625,21 +572,12 @@ mod tests {
                 let _ = decode_frame(&bytes[..cut], v);
             }
         }
-        assert_eq!(
-            decode_frame(&[1, 0, 0, 0], Version::V3_0),
-            Err(NatNetError::NotAFrame(1))
-        );
+        assert_eq!(decode_frame(&[1, 0, 0, 0], Version::V3_0), Err(NatNetError::NotAFrame(1)));
         assert!(matches!(
-            decode_frame(
-                &[7, 0, 0, 0, 1, 0, 0, 0, 0xff, 0xff, 0xff, 0x7f],
-                Version::V3_0
-            ),
+            decode_frame(&[7, 0, 0, 0, 1, 0, 0, 0, 0xff, 0xff, 0xff, 0x7f], Version::V3_0),
             Err(NatNetError::BadCount(_))
         ));
-        assert_eq!(
-            decode_frame(&[7, 0], Version { major: 2, minor: 9 }),
-            Err(NatNetError::UnsupportedVersion(2, 9))
-        );
+        assert_eq!(decode_frame(&[7, 0], Version { major: 2, minor: 9 }), Err(NatNetError::UnsupportedVersion(2, 9)));
     }
 
     #[test]
@@ -650,23 +588,15 @@ mod tests {
             let t = k as f64 / 120.0;
             out = v.update(t, [0.5 * t, -0.25 * t, wrap(3.0 * t)]);
         }
-        assert!(
-            (out[0] - 0.5).abs() < 1e-6 && (out[1] + 0.25).abs() < 1e-6,
-            "{out:?}"
-        );
+        assert!((out[0] - 0.5).abs() < 1e-6 && (out[1] + 0.25).abs() < 1e-6, "{out:?}");
         assert!((out[2] - 3.0).abs() < 1e-6, "unwrapping across ±π: {out:?}");
     }
 
     #[test]
     fn receiver_over_loopback() {
-        let mut rx = MocapReceiver::bind(
-            "127.0.0.1:0".parse().unwrap(),
-            None,
-            Version::V4_1,
-            JointModel::default(),
-            None,
-        )
-        .unwrap();
+        let mut rx =
+            MocapReceiver::bind("127.0.0.1:0".parse().unwrap(), None, Version::V4_1, JointModel::default(), None)
+                .unwrap();
         let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
         let q = [0.2, -0.7, 0.1];
         let mut bodies = Vec::new();
@@ -684,13 +614,7 @@ mod tests {
             });
         }
         tx.send_to(b"junk", rx.local_addr().unwrap()).unwrap();
-        let bytes = encode_frame(
-            &Frame {
-                frame_number: 5,
-                rigid_bodies: bodies,
-            },
-            Version::V4_1,
-        );
+        let bytes = encode_frame(&Frame { frame_number: 5, rigid_bodies: bodies }, Version::V4_1);
         tx.send_to(&bytes, rx.local_addr().unwrap()).unwrap();
         let js = rx.poll(std::time::Duration::from_secs(5)).unwrap().unwrap();
         assert_eq!(js.frame_number, 5);
@@ -700,9 +624,6 @@ mod tests {
         assert_eq!(rx.rejected, 1);
         // The same frame again is not new.
         tx.send_to(&bytes, rx.local_addr().unwrap()).unwrap();
-        assert_eq!(
-            rx.poll(std::time::Duration::from_millis(200)).unwrap(),
-            None
-        );
+        assert_eq!(rx.poll(std::time::Duration::from_millis(200)).unwrap(), None);
     }
 }

@@ -230,10 +230,7 @@ pub fn decode(bytes: &[u8]) -> Result<(Header, Message), DecodeError> {
     let declared = u16::from_le_bytes([bytes[6], bytes[7]]) as usize;
     let body = &bytes[HEADER_LEN..];
     if declared != body.len() {
-        return Err(DecodeError::Length {
-            declared,
-            actual: body.len(),
-        });
+        return Err(DecodeError::Length { declared, actual: body.len() });
     }
     let seq = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
     let mut stamp = [0u8; 8];
@@ -247,14 +244,7 @@ pub fn decode(bytes: &[u8]) -> Result<(Header, Message), DecodeError> {
         Kind::ResetAck => Message::ResetAck(serde_json::from_slice(body).map_err(err)?),
         Kind::Mass => Message::Mass(serde_json::from_slice(body).map_err(err)?),
     };
-    Ok((
-        Header {
-            kind,
-            seq,
-            stamp_us,
-        },
-        msg,
-    ))
+    Ok((Header { kind, seq, stamp_us }, msg))
 }
 
 #[cfg(test)]
@@ -277,10 +267,7 @@ mod tests {
     #[test]
     fn round_trip_every_kind() {
         let msgs = [
-            Message::Command(Command {
-                velocity: vec![0.1, -0.2, 0.3],
-                stop: false,
-            }),
+            Message::Command(Command { velocity: vec![0.1, -0.2, 0.3], stop: false }),
             state(),
             Message::Reset(Reset { seed: u64::MAX }),
             Message::ResetAck(ResetAck {
@@ -308,24 +295,13 @@ mod tests {
 
     #[test]
     fn header_layout_is_as_documented() {
-        let bytes = encode(
-            0x0102_0304,
-            0x1122_3344_5566_7788,
-            &Message::Reset(Reset { seed: 5 }),
-        )
-        .unwrap();
+        let bytes = encode(0x0102_0304, 0x1122_3344_5566_7788, &Message::Reset(Reset { seed: 5 })).unwrap();
         assert_eq!(&bytes[0..4], b"TWDI");
         assert_eq!(bytes[4], 1);
         assert_eq!(bytes[5], 3);
-        assert_eq!(
-            u16::from_le_bytes([bytes[6], bytes[7]]) as usize,
-            bytes.len() - 20
-        );
+        assert_eq!(u16::from_le_bytes([bytes[6], bytes[7]]) as usize, bytes.len() - 20);
         assert_eq!(&bytes[8..12], &[4, 3, 2, 1]);
-        assert_eq!(
-            &bytes[12..20],
-            &[0x88, 0x77, 0x66, 0x55, 0x44, 0x33, 0x22, 0x11]
-        );
+        assert_eq!(&bytes[12..20], &[0x88, 0x77, 0x66, 0x55, 0x44, 0x33, 0x22, 0x11]);
         assert_eq!(&bytes[20..], br#"{"seed":5}"#);
     }
 
@@ -333,33 +309,20 @@ mod tests {
     #[test]
     fn documented_example_round_trips() {
         let mut bytes = vec![
-            0x54, 0x57, 0x44, 0x49, 0x01, 0x01, 0x28, 0x00, 0x07, 0x00, 0x00, 0x00, 0x87, 0xd6,
-            0x12, 0x00, 0x00, 0x00, 0x00, 0x00,
+            0x54, 0x57, 0x44, 0x49, 0x01, 0x01, 0x28, 0x00, 0x07, 0x00, 0x00, 0x00, 0x87, 0xd6, 0x12, 0x00, 0x00, 0x00,
+            0x00, 0x00,
         ];
         bytes.extend_from_slice(br#"{"velocity":[0.1,-0.2,0.3],"stop":false}"#);
         let (h, m) = decode(&bytes).unwrap();
-        assert_eq!(
-            h,
-            Header {
-                kind: Kind::Command,
-                seq: 7,
-                stamp_us: 1_234_567
-            }
-        );
-        let cmd = Message::Command(Command {
-            velocity: vec![0.1, -0.2, 0.3],
-            stop: false,
-        });
+        assert_eq!(h, Header { kind: Kind::Command, seq: 7, stamp_us: 1_234_567 });
+        let cmd = Message::Command(Command { velocity: vec![0.1, -0.2, 0.3], stop: false });
         assert_eq!(m, cmd);
         assert_eq!(encode(7, 1_234_567, &cmd).unwrap(), bytes);
     }
 
     #[test]
     fn non_finite_commands_cannot_be_sent() {
-        let m = Message::Command(Command {
-            velocity: vec![f32::NAN],
-            stop: false,
-        });
+        let m = Message::Command(Command { velocity: vec![f32::NAN], stop: false });
         assert_eq!(encode(0, 0, &m), Err(EncodeError::NonFinite));
     }
 
@@ -376,10 +339,7 @@ mod tests {
         let mut k = good.clone();
         k[5] = 99;
         assert_eq!(decode(&k), Err(DecodeError::UnknownKind(99)));
-        assert!(matches!(
-            decode(&good[..good.len() - 3]),
-            Err(DecodeError::Length { .. })
-        ));
+        assert!(matches!(decode(&good[..good.len() - 3]), Err(DecodeError::Length { .. })));
         let mut wrong_body = encode(1, 2, &Message::Reset(Reset { seed: 1 })).unwrap();
         wrong_body[5] = Kind::State as u8;
         assert!(matches!(decode(&wrong_body), Err(DecodeError::Body(_))));

@@ -18,19 +18,13 @@ use tawdi::dataset::{Dataset, EpisodeFooter, EpisodeHeader, Recovered, StepRecor
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("step {0}: {1}")]
     Step(usize, tawdi::dataset::DatasetError),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RecordError + '_ {
-    move |source| RecordError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| RecordError::Io { path: path.to_path_buf(), source }
 }
 
 /// An episode being written.
@@ -48,18 +42,8 @@ impl EpisodeRecorder {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let final_path = dir.join(format!("{name}.jsonl"));
         let partial = dir.join(format!("{name}.jsonl.partial"));
-        let file = OpenOptions::new()
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .open(&partial)
-            .map_err(io(&partial))?;
-        let mut rec = Self {
-            file,
-            partial,
-            final_path,
-            steps: 0,
-        };
+        let file = OpenOptions::new().write(true).create(true).truncate(true).open(&partial).map_err(io(&partial))?;
+        let mut rec = Self { file, partial, final_path, steps: 0 };
         rec.write_line(header.to_line().as_bytes())?;
         Ok(rec)
     }
@@ -71,9 +55,7 @@ impl EpisodeRecorder {
 
     /// Append one step (written and flushed before returning).
     pub fn step(&mut self, record: &StepRecord) -> Result<(), RecordError> {
-        let line = record
-            .to_line()
-            .map_err(|e| RecordError::Step(record.t, e))?;
+        let line = record.to_line().map_err(|e| RecordError::Step(record.t, e))?;
         self.write_line(line.as_bytes())?;
         self.steps += 1;
         Ok(())
@@ -121,13 +103,7 @@ impl EpisodeDir {
         let mut t: Vec<Trajectory> = self
             .complete
             .iter()
-            .filter(|(_, t)| {
-                !t.footer
-                    .extra
-                    .get("aborted")
-                    .and_then(|v| v.as_bool())
-                    .unwrap_or(false)
-            })
+            .filter(|(_, t)| !t.footer.extra.get("aborted").and_then(|v| v.as_bool()).unwrap_or(false))
             .map(|(_, t)| t.clone())
             .collect();
         t.sort_by_key(|t| (t.header.iteration, t.header.episode));
@@ -138,23 +114,15 @@ impl EpisodeDir {
 /// Read an episode directory.
 pub fn read_dir(dir: &Path) -> Result<EpisodeDir, RecordError> {
     let mut out = EpisodeDir::default();
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(io(dir))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .collect();
+    let mut paths: Vec<PathBuf> =
+        std::fs::read_dir(dir).map_err(io(dir))?.filter_map(|e| e.ok().map(|e| e.path())).collect();
     paths.sort();
     for p in paths {
-        let name = p
-            .file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or_default()
-            .to_string();
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_string();
         if name.ends_with(".jsonl") {
             match std::fs::read(&p) {
                 Ok(bytes) => match Dataset::from_jsonl(&bytes) {
-                    Ok(ds) => out
-                        .complete
-                        .extend(ds.trajectories.into_iter().map(|t| (p.clone(), t))),
+                    Ok(ds) => out.complete.extend(ds.trajectories.into_iter().map(|t| (p.clone(), t))),
                     Err(e) => out.errors.push((p, e.to_string())),
                 },
                 Err(e) => out.errors.push((p, e.to_string())),
@@ -206,13 +174,7 @@ mod tests {
         // Before finishing, the partial file already holds every step.
         let rec = Dataset::recover_jsonl(&std::fs::read(r.partial_path()).unwrap());
         assert_eq!(rec.partial.unwrap().len(), 3);
-        let path = r
-            .finish(&EpisodeFooter {
-                steps: 0,
-                achievement: -0.5,
-                extra: Default::default(),
-            })
-            .unwrap();
+        let path = r.finish(&EpisodeFooter { steps: 0, achievement: -0.5, extra: Default::default() }).unwrap();
         assert!(path.ends_with("ep.jsonl"));
         assert!(!dir.join("ep.jsonl.partial").exists());
         let d = read_dir(&dir).unwrap();

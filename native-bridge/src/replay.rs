@@ -48,40 +48,23 @@ pub fn replay_on_robot(
     safety: SafetyConfig,
     rate_hz: f64,
 ) -> Result<ReplayReport, EpisodeError> {
-    let commands: Vec<Vec<f32>> = (0..recorded.len())
-        .map(|t| recorded.executed_at(t).to_vec())
-        .collect();
+    let commands: Vec<Vec<f32>> = (0..recorded.len()).map(|t| recorded.executed_at(t).to_vec()).collect();
     let mut actor = Actor::Replay(commands);
-    let mut layer = SafetyLayer::new(SafetyConfig {
-        require_deadman: false,
-        ..safety
-    });
-    let seeds = EpisodeSeeds {
-        task: recorded.header.seed,
-        demonstrator: 0,
-        noise: 0,
-    };
+    let mut layer = SafetyLayer::new(SafetyConfig { require_deadman: false, ..safety });
+    let seeds = EpisodeSeeds { task: recorded.header.seed, demonstrator: 0, noise: 0 };
     let mut spec = EpisodeSpec::new(seeds, rate_hz);
     spec.max_steps = Some(recorded.len());
     // Strict lockstep: the replay must see every answer to compare it.
     spec.answer_timeout = Some(std::time::Duration::from_secs(1));
     let out = run_episode(link, &mut actor, &mut layer, None, &spec, &mut |_| {})?;
-    let obs: Vec<Vec<f32>> = (0..out.trajectory.len())
-        .map(|t| out.trajectory.obs_at(t).to_vec())
-        .collect();
+    let obs: Vec<Vec<f32>> = (0..out.trajectory.len()).map(|t| out.trajectory.obs_at(t).to_vec()).collect();
     let flags = &out.trajectory.flags;
     Ok(ReplayReport {
         steps_recorded: recorded.len(),
         steps_replayed: out.trajectory.len(),
         max_obs_error: compare(recorded, &obs),
-        limited_steps: flags
-            .iter()
-            .filter(|f| *f & crate::safety::flags::LIMITED != 0)
-            .count(),
-        stopped_steps: flags
-            .iter()
-            .filter(|f| *f & crate::safety::flags::STOPPED != 0)
-            .count(),
+        limited_steps: flags.iter().filter(|f| *f & crate::safety::flags::LIMITED != 0).count(),
+        stopped_steps: flags.iter().filter(|f| *f & crate::safety::flags::STOPPED != 0).count(),
         achievement_recorded: recorded.achievement(),
         achievement_replayed: out.achievement,
     })
@@ -100,15 +83,9 @@ pub fn dry_run(recorded: &Trajectory, safety: SafetyConfig) -> Result<ReplayRepo
     let kind = TaskKind::from_name(&recorded.header.task)
         .ok_or_else(|| DryRunError::UnknownTask(recorded.header.task.clone()))?;
     let mut task = kind.scenario().task;
-    let mut layer = SafetyLayer::new(SafetyConfig {
-        require_deadman: false,
-        ..safety
-    });
+    let mut layer = SafetyLayer::new(SafetyConfig { require_deadman: false, ..safety });
     if layer.num_joints() != recorded.header.action_dim {
-        return Err(DryRunError::Dimension {
-            got: recorded.header.action_dim,
-            expected: layer.num_joints(),
-        });
+        return Err(DryRunError::Dimension { got: recorded.header.action_dim, expected: layer.num_joints() });
     }
     task.reset(recorded.header.seed);
     let mut obs = vec![0.0f32; task.obs_dim()];
@@ -120,12 +97,7 @@ pub fn dry_run(recorded: &Trajectory, safety: SafetyConfig) -> Result<ReplayRepo
         }
         task.observe(&mut obs);
         replayed.push(obs.clone());
-        let inputs = TickInputs {
-            obs: Some(&obs),
-            deadman: true,
-            fresh_sensor: true,
-            lost_in_gap: 0,
-        };
+        let inputs = TickInputs { obs: Some(&obs), deadman: true, fresh_sensor: true, lost_in_gap: 0 };
         let safe = layer.filter(recorded.executed_at(t), inputs);
         if safe.flags & crate::safety::flags::LIMITED != 0 {
             limited += 1;

@@ -124,7 +124,13 @@ fn header(out: &mut String, title: &str, xlabel: &str, ylabel: &str, f: &Frame, 
         );
         if !integer_x {
             let x = f.x0 + (f.x1 - f.x0) * i as f64 / 5.0;
-            let _ = writeln!(out, r##"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"##, f.px(x), H - BOTTOM + 16.0, tick(x));
+            let _ = writeln!(
+                out,
+                r##"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"##,
+                f.px(x),
+                H - BOTTOM + 16.0,
+                tick(x)
+            );
         }
     }
     if integer_x {
@@ -132,7 +138,12 @@ fn header(out: &mut String, title: &str, xlabel: &str, ylabel: &str, f: &Frame, 
         let (k0, k1) = (f.x0.ceil() as i64, f.x1.floor() as i64);
         let stride = ((k1 - k0) / 12 + 1).max(1);
         for k in (k0..=k1).step_by(stride as usize) {
-            let _ = writeln!(out, r##"<text x="{:.1}" y="{}" text-anchor="middle">{k}</text>"##, f.px(k as f64), H - BOTTOM + 16.0);
+            let _ = writeln!(
+                out,
+                r##"<text x="{:.1}" y="{}" text-anchor="middle">{k}</text>"##,
+                f.px(k as f64),
+                H - BOTTOM + 16.0
+            );
         }
     }
 }
@@ -218,8 +229,10 @@ pub fn line_plot(title: &str, xlabel: &str, ylabel: &str, series: &[Series<'_>],
 
 /// Trajectories in the plane, equal axis scales.
 pub fn xy_plot(title: &str, xlabel: &str, ylabel: &str, paths: &[Path<'_>], marks: &[([f64; 2], &str)]) -> String {
-    let xs: Vec<f64> = paths.iter().flat_map(|p| p.points.iter().map(|q| q[0])).chain(marks.iter().map(|m| m.0[0])).collect();
-    let ys: Vec<f64> = paths.iter().flat_map(|p| p.points.iter().map(|q| q[1])).chain(marks.iter().map(|m| m.0[1])).collect();
+    let xs: Vec<f64> =
+        paths.iter().flat_map(|p| p.points.iter().map(|q| q[0])).chain(marks.iter().map(|m| m.0[0])).collect();
+    let ys: Vec<f64> =
+        paths.iter().flat_map(|p| p.points.iter().map(|q| q[1])).chain(marks.iter().map(|m| m.0[1])).collect();
     let f = Frame::new(xs.iter().copied(), ys.iter().copied(), true);
     let mut out = String::new();
     header(&mut out, title, xlabel, ylabel, &f, false);
@@ -231,7 +244,11 @@ pub fn xy_plot(title: &str, xlabel: &str, ylabel: &str, paths: &[Path<'_>], mark
             .filter(|q| q[0].is_finite() && q[1].is_finite())
             .map(|q| format!("{:.1},{:.1} ", f.px(q[0]), f.py(q[1])))
             .collect();
-        let _ = writeln!(out, r#"<polyline points="{pts}" fill="none" stroke="{}" stroke-width="1.5" stroke-opacity="0.8"/>"#, p.color);
+        let _ = writeln!(
+            out,
+            r#"<polyline points="{pts}" fill="none" stroke="{}" stroke-width="1.5" stroke-opacity="0.8"/>"#,
+            p.color
+        );
         if !names.iter().any(|(n, _)| *n == p.name) {
             names.push((p.name, p.color));
         }
@@ -272,7 +289,13 @@ mod tests {
         assert!(svg.starts_with("<svg") && svg.ends_with("</svg>\n"));
         assert!(svg.contains("t &lt;1&gt;") && svg.contains("A&amp;B"));
         assert!(!svg.contains("NaN"));
-        let svg = xy_plot("xy", "x", "y", &[Path { name: "p", color: "red", points: &[[0.0, 0.0], [1.0, 0.5]] }], &[([1.0, 0.0], "goal")]);
+        let svg = xy_plot(
+            "xy",
+            "x",
+            "y",
+            &[Path { name: "p", color: "red", points: &[[0.0, 0.0], [1.0, 0.5]] }],
+            &[([1.0, 0.0], "goal")],
+        );
         assert!(svg.contains("<polyline") && svg.contains("goal"));
     }
 }

@@ -127,7 +127,8 @@ pub fn main(args: Args) -> anyhow::Result<()> {
                     let Some(&(method, seed)) = jobs.get(i) else { break };
                     let t0 = Instant::now();
                     let record = run(&mut kind.scenario(), method, &config, seed);
-                    let fin = record.iterations.last().map(|it| summarize(&it.test_achievements).mean).unwrap_or(f64::NAN);
+                    let fin =
+                        record.iterations.last().map(|it| summarize(&it.test_achievements).mean).unwrap_or(f64::NAN);
                     let n = done.fetch_add(1, Ordering::Relaxed) + 1;
                     eprintln!(
                         "[{n:>3}/{}] {:7} seed {seed:>3}: final achievement {fin:>9.4} ({:.1} s, {:.0} s elapsed)",
@@ -229,8 +230,10 @@ fn write_plots(
             paths_store.push((m, format!("{} ({})", m.name(), tau.header.demonstrator), pts));
         }
     }
-    let paths: Vec<Path<'_>> =
-        paths_store.iter().map(|(m, name, pts)| Path { name: name.as_str(), color: color_of(*m), points: pts }).collect();
+    let paths: Vec<Path<'_>> = paths_store
+        .iter()
+        .map(|(m, name, pts)| Path { name: name.as_str(), color: color_of(*m), points: pts })
+        .collect();
     let marks = goal_marks(kind);
     let (xl, yl) = plane_labels(kind);
     write(
@@ -275,7 +278,9 @@ fn fmt_ci(s: &tawdi::stats::Summary) -> String {
 
 /// The table printed at the end and used in the markdown.
 pub fn summary_table(results: &Results) -> String {
-    let mut out = String::from("| method | final achievement, mean [95% CI] | tr Σ at last iteration | samples |\n|---|---|---|---|\n");
+    let mut out = String::from(
+        "| method | final achievement, mean [95% CI] | tr Σ at last iteration | samples |\n|---|---|---|---|\n",
+    );
     for m in Method::ALL {
         let Some(r) = results.method(m) else { continue };
         let last = |v: &Vec<f64>| v.last().copied().unwrap_or(f64::NAN);
@@ -342,7 +347,12 @@ pub fn findings_markdown(results: &Results) -> String {
         _ => "**does not hold**",
     };
     md.push_str("1. Final achievement TAW-DI > DART° > BC°, and TAW-DI > TAW-BC:\n");
-    for (a, b) in [(Method::TawDi, Method::DartAll), (Method::DartAll, Method::BcAll), (Method::TawDi, Method::BcAll), (Method::TawDi, Method::TawBc)] {
+    for (a, b) in [
+        (Method::TawDi, Method::DartAll),
+        (Method::DartAll, Method::BcAll),
+        (Method::TawDi, Method::BcAll),
+        (Method::TawDi, Method::TawBc),
+    ] {
         if let Some((h, c, text)) = beats(a, b) {
             md.push_str(&format!("   - {} > {}: {} — {}\n", a.name(), b.name(), verdict(h, c), text));
         }
@@ -386,7 +396,8 @@ pub fn findings_markdown(results: &Results) -> String {
             }
         }
         if let (Some(taw), Some(dart)) = (results.method(Method::TawDi), results.method(Method::DartStar)) {
-            let (a, b) = (first_iteration_reaching(&taw.achievement, level), first_iteration_reaching(&dart.achievement, level));
+            let (a, b) =
+                (first_iteration_reaching(&taw.achievement, level), first_iteration_reaching(&dart.achievement, level));
             let holds = match (a, b) {
                 (Some(a), Some(b)) => a < b,
                 (Some(_), None) => true,

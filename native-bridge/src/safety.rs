@@ -130,13 +130,7 @@ impl SafetyConfig {
     /// Velocity limits from the task's actuator limits, nothing else.
     pub fn for_velocity_limits(limits: &[f32], dt: f64) -> Self {
         Self {
-            joints: limits
-                .iter()
-                .map(|&v| JointLimits {
-                    max_velocity: v as f64,
-                    ..JointLimits::default()
-                })
-                .collect(),
+            joints: limits.iter().map(|&v| JointLimits { max_velocity: v as f64, ..JointLimits::default() }).collect(),
             dt,
             ..Self::default()
         }
@@ -216,13 +210,7 @@ pub struct SafetyLayer {
 impl SafetyLayer {
     pub fn new(config: SafetyConfig) -> Self {
         let n = config.joints.len();
-        Self {
-            config,
-            latched: None,
-            previous: vec![0.0; n],
-            stale_ticks: 0,
-            counters: SafetyCounters::default(),
-        }
+        Self { config, latched: None, previous: vec![0.0; n], stale_ticks: 0, counters: SafetyCounters::default() }
     }
 
     pub fn num_joints(&self) -> usize {
@@ -283,10 +271,7 @@ impl SafetyLayer {
         if let Some(f) = stop_flags {
             self.previous.iter_mut().for_each(|v| *v = 0.0);
             self.counters.stopped += 1;
-            return SafeCommand {
-                velocity: vec![0.0; n],
-                flags: out_flags | f,
-            };
+            return SafeCommand { velocity: vec![0.0; n], flags: out_flags | f };
         }
         let positions = match (self.config.position_offset, inputs.obs) {
             (Some(off), Some(obs)) if obs.len() >= off + n => Some(&obs[off..off + n]),
@@ -362,10 +347,7 @@ impl SafetyLayer {
         if out_flags & flags::LIMITED != 0 {
             self.counters.limited += 1;
         }
-        SafeCommand {
-            velocity,
-            flags: out_flags,
-        }
+        SafeCommand { velocity, flags: out_flags }
     }
 }
 
@@ -375,11 +357,7 @@ fn next_down(x: f32) -> f32 {
         return -f32::from_bits(1);
     }
     let bits = x.to_bits();
-    if x > 0.0 {
-        f32::from_bits(bits - 1)
-    } else {
-        f32::from_bits(bits + 1)
-    }
+    if x > 0.0 { f32::from_bits(bits - 1) } else { f32::from_bits(bits + 1) }
 }
 
 #[cfg(test)]
@@ -410,24 +388,14 @@ mod tests {
     }
 
     fn ok(obs: &[f32]) -> TickInputs<'_> {
-        TickInputs {
-            obs: Some(obs),
-            deadman: true,
-            fresh_sensor: true,
-            lost_in_gap: 0,
-        }
+        TickInputs { obs: Some(obs), deadman: true, fresh_sensor: true, lost_in_gap: 0 }
     }
 
     #[test]
     fn estop_is_latched_until_reset() {
         let mut s = SafetyLayer::new(limits());
         let obs = [0.0f32; 6];
-        assert!(
-            s.filter(&[0.1, 0.1, 0.1], ok(&obs))
-                .velocity
-                .iter()
-                .all(|v| *v > 0.0)
-        );
+        assert!(s.filter(&[0.1, 0.1, 0.1], ok(&obs)).velocity.iter().all(|v| *v > 0.0));
         s.estop();
         for _ in 0..50 {
             let out = s.filter(&[0.5, 0.5, 0.5], ok(&obs));
@@ -446,10 +414,7 @@ mod tests {
         for _ in 0..20 {
             s.filter(&[0.8, -0.8, 0.5], ok(&obs));
         }
-        let released = TickInputs {
-            deadman: false,
-            ..ok(&obs)
-        };
+        let released = TickInputs { deadman: false, ..ok(&obs) };
         let out = s.filter(&[0.8, -0.8, 0.5], released);
         assert_eq!(out.velocity, vec![0.0; 3]);
         assert_ne!(out.flags & flags::DEADMAN_RELEASED, 0);
@@ -463,38 +428,24 @@ mod tests {
     fn stale_sensor_and_gaps_latch() {
         let mut s = SafetyLayer::new(limits());
         let obs = [0.0f32; 6];
-        let stale = TickInputs {
-            fresh_sensor: false,
-            ..ok(&obs)
-        };
+        let stale = TickInputs { fresh_sensor: false, ..ok(&obs) };
         for _ in 0..10 {
             assert!(!s.filter(&[0.1; 3], stale).is_stopped());
         }
         assert!(s.filter(&[0.1; 3], stale).is_stopped());
         assert_eq!(s.latched(), Some(StopReason::SensorStale));
-        assert!(
-            s.filter(&[0.1; 3], ok(&obs)).is_stopped(),
-            "fresh data does not clear the latch"
-        );
+        assert!(s.filter(&[0.1; 3], ok(&obs)).is_stopped(), "fresh data does not clear the latch");
         s.reset();
         assert!(!s.filter(&[0.1; 3], ok(&obs)).is_stopped());
-        let gap = TickInputs {
-            lost_in_gap: 11,
-            ..ok(&obs)
-        };
+        let gap = TickInputs { lost_in_gap: 11, ..ok(&obs) };
         assert!(s.filter(&[0.1; 3], gap).is_stopped());
         assert_eq!(s.latched(), Some(StopReason::SequenceGap));
     }
 
     #[test]
     fn sigma_is_capped() {
-        let cfg = SafetyConfig {
-            max_sigma_trace: Some(0.3),
-            ..SafetyConfig::default()
-        };
-        let d = cfg.cap_disturbance(Disturbance::new(tawdi::linalg::Matrix::diagonal(&[
-            1.0, 1.0, 1.0,
-        ])));
+        let cfg = SafetyConfig { max_sigma_trace: Some(0.3), ..SafetyConfig::default() };
+        let d = cfg.cap_disturbance(Disturbance::new(tawdi::linalg::Matrix::diagonal(&[1.0, 1.0, 1.0])));
         assert!((d.trace() - 0.3).abs() < 1e-9);
     }
 

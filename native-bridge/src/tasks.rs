@@ -9,9 +9,7 @@ use crate::safety::{JointLimits, SafetyConfig};
 /// Moved soil mass (kg) — what the dump bin's mass sensor reads — for tasks
 /// that move soil.
 pub fn moved_mass(task: &dyn Task) -> Option<f64> {
-    task.as_any()
-        .downcast_ref::<Excavation>()
-        .map(|e| e.moved_mass())
+    task.as_any().downcast_ref::<Excavation>().map(|e| e.moved_mass())
 }
 
 /// Default safety limits for a task.

@@ -47,10 +47,7 @@ impl ScriptedTeleop {
 
     /// Deadman always held, no motion: the deadman source of `deploy` tests.
     pub fn deadman_held() -> Self {
-        Self::new(vec![TeleopInput {
-            deadman: true,
-            ..TeleopInput::default()
-        }])
+        Self::new(vec![TeleopInput { deadman: true, ..TeleopInput::default() }])
     }
 }
 
@@ -59,12 +56,7 @@ impl Teleop for ScriptedTeleop {
         "scripted"
     }
     fn poll(&mut self, dim: usize) -> TeleopInput {
-        let mut input = self
-            .script
-            .get(self.k)
-            .or(self.script.last())
-            .cloned()
-            .unwrap_or_default();
+        let mut input = self.script.get(self.k).or(self.script.last()).cloned().unwrap_or_default();
         input.velocity.resize(dim, 0.0);
         self.k += 1;
         input
@@ -89,29 +81,19 @@ impl KeyboardTeleop {
             .output()
             .ok()
             .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
-        let _ = std::process::Command::new("stty")
-            .args(["-icanon", "-echo", "min", "1"])
-            .status();
+        let _ = std::process::Command::new("stty").args(["-icanon", "-echo", "min", "1"]).status();
         let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::Builder::new()
-            .name("tawdi-keyboard".into())
-            .spawn(move || {
-                use std::io::Read;
-                let mut stdin = std::io::stdin();
-                let mut b = [0u8; 1];
-                while let Ok(1) = stdin.read(&mut b) {
-                    if tx.send(b[0]).is_err() {
-                        break;
-                    }
+        std::thread::Builder::new().name("tawdi-keyboard".into()).spawn(move || {
+            use std::io::Read;
+            let mut stdin = std::io::stdin();
+            let mut b = [0u8; 1];
+            while let Ok(1) = stdin.read(&mut b) {
+                if tx.send(b[0]).is_err() {
+                    break;
                 }
-            })?;
-        Ok(Self {
-            keys: rx,
-            speed,
-            velocity: Vec::new(),
-            last_motion: None,
-            restore: saved,
-        })
+            }
+        })?;
+        Ok(Self { keys: rx, speed, velocity: Vec::new(), last_motion: None, restore: saved })
     }
 }
 
@@ -171,9 +153,7 @@ impl Teleop for KeyboardTeleop {
             self.velocity = pressed;
             self.last_motion = Some(Instant::now());
         }
-        let held = self
-            .last_motion
-            .is_some_and(|t| t.elapsed() < Duration::from_millis(250));
+        let held = self.last_motion.is_some_and(|t| t.elapsed() < Duration::from_millis(250));
         if !held {
             self.velocity.iter_mut().for_each(|v| *v = 0.0);
         }
@@ -210,10 +190,7 @@ mod gamepad {
         }
         fn poll(&mut self, dim: usize) -> TeleopInput {
             while self.gilrs.next_event().is_some() {}
-            let mut input = TeleopInput {
-                velocity: vec![0.0; dim],
-                ..TeleopInput::default()
-            };
+            let mut input = TeleopInput { velocity: vec![0.0; dim], ..TeleopInput::default() };
             if let Some((_, pad)) = self.gilrs.gamepads().next() {
                 let axes = [Axis::LeftStickY, Axis::LeftStickX, Axis::RightStickY];
                 for (i, a) in axes.iter().enumerate().take(dim) {
@@ -235,16 +212,8 @@ mod tests {
     #[test]
     fn scripted_repeats_its_last_input() {
         let mut s = ScriptedTeleop::new(vec![
-            TeleopInput {
-                velocity: vec![1.0],
-                deadman: true,
-                ..Default::default()
-            },
-            TeleopInput {
-                velocity: vec![0.5, 0.5],
-                deadman: false,
-                ..Default::default()
-            },
+            TeleopInput { velocity: vec![1.0], deadman: true, ..Default::default() },
+            TeleopInput { velocity: vec![0.5, 0.5], deadman: false, ..Default::default() },
         ]);
         assert_eq!(s.poll(3).velocity, vec![1.0, 0.0, 0.0]);
         let b = s.poll(3);

@@ -29,12 +29,7 @@ impl SigmaFile {
     pub const FORMAT: &'static str = "tawdi-sigma";
 
     pub fn new(iteration: usize, d: &Disturbance) -> Self {
-        Self {
-            format: Self::FORMAT.into(),
-            iteration,
-            sigma: d.sigma.rows(),
-            trace: d.trace(),
-        }
+        Self { format: Self::FORMAT.into(), iteration, sigma: d.sigma.rows(), trace: d.trace() }
     }
 
     pub fn disturbance(&self) -> Disturbance {
@@ -72,34 +67,15 @@ pub fn train_iteration(
 ) -> Result<TrainOutcome, TrainError> {
     let first = dataset.trajectories.first().ok_or(TrainError::Empty)?;
     let (od, ad) = (first.header.obs_dim, first.header.action_dim);
-    if let Some(t) = dataset
-        .trajectories
-        .iter()
-        .find(|t| t.header.obs_dim != od || t.header.action_dim != ad)
-    {
-        return Err(TrainError::Dimensions(format!(
-            "{}x{} vs {}x{}",
-            od, ad, t.header.obs_dim, t.header.action_dim
-        )));
+    if let Some(t) = dataset.trajectories.iter().find(|t| t.header.obs_dim != od || t.header.action_dim != ad) {
+        return Err(TrainError::Dimensions(format!("{}x{} vs {}x{}", od, ad, t.header.obs_dim, t.header.action_dim)));
     }
-    let k = dataset
-        .trajectories
-        .iter()
-        .map(|t| t.header.iteration)
-        .max()
-        .unwrap_or(0);
+    let k = dataset.trajectories.iter().map(|t| t.header.iteration).max().unwrap_or(0);
     let mut learner = Learner::new(method, config.clone(), seed, od, ad);
     // Rebuild the history of iterations 0..k from the logs.
     for i in 0..k {
-        let of_i: Vec<_> = dataset
-            .trajectories
-            .iter()
-            .filter(|t| t.header.iteration == i)
-            .collect();
-        let sigma = of_i
-            .first()
-            .map(|t| t.header.sigma_matrix())
-            .unwrap_or_else(|| Matrix::zeros(ad));
+        let of_i: Vec<_> = dataset.trajectories.iter().filter(|t| t.header.iteration == i).collect();
+        let sigma = of_i.first().map(|t| t.header.sigma_matrix()).unwrap_or_else(|| Matrix::zeros(ad));
         learner.history.push(IterationRecord {
             iteration: i,
             sigma_trace: sigma.trace(),
@@ -116,11 +92,7 @@ pub fn train_iteration(
     }
     learner.dataset = dataset.clone();
     // Σ_k in force for iteration k (recorded in its episodes' headers).
-    if let Some(t) = dataset
-        .trajectories
-        .iter()
-        .find(|t| t.header.iteration == k)
-    {
+    if let Some(t) = dataset.trajectories.iter().find(|t| t.header.iteration == k) {
         learner.disturbance = Disturbance::new(t.header.sigma_matrix());
     }
     learner.update_policy();
@@ -128,18 +100,8 @@ pub fn train_iteration(
     let next_sigma = learner.disturbance.clone().capped(max_sigma_trace);
     learner.disturbance = next_sigma.clone();
     learner.end_iteration();
-    let record = learner
-        .history
-        .last()
-        .cloned()
-        .expect("an iteration was closed");
-    Ok(TrainOutcome {
-        iteration: k,
-        policy: learner.policy,
-        next_sigma,
-        num_trajectories: dataset.len(),
-        record,
-    })
+    let record = learner.history.last().cloned().expect("an iteration was closed");
+    Ok(TrainOutcome { iteration: k, policy: learner.policy, next_sigma, num_trajectories: dataset.len(), record })
 }
 
 /// Write `policy.safetensors`, `sigma.json` and `train.json` into `out`.
@@ -149,13 +111,7 @@ pub fn write_outputs(out: &Path, outcome: &TrainOutcome) -> std::io::Result<()> 
         std::fs::write(out.join("policy.safetensors"), p.to_safetensors())?;
     }
     let sigma = SigmaFile::new(outcome.iteration + 1, &outcome.next_sigma);
-    std::fs::write(
-        out.join("sigma.json"),
-        serde_json::to_string_pretty(&sigma).unwrap_or_default(),
-    )?;
-    std::fs::write(
-        out.join("train.json"),
-        serde_json::to_string_pretty(&outcome.record).unwrap_or_default(),
-    )?;
+    std::fs::write(out.join("sigma.json"), serde_json::to_string_pretty(&sigma).unwrap_or_default())?;
+    std::fs::write(out.join("train.json"), serde_json::to_string_pretty(&outcome.record).unwrap_or_default())?;
     Ok(())
 }

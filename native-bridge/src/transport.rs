@@ -86,11 +86,7 @@ impl UdpTransport {
     /// Bind `local` (e.g. `127.0.0.1:0` for an ephemeral port) and talk to `peer`.
     pub fn connect(local: SocketAddr, peer: SocketAddr) -> std::io::Result<Self> {
         let socket = UdpSocket::bind(local)?;
-        Ok(Self {
-            socket,
-            peer,
-            stats: TransportStats::default(),
-        })
+        Ok(Self { socket, peer, stats: TransportStats::default() })
     }
 
     pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
@@ -132,11 +128,7 @@ impl Transport for UdpTransport {
             Err(e) => {
                 self.stats.send_errors.fetch_add(1, Ordering::Relaxed);
                 // A refused datagram (peer not listening yet) is not fatal on UDP.
-                if e.kind() == std::io::ErrorKind::ConnectionRefused {
-                    Ok(())
-                } else {
-                    Err(e.into())
-                }
+                if e.kind() == std::io::ErrorKind::ConnectionRefused { Ok(()) } else { Err(e.into()) }
             }
         }
     }
@@ -162,8 +154,7 @@ impl Transport for UdpTransport {
                     Err(e)
                         if matches!(
                             e.kind(),
-                            std::io::ErrorKind::ConnectionRefused
-                                | std::io::ErrorKind::ConnectionReset
+                            std::io::ErrorKind::ConnectionRefused | std::io::ErrorKind::ConnectionReset
                         ) =>
                     {
                         continue;
@@ -233,12 +224,8 @@ mod tests {
         // Garbage, then a valid command: the garbage is counted and skipped.
         a.send_to(b"hello", t_addr).unwrap();
         a.send_to(&[0u8; 40], t_addr).unwrap();
-        let cmd = Message::Command(Command {
-            velocity: vec![1.0],
-            stop: false,
-        });
-        a.send_to(&protocol::encode(1, 0, &cmd).unwrap(), t_addr)
-            .unwrap();
+        let cmd = Message::Command(Command { velocity: vec![1.0], stop: false });
+        a.send_to(&protocol::encode(1, 0, &cmd).unwrap(), t_addr).unwrap();
         let got = t.recv(Duration::from_secs(5)).unwrap().unwrap();
         assert_eq!(got.1, cmd);
         assert_eq!(t.stats().malformed, 2);

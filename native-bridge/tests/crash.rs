@@ -17,9 +17,7 @@ use tawdi_bridge::tasks::default_safety;
 const TAWDI: &str = env!("CARGO_BIN_EXE_tawdi");
 
 fn count_lines(path: &std::path::Path) -> usize {
-    std::fs::read(path)
-        .map(|b| b.iter().filter(|c| **c == b'\n').count())
-        .unwrap_or(0)
+    std::fs::read(path).map(|b| b.iter().filter(|c| **c == b'\n').count()).unwrap_or(0)
 }
 
 #[test]
@@ -27,24 +25,8 @@ fn kill_9_mid_episode_keeps_every_flushed_step_and_replay_reproduces_it() {
     let emu = common::emulator("excavation");
     let dir = common::scratch("kill9");
     let mut child = Command::new(TAWDI)
-        .args([
-            "record",
-            "--robot",
-            &emu.addr.to_string(),
-            "--task",
-            "excavation",
-            "--rate-hz",
-            "50",
-        ])
-        .args([
-            "--episodes",
-            "1",
-            "--seed",
-            "11",
-            "--answer-timeout-ms",
-            "1000",
-            "--out",
-        ])
+        .args(["record", "--robot", &emu.addr.to_string(), "--task", "excavation", "--rate-hz", "50"])
+        .args(["--episodes", "1", "--seed", "11", "--answer-timeout-ms", "1000", "--out"])
         .arg(&dir)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -60,25 +42,15 @@ fn kill_9_mid_episode_keeps_every_flushed_step_and_replay_reproduces_it() {
     let status = child.wait().unwrap();
     assert!(!status.success(), "killed, not finished");
     let bytes = std::fs::read(&partial).expect("the .partial log survives");
-    assert!(
-        !dir.join("k00_e000_optimal.jsonl").exists(),
-        "never renamed: the episode was not complete"
-    );
+    assert!(!dir.join("k00_e000_optimal.jsonl").exists(), "never renamed: the episode was not complete");
     let rec = Dataset::recover_jsonl(&bytes);
     assert!(rec.complete.is_empty());
     let tau = rec.partial.expect("a partial episode");
     let complete_lines = bytes.iter().filter(|c| **c == b'\n').count();
     assert!(tau.len() >= 40, "{} steps", tau.len());
-    assert_eq!(
-        complete_lines,
-        1 + tau.len(),
-        "every complete line is read back"
-    );
+    assert_eq!(complete_lines, 1 + tau.len(), "every complete line is read back");
     if let Some(e) = &rec.error {
-        assert!(
-            e.to_string().contains("torn last line"),
-            "only a torn last line may fail: {e}"
-        );
+        assert!(e.to_string().contains("torn last line"), "only a torn last line may fail: {e}");
     }
     println!("killed after {} flushed steps", tau.len());
 
@@ -98,25 +70,11 @@ fn kill_9_mid_episode_keeps_every_flushed_step_and_replay_reproduces_it() {
 
     // The same through the binary, on the robot and dry.
     for extra in [
-        vec![
-            "--robot".to_string(),
-            emu.addr.to_string(),
-            "--rate-hz".into(),
-            "500".into(),
-        ],
+        vec!["--robot".to_string(), emu.addr.to_string(), "--rate-hz".into(), "500".into()],
         vec!["--dry-run".to_string()],
     ] {
-        let out = Command::new(TAWDI)
-            .arg("replay")
-            .arg(&partial)
-            .args(&extra)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let out = Command::new(TAWDI).arg("replay").arg(&partial).args(&extra).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(v["max_obs_error"], 0.0, "{v}");
         assert_eq!(v["steps_replayed"], tau.len());
@@ -132,11 +90,7 @@ fn command_line_cycle() {
     let robot = emu.addr.to_string();
     let run = |args: &[&str]| {
         let out = Command::new(TAWDI).args(args).output().unwrap();
-        assert!(
-            out.status.success(),
-            "tawdi {args:?}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert!(out.status.success(), "tawdi {args:?}: {}", String::from_utf8_lossy(&out.stderr));
         String::from_utf8_lossy(&out.stdout).to_string()
     };
     let eps = dir.join("episodes");
@@ -156,18 +110,9 @@ fn command_line_cycle() {
         eps_s,
     ]);
     assert_eq!(rec.matches("moved mass").count(), 2, "{rec}");
-    let tr = run(&[
-        "train",
-        "--episodes",
-        eps_s,
-        "--out",
-        model_s,
-        "--epochs",
-        "5",
-    ]);
+    let tr = run(&["train", "--episodes", eps_s, "--out", model_s, "--epochs", "5"]);
     assert!(tr.contains("iteration 0: 2 trajectories"), "{tr}");
-    let sigma: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(model.join("sigma.json")).unwrap()).unwrap();
+    let sigma: serde_json::Value = serde_json::from_slice(&std::fs::read(model.join("sigma.json")).unwrap()).unwrap();
     assert_eq!(sigma["iteration"], 1);
     // Iteration 1 with Σ_1 injected.
     let sigma_path = model.join("sigma.json");
@@ -204,9 +149,7 @@ fn command_line_cycle() {
         "held-on-loopback",
     ]);
     assert!(
-        dep.contains("deploy 0: 600 steps")
-            && dep.contains("moved mass")
-            && !dep.contains("moved mass n/a"),
+        dep.contains("deploy 0: 600 steps") && dep.contains("moved mass") && !dep.contains("moved mass n/a"),
         "{dep}"
     );
     assert!(!dep.contains("ABORTED"), "{dep}");
@@ -215,10 +158,7 @@ fn command_line_cycle() {
     run(&["export", eps_s, "-o", mcap.to_str().unwrap()]);
     let bytes = std::fs::read(&mcap).unwrap();
     let records = tawdi_bridge::mcap::read_records(&bytes).unwrap();
-    assert_eq!(
-        records.iter().filter(|r| r.op == 0x05).count(),
-        3 * (600 + 2)
-    );
+    assert_eq!(records.iter().filter(|r| r.op == 0x05).count(), 3 * (600 + 2));
     // Refused: an always-held deadman on a non-loopback robot.
     let out = Command::new(TAWDI)
         .args([

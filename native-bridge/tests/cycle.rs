@@ -23,35 +23,19 @@ fn whole_tawdi_cycle_over_the_wire() {
     let mut link = common::link(&emu);
     let dir = common::scratch("cycle");
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
-    let mut actors: Vec<Actor> = TaskKind::Excavation
-        .scenario()
-        .demonstrators
-        .into_iter()
-        .map(Actor::Demonstrator)
-        .collect();
+    let mut actors: Vec<Actor> =
+        TaskKind::Excavation.scenario().demonstrators.into_iter().map(Actor::Demonstrator).collect();
     let mut achievements = Vec::new();
     for e in 0..2 {
         let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(SEED, 0, e), 500.0);
         spec.answer_timeout = Some(std::time::Duration::from_secs(1));
         spec.episode = e;
         spec.record = Some((dir.clone(), format!("k00_e{e:03}")));
-        let o = run_episode(
-            &mut link,
-            &mut actors[e],
-            &mut safety,
-            None,
-            &spec,
-            &mut |_| {},
-        )
-        .unwrap();
+        let o = run_episode(&mut link, &mut actors[e], &mut safety, None, &spec, &mut |_| {}).unwrap();
         assert!(o.aborted.is_none(), "{:?}", o.aborted);
         assert_eq!(o.trajectory.len(), 600);
         let mass = o.moved_mass_kg.expect("the emulator's mass sensor reports");
-        println!(
-            "demo {e} ({}): achievement {:.1}, moved mass {mass:.1} kg",
-            actors[e].name(),
-            o.achievement
-        );
+        println!("demo {e} ({}): achievement {:.1}, moved mass {mass:.1} kg", actors[e].name(), o.achievement);
         assert!(o.path.as_ref().unwrap().exists());
         achievements.push(o.achievement);
     }
@@ -60,31 +44,17 @@ fn whole_tawdi_cycle_over_the_wire() {
     assert_eq!(ds.len(), 2);
     let mut cfg = MethodConfig::for_task(&TaskKind::Excavation.scenario().defaults);
     cfg.policy.epochs = 30;
-    let out =
-        tawdi_bridge::train::train_iteration(&ds, Method::TawDi, &cfg, SEED, Some(0.5)).unwrap();
+    let out = tawdi_bridge::train::train_iteration(&ds, Method::TawDi, &cfg, SEED, Some(0.5)).unwrap();
     let w = &out.record.policy_weights;
     assert_eq!(w.len(), 2);
     assert!((w.iter().sum::<f64>() - 2.0).abs() < 1e-9, "mean-1 weights");
     // The better demonstration weighs more (Eq. (distribution_optimality_variable)).
-    let best = if achievements[0] > achievements[1] {
-        0
-    } else {
-        1
-    };
-    assert!(
-        w[best] >= w[1 - best],
-        "weights {w:?} achievements {achievements:?}"
-    );
-    assert!(
-        out.next_sigma.trace() > 0.0 && out.next_sigma.trace() <= 0.5 + 1e-9,
-        "tr Σ¹ = {}",
-        out.next_sigma.trace()
-    );
+    let best = if achievements[0] > achievements[1] { 0 } else { 1 };
+    assert!(w[best] >= w[1 - best], "weights {w:?} achievements {achievements:?}");
+    assert!(out.next_sigma.trace() > 0.0 && out.next_sigma.trace() <= 0.5 + 1e-9, "tr Σ¹ = {}", out.next_sigma.trace());
     let model = dir.join("model");
     tawdi_bridge::train::write_outputs(&model, &out).unwrap();
-    let policy =
-        Policy::from_safetensors(&std::fs::read(model.join("policy.safetensors")).unwrap())
-            .unwrap();
+    let policy = Policy::from_safetensors(&std::fs::read(model.join("policy.safetensors")).unwrap()).unwrap();
 
     // Deploy: the deadman is required and held.
     let mut cfg = default_safety(TaskKind::Excavation);
@@ -94,26 +64,12 @@ fn whole_tawdi_cycle_over_the_wire() {
     let mut actor = Actor::Policy(policy.clone());
     let mut spec = EpisodeSpec::new(EpisodeSeeds::test(SEED, 0, 0), 500.0);
     spec.answer_timeout = Some(std::time::Duration::from_secs(1));
-    let o = run_episode(
-        &mut link,
-        &mut actor,
-        &mut safety,
-        Some(&mut deadman),
-        &spec,
-        &mut |_| {},
-    )
-    .unwrap();
+    let o = run_episode(&mut link, &mut actor, &mut safety, Some(&mut deadman), &spec, &mut |_| {}).unwrap();
     let mass = o.moved_mass_kg.expect("moved mass reported after deploy");
-    println!(
-        "deploy: achievement {:.1}, moved mass {mass:.1} kg",
-        o.achievement
-    );
+    println!("deploy: achievement {:.1}, moved mass {mass:.1} kg", o.achievement);
     assert!(mass.is_finite() && mass >= 0.0);
     assert_eq!(o.trajectory.len(), 600);
-    assert!(
-        o.sent.iter().any(|v| v.iter().any(|x| *x != 0.0)),
-        "the policy moved the machine"
-    );
+    assert!(o.sent.iter().any(|v| v.iter().any(|x| *x != 0.0)), "the policy moved the machine");
 
     // Without the deadman the same policy never moves it.
     let mut safety = SafetyLayer::new(cfg);
@@ -123,12 +79,7 @@ fn whole_tawdi_cycle_over_the_wire() {
     spec.max_steps = Some(30);
     let o = run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut |_| {}).unwrap();
     assert!(o.sent.iter().all(|v| v.iter().all(|x| *x == 0.0)));
-    assert!(
-        o.trajectory
-            .flags
-            .iter()
-            .all(|f| f & flags::DEADMAN_RELEASED != 0)
-    );
+    assert!(o.trajectory.flags.iter().all(|f| f & flags::DEADMAN_RELEASED != 0));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -148,10 +99,7 @@ fn thousand_cycles_lose_nothing() {
         spec.answer_timeout = Some(std::time::Duration::from_secs(1));
         let o = run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut |_| {}).unwrap();
         assert_eq!(o.trajectory.len(), steps);
-        println!(
-            "episode {e}: loop {:?}, {:.2} s",
-            o.loop_stats, o.duration_s
-        );
+        println!("episode {e}: loop {:?}, {:.2} s", o.loop_stats, o.duration_s);
         trajectories.push(o.trajectory);
     }
     let s = link.stats();
@@ -165,23 +113,14 @@ fn thousand_cycles_lose_nothing() {
     assert_eq!(emu.stats.steps.load(Relaxed), 1000);
     assert_eq!(emu.stats.stale_commands.load(Relaxed), 0);
     for tau in &trajectories {
-        assert!(
-            tau.flags.iter().all(|f| f & flags::STALE_OBSERVATION == 0),
-            "every observation was fresh"
-        );
+        assert!(tau.flags.iter().all(|f| f & flags::STALE_OBSERVATION == 0), "every observation was fresh");
         let r = tawdi_bridge::replay::dry_run(tau, default_safety(TaskKind::Excavation)).unwrap();
-        assert_eq!(
-            r.max_obs_error, 0.0,
-            "wire observations equal the in-process simulator's"
-        );
+        assert_eq!(r.max_obs_error, 0.0, "wire observations equal the in-process simulator's");
     }
     let mut lat = link.latencies_us.take().unwrap();
     lat.sort_unstable();
     assert_eq!(lat.len(), 1000);
-    println!(
-        "command→state latency (µs, includes one simulator step): p50 {} p99 {}",
-        lat[500], lat[990]
-    );
+    println!("command→state latency (µs, includes one simulator step): p50 {} p99 {}", lat[500], lat[990]);
 }
 
 /// Must-show 7: over a long recording, the covariance of (executed − label)
@@ -190,38 +129,18 @@ fn thousand_cycles_lose_nothing() {
 fn executed_minus_label_has_covariance_sigma() {
     let emu = common::emulator("excavation");
     let mut link = common::link(&emu);
-    let sigma = Matrix::from_rows(&[
-        vec![0.02, 0.006, 0.0],
-        vec![0.006, 0.03, -0.004],
-        vec![0.0, -0.004, 0.05],
-    ]);
+    let sigma = Matrix::from_rows(&[vec![0.02, 0.006, 0.0], vec![0.006, 0.03, -0.004], vec![0.0, -0.004, 0.05]]);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
-    let mut actors: Vec<Actor> = TaskKind::Excavation
-        .scenario()
-        .demonstrators
-        .into_iter()
-        .map(Actor::Demonstrator)
-        .collect();
+    let mut actors: Vec<Actor> =
+        TaskKind::Excavation.scenario().demonstrators.into_iter().map(Actor::Demonstrator).collect();
     let mut d: Vec<[f64; 3]> = Vec::new();
     for e in 0..3 {
         let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(SEED, 1, e), 500.0);
         spec.answer_timeout = Some(std::time::Duration::from_secs(1));
         spec.iteration = 1;
         spec.disturbance = Disturbance::new(sigma.clone());
-        let o = run_episode(
-            &mut link,
-            &mut actors[e % 2],
-            &mut safety,
-            None,
-            &spec,
-            &mut |_| {},
-        )
-        .unwrap();
-        assert_eq!(
-            o.trajectory.header.sigma_matrix(),
-            sigma,
-            "Σ recorded in the header"
-        );
+        let o = run_episode(&mut link, &mut actors[e % 2], &mut safety, None, &spec, &mut |_| {}).unwrap();
+        assert_eq!(o.trajectory.header.sigma_matrix(), sigma, "Σ recorded in the header");
         for t in 0..o.trajectory.len() {
             let (x, l) = (o.trajectory.executed_at(t), o.trajectory.label_at(t));
             d.push([0, 1, 2].map(|i| (x[i] - l[i]) as f64));
@@ -236,10 +155,7 @@ fn executed_minus_label_has_covariance_sigma() {
             // Standard error of a Gaussian (co)variance estimate with known mean.
             let se = ((sigma.get(i, i) * sigma.get(j, j) + truth * truth) / n).sqrt();
             println!("Σ[{i}][{j}] = {truth:+.4}, estimate {s_ij:+.4} (se {se:.4})");
-            assert!(
-                (s_ij - truth).abs() < 4.0 * se,
-                "Σ[{i}][{j}]: {s_ij} vs {truth} (se {se})"
-            );
+            assert!((s_ij - truth).abs() < 4.0 * se, "Σ[{i}][{j}]: {s_ij} vs {truth} (se {se})");
         }
     }
 }

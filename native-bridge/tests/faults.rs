@@ -22,10 +22,7 @@ fn demonstrator() -> Actor {
 /// sequence gaps, and (no gap beyond the limit) the episode runs on.
 #[test]
 fn dropped_sensor_packets_are_counted_from_sequence_gaps() {
-    let faults = Faults {
-        drop_rate: 0.2,
-        ..Faults::default()
-    };
+    let faults = Faults { drop_rate: 0.2, ..Faults::default() };
     let emu = common::emulator_with("excavation", ClockMode::Lockstep, faults, 1000.0);
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
@@ -33,15 +30,7 @@ fn dropped_sensor_packets_are_counted_from_sequence_gaps() {
     // A dropped answer costs 20 ms of waiting; a slow one (CPU load) is waited for.
     spec.answer_timeout = Some(Duration::from_millis(20));
     spec.max_steps = Some(500);
-    let o = run_episode(
-        &mut link,
-        &mut demonstrator(),
-        &mut safety,
-        None,
-        &spec,
-        &mut |_| {},
-    )
-    .unwrap();
+    let o = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).unwrap();
     let last = link.last_state_seq().unwrap();
     let dropped = emu.stats.dropped_seqs.lock().unwrap().clone();
     let dropped_before_last = dropped.iter().filter(|s| **s < last).count() as u64;
@@ -53,22 +42,10 @@ fn dropped_sensor_packets_are_counted_from_sequence_gaps() {
         o.link.states_lost,
         o.link.max_gap
     );
-    assert!(
-        dropped_before_last > 50,
-        "the fault injector dropped packets"
-    );
+    assert!(dropped_before_last > 50, "the fault injector dropped packets");
     assert_eq!(o.link.states_lost, dropped_before_last);
-    assert_eq!(
-        o.latched, None,
-        "no gap beyond the limit of {}",
-        safety.config.max_sequence_gap
-    );
-    let stale_steps = o
-        .trajectory
-        .flags
-        .iter()
-        .filter(|f| *f & flags::STALE_OBSERVATION != 0)
-        .count();
+    assert_eq!(o.latched, None, "no gap beyond the limit of {}", safety.config.max_sequence_gap);
+    let stale_steps = o.trajectory.flags.iter().filter(|f| *f & flags::STALE_OBSERVATION != 0).count();
     assert!(stale_steps > 0, "steps after a lost state are flagged");
 }
 
@@ -89,31 +66,12 @@ fn frozen_sensor_latches_the_stop() {
             emu.update_faults(|f| f.frozen_sensor = true);
         }
     };
-    let o = run_episode(
-        &mut link,
-        &mut demonstrator(),
-        &mut safety,
-        None,
-        &spec,
-        &mut on_progress,
-    )
-    .unwrap();
+    let o = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut on_progress).unwrap();
     assert_eq!(o.latched, Some(StopReason::SensorStale));
-    let first = o
-        .trajectory
-        .flags
-        .iter()
-        .position(|f| f & flags::SENSOR_STALE != 0)
-        .expect("a stale step");
-    assert!(
-        first > freeze_at && first <= freeze_at + max_stale + 2,
-        "latched at step {first}"
-    );
+    let first = o.trajectory.flags.iter().position(|f| f & flags::SENSOR_STALE != 0).expect("a stale step");
+    assert!(first > freeze_at && first <= freeze_at + max_stale + 2, "latched at step {first}");
     assert!(o.sent[..first].iter().any(|v| v.iter().any(|x| *x != 0.0)));
-    assert!(
-        o.sent[first..].iter().all(|v| v.iter().all(|x| *x == 0.0)),
-        "zero after the latch"
-    );
+    assert!(o.sent[first..].iter().all(|v| v.iter().all(|x| *x == 0.0)), "zero after the latch");
     // Packets kept arriving: it was the frame that froze, not the link.
     assert_eq!(o.link.states_lost, 0);
 }
@@ -123,12 +81,7 @@ fn frozen_sensor_latches_the_stop() {
 #[test]
 fn killed_bridge_makes_the_emulator_stop() {
     let timeout_ms = 100.0;
-    let emu = common::emulator_with(
-        "excavation",
-        ClockMode::Realtime,
-        Faults::default(),
-        timeout_ms,
-    );
+    let emu = common::emulator_with("excavation", ClockMode::Realtime, Faults::default(), timeout_ms);
     let mut link = common::link(&emu);
     link.reset(3, 20, Duration::from_millis(250)).unwrap();
     let cmd = [0.05f32, -0.05, 0.05];
@@ -165,13 +118,7 @@ fn estop_latched_until_reset_and_deadman_release_stops_next_tick() {
     let v = vec![0.05f32, -0.05, 0.05];
     let mut script = Vec::new();
     for k in 0..50 {
-        script.push(TeleopInput {
-            velocity: v.clone(),
-            deadman: k != 20,
-            estop: k == 30,
-            reset: k == 40,
-            quit: false,
-        });
+        script.push(TeleopInput { velocity: v.clone(), deadman: k != 20, estop: k == 30, reset: k == 40, quit: false });
     }
     let mut cfg = default_safety(TaskKind::Excavation);
     cfg.require_deadman = true;
@@ -226,48 +173,24 @@ fn garbage_on_the_wire_is_counted_and_dropped() {
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(5, 0, 0), 500.0);
     spec.max_steps = Some(100);
-    let o = run_episode(
-        &mut link,
-        &mut demonstrator(),
-        &mut safety,
-        None,
-        &spec,
-        &mut |_| {},
-    )
-    .unwrap();
+    let o = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).unwrap();
     assert_eq!(o.trajectory.len(), 100);
     assert_eq!(o.link.states_lost, 0);
-    assert_eq!(
-        emu.stats.malformed.load(Relaxed) + emu.stats.stale_commands.load(Relaxed),
-        sent
-    );
+    assert_eq!(emu.stats.malformed.load(Relaxed) + emu.stats.stale_commands.load(Relaxed), sent);
 }
 
 /// Duplicated and reordered state packets are counted late and dropped, never
 /// applied twice; a reordered packet first shows as a gap (lost), then late.
 #[test]
 fn duplicates_and_reordering_are_dropped_not_applied() {
-    let faults = Faults {
-        duplicate_rate: 0.2,
-        reorder_rate: 0.05,
-        jitter_ms: 0.2,
-        ..Faults::default()
-    };
+    let faults = Faults { duplicate_rate: 0.2, reorder_rate: 0.05, jitter_ms: 0.2, ..Faults::default() };
     let emu = common::emulator_with("excavation", ClockMode::Lockstep, faults, 1000.0);
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(6, 0, 0), 200.0);
     spec.answer_timeout = Some(Duration::from_millis(20));
     spec.max_steps = Some(400);
-    let o = run_episode(
-        &mut link,
-        &mut demonstrator(),
-        &mut safety,
-        None,
-        &spec,
-        &mut |_| {},
-    )
-    .unwrap();
+    let o = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).unwrap();
     let duplicated = emu.stats.states_duplicated.load(Relaxed);
     let reordered = emu.stats.states_reordered.load(Relaxed);
     println!(
@@ -276,21 +199,11 @@ fn duplicates_and_reordering_are_dropped_not_applied() {
     );
     assert!(duplicated > 20 && reordered > 5);
     // Each command applied once: one simulator step per command.
-    assert_eq!(
-        emu.stats.steps.load(Relaxed),
-        emu.stats.commands.load(Relaxed)
-    );
+    assert_eq!(emu.stats.steps.load(Relaxed), emu.stats.commands.load(Relaxed));
     assert_eq!(emu.stats.stale_commands.load(Relaxed), 0);
     // A reordered packet is overtaken (a gap), nothing is really lost.
-    assert!(
-        o.link.states_lost <= reordered,
-        "lost {} > reordered {reordered}",
-        o.link.states_lost
-    );
-    assert!(
-        o.link.states_late >= duplicated.saturating_sub(reordered),
-        "duplicates are late"
-    );
+    assert!(o.link.states_lost <= reordered, "lost {} > reordered {reordered}", o.link.states_lost);
+    assert!(o.link.states_late >= duplicated.saturating_sub(reordered), "duplicates are late");
     assert_eq!(o.latched, None);
 }
 
@@ -311,28 +224,11 @@ fn dead_link_stops_both_sides() {
             emu.update_faults(|f| f.dead_link = true);
         }
     };
-    let o = run_episode(
-        &mut link,
-        &mut demonstrator(),
-        &mut safety,
-        None,
-        &spec,
-        &mut on_progress,
-    )
-    .unwrap();
+    let o = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut on_progress).unwrap();
     assert_eq!(o.latched, Some(StopReason::SensorStale));
     assert!(o.aborted.is_some());
-    let stale_from = o
-        .trajectory
-        .flags
-        .iter()
-        .position(|f| f & flags::SENSOR_STALE != 0)
-        .unwrap();
-    assert!(
-        o.sent[stale_from..]
-            .iter()
-            .all(|v| v.iter().all(|x| *x == 0.0))
-    );
+    let stale_from = o.trajectory.flags.iter().position(|f| f & flags::SENSOR_STALE != 0).unwrap();
+    assert!(o.sent[stale_from..].iter().all(|v| v.iter().all(|x| *x == 0.0)));
     let until = Instant::now() + Duration::from_secs(10);
     while emu.stats.watchdog_trips.load(Relaxed) == 0 && Instant::now() < until {
         std::thread::sleep(Duration::from_millis(5));
@@ -354,15 +250,7 @@ fn wrong_task_on_the_robot_is_an_error() {
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(8, 0, 0), 200.0);
     spec.expected_task = Some("excavation".into());
-    let err = run_episode(
-        &mut link,
-        &mut demonstrator(),
-        &mut safety,
-        None,
-        &spec,
-        &mut |_| {},
-    )
-    .unwrap_err();
+    let err = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("reaching"), "{err}");
     // Without the task check, the dimensions still do not match the safety layer.
     spec.expected_task = None;
@@ -371,28 +259,8 @@ fn wrong_task_on_the_robot_is_an_error() {
         joints: vec![Default::default(); 3],
         ..Default::default()
     });
-    assert!(
-        run_episode(
-            &mut link,
-            &mut demonstrator(),
-            &mut safety,
-            None,
-            &spec,
-            &mut |_| {}
-        )
-        .is_err()
-    );
-    assert!(
-        run_episode(
-            &mut link,
-            &mut demonstrator(),
-            &mut safety2,
-            None,
-            &spec,
-            &mut |_| {}
-        )
-        .is_err()
-    );
+    assert!(run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).is_err());
+    assert!(run_episode(&mut link, &mut demonstrator(), &mut safety2, None, &spec, &mut |_| {}).is_err());
 }
 
 /// A free-running (realtime) robot: the simulator steps at its own clock
@@ -414,22 +282,13 @@ fn realtime_robot_episode() {
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(9, 0, 0), 100.0);
     spec.max_steps = Some(100);
-    let o = run_episode(
-        &mut link,
-        &mut demonstrator(),
-        &mut safety,
-        None,
-        &spec,
-        &mut |_| {},
-    )
-    .unwrap();
+    let o = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).unwrap();
     assert_eq!(o.trajectory.len(), 100);
     assert!(o.aborted.is_none());
     assert_eq!(o.latched, None, "{:?}", o.link);
     // The robot stepped on its own clock while commands streamed in.
     assert!(emu.stats.steps.load(Relaxed) >= 50);
     assert_eq!(emu.stats.watchdog_trips.load(Relaxed), 0);
-    let moved =
-        (1..100).any(|t| (o.trajectory.obs_at(t)[0] - o.trajectory.obs_at(0)[0]).abs() > 1e-3);
+    let moved = (1..100).any(|t| (o.trajectory.obs_at(t)[0] - o.trajectory.obs_at(0)[0]).abs() > 1e-3);
     assert!(moved, "the boom moved");
 }

@@ -8,17 +8,7 @@ fn reproduce_writes_results_and_plots() {
     let out = std::env::temp_dir().join(format!("tawdi-reproduce-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let status = Command::new(env!("CARGO_BIN_EXE_tawdi"))
-        .args([
-            "reproduce",
-            "--task",
-            "reaching",
-            "--seeds",
-            "2",
-            "--iterations",
-            "2",
-            "--epochs",
-            "5",
-        ])
+        .args(["reproduce", "--task", "reaching", "--seeds", "2", "--iterations", "2", "--epochs", "5"])
         .args(["--methods", "TAW-DI,DARTo,BC*", "--threads", "2", "--out"])
         .arg(&out)
         .status()
@@ -32,50 +22,23 @@ fn reproduce_writes_results_and_plots() {
     assert_eq!(v["episodes_per_iteration"], 2);
     for name in ["optimal", "sub_optimal"] {
         let d = &v["demonstrators"][name];
-        assert!(
-            d["mean"].is_number() && d["ci95"].as_array().unwrap().len() == 2,
-            "{name}: {d}"
-        );
+        assert!(d["mean"].is_number() && d["ci95"].as_array().unwrap().len() == 2, "{name}: {d}");
     }
-    assert!(
-        v["demonstrators"]["optimal"]["mean"].as_f64()
-            > v["demonstrators"]["sub_optimal"]["mean"].as_f64()
-    );
+    assert!(v["demonstrators"]["optimal"]["mean"].as_f64() > v["demonstrators"]["sub_optimal"]["mean"].as_f64());
     for m in ["TAW-DI", "DART°", "BC*"] {
         let r = &v["methods"][m];
         for series in ["achievement", "disturbance_trace"] {
-            assert_eq!(
-                r[series]["mean"].as_array().unwrap().len(),
-                2,
-                "{m} {series}"
-            );
+            assert_eq!(r[series]["mean"].as_array().unwrap().len(), 2, "{m} {series}");
             let ci = r[series]["ci95"].as_array().unwrap();
-            assert!(
-                ci.iter().all(|c| c[0].as_f64() <= c[1].as_f64()),
-                "{m} {series} {ci:?}"
-            );
+            assert!(ci.iter().all(|c| c[0].as_f64() <= c[1].as_f64()), "{m} {series} {ci:?}");
         }
         assert_eq!(r["achievement"]["std"].as_array().unwrap().len(), 2);
     }
-    assert!(
-        v["methods"].get("TAW-BC").is_none(),
-        "only the requested methods run"
-    );
+    assert!(v["methods"].get("TAW-BC").is_none(), "only the requested methods run");
     // BC* injects no disturbance; DART° estimates one after the first iteration.
     assert_eq!(v["methods"]["BC*"]["disturbance_trace"]["mean"][1], 0.0);
-    assert!(
-        v["methods"]["DART°"]["disturbance_trace"]["mean"][1]
-            .as_f64()
-            .unwrap()
-            > 0.0
-    );
-    for f in [
-        "achievement.svg",
-        "convergence.svg",
-        "disturbance.svg",
-        "trajectories.svg",
-        "results.md",
-    ] {
+    assert!(v["methods"]["DART°"]["disturbance_trace"]["mean"][1].as_f64().unwrap() > 0.0);
+    for f in ["achievement.svg", "convergence.svg", "disturbance.svg", "trajectories.svg", "results.md"] {
         let s = std::fs::read_to_string(out.join(f)).unwrap();
         assert!(s.len() > 200, "{f}");
     }
@@ -89,10 +52,7 @@ fn reproduce_rejects_bad_arguments() {
         &["reproduce", "--methods", "NOPE"],
         &["reproduce", "--temperature", "-1"],
     ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_tawdi"))
-            .args(args)
-            .output()
-            .unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_tawdi")).args(args).output().unwrap();
         assert!(!out.status.success(), "{args:?}");
         assert!(!out.stderr.is_empty());
     }

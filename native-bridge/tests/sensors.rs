@@ -9,11 +9,7 @@ use tawdi_bridge::natnet::{self, Frame, JointModel, Quat, RigidBody, VelocityEst
 const Y: [f64; 3] = [0.0, 1.0, 0.0];
 
 fn random_rotation(rng: &mut impl Rng) -> Quat {
-    let axis = [
-        symmetric_uniform(rng, 1.0),
-        symmetric_uniform(rng, 1.0),
-        symmetric_uniform(rng, 1.0),
-    ];
+    let axis = [symmetric_uniform(rng, 1.0), symmetric_uniform(rng, 1.0), symmetric_uniform(rng, 1.0)];
     Quat::from_axis_angle(axis, uniform(rng, 0.0, std::f64::consts::PI))
 }
 
@@ -56,39 +52,27 @@ impl Rig {
                 tracking_valid: true,
             },
         );
-        Frame {
-            frame_number: number,
-            rigid_bodies: bodies,
-        }
+        Frame { frame_number: number, rigid_bodies: bodies }
     }
 
     fn model(&self) -> JointModel {
         // Joint i's axis in the parent body's frame: mount_{i-1}⁻¹ · y.
         let axes = [0, 1, 2].map(|i| self.mounts[i].conj().rotate(Y));
-        JointModel {
-            body_ids: [11, 12, 13, 14],
-            axes,
-            ..JointModel::default()
-        }
+        JointModel { body_ids: [11, 12, 13, 14], axes, ..JointModel::default() }
     }
 }
 
 #[test]
 fn natnet_poses_give_joint_angles_within_1e_3_rad() {
     let mut rng = rng_from_seed(8);
-    let rig = Rig {
-        mounts: [0; 4].map(|_| random_rotation(&mut rng)),
-    };
+    let rig = Rig { mounts: [0; 4].map(|_| random_rotation(&mut rng)) };
     let mut model = rig.model();
     // Calibrate at a known pose (the excavation task's joint convention).
     let q0 = [0.3, -1.6, 0.4];
     let calib = rig.frame(0, random_rotation(&mut rng), q0, &mut rng);
     model.calibrate(&calib, q0).unwrap();
     let deg = std::f64::consts::PI / 180.0;
-    let (lo, hi) = (
-        [-30.0 * deg, -170.0 * deg, -175.0 * deg],
-        [75.0 * deg, -15.0 * deg, 80.0 * deg],
-    );
+    let (lo, hi) = ([-30.0 * deg, -170.0 * deg, -175.0 * deg], [75.0 * deg, -15.0 * deg, 80.0 * deg]);
     let mut worst = 0.0f64;
     for k in 1..=500 {
         let q = [0, 1, 2].map(|i| uniform(&mut rng, lo[i], hi[i]));
@@ -109,28 +93,18 @@ fn natnet_poses_give_joint_angles_within_1e_3_rad() {
     // A lost body is an error, not a guess.
     let mut f = rig.frame(1, Quat::IDENTITY, q0, &mut rng);
     f.rigid_bodies.retain(|b| b.id != 13);
-    assert_eq!(
-        model.joint_angles(&f),
-        Err(natnet::NatNetError::MissingBody(13))
-    );
+    assert_eq!(model.joint_angles(&f), Err(natnet::NatNetError::MissingBody(13)));
     let mut f = rig.frame(1, Quat::IDENTITY, q0, &mut rng);
     f.rigid_bodies[0].tracking_valid = false;
-    assert_eq!(
-        model.joint_angles(&f),
-        Err(natnet::NatNetError::Untracked(11))
-    );
+    assert_eq!(model.joint_angles(&f), Err(natnet::NatNetError::Untracked(11)));
 }
 
 #[test]
 fn natnet_velocities_by_filtered_differencing() {
     let mut rng = rng_from_seed(3);
-    let rig = Rig {
-        mounts: [0; 4].map(|_| random_rotation(&mut rng)),
-    };
+    let rig = Rig { mounts: [0; 4].map(|_| random_rotation(&mut rng)) };
     let mut model = rig.model();
-    model
-        .calibrate(&rig.frame(0, Quat::IDENTITY, [0.0; 3], &mut rng), [0.0; 3])
-        .unwrap();
+    model.calibrate(&rig.frame(0, Quat::IDENTITY, [0.0; 3], &mut rng), [0.0; 3]).unwrap();
     let mut est = VelocityEstimator::new(Some(30.0));
     let (rate, w) = (120.0, 1.5);
     let mut worst = 0.0f64;
@@ -162,13 +136,7 @@ fn camera() -> DepthCamera {
 }
 
 fn strip() -> ProfileConfig {
-    ProfileConfig {
-        columns: 25,
-        x_min: 5.0,
-        x_max: 8.0,
-        y_center: 0.0,
-        half_width: 0.06,
-    }
+    ProfileConfig { columns: 25, x_min: 5.0, x_max: 8.0, y_center: 0.0, half_width: 0.06 }
 }
 
 #[test]
@@ -183,20 +151,11 @@ fn depth_profile_of_a_flat_surface_and_a_trench() {
     let img = depth::render_height_field(&cam, 160, 120, &trench);
     let p = depth::height_profile(&cam, &img, &cfg).unwrap();
     let centres = depth::column_centres(&cfg);
-    let worst = p
-        .iter()
-        .zip(&centres)
-        .map(|(h, x)| (*h as f64 - trench(*x)).abs())
-        .fold(0.0, f64::max);
+    let worst = p.iter().zip(&centres).map(|(h, x)| (*h as f64 - trench(*x)).abs()).fold(0.0, f64::max);
     println!("trench profile: worst error {:.1} mm", worst * 1e3);
     assert!(worst < 0.01, "{worst}");
     // The deepest column is the middle one.
-    let deepest = p
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))
-        .unwrap()
-        .0;
+    let deepest = p.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
     assert_eq!(deepest, 12);
 }
 
@@ -209,11 +168,7 @@ fn depth_holes_are_interpolated_and_bad_images_are_errors() {
     // Blind out two columns' worth of pixels (no depth returned).
     for v in 0..120 {
         for u in 0..160 {
-            let p = cam.world_point(
-                u as f64,
-                v as f64,
-                img.data[v * 160 + u] as f64 * cam.depth_scale,
-            );
+            let p = cam.world_point(u as f64, v as f64, img.data[v * 160 + u] as f64 * cam.depth_scale);
             if (6.0..6.24).contains(&p[0]) {
                 img.data[v * 160 + u] = 0;
             }
@@ -222,30 +177,12 @@ fn depth_holes_are_interpolated_and_bad_images_are_errors() {
     let p = depth::height_profile(&cam, &img, &cfg).unwrap();
     let centres = depth::column_centres(&cfg);
     for (h, x) in p.iter().zip(&centres) {
-        assert!(
-            (*h as f64 - ramp(*x)).abs() < 0.005,
-            "x {x}: {h} vs {}",
-            ramp(*x)
-        );
+        assert!((*h as f64 - ramp(*x)).abs() < 0.005, "x {x}: {h} vs {}", ramp(*x));
     }
-    let empty = DepthImage {
-        width: 160,
-        height: 120,
-        data: vec![0; 160 * 120],
-    };
-    assert_eq!(
-        depth::height_profile(&cam, &empty, &cfg),
-        Err(DepthError::Empty)
-    );
-    let wrong = DepthImage {
-        width: 160,
-        height: 120,
-        data: vec![1000; 10],
-    };
-    assert!(matches!(
-        depth::height_profile(&cam, &wrong, &cfg),
-        Err(DepthError::Size { .. })
-    ));
+    let empty = DepthImage { width: 160, height: 120, data: vec![0; 160 * 120] };
+    assert_eq!(depth::height_profile(&cam, &empty, &cfg), Err(DepthError::Empty));
+    let wrong = DepthImage { width: 160, height: 120, data: vec![1000; 10] };
+    assert!(matches!(depth::height_profile(&cam, &wrong, &cfg), Err(DepthError::Size { .. })));
 }
 
 /// The joint state of a whole episode from motion capture: the emulator
@@ -264,14 +201,8 @@ fn episode_on_motion_capture_joint_state() {
     use tawdi_bridge::tasks::default_safety;
     use tawdi_bridge::transport::UdpTransport;
 
-    let mut rx = MocapReceiver::bind(
-        "127.0.0.1:0".parse().unwrap(),
-        None,
-        Version::V4_1,
-        JointModel::default(),
-        None,
-    )
-    .unwrap();
+    let mut rx =
+        MocapReceiver::bind("127.0.0.1:0".parse().unwrap(), None, Version::V4_1, JointModel::default(), None).unwrap();
     rx.frame_rate_hz = Some(10.0); // the emulator's sensor rate: 1/dt
     let emu = emulator::spawn(EmulatorConfig {
         bind: "127.0.0.1:0".parse().unwrap(),
@@ -294,18 +225,10 @@ fn episode_on_motion_capture_joint_state() {
     spec.answer_timeout = Some(std::time::Duration::from_secs(1));
     let o = run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut |_| {}).unwrap();
     assert_eq!(o.trajectory.len(), 150);
-    assert!(
-        link.mocap().unwrap().accepted >= 150,
-        "frames decoded: {}",
-        link.mocap().unwrap().accepted
-    );
+    assert!(link.mocap().unwrap().accepted >= 150, "frames decoded: {}", link.mocap().unwrap().accepted);
     assert_eq!(o.latched, None);
-    let r =
-        tawdi_bridge::replay::dry_run(&o.trajectory, default_safety(TaskKind::Excavation)).unwrap();
-    println!(
-        "motion-capture joint state vs simulator: max deviation {:.2e}",
-        r.max_obs_error
-    );
+    let r = tawdi_bridge::replay::dry_run(&o.trajectory, default_safety(TaskKind::Excavation)).unwrap();
+    println!("motion-capture joint state vs simulator: max deviation {:.2e}", r.max_obs_error);
     assert!(r.max_obs_error < 1e-3, "{r:?}");
     // The joints really moved (the comparison is not trivially zero).
     let q0 = o.trajectory.obs_at(0)[0];

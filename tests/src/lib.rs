@@ -55,7 +55,8 @@ pub fn fingerprint(task: TaskKind, method: Method) -> Value {
         .collect();
     let policy = record.policy.as_ref().map(|p| format!("{:016x}", fnv1a(&p.to_safetensors())));
     let dataset = record.dataset.to_jsonl().map(|s| format!("{:016x}", fnv1a(s.as_bytes()))).unwrap_or_default();
-    let last = record.iterations.last().map(|it| it.test_achievements.iter().sum::<f64>() / it.test_achievements.len() as f64);
+    let last =
+        record.iterations.last().map(|it| it.test_achievements.iter().sum::<f64>() / it.test_achievements.len() as f64);
     json!({
         "task": task.name(),
         "method": method.name(),

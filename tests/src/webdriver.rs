@@ -91,7 +91,8 @@ fn serve_one(stream: TcpStream, root: &Path) -> std::io::Result<()> {
 // ---------------------------------------------------------------------------
 
 fn http(addr: SocketAddr, method: &str, path: &str, body: Option<&Value>) -> Result<Value> {
-    let mut stream = TcpStream::connect_timeout(&addr, Duration::from_secs(5)).map_err(|e| format!("connect {addr}: {e}"))?;
+    let mut stream =
+        TcpStream::connect_timeout(&addr, Duration::from_secs(5)).map_err(|e| format!("connect {addr}: {e}"))?;
     stream.set_read_timeout(Some(Duration::from_secs(120))).map_err(|e| e.to_string())?;
     let body = body.map(|b| b.to_string()).unwrap_or_default();
     write!(
@@ -288,7 +289,10 @@ impl Session {
     /// The browser console (Chromium's `goog:loggingPrefs`).
     pub fn console(&self) -> Result<Vec<String>> {
         let v = http(self.addr, "POST", &self.path("se/log"), Some(&json!({ "type": "browser" })))?;
-        Ok(v["value"].as_array().map(|a| a.iter().map(|e| e["message"].as_str().unwrap_or("").to_string()).collect()).unwrap_or_default())
+        Ok(v["value"]
+            .as_array()
+            .map(|a| a.iter().map(|e| e["message"].as_str().unwrap_or("").to_string()).collect())
+            .unwrap_or_default())
     }
 }
 

@@ -76,7 +76,12 @@ fn assert_scene_drawn(png_bytes: &[u8], label: &str) {
     let most = counts.values().copied().max().unwrap_or(0) as f64 / pixels.len() as f64;
     let near = |p: &[u8; 3], c: [u8; 3]| p.iter().zip(c).all(|(a, b)| (i16::from(*a) - i16::from(b)).abs() <= 3);
     let scene = pixels.iter().filter(|p| near(p, SCENE_BACKGROUND)).count() as f64 / pixels.len() as f64;
-    println!("{label}: {w}×{h}, {} colours (5-bit), largest colour {:.0} %, scene background {:.0} %", counts.len(), 100.0 * most, 100.0 * scene);
+    println!(
+        "{label}: {w}×{h}, {} colours (5-bit), largest colour {:.0} %, scene background {:.0} %",
+        counts.len(),
+        100.0 * most,
+        100.0 * scene
+    );
     assert!(counts.len() > 40, "{label}: only {} colours: blank page?", counts.len());
     assert!(most < 0.9, "{label}: {:.0} % of the page is one colour: blank page?", 100.0 * most);
     assert!(scene > 0.05, "{label}: the scene's background covers only {:.1} % of the page", 100.0 * scene);
@@ -108,7 +113,11 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
         let ready = wait_for(&session, "the app's first frames", Duration::from_secs(120), |s| {
             s["app"] == "tawdi" && s["frames"].as_u64().unwrap_or(0) >= 1
         });
-        println!("{name}: app ready after {:.2} s; first frame at {} ms after navigation start", t0.elapsed().as_secs_f64(), ready["first_frame_ms"]);
+        println!(
+            "{name}: app ready after {:.2} s; first frame at {} ms after navigation start",
+            t0.elapsed().as_secs_f64(),
+            ready["first_frame_ms"]
+        );
         assert_eq!(ready["task"], name);
         assert_eq!(ready["status"], "ready", "{ready}");
         let panic = session.execute("return document.getElementById('tawdi-panic') ? document.getElementById('tawdi-panic').textContent : null").unwrap();
@@ -123,9 +132,13 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
         let spf = if *task == TaskKind::Excavation { 40 } else { 3 };
         let hash = format!("task={name}&method=taw-di&K=3&E=2&epochs=20&seed=3&compare=0&run=1&ff=0&spf={spf}");
         session.execute(&format!("location.hash = '{hash}'; return null;")).unwrap();
-        let running = wait_for(&session, "the run to start", Duration::from_secs(30), |s| s["status"] == "running" || s["status"] == "finished");
+        let running = wait_for(&session, "the run to start", Duration::from_secs(30), |s| {
+            s["status"] == "running" || s["status"] == "finished"
+        });
         assert_eq!(running["method"], "TAW-DI");
-        let first = wait_for(&session, "two iterations", Duration::from_secs(600), |s| s["iteration"].as_u64().unwrap_or(0) >= 2);
+        let first = wait_for(&session, "two iterations", Duration::from_secs(600), |s| {
+            s["iteration"].as_u64().unwrap_or(0) >= 2
+        });
         let shot = session.screenshot().unwrap();
         let path = artefacts.join(format!("{name}-running.png"));
         std::fs::write(&path, &shot).unwrap();
@@ -136,13 +149,21 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
         let k = first["iteration"].as_u64().unwrap();
         let n = first["trajectories"].as_u64().unwrap();
         let later = wait_for(&session, "more progress", Duration::from_secs(600), |s| {
-            s["iteration"].as_u64().unwrap_or(0) > k || s["trajectories"].as_u64().unwrap_or(0) > n || s["status"] == "finished"
+            s["iteration"].as_u64().unwrap_or(0) > k
+                || s["trajectories"].as_u64().unwrap_or(0) > n
+                || s["status"] == "finished"
         });
         assert!(later["ticks"].as_u64() > first["ticks"].as_u64(), "{later}");
         assert!(later["last_test_achievement"].is_number(), "{later}");
         println!(
             "{name}: during the run ({spf} steps/frame) fps median {} (5th percentile {}) over {} frames, app work per frame {} ms (compute {} ms); iteration {} of {}; title {title:?}",
-            later["fps_median"], later["fps_p5"], later["run_frames"], later["work_ms_median"], later["compute_ms_median"], later["iteration"], later["iterations"]
+            later["fps_median"],
+            later["fps_p5"],
+            later["run_frames"],
+            later["work_ms_median"],
+            later["compute_ms_median"],
+            later["iteration"],
+            later["iterations"]
         );
         drop(session);
         let _ = std::fs::remove_dir_all(&profile);
@@ -169,7 +190,9 @@ fn frame_rate_during_runs() {
             let session = driver.session(&chromium.to_string_lossy(), 1400, 860, &profile).unwrap();
             let hash = format!("task={name}&method=taw-di&K=10&seed=1&run=1&ff={ff}&spf=2");
             session.navigate(&server.url(&format!("index.html#{hash}"))).unwrap();
-            let s = wait_for(&session, "frames of a run", Duration::from_secs(300), |s| s["run_frames"].as_u64().unwrap_or(0) >= 120 || s["status"] == "finished");
+            let s = wait_for(&session, "frames of a run", Duration::from_secs(300), |s| {
+                s["run_frames"].as_u64().unwrap_or(0) >= 120 || s["status"] == "finished"
+            });
             println!(
                 "fps {name} {}: median {:.1}, 5th percentile {:.1} over {} frames; app work per frame {:.1} ms, of which compute {:.1} ms (medians); first frame {:.0} ms after navigation start",
                 if ff == 1 { "fast-forward" } else { "watchable speed" },

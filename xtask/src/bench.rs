@@ -50,7 +50,8 @@ fn wasm_train(quick: bool) -> Result<f64> {
         cargo().args(["build", "--release", "--target", "wasm32-unknown-unknown", "--manifest-path"]).arg(&manifest),
         "wasm32 build of bench/wasm-train",
     )?;
-    let target = std::env::var("CARGO_TARGET_DIR").map(Into::into).unwrap_or_else(|_| root().join("bench/wasm-train/target"));
+    let target =
+        std::env::var("CARGO_TARGET_DIR").map(Into::into).unwrap_or_else(|_| root().join("bench/wasm-train/target"));
     let wasm = std::path::PathBuf::from(&target).join("wasm32-unknown-unknown/release/tawdi_wasm_train.wasm");
     let pkg = std::path::PathBuf::from(&target).join("wasm-train-pkg");
     run(

@@ -79,16 +79,34 @@ fn test() -> Result<()> {
 
 fn ensure_wasm_target() -> Result<()> {
     let out = Command::new("rustup").args(["target", "list", "--installed"]).current_dir(root()).output();
-    let has = out.is_ok_and(|o| String::from_utf8_lossy(&o.stdout).lines().any(|l| l.trim() == "wasm32-unknown-unknown"));
+    let has =
+        out.is_ok_and(|o| String::from_utf8_lossy(&o.stdout).lines().any(|l| l.trim() == "wasm32-unknown-unknown"));
     if has {
         return Ok(());
     }
-    run(Command::new("rustup").args(["target", "add", "wasm32-unknown-unknown"]).current_dir(root()), "rustup target add wasm32")
+    run(
+        Command::new("rustup").args(["target", "add", "wasm32-unknown-unknown"]).current_dir(root()),
+        "rustup target add wasm32",
+    )
 }
 
 /// Crates each crate must never depend on (see ARCHITECTURE.md).
 const FORBIDDEN: &[(&str, &[&str])] = &[
-    ("tawdi", &["egui", "eframe", "winit", "web-sys", "js-sys", "wasm-bindgen", "tokio", "getrandom", "tawdi-app", "tawdi-bridge"]),
+    (
+        "tawdi",
+        &[
+            "egui",
+            "eframe",
+            "winit",
+            "web-sys",
+            "js-sys",
+            "wasm-bindgen",
+            "tokio",
+            "getrandom",
+            "tawdi-app",
+            "tawdi-bridge",
+        ],
+    ),
     ("tawdi-bridge", &["egui", "eframe", "winit", "web-sys", "tawdi-app"]),
     ("tawdi-app", &["tawdi-bridge"]),
 ];
@@ -103,11 +121,8 @@ fn check_layers() -> Result<()> {
             bail!("cargo tree -p {krate} failed: {}", String::from_utf8_lossy(&out.stderr));
         }
         let tree = String::from_utf8_lossy(&out.stdout);
-        let found: Vec<&str> = banned
-            .iter()
-            .copied()
-            .filter(|b| tree.lines().any(|l| l.split_whitespace().next() == Some(*b)))
-            .collect();
+        let found: Vec<&str> =
+            banned.iter().copied().filter(|b| tree.lines().any(|l| l.split_whitespace().next() == Some(*b))).collect();
         if !found.is_empty() {
             bail!("layering violation: {krate} depends on {}", found.join(", "));
         }
@@ -118,5 +133,8 @@ fn check_layers() -> Result<()> {
 
 fn lint() -> Result<()> {
     run(cargo().args(["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]), "clippy (native)")?;
-    run(cargo().args(["clippy", "-p", "tawdi", "--target", "wasm32-unknown-unknown", "--", "-D", "warnings"]), "clippy (core, wasm32)")
+    run(
+        cargo().args(["clippy", "-p", "tawdi", "--target", "wasm32-unknown-unknown", "--", "-D", "warnings"]),
+        "clippy (core, wasm32)",
+    )
 }

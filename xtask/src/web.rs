@@ -46,7 +46,10 @@ pub fn test() -> Result<()> {
     let native = target_dir(&root).join("tmp").join("parity-native.json");
     std::fs::create_dir_all(native.parent().expect("has a parent"))?;
     step(&format!("native fingerprints for the native/browser parity test -> {}", native.display()));
-    run(cargo(&root).args(["test", "-p", "tawdi-tests", "--test", "parity"]).env("TAWDI_BLESS_TO", &native), "native parity run")?;
+    run(
+        cargo(&root).args(["test", "-p", "tawdi-tests", "--test", "parity"]).env("TAWDI_BLESS_TO", &native),
+        "native parity run",
+    )?;
 
     step("wasm-bindgen tests in headless Chromium (the core trains and runs every task in the browser)");
     let mut wasm_tests = cargo(&root);
@@ -176,7 +179,10 @@ fn ensure_wasm_bindgen(root: &Path) -> Result<()> {
         return Ok(());
     }
     step(&format!("installing wasm-bindgen-cli {version} (found {have:?}; cargo install, a few minutes)"));
-    run(tool("cargo").args(["install", "wasm-bindgen-cli", "--version", &version, "--force"]), "cargo install wasm-bindgen-cli")
+    run(
+        tool("cargo").args(["install", "wasm-bindgen-cli", "--version", &version, "--force"]),
+        "cargo install wasm-bindgen-cli",
+    )
 }
 
 fn ensure_chromium() -> Result<()> {
@@ -186,7 +192,10 @@ fn ensure_chromium() -> Result<()> {
     }
     step("installing chromium and chromium-driver (apt-get)");
     run(tool("apt-get").arg("update"), "apt-get update")?;
-    run(tool("apt-get").args(["install", "-y", "chromium", "chromium-driver"]).env("DEBIAN_FRONTEND", "noninteractive"), "apt-get install chromium")
+    run(
+        tool("apt-get").args(["install", "-y", "chromium", "chromium-driver"]).env("DEBIAN_FRONTEND", "noninteractive"),
+        "apt-get install chromium",
+    )
 }
 
 // ---------------------------------------------------------------------------
@@ -212,19 +221,36 @@ fn bundle_size(dist: &Path) -> Result<()> {
     entries.sort();
     for path in entries {
         let raw = std::fs::metadata(&path)?.len();
-        let gz = Command::new("gzip").args(["-9", "-c"]).arg(&path).output().ok().filter(|o| o.status.success()).map(|o| o.stdout.len() as u64);
+        let gz = Command::new("gzip")
+            .args(["-9", "-c"])
+            .arg(&path)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| o.stdout.len() as u64);
         let gz = gz.unwrap_or(raw);
         total.0 += raw;
         total.1 += gz;
-        println!("[web]   {:<40} {:>9.1} KiB raw {:>9.1} KiB gzip", path.file_name().unwrap_or_default().to_string_lossy(), raw as f64 / 1024.0, gz as f64 / 1024.0);
+        println!(
+            "[web]   {:<40} {:>9.1} KiB raw {:>9.1} KiB gzip",
+            path.file_name().unwrap_or_default().to_string_lossy(),
+            raw as f64 / 1024.0,
+            gz as f64 / 1024.0
+        );
     }
-    println!("[web] bundle size: {:.2} MB raw, {:.2} MB gzip (budget 3 MB gzip)", total.0 as f64 / 1e6, total.1 as f64 / 1e6);
+    println!(
+        "[web] bundle size: {:.2} MB raw, {:.2} MB gzip (budget 3 MB gzip)",
+        total.0 as f64 / 1e6,
+        total.1 as f64 / 1e6
+    );
     Ok(())
 }
 
 /// Serve `dist` on 127.0.0.1 (port 8080, or any free one) until interrupted.
 fn serve(dist: &Path) -> Result<()> {
-    let listener = TcpListener::bind("127.0.0.1:8080").or_else(|_| TcpListener::bind("127.0.0.1:0")).context("binding 127.0.0.1")?;
+    let listener = TcpListener::bind("127.0.0.1:8080")
+        .or_else(|_| TcpListener::bind("127.0.0.1:0"))
+        .context("binding 127.0.0.1")?;
     let addr = listener.local_addr()?;
     println!("[web] serving {} — open http://{addr}/ (Ctrl-C to stop)", dist.display());
     let _ = std::io::stdout().flush();

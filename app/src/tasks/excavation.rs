@@ -69,7 +69,11 @@ impl TaskView for ExcavationView {
         // Ground: the bench on both sides of the pit, and below the pit floor.
         let bottom = world.min.y as f64;
         let floor = p.pit_floor();
-        for r in [[world.min.x as f64, bottom, p.pit_x[0], 0.0], [p.pit_x[1], bottom, world.max.x as f64, 0.0], [p.pit_x[0], bottom, p.pit_x[1], floor]] {
+        for r in [
+            [world.min.x as f64, bottom, p.pit_x[0], 0.0],
+            [p.pit_x[1], bottom, world.max.x as f64, 0.0],
+            [p.pit_x[0], bottom, p.pit_x[1], floor],
+        ] {
             painter.rect_filled(Rect::from_two_pos(to_screen([r[0], r[1]]), to_screen([r[2], r[3]])), 0.0, GROUND);
         }
         let ground: Vec<Pos2> = task.ground_outline().into_iter().map(to_screen).collect();
@@ -84,7 +88,11 @@ impl TaskView for ExcavationView {
         ));
         // Bin and its mass sensor area.
         for w in task.bin_walls() {
-            painter.rect_filled(Rect::from_two_pos(to_screen([w[0], w[1]]), to_screen([w[2], w[3]])), 0.0, Color32::from_gray(140));
+            painter.rect_filled(
+                Rect::from_two_pos(to_screen([w[0], w[1]]), to_screen([w[2], w[3]])),
+                0.0,
+                Color32::from_gray(140),
+            );
         }
         let d = task.dump_area();
         painter.rect_stroke(
@@ -98,7 +106,8 @@ impl TaskView for ExcavationView {
         for c in task.particle_positions() {
             painter.circle_filled(to_screen(c), r.max(1.0), SOIL);
         }
-        let profile: Vec<Pos2> = task.surface_columns().iter().zip(task.surface_heights()).map(|(x, h)| to_screen([*x, h])).collect();
+        let profile: Vec<Pos2> =
+            task.surface_columns().iter().zip(task.surface_heights()).map(|(x, h)| to_screen([*x, h])).collect();
         painter.add(egui::Shape::line(profile, Stroke::new(2.0, Color32::from_rgb(255, 230, 120))));
 
         // Bucket-tip paths: collected demonstrations (faded by weight), tests.
@@ -111,7 +120,10 @@ impl TaskView for ExcavationView {
             painter.add(egui::Shape::line(tip_path(&tau.obs, tau.header.obs_dim), Stroke::new(1.0 + w as f32, color)));
         }
         for tau in scene.tests {
-            painter.add(egui::Shape::line(tip_path(&tau.obs, tau.header.obs_dim), Stroke::new(1.5, Color32::from_rgb(90, 160, 255))));
+            painter.add(egui::Shape::line(
+                tip_path(&tau.obs, tau.header.obs_dim),
+                Stroke::new(1.5, Color32::from_rgb(90, 160, 255)),
+            ));
         }
         if let Some((tau, actor)) = scene.current {
             let color = match actor {
@@ -125,9 +137,16 @@ impl TaskView for ExcavationView {
         // The machine.
         let m = task.machine_outline();
         let cab: Vec<Pos2> = m.cab.iter().copied().map(to_screen).collect();
-        painter.add(egui::Shape::convex_polygon(cab, Color32::from_rgb(90, 90, 100), Stroke::new(1.0, Color32::from_gray(40))));
+        painter.add(egui::Shape::convex_polygon(
+            cab,
+            Color32::from_rgb(90, 90, 100),
+            Stroke::new(1.0, Color32::from_gray(40)),
+        ));
         for (seg, radius) in [(m.boom, m.link_radii[0]), (m.arm, m.link_radii[1])] {
-            painter.line_segment([to_screen(seg[0]), to_screen(seg[1])], Stroke::new((2.0 * radius as f32 * scale).max(3.0), MACHINE));
+            painter.line_segment(
+                [to_screen(seg[0]), to_screen(seg[1])],
+                Stroke::new((2.0 * radius as f32 * scale).max(3.0), MACHINE),
+            );
             painter.circle_filled(to_screen(seg[0]), 4.0, Color32::from_gray(40));
         }
         let bucket: Vec<Pos2> = m.bucket.iter().copied().map(to_screen).collect();
@@ -144,10 +163,22 @@ impl TaskView for ExcavationView {
             if task.dangerous_depth_reached() { " (too deep!)" } else { "" },
             task.achievement()
         );
-        painter.text(rect.left_bottom() + vec2(8.0, -6.0), egui::Align2::LEFT_BOTTOM, text, egui::FontId::monospace(12.0), Color32::from_gray(220));
+        painter.text(
+            rect.left_bottom() + vec2(8.0, -6.0),
+            egui::Align2::LEFT_BOTTOM,
+            text,
+            egui::FontId::monospace(12.0),
+            Color32::from_gray(220),
+        );
         let legend = "bucket-tip paths — green: optimal demo · orange: sub-optimal · purple: human · blue: learned policy tests\n\
                       faded: little weight · yellow: observed soil surface · red dashes: dangerous depth · green box: bin sensor";
-        painter.text(rect.left_top() + vec2(8.0, 6.0), egui::Align2::LEFT_TOP, legend, egui::FontId::proportional(12.0), Color32::from_gray(200));
+        painter.text(
+            rect.left_top() + vec2(8.0, 6.0),
+            egui::Align2::LEFT_TOP,
+            legend,
+            egui::FontId::proportional(12.0),
+            Color32::from_gray(200),
+        );
     }
 }
 
@@ -157,20 +188,38 @@ impl ExcavationView {
     fn sigma_inset_ui(&self, painter: &egui::Painter, rect: Rect, scene: &Scene<'_>) {
         let inset = Rect::from_min_size(rect.right_top() + vec2(-190.0, 40.0), vec2(180.0, 120.0));
         painter.rect_filled(inset, 4.0, Color32::from_black_alpha(120));
-        painter.text(inset.left_top() + vec2(6.0, 4.0), egui::Align2::LEFT_TOP, "action a^D ± √Σ_ii (rad/s)", egui::FontId::proportional(11.0), Color32::from_gray(220));
-        let label = scene.current.filter(|(_, a)| matches!(a, Actor::Demonstrator | Actor::Human)).and_then(|(tau, _)| (!tau.is_empty()).then(|| tau.label_at(tau.len() - 1).to_vec()));
+        painter.text(
+            inset.left_top() + vec2(6.0, 4.0),
+            egui::Align2::LEFT_TOP,
+            "action a^D ± √Σ_ii (rad/s)",
+            egui::FontId::proportional(11.0),
+            Color32::from_gray(220),
+        );
+        let label = scene
+            .current
+            .filter(|(_, a)| matches!(a, Actor::Demonstrator | Actor::Human))
+            .and_then(|(tau, _)| (!tau.is_empty()).then(|| tau.label_at(tau.len() - 1).to_vec()));
         let zero = inset.left_center().x + 95.0;
         let per_unit = 70.0;
         for (i, name) in ["boom", "arm", "bucket"].iter().enumerate() {
             let y = inset.top() + 32.0 + 18.0 * i as f32;
-            painter.text(pos2(inset.left() + 6.0, y), egui::Align2::LEFT_CENTER, *name, egui::FontId::proportional(11.0), Color32::from_gray(200));
+            painter.text(
+                pos2(inset.left() + 6.0, y),
+                egui::Align2::LEFT_CENTER,
+                *name,
+                egui::FontId::proportional(11.0),
+                Color32::from_gray(200),
+            );
             painter.line_segment([pos2(zero, y - 6.0), pos2(zero, y + 6.0)], Stroke::new(1.0, Color32::from_gray(120)));
             let a = label.as_ref().map_or(0.0, |l| l.get(i).copied().unwrap_or(0.0));
             let tip = zero + a * per_unit;
             painter.line_segment([pos2(zero, y), pos2(tip, y)], Stroke::new(4.0, Color32::WHITE));
             let s = scene.sigma.get(i, i).max(0.0).sqrt() as f32 * per_unit;
             if s > 0.0 {
-                painter.line_segment([pos2(tip - s, y), pos2(tip + s, y)], Stroke::new(1.5, Color32::from_rgb(240, 80, 80)));
+                painter.line_segment(
+                    [pos2(tip - s, y), pos2(tip + s, y)],
+                    Stroke::new(1.5, Color32::from_rgb(240, 80, 80)),
+                );
             }
         }
         let (r1, r2, angle) = ellipse_axes(&scene.sigma, 0, 1);
@@ -178,7 +227,13 @@ impl ExcavationView {
             let c = pos2(inset.left() + 40.0, inset.bottom() - 18.0);
             let pts = ellipse_points(c, r1 as f32 * per_unit, r2 as f32 * per_unit, angle as f32, true);
             painter.add(egui::Shape::closed_line(pts, Stroke::new(1.5, Color32::from_rgb(240, 80, 80))));
-            painter.text(c + vec2(40.0, 0.0), egui::Align2::LEFT_CENTER, format!("Σ (boom, arm), tr Σ = {:.4}", scene.sigma.trace()), egui::FontId::proportional(10.0), Color32::from_gray(200));
+            painter.text(
+                c + vec2(40.0, 0.0),
+                egui::Align2::LEFT_CENTER,
+                format!("Σ (boom, arm), tr Σ = {:.4}", scene.sigma.trace()),
+                egui::FontId::proportional(10.0),
+                Color32::from_gray(200),
+            );
         }
     }
 }

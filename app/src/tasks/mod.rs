@@ -2,11 +2,11 @@
 //! to draw it, and how a human drives it. One task per file.
 
 use eframe::egui;
+use tawdi::TaskKind;
 use tawdi::alg1::{Phase, Session};
 use tawdi::dataset::{Dataset, Trajectory};
 use tawdi::linalg::Matrix;
 use tawdi::task::{Scenario, Task, TaskDefaults};
-use tawdi::TaskKind;
 
 pub mod excavation;
 pub mod reaching;
@@ -43,7 +43,11 @@ impl<'a> Scene<'a> {
         let current = match &session.phase {
             Phase::Collect { episode, .. } => Some((
                 &episode.trajectory,
-                if episode.kind == tawdi::alg1::EpisodeKind::Demonstration { Actor::Demonstrator } else { Actor::Learner },
+                if episode.kind == tawdi::alg1::EpisodeKind::Demonstration {
+                    Actor::Demonstrator
+                } else {
+                    Actor::Learner
+                },
             )),
             Phase::Test { episode, .. } => Some((&episode.trajectory, Actor::Test)),
             _ => None,

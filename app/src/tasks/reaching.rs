@@ -1,9 +1,9 @@
 //! The 2-D reaching task: a point mass, a goal, a laterally unstable plant.
 
 use eframe::egui::{self, Color32, Pos2, Rect, Stroke, pos2, vec2};
+use tawdi::TaskKind;
 use tawdi::reaching::{Reaching, ReachingDemonstrator, ReachingParams};
 use tawdi::task::{Scenario, Task};
-use tawdi::TaskKind;
 
 use super::{Actor, HumanInput, SCENE_BACKGROUND, Scene, TaskView, ellipse_axes, ellipse_points, source_color};
 
@@ -82,7 +82,10 @@ impl TaskView for ReachingView {
         // Start region and goal (the circle is the BC*/DART* threshold).
         let s = params.start_noise;
         painter.rect_stroke(
-            Rect::from_two_pos(to_screen(params.start[0] - s, params.start[1] - s), to_screen(params.start[0] + s, params.start[1] + s)),
+            Rect::from_two_pos(
+                to_screen(params.start[0] - s, params.start[1] - s),
+                to_screen(params.start[0] + s, params.start[1] + s),
+            ),
             0.0,
             Stroke::new(1.0, Color32::from_gray(110)),
             egui::StrokeKind::Middle,
@@ -99,11 +102,15 @@ impl TaskView for ReachingView {
             let w = scene.weights.get(n).copied().unwrap_or(0.5);
             let alpha = (0.12 + 0.88 * w).clamp(0.0, 1.0);
             let color = source_color(&tau.header.demonstrator).gamma_multiply(alpha as f32);
-            painter.add(egui::Shape::line(path(&tau.obs, tau.header.obs_dim), Stroke::new(1.0 + 1.5 * w as f32, color)));
+            painter
+                .add(egui::Shape::line(path(&tau.obs, tau.header.obs_dim), Stroke::new(1.0 + 1.5 * w as f32, color)));
         }
         // The learned policy's latest tests.
         for tau in scene.tests {
-            painter.add(egui::Shape::line(path(&tau.obs, tau.header.obs_dim), Stroke::new(2.0, Color32::from_rgb(90, 160, 255))));
+            painter.add(egui::Shape::line(
+                path(&tau.obs, tau.header.obs_dim),
+                Stroke::new(2.0, Color32::from_rgb(90, 160, 255)),
+            ));
             if let Some(last) = tau.obs.chunks(tau.header.obs_dim).last() {
                 painter.circle_filled(to_screen(last[0] as f64, last[1] as f64), 3.0, Color32::from_rgb(90, 160, 255));
             }
@@ -144,11 +151,22 @@ impl TaskView for ReachingView {
 
         let legend = "green: optimal demo · orange: sub-optimal demo · purple: human · blue: learned policy tests\n\
                       faded lines have little weight · white arrow: demonstrator's action · red: Σ ellipses (1σ, 2σ)";
-        painter.text(rect.left_top() + vec2(8.0, 6.0), egui::Align2::LEFT_TOP, legend, egui::FontId::proportional(12.0), Color32::from_gray(200));
+        painter.text(
+            rect.left_top() + vec2(8.0, 6.0),
+            egui::Align2::LEFT_TOP,
+            legend,
+            egui::FontId::proportional(12.0),
+            Color32::from_gray(200),
+        );
         painter.text(
             rect.left_bottom() + vec2(8.0, -6.0),
             egui::Align2::LEFT_BOTTOM,
-            format!("t = {} / {}   distance to goal {:.3} m", reaching.t(), reaching.horizon(), reaching.distance_to_goal()),
+            format!(
+                "t = {} / {}   distance to goal {:.3} m",
+                reaching.t(),
+                reaching.horizon(),
+                reaching.distance_to_goal()
+            ),
             egui::FontId::monospace(12.0),
             Color32::from_gray(200),
         );

@@ -69,21 +69,13 @@ pub fn nominal_support_points(p: &ExcavationParams, depth: f64) -> Vec<SupportPo
     // bin: dumping is a rotation of the bucket about its pivot.
     let w = [0.5 * (p.bin_x[0] + p.bin_x[1]) - 0.2, 2.5];
     let l3 = p.bucket_length;
-    let tip_at = |angle: f64| {
-        [
-            w[0] + l3 * crate::math::cos(angle * deg),
-            w[1] + l3 * crate::math::sin(angle * deg),
-        ]
-    };
+    let tip_at = |angle: f64| [w[0] + l3 * crate::math::cos(angle * deg), w[1] + l3 * crate::math::sin(angle * deg)];
     let (carry, dump) = (tip_at(-180.0), tip_at(-50.0));
     // No dwell at the dump: the soil pours out while the bucket turns, and a
     // dwell would show the learner identical states with different labels.
     let hold = 0;
-    let sp = |x: f64, y: f64, a: f64, dwell: usize| SupportPoint {
-        tip: [x, y],
-        bucket_angle: a * deg,
-        dwell_steps: dwell,
-    };
+    let sp =
+        |x: f64, y: f64, a: f64, dwell: usize| SupportPoint { tip: [x, y], bucket_angle: a * deg, dwell_steps: dwell };
     let mut out = Vec::new();
     for j in 0..NUM_SCOOPS {
         let x_far = p.pit_x[1] - j as f64 * strip - 0.1;
@@ -96,11 +88,7 @@ pub fn nominal_support_points(p: &ExcavationParams, depth: f64) -> Vec<SupportPo
         out.push(sp(carry[0], carry[1], -180.0, 0));
         out.push(sp(dump[0], dump[1], -50.0, hold));
     }
-    out.push(SupportPoint {
-        tip: p.initial_tip,
-        bucket_angle: p.initial_bucket_angle,
-        dwell_steps: 0,
-    });
+    out.push(SupportPoint { tip: p.initial_tip, bucket_angle: p.initial_bucket_angle, dwell_steps: 0 });
     out
 }
 
@@ -220,15 +208,9 @@ impl Demonstrator for ExcavationDemonstrator {
         // (Judged from the change of the joint angles, so that it does not
         // depend on the velocity entries of the observation.)
         let step = self.params.dt * STALL_SPEED;
-        let moving = self
-            .previous_q
-            .is_none_or(|p| (0..3).any(|i| (q[i] - p[i]).abs() > step));
+        let moving = self.previous_q.is_none_or(|p| (0..3).any(|i| (q[i] - p[i]).abs() > step));
         self.previous_q = Some(q);
-        self.stalled = if moving || self.dwell_left > 0 {
-            0
-        } else {
-            self.stalled + 1
-        };
+        self.stalled = if moving || self.dwell_left > 0 { 0 } else { self.stalled + 1 };
         let stalled = self.stalled >= STALL_STEPS;
         if self.index < last && ((dist < REACHED_DISTANCE && dphi < REACHED_ANGLE) || stalled) {
             self.stalled = 0;
@@ -258,10 +240,7 @@ impl Demonstrator for ExcavationDemonstrator {
             let len = len2.sqrt();
             let s = (((tip[0] - a[0]) * ab[0] + (tip[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0);
             let lead = ANGLE_LEAD.min(self.params.demonstrator_lookahead);
-            (
-                (s + self.params.demonstrator_lookahead / len).min(1.0),
-                (s + lead / len).min(1.0),
-            )
+            ((s + self.params.demonstrator_lookahead / len).min(1.0), (s + lead / len).min(1.0))
         } else {
             (1.0, 1.0)
         };

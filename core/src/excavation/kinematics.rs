@@ -78,11 +78,7 @@ impl Kinematics {
         let p1 = [p0[0] + l1 * cos(phi[0]), p0[1] + l1 * sin(phi[0])];
         let p2 = [p1[0] + l2 * cos(phi[1]), p1[1] + l2 * sin(phi[1])];
         let tip = [p2[0] + l3 * cos(phi[2]), p2[1] + l3 * sin(phi[2])];
-        ChainPose {
-            pivots: [p0, p1, p2],
-            angles: phi,
-            tip,
-        }
+        ChainPose { pivots: [p0, p1, p2], angles: phi, tip }
     }
 
     /// The bucket tip for joint angles `q`.
@@ -106,16 +102,8 @@ impl Kinematics {
         let q2 = -acos(c);
         let q1 = atan2(wy, wx) - atan2(l2 * sin(q2), l1 + l2 * cos(q2));
         let q3 = bucket_angle - q1 - q2;
-        let q = [
-            q1,
-            q2,
-            wrap_near(q3, 0.5 * (self.joint_min[2] + self.joint_max[2])),
-        ];
-        if q.iter().all(|v| v.is_finite()) {
-            self.clamp_joints(q)
-        } else {
-            self.clamp_joints([f64::NAN; 3])
-        }
+        let q = [q1, q2, wrap_near(q3, 0.5 * (self.joint_min[2] + self.joint_max[2]))];
+        if q.iter().all(|v| v.is_finite()) { self.clamp_joints(q) } else { self.clamp_joints([f64::NAN; 3]) }
     }
 
     /// Bucket outline in the world frame (closed polyline, see [`BUCKET_SHELL`]).
@@ -123,15 +111,7 @@ impl Kinematics {
         let l3 = self.lengths[2];
         let (c, s) = (cos(pose.angles[2]), sin(pose.angles[2]));
         let p = pose.pivots[2];
-        BUCKET_SHELL
-            .iter()
-            .map(|v| {
-                [
-                    p[0] + l3 * (c * v[0] - s * v[1]),
-                    p[1] + l3 * (s * v[0] + c * v[1]),
-                ]
-            })
-            .collect()
+        BUCKET_SHELL.iter().map(|v| [p[0] + l3 * (c * v[0] - s * v[1]), p[1] + l3 * (s * v[0] + c * v[1])]).collect()
     }
 }
 
@@ -172,19 +152,10 @@ mod tests {
     fn inverse_inverts_forward_inside_the_workspace() {
         let k = Kinematics::new(&ExcavationParams::default());
         let deg = std::f64::consts::PI / 180.0;
-        for &(x, y, phi) in &[
-            (7.9, -1.6, -100.0),
-            (6.1, -1.6, -150.0),
-            (4.1, 2.4, -50.0),
-            (6.2, 1.5, -120.0),
-        ] {
+        for &(x, y, phi) in &[(7.9, -1.6, -100.0), (6.1, -1.6, -150.0), (4.1, 2.4, -50.0), (6.2, 1.5, -120.0)] {
             let q = k.inverse([x, y], phi * deg);
             let pose = k.forward(q);
-            assert!(
-                (pose.tip[0] - x).abs() < 1e-9 && (pose.tip[1] - y).abs() < 1e-9,
-                "{x},{y}: {:?}",
-                pose.tip
-            );
+            assert!((pose.tip[0] - x).abs() < 1e-9 && (pose.tip[1] - y).abs() < 1e-9, "{x},{y}: {:?}", pose.tip);
             assert!((wrap_near(pose.angles[2], phi * deg) - phi * deg).abs() < 1e-9);
             assert!(q[1] < 0.0, "arm folds below the boom");
         }
@@ -193,18 +164,10 @@ mod tests {
     #[test]
     fn inverse_of_unreachable_or_nan_targets_is_a_valid_pose() {
         let k = Kinematics::new(&ExcavationParams::default());
-        for t in [
-            [100.0, 0.0],
-            [1.0, 1.8],
-            [f64::NAN, 0.0],
-            [f64::INFINITY, -3.0],
-        ] {
+        for t in [[100.0, 0.0], [1.0, 1.8], [f64::NAN, 0.0], [f64::INFINITY, -3.0]] {
             let q = k.inverse(t, -1.0);
             for i in 0..3 {
-                assert!(
-                    q[i].is_finite() && q[i] >= k.joint_min[i] && q[i] <= k.joint_max[i],
-                    "{t:?} {q:?}"
-                );
+                assert!(q[i].is_finite() && q[i] >= k.joint_min[i] && q[i] <= k.joint_max[i], "{t:?} {q:?}");
             }
         }
     }

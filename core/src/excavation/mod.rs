@@ -91,16 +91,7 @@ impl Excavation {
         let q0 = kinematics.inverse(params.initial_tip, params.initial_bucket_angle);
         let template = World::new(&params, &kinematics, q0);
         let world = template.clone();
-        let mut task = Self {
-            params,
-            kinematics,
-            template,
-            world,
-            q: q0,
-            q_dot: [0.0; 3],
-            t: 0,
-            max_depth: 0.0,
-        };
+        let mut task = Self { params, kinematics, template, world, q: q0, q_dot: [0.0; 3], t: 0, max_depth: 0.0 };
         task.reset(0);
         task
     }
@@ -129,12 +120,7 @@ impl Excavation {
     pub fn machine_outline(&self) -> MachineOutline {
         let pose = self.chain_pose();
         let p0 = self.params.boom_pivot;
-        let cab = vec![
-            [p0[0] - 2.2, 0.0],
-            [p0[0] + 0.6, 0.0],
-            [p0[0] + 0.6, p0[1] + 0.6],
-            [p0[0] - 2.2, p0[1] + 0.6],
-        ];
+        let cab = vec![[p0[0] - 2.2, 0.0], [p0[0] + 0.6, 0.0], [p0[0] + 0.6, p0[1] + 0.6], [p0[0] - 2.2, p0[1] + 0.6]];
         MachineOutline {
             cab,
             boom: [pose.pivots[0], pose.pivots[1]],
@@ -161,10 +147,7 @@ impl Excavation {
     /// The dump bin's walls as rectangles `[x_min, y_min, x_max, y_max]` (m).
     pub fn bin_walls(&self) -> [[f64; 4]; 2] {
         let p = &self.params;
-        [
-            [p.bin_x[0] - 0.1, 0.0, p.bin_x[0], p.bin_wall_height],
-            [p.bin_x[1], 0.0, p.bin_x[1] + 0.1, p.bin_wall_height],
-        ]
+        [[p.bin_x[0] - 0.1, 0.0, p.bin_x[0], p.bin_wall_height], [p.bin_x[1], 0.0, p.bin_x[1] + 0.1, p.bin_wall_height]]
     }
 
     /// The area the mass sensor weighs, `[x_min, y_min, x_max, y_max]` (m).
@@ -216,11 +199,7 @@ impl Excavation {
     /// Soil mass in the dump area (kg): the mass sensor.
     pub fn moved_mass(&self) -> f64 {
         let [x0, y0, x1, y1] = self.dump_area();
-        let n = self
-            .particle_positions()
-            .iter()
-            .filter(|c| c[0] > x0 && c[0] < x1 && c[1] > y0 && c[1] < y1)
-            .count();
+        let n = self.particle_positions().iter().filter(|c| c[0] > x0 && c[0] < x1 && c[1] > y0 && c[1] < y1).count();
         n as f64 * self.world.particle_mass
     }
 
@@ -238,8 +217,7 @@ impl Excavation {
     /// The achievement's penalty for excess depth (kg).
     pub fn depth_penalty(&self) -> f64 {
         let p = &self.params;
-        (p.deep_penalty_per_metre * (self.max_depth - p.dangerous_depth).max(0.0))
-            .min(p.deep_penalty_cap)
+        (p.deep_penalty_per_metre * (self.max_depth - p.dangerous_depth).max(0.0)).min(p.deep_penalty_cap)
     }
 
     fn update_depth(&mut self) {
@@ -279,9 +257,7 @@ impl Task for Excavation {
             self.params.initial_tip[0] + crate::rng::symmetric_uniform(&mut rng, s),
             self.params.initial_tip[1] + crate::rng::symmetric_uniform(&mut rng, s),
         ];
-        self.q = self
-            .kinematics
-            .inverse(tip, self.params.initial_bucket_angle);
+        self.q = self.kinematics.inverse(tip, self.params.initial_bucket_angle);
         self.q_dot = [0.0; 3];
         self.t = 0;
         self.max_depth = 0.0;
@@ -293,11 +269,7 @@ impl Task for Excavation {
     fn observe(&self, obs: &mut [f32]) {
         for i in 0..NUM_JOINTS {
             obs[i] = self.q[i] as f32;
-            obs[NUM_JOINTS + i] = if self.params.observe_velocities {
-                self.q_dot[i] as f32
-            } else {
-                0.0
-            };
+            obs[NUM_JOINTS + i] = if self.params.observe_velocities { self.q_dot[i] as f32 } else { 0.0 };
         }
         let h = self.surface_heights();
         for j in 0..NUM_COLUMNS {
@@ -313,11 +285,7 @@ impl Task for Excavation {
         for i in 0..NUM_JOINTS {
             let lim = p.max_joint_speed[i];
             let a = action.get(i).copied().unwrap_or(0.0);
-            let u = if a.is_finite() {
-                (a as f64).clamp(-lim, lim)
-            } else {
-                0.0
-            };
+            let u = if a.is_finite() { (a as f64).clamp(-lim, lim) } else { 0.0 };
             let w = self.q_dot[i] + alpha * (u - self.q_dot[i]);
             q_to[i] = (q_from[i] + p.dt * w).clamp(p.joint_min[i], p.joint_max[i]);
             // The velocity actually achieved (zero against a limit).
@@ -342,11 +310,7 @@ impl Task for Excavation {
     }
 
     fn action_limits(&self) -> Vec<f32> {
-        self.params
-            .max_joint_speed
-            .iter()
-            .map(|v| *v as f32)
-            .collect()
+        self.params.max_joint_speed.iter().map(|v| *v as f32).collect()
     }
 
     fn as_any(&self) -> &dyn std::any::Any {

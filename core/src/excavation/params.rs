@@ -182,10 +182,7 @@ impl ExcavationParams {
             p.initial_tip[i] = fin(p.initial_tip[i], d.initial_tip[i]);
         }
         for i in 0..3 {
-            if !(p.joint_min[i].is_finite()
-                && p.joint_max[i].is_finite()
-                && p.joint_min[i] < p.joint_max[i])
-            {
+            if !(p.joint_min[i].is_finite() && p.joint_max[i].is_finite() && p.joint_min[i] < p.joint_max[i]) {
                 p.joint_min[i] = d.joint_min[i];
                 p.joint_max[i] = d.joint_max[i];
             }
@@ -201,10 +198,7 @@ impl ExcavationParams {
         p.particle_radius = pos(p.particle_radius, d.particle_radius).max(0.02);
         p.soil_bulk_density = pos(p.soil_bulk_density, d.soil_bulk_density);
         p.soil_friction = fin(p.soil_friction, d.soil_friction).max(0.0);
-        if !(p.pit_x[0].is_finite()
-            && p.pit_x[1].is_finite()
-            && p.pit_x[1] - p.pit_x[0] > 4.0 * p.particle_radius)
-        {
+        if !(p.pit_x[0].is_finite() && p.pit_x[1].is_finite() && p.pit_x[1] - p.pit_x[0] > 4.0 * p.particle_radius) {
             p.pit_x = d.pit_x;
         }
         if !(p.bin_x[0].is_finite() && p.bin_x[1].is_finite() && p.bin_x[0] < p.bin_x[1]) {

@@ -30,25 +30,13 @@ fn assert_state_valid(task: &Excavation, context: &str) {
     let q = task.joint_angles();
     let w = task.joint_velocities();
     for i in 0..NUM_JOINTS {
-        assert!(
-            q[i].is_finite() && q[i] >= p.joint_min[i] && q[i] <= p.joint_max[i],
-            "{context}: q{i} = {}",
-            q[i]
-        );
-        assert!(
-            w[i].is_finite() && w[i].abs() <= p.max_joint_speed[i] * (1.0 + 1e-9),
-            "{context}: q̇{i} = {}",
-            w[i]
-        );
+        assert!(q[i].is_finite() && q[i] >= p.joint_min[i] && q[i] <= p.joint_max[i], "{context}: q{i} = {}", q[i]);
+        assert!(w[i].is_finite() && w[i].abs() <= p.max_joint_speed[i] * (1.0 + 1e-9), "{context}: q̇{i} = {}", w[i]);
     }
     let [x0, y0, x1, y1] = p.world;
     let r = task.particle_radius();
     let positions = task.particle_positions();
-    assert_eq!(
-        positions.len(),
-        lattice_count(p),
-        "{context}: particle count changed"
-    );
+    assert_eq!(positions.len(), lattice_count(p), "{context}: particle count changed");
     // Inside the walls, up to the contact solver's slack.
     let slack = 0.5 * r;
     for (k, c) in positions.iter().enumerate() {
@@ -70,20 +58,9 @@ fn lattice_count(p: &ExcavationParams) -> usize {
 
 #[test]
 fn joint_limits_hold_for_random_and_non_finite_commands() {
-    let mut task = Excavation::new(ExcavationParams {
-        horizon: 400,
-        ..Default::default()
-    });
+    let mut task = Excavation::new(ExcavationParams { horizon: 400, ..Default::default() });
     let mut rng = crate::rng::rng_from_seed(11);
-    let specials = [
-        f32::NAN,
-        f32::INFINITY,
-        f32::NEG_INFINITY,
-        f32::MAX,
-        -f32::MAX,
-        1e30,
-        -1e30,
-    ];
+    let specials = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, f32::MAX, -f32::MAX, 1e30, -1e30];
     let mut hit_limit = [false; 3];
     task.reset(5);
     let mut a = [0.0f32; 3];
@@ -134,11 +111,7 @@ fn particles_are_conserved_and_stay_in_the_world() {
     assert_state_valid(excavation(&sc), "after a demonstration");
     assert!(tau.achievement() > 0.0);
 
-    let p = ExcavationParams {
-        horizon: 300,
-        optimal_depth: 2.6,
-        ..Default::default()
-    };
+    let p = ExcavationParams { horizon: 300, optimal_depth: 2.6, ..Default::default() };
     let mut task = Excavation::new(p.clone());
     let mut deep = ExcavationDemonstrator::optimal(&p);
     task.reset(1);
@@ -177,35 +150,16 @@ fn optimal_demonstrator_moves_more_soil_than_sub_optimal() {
         depth[1].push(excavation(&sc).max_depth());
     }
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let fmt = |v: &[f64]| {
-        v.iter()
-            .map(|x| format!("{x:.0}"))
-            .collect::<Vec<_>>()
-            .join(" ")
-    };
-    println!(
-        "optimal     R (kg): mean {:.0}  [{}]",
-        mean(&opt),
-        fmt(&opt)
-    );
-    println!(
-        "sub-optimal R (kg): mean {:.0}  [{}]",
-        mean(&sub),
-        fmt(&sub)
-    );
+    let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.0}")).collect::<Vec<_>>().join(" ");
+    println!("optimal     R (kg): mean {:.0}  [{}]", mean(&opt), fmt(&opt));
+    println!("sub-optimal R (kg): mean {:.0}  [{}]", mean(&sub), fmt(&sub));
     println!(
         "optimal max depth (m):     {:?}",
-        depth[0]
-            .iter()
-            .map(|d| (d * 100.0).round() / 100.0)
-            .collect::<Vec<_>>()
+        depth[0].iter().map(|d| (d * 100.0).round() / 100.0).collect::<Vec<_>>()
     );
     println!(
         "sub-optimal max depth (m): {:?}",
-        depth[1]
-            .iter()
-            .map(|d| (d * 100.0).round() / 100.0)
-            .collect::<Vec<_>>()
+        depth[1].iter().map(|d| (d * 100.0).round() / 100.0).collect::<Vec<_>>()
     );
     // "Clearly more": the optimal mean exceeds the sub-optimal mean by more
     // than twice the larger of the two standard deviations.
@@ -213,10 +167,7 @@ fn optimal_demonstrator_moves_more_soil_than_sub_optimal() {
         let m = mean(v);
         (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
     };
-    assert!(
-        mean(&opt) - mean(&sub) > 2.0 * sd(&opt).max(sd(&sub)),
-        "optimal {opt:?} vs sub-optimal {sub:?}"
-    );
+    assert!(mean(&opt) - mean(&sub) > 2.0 * sd(&opt).max(sd(&sub)), "optimal {opt:?} vs sub-optimal {sub:?}");
     // The demonstrators dig where they are meant to (paper: ~1.0 m vs < 0.5 m,
     // here with ±0.3 m support-point noise).
     assert!(mean(&depth[0]) > 0.8 && mean(&depth[1]) < 0.8, "{depth:?}");
@@ -235,11 +186,7 @@ fn same_seed_same_trajectory_bit_for_bit() {
     assert_eq!(ta, tb);
     let pa = excavation(&a).particle_positions();
     let pb = excavation(&b).particle_positions();
-    assert!(
-        pa.iter()
-            .zip(&pb)
-            .all(|(x, y)| x[0].to_bits() == y[0].to_bits() && x[1].to_bits() == y[1].to_bits())
-    );
+    assert!(pa.iter().zip(&pb).all(|(x, y)| x[0].to_bits() == y[0].to_bits() && x[1].to_bits() == y[1].to_bits()));
     // Re-running on the same (reused) task gives the same again: reset
     // restores the settled soil completely.
     let ta2 = demonstration(&mut a, 0, 7);
@@ -257,36 +204,21 @@ fn observation_layout_and_initial_profile() {
     task.observe(&mut obs);
     assert!(obs.iter().all(|v| v.is_finite()));
     let q = task.joint_angles();
-    assert_eq!(
-        [obs[0], obs[1], obs[2]],
-        [q[0] as f32, q[1] as f32, q[2] as f32]
-    );
+    assert_eq!([obs[0], obs[1], obs[2]], [q[0] as f32, q[1] as f32, q[2] as f32]);
     assert_eq!(&obs[3..6], &[0.0, 0.0, 0.0]);
     let (tip_obs, tip) = (bucket_tip_from_obs(&obs), task.bucket_tip());
-    assert!(
-        (tip_obs[0] - tip[0]).abs() < 1e-5 && (tip_obs[1] - tip[1]).abs() < 1e-5,
-        "{tip_obs:?} vs {tip:?}"
-    );
+    assert!((tip_obs[0] - tip[0]).abs() < 1e-5 && (tip_obs[1] - tip[1]).abs() < 1e-5, "{tip_obs:?} vs {tip:?}");
     // The settled soil is flat: every column sees a height within a particle
     // diameter of the lattice's top.
     let p = &task.params;
     let r = p.particle_radius;
-    let top = world::lattice(p)
-        .iter()
-        .map(|c| c[1] + r)
-        .fold(f64::MIN, f64::max);
+    let top = world::lattice(p).iter().map(|c| c[1] + r).fold(f64::MIN, f64::max);
     let heights: Vec<f64> = obs[6..].iter().map(|h| *h as f64).collect();
     for (j, h) in heights.iter().enumerate() {
-        assert!(
-            *h <= top + 0.05 && *h > top - 4.0 * r,
-            "column {j}: {h} (lattice top {top})"
-        );
+        assert!(*h <= top + 0.05 && *h > top - 4.0 * r, "column {j}: {h} (lattice top {top})");
     }
     let mean = heights.iter().sum::<f64>() / heights.len() as f64;
-    assert!(
-        (mean - top).abs() < r,
-        "mean height {mean} vs lattice top {top}"
-    );
+    assert!((mean - top).abs() < r, "mean height {mean} vs lattice top {top}");
     // The bucket starts clear of the soil: nothing moved, no depth.
     assert_eq!(task.moved_mass(), 0.0);
     assert_eq!(task.max_depth(), 0.0);
@@ -296,12 +228,7 @@ fn observation_layout_and_initial_profile() {
 #[test]
 fn digging_deeper_than_the_dangerous_depth_is_penalised() {
     // The same support-point controller told to dig 2.2 m deep.
-    let p = ExcavationParams {
-        horizon: 120,
-        optimal_depth: 2.2,
-        support_point_noise: 0.0,
-        ..Default::default()
-    };
+    let p = ExcavationParams { horizon: 120, optimal_depth: 2.2, support_point_noise: 0.0, ..Default::default() };
     let mut task = Excavation::new(p.clone());
     let mut d = ExcavationDemonstrator::optimal(&p);
     task.reset(0);
@@ -314,20 +241,11 @@ fn digging_deeper_than_the_dangerous_depth_is_penalised() {
         d.act(&obs, &mut a);
         task.step(&a);
     }
-    assert!(
-        task.dangerous_depth_reached(),
-        "max depth {}",
-        task.max_depth()
-    );
-    let penalty =
-        (p.deep_penalty_per_metre * (task.max_depth() - p.dangerous_depth)).min(p.deep_penalty_cap);
+    assert!(task.dangerous_depth_reached(), "max depth {}", task.max_depth());
+    let penalty = (p.deep_penalty_per_metre * (task.max_depth() - p.dangerous_depth)).min(p.deep_penalty_cap);
     assert!(penalty > 0.0);
     // 2.2 m is 0.7 m too deep: the cap applies.
-    assert!(
-        task.max_depth() > 1.9 && penalty == p.deep_penalty_cap,
-        "{}",
-        task.max_depth()
-    );
+    assert!(task.max_depth() > 1.9 && penalty == p.deep_penalty_cap, "{}", task.max_depth());
     assert!((task.depth_penalty() - penalty).abs() < 1e-9);
     assert!((task.achievement() - (task.moved_mass() - penalty)).abs() < 1e-9);
     // The shallow demonstrator stays clear of it.
@@ -348,47 +266,29 @@ fn demonstrator_labels_any_state() {
     let mut rng = crate::rng::rng_from_seed(4);
     for k in 0..500 {
         for o in obs.iter_mut() {
-            *o = if k % 7 == 0 {
-                f32::NAN
-            } else {
-                rng.random_range(-4.0..4.0)
-            };
+            *o = if k % 7 == 0 { f32::NAN } else { rng.random_range(-4.0..4.0) };
         }
         d.act(&obs, &mut a);
         for i in 0..3 {
-            assert!(
-                a[i].is_finite() && (a[i] as f64).abs() <= p.max_joint_speed[i] + 1e-6,
-                "{a:?}"
-            );
+            assert!(a[i].is_finite() && (a[i] as f64).abs() <= p.max_joint_speed[i] + 1e-6, "{a:?}");
         }
     }
 }
 
 #[test]
 fn taw_di_runs_end_to_end_on_excavation() {
-    let params = ExcavationParams {
-        horizon: 150,
-        ..Default::default()
-    };
+    let params = ExcavationParams { horizon: 150, ..Default::default() };
     let mut sc = scenario_with(params);
     let config = MethodConfig {
         iterations: 2,
         tests_per_iteration: 1,
-        policy: PolicyConfig {
-            epochs: 3,
-            ..Default::default()
-        },
+        policy: PolicyConfig { epochs: 3, ..Default::default() },
         ..MethodConfig::for_task(&sc.defaults)
     };
     let rec = run(&mut sc, Method::TawDi, &config, 1);
     assert_eq!(rec.iterations.len(), 2);
     for it in &rec.iterations {
-        assert!(
-            it.collected_achievements
-                .iter()
-                .chain(&it.test_achievements)
-                .all(|r| r.is_finite())
-        );
+        assert!(it.collected_achievements.iter().chain(&it.test_achievements).all(|r| r.is_finite()));
         assert!(it.train_losses.iter().all(|l| l.is_finite()) && !it.train_losses.is_empty());
         assert!(it.sigma_trace.is_finite() && it.next_sigma_trace.is_finite());
         assert!(it.policy_weights.iter().all(|w| w.is_finite() && *w >= 0.0));
@@ -402,21 +302,11 @@ fn taw_di_runs_end_to_end_on_excavation() {
 #[test]
 #[ignore = "diagnostic print-out"]
 fn diag_trace() {
-    let which: usize = std::env::var("DEMO")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
-    let seed: u64 = std::env::var("SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
+    let which: usize = std::env::var("DEMO").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
+    let seed: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
     let mut task = Excavation::new(ExcavationParams::default());
     let p = task.params.clone();
-    let mut d = if which == 0 {
-        ExcavationDemonstrator::optimal(&p)
-    } else {
-        ExcavationDemonstrator::sub_optimal(&p)
-    };
+    let mut d = if which == 0 { ExcavationDemonstrator::optimal(&p) } else { ExcavationDemonstrator::sub_optimal(&p) };
     let seeds = EpisodeSeeds::collection(seed, 0, which);
     task.reset(seeds.task);
     let mut obs = vec![0.0; OBS_DIM];

@@ -78,9 +78,7 @@ impl Clone for World {
 
 impl std::fmt::Debug for World {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("World")
-            .field("particles", &self.particles.len())
-            .finish_non_exhaustive()
+        f.debug_struct("World").field("particles", &self.particles.len()).finish_non_exhaustive()
     }
 }
 
@@ -92,10 +90,7 @@ fn v(x: f64, y: f64) -> Vector {
 /// [`crate::math`], so native and wasm agree.
 fn pose(p: [f64; 2], angle: f64) -> Pose {
     let (s, c) = (crate::math::sin(angle), crate::math::cos(angle));
-    Pose::from_parts(
-        v(p[0], p[1]),
-        Rotation::from_cos_sin_unchecked(c as f32, s as f32),
-    )
+    Pose::from_parts(v(p[0], p[1]), Rotation::from_cos_sin_unchecked(c as f32, s as f32))
 }
 
 /// Centres of the initial hexagonal lattice of particles filling the pit.
@@ -158,21 +153,13 @@ impl World {
 
         let r = p.particle_radius;
         let centres = lattice(p);
-        let particle_mass =
-            p.soil_bulk_density * (px1 - px0) * p.soil_thickness / (centres.len().max(1) as f64);
+        let particle_mass = p.soil_bulk_density * (px1 - px0) * p.soil_thickness / (centres.len().max(1) as f64);
         let density = particle_mass / (std::f64::consts::PI * r * r);
         let mut particles = Vec::with_capacity(centres.len());
         for c in &centres {
-            let h = bodies.insert(
-                RigidBodyBuilder::dynamic()
-                    .translation(v(c[0], c[1]))
-                    .lock_rotations(),
-            );
+            let h = bodies.insert(RigidBodyBuilder::dynamic().translation(v(c[0], c[1])).lock_rotations());
             colliders.insert_with_parent(
-                ColliderBuilder::ball(r as f32)
-                    .friction(friction)
-                    .restitution(0.0)
-                    .density(density as f32),
+                ColliderBuilder::ball(r as f32).friction(friction).restitution(0.0).density(density as f32),
                 h,
                 &mut bodies,
             );
@@ -182,16 +169,13 @@ impl World {
         let chain = kin.forward(q);
         let mut links = [RigidBodyHandle::invalid(); 3];
         for i in 0..3 {
-            let h = bodies.insert(
-                RigidBodyBuilder::kinematic_position_based()
-                    .pose(pose(chain.pivots[i], chain.angles[i])),
-            );
+            let h = bodies
+                .insert(RigidBodyBuilder::kinematic_position_based().pose(pose(chain.pivots[i], chain.angles[i])));
             let rad = LINK_RADII[i] as f32;
             if i < 2 {
                 let l = kin.lengths[i];
                 colliders.insert_with_parent(
-                    ColliderBuilder::capsule_from_endpoints(v(0.0, 0.0), v(l, 0.0), rad)
-                        .friction(friction),
+                    ColliderBuilder::capsule_from_endpoints(v(0.0, 0.0), v(l, 0.0), rad).friction(friction),
                     h,
                     &mut bodies,
                 );
@@ -261,10 +245,7 @@ impl World {
 
     /// Number of particles currently awake.
     pub fn num_awake(&self) -> usize {
-        self.particles
-            .iter()
-            .filter(|h| !self.bodies[**h].is_sleeping())
-            .count()
+        self.particles.iter().filter(|h| !self.bodies[**h].is_sleeping()).count()
     }
 
     /// Teleport the links to `chain` (at reset), without sweeping the soil.
@@ -309,14 +290,7 @@ impl World {
 /// width, and reports the highest hit on a particle's disc; a column whose
 /// rays all miss the soil reports `floor` (the pit floor). A ray at `x` hits
 /// a disc of centre `(cx, cy)` and radius `r` at `cy + √(r² − (x − cx)²)`.
-pub fn surface_profile(
-    particles: &[[f64; 2]],
-    r: f64,
-    x0: f64,
-    x1: f64,
-    floor: f64,
-    heights: &mut [f64],
-) {
+pub fn surface_profile(particles: &[[f64; 2]], r: f64, x0: f64, x1: f64, floor: f64, heights: &mut [f64]) {
     let n = heights.len();
     let w = (x1 - x0) / n as f64;
     heights.iter_mut().for_each(|h| *h = floor);
@@ -357,10 +331,7 @@ mod tests {
         let mut discs = Vec::new();
         for row in 0..5 {
             for i in 0..(5 - row) {
-                discs.push([
-                    0.5 + i as f64 + 0.5 * row as f64,
-                    0.5 + row as f64 * 0.75f64.sqrt(),
-                ]);
+                discs.push([0.5 + i as f64 + 0.5 * row as f64, 0.5 + row as f64 * 0.75f64.sqrt()]);
             }
         }
         let mut h = [0.0; 25];
@@ -371,12 +342,7 @@ mod tests {
         assert!((h[12] - apex).abs() < 1e-12, "{}", h[12]);
         // Symmetric pile, symmetric profile.
         for j in 0..25 {
-            assert!(
-                (h[j] - h[24 - j]).abs() < 1e-9,
-                "column {j}: {} vs {}",
-                h[j],
-                h[24 - j]
-            );
+            assert!((h[j] - h[24 - j]).abs() < 1e-9, "column {j}: {} vs {}", h[j], h[24 - j]);
         }
         // Heights rise towards the apex (non-strictly, discs are bumpy): the
         // outermost column is the lowest and the envelope has slope ≈ √3.

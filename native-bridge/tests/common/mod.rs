@@ -8,12 +8,7 @@ use tawdi_bridge::emulator::{self, ClockMode, EmulatorConfig, EmulatorHandle, Fa
 use tawdi_bridge::link::RobotLink;
 use tawdi_bridge::transport::UdpTransport;
 
-pub fn emulator_with(
-    task: &str,
-    clock: ClockMode,
-    faults: Faults,
-    timeout_ms: f64,
-) -> EmulatorHandle {
+pub fn emulator_with(task: &str, clock: ClockMode, faults: Faults, timeout_ms: f64) -> EmulatorHandle {
     let cfg = EmulatorConfig {
         bind: "127.0.0.1:0".parse().unwrap(),
         task: task.into(),
