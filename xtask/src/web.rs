@@ -66,7 +66,7 @@ pub fn test() -> Result<()> {
 
     step("end-to-end page test in headless Chromium");
     let mut e2e = cargo(&root);
-    e2e.args(["test", "-p", "tawdi-tests", "--test", "e2e_page", "--", "--ignored", "--nocapture"])
+    e2e.args(["test", "-p", "tawdi-tests", "--test", "e2e_page", "--", "--ignored", "--nocapture", "--test-threads=1"])
         .env("TAWDI_DIST", root.join("dist"))
         .env("CHROMIUM", CHROMIUM)
         .env("CHROMEDRIVER", CHROMEDRIVER);
