@@ -785,7 +785,7 @@ mod tests {
         for task in TaskKind::ALL {
             let ctx = egui::Context::default();
             let mut app = small_app(*task, true);
-            let mut time = |app: &mut TawdiApp| {
+            let time = |app: &mut TawdiApp| {
                 let mut v: Vec<f64> = (0..60)
                     .map(|_| {
                         let t = Instant::now();
