@@ -207,6 +207,25 @@ pub struct IterationRecord {
     pub next_sigma_trace: f64,
 }
 
+impl IterationRecord {
+    /// An iteration about to start under `Σ_k = sigma`, nothing recorded yet.
+    pub fn new(iteration: usize, sigma: &Matrix) -> Self {
+        Self {
+            iteration,
+            sigma_trace: sigma.trace(),
+            sigma: sigma.rows(),
+            collected_achievements: Vec::new(),
+            policy_weights: Vec::new(),
+            effective_trajectories: 0.0,
+            num_samples: 0,
+            num_trajectories: 0,
+            train_losses: Vec::new(),
+            test_achievements: Vec::new(),
+            next_sigma_trace: 0.0,
+        }
+    }
+}
+
 /// A whole run of one method on one seed.
 #[derive(Clone, Debug)]
 pub struct RunRecord {
@@ -436,19 +455,7 @@ impl Learner {
     fn pending(&mut self) -> &mut IterationRecord {
         let k = self.history.len();
         let sigma = self.disturbance.sigma.clone();
-        self.pending.get_or_insert_with(|| IterationRecord {
-            iteration: k,
-            sigma_trace: sigma.trace(),
-            sigma: sigma.rows(),
-            collected_achievements: Vec::new(),
-            policy_weights: Vec::new(),
-            effective_trajectories: 0.0,
-            num_samples: 0,
-            num_trajectories: 0,
-            train_losses: Vec::new(),
-            test_achievements: Vec::new(),
-            next_sigma_trace: 0.0,
-        })
+        self.pending.get_or_insert_with(|| IterationRecord::new(k, &sigma))
     }
 
     /// What kind of episode `e` of the current iteration is.

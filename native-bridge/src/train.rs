@@ -76,19 +76,9 @@ pub fn train_iteration(
     for i in 0..k {
         let of_i: Vec<_> = dataset.trajectories.iter().filter(|t| t.header.iteration == i).collect();
         let sigma = of_i.first().map(|t| t.header.sigma_matrix()).unwrap_or_else(|| Matrix::zeros(ad));
-        learner.history.push(IterationRecord {
-            iteration: i,
-            sigma_trace: sigma.trace(),
-            sigma: sigma.rows(),
-            collected_achievements: of_i.iter().map(|t| t.achievement()).collect(),
-            policy_weights: Vec::new(),
-            effective_trajectories: 0.0,
-            num_samples: 0,
-            num_trajectories: 0,
-            train_losses: Vec::new(),
-            test_achievements: Vec::new(),
-            next_sigma_trace: 0.0,
-        });
+        let mut record = IterationRecord::new(i, &sigma);
+        record.collected_achievements = of_i.iter().map(|t| t.achievement()).collect();
+        learner.history.push(record);
     }
     learner.dataset = dataset.clone();
     // Σ_k in force for iteration k (recorded in its episodes' headers).
