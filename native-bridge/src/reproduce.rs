@@ -52,6 +52,9 @@ pub struct Args {
     /// Temperature β of the weights (task units; default: the task's).
     #[arg(long)]
     temperature: Option<f64>,
+    /// Multiplier α on the estimated Σ (DART's α; default 1).
+    #[arg(long)]
+    disturbance_scale: Option<f64>,
     /// Quick mode: K = 4, 30 epochs (a smoke run, not the paper's protocol).
     #[arg(long)]
     quick: bool,
@@ -96,6 +99,12 @@ pub fn main(args: Args) -> anyhow::Result<()> {
             bail!("--temperature must be positive");
         }
         config.temperature = b;
+    }
+    if let Some(a) = args.disturbance_scale {
+        if !(a >= 0.0 && a.is_finite()) {
+            bail!("--disturbance-scale must be a finite non-negative number");
+        }
+        config.disturbance_scale = a;
     }
     let seeds: Vec<u64> = (args.first_seed..args.first_seed + args.seeds).collect();
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);

@@ -51,6 +51,7 @@ fn reproduce_rejects_bad_arguments() {
         &["reproduce", "--task", "juggling"][..],
         &["reproduce", "--methods", "NOPE"],
         &["reproduce", "--temperature", "-1"],
+        &["reproduce", "--disturbance-scale", "-1"],
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_tawdi")).args(args).output().unwrap();
         assert!(!out.status.success(), "{args:?}");
