@@ -117,6 +117,18 @@ pub(crate) fn classify(bytes: &[u8], stats: &TransportStats) -> Option<(Header, 
     }
 }
 
+impl UdpTransport {
+    /// A datagram from the expected peer that decodes; anything else is
+    /// counted (foreign peer, or by `classify`) and dropped.
+    fn accept(&self, datagram: &[u8], from: SocketAddr) -> Option<(Header, Message)> {
+        if from != self.peer {
+            self.stats.foreign_peer.fetch_add(1, Ordering::Relaxed);
+            return None;
+        }
+        classify(datagram, &self.stats)
+    }
+}
+
 impl Transport for UdpTransport {
     fn send(&self, seq: u32, msg: &Message) -> Result<(), TransportError> {
         let bytes = protocol::encode(seq, monotonic_us(), msg)?;
@@ -142,11 +154,7 @@ impl Transport for UdpTransport {
             let got = loop {
                 match self.socket.recv_from(&mut buf) {
                     Ok((n, from)) => {
-                        if from != self.peer {
-                            self.stats.foreign_peer.fetch_add(1, Ordering::Relaxed);
-                            continue;
-                        }
-                        if let Some(m) = classify(&buf[..n], &self.stats) {
+                        if let Some(m) = self.accept(&buf[..n], from) {
                             break Ok(Some(m));
                         }
                     }
@@ -175,11 +183,7 @@ impl Transport for UdpTransport {
             self.socket.set_read_timeout(Some(wait))?;
             match self.socket.recv_from(&mut buf) {
                 Ok((n, from)) => {
-                    if from != self.peer {
-                        self.stats.foreign_peer.fetch_add(1, Ordering::Relaxed);
-                        continue;
-                    }
-                    if let Some(m) = classify(&buf[..n], &self.stats) {
+                    if let Some(m) = self.accept(&buf[..n], from) {
                         return Ok(Some(m));
                     }
                 }
