@@ -17,10 +17,12 @@
 //! cut into small ticks for callers with a frame budget (the browser demo).
 //! Both call the same [`Learner`] steps and give identical results (tested).
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::{Dataset, EpisodeHeader, Rollout, Trajectory};
-use crate::disturbance::{Disturbance, Residuals, estimate_sigma};
+use crate::disturbance::{Disturbance, Residuals, estimate_sigma, mean_weight};
 use crate::linalg::Matrix;
 use crate::policy::{Policy, PolicyConfig, Trainer, TrainingData};
 use crate::rng::{TawdiRng, derive_seed, rng_from_seed};
@@ -177,6 +179,7 @@ impl MethodConfig {
             temperature: defaults.temperature,
             optimal_threshold: defaults.optimal_threshold,
             max_disturbance_trace: defaults.max_disturbance_trace,
+            tests_per_iteration: defaults.tests_per_iteration,
             ..Self::default()
         }
     }
@@ -203,6 +206,10 @@ pub struct IterationRecord {
     pub train_losses: Vec<f64>,
     /// Test achievements of π^k.
     pub test_achievements: Vec<f64>,
+    /// The task's other measurements of each test episode
+    /// ([`Task::episode_metrics`]), by name, in test order.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub test_metrics: BTreeMap<String, Vec<f64>>,
     /// tr(Σ_{k+1}), the estimate made after this iteration.
     pub next_sigma_trace: f64,
 }
@@ -221,6 +228,7 @@ impl IterationRecord {
             num_trajectories: 0,
             train_losses: Vec::new(),
             test_achievements: Vec::new(),
+            test_metrics: BTreeMap::new(),
             next_sigma_trace: 0.0,
         }
     }
@@ -362,6 +370,11 @@ impl Episode {
     /// Score the episode and return it.
     pub fn finish(mut self, task: &dyn Task) -> Trajectory {
         self.trajectory.footer.achievement = task.achievement();
+        for (name, value) in task.episode_metrics() {
+            if let Some(v) = serde_json::Number::from_f64(value) {
+                self.trajectory.footer.extra.insert(name.to_string(), serde_json::Value::Number(v));
+            }
+        }
         self.trajectory.footer.steps = self.trajectory.len();
         self.trajectory
     }
@@ -570,23 +583,30 @@ impl Learner {
     }
 
     /// Alg. 1 line 6: `Σ_{k+1}` by Eq. (rw_dart_disturbance), solved as
-    /// Eq. (loss_dart) over this iteration's trajectories with their weights
-    /// (normalised over the iteration). Methods without disturbance keep Σ = 0.
+    /// Eq. (loss_dart) over this iteration's trajectories, each weighted by
+    /// its weight among all data so far (the policy update's weights, one
+    /// normalising constant: `docs/decisions.md`, "Σ weights"). Methods
+    /// without disturbance keep Σ = 0; when no trajectory of this iteration
+    /// has weight, Σ stays as it is.
     pub fn update_disturbance(&mut self) {
         let k = self.iteration();
         let next = match (&self.policy, self.method.injects_disturbance()) {
             (Some(policy), true) => {
-                let latest: Vec<&Trajectory> =
-                    self.dataset.trajectories.iter().filter(|t| t.header.iteration == k).collect();
-                let achievements: Vec<f64> = latest.iter().map(|t| t.achievement()).collect();
-                let weights = self.weights(&achievements);
-                let residuals: Vec<Residuals> = latest.iter().map(|t| residuals(policy, t)).collect();
-                let mut sigma = estimate_sigma(&residuals, &weights, self.action_dim);
-                sigma.scale(self.config.disturbance_scale);
+                let achievements: Vec<f64> = self.dataset.trajectories.iter().map(|t| t.achievement()).collect();
+                let all_weights = self.weights(&achievements);
+                let w_bar = mean_weight(&all_weights);
+                let (mut residuals, mut weights) = (Vec::new(), Vec::new());
+                for (t, w) in self.dataset.trajectories.iter().zip(&all_weights) {
+                    if t.header.iteration == k {
+                        residuals.push(self::residuals(policy, t));
+                        weights.push(*w);
+                    }
+                }
                 if weights.iter().all(|w| *w <= 0.0) {
-                    // Nothing in scope this iteration: keep the current Σ.
                     self.disturbance.clone()
                 } else {
+                    let mut sigma = estimate_sigma(&residuals, &weights, w_bar, self.action_dim);
+                    sigma.scale(self.config.disturbance_scale);
                     Disturbance::new(sigma).capped(self.config.max_disturbance_trace)
                 }
             }
@@ -604,7 +624,13 @@ impl Learner {
 
     /// File a finished test episode.
     pub fn add_test(&mut self, tau: &Trajectory) {
-        self.pending().test_achievements.push(tau.achievement());
+        let rec = self.pending();
+        rec.test_achievements.push(tau.achievement());
+        for (name, value) in &tau.footer.extra {
+            if let Some(v) = value.as_f64() {
+                rec.test_metrics.entry(name.clone()).or_default().push(v);
+            }
+        }
     }
 
     /// Test π^k `tests_per_iteration` times; returns the test episodes.

@@ -136,23 +136,35 @@ impl Residuals {
 /// The weighted covariance estimate of the next disturbance:
 ///
 /// ```text
-/// Σ̂_{k+1} = Σ_e w_e (1/T_e) Σ_t (π(s_t) − a_t^D)(π(s_t) − a_t^D)ᵀ / Σ_e w_e
+/// Σ̂_{k+1} = min(1, w̄_k / w̄) · Σ_e w_e S_e / Σ_e w_e,   S_e = (1/T_e) Σ_t d_t d_tᵀ,
+/// d_t = π(s_t) − a_t^D,   w̄_k = (1/E) Σ_e w_e,
 /// ```
 ///
-/// over the trajectories `e` of the latest iteration, where `w_e` is the
-/// trajectory's weight from [`crate::weighting`].
+/// over the `E` trajectories `e` of the latest iteration, where `w_e` is the
+/// trajectory's weight from [`crate::weighting`] and `w̄` (`mean_weight`) the
+/// mean of the weights over every trajectory that shares their normalising
+/// constant: all data so far, the same weights the policy update uses
+/// (`docs/decisions.md`, "Σ weights"). The estimate is the weighted mean of
+/// the iteration's residual covariances, lowered in proportion when the
+/// iteration weighs less than the run's average: a failed demonstration
+/// cannot hand its share of the weight to the other one (the estimate
+/// shrinks instead), and an iteration better than the run so far is not
+/// inflated above its own weighted mean.
 ///
 /// Implements Eq. (loss_dart), the Monte-Carlo solution of
 /// Eq. (rw_dart_disturbance). Symbols → code: `π_{θ^NN}(s_t) − a_t^D` is
-/// `residuals[e].values[t]`, `w_e` is `weights[e]` (the paper writes
-/// `c(τ_k^e)` where the weight belongs, see `docs/decisions.md`), `E` and
-/// `T_e` are `residuals.len()` and `residuals[e].len()`. With uniform weights
-/// this is DART's estimate `(1/E) Σ_e (1/T_e) Σ_t d dᵀ` exactly.
+/// `residuals[e].values[t]`, `c(τ_k^e)` of the paper (the weight, see
+/// `docs/decisions.md`) is `weights[e]`, `E` and `T_e` are `residuals.len()`
+/// and `residuals[e].len()`. With uniform weights (all 1, `w̄ = 1`) this is
+/// DART's estimate `(1/E) Σ_e S_e` exactly.
 ///
-/// Returns the zero matrix when the total weight is zero (nothing in scope).
-pub fn estimate_sigma(residuals: &[Residuals], weights: &[f64], dim: usize) -> Matrix {
+/// Returns the zero matrix when nothing has weight (or `w̄ ≤ 0`).
+pub fn estimate_sigma(residuals: &[Residuals], weights: &[f64], mean_weight: f64, dim: usize) -> Matrix {
     assert_eq!(residuals.len(), weights.len(), "one weight per trajectory");
     let mut sigma = Matrix::zeros(dim);
+    if !(mean_weight > 0.0 && mean_weight.is_finite()) || residuals.is_empty() {
+        return sigma;
+    }
     let mut total_weight = 0.0;
     for (res, &w) in residuals.iter().zip(weights) {
         assert_eq!(res.dim, dim, "residual dimension");
@@ -170,9 +182,15 @@ pub fn estimate_sigma(residuals: &[Residuals], weights: &[f64], dim: usize) -> M
         total_weight += w;
     }
     if total_weight > 0.0 {
-        sigma.scale(1.0 / total_weight);
+        let iteration_mean = total_weight / residuals.len() as f64;
+        sigma.scale((iteration_mean / mean_weight).min(1.0) / total_weight);
     }
     sigma
+}
+
+/// The mean of `weights` (0 for none): `w̄` of [`estimate_sigma`].
+pub fn mean_weight(weights: &[f64]) -> f64 {
+    if weights.is_empty() { 0.0 } else { weights.iter().sum::<f64>() / weights.len() as f64 }
 }
 
 #[cfg(test)]
@@ -189,13 +207,44 @@ mod tests {
     ///
     /// Trajectory 1, residuals (1, 0), (0, 2): mean outer product
     /// [[0.5, 0], [0, 2]]. Trajectory 2, residual (1, 1): [[1, 1], [1, 1]].
-    /// Weights 3 and 1: Σ̂ = (3·[[0.5,0],[0,2]] + [[1,1],[1,1]]) / 4
-    ///                    = [[0.625, 0.25], [0.25, 1.75]].
+    /// Weights 3 and 1 with w̄ = 2 (their own mean):
+    /// Σ̂ = (3·[[0.5,0],[0,2]] + [[1,1],[1,1]]) / (2·2) = [[0.625, 0.25], [0.25, 1.75]].
+    /// With w̄ = 4 (earlier trajectories weighed more), half of that.
     #[test]
     fn hand_computed_example() {
         let r = vec![res(&[[1.0, 0.0], [0.0, 2.0]]), res(&[[1.0, 1.0]])];
-        let s = estimate_sigma(&r, &[3.0, 1.0], 2);
+        let s = estimate_sigma(&r, &[3.0, 1.0], mean_weight(&[3.0, 1.0]), 2);
         assert_eq!(s, Matrix::from_rows(&[vec![0.625, 0.25], vec![0.25, 1.75]]));
+        let s = estimate_sigma(&r, &[3.0, 1.0], 4.0, 2);
+        assert_eq!(s, Matrix::from_rows(&[vec![0.3125, 0.125], vec![0.125, 0.875]]));
+        // With w̄ = 1 (this iteration weighs more than the run's average) the
+        // estimate stays the iteration's weighted mean: not inflated.
+        let s = estimate_sigma(&r, &[3.0, 1.0], 1.0, 2);
+        assert_eq!(s, Matrix::from_rows(&[vec![0.625, 0.25], vec![0.25, 1.75]]));
+    }
+
+    /// The Σ jump of a self-normalised estimate: when the good trajectory of
+    /// an iteration fails (weight near 0), the other one must not inherit
+    /// its weight. Normalised over all data, Σ̂ shrinks instead.
+    #[test]
+    fn a_failed_trajectory_cannot_hand_its_weight_to_another() {
+        // The policy imitates the good demonstrator (small residual) and not
+        // the low-achievement one (3× the residual variance, as measured on
+        // the excavation task).
+        let good = || res(&[[0.1, 0.0]]);
+        let bad = || res(&[[0.15, 0.1]]);
+        // Weights over all data (mean 1): good trajectories ≈ 1.9, bad ≈ 0.05;
+        // in the latest iteration the good one failed (weight 0.001).
+        let (w_fail, w_bad) = (1e-3, 0.05);
+        let all = [1.9, 0.05, 1.9, 0.05, w_fail, w_bad];
+        let w_bar = mean_weight(&all);
+        let normal = estimate_sigma(&[good(), bad()], &[1.9, 0.05], w_bar, 2);
+        let failed = estimate_sigma(&[good(), bad()], &[w_fail, w_bad], w_bar, 2);
+        assert!(failed.trace() < normal.trace(), "{} vs {}", failed.trace(), normal.trace());
+        // Normalised over the iteration alone, the estimate jumps to the bad
+        // trajectory's residual, about 3× the normal level.
+        let self_norm = estimate_sigma(&[good(), bad()], &[w_fail, w_bad], mean_weight(&[w_fail, w_bad]), 2);
+        assert!(self_norm.trace() > 2.5 * normal.trace(), "{} vs {}", self_norm.trace(), normal.trace());
     }
 
     /// DART's reference estimate, written independently: the mean over
@@ -223,7 +272,7 @@ mod tests {
             })
             .collect();
         let w = crate::weighting::achievement_weights(&[0.1, 5.0, -2.0, 0.0], f64::INFINITY);
-        let ours = estimate_sigma(&rs, &w, 3);
+        let ours = estimate_sigma(&rs, &w, mean_weight(&w), 3);
         let dart = dart_reference(&rs, 3);
         for (a, b) in ours.data.iter().zip(&dart.data) {
             assert!((a - b).abs() < 1e-12, "{a} vs {b}");
@@ -234,8 +283,14 @@ mod tests {
     fn zero_weight_excludes_a_trajectory() {
         let a = res(&[[1.0, 0.0]]);
         let b = res(&[[10.0, 10.0]]);
-        assert_eq!(estimate_sigma(&[a.clone(), b], &[1.0, 0.0], 2), estimate_sigma(&[a], &[1.0], 2));
-        assert_eq!(estimate_sigma(&[], &[], 2), Matrix::zeros(2));
+        // Zero weight: only the other trajectory's residuals count; as the
+        // iteration weighs half the run's average (w̄ = 1), the estimate is halved.
+        let mut half = estimate_sigma(std::slice::from_ref(&a), &[1.0], 1.0, 2);
+        half.scale(0.5);
+        assert_eq!(estimate_sigma(&[a.clone(), b.clone()], &[1.0, 0.0], 1.0, 2), half);
+        // Against its own mean weight it is the other trajectory's alone.
+        assert_eq!(estimate_sigma(&[a.clone(), b], &[1.0, 0.0], 0.5, 2), estimate_sigma(&[a], &[1.0], 1.0, 2));
+        assert_eq!(estimate_sigma(&[], &[], 1.0, 2), Matrix::zeros(2));
     }
 
     #[test]
@@ -299,7 +354,7 @@ mod tests {
                 rs.push(Residuals { values: vals[..t * dim].to_vec(), dim });
                 ws.push(w);
             }
-            let s = estimate_sigma(&rs, &ws, dim);
+            let s = estimate_sigma(&rs, &ws, mean_weight(&ws).max(1e-3), dim);
             prop_assert!(s.asymmetry() == 0.0);
             let ev = s.symmetric_eigenvalues();
             let scale = s.trace().abs().max(1.0);

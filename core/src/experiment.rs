@@ -53,6 +53,62 @@ pub struct MethodResults {
     /// The last iteration's achievement per seed, in seed order.
     pub final_achievement_per_seed: Vec<f64>,
     pub final_achievement: Summary,
+    /// Mean test achievement over the last three iterations (fewer if the
+    /// run is shorter), per seed, summarised over seeds.
+    #[serde(default = "nan_summary")]
+    pub last_three_achievement: Summary,
+    /// Per iteration, the mean over each seed's tests of each of the task's
+    /// episode metrics ([`crate::task::Task::episode_metrics`]): for the
+    /// excavation, `depth_violation` (the violation rate: the fraction of
+    /// tests deeper than 1.5 m) and `deepest_cut_m`.
+    #[serde(default)]
+    pub test_metrics: BTreeMap<String, SeriesSummary>,
+    /// The final policy's mean squared residual `‖π(s_t) − a_t^D‖²` over the
+    /// steps of its own run's trajectories of each demonstrator, summarised
+    /// over seeds: how well it imitates each.
+    #[serde(default)]
+    pub residual_by_demonstrator: BTreeMap<String, Summary>,
+    /// Per seed, `max_k tr Σ_k / median_k tr Σ_k` over the iterations with
+    /// `Σ_k ≠ 0`, summarised over seeds, and the largest (the Σ jump check);
+    /// `None` for methods that never injected a disturbance.
+    #[serde(default)]
+    pub sigma_jump: Option<Summary>,
+    #[serde(default)]
+    pub sigma_jump_max: Option<f64>,
+}
+
+fn nan_summary() -> Summary {
+    summarize(&[])
+}
+
+/// `max / median` of the positive values of `xs` (NaN if none).
+pub fn max_over_median(xs: &[f64]) -> f64 {
+    let mut v: Vec<f64> = xs.iter().copied().filter(|x| *x > 0.0 && x.is_finite()).collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let median = if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) };
+    v[n - 1] / median
+}
+
+/// The final policy's mean squared residual per step on each demonstrator's
+/// trajectories of `run`.
+fn residuals_by_demonstrator(run: &RunRecord) -> BTreeMap<String, f64> {
+    let mut acc: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    let Some(policy) = &run.policy else { return BTreeMap::new() };
+    for tau in &run.dataset.trajectories {
+        if tau.is_empty() {
+            continue;
+        }
+        let r = crate::alg1::residuals(policy, tau);
+        let sq: f64 = r.values.iter().map(|v| v * v).sum();
+        let e = acc.entry(tau.header.demonstrator.clone()).or_insert((0.0, 0));
+        e.0 += sq;
+        e.1 += r.len();
+    }
+    acc.into_iter().map(|(k, (s, n))| (k, s / n.max(1) as f64)).collect()
 }
 
 /// `results.json`.
@@ -124,9 +180,48 @@ pub fn aggregate(
         let mean_test = |it: &crate::alg1::IterationRecord| summarize(&it.test_achievements).mean;
         let final_per_seed: Vec<f64> =
             mine.iter().map(|r| r.iterations.last().map(mean_test).unwrap_or(f64::NAN)).collect();
+        let last_three: Vec<f64> = mine
+            .iter()
+            .map(|r| {
+                let n = r.iterations.len();
+                let tail: Vec<f64> = r.iterations[n.saturating_sub(3)..].iter().map(mean_test).collect();
+                summarize(&tail).mean
+            })
+            .collect();
+        let mut metric_names: Vec<String> =
+            mine.iter().flat_map(|r| r.iterations.iter().flat_map(|it| it.test_metrics.keys().cloned())).collect();
+        metric_names.sort();
+        metric_names.dedup();
+        let test_metrics = metric_names
+            .into_iter()
+            .map(|name| {
+                let s = series(&|it| it.test_metrics.get(&name).map_or(f64::NAN, |v| summarize(v).mean));
+                (name, s)
+            })
+            .collect();
+        let per_run_residuals: Vec<BTreeMap<String, f64>> = mine.iter().map(|r| residuals_by_demonstrator(r)).collect();
+        let mut demo_names: Vec<String> = per_run_residuals.iter().flat_map(|m| m.keys().cloned()).collect();
+        demo_names.sort();
+        demo_names.dedup();
+        let residual_by_demonstrator = demo_names
+            .into_iter()
+            .map(|d| {
+                let xs: Vec<f64> = per_run_residuals.iter().map(|m| m.get(&d).copied().unwrap_or(f64::NAN)).collect();
+                (d, summarize(&xs))
+            })
+            .collect();
+        let jumps: Vec<f64> = mine
+            .iter()
+            .map(|r| max_over_median(&r.iterations.iter().map(|it| it.sigma_trace).collect::<Vec<_>>()))
+            .collect();
         methods.insert(
             method.name().to_string(),
             MethodResults {
+                last_three_achievement: summarize(&last_three),
+                test_metrics,
+                residual_by_demonstrator,
+                sigma_jump: jumps.iter().any(|j| j.is_finite()).then(|| summarize(&jumps)),
+                sigma_jump_max: jumps.iter().copied().filter(|j| j.is_finite()).reduce(f64::max),
                 achievement: series(&mean_test),
                 disturbance_trace: series(&|it| it.sigma_trace),
                 samples: series(&|it| it.num_samples as f64),
@@ -182,8 +277,28 @@ mod tests {
         assert_eq!(taw.achievement.mean.len(), 2);
         assert_eq!(taw.final_achievement.n, 2);
         assert!(r.demonstrators["optimal"].mean > r.demonstrators["sub_optimal"].mean);
+        // The last-three window of a 2-iteration run is both iterations.
+        let both: Vec<f64> = runs
+            .iter()
+            .filter(|run| run.method == Method::TawDi)
+            .map(|run| {
+                summarize(&run.iterations.iter().map(|it| summarize(&it.test_achievements).mean).collect::<Vec<_>>())
+                    .mean
+            })
+            .collect();
+        assert!((taw.last_three_achievement.mean - summarize(&both).mean).abs() < 1e-12);
+        // Residuals were measured on both demonstrators' trajectories.
+        assert_eq!(taw.residual_by_demonstrator.len(), 2);
+        assert!(taw.residual_by_demonstrator.values().all(|s| s.mean.is_finite() && s.mean >= 0.0));
         let json = serde_json::to_string(&r).unwrap();
         let back: Results = serde_json::from_str(&json).unwrap();
         assert_eq!(back.methods.len(), 2);
+    }
+
+    #[test]
+    fn max_over_median_ignores_the_zero_first_sigma() {
+        assert_eq!(max_over_median(&[0.0, 1.0, 2.0, 6.0]), 3.0);
+        assert_eq!(max_over_median(&[0.0, 1.0, 1.0]), 1.0);
+        assert!(max_over_median(&[0.0, 0.0]).is_nan());
     }
 }

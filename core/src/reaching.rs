@@ -214,6 +214,7 @@ pub fn scenario_with(params: ReachingParams) -> Scenario {
             // Within 10 cm of the goal counts as optimal for BC*/DART*.
             optimal_threshold: -0.1,
             max_disturbance_trace: Some(2.0),
+            tests_per_iteration: 3,
         },
     }
 }

@@ -46,6 +46,11 @@ pub trait Task: Send {
     /// Task achievement `R(τ)` of the episode so far (meaningful when
     /// [`Task::done`]). Higher is better.
     fn achievement(&self) -> f64;
+    /// Named measurements of the episode so far besides the achievement, for
+    /// reports (e.g. the excavation's deepest cut and its depth violation).
+    fn episode_metrics(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
     /// Per-dimension actuator limit `|a_i| ≤ limit_i`.
     fn action_limits(&self) -> Vec<f32>;
     /// For viewers that know the concrete type.
@@ -75,6 +80,9 @@ pub struct TaskDefaults {
     pub optimal_threshold: f64,
     /// Optional cap on tr(Σ) for disturbance injection.
     pub max_disturbance_trace: Option<f64>,
+    /// Test episodes of each iteration's policy (the paper: 3; more where
+    /// single tests vary widely).
+    pub tests_per_iteration: usize,
 }
 
 /// A task together with its demonstrators, ready for an experiment.
