@@ -150,7 +150,7 @@ fn header(out: &mut String, title: &str, xlabel: &str, ylabel: &str, f: &Frame, 
 
 fn tick(v: f64) -> String {
     let a = v.abs();
-    if a != 0.0 && (a < 0.01 || a >= 1e4) { format!("{v:.1e}") } else { format!("{v:.2}") }
+    if a != 0.0 && !(0.01..1e4).contains(&a) { format!("{v:.1e}") } else { format!("{v:.2}") }
 }
 
 fn escape(s: &str) -> String {

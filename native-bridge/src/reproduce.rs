@@ -95,7 +95,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         config.policy.epochs = e;
     }
     if let Some(b) = args.temperature {
-        if !(b > 0.0) {
+        if b.is_nan() || b <= 0.0 {
             bail!("--temperature must be positive");
         }
         config.temperature = b;
@@ -288,23 +288,107 @@ fn fmt_ci(s: &tawdi::stats::Summary) -> String {
 /// The table printed at the end and used in the markdown.
 pub fn summary_table(results: &Results) -> String {
     let mut out = String::from(
-        "| method | final achievement, mean [95% CI] | tr Σ at last iteration | samples |\n|---|---|---|---|\n",
+        "| method | final achievement, mean [95% CI] | last three iterations, mean [95% CI] | tr Σ at last iteration | samples |\n|---|---|---|---|---|\n",
     );
     for m in Method::ALL {
         let Some(r) = results.method(m) else { continue };
         let last = |v: &Vec<f64>| v.last().copied().unwrap_or(f64::NAN);
         out.push_str(&format!(
-            "| {} | {} | {:.4} | {:.0} |\n",
+            "| {} | {} | {} | {:.4} | {:.0} |\n",
             m.name(),
             fmt_ci(&r.final_achievement),
+            fmt_ci(&r.last_three_achievement),
             last(&r.disturbance_trace.mean),
             last(&r.samples.mean)
         ));
     }
     for (name, s) in &results.demonstrators {
-        out.push_str(&format!("| demonstrator: {name} | {} | – | – |\n", fmt_ci(s)));
+        out.push_str(&format!("| demonstrator: {name} | {} | – | – | – |\n", fmt_ci(s)));
     }
     out
+}
+
+/// The diagnostics section of `results.md`: what explains the findings.
+pub fn diagnostics_markdown(results: &Results) -> String {
+    let mut md = String::from("\n## Diagnostics\n\n");
+    let metric_final = |r: &tawdi::experiment::MethodResults, name: &str| {
+        r.test_metrics.get(name).and_then(|s| s.mean.last().copied()).unwrap_or(f64::NAN)
+    };
+    let metric_all = |r: &tawdi::experiment::MethodResults, name: &str| {
+        r.test_metrics.get(name).map_or(f64::NAN, |s| s.mean.iter().sum::<f64>() / s.mean.len().max(1) as f64)
+    };
+    let has_depth = results.methods.values().any(|r| r.test_metrics.contains_key("depth_violation"));
+    md.push_str(
+        "Residual = the final policy's mean squared error `‖π(s) − a^D‖²` per step on its own run's \
+         trajectories of each demonstrator (mean over seeds). Σ jump = `max_k tr Σ_k / median_k tr Σ_k` \
+         over the iterations with Σ ≠ 0 (mean over seeds, and the largest seed).",
+    );
+    if has_depth {
+        md.push_str(
+            " Violation rate = the fraction of test episodes whose deepest cut exceeded the dangerous \
+             depth (1.5 m); deepest cut = mean over tests.",
+        );
+    }
+    md.push_str("\n\n| method | residual on optimal | residual on sub-optimal | Σ jump, mean (max) |");
+    if has_depth {
+        md.push_str(" violation rate, final (all iterations) | deepest cut, final (m) |");
+    }
+    md.push_str(if has_depth { "\n|---|---|---|---|---|---|\n" } else { "\n|---|---|---|---|\n" });
+    for m in Method::ALL {
+        let Some(r) = results.method(m) else { continue };
+        let res = |d: &str| r.residual_by_demonstrator.get(d).map_or(f64::NAN, |s| s.mean);
+        let jump = match (&r.sigma_jump, r.sigma_jump_max) {
+            (Some(j), Some(max)) => format!("{:.2} ({:.2})", j.mean, max),
+            _ => "–".to_string(),
+        };
+        md.push_str(&format!("| {} | {:.5} | {:.5} | {jump} |", m.name(), res("optimal"), res("sub_optimal")));
+        if has_depth {
+            md.push_str(&format!(
+                " {:.2} ({:.2}) | {:.2} |",
+                metric_final(r, "depth_violation"),
+                metric_all(r, "depth_violation"),
+                metric_final(r, "deepest_cut_m")
+            ));
+        }
+        md.push('\n');
+    }
+    if has_depth {
+        md.push_str("\nViolation rate per iteration (fraction of test episodes deeper than 1.5 m):\n\n| method |");
+        let k = results.iterations;
+        for i in 0..k {
+            md.push_str(&format!(" {i} |"));
+        }
+        md.push_str("\n|---|");
+        md.push_str(&"---|".repeat(k));
+        md.push('\n');
+        for m in Method::ALL {
+            let Some(r) = results.method(m) else { continue };
+            let Some(v) = r.test_metrics.get("depth_violation") else { continue };
+            md.push_str(&format!("| {} |", m.name()));
+            for x in &v.mean {
+                md.push_str(&format!(" {x:.2} |"));
+            }
+            md.push('\n');
+        }
+    }
+    if let Some(opt) = results.demonstrators.get("optimal") {
+        md.push_str("\nFinal achievement as a share of the optimal demonstrator's mean:");
+        for m in Method::ALL {
+            if let Some(r) = results.method(m) {
+                md.push_str(&format!(" {} {:.0} %;", m.name(), 100.0 * r.final_achievement.mean / opt.mean));
+            }
+        }
+        md.push('\n');
+    }
+    if let Some(r) = results.method(Method::Dagger) {
+        let positive = r.final_achievement_per_seed.iter().filter(|x| **x > 0.0).count();
+        md.push_str(&format!(
+            "\nDAgger's final achievement is above 0 on {positive} of {} seeds (per seed: {}).\n",
+            r.final_achievement_per_seed.len(),
+            r.final_achievement_per_seed.iter().map(|x| format!("{x:.0}")).collect::<Vec<_>>().join(", ")
+        ));
+    }
+    md
 }
 
 /// Least-squares slope of `ys` against their index.
@@ -329,7 +413,7 @@ pub fn findings_markdown(results: &Results) -> String {
     md.push_str(&format!(
         "# Reproduction: {} task\n\nGenerated by `tawdi reproduce` from `results.json`; do not edit by hand.\n\n\
          Protocol: K = {} iterations of E = {} episodes, {} test episodes per iteration, {} seeds ({}), \
-         {} epochs per policy update, temperature β = {}, optimal threshold {}.\n\n",
+         {} epochs per policy update, temperature β = {}, optimal threshold {}, disturbance scale α = {}.\n\n",
         results.task,
         results.iterations,
         results.episodes_per_iteration,
@@ -339,6 +423,7 @@ pub fn findings_markdown(results: &Results) -> String {
         results.config.policy.epochs,
         results.config.temperature,
         results.config.optimal_threshold,
+        results.config.disturbance_scale,
     ));
     md.push_str("## Final test task achievement\n\n");
     md.push_str(&summary_table(results));
@@ -426,6 +511,7 @@ pub fn findings_markdown(results: &Results) -> String {
             ));
         }
     }
+    md.push_str(&diagnostics_markdown(results));
     md.push_str("\nPlots: `achievement.svg`, `convergence.svg`, `disturbance.svg`, `trajectories.svg`.\n");
     md
 }
