@@ -197,6 +197,9 @@ pub fn run_episode(
         });
     }
     let mut obs = ack.obs.clone();
+    // The robot was just reset and stands still: the rate limiter starts from
+    // zero velocity, not from the end of the previous episode.
+    safety.start_episode();
     let name = actor.name();
     if let Actor::Demonstrator(d) = actor {
         d.reset(spec.seeds.demonstrator, &obs);

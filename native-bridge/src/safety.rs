@@ -241,6 +241,13 @@ impl SafetyLayer {
         self.previous.iter_mut().for_each(|v| *v = 0.0);
     }
 
+    /// A new episode starts on a robot that was reset and stands still: the
+    /// acceleration bound starts again from zero velocity. A latched stop
+    /// stays latched (only [`SafetyLayer::reset`] clears it).
+    pub fn start_episode(&mut self) {
+        self.previous.iter_mut().for_each(|v| *v = 0.0);
+    }
+
     /// One control tick: turn `command` into a safe velocity.
     pub fn filter(&mut self, command: &[f32], inputs: TickInputs<'_>) -> SafeCommand {
         let n = self.num_joints();
