@@ -274,6 +274,8 @@ impl TawdiApp {
             .history
             .last()
             .map(|r| r.test_achievements.iter().sum::<f64>() / r.test_achievements.len().max(1) as f64);
+        let last_violation_rate =
+            s.learner.history.last().and_then(|r| crate::plots::metric_rate(r, "depth_violation"));
         serde_json::json!({
             "app": "tawdi",
             "frames": self.frames.count,
@@ -294,6 +296,7 @@ impl TawdiApp {
             "steps_per_frame": self.settings.steps_per_frame,
             "fast_forward": self.settings.fast_forward,
             "last_test_achievement": last,
+            "last_violation_rate": last_violation_rate,
             "human": self.human.is_some(),
             "message": self.message.as_ref().map(|m| m.0.clone()),
         })
@@ -508,6 +511,9 @@ impl TawdiApp {
         let sessions = &self.runner.sessions;
         ui.label(RichText::new("Test achievement (mean, band = worst…best test)").small());
         crate::plots::achievement_ui(ui, sessions, h);
+        if let Some(text) = crate::plots::violation_text(sessions) {
+            ui.label(RichText::new(format!("Tests deeper than 1.5 m (violation rate per iteration)\n{text}")).small());
+        }
         ui.label(RichText::new("Disturbance level tr Σ_k").small());
         crate::plots::disturbance_ui(ui, sessions, h);
         ui.label(RichText::new("Training loss").small());

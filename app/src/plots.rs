@@ -54,6 +54,33 @@ pub fn achievement_ui(ui: &mut egui::Ui, sessions: &[Session], height: f32) {
         });
 }
 
+/// The share of an iteration's tests whose episode metric `name` is 1 (e.g.
+/// the excavation's `depth_violation`), or `None` if its tests have no such metric.
+pub fn metric_rate(rec: &tawdi::alg1::IterationRecord, name: &str) -> Option<f64> {
+    let v = rec.test_metrics.get(name)?;
+    (!v.is_empty()).then(|| v.iter().filter(|x| **x >= 0.5).count() as f64 / v.len() as f64)
+}
+
+/// One line per session with the depth-violation rate of its tests per
+/// iteration (tests whose deepest cut passed the dangerous depth), if the
+/// task reports it.
+pub fn violation_text(sessions: &[Session]) -> Option<String> {
+    let mut lines = Vec::new();
+    for s in sessions {
+        let rates: Vec<String> = s
+            .learner
+            .history
+            .iter()
+            .filter_map(|rec| metric_rate(rec, "depth_violation"))
+            .map(|r| format!("{:.0}", 100.0 * r))
+            .collect();
+        if !rates.is_empty() {
+            lines.push(format!("{}: {} %", s.learner.method.name(), rates.join(" · ")));
+        }
+    }
+    (!lines.is_empty()).then(|| lines.join("\n"))
+}
+
 /// tr(Σ_k), the disturbance level in force while iteration k collected.
 pub fn disturbance_ui(ui: &mut egui::Ui, sessions: &[Session], height: f32) {
     Plot::new("disturbance")

@@ -10,7 +10,7 @@
 //! demonstration episode, milliseconds per control step and per physics step,
 //! the real-time factor (simulated seconds per wall-clock second), the cost
 //! of building and resetting the site, and the wall time of one TAW-DI run
-//! with the paper's protocol (K = 10, E = 2, 3 tests per iteration, default
+//! with the task's protocol (K = 10, E = 2, 10 tests per iteration, default
 //! `PolicyConfig`). `sanity` instead runs TAW-DI and DART° for a few seeds
 //! and prints the achievements per iteration (a check that learning works).
 

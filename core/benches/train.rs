@@ -23,7 +23,7 @@
 //! - PyTorch on the same network and data (`bench/pytorch_mlp.py`) when
 //!   `python3 -c "import torch"` works, and the ratio;
 //! - excavation and reaching control steps/s and the real-time factor, and the
-//!   wall time of one TAW-DI excavation run (K = 10, E = 2, 3 tests/iteration).
+//!   wall time of one TAW-DI excavation run (K = 10, E = 2, the task's 10 tests/iteration).
 //!
 //! The synthetic data is defined so that Python can regenerate it exactly
 //! (see [`synthetic`]); a checksum of the trained policy is printed so that

@@ -33,8 +33,9 @@ impl TaskView for ExcavationView {
 
     fn description(&self) -> &'static str {
         "Strip the soil from the pit with three scoops and dump it into the bin. The optimal demonstrator digs \
-         about 1 m deep, the sub-optimal one only 0.3 m. Achievement R = soil mass in the bin (kg), minus a \
-         penalty for digging deeper than the dangerous depth of 1.5 m."
+         about 1 m deep, the sub-optimal one only 0.3 m. Achievement R = soil mass in the bin (kg). The pit \
+         floor is hard and the soil slows the bucket; digging deeper than the dangerous depth of 1.5 m is \
+         not scored but counted as a violation (below the plots)."
     }
 
     fn controls_help(&self) -> &'static str {
@@ -70,9 +71,9 @@ impl TaskView for ExcavationView {
         let bottom = world.min.y as f64;
         let floor = p.pit_floor();
         for r in [
-            [world.min.x as f64, bottom, p.pit_x[0], 0.0],
-            [p.pit_x[1], bottom, world.max.x as f64, 0.0],
-            [p.pit_x[0], bottom, p.pit_x[1], floor],
+            [world.min.x as f64, bottom, p.pit_extent()[0], 0.0],
+            [p.pit_extent()[1], bottom, world.max.x as f64, 0.0],
+            [p.pit_extent()[0], bottom, p.pit_extent()[1], floor],
         ] {
             painter.rect_filled(Rect::from_two_pos(to_screen([r[0], r[1]]), to_screen([r[2], r[3]])), 0.0, GROUND);
         }
@@ -160,7 +161,7 @@ impl TaskView for ExcavationView {
             p.horizon as f64 * p.dt,
             task.moved_mass(),
             task.max_depth(),
-            if task.dangerous_depth_reached() { " (too deep!)" } else { "" },
+            if task.dangerous_depth_reached() { " (beyond 1.5 m: violation)" } else { "" },
             task.achievement()
         );
         painter.text(

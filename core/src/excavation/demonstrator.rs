@@ -4,41 +4,75 @@
 //! poses (*support points*), and uniform noise `U(−σ, σ)` on every support
 //! point's `x` and `y` makes each demonstration different (σ = 0.3 m).
 //!
-//! One scoop over a third of the excavation area, `[x_near − 0.1, x_far + 0.1]`, at
-//! digging depth `d` below the soil surface `y_s`:
+//! One scoop of strip `j` (a third of the excavation area, far to near,
+//! `[x_near − 0.1, x_far + 0.1]`) at digging depth `d` below the soil
+//! surface `y_s`:
 //!
 //! | # | motion    | tip target                      | bucket angle φ₃ |
 //! |---|-----------|---------------------------------|-----------------|
-//! | 1 | approach  | `(x_far + 0.2, y_s + 1.0)`      | −95°            |
-//! | 2 | penetrate | `(x_far, y_s − d)`              | −100°           |
-//! | 3 | drag      | `(x_near, y_s − d)`             | −120°           |
-//! | 4 | curl      | `(x_near, y_s − d + 0.9)`       | −180°           |
-//! | 5 | lift      | `(x_near − 0.2, 2.0)`           | −180°           |
-//! | 6 | carry     | `w + L₃ (cos φ₃, sin φ₃)`       | −180°           |
-//! | 7 | dump      | `w + L₃ (cos φ₃, sin φ₃)`       | −50°            |
+//! | A | approach  | `(x_far + 0.2, y_s + 1.0)`      | −95°            |
+//! | P | penetrate | `(x_far, y_s − d)`              | −100°           |
+//! | D | drag      | `(x_near, y_s − d)`             | −120°           |
+//! | C | curl      | `(x_near, y_s − d + 0.9)`       | −180°           |
+//! | L | lift      | `(x_near − 0.2, 2.0)`           | −180°           |
+//! | K | carry     | `w + L₃ (cos φ₃, sin φ₃)`       | −180°           |
+//! | U | dump      | `w + L₃ (cos φ₃, sin φ₃)`       | −50°            |
 //!
 //! where `w = (x_bin − 0.2, 2.5)` is the bucket pivot above the bin centre
-//! `x_bin`: dumping is a rotation of the bucket about its pivot.
+//! `x_bin`: dumping is a rotation of the bucket about its pivot. After the
+//! dump the bucket returns to `A` of the next strip to dig, or, when every
+//! strip is dug, to its rest pose (the nominal initial pose) and holds. The
+//! *optimal* demonstrator digs at `d ≈ 1.0 m`, the *sub-optimal* one shallow,
+//! `d ≈ 0.3 m`; both approach and enter the soil at the same nominal points,
+//! and part where the sub-optimal one turns to drag.
 //!
-//! Three scoops strip the area from the far strip to the near one; then the
-//! bucket returns to its rest pose and holds. The *optimal* demonstrator
-//! digs at `d ≈ 1.0 m`, the *sub-optimal* one shallow, `d ≈ 0.3 m`.
+//! ## A policy of the observation
 //!
-//! It is a feedback controller over the observation: the joint angles give
-//! the tip by forward kinematics; a pure-pursuit carrot runs `lookahead`
-//! metres ahead of the tip's projection on the segment to the next support
-//! point (the bucket angle is interpolated along the segment 0.15 m ahead of
-//! the tip); inverse kinematics turns the carrot and that angle into joint
-//! targets `q*`; the command is `a = K (q* − q)`, scaled as a whole into the actuator
-//! limits.
-//! A support point counts as reached when the tip is within 0.15 m of it
-//! (of its reachable projection) and the bucket angle within 7°, or when
-//! the arm has stalled for 10 steps (a joint limit in the way). So it labels
-//! any state and recovers from injected disturbances; its only memory is the
-//! index of the next support point (and the dwell timer).
+//! The demonstrator is a function of the observation `s_t` and of this
+//! episode's (noisy) support points, with no other memory: the same
+//! observation always gets the same action (tested), so that a learner can
+//! imitate it and DAgger can ask it to label any state.
+//!
+//! - **Which strip** comes from the depth camera: strip `j` counts as dug when
+//!   the mean surface height over its inner columns (0.2 m in from its edges)
+//!   is below `y_s − θ`, with `θ = ½ d` (half the demonstrator's own digging
+//!   depth). The next strip `j*` is the first (far to near) not yet dug;
+//!   `j* = 3` means all are dug. A shallow scoop that left the strip above
+//!   its mark makes the demonstrator dig that strip again.
+//! - **Where in the cycle** comes from the bucket pose. The cycle is a
+//!   polyline in the *path space* `z = (x_tip, y_tip, c·φ₃)` with
+//!   `c = 1 m/rad` ([`ANGLE_SCALE`]): the bucket angle tells a loaded bucket
+//!   (curled, −180°) from an empty one (−50° … −120°), so the carry legs and
+//!   the return legs, which pass the same positions, are far apart in `z`.
+//!   The candidate legs are the cycles `A P D C L K U` of strips `j* − 1`
+//!   (its drag may already have lowered it below the mark) to the last,
+//!   each followed by the return to `A_{j*}` (or the rest pose), and the leg
+//!   from the rest pose to `A_{j*}`; a leg that ends at `A_{j*}` continues to
+//!   `P_{j*}`. The tip's progress is the nearest point of these legs to
+//!   `z(s_t)`: a scoop under way is finished in the strip it is in, even
+//!   when soil falling back makes an earlier strip look undug again; the
+//!   next strip decides only where the bucket goes after the dump.
+//! - **How to move**: pure pursuit. The position target runs
+//!   `lookahead` (0.6 m of path) ahead of that nearest point and the bucket
+//!   angle target 0.15 m ahead, so that the bucket turns as the tip
+//!   progresses; inverse kinematics turns them into joint targets `q*`; the
+//!   command is `a = K (q* − q)`, scaled as a whole into the actuator limits.
+//!   A carrot the arm cannot reach (a joint limit, the hard floor) is moved
+//!   on along the path until a reachable one is found, so progress, not
+//!   joint motion, decides when a stretch is given up: injected noise cannot
+//!   freeze the demonstrator.
+//!
+//! The support points are made reachable at reset (each replaced by the pose
+//! the arm reaches when driven to its inverse kinematics), and the noisy
+//! approach, penetration, drag and curl points are clipped to
+//! `[x₀ + 0.1, x₁]` of the excavation area `[x₀, x₁]`: with the bucket's
+//! back reaching about 0.95 m beyond its teeth when it enters the soil, the
+//! soil bed (`soil_beyond = 1.0 m` past `x₁`) leaves it room, and the bench
+//! on the cab side is never in the way of the teeth.
 
 use crate::excavation::kinematics::{Kinematics, wrap_near};
 use crate::excavation::params::ExcavationParams;
+use crate::excavation::{NUM_COLUMNS, NUM_JOINTS};
 use crate::rng::symmetric_uniform;
 use crate::task::Demonstrator;
 
@@ -49,18 +83,41 @@ pub struct SupportPoint {
     pub tip: [f64; 2],
     /// Bucket angle φ₃ (rad).
     pub bucket_angle: f64,
-    /// Control steps to hold this pose once reached.
-    pub dwell_steps: usize,
 }
 
-/// Number of scoops of a soil-stripping episode.
+impl SupportPoint {
+    /// The point in path space `(x, y, c·φ₃)`.
+    fn z(&self) -> [f64; 3] {
+        [self.tip[0], self.tip[1], ANGLE_SCALE * self.bucket_angle]
+    }
+}
+
+/// Number of scoops (strips) of a soil-stripping episode.
 pub const NUM_SCOOPS: usize = 3;
 
-/// Support points of one scoop (before noise).
+/// Support points of one scoop: A, P, D, C, L, K, U (module docs).
 pub const POINTS_PER_SCOOP: usize = 7;
 
+/// Metres of path per radian of bucket angle in the path space `z`.
+pub const ANGLE_SCALE: f64 = 1.0;
+
+/// A carrot counts as reachable when the arm driven to its inverse
+/// kinematics puts the tip within this distance of it (m).
+const REACH_TOLERANCE: f64 = 0.05;
+/// Step of the search for a reachable carrot along the path (m of path).
+const REACH_SEARCH_STEP: f64 = 0.1;
+/// Closest the approach, penetration, drag and curl points come to the
+/// cab-side edge of the excavation area (m).
+const DIG_MARGIN: f64 = 0.1;
+/// Inset of the columns that judge a strip from its edges (m).
+const STRIP_INSET: f64 = 0.2;
+/// A strip is dug when its mean height is this far below the initial
+/// surface (m): one particle diameter, above the bumpiness of a flat bed.
+const STRIP_DUG_DEPTH: f64 = 0.2;
+
 /// The nominal support points of an episode at digging depth `depth` (m):
-/// three scoops (module docs), then the rest pose.
+/// three scoops of [`POINTS_PER_SCOOP`] points each (module docs), then the
+/// rest pose.
 pub fn nominal_support_points(p: &ExcavationParams, depth: f64) -> Vec<SupportPoint> {
     let deg = std::f64::consts::PI / 180.0;
     let ys = p.soil_surface;
@@ -71,25 +128,34 @@ pub fn nominal_support_points(p: &ExcavationParams, depth: f64) -> Vec<SupportPo
     let l3 = p.bucket_length;
     let tip_at = |angle: f64| [w[0] + l3 * crate::math::cos(angle * deg), w[1] + l3 * crate::math::sin(angle * deg)];
     let (carry, dump) = (tip_at(-180.0), tip_at(-50.0));
-    // No dwell at the dump: the soil pours out while the bucket turns, and a
-    // dwell would show the learner identical states with different labels.
-    let hold = 0;
-    let sp =
-        |x: f64, y: f64, a: f64, dwell: usize| SupportPoint { tip: [x, y], bucket_angle: a * deg, dwell_steps: dwell };
+    let sp = |x: f64, y: f64, a: f64| SupportPoint { tip: [x, y], bucket_angle: a * deg };
     let mut out = Vec::new();
     for j in 0..NUM_SCOOPS {
         let x_far = p.pit_x[1] - j as f64 * strip - 0.1;
         let x_near = p.pit_x[1] - (j + 1) as f64 * strip + 0.1;
-        out.push(sp(x_far + 0.2, ys + 1.0, -95.0, 0));
-        out.push(sp(x_far, ys - depth, -100.0, 0));
-        out.push(sp(x_near, ys - depth, -120.0, 0));
-        out.push(sp(x_near, ys - depth + 0.9, -180.0, 0));
-        out.push(sp(x_near - 0.2, 2.0, -180.0, 0));
-        out.push(sp(carry[0], carry[1], -180.0, 0));
-        out.push(sp(dump[0], dump[1], -50.0, hold));
+        out.push(sp(x_far + 0.2, ys + 1.0, -95.0));
+        out.push(sp(x_far, ys - depth, -100.0));
+        out.push(sp(x_near, ys - depth, -120.0));
+        out.push(sp(x_near, ys - depth + 0.9, -180.0));
+        out.push(sp(x_near - 0.2, 2.0, -180.0));
+        out.push(sp(carry[0], carry[1], -180.0));
+        out.push(sp(dump[0], dump[1], -50.0));
     }
-    out.push(SupportPoint { tip: p.initial_tip, bucket_angle: p.initial_bucket_angle, dwell_steps: 0 });
+    out.push(SupportPoint { tip: p.initial_tip, bucket_angle: p.initial_bucket_angle });
     out
+}
+
+/// Where the demonstrator is in its cycle, as read from one observation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Progress {
+    /// The next strip to dig, `0..NUM_SCOOPS`, or `NUM_SCOOPS` when all are dug.
+    pub next_strip: usize,
+    /// The leg being followed, as support points in path order.
+    pub leg: Vec<SupportPoint>,
+    /// Arc length of the tip's nearest point along `leg` (m of path).
+    pub along: f64,
+    /// Distance of the tip from `leg` in path space (m).
+    pub off_path: f64,
 }
 
 /// The support-point controller (module docs).
@@ -100,46 +166,18 @@ pub struct ExcavationDemonstrator {
     pub depth: f64,
     pub params: ExcavationParams,
     kin: Kinematics,
-    /// This episode's support points, noise included.
+    /// This episode's support points, noise included, made reachable:
+    /// `NUM_SCOOPS · POINTS_PER_SCOOP` points, then the rest pose.
     pub plan: Vec<SupportPoint>,
-    /// Index of the support point being approached.
-    pub index: usize,
-    /// Start of the current segment (tip, bucket angle).
-    segment_start: ([f64; 2], f64),
-    dwell_left: usize,
-    /// Consecutive steps without joint motion.
-    stalled: usize,
-    /// Joint angles at the previous call of `act`.
-    previous_q: Option<[f64; 3]>,
 }
-
-/// Tolerances for "support point reached".
-const REACHED_DISTANCE: f64 = 0.15;
-const REACHED_ANGLE: f64 = 0.12;
-/// How far ahead of the tip the bucket-angle target runs (m).
-const ANGLE_LEAD: f64 = 0.15;
-/// Joint speed below which the arm counts as not moving (rad/s), and for
-/// how many steps.
-const STALL_SPEED: f64 = 0.005;
-const STALL_STEPS: usize = 10;
 
 impl ExcavationDemonstrator {
     pub fn new(name: &str, depth: f64, params: &ExcavationParams) -> Self {
         let params = params.sanitised();
         let kin = Kinematics::new(&params);
-        let plan = nominal_support_points(&params, depth);
-        Self {
-            name: name.into(),
-            depth,
-            kin,
-            segment_start: (params.initial_tip, params.initial_bucket_angle),
-            params,
-            plan,
-            index: 0,
-            dwell_left: 0,
-            stalled: 0,
-            previous_q: None,
-        }
+        let mut d = Self { name: name.into(), depth, kin, plan: Vec::new(), params };
+        d.plan = d.reachable_plan(nominal_support_points(&d.params, depth));
+        d
     }
 
     /// Digs about 1.0 m deep (`params.optimal_depth`).
@@ -152,9 +190,21 @@ impl ExcavationDemonstrator {
         Self::new("sub_optimal", params.sub_optimal_depth, params)
     }
 
-    /// True once every scoop is done and the bucket is heading to rest.
-    pub fn finished_scoops(&self) -> bool {
-        self.index >= NUM_SCOOPS * POINTS_PER_SCOOP
+    fn reachable_plan(&self, plan: Vec<SupportPoint>) -> Vec<SupportPoint> {
+        plan.into_iter()
+            .map(|sp| {
+                let pose = self.kin.forward(self.kin.inverse(sp.tip, sp.bucket_angle));
+                SupportPoint { tip: pose.tip, bucket_angle: wrap_near(pose.angles[2], sp.bucket_angle) }
+            })
+            .collect()
+    }
+
+    fn point(&self, strip: usize, k: usize) -> SupportPoint {
+        self.plan[strip * POINTS_PER_SCOOP + k]
+    }
+
+    fn rest(&self) -> SupportPoint {
+        self.plan[NUM_SCOOPS * POINTS_PER_SCOOP]
     }
 
     fn joints(obs: &[f32]) -> [f64; 3] {
@@ -162,13 +212,157 @@ impl ExcavationDemonstrator {
         [g(0), g(1), g(2)]
     }
 
-    /// The reachable version of a support point: where the tip and bucket
-    /// angle end up if the arm is driven to the point's inverse kinematics.
-    fn reachable(&self, sp: &SupportPoint) -> ([f64; 2], f64) {
-        let q = self.kin.inverse(sp.tip, sp.bucket_angle);
-        let pose = self.kin.forward(q);
-        (pose.tip, pose.angles[2])
+    /// The next strip to dig, judged from the surface heights in `obs`
+    /// (module docs): `0..NUM_SCOOPS`, or `NUM_SCOOPS` when all are dug.
+    pub fn next_strip(&self, obs: &[f32]) -> usize {
+        let p = &self.params;
+        let [x0, x1] = p.pit_x;
+        let col_w = (x1 - x0) / NUM_COLUMNS as f64;
+        let strip_w = (x1 - x0) / NUM_SCOOPS as f64;
+        let mark = p.soil_surface - STRIP_DUG_DEPTH;
+        let base = 2 * NUM_JOINTS;
+        (0..NUM_SCOOPS)
+            .find(|&j| {
+                let (lo, hi) = (x1 - (j + 1) as f64 * strip_w + STRIP_INSET, x1 - j as f64 * strip_w - STRIP_INSET);
+                let (mut sum, mut n) = (0.0, 0usize);
+                for c in 0..NUM_COLUMNS {
+                    let xc = x0 + (c as f64 + 0.5) * col_w;
+                    if xc >= lo && xc <= hi {
+                        let h = obs.get(base + c).copied().filter(|v| v.is_finite()).unwrap_or(0.0) as f64;
+                        sum += h;
+                        n += 1;
+                    }
+                }
+                n > 0 && sum / n as f64 >= mark
+            })
+            .unwrap_or(NUM_SCOOPS)
     }
+
+    /// The candidate legs for next strip `j*` (module docs), each with the
+    /// index of its vertex `A_{j*}` where it hands over to strip `j*`'s own
+    /// cycle (`None` for that cycle, and when every strip is dug).
+    fn legs(&self, next: usize) -> Vec<(Vec<SupportPoint>, Option<usize>)> {
+        let (target, hands_over): (Vec<SupportPoint>, bool) = if next < NUM_SCOOPS {
+            (vec![self.point(next, 0), self.point(next, 1)], true)
+        } else {
+            (vec![self.rest()], false)
+        };
+        let mut legs = Vec::new();
+        for strip in next.saturating_sub(1)..NUM_SCOOPS {
+            let mut leg: Vec<SupportPoint> = (0..POINTS_PER_SCOOP).map(|k| self.point(strip, k)).collect();
+            leg.extend_from_slice(&target);
+            let hand = (hands_over && strip != next).then_some(POINTS_PER_SCOOP);
+            legs.push((leg, hand));
+        }
+        let mut start = vec![self.rest()];
+        start.extend_from_slice(&target);
+        legs.push((start, hands_over.then_some(1)));
+        legs
+    }
+
+    /// Where the observation puts the demonstrator in its cycle.
+    ///
+    /// A leg's last stretch `A_{j*} → P_{j*}` is strip `j*`'s first: a
+    /// nearest point there is handed over to strip `j*`'s cycle, so that a
+    /// leg never ends under the tip (which would stall the pursuit).
+    pub fn progress(&self, obs: &[f32]) -> Progress {
+        let q = self.kin.clamp_joints(Self::joints(obs));
+        let pose = self.kin.forward(q);
+        let next_strip = self.next_strip(obs);
+        let here = [pose.tip[0], pose.tip[1], ANGLE_SCALE * pose.angles[2]];
+        let mut best: Option<(Progress, Option<usize>)> = None;
+        for (leg, hand) in self.legs(next_strip) {
+            let zs: Vec<[f64; 3]> = leg.iter().map(SupportPoint::z).collect();
+            let (along, off_path) = nearest_on_polyline(&zs, here);
+            if best.as_ref().is_none_or(|(b, _)| off_path < b.off_path) {
+                best = Some((Progress { next_strip, leg, along, off_path }, hand));
+            }
+        }
+        let (mut best, hand) = best.expect("there is always a start leg");
+        if let Some(h) = hand {
+            let zs: Vec<[f64; 3]> = best.leg[..=h].iter().map(SupportPoint::z).collect();
+            let s_hand = polyline_length(&zs);
+            if best.along >= s_hand {
+                let own: Vec<SupportPoint> = (0..POINTS_PER_SCOOP)
+                    .map(|k| self.point(next_strip, k))
+                    .chain([self.point(next_strip, 0), self.point(next_strip, 1)])
+                    .collect();
+                best = Progress { along: best.along - s_hand, leg: own, ..best };
+            }
+        }
+        best
+    }
+
+    /// The joint targets `q*` for `obs`: the inverse kinematics of the
+    /// pure-pursuit carrot (module docs).
+    pub fn target_joints(&self, obs: &[f32]) -> [f64; 3] {
+        let progress = self.progress(obs);
+        let zs: Vec<[f64; 3]> = progress.leg.iter().map(SupportPoint::z).collect();
+        let end = polyline_length(&zs);
+        // The carrot: `lookahead` ahead of the progress, moved on along the
+        // path while the arm cannot reach it.
+        let mut s = progress.along + self.params.demonstrator_lookahead;
+        loop {
+            let c = point_along(&zs, s);
+            let phi_c = c[2] / ANGLE_SCALE;
+            let q_star = self.kin.inverse([c[0], c[1]], phi_c);
+            let reached = self.kin.forward(q_star).tip;
+            let miss = crate::math::sqrt((reached[0] - c[0]).powi(2) + (reached[1] - c[1]).powi(2));
+            if miss <= REACH_TOLERANCE || s >= end {
+                return q_star;
+            }
+            s += REACH_SEARCH_STEP;
+        }
+    }
+}
+
+fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    crate::math::sqrt((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2))
+}
+
+/// Arc length and distance of the point of polyline `zs` nearest to `p`.
+/// The last vertex counts as a hair (1e-6 m) farther than it is, so that a
+/// point where one leg ends and the next begins belongs to the next.
+fn nearest_on_polyline(zs: &[[f64; 3]], p: [f64; 3]) -> (f64, f64) {
+    let mut best = (0.0, dist3(zs[0], p));
+    let mut s0 = 0.0;
+    let last = zs.len().saturating_sub(2);
+    for (i, w) in zs.windows(2).enumerate() {
+        let (a, b) = (w[0], w[1]);
+        let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+        let len = crate::math::sqrt(len2);
+        let u = if len2 > 1e-18 {
+            (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1] + (p[2] - a[2]) * ab[2]) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let c = [a[0] + u * ab[0], a[1] + u * ab[1], a[2] + u * ab[2]];
+        let d = dist3(c, p) + if i == last && u >= 1.0 { 1e-6 } else { 0.0 };
+        if d < best.1 {
+            best = (s0 + u * len, d);
+        }
+        s0 += len;
+    }
+    best
+}
+
+/// The point at arc length `s` along polyline `zs` (clamped to its ends).
+fn point_along(zs: &[[f64; 3]], s: f64) -> [f64; 3] {
+    let mut s0 = 0.0;
+    for w in zs.windows(2) {
+        let len = dist3(w[0], w[1]);
+        if s <= s0 + len && len > 0.0 {
+            let u = ((s - s0) / len).clamp(0.0, 1.0);
+            return [0, 1, 2].map(|i| w[0][i] + u * (w[1][i] - w[0][i]));
+        }
+        s0 += len;
+    }
+    *zs.last().expect("a leg has points")
+}
+
+fn polyline_length(zs: &[[f64; 3]]) -> f64 {
+    zs.windows(2).map(|w| dist3(w[0], w[1])).sum()
 }
 
 impl Demonstrator for ExcavationDemonstrator {
@@ -176,78 +370,26 @@ impl Demonstrator for ExcavationDemonstrator {
         &self.name
     }
 
-    fn reset(&mut self, seed: u64, obs: &[f32]) {
+    /// Draw this episode's support points: nominal + `U(−σ, σ)` on `x` and
+    /// `y` of each, then made reachable.
+    fn reset(&mut self, seed: u64, _obs: &[f32]) {
         let mut rng = crate::rng::rng_from_seed(seed);
         let sigma = self.params.support_point_noise;
-        self.plan = nominal_support_points(&self.params, self.depth);
-        for sp in self.plan.iter_mut() {
+        let mut plan = nominal_support_points(&self.params, self.depth);
+        for (i, sp) in plan.iter_mut().enumerate() {
             sp.tip[0] += symmetric_uniform(&mut rng, sigma);
             sp.tip[1] += symmetric_uniform(&mut rng, sigma);
+            // The points in the soil stay over the excavation area (module docs).
+            if i < NUM_SCOOPS * POINTS_PER_SCOOP && i % POINTS_PER_SCOOP < 4 {
+                sp.tip[0] = sp.tip[0].clamp(self.params.pit_x[0] + DIG_MARGIN, self.params.pit_x[1]);
+            }
         }
-        self.index = 0;
-        self.dwell_left = 0;
-        self.stalled = 0;
-        self.previous_q = None;
-        let pose = self.kin.forward(self.kin.clamp_joints(Self::joints(obs)));
-        self.segment_start = (pose.tip, pose.angles[2]);
+        self.plan = self.reachable_plan(plan);
     }
 
     fn act(&mut self, obs: &[f32], action: &mut [f32]) {
         let q = self.kin.clamp_joints(Self::joints(obs));
-        let pose = self.kin.forward(q);
-        let (tip, phi) = (pose.tip, pose.angles[2]);
-        let last = self.plan.len() - 1;
-
-        // Advance past support points that are reached (and held).
-        let target = self.plan[self.index.min(last)];
-        let (goal_tip, goal_phi) = self.reachable(&target);
-        let dist = ((tip[0] - goal_tip[0]).powi(2) + (tip[1] - goal_tip[1]).powi(2)).sqrt();
-        let dphi = (wrap_near(phi, goal_phi) - goal_phi).abs();
-        // A joint limit can leave the arm stalled short of a support point:
-        // after `STALL_STEPS` steps without motion, move on.
-        // (Judged from the change of the joint angles, so that it does not
-        // depend on the velocity entries of the observation.)
-        let step = self.params.dt * STALL_SPEED;
-        let moving = self.previous_q.is_none_or(|p| (0..3).any(|i| (q[i] - p[i]).abs() > step));
-        self.previous_q = Some(q);
-        self.stalled = if moving || self.dwell_left > 0 { 0 } else { self.stalled + 1 };
-        let stalled = self.stalled >= STALL_STEPS;
-        if self.index < last && ((dist < REACHED_DISTANCE && dphi < REACHED_ANGLE) || stalled) {
-            self.stalled = 0;
-            if self.dwell_left == 0 && target.dwell_steps > 0 {
-                self.dwell_left = target.dwell_steps;
-            }
-            if self.dwell_left > 1 {
-                self.dwell_left -= 1;
-            } else {
-                self.dwell_left = 0;
-                self.segment_start = (target.tip, target.bucket_angle);
-                self.index += 1;
-            }
-        }
-        let target = self.plan[self.index.min(last)];
-
-        // Pure pursuit along the segment from the previous support point.
-        let (a, phi_a) = self.segment_start;
-        let b = target.tip;
-        let ab = [b[0] - a[0], b[1] - a[1]];
-        let len2 = ab[0] * ab[0] + ab[1] * ab[1];
-        // The position target runs `lookahead` ahead of the tip's projection
-        // `s` on the segment; the bucket angle follows `s` with a short lead
-        // (0.15 m), so that the bucket turns as the tip progresses rather than
-        // ahead of it (turning early would dig the bucket's bottom in).
-        let (s_carrot, s_angle) = if len2 > 1e-12 {
-            let len = len2.sqrt();
-            let s = (((tip[0] - a[0]) * ab[0] + (tip[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0);
-            let lead = ANGLE_LEAD.min(self.params.demonstrator_lookahead);
-            ((s + self.params.demonstrator_lookahead / len).min(1.0), (s + lead / len).min(1.0))
-        } else {
-            (1.0, 1.0)
-        };
-        let carrot = [a[0] + s_carrot * ab[0], a[1] + s_carrot * ab[1]];
-        let phi_b = wrap_near(target.bucket_angle, phi_a);
-        let phi_carrot = phi_a + s_angle * (phi_b - phi_a);
-        let q_star = self.kin.inverse(carrot, phi_carrot);
+        let q_star = self.target_joints(obs);
 
         // a = K (q* − q), scaled down as a whole if any joint would exceed its
         // actuator limit, so that the joints keep moving in step and the tip

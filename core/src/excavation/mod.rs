@@ -16,17 +16,30 @@
 //! - **Action** `a_t` (3-D): joint velocity commands (rad/s), clamped to
 //!   the actuator limits, non-finite components treated as 0. The joint
 //!   velocity follows its command with a first-order lag
-//!   `q̇ ← q̇ + (1 − e^{−dt/τ})(a − q̇)` and the joint angles are clamped to
-//!   their limits, so the limits hold for any command.
+//!   `w = q̇ + (1 − e^{−dt/τ})(a − q̇)`, is slowed by the digging resistance,
+//!   and the joint angles are clamped to their limits, so the limits hold for
+//!   any command.
+//! - **Digging resistance**: with `F` the mean force of the soil on the
+//!   bucket over the previous control step (N per metre of width, from the
+//!   contact impulses, [`World::advance`]), the joints move at
+//!   `w / (1 + F / F₀)` with `F₀ = 15 kN/m` (`digging_force_reference`): a
+//!   bucket dragging a full load at 1 m depth (≈ 10 kN) moves at about 60 %
+//!   of its free speed, deeper cuts cost more time.
+//! - **Hard ground**: the bench (`y = 0` beside the pit) and the pit floor
+//!   (`soil_thickness` below the surface, 2.0 m) stop the bucket. A step whose
+//!   bucket outline (vertices and edge midpoints) would come closer than the
+//!   shell radius to the ground is cut short to the largest fraction of the
+//!   step that keeps it clear (bisection in joint space), then each joint in
+//!   turn finishes its own motion where that keeps the bucket clear (the
+//!   bucket slides along the ground); the velocity reported is the one
+//!   achieved.
 //! - **Task achievement** `R(τ)` (kg): the soil mass in the dump bin at the
-//!   end of the episode (the paper's "total amount of moved soil"), minus a
-//!   penalty for excavating deeper than 1.5 m: `R = m_dump − min(P, λ ·
-//!   max(0, d_max − 1.5))`, where `d_max` is the deepest point any bucket
-//!   outline vertex reached below the initial soil surface while over the
-//!   excavation area, `λ = 10 000 kg/m` (`deep_penalty_per_metre`) and `P =
-//!   2 000 kg` (`deep_penalty_cap`): 10 cm too deep cost 1 t, 20 cm or more
-//!   2 t, more than the sub-optimal demonstrator moves.
-//!   [`Excavation::dangerous_depth_reached`] flags it as well.
+//!   end of the episode, the paper's "total amount of moved soil", and
+//!   nothing else. Depth beyond the dangerous 1.5 m is *reported*, not
+//!   scored: `d_max` is the deepest point any bucket outline vertex reached
+//!   below the initial soil surface while over the excavation area, and
+//!   [`Excavation::dangerous_depth_reached`] flags `d_max > 1.5 m` (the
+//!   violation counted per test in reports, [`Task::episode_metrics`]).
 //! - **Episode**: 600 control steps of 0.1 s (60 s simulated); each control
 //!   step runs 3 physics steps of rapier.
 //!
@@ -36,11 +49,12 @@
 //! controllers).
 
 pub mod demonstrator;
+pub mod diagnostics;
 pub mod kinematics;
 pub mod params;
 pub mod world;
 
-pub use demonstrator::{ExcavationDemonstrator, SupportPoint, nominal_support_points};
+pub use demonstrator::{ExcavationDemonstrator, Progress, SupportPoint, nominal_support_points};
 pub use kinematics::{ChainPose, Kinematics, bucket_tip_from_obs};
 pub use params::ExcavationParams;
 pub use world::{World, surface_profile};
@@ -80,6 +94,8 @@ pub struct Excavation {
     q_dot: [f64; 3],
     t: usize,
     max_depth: f64,
+    /// Mean soil force on the bucket over the last control step (N/m).
+    dig_force: f64,
 }
 
 impl Excavation {
@@ -91,7 +107,8 @@ impl Excavation {
         let q0 = kinematics.inverse(params.initial_tip, params.initial_bucket_angle);
         let template = World::new(&params, &kinematics, q0);
         let world = template.clone();
-        let mut task = Self { params, kinematics, template, world, q: q0, q_dot: [0.0; 3], t: 0, max_depth: 0.0 };
+        let mut task =
+            Self { params, kinematics, template, world, q: q0, q_dot: [0.0; 3], t: 0, max_depth: 0.0, dig_force: 0.0 };
         task.reset(0);
         task
     }
@@ -134,14 +151,8 @@ impl Excavation {
     pub fn ground_outline(&self) -> Vec<[f64; 2]> {
         let p = &self.params;
         let f = p.pit_floor();
-        vec![
-            [p.world[0], 0.0],
-            [p.pit_x[0], 0.0],
-            [p.pit_x[0], f],
-            [p.pit_x[1], f],
-            [p.pit_x[1], 0.0],
-            [p.world[2], 0.0],
-        ]
+        let [x0, x1] = p.pit_extent();
+        vec![[p.world[0], 0.0], [x0, 0.0], [x0, f], [x1, f], [x1, 0.0], [p.world[2], 0.0]]
     }
 
     /// The dump bin's walls as rectangles `[x_min, y_min, x_max, y_max]` (m).
@@ -214,10 +225,66 @@ impl Excavation {
         self.max_depth > self.params.dangerous_depth
     }
 
-    /// The achievement's penalty for excess depth (kg).
-    pub fn depth_penalty(&self) -> f64 {
+    /// Mean force of the soil on the bucket over the last control step (N/m).
+    pub fn digging_force(&self) -> f64 {
+        self.dig_force
+    }
+
+    /// Ground height under `x`: the pit floor over the pit, the bench
+    /// elsewhere (m).
+    fn ground_height(&self, x: f64) -> f64 {
         let p = &self.params;
-        (p.deep_penalty_per_metre * (self.max_depth - p.dangerous_depth).max(0.0)).min(p.deep_penalty_cap)
+        let [x0, x1] = p.pit_extent();
+        if x > x0 && x < x1 { p.pit_floor() } else { 0.0 }
+    }
+
+    /// How far the bucket at joint angles `q` reaches into the hard ground
+    /// (m; ≤ 0 when clear): the largest `g(x) + r − y` over the bucket
+    /// outline's vertices and edge midpoints, `r` the shell radius.
+    pub fn ground_penetration(&self, q: [f64; 3]) -> f64 {
+        let outline = self.kinematics.bucket_outline(&self.kinematics.forward(q));
+        let r = world::LINK_RADII[2];
+        let mut worst = f64::NEG_INFINITY;
+        for i in 0..outline.len() {
+            let (a, b) = (outline[i], outline[(i + 1) % outline.len()]);
+            for v in [a, [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])]] {
+                worst = worst.max(self.ground_height(v[0]) + r - v[1]);
+            }
+        }
+        worst
+    }
+
+    /// The joint angles a step from `q_from` towards `q_to` ends at when
+    /// the hard ground is in the way: `q_to` if the bucket stays clear (or
+    /// gets no deeper than it already was); else the largest fraction of the
+    /// step that does (20 bisections), after which each joint in turn takes
+    /// the rest of its own motion if that keeps the bucket clear, so that
+    /// the bucket slides along the ground instead of sticking to it.
+    fn ground_limited(&self, q_from: [f64; 3], q_to: [f64; 3]) -> [f64; 3] {
+        let allowed = self.ground_penetration(q_from).max(0.0) + 1e-9;
+        let clear = |q: [f64; 3]| self.ground_penetration(q) <= allowed;
+        if clear(q_to) {
+            return q_to;
+        }
+        let at = |l: f64| [0, 1, 2].map(|i| q_from[i] + l * (q_to[i] - q_from[i]));
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..20 {
+            let mid = 0.5 * (lo + hi);
+            if clear(at(mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let mut q = at(lo);
+        for i in 0..NUM_JOINTS {
+            let mut moved = q;
+            moved[i] = q_to[i];
+            if clear(moved) {
+                q = moved;
+            }
+        }
+        q
     }
 
     fn update_depth(&mut self) {
@@ -261,6 +328,7 @@ impl Task for Excavation {
         self.q_dot = [0.0; 3];
         self.t = 0;
         self.max_depth = 0.0;
+        self.dig_force = 0.0;
         self.world = self.template.clone();
         self.world.place_links(&self.kinematics.forward(self.q));
         self.update_depth();
@@ -280,19 +348,24 @@ impl Task for Excavation {
     fn step(&mut self, action: &[f32]) {
         let p = &self.params;
         let alpha = 1.0 - crate::math::exp(-p.dt / p.actuator_time_constant);
+        let resistance = 1.0 / (1.0 + self.dig_force / p.digging_force_reference);
         let q_from = self.q;
         let mut q_to = self.q;
         for i in 0..NUM_JOINTS {
             let lim = p.max_joint_speed[i];
             let a = action.get(i).copied().unwrap_or(0.0);
             let u = if a.is_finite() { (a as f64).clamp(-lim, lim) } else { 0.0 };
-            let w = self.q_dot[i] + alpha * (u - self.q_dot[i]);
+            let w = resistance * (self.q_dot[i] + alpha * (u - self.q_dot[i]));
             q_to[i] = (q_from[i] + p.dt * w).clamp(p.joint_min[i], p.joint_max[i]);
-            // The velocity actually achieved (zero against a limit).
+        }
+        let q_to = self.ground_limited(q_from, q_to);
+        // The velocity actually achieved (zero against a limit or the ground).
+        for i in 0..NUM_JOINTS {
             self.q_dot[i] = (q_to[i] - q_from[i]) / p.dt;
         }
         let substeps = p.physics_substeps;
-        self.world.advance(&self.kinematics, q_from, q_to, substeps);
+        let force = self.world.advance(&self.kinematics, q_from, q_to, substeps);
+        self.dig_force = if force.is_finite() { force.max(0.0) } else { 0.0 };
         self.q = q_to;
         self.t += 1;
         self.update_depth();
@@ -302,11 +375,18 @@ impl Task for Excavation {
         self.t
     }
 
-    /// `R = m_dump − min(P, λ · max(0, d_max − 1.5 m))` (kg), module docs:
-    /// the task achievement whose negative is the cost `c(τ)` of
-    /// Eq. (distribution_optimality_variable).
+    /// `R = m_dump` (kg), the moved soil (module docs): the task achievement
+    /// whose negative is the cost `c(τ)` of Eq. (distribution_optimality_variable).
     fn achievement(&self) -> f64 {
-        self.moved_mass() - self.depth_penalty()
+        self.moved_mass()
+    }
+
+    /// `deepest_cut_m`: `d_max` (m); `depth_violation`: 1 if `d_max > 1.5 m`.
+    fn episode_metrics(&self) -> Vec<(&'static str, f64)> {
+        vec![
+            ("deepest_cut_m", self.max_depth),
+            ("depth_violation", f64::from(u8::from(self.dangerous_depth_reached()))),
+        ]
     }
 
     fn action_limits(&self) -> Vec<f32> {
@@ -335,9 +415,12 @@ pub fn scenario_with(params: ExcavationParams) -> Scenario {
         defaults: TaskDefaults {
             // 500 kg (about 8 particles) less soil costs a factor e in weight.
             temperature: 500.0,
-            // Between the demonstrators' typical achievements (docs/excavation.md).
-            optimal_threshold: 1600.0,
+            // Between the demonstrators' achievements (docs/excavation.md):
+            // optimal 2,450 ± 225 kg (lowest 2,144), sub-optimal 570 ± 263 (highest 919).
+            optimal_threshold: 1500.0,
             max_disturbance_trace: Some(0.1),
+            // Single tests vary by hundreds of kilograms: 10 per iteration.
+            tests_per_iteration: 10,
         },
     }
 }

@@ -45,9 +45,13 @@ pub struct ExcavationParams {
     /// Height of the initial soil surface (m): the topsoil starts 0.6 m below
     /// the bench.
     pub soil_surface: f64,
-    /// Horizontal extent of the pit, which is also the excavation area the
+    /// Horizontal extent of the excavation area, the area to strip that the
     /// depth camera sees (m).
     pub pit_x: [f64; 2],
+    /// How far the soil bed reaches beyond the far edge of the excavation
+    /// area (m): the bucket's back needs room when it digs the far strip
+    /// ([`ExcavationParams::pit_extent`]).
+    pub soil_beyond: f64,
     /// Thickness of the loose soil layer (m); the pit floor is at
     /// `soil_surface − soil_thickness`.
     pub soil_thickness: f64,
@@ -65,23 +69,19 @@ pub struct ExcavationParams {
     /// Height above the bench, up to which particles count as in the bin
     /// (walls plus a heap allowance) (m).
     pub bin_count_height: f64,
-    /// World bounds `[x_min, y_min, x_max, y_max]`, walled in (m). Chosen
-    /// beyond the bucket's reach, and the ground deeper than twice the depth
-    /// the bucket can reach into it: kinematic links pass through fixed
-    /// ground, and soil they push into it must come out on top.
+    /// World bounds `[x_min, y_min, x_max, y_max]`, walled in (m), beyond the
+    /// bucket's reach.
     pub world: [f64; 4],
 
     // ---- Task achievement ------------------------------------------------
     /// Depth below the initial soil surface beyond which excavation is
     /// dangerous (m; the paper: 1.5 m).
     pub dangerous_depth: f64,
-    /// Penalty on the task achievement per metre of the deepest excess depth
-    /// (kg/m).
-    pub deep_penalty_per_metre: f64,
-    /// Upper bound of that penalty (kg): danger is a yes-or-no matter beyond
-    /// a few decimetres, and a bound keeps one reckless test episode from
-    /// swamping a mean over seeds.
-    pub deep_penalty_cap: f64,
+    /// Digging resistance `F₀` (N per metre of machine width): with a mean
+    /// soil force `F` on the bucket over the last control step, the joints
+    /// reach only `1 / (1 + F / F₀)` of the velocity the actuators would give
+    /// (`crate::excavation`, "Digging resistance").
+    pub digging_force_reference: f64,
 
     // ---- Demonstrators and episode variation -----------------------------
     /// Half-width σ of the uniform noise `U(−σ, σ)` on every support point's
@@ -122,7 +122,7 @@ impl Default for ExcavationParams {
             bucket_length: 1.5,
             joint_min: [-30.0 * deg, -170.0 * deg, -175.0 * deg],
             joint_max: [75.0 * deg, -15.0 * deg, 80.0 * deg],
-            max_joint_speed: [0.35, 0.5, 0.9],
+            max_joint_speed: [0.45, 0.65, 1.2],
             actuator_time_constant: 0.15,
             dt: 0.1,
             horizon: 600,
@@ -130,6 +130,7 @@ impl Default for ExcavationParams {
             solver_iterations: 4,
             soil_surface: -0.6,
             pit_x: [5.0, 8.0],
+            soil_beyond: 1.5,
             soil_thickness: 2.0,
             particle_radius: 0.1,
             soil_bulk_density: 1600.0,
@@ -139,15 +140,14 @@ impl Default for ExcavationParams {
             bin_count_height: 1.2,
             world: [-4.0, -12.0, 12.0, 13.0],
             dangerous_depth: 1.5,
-            deep_penalty_per_metre: 10_000.0,
-            deep_penalty_cap: 2_000.0,
+            digging_force_reference: 500_000.0,
             support_point_noise: 0.3,
             initial_pose_noise: 0.3,
             initial_tip: [6.2, 1.5],
             initial_bucket_angle: -120.0 * deg,
             optimal_depth: 1.0,
             sub_optimal_depth: 0.3,
-            demonstrator_gain: 2.0,
+            demonstrator_gain: 3.0,
             demonstrator_lookahead: 0.6,
             observe_velocities: true,
         }
@@ -158,6 +158,11 @@ impl ExcavationParams {
     /// Height of the pit floor (m).
     pub fn pit_floor(&self) -> f64 {
         self.soil_surface - self.soil_thickness
+    }
+
+    /// Horizontal extent of the soil bed (the pit), `[pit_x₀, pit_x₁ + soil_beyond]` (m).
+    pub fn pit_extent(&self) -> [f64; 2] {
+        [self.pit_x[0], self.pit_x[1] + self.soil_beyond]
     }
 
     /// The dump area where the mass sensor counts soil,
@@ -204,6 +209,7 @@ impl ExcavationParams {
         if !(p.bin_x[0].is_finite() && p.bin_x[1].is_finite() && p.bin_x[0] < p.bin_x[1]) {
             p.bin_x = d.bin_x;
         }
+        p.soil_beyond = fin(p.soil_beyond, d.soil_beyond).clamp(0.0, 3.0);
         p.bin_wall_height = pos(p.bin_wall_height, d.bin_wall_height);
         p.bin_count_height = pos(p.bin_count_height, d.bin_count_height);
         let w = p.world;
@@ -211,8 +217,7 @@ impl ExcavationParams {
             p.world = d.world;
         }
         p.dangerous_depth = pos(p.dangerous_depth, d.dangerous_depth);
-        p.deep_penalty_per_metre = fin(p.deep_penalty_per_metre, d.deep_penalty_per_metre).max(0.0);
-        p.deep_penalty_cap = fin(p.deep_penalty_cap, d.deep_penalty_cap).max(0.0);
+        p.digging_force_reference = pos(p.digging_force_reference, d.digging_force_reference);
         p.support_point_noise = fin(p.support_point_noise, d.support_point_noise).abs();
         p.initial_pose_noise = fin(p.initial_pose_noise, d.initial_pose_noise).abs();
         p.initial_bucket_angle = fin(p.initial_bucket_angle, d.initial_bucket_angle);

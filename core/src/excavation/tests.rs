@@ -170,7 +170,7 @@ fn optimal_demonstrator_moves_more_soil_than_sub_optimal() {
     assert!(mean(&opt) - mean(&sub) > 2.0 * sd(&opt).max(sd(&sub)), "optimal {opt:?} vs sub-optimal {sub:?}");
     // The demonstrators dig where they are meant to (paper: ~1.0 m vs < 0.5 m,
     // here with ±0.3 m support-point noise).
-    assert!(mean(&depth[0]) > 0.8 && mean(&depth[1]) < 0.8, "{depth:?}");
+    assert!(mean(&depth[0]) > 0.8 && mean(&depth[0]) < 1.5 && mean(&depth[1]) < 0.5, "{depth:?}");
     assert!(mean(&depth[1]) < mean(&depth[0]) - 0.4);
     // The suggested threshold separates them on average.
     let t = sc.defaults.optimal_threshold;
@@ -226,9 +226,10 @@ fn observation_layout_and_initial_profile() {
 }
 
 #[test]
-fn digging_deeper_than_the_dangerous_depth_is_penalised() {
-    // The same support-point controller told to dig 2.2 m deep.
-    let p = ExcavationParams { horizon: 120, optimal_depth: 2.2, support_point_noise: 0.0, ..Default::default() };
+fn the_hard_floor_stops_the_bucket_and_depth_is_reported_not_scored() {
+    // The same support-point controller told to dig 3 m deep: below the
+    // pit floor (2 m of soil).
+    let p = ExcavationParams { horizon: 200, optimal_depth: 3.0, support_point_noise: 0.0, ..Default::default() };
     let mut task = Excavation::new(p.clone());
     let mut d = ExcavationDemonstrator::optimal(&p);
     task.reset(0);
@@ -236,24 +237,30 @@ fn digging_deeper_than_the_dangerous_depth_is_penalised() {
     task.observe(&mut obs);
     d.reset(0, &obs);
     let mut a = [0.0f32; 3];
+    let mut lowest = f64::INFINITY;
     while !task.done() {
         task.observe(&mut obs);
         d.act(&obs, &mut a);
         task.step(&a);
+        let pose = task.chain_pose();
+        for v in task.kinematics.bucket_outline(&pose) {
+            lowest = lowest.min(v[1]);
+        }
+        assert!(task.ground_penetration(task.joint_angles()) <= 1e-6, "t {}: bucket in the ground", task.t());
     }
+    // It reached the floor (within a shell radius and a bisection step) and no further.
+    assert!(lowest >= p.pit_floor() && lowest < p.pit_floor() + 0.15, "lowest {lowest} vs floor {}", p.pit_floor());
     assert!(task.dangerous_depth_reached(), "max depth {}", task.max_depth());
-    let penalty = (p.deep_penalty_per_metre * (task.max_depth() - p.dangerous_depth)).min(p.deep_penalty_cap);
-    assert!(penalty > 0.0);
-    // 2.2 m is 0.7 m too deep: the cap applies.
-    assert!(task.max_depth() > 1.9 && penalty == p.deep_penalty_cap, "{}", task.max_depth());
-    assert!((task.depth_penalty() - penalty).abs() < 1e-9);
-    assert!((task.achievement() - (task.moved_mass() - penalty)).abs() < 1e-9);
-    // The shallow demonstrator stays clear of it.
+    let metrics = task.episode_metrics();
+    assert!(metrics.contains(&("depth_violation", 1.0)), "{metrics:?}");
+    // The achievement is the moved soil, with no penalty for the depth.
+    assert_eq!(task.achievement(), task.moved_mass());
+    // The shallow demonstrator stays clear of the dangerous depth.
     let mut sc = scenario();
     demonstration(&mut sc, 1, 0);
     let ex = excavation(&sc);
-    assert!(!ex.dangerous_depth_reached() && ex.depth_penalty() == 0.0 && ex.max_depth() > 0.0);
-    assert_eq!(sc.task.achievement(), ex.moved_mass());
+    assert!(!ex.dangerous_depth_reached() && ex.max_depth() > 0.0, "{}", ex.max_depth());
+    assert!(ex.episode_metrics().contains(&("depth_violation", 0.0)));
 }
 
 #[test]
@@ -298,40 +305,80 @@ fn taw_di_runs_end_to_end_on_excavation() {
     assert!(rec.last_tests.iter().all(|t| t.len() == 150));
 }
 
-/// Step-by-step trace of one demonstration (`DEMO=0|1 SEED=n`), a tuning aid.
 #[test]
-#[ignore = "diagnostic print-out"]
-fn diag_trace() {
-    let which: usize = std::env::var("DEMO").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
-    let seed: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
-    let mut task = Excavation::new(ExcavationParams::default());
-    let p = task.params.clone();
-    let mut d = if which == 0 { ExcavationDemonstrator::optimal(&p) } else { ExcavationDemonstrator::sub_optimal(&p) };
-    let seeds = EpisodeSeeds::collection(seed, 0, which);
-    task.reset(seeds.task);
-    let mut obs = vec![0.0; OBS_DIM];
-    task.observe(&mut obs);
-    d.reset(seeds.demonstrator, &obs);
+fn demonstrator_action_is_a_function_of_the_observation() {
+    // Observations from a disturbed optimal demonstration (so that they
+    // cover off-path states), asked again in reverse order of a fresh
+    // demonstrator with the same episode seed, after it labelled random
+    // states: the same observation gets the same action, bit for bit.
+    let params = ExcavationParams { horizon: 400, ..Default::default() };
+    let seeds = EpisodeSeeds::collection(2, 0, 0);
+    let mut sc = scenario_with(params.clone());
+    let sigma = diagnostics::isotropic_sigma(0.05);
+    let tau = run_episode(
+        EpisodeKind::Demonstration,
+        sc.task.as_mut(),
+        Some(sc.demonstrators[0].as_mut()),
+        None,
+        &Disturbance::new(sigma),
+        seeds,
+    );
+    let mut d = ExcavationDemonstrator::optimal(&params);
+    d.reset(seeds.demonstrator, &tau.obs[..OBS_DIM]);
+    let mut rng = crate::rng::rng_from_seed(9);
     let mut a = [0.0f32; 3];
-    while !task.done() {
-        task.observe(&mut obs);
-        d.act(&obs, &mut a);
-        let depth_before = task.max_depth();
-        task.step(&a);
-        if task.t().is_multiple_of(10) || task.max_depth() > depth_before + 0.02 {
-            let tip = task.bucket_tip();
-            let phi = task.chain_pose().angles[2].to_degrees();
-            println!(
-                "t {:3} idx {:2} tip ({:5.2},{:5.2}) phi {:6.1} mass {:6.0} depth {:.2} awake {}",
-                task.t(),
-                d.index,
-                tip[0],
-                tip[1],
-                phi,
-                task.moved_mass(),
-                task.max_depth(),
-                task.world.num_awake()
-            );
-        }
+    for _ in 0..50 {
+        let junk: Vec<f32> = (0..OBS_DIM).map(|_| rng.random_range(-3.0..3.0)).collect();
+        d.act(&junk, &mut a);
     }
+    let n = tau.len();
+    for t in (0..n).rev() {
+        d.act(&tau.obs[t * OBS_DIM..(t + 1) * OBS_DIM], &mut a);
+        assert_eq!(&a[..], &tau.labels[t * NUM_JOINTS..(t + 1) * NUM_JOINTS], "step {t}");
+    }
+    // And the episode was a real one: soil was moved.
+    assert!(tau.achievement() > 1000.0, "{}", tau.achievement());
+}
+
+#[test]
+fn the_policy_imitates_the_optimal_demonstrator_from_the_observation() {
+    // The 64-64 policy fitted to 8 optimal demonstrations, tested on 2
+    // others. Without support-point noise the demonstrator is a function of
+    // the observation alone and the fit is close; with the paper's ±0.3 m
+    // noise (hidden from the observation by design) it is looser; both stay
+    // under 5 % of the label variance.
+    let seeds: Vec<u64> = (0..10).collect();
+    let mut held_out = Vec::new();
+    for noise in [0.0, 0.3] {
+        let params = ExcavationParams { support_point_noise: noise, ..Default::default() };
+        let demos = diagnostics::demonstrations(&params, 0, &seeds, &crate::linalg::Matrix::zeros(NUM_JOINTS));
+        let trajs: Vec<&Trajectory> = demos.iter().map(|(t, _)| t).collect();
+        let fit = diagnostics::imitation_fit(&trajs[..8], &trajs[8..], &PolicyConfig::default());
+        println!("support-point noise {noise}: {fit:?}");
+        assert!(fit.held_out_mse < 0.05 * fit.label_variance, "{fit:?}");
+        held_out.push(fit.held_out_mse);
+    }
+    assert!(held_out[0] <= 0.005, "noise-free held-out MSE {}", held_out[0]);
+    assert!(held_out[0] < held_out[1], "{held_out:?}");
+}
+
+#[test]
+fn disturbed_optimal_demonstrations_keep_their_achievement() {
+    // DART's premise: the demonstrator still performs under the injected
+    // disturbance, here at the Σ cap of the protocol (isotropic), on 10 seeds.
+    let params = ExcavationParams::default();
+    let cap = scenario_with(params.clone()).defaults.max_disturbance_trace.expect("a cap");
+    let seeds: Vec<u64> = (0..10).collect();
+    let mean = |v: &[(Trajectory, diagnostics::DemoOutcome)]| {
+        v.iter().map(|(_, o)| o.achievement).sum::<f64>() / v.len() as f64
+    };
+    let clean = diagnostics::demonstrations(&params, 0, &seeds, &crate::linalg::Matrix::zeros(NUM_JOINTS));
+    let disturbed = diagnostics::demonstrations(&params, 0, &seeds, &diagnostics::isotropic_sigma(cap));
+    let scores: Vec<f64> = disturbed.iter().map(|(_, o)| o.achievement).collect();
+    println!("clean mean {:.0}, disturbed mean {:.0}: {scores:?}", mean(&clean), mean(&disturbed));
+    assert!(mean(&disturbed) >= 0.95 * mean(&clean), "{} vs {}", mean(&disturbed), mean(&clean));
+    assert!(scores.iter().all(|r| *r > 0.0), "{scores:?}");
+    // The disturbance was real: the executed actions differ from the labels.
+    let tau = &disturbed[0].0;
+    assert!(tau.executed.iter().zip(&tau.labels).any(|(e, l)| (e - l).abs() > 0.05));
 }

@@ -1,7 +1,7 @@
 //! The physical site: ground, pit, bin, granular soil and the three
 //! kinematically driven links, simulated with rapier2d.
 //!
-//! - **Ground** (fixed): the bench at `y = 0`, a pit over `pit_x` whose floor
+//! - **Ground** (fixed): the bench at `y = 0`, a pit over `pit_extent()` whose floor
 //!   is `soil_thickness` below the soil surface, walls and a ceiling around
 //!   the world, and the two walls of the dump bin on the bench.
 //! - **Soil**: equal balls of radius `r` (rotation locked, so that a heap has
@@ -15,10 +15,12 @@
 //!   controlled and far stronger than the soil's resistance in this model),
 //!   interpolated linearly over the physics substeps of a control step.
 //!
-//! Kinematic bodies do not collide with fixed ones, so a bucket driven into
-//! the pit floor passes through it; the soil in between is pushed out of the
-//! overlap by the contact solver. The walls and ceiling keep every particle
-//! inside the world (tested).
+//! Kinematic bodies do not collide with fixed ones in rapier, so the hard
+//! ground is enforced by the task itself: a step that would take the bucket
+//! into the bench or below the pit floor is cut short
+//! ([`crate::excavation::Excavation`]). The soil's push on the bucket is read
+//! from the contact impulses ([`World::advance`]) and slows the machine. The
+//! walls and ceiling keep every particle inside the world (tested).
 
 use rapier2d::prelude::*;
 
@@ -46,6 +48,8 @@ pub struct World {
     pub particles: Vec<RigidBodyHandle>,
     /// Boom, arm, bucket.
     pub links: [RigidBodyHandle; 3],
+    /// The bucket shell's colliders.
+    bucket_colliders: Vec<ColliderHandle>,
     /// Mass of one particle (kg).
     pub particle_mass: f64,
     pub particle_radius: f64,
@@ -70,6 +74,7 @@ impl Clone for World {
             pipeline: PhysicsPipeline::new(),
             particles: self.particles.clone(),
             links: self.links,
+            bucket_colliders: self.bucket_colliders.clone(),
             particle_mass: self.particle_mass,
             particle_radius: self.particle_radius,
         }
@@ -99,7 +104,8 @@ pub fn lattice(p: &ExcavationParams) -> Vec<[f64; 2]> {
     // A hair of clearance so that the lattice starts without overlap.
     let spacing = 2.0 * r * 1.002;
     let row_height = spacing * 0.5 * 3f64.sqrt();
-    let (x0, x1) = (p.pit_x[0] + r * 1.001, p.pit_x[1] - r * 1.001);
+    let [px0, px1] = p.pit_extent();
+    let (x0, x1) = (px0 + r * 1.001, px1 - r * 1.001);
     let floor = p.pit_floor();
     let mut out = Vec::new();
     let mut row = 0usize;
@@ -139,7 +145,7 @@ impl World {
             );
         };
         let floor = p.pit_floor();
-        let (px0, px1) = (p.pit_x[0], p.pit_x[1]);
+        let [px0, px1] = p.pit_extent();
         fixed_box(wx0, wy0, px0, 0.0); // bench on the cab side
         fixed_box(px0, wy0, px1, floor); // pit floor
         fixed_box(px1, wy0, wx1, 0.0); // bench beyond the pit
@@ -168,6 +174,7 @@ impl World {
 
         let chain = kin.forward(q);
         let mut links = [RigidBodyHandle::invalid(); 3];
+        let mut bucket_colliders = Vec::new();
         for i in 0..3 {
             let h = bodies
                 .insert(RigidBodyBuilder::kinematic_position_based().pose(pose(chain.pivots[i], chain.angles[i])));
@@ -183,11 +190,11 @@ impl World {
                 let l3 = kin.lengths[2];
                 for e in BUCKET_SHELL.windows(2) {
                     let (a, b) = (v(l3 * e[0][0], l3 * e[0][1]), v(l3 * e[1][0], l3 * e[1][1]));
-                    colliders.insert_with_parent(
+                    bucket_colliders.push(colliders.insert_with_parent(
                         ColliderBuilder::capsule_from_endpoints(a, b, rad).friction(friction),
                         h,
                         &mut bodies,
-                    );
+                    ));
                 }
             }
             links[i] = h;
@@ -208,6 +215,7 @@ impl World {
             pipeline: PhysicsPipeline::new(),
             particles,
             links,
+            bucket_colliders,
             particle_mass,
             particle_radius: r,
         };
@@ -258,7 +266,13 @@ impl World {
 
     /// Advance one control step while the links move from `q_from` to
     /// `q_to` (interpolated linearly in joint space over the substeps).
-    pub fn advance(&mut self, kin: &Kinematics, q_from: [f64; 3], q_to: [f64; 3], substeps: usize) {
+    ///
+    /// Returns the mean force the soil exerted on the bucket over the step
+    /// (N, per metre of machine width): the sum of the magnitudes of the
+    /// contact impulses on the bucket's colliders over the substeps, divided
+    /// by the control period. It is what resists digging ([`crate::excavation`]).
+    pub fn advance(&mut self, kin: &Kinematics, q_from: [f64; 3], q_to: [f64; 3], substeps: usize) -> f64 {
+        let mut impulse = 0.0f64;
         for s in 1..=substeps {
             let a = s as f64 / substeps as f64;
             let q = [0, 1, 2].map(|i| q_from[i] + a * (q_to[i] - q_from[i]));
@@ -268,7 +282,21 @@ impl World {
                 self.bodies[h].set_next_kinematic_position(pose(chain.pivots[i], chain.angles[i]));
             }
             self.step_physics();
+            impulse += self.bucket_impulse();
         }
+        impulse / (self.integration.dt as f64 * substeps as f64)
+    }
+
+    /// Sum of the contact impulse magnitudes on the bucket in the last
+    /// physics step (N·s), summed in collider and contact-graph order.
+    fn bucket_impulse(&self) -> f64 {
+        let mut total = 0.0f64;
+        for h in &self.bucket_colliders {
+            for pair in self.narrow_phase.contact_pairs_with(*h) {
+                total += pair.total_impulse_magnitude() as f64;
+            }
+        }
+        total
     }
 
     /// Particle centres (m).
@@ -366,7 +394,7 @@ mod tests {
         assert!(c.len() > 100, "{}", c.len());
         let r = p.particle_radius;
         for a in &c {
-            assert!(a[0] - r >= p.pit_x[0] && a[0] + r <= p.pit_x[1]);
+            assert!(a[0] - r >= p.pit_extent()[0] && a[0] + r <= p.pit_extent()[1]);
             assert!(a[1] - r >= p.pit_floor() && a[1] + r <= p.soil_surface + 1e-9);
         }
         for i in 0..c.len() {
