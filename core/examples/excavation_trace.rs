@@ -1,3 +1,7 @@
+//! Tuning aid: one demonstration step by step (tip, bucket angle, the
+//! demonstrator's reading of the observation, action, soil force, moved soil,
+//! depth). `cargo run --release -p tawdi --example excavation_trace [seed] [0 optimal | 1 sub-optimal]
+//! [every n steps] [F₀ in N/m] [tr Σ]`; `PLAN=1` prints the episode's support points.
 use tawdi::excavation::{Excavation, ExcavationDemonstrator, ExcavationParams, OBS_DIM};
 use tawdi::task::{Demonstrator, Task};
 fn main() {
