@@ -238,24 +238,26 @@ impl ExcavationDemonstrator {
             .unwrap_or(NUM_SCOOPS)
     }
 
+    /// Where a leg goes after its dump: `A_{j*}` and on to `P_{j*}`, or the
+    /// rest pose when every strip is dug.
+    fn target(&self, next: usize) -> Vec<SupportPoint> {
+        if next < NUM_SCOOPS { vec![self.point(next, 0), self.point(next, 1)] } else { vec![self.rest()] }
+    }
+
+    /// Strip `strip`'s cycle `A P D C L K U`, then [`Self::target`] of `next`.
+    fn cycle(&self, strip: usize, next: usize) -> Vec<SupportPoint> {
+        (0..POINTS_PER_SCOOP).map(|k| self.point(strip, k)).chain(self.target(next)).collect()
+    }
+
     /// The candidate legs for next strip `j*` (module docs), each with the
     /// index of its vertex `A_{j*}` where it hands over to strip `j*`'s own
     /// cycle (`None` for that cycle, and when every strip is dug).
     fn legs(&self, next: usize) -> Vec<(Vec<SupportPoint>, Option<usize>)> {
-        let (target, hands_over): (Vec<SupportPoint>, bool) = if next < NUM_SCOOPS {
-            (vec![self.point(next, 0), self.point(next, 1)], true)
-        } else {
-            (vec![self.rest()], false)
-        };
-        let mut legs = Vec::new();
-        for strip in next.saturating_sub(1)..NUM_SCOOPS {
-            let mut leg: Vec<SupportPoint> = (0..POINTS_PER_SCOOP).map(|k| self.point(strip, k)).collect();
-            leg.extend_from_slice(&target);
-            let hand = (hands_over && strip != next).then_some(POINTS_PER_SCOOP);
-            legs.push((leg, hand));
-        }
-        let mut start = vec![self.rest()];
-        start.extend_from_slice(&target);
+        let hands_over = next < NUM_SCOOPS;
+        let mut legs: Vec<(Vec<SupportPoint>, Option<usize>)> = (next.saturating_sub(1)..NUM_SCOOPS)
+            .map(|strip| (self.cycle(strip, next), (hands_over && strip != next).then_some(POINTS_PER_SCOOP)))
+            .collect();
+        let start: Vec<SupportPoint> = std::iter::once(self.rest()).chain(self.target(next)).collect();
         legs.push((start, hands_over.then_some(1)));
         legs
     }
@@ -283,11 +285,7 @@ impl ExcavationDemonstrator {
             let zs: Vec<[f64; 3]> = best.leg[..=h].iter().map(SupportPoint::z).collect();
             let s_hand = polyline_length(&zs);
             if best.along >= s_hand {
-                let own: Vec<SupportPoint> = (0..POINTS_PER_SCOOP)
-                    .map(|k| self.point(next_strip, k))
-                    .chain([self.point(next_strip, 0), self.point(next_strip, 1)])
-                    .collect();
-                best = Progress { along: best.along - s_hand, leg: own, ..best };
+                best = Progress { along: best.along - s_hand, leg: self.cycle(next_strip, next_strip), ..best };
             }
         }
         best

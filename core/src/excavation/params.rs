@@ -248,6 +248,8 @@ mod tests {
             joint_min: [1.0, f64::INFINITY, 0.0],
             physics_substeps: 0,
             support_point_noise: -0.2,
+            digging_force_reference: f64::NAN,
+            soil_beyond: f64::INFINITY,
             ..Default::default()
         };
         let p = bad.sanitised();
@@ -257,6 +259,12 @@ mod tests {
         assert_eq!(p.joint_min[1], d.joint_min[1]);
         assert_eq!(p.physics_substeps, 1);
         assert_eq!(p.support_point_noise, 0.2);
+        assert_eq!(p.digging_force_reference, d.digging_force_reference);
+        assert_eq!(p.soil_beyond, d.soil_beyond);
+        let odd =
+            ExcavationParams { digging_force_reference: -5.0, soil_beyond: 40.0, ..Default::default() }.sanitised();
+        assert_eq!(odd.digging_force_reference, d.digging_force_reference);
+        assert_eq!(odd.soil_beyond, 3.0);
         assert_eq!(d.sanitised(), d);
     }
 }
