@@ -52,12 +52,13 @@
 //!   `z(s_t)`: a scoop under way is finished in the strip it is in, even
 //!   when soil falling back makes an earlier strip look undug again; the
 //!   next strip decides only where the bucket goes after the dump.
-//! - **How to move**: pure pursuit. The position target runs
-//!   `lookahead` (0.6 m of path) ahead of that nearest point and the bucket
-//!   angle target 0.15 m ahead, so that the bucket turns as the tip
-//!   progresses; inverse kinematics turns them into joint targets `q*`; the
-//!   command is `a = K (q* − q)`, scaled as a whole into the actuator limits.
-//!   A carrot the arm cannot reach (a joint limit, the hard floor) is moved
+//! - **How to move**: pure pursuit. The carrot runs `lookahead` (0.6 m of
+//!   path space) ahead of that nearest point, position and bucket angle
+//!   together (a shorter angle lead could leave the position carrot under
+//!   the tip where the path turns back, at the dump); inverse kinematics
+//!   turns it into joint targets `q*`; the command is `a = K (q* − q)`
+//!   (`K = 3/s`), scaled as a whole into the actuator limits.
+//!   A carrot the arm cannot reach (a joint limit) is moved
 //!   on along the path until a reachable one is found, so progress, not
 //!   joint motion, decides when a stretch is given up: injected noise cannot
 //!   freeze the demonstrator.

@@ -22,9 +22,10 @@
 //! - **Digging resistance**: with `F` the mean force of the soil on the
 //!   bucket over the previous control step (N per metre of width, from the
 //!   contact impulses, [`World::advance`]), the joints move at
-//!   `w / (1 + F / F₀)` with `F₀ = 15 kN/m` (`digging_force_reference`): a
-//!   bucket dragging a full load at 1 m depth (≈ 10 kN) moves at about 60 %
-//!   of its free speed, deeper cuts cost more time.
+//!   `w / (1 + F / F₀)` with `F₀ = 500 kN/m` (`digging_force_reference`):
+//!   rapier reports 60–130 kN for a drag 0.3 m deep and 250–650 kN at
+//!   1.0–1.3 m, so the shallow drag runs at ≈ 85 % of free speed and the deep
+//!   one at ≈ 45–65 %: deeper cuts cost time (docs/excavation.md).
 //! - **Hard ground**: the bench (`y = 0` beside the pit) and the pit floor
 //!   (`soil_thickness` below the surface, 2.0 m) stop the bucket. A step whose
 //!   bucket outline (vertices and edge midpoints) would come closer than the

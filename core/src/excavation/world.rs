@@ -11,8 +11,9 @@
 //!   mass of the pit area it fills: `m_p = ρ · W · H / N` for a slice 1 m thick.
 //! - **Links** (kinematic, position based): boom and arm are capsules, the
 //!   bucket is three capsules along its shell ([`BUCKET_SHELL`]). Their poses
-//!   follow the joint angles exactly (hydraulic excavators are velocity
-//!   controlled and far stronger than the soil's resistance in this model),
+//!   follow the joint angles the task integrates (hydraulic excavators are
+//!   velocity controlled; the soil's resistance slows the joints through
+//!   [`World::advance`]'s force, not through the contact solver),
 //!   interpolated linearly over the physics substeps of a control step.
 //!
 //! Kinematic bodies do not collide with fixed ones in rapier, so the hard
