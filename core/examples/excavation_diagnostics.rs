@@ -7,7 +7,9 @@
 use std::time::Instant;
 
 use tawdi::excavation::ExcavationParams;
-use tawdi::excavation::diagnostics::{demonstrations, imitation_fit, isotropic_sigma, summarize_outcomes};
+use tawdi::excavation::diagnostics::{
+    demonstrations, imitation_cross_validation, imitation_fit, isotropic_sigma, summarize_outcomes,
+};
 use tawdi::linalg::Matrix;
 
 fn main() {
@@ -65,6 +67,18 @@ fn main() {
         println!(
             "imitation (64-64, 8 train / 2 held out): in-sample MSE {:.5}, held-out {:.5}, label variance {:.4}",
             fit.in_sample_mse, fit.held_out_mse, fit.label_variance
+        );
+        let folds = imitation_cross_validation(&trajs[..10], 5, &Default::default());
+        let mean = |f: fn(&tawdi::excavation::diagnostics::ImitationFit) -> f64| {
+            folds.iter().map(f).sum::<f64>() / folds.len() as f64
+        };
+        let each: Vec<String> = folds.iter().map(|f| format!("{:.5}", f.held_out_mse)).collect();
+        println!(
+            "imitation, 5-fold (8 train / 2 held out each): in-sample MSE {:.5}, held-out {:.5} [{}], label variance {:.4}",
+            mean(|f| f.in_sample_mse),
+            mean(|f| f.held_out_mse),
+            each.join(" "),
+            mean(|f| f.label_variance)
         );
     }
 }

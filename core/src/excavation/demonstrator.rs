@@ -57,7 +57,11 @@
 //!   together (a shorter angle lead could leave the position carrot under
 //!   the tip where the path turns back, at the dump); inverse kinematics
 //!   turns it into joint targets `q*`; the command is `a = K (q* − q)`
-//!   (`K = 3/s`), scaled as a whole into the actuator limits.
+//!   (`K = 3/s`), scaled as a whole into the actuator limits, and then
+//!   kept within a slew rate `Δ = 1.0 rad/s` of the *observed* joint
+//!   velocity, `|a − q̇| ≤ Δ` (`demonstrator_slew`): an operator does not
+//!   reverse a joint from full speed in one 0.1 s step, and a reversal that
+//!   no state announces is what a policy of the observation cannot imitate.
 //!   A carrot the arm cannot reach (a joint limit) is moved
 //!   on along the path until a reachable one is found, so progress, not
 //!   joint motion, decides when a stretch is given up: injected noise cannot
@@ -402,9 +406,13 @@ impl Demonstrator for ExcavationDemonstrator {
                 scale = scale.min(lim / u[i].abs());
             }
         }
+        // Then the slew limit |a − q̇| ≤ Δ around the observed velocity q̇.
+        let dmax = self.params.demonstrator_slew;
         for i in 0..3.min(action.len()) {
             let lim = self.params.max_joint_speed[i];
-            action[i] = (scale * u[i]).clamp(-lim, lim) as f32;
+            // A non-finite observed velocity counts as rest.
+            let v = obs.get(NUM_JOINTS + i).map(|&v| v as f64).filter(|v| v.is_finite()).unwrap_or(0.0);
+            action[i] = (scale * u[i]).clamp(v - dmax, v + dmax).clamp(-lim, lim) as f32;
         }
     }
 }

@@ -101,6 +101,23 @@ pub fn imitation_fit(train_set: &[&Trajectory], held_out: &[&Trajectory], config
     }
 }
 
+/// `folds`-fold cross-validation of [`imitation_fit`] over `trajs`: fold
+/// `f` holds out `trajs.len() / folds` consecutive trajectories and trains on
+/// the rest (with 10 demonstrations and 5 folds: 8 to train, 2 held out, as
+/// the single split, but every demonstration is held out once).
+pub fn imitation_cross_validation(trajs: &[&Trajectory], folds: usize, config: &PolicyConfig) -> Vec<ImitationFit> {
+    let folds = folds.clamp(1, trajs.len().max(1));
+    let size = (trajs.len() / folds).max(1);
+    (0..folds)
+        .filter_map(|f| {
+            let held: Vec<&Trajectory> = trajs.iter().skip(f * size).take(size).copied().collect();
+            let train: Vec<&Trajectory> =
+                trajs.iter().enumerate().filter(|(k, _)| k / size != f).map(|(_, t)| *t).collect();
+            (!held.is_empty() && !train.is_empty()).then(|| imitation_fit(&train, &held, config))
+        })
+        .collect()
+}
+
 /// Summaries of achievement and deepest cut.
 pub fn summarize_outcomes(outcomes: &[DemoOutcome]) -> (Summary, Summary) {
     let r: Vec<f64> = outcomes.iter().map(|o| o.achievement).collect();

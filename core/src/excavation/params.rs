@@ -103,6 +103,12 @@ pub struct ExcavationParams {
     pub demonstrator_gain: f64,
     /// Look-ahead distance of the demonstrators' path follower (m).
     pub demonstrator_lookahead: f64,
+    /// Largest change of a demonstrator's joint-velocity command from the
+    /// observed joint velocity, per control step (rad/s): the operator's
+    /// slew rate, `|a_t − q̇_t| ≤ Δ`. A function of the observation (q̇ is in
+    /// it), so it keeps the demonstrator memoryless while removing the
+    /// instant reversals at path corners that no policy can imitate.
+    pub demonstrator_slew: f64,
 
     // ---- Sensors ---------------------------------------------------------
     /// Report the joint angular velocities in the observation (the paper's
@@ -149,6 +155,7 @@ impl Default for ExcavationParams {
             sub_optimal_depth: 0.3,
             demonstrator_gain: 3.0,
             demonstrator_lookahead: 0.6,
+            demonstrator_slew: 1.0,
             observe_velocities: true,
         }
     }
@@ -225,6 +232,7 @@ impl ExcavationParams {
         p.sub_optimal_depth = fin(p.sub_optimal_depth, d.sub_optimal_depth);
         p.demonstrator_gain = pos(p.demonstrator_gain, d.demonstrator_gain);
         p.demonstrator_lookahead = pos(p.demonstrator_lookahead, d.demonstrator_lookahead);
+        p.demonstrator_slew = pos(p.demonstrator_slew, d.demonstrator_slew);
         p
     }
 }
@@ -250,6 +258,7 @@ mod tests {
             support_point_noise: -0.2,
             digging_force_reference: f64::NAN,
             soil_beyond: f64::INFINITY,
+            demonstrator_slew: -1.0,
             ..Default::default()
         };
         let p = bad.sanitised();
@@ -261,6 +270,7 @@ mod tests {
         assert_eq!(p.support_point_noise, 0.2);
         assert_eq!(p.digging_force_reference, d.digging_force_reference);
         assert_eq!(p.soil_beyond, d.soil_beyond);
+        assert_eq!(p.demonstrator_slew, d.demonstrator_slew);
         let odd =
             ExcavationParams { digging_force_reference: -5.0, soil_beyond: 40.0, ..Default::default() }.sanitised();
         assert_eq!(odd.digging_force_reference, d.digging_force_reference);

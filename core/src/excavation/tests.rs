@@ -341,12 +341,40 @@ fn demonstrator_action_is_a_function_of_the_observation() {
 }
 
 #[test]
+fn demonstrator_commands_stay_within_the_slew_of_the_observed_velocity() {
+    // |a_t − q̇_t| ≤ Δ on every step of a disturbed demonstration (q̇_t is
+    // in s_t), and the limit is reached: without it the reversals at the
+    // dump would be instant.
+    let params = ExcavationParams { horizon: 450, ..Default::default() };
+    let mut sc = scenario_with(params.clone());
+    let tau = run_episode(
+        EpisodeKind::Demonstration,
+        sc.task.as_mut(),
+        Some(sc.demonstrators[0].as_mut()),
+        None,
+        &Disturbance::new(diagnostics::isotropic_sigma(0.05)),
+        EpisodeSeeds::collection(3, 0, 0),
+    );
+    let slew = params.demonstrator_slew;
+    let mut at_limit = 0;
+    for t in 0..tau.len() {
+        for i in 0..NUM_JOINTS {
+            let q_dot = tau.obs[t * OBS_DIM + NUM_JOINTS + i] as f64;
+            let jump = (tau.labels[t * NUM_JOINTS + i] as f64 - q_dot).abs();
+            assert!(jump <= slew + 1e-5, "step {t}, joint {i}: |a − q̇| = {jump}");
+            at_limit += usize::from(jump > slew - 1e-3);
+        }
+    }
+    assert!(at_limit > 0, "the slew limit never acted");
+}
+
+#[test]
 fn the_policy_imitates_the_optimal_demonstrator_from_the_observation() {
     // The 64-64 policy fitted to 8 optimal demonstrations, tested on 2
     // others. Without support-point noise the demonstrator is a function of
     // the observation alone and the fit is close; with the paper's ±0.3 m
     // noise (hidden from the observation by design) it is looser; both stay
-    // under 5 % of the label variance.
+    // under 3.5 % of the label variance.
     let seeds: Vec<u64> = (0..10).collect();
     let mut held_out = Vec::new();
     for noise in [0.0, 0.3] {
@@ -355,9 +383,12 @@ fn the_policy_imitates_the_optimal_demonstrator_from_the_observation() {
         let trajs: Vec<&Trajectory> = demos.iter().map(|(t, _)| t).collect();
         let fit = diagnostics::imitation_fit(&trajs[..8], &trajs[8..], &PolicyConfig::default());
         println!("support-point noise {noise}: {fit:?}");
-        assert!(fit.held_out_mse < 0.05 * fit.label_variance, "{fit:?}");
+        assert!(fit.held_out_mse < 0.035 * fit.label_variance, "{fit:?}");
         held_out.push(fit.held_out_mse);
     }
+    // The first version's demonstrator (support-point index and dwell
+    // counters as hidden state) measured 0.0096 with noise on this split.
+    assert!(held_out[1] <= 0.0065, "held-out MSE {}", held_out[1]);
     assert!(held_out[0] <= 0.005, "noise-free held-out MSE {}", held_out[0]);
     assert!(held_out[0] < held_out[1], "{held_out:?}");
 }
