@@ -76,6 +76,27 @@ impl Default for PolicyConfig {
     }
 }
 
+impl PolicyConfig {
+    /// Usable hyperparameters: a positive batch size, a finite positive
+    /// step size, Adam's `β₁, β₂ ∈ [0, 1)` and `ε > 0` finite, hidden layers
+    /// of at least one unit. Checked before training and when a policy file
+    /// is loaded (its config must save again as it was read).
+    pub fn validate(&self) -> Result<(), PolicyError> {
+        let lr = self.learning_rate;
+        if self.batch_size == 0 || !lr.is_finite() || lr <= 0.0 {
+            return Err(PolicyError::InvalidConfig("batch_size and learning_rate must be positive".into()));
+        }
+        let beta = |b: f32| b.is_finite() && (0.0..1.0).contains(&b);
+        if !beta(self.adam_beta1) || !beta(self.adam_beta2) || !self.adam_eps.is_finite() || self.adam_eps <= 0.0 {
+            return Err(PolicyError::InvalidConfig("Adam needs β₁, β₂ in [0, 1) and a positive finite ε".into()));
+        }
+        if self.hidden.contains(&0) {
+            return Err(PolicyError::InvalidConfig("hidden layers must have at least one unit".into()));
+        }
+        Ok(())
+    }
+}
+
 /// Errors of training, loading and saving policies.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum PolicyError {
@@ -333,12 +354,7 @@ pub struct Trainer {
 impl Trainer {
     /// Whitening statistics from `data`, a fresh network from `seed`.
     pub fn new(config: &PolicyConfig, data: TrainingData, seed: u64) -> Result<Self, PolicyError> {
-        if config.batch_size == 0 || config.learning_rate.is_nan() || config.learning_rate <= 0.0 {
-            return Err(PolicyError::InvalidConfig("batch_size and learning_rate must be positive".into()));
-        }
-        if config.hidden.contains(&0) {
-            return Err(PolicyError::InvalidConfig("hidden layers must have at least one unit".into()));
-        }
+        config.validate()?;
         data.validate()?;
         let mut policy = Policy::new(data.obs_dim, data.action_dim, config, crate::rng::derive_seed(seed, "init", &[]));
         let (mean, std) = whitening_stats(&data);
@@ -862,6 +878,7 @@ impl Policy {
             .and_then(|c| c.as_str())
             .ok_or_else(|| PolicyError::NotAPolicy("no config".into()))
             .and_then(|c| serde_json::from_str(c).map_err(|e| PolicyError::InvalidHeader(e.to_string())))?;
+        config.validate()?;
         let num_layers: usize = meta
             .get("num_layers")
             .and_then(|c| c.as_str())
@@ -1134,6 +1151,26 @@ mod tests {
         policy.act(&obs, &mut a);
         back.act(&obs, &mut b);
         assert_eq!(a, b);
+    }
+
+    #[test]
+    fn a_policy_file_whose_config_would_not_save_again_is_refused() {
+        // Found by the fuzzer: 1e39 parses as an f32 step size of ∞, which
+        // saves as `null` and then no longer loads.
+        let (policy, _) = train(&PolicyConfig { epochs: 1, ..Default::default() }, toy_data(20, false, 1), 7).unwrap();
+        let bytes = policy.to_safetensors();
+        let header_len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+        let header = std::str::from_utf8(&bytes[8..8 + header_len]).unwrap();
+        for (field, bad) in [("learning_rate", "1e39"), ("adam_beta2", "1.5"), ("adam_eps", "-1")] {
+            let key = format!("\\\"{field}\\\":");
+            let at = header.find(&key).unwrap_or_else(|| panic!("{field} in {header}")) + key.len();
+            let end = at + header[at..].find([',', '}']).unwrap();
+            let edited = format!("{}{bad}{}", &header[..at], &header[end..]);
+            let mut b = (edited.len() as u64).to_le_bytes().to_vec();
+            b.extend_from_slice(edited.as_bytes());
+            b.extend_from_slice(&bytes[8 + header_len..]);
+            assert!(matches!(Policy::from_safetensors(&b), Err(PolicyError::InvalidConfig(_))), "{field} = {bad}");
+        }
     }
 
     #[test]

@@ -7,6 +7,9 @@
 //!   headless Chromium (installs the wasm target, wasm-bindgen-cli, trunk and Chromium if
 //!   missing).
 //! - `cargo xtask bench [quick]`: the performance benchmarks; writes `bench.json`.
+//! - `cargo xtask fuzz [seconds]`: the mutation fuzzer (`fuzz/`, release build) over every
+//!   parser of outside data for `seconds` (default 600) in total; findings go to
+//!   `target/fuzz-findings/`. `test` runs a 30 s pass in the test profile.
 //! - `cargo xtask lint`: clippy with warnings denied (not part of `test`: it would compile
 //!   the whole tree a second time).
 
@@ -26,8 +29,9 @@ fn main() -> Result<()> {
         Some("test") => test(),
         Some("lint") => lint(),
         Some("bench") => bench::bench(),
+        Some("fuzz") => fuzz(args.get(1).map(String::as_str).unwrap_or("600"), true),
         _ => {
-            eprintln!("usage: cargo xtask <demo|test|lint|bench [quick]>");
+            eprintln!("usage: cargo xtask <demo|test|lint|bench [quick]|fuzz [seconds]>");
             bail!("unknown or missing command");
         }
     }
@@ -72,9 +76,24 @@ fn test() -> Result<()> {
     step("native tests of the whole workspace");
     run(cargo().args(["test", "--workspace"]), "native tests")?;
 
+    step("fuzz: every parser of outside data, 30 s");
+    fuzz("30", false)?;
+
     web::test()?;
     println!("[xtask] all tests passed in {:.0} s", started.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// The fuzzer for `seconds` (a number of seconds; checked by the fuzzer).
+fn fuzz(seconds: &str, release: bool) -> Result<()> {
+    let mut cmd = cargo();
+    cmd.args(["run", "-q", "-p", "tawdi-fuzz"]);
+    if release {
+        cmd.arg("--release");
+    }
+    let findings = root().join("target").join("fuzz-findings");
+    cmd.arg("--").args(["--seconds", seconds, "--findings"]).arg(&findings);
+    run(&mut cmd, "fuzzing (findings in target/fuzz-findings)")
 }
 
 fn ensure_wasm_target() -> Result<()> {
@@ -109,6 +128,7 @@ const FORBIDDEN: &[(&str, &[&str])] = &[
     ),
     ("tawdi-bridge", &["egui", "eframe", "winit", "web-sys", "tawdi-app"]),
     ("tawdi-app", &["tawdi-bridge"]),
+    ("tawdi-fuzz", &["egui", "eframe", "winit", "web-sys", "tawdi-app"]),
 ];
 
 fn check_layers() -> Result<()> {
