@@ -34,6 +34,7 @@ use std::time::Instant;
 
 use tawdi::alg1::{EpisodeKind, EpisodeSeeds, Method, MethodConfig, run, run_episode};
 use tawdi::disturbance::Disturbance;
+use tawdi::policy::kernels::{Kernel, with_kernel};
 use tawdi::policy::{Activation, PolicyConfig, Trainer, TrainingData};
 
 /// Network of the paper (Sec. V-A) on the excavation state.
@@ -126,6 +127,10 @@ fn synthetic(n: usize) -> TrainingData {
 
 fn config(activation: Activation, epochs: usize) -> PolicyConfig {
     PolicyConfig { hidden: HIDDEN.to_vec(), activation, epochs, batch_size: BATCH, ..Default::default() }
+}
+
+fn names(ks: &[Kernel]) -> String {
+    ks.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {
@@ -330,6 +335,39 @@ fn main() {
             }
         }
     }
+    // The kernel variants side by side: repeats interleaved (portable, avx2,
+    // avx512f, portable, …) so that the machine's load falls on all alike.
+    let variants: Vec<Kernel> = Kernel::ALL.into_iter().filter(|k| k.available()).collect();
+    println!("kernel variants on this CPU: {} (chosen: {})", names(&variants), Kernel::best().name());
+    json.insert("kernel".into(), Kernel::best().name().into());
+    let mut per_variant: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
+    let mut sums = vec![0u64; variants.len()];
+    for _ in 0..repeats {
+        for (i, k) in variants.iter().enumerate() {
+            let r = with_kernel(*k, || bench_train(Activation::Tanh, 12_000, if quick { 5 } else { 10 }, 1));
+            per_variant[i].push(r.cpu_sps.unwrap_or(r.wall_sps));
+            sums[i] = r.checksum;
+        }
+    }
+    let portable_sps = median(per_variant[0].clone());
+    let mut variant_json = serde_json::Map::new();
+    for (i, k) in variants.iter().enumerate() {
+        let sps = median(per_variant[i].clone());
+        println!(
+            "kernel {:8}: {:.3} M samples/s (median of {repeats}, tanh n = 12,000), {:.2}x portable, policy fnv1a {:016x}{}",
+            k.name(),
+            sps * 1e-6,
+            sps / portable_sps,
+            sums[i],
+            if sums[i] == sums[0] { "" } else { "  <- DIFFERENT BITS" }
+        );
+        variant_json.insert(
+            k.name().into(),
+            serde_json::json!({"cpu_samples_per_s": sps, "policy_fnv1a": format!("{:016x}", sums[i])}),
+        );
+    }
+    json.insert("kernel_variants".into(), variant_json.into());
+
     let head = headline.expect("tanh 12k measured");
     let train_sps = head.cpu_sps.unwrap_or(head.wall_sps);
     json.insert("train_samples_per_s".into(), train_sps.into());
