@@ -6,6 +6,7 @@
 //! cargo bench -p tawdi --bench train -- train         # training + inference + sgemm only
 //! cargo bench -p tawdi --bench train -- quick         # fewer repeats, no TAW-DI run
 //! TAWDI_BENCH_JSON=out.json cargo bench ...           # also write the figures as JSON
+//! cargo bench -p tawdi --bench train -- phases        # only where one TAW-DI run's time goes
 //! cargo bench -p tawdi --bench train -- profile       # 2 epochs of tanh, n = 12,000 only
 //!                                                     # (for valgrind --tool=callgrind)
 //! ```
@@ -23,7 +24,9 @@
 //! - PyTorch on the same network and data (`bench/pytorch_mlp.py`) when
 //!   `python3 -c "import torch"` works, and the ratio;
 //! - excavation and reaching control steps/s and the real-time factor, and the
-//!   wall time of one TAW-DI excavation run (K = 10, E = 2, the task's 10 tests/iteration).
+//!   wall time of one TAW-DI excavation run (K = 10, E = 2, the task's 10 tests/iteration);
+//! - where one TAW-DI run's on-CPU time goes, per task: simulation, the
+//!   demonstrator, policy inference in tests, training, Σ estimation, the rest.
 //!
 //! The synthetic data is defined so that Python can regenerate it exactly
 //! (see [`synthetic`]); a checksum of the trained policy is printed so that
@@ -288,6 +291,13 @@ fn main() {
         println!("profile run: {:.3} M samples/s wall, policy fnv1a {:016x}", r.wall_sps * 1e-6, r.checksum);
         return;
     }
+    if args.iter().any(|a| a == "phases") {
+        for kind in [tawdi::TaskKind::Excavation, tawdi::TaskKind::Reaching] {
+            let (p, same) = phase_breakdown(kind);
+            println!("{} (equal to alg1::run: {same})", p.report(kind.name()));
+        }
+        return;
+    }
     let mut json = serde_json::Map::new();
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!("machine load average: {}", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
@@ -421,6 +431,14 @@ fn main() {
             );
             json.insert("tawdi_excavation_run_s".into(), cpu.unwrap_or(wall).into());
             json.insert("tawdi_excavation_run_wall_s".into(), wall.into());
+            let mut phases_json = serde_json::Map::new();
+            for kind in [tawdi::TaskKind::Excavation, tawdi::TaskKind::Reaching] {
+                let (p, same) = phase_breakdown(kind);
+                println!("{}", p.report(kind.name()));
+                assert!(same, "the phase-timed loop must give alg1::run's results");
+                phases_json.insert(kind.name().into(), p.to_json());
+            }
+            json.insert("phases".into(), phases_json.into());
         }
     }
     // Measured by `cargo xtask bench` (bench/wasm-train under Node) and passed in.
@@ -442,4 +460,160 @@ fn main() {
         std::fs::write(&path, text).unwrap_or_else(|e| panic!("writing {path}: {e}"));
         println!("wrote {path}");
     }
+}
+
+// ---------------------------------------------------------------------------
+// Where one whole run's time goes.
+// ---------------------------------------------------------------------------
+
+/// Wall time spent inside a task's `step` (the simulation).
+struct TimedTask {
+    inner: Box<dyn tawdi::task::Task>,
+    step_s: f64,
+}
+
+impl tawdi::task::Task for TimedTask {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn obs_dim(&self) -> usize {
+        self.inner.obs_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.inner.action_dim()
+    }
+    fn horizon(&self) -> usize {
+        self.inner.horizon()
+    }
+    fn dt(&self) -> f64 {
+        self.inner.dt()
+    }
+    fn reset(&mut self, seed: u64) {
+        let t0 = Instant::now();
+        self.inner.reset(seed);
+        self.step_s += t0.elapsed().as_secs_f64();
+    }
+    fn observe(&self, obs: &mut [f32]) {
+        self.inner.observe(obs)
+    }
+    fn step(&mut self, action: &[f32]) {
+        let t0 = Instant::now();
+        self.inner.step(action);
+        self.step_s += t0.elapsed().as_secs_f64();
+    }
+    fn t(&self) -> usize {
+        self.inner.t()
+    }
+    fn done(&self) -> bool {
+        self.inner.done()
+    }
+    fn achievement(&self) -> f64 {
+        self.inner.achievement()
+    }
+    fn episode_metrics(&self) -> Vec<(&'static str, f64)> {
+        self.inner.episode_metrics()
+    }
+    fn action_limits(&self) -> Vec<f32> {
+        self.inner.action_limits()
+    }
+    fn as_any(&self) -> &dyn std::any::Any {
+        self.inner.as_any()
+    }
+}
+
+/// Seconds per phase of one TAW-DI run (on-CPU where the machine reports
+/// it; the split of a rollout phase into simulation and the rest by the
+/// wall-clock share, which is what a per-step clock can measure cheaply).
+#[derive(Default)]
+struct Phases {
+    /// `Task::reset` and `Task::step` in demonstrations and tests.
+    simulation: f64,
+    /// The demonstrator's `act`, the disturbance and the recording in demonstrations.
+    demonstrator: f64,
+    /// `Policy::act` and the recording in test rollouts.
+    inference: f64,
+    /// Weights, whitening and the epochs of Adam (`update_policy`).
+    training: f64,
+    /// `update_disturbance` (Σ̂).
+    sigma: f64,
+    /// Everything else (iteration bookkeeping).
+    rest: f64,
+    total: f64,
+}
+
+impl Phases {
+    fn rows(&self) -> [(&'static str, f64); 6] {
+        [
+            ("simulation", self.simulation),
+            ("demonstrator", self.demonstrator),
+            ("inference", self.inference),
+            ("training", self.training),
+            ("sigma", self.sigma),
+            ("rest", self.rest),
+        ]
+    }
+    fn report(&self, task: &str) -> String {
+        let parts: Vec<String> = self
+            .rows()
+            .iter()
+            .map(|(n, v)| format!("{n} {v:.2} s ({:.0} %)", 100.0 * v / self.total.max(1e-12)))
+            .collect();
+        format!("phases of one TAW-DI {task} run ({:.1} s): {}", self.total, parts.join(", "))
+    }
+    fn to_json(&self) -> serde_json::Value {
+        let mut m = serde_json::Map::new();
+        for (n, v) in self.rows() {
+            m.insert(format!("{n}_s"), v.into());
+        }
+        m.insert("total_s".into(), self.total.into());
+        m.into()
+    }
+}
+
+/// One TAW-DI run of `kind` (the task's defaults) through the same
+/// `Learner` calls as `alg1::run`, timed per phase; also whether its final
+/// test achievements equal `alg1::run`'s (they must: same code, same seeds).
+fn phase_breakdown(kind: tawdi::TaskKind) -> (Phases, bool) {
+    let mut sc = kind.scenario();
+    let cfg = MethodConfig::for_task(&sc.defaults);
+    let reference = run(&mut kind.scenario(), Method::TawDi, &cfg, 0);
+    let inner = std::mem::replace(&mut sc.task, kind.scenario().task);
+    let mut task = TimedTask { inner, step_s: 0.0 };
+    let (obs_dim, action_dim) = (task.inner.obs_dim(), task.inner.action_dim());
+    let mut learner = tawdi::alg1::Learner::new(Method::TawDi, cfg.clone(), 0, obs_dim, action_dim);
+    let mut p = Phases::default();
+    let mut last_tests = Vec::new();
+    // A rollout phase's on-CPU time, split by the share of wall time in `step`.
+    let split = |cpu: Option<f64>, wall: f64, sim_wall: f64| {
+        let c = cpu.unwrap_or(wall);
+        let share = if wall > 0.0 { (sim_wall / wall).clamp(0.0, 1.0) } else { 0.0 };
+        (c * share, c * (1.0 - share))
+    };
+    let ((), total_wall, total_cpu) = timed(|| {
+        for _k in 0..cfg.iterations {
+            for e in 0..cfg.episodes_per_iteration {
+                let n = sc.demonstrators.len();
+                task.step_s = 0.0;
+                let ((), wall, cpu) = timed(|| learner.collect_episode(&mut task, sc.demonstrators[e % n].as_mut(), e));
+                let (sim, other) = split(cpu, wall, task.step_s);
+                p.simulation += sim;
+                p.demonstrator += other;
+            }
+            let ((), wall, cpu) = timed(|| learner.update_policy());
+            p.training += cpu.unwrap_or(wall);
+            let ((), wall, cpu) = timed(|| learner.update_disturbance());
+            p.sigma += cpu.unwrap_or(wall);
+            task.step_s = 0.0;
+            let (tests, wall, cpu) = timed(|| learner.evaluate(&mut task));
+            let (sim, other) = split(cpu, wall, task.step_s);
+            p.simulation += sim;
+            p.inference += other;
+            last_tests = tests;
+            learner.end_iteration();
+        }
+    });
+    p.total = total_cpu.unwrap_or(total_wall);
+    p.rest = (p.total - p.simulation - p.demonstrator - p.inference - p.training - p.sigma).max(0.0);
+    let finals = |t: &[tawdi::dataset::Trajectory]| t.iter().map(|x| x.achievement().to_bits()).collect::<Vec<_>>();
+    (p, finals(&last_tests) == finals(&reference.last_tests))
 }
