@@ -556,12 +556,21 @@ impl Learner {
 
     /// A trainer for Eq. (rw_dart_policy), or `None` when no data is in scope
     /// (e.g. BC* before any demonstration passed the threshold).
+    ///
+    /// The data this learner collected itself is finite by construction;
+    /// data loaded from outside goes through [`Learner::try_update_policy`].
     pub fn start_training(&mut self) -> Option<Trainer> {
+        self.try_start_training().expect("collected data is finite")
+    }
+
+    /// [`Learner::start_training`] for a data set that came from outside (a
+    /// file): non-finite data or an invalid configuration is an error.
+    pub fn try_start_training(&mut self) -> Result<Option<Trainer>, crate::policy::PolicyError> {
         let data = self.training_data();
         if data.is_empty() {
-            return None;
+            return Ok(None);
         }
-        Some(Trainer::new(&self.config.policy, data, self.training_seed()).expect("collected data is finite"))
+        Trainer::new(&self.config.policy, data, self.training_seed()).map(Some)
     }
 
     /// Install π^k from a finished trainer.
@@ -580,6 +589,17 @@ impl Learner {
             t.step_batches(usize::MAX);
         }
         self.finish_training(trainer);
+    }
+
+    /// [`Learner::update_policy`] on data from outside: the same steps, with
+    /// an error instead of a panic when the data or configuration is invalid.
+    pub fn try_update_policy(&mut self) -> Result<(), crate::policy::PolicyError> {
+        let mut trainer = self.try_start_training()?;
+        if let Some(t) = trainer.as_mut() {
+            t.step_batches(usize::MAX);
+        }
+        self.finish_training(trainer);
+        Ok(())
     }
 
     /// Alg. 1 line 6: `Σ_{k+1}` by Eq. (rw_dart_disturbance), solved as

@@ -27,6 +27,11 @@ use crate::linalg::Matrix;
 pub const TRAJECTORY_FORMAT: &str = "tawdi-trajectory";
 pub const TRAJECTORY_VERSION: u32 = 1;
 
+/// The longest line the reader accepts (16 MiB, newline excluded). An
+/// excavation step is about 1 KiB; the limit keeps memory bounded on a
+/// hostile file (a 1 GiB line is an error, not 20 GB of parsing).
+pub const MAX_LINE_BYTES: usize = 16 << 20;
+
 /// Who chose the executed actions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -331,6 +336,13 @@ fn parse(bytes: &[u8]) -> Recovered {
         let line_no = i + 1;
         let is_last = i + 1 == n_lines;
         let raw = raw.trim_end_matches('\r');
+        if raw.len() > MAX_LINE_BYTES {
+            rec.error = Some(DatasetError::Parse {
+                line: line_no,
+                message: format!("line of {} bytes is longer than the limit of {MAX_LINE_BYTES} bytes", raw.len()),
+            });
+            break;
+        }
         if raw.trim().is_empty() {
             continue;
         }
@@ -377,6 +389,13 @@ fn parse(bytes: &[u8]) -> Recovered {
                     [("obs", s.obs.len(), od), ("label", s.label.len(), ad), ("executed", s.executed.len(), ad)];
                 if let Some(&(field, got, expected)) = checks.iter().find(|(_, g, e)| g != e) {
                     rec.error = Some(DatasetError::Dimension { line: line_no, field, expected, got });
+                    break;
+                }
+                // JSON numbers beyond f32's range (1e39) parse as ±∞: as
+                // non-finite as a NaN, and refused the same way.
+                let fields = [("obs", &s.obs), ("label", &s.label), ("executed", &s.executed)];
+                if let Some((field, _)) = fields.iter().find(|(_, v)| v.iter().any(|x| !x.is_finite())) {
+                    rec.error = Some(DatasetError::NonFinite { line: line_no, field });
                     break;
                 }
                 if s.t != tau.len() {
@@ -483,6 +502,35 @@ mod tests {
         assert!(matches!(Dataset::from_jsonl(b"{\"kind\":\"step\"}\n"), Err(DatasetError::Parse { .. })));
         assert!(Dataset::from_jsonl(&[0xff, 0xfe, 0x00]).is_err());
         assert_eq!(Dataset::from_jsonl(b"").unwrap(), Dataset::default());
+    }
+
+    /// `1e39` is a valid JSON number but above f32::MAX: it used to become
+    /// ∞ and make training panic.
+    #[test]
+    fn values_beyond_f32_range_are_rejected_as_non_finite() {
+        let good = trajectory_to_jsonl(&sample_trajectory(2, 1)).unwrap();
+        for (from, to, field) in
+            [("0.55", "1e39", "executed"), ("0.55", "-3.5e38", "executed"), ("\"obs\":[1.0", "\"obs\":[1e300", "obs")]
+        {
+            let bad = good.replacen(from, to, 1);
+            assert_ne!(bad, good);
+            assert_eq!(Dataset::from_jsonl(bad.as_bytes()), Err(DatasetError::NonFinite { line: 2, field }), "{to}");
+            let rec = Dataset::recover_jsonl(bad.as_bytes());
+            assert_eq!(rec.error, Some(DatasetError::NonFinite { line: 2, field }));
+            assert_eq!(rec.partial.map(|t| t.len()), Some(0), "nothing after the bad line is used");
+        }
+        // f32::MAX itself is finite and accepted.
+        let max = good.replacen("0.55", "3.4028235e38", 1);
+        assert!(Dataset::from_jsonl(max.as_bytes()).is_ok());
+    }
+
+    #[test]
+    fn a_line_longer_than_the_limit_is_an_error() {
+        let mut text = trajectory_to_jsonl(&sample_trajectory(1, 1)).unwrap();
+        text.push_str(&" ".repeat(MAX_LINE_BYTES + 1));
+        text.push('\n');
+        let e = Dataset::from_jsonl(text.as_bytes()).unwrap_err();
+        assert!(matches!(&e, DatasetError::Parse { line: 4, message } if message.contains("limit")), "{e}");
     }
 
     #[test]

@@ -10,6 +10,29 @@ use serde::{Deserialize, Serialize};
 
 use crate::linalg::Matrix;
 
+/// Upper bound on the jitter attempts of [`Disturbance::new`].
+const JITTER_ATTEMPTS: usize = 16;
+
+/// Why a Σ from outside (a file, an episode header, a configuration) was
+/// refused by [`Disturbance::checked`].
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SigmaError {
+    #[error("Σ is not square: {0}")]
+    NotSquare(#[from] crate::linalg::ShapeError),
+    #[error("Σ is {got}×{got}, expected {expected}×{expected} (one row and column per action)")]
+    Dimension { expected: usize, got: usize },
+    #[error("Σ[{i}][{j}] = {value} is not a finite number")]
+    NonFinite { i: usize, j: usize, value: f64 },
+    #[error("the cap on tr Σ must be a finite number ≥ 0, got {0}")]
+    InvalidCap(f64),
+    #[error("tr Σ = {trace:e} exceeds the cap {cap} ({why})")]
+    AboveCap { trace: f64, cap: f64, why: &'static str },
+    #[error("Σ is not symmetric: |Σ[{i}][{j}] − Σ[{j}][{i}]| = {difference:e} > {tolerance:e}")]
+    Asymmetric { i: usize, j: usize, difference: f64, tolerance: f64 },
+    #[error("Σ is not positive semi-definite: smallest eigenvalue {min_eigenvalue:e} < −{tolerance:e}")]
+    NotPositiveSemiDefinite { min_eigenvalue: f64, tolerance: f64 },
+}
+
 /// The disturbance distribution `N(0, Σ)` with a cached sampling factor.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Disturbance {
@@ -49,26 +72,72 @@ impl Disturbance {
             }
         }
         let tr = sym.trace();
+        // Finite entries can still overflow on the way (1e308 + 1e308): such a
+        // Σ is as unusable as a NaN one.
+        if !sym.is_finite() || !tr.is_finite() {
+            return Self { sigma: Matrix::zeros(d), factor: None };
+        }
         if tr <= 0.0 {
             return Self { sigma: Matrix::zeros(d), factor: None };
         }
         let scale = tr / d as f64;
         let mut jitter = 1e-12 * scale;
-        let factor = loop {
+        // At most JITTER_ATTEMPTS tries whatever the numbers do (10 are
+        // needed from 1e-12 to 1e-3); the bound only matters for inputs that
+        // would otherwise never leave the loop.
+        let mut factor = None;
+        for _ in 0..JITTER_ATTEMPTS {
             let mut m = sym.clone();
             for i in 0..d {
                 m.set(i, i, m.get(i, i) + jitter);
             }
             if let Some(l) = m.cholesky() {
-                break l;
+                factor = Some(l);
+                break;
             }
             jitter *= 10.0;
-            if jitter > 1e-3 * scale {
-                let diag: Vec<f64> = (0..d).map(|i| crate::math::sqrt(sym.get(i, i).max(0.0))).collect();
-                break Matrix::diagonal(&diag);
+            if jitter.is_nan() || jitter > 1e-3 * scale {
+                break;
             }
-        };
+        }
+        let factor = factor.unwrap_or_else(|| {
+            let diag: Vec<f64> = (0..d).map(|i| crate::math::sqrt(sym.get(i, i).max(0.0))).collect();
+            Matrix::diagonal(&diag)
+        });
         Self { sigma: sym, factor: Some(factor) }
+    }
+
+    /// The largest tr Σ [`Disturbance::checked`] accepts when no tighter
+    /// cap is given: far above any actuator's variance (in squared action
+    /// units), and far below where sums of Σ's entries lose precision.
+    pub const TRACE_LIMIT: f64 = 1e6;
+
+    /// Relative tolerance of the symmetry and positive semi-definiteness
+    /// checks of [`Disturbance::checked`] (relative to the largest |Σ_ij|):
+    /// round-off of an estimate is ~1e-15, a typo is not.
+    pub const TOLERANCE: f64 = 1e-9;
+
+    /// `N(0, Σ)` from rows that came from outside (a `sigma.json`, an
+    /// episode header, a configuration): they must form a square,
+    /// `expected_dim × expected_dim` (if given), finite, symmetric and
+    /// positive semi-definite matrix (within [`Disturbance::TOLERANCE`])
+    /// whose trace is within `max_trace` (or [`Disturbance::TRACE_LIMIT`]
+    /// without one). Anything else is a [`SigmaError`], never a panic or a
+    /// silently zeroed Σ.
+    pub fn checked(rows: &[Vec<f64>], expected_dim: Option<usize>, max_trace: Option<f64>) -> Result<Self, SigmaError> {
+        let sigma = Matrix::try_from_rows(rows)?;
+        if let Some(expected) = expected_dim
+            && sigma.dim != expected
+        {
+            return Err(SigmaError::Dimension { expected, got: sigma.dim });
+        }
+        Self::try_new(sigma, max_trace)
+    }
+
+    /// [`Disturbance::checked`] for a matrix that is already square.
+    pub fn try_new(sigma: Matrix, max_trace: Option<f64>) -> Result<Self, SigmaError> {
+        validate_sigma(&sigma, max_trace)?;
+        Ok(Self::new(sigma))
     }
 
     pub fn dim(&self) -> usize {
@@ -113,6 +182,65 @@ impl Disturbance {
     pub fn refreshed(self) -> Self {
         Self::new(self.sigma)
     }
+}
+
+/// The checks of [`Disturbance::checked`] on a square matrix.
+pub fn validate_sigma(sigma: &Matrix, max_trace: Option<f64>) -> Result<(), SigmaError> {
+    let d = sigma.dim;
+    for i in 0..d {
+        for j in 0..d {
+            let value = sigma.get(i, j);
+            if !value.is_finite() {
+                return Err(SigmaError::NonFinite { i, j, value });
+            }
+        }
+    }
+    let (cap, why) = match max_trace {
+        Some(c) if !(c.is_finite() && c >= 0.0) => return Err(SigmaError::InvalidCap(c)),
+        Some(c) if c <= Disturbance::TRACE_LIMIT => (c, "the configured cap on the disturbance"),
+        _ => (Disturbance::TRACE_LIMIT, "beyond any actuator's variance"),
+    };
+    let trace = sigma.trace();
+    if trace.is_nan() || trace > cap {
+        return Err(SigmaError::AboveCap { trace, cap, why });
+    }
+    // Scale-free checks: divide by the largest entry first, so that nothing
+    // overflows and the tolerance is relative.
+    let max_abs = sigma.max_abs();
+    if max_abs == 0.0 {
+        return Ok(());
+    }
+    let mut unit = sigma.clone();
+    unit.scale(1.0 / max_abs);
+    let tolerance = Disturbance::TOLERANCE;
+    for i in 0..d {
+        for j in 0..i {
+            let difference = (unit.get(i, j) - unit.get(j, i)).abs();
+            if difference.is_nan() || difference > tolerance {
+                return Err(SigmaError::Asymmetric {
+                    i,
+                    j,
+                    difference: difference * max_abs,
+                    tolerance: tolerance * max_abs,
+                });
+            }
+        }
+    }
+    for i in 0..d {
+        for j in 0..i {
+            let m = 0.5 * (unit.get(i, j) + unit.get(j, i));
+            unit.set(i, j, m);
+            unit.set(j, i, m);
+        }
+    }
+    let min = unit.symmetric_eigenvalues().first().copied().unwrap_or(0.0);
+    if min.is_nan() || min < -tolerance * d as f64 {
+        return Err(SigmaError::NotPositiveSemiDefinite {
+            min_eigenvalue: min * max_abs,
+            tolerance: tolerance * d as f64 * max_abs,
+        });
+    }
+    Ok(())
 }
 
 /// The residuals of one trajectory: `π_θ(s_t) − a_t^D` for each step.
@@ -328,6 +456,70 @@ mod tests {
         let d = Disturbance::new(Matrix::from_rows(&[vec![1.0, 2.0], vec![2.0, 1.0]]));
         d.sample(&mut rng_from_seed(3), &mut eps);
         assert!(eps.iter().all(|e| e.is_finite()));
+    }
+
+    /// `[[1e308, 0], [0, 1e308]]` overflowed the trace to ∞ and the jitter
+    /// loop never ended; now `new` returns a zero disturbance at once and
+    /// `checked` refuses it with a typed error.
+    #[test]
+    fn huge_sigma_neither_hangs_nor_passes_the_check() {
+        let huge = vec![vec![1e308, 0.0], vec![0.0, 1e308]];
+        let d = Disturbance::new(Matrix::from_rows(&huge));
+        assert!(d.is_zero());
+        assert!(matches!(Disturbance::checked(&huge, Some(2), None), Err(SigmaError::AboveCap { .. })));
+        // Symmetrising finite entries can overflow too.
+        let d = Disturbance::new(Matrix::from_rows(&[vec![1.0, 1.7e308], vec![1.7e308, 1.0]]));
+        assert!(d.is_zero());
+        // Large but finite: the bounded jitter loop ends on the diagonal fallback.
+        let d = Disturbance::new(Matrix::from_rows(&[vec![1e200, 1e300], vec![1e300, 1e200]]));
+        assert!(!d.is_zero());
+    }
+
+    #[test]
+    fn checked_sigma_refuses_bad_input_with_typed_errors() {
+        let ok = vec![vec![0.04, 0.01], vec![0.01, 0.09]];
+        let d = Disturbance::checked(&ok, Some(2), Some(0.5)).unwrap();
+        assert_eq!(d, Disturbance::new(Matrix::from_rows(&ok)), "the same disturbance as new()");
+        assert!(Disturbance::checked(&[vec![0.0; 2], vec![0.0; 2]], Some(2), Some(0.5)).unwrap().is_zero());
+        let ragged = [vec![0.1, 0.0], vec![0.0]];
+        assert!(matches!(Disturbance::checked(&ragged, None, None), Err(SigmaError::NotSquare(_))));
+        assert!(matches!(Disturbance::checked(&ok, Some(3), None), Err(SigmaError::Dimension { expected: 3, got: 2 })));
+        let nan = [vec![f64::NAN, 0.0], vec![0.0, 0.1]];
+        assert!(matches!(Disturbance::checked(&nan, None, None), Err(SigmaError::NonFinite { i: 0, j: 0, .. })));
+        assert!(matches!(Disturbance::checked(&ok, None, Some(0.1)), Err(SigmaError::AboveCap { cap: 0.1, .. })));
+        assert!(matches!(Disturbance::checked(&ok, None, Some(f64::NAN)), Err(SigmaError::InvalidCap(_))));
+        assert!(matches!(Disturbance::checked(&ok, None, Some(-1.0)), Err(SigmaError::InvalidCap(_))));
+        let asym = [vec![0.04, 0.02], vec![0.01, 0.09]];
+        assert!(matches!(Disturbance::checked(&asym, None, None), Err(SigmaError::Asymmetric { i: 1, j: 0, .. })));
+        let indefinite = [vec![0.1, 0.2], vec![0.2, 0.1]];
+        assert!(matches!(
+            Disturbance::checked(&indefinite, None, None),
+            Err(SigmaError::NotPositiveSemiDefinite { .. })
+        ));
+        let negative = [vec![-0.1, 0.0], vec![0.0, 0.3]];
+        assert!(Disturbance::checked(&negative, None, None).is_err());
+        // Huge off-diagonals with a small trace: not PSD (and no overflow).
+        let off = [vec![0.0, 1e308], vec![1e308, 0.0]];
+        assert!(matches!(Disturbance::checked(&off, None, None), Err(SigmaError::NotPositiveSemiDefinite { .. })));
+        // Round-off of an estimate passes (rank one, tiny asymmetry).
+        let rank_one = [vec![0.01, 0.01 + 1e-18], vec![0.01, 0.01]];
+        assert!(Disturbance::checked(&rank_one, None, Some(0.5)).is_ok());
+    }
+
+    proptest! {
+        /// Whatever the entries, `new` returns and `checked` never panics; a
+        /// Σ that passes the check samples finite noise.
+        #[test]
+        fn any_sigma_gives_an_answer(entries in proptest::collection::vec(
+            prop_oneof![any::<f64>(), -1.0f64..1.0, Just(1e308), Just(f64::MAX), Just(-0.0)], 4)) {
+            let rows = vec![entries[..2].to_vec(), entries[2..].to_vec()];
+            let _ = Disturbance::new(Matrix::from_rows(&rows));
+            if let Ok(d) = Disturbance::checked(&rows, Some(2), None) {
+                let mut eps = [0.0; 2];
+                d.sample(&mut rng_from_seed(1), &mut eps);
+                prop_assert!(eps.iter().all(|e| e.is_finite()));
+            }
+        }
     }
 
     #[test]

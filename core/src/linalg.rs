@@ -3,6 +3,15 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Rows that do not make a square matrix.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("row {row} has {len} values, expected {dim}: the matrix must be square")]
+pub struct ShapeError {
+    pub row: usize,
+    pub len: usize,
+    pub dim: usize,
+}
+
 /// A square matrix, row-major.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Matrix {
@@ -31,6 +40,8 @@ impl Matrix {
         m
     }
 
+    /// A matrix from its rows. Panics on ragged rows: for literals in code;
+    /// rows that came from outside go through [`Matrix::try_from_rows`].
     pub fn from_rows(rows: &[Vec<f64>]) -> Self {
         let dim = rows.len();
         let mut m = Self::zeros(dim);
@@ -39,6 +50,25 @@ impl Matrix {
             m.data[i * dim..(i + 1) * dim].copy_from_slice(row);
         }
         m
+    }
+
+    /// A matrix from rows read from outside (a file, a header): a ragged or
+    /// non-square list of rows is an error, never a panic.
+    pub fn try_from_rows(rows: &[Vec<f64>]) -> Result<Self, ShapeError> {
+        let dim = rows.len();
+        if let Some((row, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != dim) {
+            return Err(ShapeError { row, len: r.len(), dim });
+        }
+        let mut m = Self::zeros(dim);
+        for (i, row) in rows.iter().enumerate() {
+            m.data[i * dim..(i + 1) * dim].copy_from_slice(row);
+        }
+        Ok(m)
+    }
+
+    /// Largest |a_ij| (0 for an empty matrix).
+    pub fn max_abs(&self) -> f64 {
+        self.data.iter().fold(0.0f64, |m, v| m.max(v.abs()))
     }
 
     pub fn rows(&self) -> Vec<Vec<f64>> {
@@ -192,6 +222,16 @@ mod tests {
             }
         }
         assert!(Matrix::from_rows(&[vec![1.0, 2.0], vec![2.0, 1.0]]).cholesky().is_none());
+    }
+
+    #[test]
+    fn ragged_rows_are_an_error_not_a_panic() {
+        let e = Matrix::try_from_rows(&[vec![0.1, 0.0], vec![0.0]]).unwrap_err();
+        assert_eq!(e, ShapeError { row: 1, len: 1, dim: 2 });
+        assert!(Matrix::try_from_rows(&[vec![1.0, 2.0, 3.0]]).is_err());
+        let m = Matrix::try_from_rows(&[vec![1.0, 2.0], vec![3.0, 4.0]]).unwrap();
+        assert_eq!(m, Matrix::from_rows(&[vec![1.0, 2.0], vec![3.0, 4.0]]));
+        assert_eq!(Matrix::try_from_rows(&[]).unwrap().dim, 0);
     }
 
     #[test]
