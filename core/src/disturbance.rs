@@ -201,7 +201,8 @@ pub fn validate_sigma(sigma: &Matrix, max_trace: Option<f64>) -> Result<(), Sigm
         _ => (Disturbance::TRACE_LIMIT, "beyond any actuator's variance"),
     };
     let trace = sigma.trace();
-    if trace.is_nan() || trace > cap {
+    // A Σ capped by `capped` may land a rounding step above the cap.
+    if trace.is_nan() || trace > cap * (1.0 + Disturbance::TOLERANCE) {
         return Err(SigmaError::AboveCap { trace, cap, why });
     }
     // Scale-free checks: divide by the largest entry first, so that nothing
