@@ -10,6 +10,7 @@ use clap::{Args, ValueEnum};
 use tawdi::alg1::{EpisodeSeeds, Method};
 use tawdi::{Disturbance, Policy};
 
+use crate::args;
 use crate::config::BridgeConfig;
 use crate::emulator::{self, ClockMode};
 use crate::episode::{Actor, EpisodeOutcome, EpisodeSpec, Progress, run_episode};
@@ -29,7 +30,7 @@ pub struct RobotArgs {
     #[arg(long)]
     pub robot: Option<SocketAddr>,
     /// Control rate (Hz); default from the config, else 1/dt of the task.
-    #[arg(long)]
+    #[arg(long, value_parser = args::rate_hz)]
     pub rate_hz: Option<f64>,
     /// Task expected on the robot (sets default rate and limits).
     #[arg(long)]
@@ -39,7 +40,7 @@ pub struct RobotArgs {
     #[arg(long)]
     pub mocap: Option<SocketAddr>,
     /// Frame rate of the motion capture (Hz), the velocities' time base.
-    #[arg(long)]
+    #[arg(long, value_parser = args::mocap_rate_hz)]
     pub mocap_rate_hz: Option<f64>,
 }
 
@@ -60,6 +61,10 @@ impl RobotArgs {
         }
         if let (Some(r), Some(m)) = (self.mocap_rate_hz, c.mocap.as_mut()) {
             m.frame_rate_hz = Some(r);
+        }
+        // The configuration file's rate passes the same check as the flag's.
+        if let Some(r) = c.rate_hz {
+            args::check_rate_hz(r).map_err(anyhow::Error::msg)?;
         }
         Ok(c)
     }
@@ -132,19 +137,19 @@ pub struct EmulateArgs {
     #[arg(long, value_enum)]
     pub clock: Option<ClockMode>,
     /// Command watchdog (ms): zero velocity when commands stop.
-    #[arg(long)]
+    #[arg(long, value_parser = args::timeout_ms)]
     pub command_timeout_ms: Option<f64>,
-    #[arg(long)]
+    #[arg(long, value_parser = args::rate_hz)]
     pub rate_hz: Option<f64>,
-    #[arg(long)]
+    #[arg(long, value_parser = args::probability)]
     pub drop_rate: Option<f64>,
-    #[arg(long)]
+    #[arg(long, value_parser = args::delay_ms)]
     pub delay_ms: Option<f64>,
-    #[arg(long)]
+    #[arg(long, value_parser = args::delay_ms)]
     pub jitter_ms: Option<f64>,
-    #[arg(long)]
+    #[arg(long, value_parser = args::probability)]
     pub duplicate_rate: Option<f64>,
-    #[arg(long)]
+    #[arg(long, value_parser = args::probability)]
     pub reorder_rate: Option<f64>,
     #[arg(long)]
     pub frozen_sensor: bool,
@@ -156,7 +161,7 @@ pub struct EmulateArgs {
     #[arg(long)]
     pub natnet_out: Option<SocketAddr>,
     /// Stop after this many seconds (default: run until killed).
-    #[arg(long)]
+    #[arg(long, value_parser = args::duration_s)]
     pub duration_s: Option<f64>,
 }
 
@@ -187,6 +192,7 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
     }
     c.faults.frozen_sensor |= a.frozen_sensor;
     c.faults.dead_link |= a.dead_link;
+    args::check_emulator(&c).map_err(anyhow::Error::msg)?;
     let task = c.task.clone();
     let h = emulator::spawn(c)?;
     eprintln!("tawdi emulate: serving task {task:?} on {} (ctrl-c to stop)", h.addr);
@@ -221,10 +227,10 @@ pub struct RecordArgs {
     #[command(flatten)]
     pub robot: RobotArgs,
     /// Episodes to record.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = args::episodes)]
     pub episodes: usize,
     /// Iteration k of Alg. 1 these demonstrations belong to.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = args::iteration)]
     pub iteration: usize,
     /// Σ_k to inject (a sigma.json written by `train`); default Σ = 0.
     #[arg(long)]
@@ -236,29 +242,46 @@ pub struct RecordArgs {
     #[arg(long)]
     pub demonstrator: Option<String>,
     /// First episode index (for resuming).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = args::episode_index)]
     pub first_episode: usize,
     /// Seed of the episodes (task reset, demonstrator variation, noise).
     #[arg(long)]
     pub seed: Option<u64>,
     /// Wait this long for each command's answer (strict lockstep with the
     /// emulator); default half a control period.
-    #[arg(long)]
+    #[arg(long, value_parser = args::timeout_ms)]
     pub answer_timeout_ms: Option<f64>,
+    /// Replace complete episode files of the same iteration and episode
+    /// index (refused otherwise). A `.partial` file is never replaced.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
-fn load_sigma(path: Option<&Path>, iteration: usize, dim: usize) -> Result<Disturbance> {
+/// The largest `sigma.json` read (a Σ of a handful of actions is < 1 KiB).
+const MAX_SIGMA_FILE_BYTES: u64 = 1 << 20;
+
+/// Σ_k from a `sigma.json`, checked (square, `dim × dim`, finite,
+/// symmetric, PSD, within the safety layer's `max_sigma_trace`).
+fn load_sigma(path: Option<&Path>, iteration: usize, dim: usize, max_trace: Option<f64>) -> Result<Disturbance> {
     let Some(p) = path else {
         return Ok(Disturbance::zero(dim));
     };
-    let f: SigmaFile = serde_json::from_slice(&std::fs::read(p).with_context(|| p.display().to_string())?)
-        .with_context(|| format!("{}: not a sigma file", p.display()))?;
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(
+            std::fs::File::open(p).with_context(|| p.display().to_string())?,
+            MAX_SIGMA_FILE_BYTES + 1,
+        ),
+        &mut bytes,
+    )
+    .with_context(|| p.display().to_string())?;
+    if bytes.len() as u64 > MAX_SIGMA_FILE_BYTES {
+        bail!("{}: larger than {MAX_SIGMA_FILE_BYTES} bytes, not a sigma file", p.display());
+    }
+    let (f, d) = SigmaFile::parse(&bytes, Some(dim), max_trace)
+        .map_err(|e| anyhow::anyhow!("{}: {e} (max_sigma_trace = {max_trace:?})", p.display()))?;
     if f.iteration != iteration {
         eprintln!("warning: {} is Σ for iteration {}, recording iteration {iteration}", p.display(), f.iteration);
-    }
-    let d = f.disturbance();
-    if d.dim() != dim {
-        bail!("{}: Σ is {}x{}, the task has {dim} actions", p.display(), d.dim(), d.dim());
     }
     Ok(d)
 }
@@ -268,8 +291,8 @@ pub fn record(a: RecordArgs) -> Result<()> {
     let kind = c.task_kind()?;
     let scenario = kind.scenario();
     let ad = scenario.task.action_dim();
-    let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad)?;
     let safety_cfg = c.safety()?;
+    let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
     let rate = c.rate_hz()?;
     let seed = a.seed.unwrap_or(c.seed);
     let mut demos = scenario.demonstrators;
@@ -278,6 +301,35 @@ pub fn record(a: RecordArgs) -> Result<()> {
         if demos.is_empty() {
             bail!("no demonstrator named {name:?} for task {}", kind.name());
         }
+    }
+    // Nothing recorded before is lost: complete episodes of the same
+    // iteration and index need --overwrite, a .partial is never replaced.
+    let range = a.first_episode..a.first_episode + a.episodes;
+    let existing = crate::recorder::existing_episodes(&a.out, a.iteration, range.clone());
+    if let Some(p) = existing.partial.first() {
+        bail!(
+            "{} exists (another run's recording, or a crash's): not touched; recover it (`tawdi replay`/`export`) \
+             and move it away before recording iteration {} episodes {}..{} again",
+            p.display(),
+            a.iteration,
+            range.start,
+            range.end
+        );
+    }
+    if !existing.complete.is_empty() {
+        let names: Vec<String> = existing.complete.iter().map(|p| p.display().to_string()).collect();
+        if !a.overwrite {
+            bail!(
+                "iteration {} episodes {}..{} are already recorded ({}); pass --overwrite to replace them, or \
+                 --first-episode {} to add more",
+                a.iteration,
+                range.start,
+                range.end,
+                names.join(", "),
+                range.end.max(next_free_episode(&a.out, a.iteration))
+            );
+        }
+        eprintln!("--overwrite: replacing {}", names.join(", "));
     }
     let mut link = connect(&c)?;
     let (k, episodes, first, out) = (a.iteration, a.episodes, a.first_episode, a.out.clone());
@@ -313,6 +365,21 @@ pub fn record(a: RecordArgs) -> Result<()> {
     handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
 }
 
+/// The first episode index after every recorded episode of iteration `k`.
+fn next_free_episode(dir: &Path, k: usize) -> usize {
+    let prefix = format!("k{k:02}_e");
+    crate::recorder::episode_files(dir)
+        .unwrap_or_default()
+        .iter()
+        .filter_map(|p| {
+            let name = p.file_name()?.to_str()?;
+            let rest = name.strip_prefix(&prefix)?;
+            rest.split('_').next()?.parse::<usize>().ok()
+        })
+        .max()
+        .map_or(0, |e| e + 1)
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum TeleopSource {
     Keyboard,
@@ -327,14 +394,14 @@ pub struct TeleopArgs {
     #[arg(long, value_enum, default_value = "keyboard")]
     pub source: TeleopSource,
     /// Joint speed at full deflection (rad/s).
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, value_parser = args::speed)]
     pub speed: f32,
     /// Record the demonstrations into this directory.
     #[arg(long)]
     pub record: Option<PathBuf>,
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = args::episodes)]
     pub episodes: usize,
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = args::iteration)]
     pub iteration: usize,
     #[arg(long)]
     pub sigma: Option<PathBuf>,
@@ -355,8 +422,8 @@ fn teleop_source(s: TeleopSource, speed: f32) -> Result<Box<dyn Teleop>> {
 pub fn teleop(a: TeleopArgs) -> Result<()> {
     let c = a.robot.load()?;
     let ad = c.task_kind()?.scenario().task.action_dim();
-    let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad)?;
     let mut safety_cfg = c.safety()?;
+    let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
     safety_cfg.require_deadman = true;
     let rate = c.rate_hz()?;
     let mut link = connect(&c)?;
@@ -406,7 +473,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Override the training epochs.
-    #[arg(long)]
+    #[arg(long, value_parser = args::epochs)]
     pub epochs: Option<usize>,
 }
 
@@ -437,9 +504,16 @@ pub fn train(a: TrainArgs) -> Result<()> {
         cfg.policy.epochs = e;
     }
     let safety = c.safety()?;
+    if let Some(cap) = safety.max_sigma_trace
+        && !(cap.is_finite() && cap >= 0.0)
+    {
+        bail!("safety.max_sigma_trace = {cap}: must be a finite number ≥ 0");
+    }
     eprintln!("training {} on {} episodes …", method.name(), ds.len());
-    let o = crate::train::train_iteration(&ds, method, &cfg, a.seed.unwrap_or(c.seed), safety.max_sigma_trace)?;
-    crate::train::write_outputs(&a.out, &o)?;
+    let o = crate::train::train_iteration(&ds, method, &cfg, a.seed.unwrap_or(c.seed), safety.max_sigma_trace)
+        .context("nothing was written")?;
+    crate::train::write_outputs(&a.out, &o)
+        .with_context(|| format!("writing {} (nothing written)", a.out.display()))?;
     println!(
         "iteration {}: {} trajectories, weights {:?}, final loss {:.5}, tr Σ_{} = {:.5} → {}",
         o.iteration,
@@ -473,7 +547,7 @@ pub struct DeployArgs {
     /// The policy (policy.safetensors from `train`).
     #[arg(long)]
     pub policy: PathBuf,
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = args::episodes)]
     pub episodes: usize,
     #[arg(long, value_enum, default_value = "keyboard")]
     pub deadman: DeadmanSource,
@@ -539,11 +613,24 @@ pub struct ReplayArgs {
     /// Do not talk to the robot: replay on the core simulator in-process.
     #[arg(long)]
     pub dry_run: bool,
+    /// Use the valid steps before a corrupt line (refused otherwise).
+    #[arg(long)]
+    pub partial: bool,
 }
 
 pub fn replay(a: ReplayArgs) -> Result<()> {
     let mut c = a.robot.load()?;
-    let tau = crate::recorder::read_episode(&a.episode).map_err(anyhow::Error::msg)?;
+    let file = crate::recorder::read_file(&a.episode, a.partial).map_err(anyhow::Error::msg)?;
+    if file.trajectories.len() > 1 {
+        eprintln!("{}: {} episodes in the file, replaying the first", a.episode.display(), file.trajectories.len());
+    }
+    let Some(tau) = file.trajectories.into_iter().next() else { bail!("{}: no episode", a.episode.display()) };
+    eprintln!(
+        "replaying {} steps of {}{}",
+        tau.len(),
+        a.episode.display(),
+        file.note.map(|n| format!(" ({n})")).unwrap_or_default()
+    );
     if tawdi::TaskKind::from_name(&tau.header.task).is_some() && a.robot.task.is_none() {
         c.task = tau.header.task.clone();
     }
@@ -568,30 +655,46 @@ pub struct ExportArgs {
     #[arg(long, short, default_value = "episodes.mcap")]
     pub out: PathBuf,
     /// Control period for the time stamps (s); default from the task.
-    #[arg(long)]
+    #[arg(long, value_parser = args::dt_s)]
     pub dt: Option<f64>,
+    /// Use the valid steps before a corrupt line (such files are refused otherwise).
+    #[arg(long)]
+    pub partial: bool,
 }
 
 pub fn export(a: ExportArgs) -> Result<()> {
-    let mut trajectories = Vec::new();
+    let mut files = Vec::new();
     for p in &a.inputs {
         if p.is_dir() {
-            let d = crate::recorder::read_dir(p)?;
-            trajectories.extend(d.complete.into_iter().map(|(_, t)| t));
-            trajectories.extend(d.partial.into_iter().filter_map(|(_, r)| r.partial));
+            files.extend(crate::recorder::episode_files(p)?);
         } else {
-            trajectories.push(crate::recorder::read_episode(p).map_err(anyhow::Error::msg)?);
+            files.push(p.clone());
         }
+    }
+    // Never write over an input (also through another path, a symlink or a hard link).
+    if let Some(f) = files.iter().chain(&a.inputs).find(|f| crate::fsio::same_file(f, &a.out)) {
+        bail!("refusing to write {} over its input {}", a.out.display(), f.display());
+    }
+    let mut trajectories = Vec::new();
+    let mut steps = 0;
+    for p in &files {
+        let f = crate::recorder::read_file(p, a.partial).map_err(anyhow::Error::msg)?;
+        if let Some(n) = &f.note {
+            eprintln!("{}: {n}", p.display());
+        }
+        steps += f.steps;
+        trajectories.extend(f.trajectories);
     }
     let dt = a.dt.unwrap_or_else(|| {
         trajectories
             .first()
             .and_then(|t| t.header.extra.get("rate_hz").and_then(|r| r.as_f64()))
+            .filter(|r| args::check_rate_hz(*r).is_ok())
             .map(|r| 1.0 / r)
             .unwrap_or(0.1)
     });
     let bytes = crate::mcap::export(&trajectories, dt);
-    std::fs::write(&a.out, &bytes).with_context(|| a.out.display().to_string())?;
-    println!("wrote {} episodes ({} bytes) to {}", trajectories.len(), bytes.len(), a.out.display());
+    crate::fsio::write_atomic(&a.out, &bytes).with_context(|| a.out.display().to_string())?;
+    println!("wrote {} episodes ({steps} steps, {} bytes) to {}", trajectories.len(), bytes.len(), a.out.display());
     Ok(())
 }

@@ -15,16 +15,20 @@
 //! - sensors: [`natnet`] (motion capture → joint angles), [`depth`]
 //!   (depth image → height profile), the mass sensor as a protocol message;
 //! - [`teleop`]: operator input; [`mcap`]: export for Foxglove;
-//! - [`cli`]: the subcommands of the `tawdi` binary; [`config`]: TOML.
+//! - [`cli`]: the subcommands of the `tawdi` binary; [`args`]: the checks
+//!   of every number on the command line; [`config`]: TOML; [`fsio`]:
+//!   atomic writes and bounded reads.
 //!
 //! Threads and `std::net` only: no async runtime.
 
+pub mod args;
 pub mod cli;
 pub mod clock;
 pub mod config;
 pub mod depth;
 pub mod emulator;
 pub mod episode;
+pub mod fsio;
 pub mod link;
 pub mod mcap;
 pub mod natnet;

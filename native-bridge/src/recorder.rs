@@ -8,6 +8,13 @@
 //! `<name>.jsonl` and the directory `fsync`ed. A `.partial` file left behind
 //! by a crash is read back up to its last complete line with
 //! `Dataset::recover_jsonl`.
+//!
+//! Nothing is overwritten by accident: [`EpisodeRecorder::create`] never
+//! truncates an existing `.partial` (another run's, or a crash's: it is
+//! refused and named), and `tawdi record` refuses to replace complete
+//! episodes of the same iteration and index unless `--overwrite`
+//! ([`existing_episodes`]). Readers bound one line's length
+//! ([`crate::fsio::read_lines_bounded`], 16 MiB).
 
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -21,6 +28,11 @@ pub enum RecordError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("step {0}: {1}")]
     Step(usize, tawdi::dataset::DatasetError),
+    #[error(
+        "{0} already exists (another run's recording, or one a crash left behind); it is not touched: recover it \
+         (`tawdi replay`/`export` read it) and move it away before recording this episode again"
+    )]
+    PartialExists(PathBuf),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RecordError + '_ {
@@ -42,7 +54,12 @@ impl EpisodeRecorder {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let final_path = dir.join(format!("{name}.jsonl"));
         let partial = dir.join(format!("{name}.jsonl.partial"));
-        let file = OpenOptions::new().write(true).create(true).truncate(true).open(&partial).map_err(io(&partial))?;
+        // create_new: never truncate a `.partial` that is already there.
+        let file = match OpenOptions::new().write(true).create_new(true).open(&partial) {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => return Err(RecordError::PartialExists(partial)),
+            Err(e) => return Err(RecordError::Io { path: partial, source: e }),
+        };
         let mut rec = Self { file, partial, final_path, steps: 0 };
         rec.write_line(header.to_line().as_bytes())?;
         Ok(rec)
@@ -76,10 +93,8 @@ impl EpisodeRecorder {
         self.write_line(f.to_line().as_bytes())?;
         self.file.sync_all().map_err(io(&self.partial))?;
         std::fs::rename(&self.partial, &self.final_path).map_err(io(&self.final_path))?;
-        if let Some(dir) = self.final_path.parent()
-            && let Ok(d) = File::open(dir)
-        {
-            let _ = d.sync_all();
+        if let Some(dir) = self.final_path.parent() {
+            crate::fsio::sync_dir(dir);
         }
         Ok(self.final_path)
     }
@@ -111,43 +126,154 @@ impl EpisodeDir {
     }
 }
 
+/// Read a file of episodes with the line limit (16 MiB): its bytes, or an
+/// error naming the first line over the limit.
+fn read_bounded(path: &Path) -> Result<Vec<u8>, String> {
+    let r = crate::fsio::read_lines_bounded(path, crate::fsio::MAX_LINE_BYTES).map_err(|e| e.to_string())?;
+    match r.line_too_long {
+        Some(line) => Err(format!("line {line} is longer than the limit of {} bytes", crate::fsio::MAX_LINE_BYTES)),
+        None => Ok(r.bytes),
+    }
+}
+
+/// The episode files of a directory (`.jsonl` and `.jsonl.partial`), sorted.
+pub fn episode_files(dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(io(dir))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+            name.ends_with(".jsonl") || name.ends_with(".jsonl.partial")
+        })
+        .collect();
+    paths.sort();
+    Ok(paths)
+}
+
 /// Read an episode directory.
 pub fn read_dir(dir: &Path) -> Result<EpisodeDir, RecordError> {
     let mut out = EpisodeDir::default();
-    let mut paths: Vec<PathBuf> =
-        std::fs::read_dir(dir).map_err(io(dir))?.filter_map(|e| e.ok().map(|e| e.path())).collect();
-    paths.sort();
-    for p in paths {
+    for p in episode_files(dir)? {
         let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_string();
+        let bytes = match read_bounded(&p) {
+            Ok(b) => b,
+            Err(e) => {
+                out.errors.push((p, e));
+                continue;
+            }
+        };
         if name.ends_with(".jsonl") {
-            match std::fs::read(&p) {
-                Ok(bytes) => match Dataset::from_jsonl(&bytes) {
-                    Ok(ds) => out.complete.extend(ds.trajectories.into_iter().map(|t| (p.clone(), t))),
-                    Err(e) => out.errors.push((p, e.to_string())),
-                },
+            match Dataset::from_jsonl(&bytes) {
+                Ok(ds) => out.complete.extend(ds.trajectories.into_iter().map(|t| (p.clone(), t))),
                 Err(e) => out.errors.push((p, e.to_string())),
             }
-        } else if name.ends_with(".jsonl.partial") {
-            match std::fs::read(&p) {
-                Ok(bytes) => out.partial.push((p, Dataset::recover_jsonl(&bytes))),
-                Err(e) => out.errors.push((p, e.to_string())),
-            }
+        } else {
+            out.partial.push((p, Dataset::recover_jsonl(&bytes)));
         }
     }
     Ok(out)
 }
 
-/// Read one episode file (complete or partial).
+/// The episodes of one file, as `replay` and `export` use them.
+#[derive(Debug)]
+pub struct FileEpisodes {
+    pub path: PathBuf,
+    /// Complete episodes, then the steps of an episode cut short.
+    pub trajectories: Vec<Trajectory>,
+    /// Steps in `trajectories`.
+    pub steps: usize,
+    /// What is missing or was left out (a crash's missing end line, or with
+    /// `--partial` the corrupt line and everything after it).
+    pub note: Option<String>,
+}
+
+/// Read one episode file (complete `.jsonl` or a crash's `.jsonl.partial`).
+///
+/// A `.partial` file may lack its end line and may end in a torn line (a
+/// crash mid-write): its complete lines are used. Anything else that stops
+/// the reading — a corrupt line, a line over the limit, a `.jsonl` without
+/// its end line — is an error unless `allow_partial`, which takes the valid
+/// prefix and says so in `note`.
+pub fn read_file(path: &Path, allow_partial: bool) -> Result<FileEpisodes, String> {
+    let r = crate::fsio::read_lines_bounded(path, crate::fsio::MAX_LINE_BYTES)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let is_partial_file = path.to_string_lossy().ends_with(".partial");
+    let rec = Dataset::recover_jsonl(&r.bytes);
+    // The number of the file's last line, if it has no newline (a torn write).
+    let torn_last_line = (r.line_too_long.is_none() && !r.bytes.is_empty() && !r.bytes.ends_with(b"\n"))
+        .then(|| r.bytes.iter().filter(|b| **b == b'\n').count() + 1);
+    let problem: Option<String> = match (&rec.error, r.line_too_long) {
+        (_, Some(line)) => {
+            Some(format!("line {line} is longer than the limit of {} bytes", crate::fsio::MAX_LINE_BYTES))
+        }
+        (Some(tawdi::dataset::DatasetError::Parse { line, .. }), None)
+            if is_partial_file && torn_last_line == Some(*line) =>
+        {
+            None
+        }
+        (Some(e), None) => Some(e.to_string()),
+        (None, None) if rec.partial.is_some() && !is_partial_file => {
+            Some("the end line is missing (a complete .jsonl must have one)".into())
+        }
+        (None, None) => None,
+    };
+    let mut trajectories = rec.complete;
+    let cut_short = rec.partial.is_some();
+    trajectories.extend(rec.partial);
+    let steps = trajectories.iter().map(|t| t.len()).sum();
+    if let Some(p) = &problem
+        && !allow_partial
+    {
+        return Err(format!(
+            "{}: {p}; refusing to use the {steps} steps before it (pass --partial to use them)",
+            path.display()
+        ));
+    }
+    if trajectories.is_empty() {
+        let why = problem.unwrap_or_else(|| "no episode header".into());
+        return Err(format!("{}: no episode ({why})", path.display()));
+    }
+    let note = match (problem, cut_short) {
+        (Some(p), _) => Some(format!("{p}: used the {steps} steps before it (--partial)")),
+        (None, true) => Some(format!("no end line (a crash): used its {steps} complete steps")),
+        (None, false) => None,
+    };
+    Ok(FileEpisodes { path: path.to_path_buf(), trajectories, steps, note })
+}
+
+/// Read one episode file (complete or a crash's `.partial`): its first
+/// episode. Corrupt files are refused (see [`read_file`]).
 pub fn read_episode(path: &Path) -> Result<Trajectory, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let rec = Dataset::recover_jsonl(&bytes);
-    if let Some(t) = rec.complete.into_iter().next() {
-        return Ok(t);
+    read_file(path, false)
+        .map(|f| f.trajectories.into_iter().next())
+        .and_then(|t| t.ok_or_else(|| format!("{}: no episode", path.display())))
+}
+
+/// Episode files in `dir` that a recording of iteration `k`, episodes
+/// `episodes`, would collide with: complete files `k<k>_e<e>_*.jsonl` (any
+/// demonstrator) and `.partial` files of the same names.
+#[derive(Debug, Default, PartialEq)]
+pub struct Collisions {
+    pub complete: Vec<PathBuf>,
+    pub partial: Vec<PathBuf>,
+}
+
+pub fn existing_episodes(dir: &Path, k: usize, episodes: std::ops::Range<usize>) -> Collisions {
+    let mut out = Collisions::default();
+    let Ok(files) = episode_files(dir) else { return out };
+    for p in files {
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_string();
+        let hit = episodes.clone().any(|e| name.starts_with(&format!("k{k:02}_e{e:03}_")));
+        if !hit {
+            continue;
+        }
+        if name.ends_with(".partial") {
+            out.partial.push(p);
+        } else {
+            out.complete.push(p);
+        }
     }
-    match rec.partial {
-        Some(t) => Ok(t),
-        None => Err(format!("{}: no episode ({:?})", path.display(), rec.error)),
-    }
+    out
 }
 
 #[cfg(test)]
@@ -181,6 +307,78 @@ mod tests {
         assert_eq!(d.complete.len(), 1);
         assert_eq!(d.complete[0].1.len(), 3);
         assert_eq!(d.complete[0].1.achievement(), -0.5);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    fn step(t: usize) -> StepRecord {
+        StepRecord { t, obs: vec![t as f32, 0.0], label: vec![1.0, 0.0], executed: vec![1.1, 0.0], flags: 0 }
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("tawdi-rec-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn another_runs_partial_is_never_truncated() {
+        let dir = scratch("other-partial");
+        let h = EpisodeHeader::new("reaching", "optimal", Rollout::Demonstrator, 2, 2);
+        let mut first = EpisodeRecorder::create(&dir, "k00_e000_optimal", &h).unwrap();
+        first.step(&step(0)).unwrap();
+        let before = std::fs::read(first.partial_path()).unwrap();
+        let e = EpisodeRecorder::create(&dir, "k00_e000_optimal", &h).unwrap_err();
+        assert!(matches!(&e, RecordError::PartialExists(p) if p.ends_with("k00_e000_optimal.jsonl.partial")), "{e}");
+        assert!(e.to_string().contains("k00_e000_optimal.jsonl.partial"), "the error names it: {e}");
+        assert_eq!(std::fs::read(first.partial_path()).unwrap(), before, "untouched");
+        let c = existing_episodes(&dir, 0, 0..2);
+        assert_eq!(c.partial.len(), 1);
+        assert!(c.complete.is_empty());
+        first.finish(&EpisodeFooter { steps: 0, achievement: 1.0, extra: Default::default() }).unwrap();
+        let c = existing_episodes(&dir, 0, 0..2);
+        assert_eq!((c.complete.len(), c.partial.len()), (1, 0));
+        assert!(existing_episodes(&dir, 1, 0..2).complete.is_empty(), "another iteration");
+        assert!(existing_episodes(&dir, 0, 1..3).complete.is_empty(), "other episodes");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A corrupt line in the middle of a file: refused without
+    /// `allow_partial`, its prefix used (and counted) with it.
+    #[test]
+    fn a_corrupt_line_is_refused_unless_partial_is_asked_for() {
+        let dir = scratch("corrupt");
+        let mut tau = Trajectory::new(EpisodeHeader::new("reaching", "optimal", Rollout::Demonstrator, 2, 2));
+        for t in 0..5 {
+            tau.push(&[t as f32, 0.0], &[1.0, 0.0], &[1.0, 0.0], 0);
+        }
+        tau.footer.achievement = -1.0;
+        let text = tawdi::dataset::trajectory_to_jsonl(&tau).unwrap();
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        lines[4] = "{\"kind\":\"step\",garbage".into(); // step t = 3
+        let corrupt = dir.join("k00_e000_optimal.jsonl");
+        std::fs::write(&corrupt, lines.join("\n") + "\n").unwrap();
+        let e = read_file(&corrupt, false).unwrap_err();
+        assert!(e.contains("line 5") && e.contains("--partial") && e.contains("3 steps"), "{e}");
+        assert!(read_episode(&corrupt).is_err());
+        let f = read_file(&corrupt, true).unwrap();
+        assert_eq!(f.steps, 3);
+        assert!(f.note.as_deref().unwrap_or_default().contains("3 steps"), "{:?}", f.note);
+        // A complete file without its end line is corrupt too.
+        let no_end = dir.join("k00_e001_optimal.jsonl");
+        std::fs::write(&no_end, text.lines().take(6).collect::<Vec<_>>().join("\n") + "\n").unwrap();
+        assert!(read_file(&no_end, false).is_err());
+        // A crash's .partial (torn last line, no end line) is read as it is.
+        let torn = dir.join("k00_e002_optimal.jsonl.partial");
+        std::fs::write(&torn, text.lines().take(4).collect::<Vec<_>>().join("\n") + "\n{\"kind\":\"st").unwrap();
+        let f = read_file(&torn, false).unwrap();
+        assert_eq!(f.steps, 3);
+        assert!(f.note.unwrap().contains("no end line"));
+        // …but a corrupt line inside a .partial is not a crash's doing.
+        let bad_partial = dir.join("k00_e003_optimal.jsonl.partial");
+        std::fs::write(&bad_partial, lines[..6].join("\n") + "\n").unwrap();
+        assert!(read_file(&bad_partial, false).is_err());
+        assert_eq!(read_file(&bad_partial, true).unwrap().steps, 3);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -18,6 +18,8 @@ use tawdi::experiment::{Results, aggregate, demonstrator_levels, first_iteration
 use tawdi::stats::summarize;
 use tawdi::task::TaskKind;
 
+use tawdi_bridge::args;
+
 use crate::report::{COLORS, HLine, Path, Series, line_plot, xy_plot};
 
 #[derive(clap::Args, Debug)]
@@ -26,7 +28,7 @@ pub struct Args {
     #[arg(long, default_value = "reaching")]
     task: String,
     /// Number of seeds (0..N).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = args::seeds)]
     seeds: u64,
     /// First seed.
     #[arg(long, default_value_t = 0)]
@@ -38,28 +40,28 @@ pub struct Args {
     #[arg(long, value_delimiter = ',')]
     methods: Vec<String>,
     /// Iterations K (paper: 10).
-    #[arg(long)]
+    #[arg(long, value_parser = args::iterations)]
     iterations: Option<usize>,
     /// Episodes per iteration E (paper: 2).
-    #[arg(long)]
+    #[arg(long, value_parser = args::per_iteration)]
     episodes: Option<usize>,
     /// Test episodes per iteration (paper: 3).
-    #[arg(long)]
+    #[arg(long, value_parser = args::per_iteration)]
     tests: Option<usize>,
     /// Training epochs per iteration (default 100).
-    #[arg(long)]
+    #[arg(long, value_parser = args::epochs)]
     epochs: Option<usize>,
     /// Temperature β of the weights (task units; default: the task's).
-    #[arg(long)]
+    #[arg(long, value_parser = args::temperature)]
     temperature: Option<f64>,
     /// Multiplier α on the estimated Σ (DART's α; default 1).
-    #[arg(long)]
+    #[arg(long, value_parser = args::disturbance_scale)]
     disturbance_scale: Option<f64>,
     /// Quick mode: K = 4, 30 epochs (a smoke run, not the paper's protocol).
     #[arg(long)]
     quick: bool,
     /// Worker threads (default: available cores).
-    #[arg(long)]
+    #[arg(long, value_parser = args::threads)]
     threads: Option<usize>,
 }
 
@@ -106,7 +108,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         }
         config.disturbance_scale = a;
     }
-    let seeds: Vec<u64> = (args.first_seed..args.first_seed + args.seeds).collect();
+    let seeds: Vec<u64> = args::seed_range(args.first_seed, args.seeds).map_err(anyhow::Error::msg)?.collect();
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
 
@@ -156,7 +158,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let results = aggregate(kind.name(), &config, &seeds, &runs, levels);
     let write = |name: &str, text: String| -> anyhow::Result<()> {
         let path = args.out.join(name);
-        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))
+        tawdi_bridge::fsio::write_atomic(&path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
     };
     write("results.json", serde_json::to_string_pretty(&results)? + "\n")?;
     write_plots(&results, &runs, kind, &write)?;
@@ -457,7 +459,7 @@ pub fn findings_markdown(results: &Results) -> String {
         if let Some(r) = results.method(m) {
             let tr = &r.disturbance_trace.mean;
             let half = tr.len() / 2;
-            let s = slope(&tr[half.max(1)..]);
+            let s = slope(tr.get(half.max(1)..).unwrap_or(&[]));
             md.push_str(&format!(
                 "   - {}: tr Σ_k at k = 1, {}, {}: {:.4}, {:.4}, {:.4}; slope over the second half {:+.5} per iteration ({:+.1} % of the final level)\n",
                 m.name(),

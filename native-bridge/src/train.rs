@@ -12,7 +12,9 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use tawdi::alg1::{IterationRecord, Learner, Method, MethodConfig};
 use tawdi::dataset::Dataset;
+use tawdi::disturbance::SigmaError;
 use tawdi::linalg::Matrix;
+use tawdi::policy::PolicyError;
 use tawdi::{Disturbance, Policy};
 
 /// The disturbance file written by `train` and read by `record`.
@@ -32,8 +34,21 @@ impl SigmaFile {
         Self { format: Self::FORMAT.into(), iteration, sigma: d.sigma.rows(), trace: d.trace() }
     }
 
-    pub fn disturbance(&self) -> Disturbance {
-        Disturbance::new(Matrix::from_rows(&self.sigma))
+    /// The Σ of the file, checked: square, `dim × dim` (if given), finite,
+    /// symmetric, positive semi-definite and within `max_trace`.
+    pub fn disturbance(&self, dim: Option<usize>, max_trace: Option<f64>) -> Result<Disturbance, SigmaError> {
+        Disturbance::checked(&self.sigma, dim, max_trace)
+    }
+
+    /// Parse a `sigma.json`: the format tag, then the checks of
+    /// [`SigmaFile::disturbance`].
+    pub fn parse(bytes: &[u8], dim: Option<usize>, max_trace: Option<f64>) -> Result<(Self, Disturbance), String> {
+        let f: SigmaFile = serde_json::from_slice(bytes).map_err(|e| format!("not a sigma file: {e}"))?;
+        if f.format != Self::FORMAT {
+            return Err(format!("format {:?} is not {:?}", f.format, Self::FORMAT));
+        }
+        let d = f.disturbance(dim, max_trace).map_err(|e| e.to_string())?;
+        Ok((f, d))
     }
 }
 
@@ -54,6 +69,18 @@ pub enum TrainError {
     Empty,
     #[error("episodes disagree on dimensions ({0})")]
     Dimensions(String),
+    #[error("episode {episode} of iteration {iteration}: {source}")]
+    Sigma { iteration: usize, episode: usize, source: SigmaError },
+    #[error("the episodes have obs_dim {obs_dim} and action_dim {action_dim}: nothing to learn")]
+    EmptyDimensions { obs_dim: usize, action_dim: usize },
+    #[error("training failed: {0}")]
+    Policy(#[from] PolicyError),
+    #[error("no policy was trained: no step of a trajectory with weight > 0 (steps in scope: 0)")]
+    NoPolicy,
+    #[error("training diverged: loss {loss} at epoch {epoch} is not finite; nothing was written")]
+    NonFiniteLoss { epoch: usize, loss: f64 },
+    #[error("the estimated Σ_{{k+1}} is not usable: {0}")]
+    NextSigma(SigmaError),
 }
 
 /// Train π^k and estimate Σ_{k+1} from `dataset` (iterations 0..=k, k the
@@ -70,38 +97,156 @@ pub fn train_iteration(
     if let Some(t) = dataset.trajectories.iter().find(|t| t.header.obs_dim != od || t.header.action_dim != ad) {
         return Err(TrainError::Dimensions(format!("{}x{} vs {}x{}", od, ad, t.header.obs_dim, t.header.action_dim)));
     }
+    if od == 0 || ad == 0 {
+        return Err(TrainError::EmptyDimensions { obs_dim: od, action_dim: ad });
+    }
+    // Every header's Σ is data from outside: checked before any use.
+    let mut sigmas = Vec::with_capacity(dataset.len());
+    for t in &dataset.trajectories {
+        let d = Disturbance::checked(&t.header.sigma, Some(ad), max_sigma_trace)
+            .map_err(|source| TrainError::Sigma { iteration: t.header.iteration, episode: t.header.episode, source })?;
+        sigmas.push(d);
+    }
     let k = dataset.trajectories.iter().map(|t| t.header.iteration).max().unwrap_or(0);
     let mut learner = Learner::new(method, config.clone(), seed, od, ad);
     // Rebuild the history of iterations 0..k from the logs.
     for i in 0..k {
         let of_i: Vec<_> = dataset.trajectories.iter().filter(|t| t.header.iteration == i).collect();
-        let sigma = of_i.first().map(|t| t.header.sigma_matrix()).unwrap_or_else(|| Matrix::zeros(ad));
+        let sigma = dataset
+            .trajectories
+            .iter()
+            .zip(&sigmas)
+            .find(|(t, _)| t.header.iteration == i)
+            .map(|(_, d)| d.sigma.clone())
+            .unwrap_or_else(|| Matrix::zeros(ad));
         let mut record = IterationRecord::new(i, &sigma);
         record.collected_achievements = of_i.iter().map(|t| t.achievement()).collect();
         learner.history.push(record);
     }
     learner.dataset = dataset.clone();
     // Σ_k in force for iteration k (recorded in its episodes' headers).
-    if let Some(t) = dataset.trajectories.iter().find(|t| t.header.iteration == k) {
-        learner.disturbance = Disturbance::new(t.header.sigma_matrix());
+    if let Some((_, d)) = dataset.trajectories.iter().zip(&sigmas).find(|(t, _)| t.header.iteration == k) {
+        learner.disturbance = d.clone();
     }
-    learner.update_policy();
+    learner.try_update_policy()?;
+    if learner.policy.is_none() {
+        return Err(TrainError::NoPolicy);
+    }
     learner.update_disturbance();
     let next_sigma = learner.disturbance.clone().capped(max_sigma_trace);
+    tawdi::disturbance::validate_sigma(&next_sigma.sigma, max_sigma_trace).map_err(TrainError::NextSigma)?;
     learner.disturbance = next_sigma.clone();
     learner.end_iteration();
-    let record = learner.history.last().cloned().expect("an iteration was closed");
+    let record = learner.history.last().cloned().ok_or(TrainError::Empty)?;
+    if let Some((epoch, &loss)) = record.train_losses.iter().enumerate().find(|(_, l)| !l.is_finite()) {
+        return Err(TrainError::NonFiniteLoss { epoch, loss });
+    }
     Ok(TrainOutcome { iteration: k, policy: learner.policy, next_sigma, num_trajectories: dataset.len(), record })
 }
 
-/// Write `policy.safetensors`, `sigma.json` and `train.json` into `out`.
+/// Write `policy.safetensors`, `sigma.json` and `train.json` into `out`,
+/// all or none ([`crate::fsio::write_all_atomic`]): each to a temporary file
+/// first, renamed only when all three are on disk. Without a policy nothing
+/// is written (an older policy must not stand beside a new Σ).
 pub fn write_outputs(out: &Path, outcome: &TrainOutcome) -> std::io::Result<()> {
-    std::fs::create_dir_all(out)?;
-    if let Some(p) = &outcome.policy {
-        std::fs::write(out.join("policy.safetensors"), p.to_safetensors())?;
-    }
+    let Some(p) = &outcome.policy else {
+        return Err(std::io::Error::other("no policy to write (nothing written)"));
+    };
     let sigma = SigmaFile::new(outcome.iteration + 1, &outcome.next_sigma);
-    std::fs::write(out.join("sigma.json"), serde_json::to_string_pretty(&sigma).unwrap_or_default())?;
-    std::fs::write(out.join("train.json"), serde_json::to_string_pretty(&outcome.record).unwrap_or_default())?;
-    Ok(())
+    let files = vec![
+        (out.join("policy.safetensors"), p.to_safetensors()),
+        (out.join("sigma.json"), pretty_json(&sigma)?),
+        (out.join("train.json"), pretty_json(&outcome.record)?),
+    ];
+    std::fs::create_dir_all(out)?;
+    crate::fsio::write_all_atomic(&files)
+}
+
+/// Pretty JSON with a trailing newline.
+fn pretty_json<T: Serialize>(v: &T) -> std::io::Result<Vec<u8>> {
+    let mut bytes = serde_json::to_vec_pretty(v).map_err(std::io::Error::other)?;
+    bytes.push(b'\n');
+    Ok(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tawdi::dataset::{EpisodeFooter, EpisodeHeader, Rollout, Trajectory};
+
+    fn dataset(steps: usize, sigma: Vec<Vec<f64>>, value: f32) -> Dataset {
+        let trajectories = (0..2)
+            .map(|e| {
+                let mut h = EpisodeHeader::new(
+                    "reaching",
+                    if e == 0 { "optimal" } else { "sub_optimal" },
+                    Rollout::Demonstrator,
+                    2,
+                    2,
+                );
+                h.episode = e;
+                h.sigma = sigma.clone();
+                let mut tau = Trajectory::new(h);
+                for t in 0..steps {
+                    let x = t as f32 * value;
+                    tau.push(&[x, -x], &[value, -value], &[value, -value], 0);
+                }
+                tau.footer = EpisodeFooter { steps, achievement: -(e as f64), extra: Default::default() };
+                tau
+            })
+            .collect();
+        Dataset { trajectories }
+    }
+
+    fn config(epochs: usize) -> MethodConfig {
+        let mut c = MethodConfig::for_task(&tawdi::TaskKind::Reaching.scenario().defaults);
+        c.policy.epochs = epochs;
+        c
+    }
+
+    #[test]
+    fn a_huge_sigma_in_a_header_is_an_error_not_a_hang() {
+        let ds = dataset(4, vec![vec![1e308, 0.0], vec![0.0, 1e308]], 0.5);
+        let e = train_iteration(&ds, Method::TawDi, &config(2), 1, Some(0.5)).unwrap_err();
+        assert!(matches!(e, TrainError::Sigma { source: SigmaError::AboveCap { .. }, .. }), "{e}");
+        // Without a configured cap the core's limit applies.
+        let e = train_iteration(&ds, Method::TawDi, &config(2), 1, None).unwrap_err();
+        assert!(matches!(e, TrainError::Sigma { .. }), "{e}");
+    }
+
+    #[test]
+    fn zero_steps_give_no_policy_and_an_error() {
+        let ds = dataset(0, vec![vec![0.0; 2]; 2], 0.5);
+        assert!(matches!(train_iteration(&ds, Method::TawDi, &config(2), 1, Some(0.5)), Err(TrainError::NoPolicy)));
+    }
+
+    #[test]
+    fn a_diverging_loss_is_an_error() {
+        let ds = dataset(8, vec![vec![0.0; 2]; 2], 1e30);
+        let mut c = config(3);
+        c.policy.learning_rate = 1e30;
+        let e = train_iteration(&ds, Method::BcAll, &c, 1, Some(0.5)).unwrap_err();
+        assert!(matches!(e, TrainError::NonFiniteLoss { .. }), "{e}");
+        // Observations that overflow on the way are refused by the trainer, not a panic.
+        let ds = dataset(8, vec![vec![0.0; 2]; 2], 3e38);
+        let e = train_iteration(&ds, Method::BcAll, &config(2), 1, Some(0.5)).unwrap_err();
+        assert!(matches!(e, TrainError::Policy(_)), "{e}");
+    }
+
+    #[test]
+    fn good_data_trains_and_writes_all_three_files() {
+        let ds = dataset(6, vec![vec![0.01, 0.0], vec![0.0, 0.02]], 0.5);
+        let o = train_iteration(&ds, Method::TawDi, &config(2), 1, Some(0.5)).unwrap();
+        let dir = std::env::temp_dir().join(format!("tawdi-train-out-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        write_outputs(&dir, &o).unwrap();
+        let mut names: Vec<_> =
+            std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+        names.sort();
+        assert_eq!(names, ["policy.safetensors", "sigma.json", "train.json"]);
+        let (f, d) = SigmaFile::parse(&std::fs::read(dir.join("sigma.json")).unwrap(), Some(2), Some(0.5)).unwrap();
+        assert_eq!(f.iteration, 1);
+        assert_eq!(d, o.next_sigma);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
