@@ -10,6 +10,8 @@
 //! The same checks are applied to the values a configuration file supplies
 //! ([`check_rate_hz`], [`check_emulator`]).
 
+use tawdi::alg1::MethodConfig;
+
 use crate::emulator::EmulatorConfig;
 
 /// A number in `[min, max]` (or `(min, max]` when `min_exclusive`).
@@ -260,6 +262,45 @@ pub fn check_emulator(c: &EmulatorConfig) -> Result<(), String> {
     Ok(())
 }
 
+/// The training configuration (`[training]`, or the task's defaults with the
+/// flags applied) before `train` uses it: the same bounds as the flags.
+pub fn check_training(c: &MethodConfig) -> Result<(), String> {
+    let named = |name: &str, r: &Range, v: f64| r.check(v).map(|_| ()).map_err(|e| format!("training.{name}: {e}"));
+    named("temperature", &TEMPERATURE, c.temperature)?;
+    named("disturbance_scale", &DISTURBANCE_SCALE, c.disturbance_scale)?;
+    if !c.optimal_threshold.is_finite() {
+        return Err(format!("training.optimal_threshold: {} is not a finite number", c.optimal_threshold));
+    }
+    if let Some(cap) = c.max_disturbance_trace {
+        let r = Range {
+            min: 0.0,
+            min_exclusive: false,
+            max: tawdi::Disturbance::TRACE_LIMIT,
+            why: "beyond any actuator's variance",
+            unit: "",
+        };
+        named("max_disturbance_trace", &r, cap)?;
+    }
+    let p = &c.policy;
+    let count = |name: &str, v: usize, max: u64, why: &str| {
+        parse_count(&v.to_string(), 1, max, why).map(|_| ()).map_err(|e| format!("training.policy.{name}: {e}"))
+    };
+    count("epochs", p.epochs, MAX_EPOCHS, "a thousand times the default of 100 (training would not end)")?;
+    count("batch_size", p.batch_size, 1 << 20, "a million samples per step")?;
+    count("hidden (layers)", p.hidden.len().max(1), 64, "deeper than this MLP is meant to be")?;
+    for &h in &p.hidden {
+        count("hidden (width)", h, 1 << 14, "wider than this MLP is meant to be")?;
+    }
+    let lr = Range { min: 0.0, min_exclusive: true, max: 10.0, why: "Adam would diverge at once", unit: "" };
+    named("policy.learning_rate", &lr, p.learning_rate as f64)?;
+    let beta = Range { min: 0.0, min_exclusive: false, max: 0.999_999_9, why: "Adam's β must be below 1", unit: "" };
+    named("policy.adam_beta1", &beta, p.adam_beta1 as f64)?;
+    named("policy.adam_beta2", &beta, p.adam_beta2 as f64)?;
+    let eps = Range { min: 0.0, min_exclusive: true, max: 1.0, why: "Adam's ε is a small guard", unit: "" };
+    named("policy.adam_eps", &eps, p.adam_eps as f64)?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -328,6 +369,30 @@ mod tests {
         assert_eq!(disturbance_scale("2"), Ok(2.0));
         assert!(speed("NaN").is_err() && speed("1e30").is_err());
         assert!(dt_s("0").is_err() && duration_s("NaN").is_err());
+    }
+
+    #[test]
+    fn training_config_values_are_checked_too() {
+        for kind in tawdi::TaskKind::ALL {
+            let c = MethodConfig::for_task(&kind.scenario().defaults);
+            assert_eq!(check_training(&c), Ok(()), "{}", kind.name());
+        }
+        let base = MethodConfig::for_task(&tawdi::TaskKind::Reaching.scenario().defaults);
+        let mut c = base.clone();
+        c.temperature = -1.0;
+        assert!(check_training(&c).unwrap_err().contains("temperature"));
+        c = base.clone();
+        c.policy.epochs = usize::MAX;
+        assert!(check_training(&c).unwrap_err().contains("epochs"));
+        c = base.clone();
+        c.policy.learning_rate = f32::NAN;
+        assert!(check_training(&c).unwrap_err().contains("learning_rate"));
+        c = base.clone();
+        c.max_disturbance_trace = Some(f64::INFINITY);
+        assert!(check_training(&c).unwrap_err().contains("max_disturbance_trace"));
+        c = base;
+        c.policy.batch_size = 0;
+        assert!(check_training(&c).is_err());
     }
 
     #[test]

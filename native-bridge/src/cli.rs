@@ -503,6 +503,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
     if let Some(e) = a.epochs {
         cfg.policy.epochs = e;
     }
+    args::check_training(&cfg).map_err(anyhow::Error::msg)?;
     let safety = c.safety()?;
     if let Some(cap) = safety.max_sigma_trace
         && !(cap.is_finite() && cap >= 0.0)

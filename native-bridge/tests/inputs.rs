@@ -364,3 +364,23 @@ fn record_refuses_to_overwrite_complete_episodes_and_never_touches_a_partial() {
     assert_ne!(std::fs::read(&done).unwrap(), before, "a new recording with another seed");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn train_refuses_bad_numbers_in_the_training_config() {
+    let dir = common::scratch("traincfg");
+    let eps = dir.join("episodes");
+    write_episode(&eps, "k00_e000_optimal.jsonl", &episode(4, vec![vec![0.0; 2]; 2]));
+    for (table, expect) in [
+        ("[training]\ntemperature = -1.0\n", "temperature"),
+        ("[training.policy]\nepochs = 100000000\n", "epochs"),
+        ("[training.policy]\nlearning_rate = 1e30\n", "learning_rate"),
+    ] {
+        let cfg = dir.join("bridge.toml");
+        std::fs::write(&cfg, table).unwrap();
+        let r = run(&["train", "--config", s(&cfg), "--episodes", s(&eps), "--out", s(&dir.join("model"))], 60);
+        assert!(r.failed_cleanly(), "{table}: {:?} {}", r.code, r.stderr);
+        assert!(r.stderr.contains(expect), "{table}: {}", r.stderr);
+        assert!(!dir.join("model").exists());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
