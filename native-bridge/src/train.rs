@@ -83,6 +83,11 @@ pub enum TrainError {
     NextSigma(SigmaError),
 }
 
+/// The largest observation and action dimensions `train` accepts from a
+/// header (the policy's first layer is `obs_dim × 64`, Σ is `action_dim²`).
+pub const MAX_OBS_DIM: usize = 1 << 16;
+pub const MAX_ACTION_DIM: usize = 1 << 10;
+
 /// Train π^k and estimate Σ_{k+1} from `dataset` (iterations 0..=k, k the
 /// highest iteration present).
 pub fn train_iteration(
@@ -99,6 +104,11 @@ pub fn train_iteration(
     }
     if od == 0 || ad == 0 {
         return Err(TrainError::EmptyDimensions { obs_dim: od, action_dim: ad });
+    }
+    if od > MAX_OBS_DIM || ad > MAX_ACTION_DIM {
+        return Err(TrainError::Dimensions(format!(
+            "{od}x{ad} is beyond {MAX_OBS_DIM}x{MAX_ACTION_DIM} (the bridge's tasks have 31x3 and 2x2)"
+        )));
     }
     // Every header's Σ is data from outside: checked before any use.
     let mut sigmas = Vec::with_capacity(dataset.len());
@@ -218,6 +228,20 @@ mod tests {
     fn zero_steps_give_no_policy_and_an_error() {
         let ds = dataset(0, vec![vec![0.0; 2]; 2], 0.5);
         assert!(matches!(train_iteration(&ds, Method::TawDi, &config(2), 1, Some(0.5)), Err(TrainError::NoPolicy)));
+        // Dimensions from a header: 0 and absurd sizes are errors, not NaN losses or huge allocations.
+        let mut ds = dataset(0, vec![], 0.5);
+        for t in &mut ds.trajectories {
+            t.header.obs_dim = 0;
+            t.header.action_dim = 0;
+        }
+        let e = train_iteration(&ds, Method::TawDi, &config(2), 1, Some(0.5)).unwrap_err();
+        assert!(matches!(e, TrainError::EmptyDimensions { .. }), "{e}");
+        for t in &mut ds.trajectories {
+            t.header.obs_dim = usize::MAX;
+            t.header.action_dim = 2;
+        }
+        let e = train_iteration(&ds, Method::TawDi, &config(2), 1, Some(0.5)).unwrap_err();
+        assert!(matches!(e, TrainError::Dimensions(_)), "{e}");
     }
 
     #[test]
