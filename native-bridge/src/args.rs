@@ -228,15 +228,18 @@ pub fn threads(s: &str) -> Result<usize, String> {
     to_usize(parse_count(s, 1, MAX_THREADS, "far more than this machine has cores")?)
 }
 
-/// The seeds `first .. first + count`, refused if they would pass u64::MAX
-/// (instead of wrapping around and running nothing).
-pub fn seed_range(first: u64, count: u64) -> Result<std::ops::Range<u64>, String> {
-    match first.checked_add(count) {
-        Some(end) => Ok(first..end),
+/// The seeds `first ..= first + count − 1`, refused if they would pass
+/// u64::MAX (instead of wrapping around and running nothing).
+pub fn seed_range(first: u64, count: u64) -> Result<std::ops::RangeInclusive<u64>, String> {
+    if count == 0 {
+        return Err("--seeds 0: at least one seed".into());
+    }
+    match first.checked_add(count - 1) {
+        Some(last) => Ok(first..=last),
         None => Err(format!(
             "--first-seed {first} with --seeds {count} passes the largest seed {} (at most {} seeds from there)",
             u64::MAX,
-            u64::MAX - first
+            u64::MAX - first + 1
         )),
     }
 }
@@ -355,8 +358,10 @@ mod tests {
     #[test]
     fn seed_ranges_never_wrap() {
         assert!(seed_range(u64::MAX, 2).is_err());
-        assert_eq!(seed_range(u64::MAX - 2, 2), Ok(u64::MAX - 2..u64::MAX));
-        assert_eq!(seed_range(0, 10), Ok(0..10));
+        assert_eq!(seed_range(u64::MAX, 1), Ok(u64::MAX..=u64::MAX), "the largest seed itself is a seed");
+        assert_eq!(seed_range(u64::MAX - 2, 2), Ok(u64::MAX - 2..=u64::MAX - 1));
+        assert_eq!(seed_range(0, 10), Ok(0..=9));
+        assert!(seed_range(5, 0).is_err());
     }
 
     #[test]
