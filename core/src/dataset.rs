@@ -461,6 +461,33 @@ mod tests {
     }
 
     #[test]
+    fn every_f64_reads_back_bit_for_bit() {
+        // Found by the fuzzer: serde_json's default float parser is not
+        // correctly rounded, so 5.000000000000001e-46 came back as
+        // 5.0000000000000015e-46 (the workspace enables `float_roundtrip`).
+        let mut tau = sample_trajectory(2, 1);
+        let mut rng = crate::rng::rng_from_seed(3);
+        let values: Vec<f64> = [5.000000000000001e-46, 2308.8607594936707, 0.1 + 0.2, f64::MIN_POSITIVE, 1e308]
+            .into_iter()
+            .chain((0..200).map(|_| {
+                use rand::Rng;
+                f64::from_bits(rng.random::<u64>() >> 2) // finite, positive
+            }))
+            .collect();
+        tau.header.sigma = vec![vec![values[0], 0.0], vec![0.0, values[1]]];
+        tau.footer.achievement = values[1];
+        tau.footer.extra.insert("values".into(), values.clone().into());
+        let ds = Dataset { trajectories: vec![tau] };
+        let back = Dataset::from_jsonl(ds.to_jsonl().unwrap().as_bytes()).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let t = &back.trajectories[0];
+        let read: Vec<f64> = t.footer.extra["values"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        assert_eq!(bits(&read), bits(&values));
+        assert_eq!(bits(&[t.header.sigma[0][0], t.header.sigma[1][1]]), bits(&values[..2]));
+        assert_eq!(t.footer.achievement.to_bits(), values[1].to_bits());
+    }
+
+    #[test]
     fn truncated_log_is_recovered_up_to_the_last_complete_step() {
         let ds = Dataset { trajectories: vec![sample_trajectory(4, 1), sample_trajectory(6, 2)] };
         let text = ds.to_jsonl().unwrap();

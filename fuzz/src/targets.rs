@@ -5,6 +5,7 @@ use tawdi::dataset::{Dataset, EpisodeHeader, Rollout, Trajectory};
 use tawdi::policy::{Policy, PolicyConfig};
 use tawdi_bridge::natnet::{self, Frame, RigidBody, Version};
 use tawdi_bridge::protocol::{self, Command, Mass, Message, Reset, ResetAck, State};
+use tawdi_bridge::train::SigmaFile;
 
 use crate::{Target, Verdict};
 
@@ -15,6 +16,7 @@ pub fn all() -> Vec<Target> {
         Target { name: "policy", seeds: policy_seeds(), check: policy },
         Target { name: "datagram", seeds: datagram_seeds(), check: datagram },
         Target { name: "natnet", seeds: natnet_seeds(), check: natnet },
+        Target { name: "sigma", seeds: sigma_seeds(), check: sigma },
     ]
 }
 
@@ -168,5 +170,37 @@ fn natnet(bytes: &[u8]) -> Verdict {
     match natnet::decode_frame(&saved, version) {
         Ok(again) => same("natnet", &saved, &natnet::encode_frame(&again, version)),
         Err(e) => Verdict::Broken(format!("an encoded frame does not decode: {e}")),
+    }
+}
+
+// --- sigma.json (tawdi_bridge::train::SigmaFile) ---
+
+fn sigma_seeds() -> Vec<Vec<u8>> {
+    let d = |rows: Vec<Vec<f64>>| tawdi::Disturbance::new(tawdi::linalg::Matrix::from_rows(&rows));
+    [
+        SigmaFile::new(1, &d(vec![vec![0.01, 0.0, 0.0], vec![0.0, 0.02, 0.001], vec![0.0, 0.001, 0.03]])),
+        SigmaFile::new(4, &d(vec![vec![0.05, 0.01], vec![0.01, 0.04]])),
+    ]
+    .iter()
+    .filter_map(|f| serde_json::to_vec(f).ok())
+    .collect()
+}
+
+fn sigma(bytes: &[u8]) -> Verdict {
+    // The cap of the excavation task; any dimension.
+    let Ok((file, d)) = SigmaFile::parse(bytes, None, Some(0.1)) else { return Verdict::Refused };
+    let trace = d.trace();
+    if !(trace.is_finite() && (0.0..=0.1 * (1.0 + 1e-9)).contains(&trace)) {
+        return Verdict::Broken(format!("accepted a Σ with trace {trace}"));
+    }
+    let Ok(saved) = serde_json::to_vec(&SigmaFile::new(file.iteration, &d)) else {
+        return Verdict::Broken("an accepted Σ does not save".into());
+    };
+    match SigmaFile::parse(&saved, None, Some(0.1)) {
+        Ok((f2, d2)) => match serde_json::to_vec(&SigmaFile::new(f2.iteration, &d2)) {
+            Ok(again) => same("sigma", &saved, &again),
+            Err(e) => Verdict::Broken(format!("re-read Σ does not save: {e}")),
+        },
+        Err(e) => Verdict::Broken(format!("a saved Σ does not load: {e}")),
     }
 }
