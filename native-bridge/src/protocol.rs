@@ -18,12 +18,25 @@
 //!
 //! Decoding never panics: a short, foreign, truncated or malformed datagram
 //! is a [`DecodeError`], which the transports count and drop.
+//!
+//! **Authenticated datagrams** (a pre-shared [`AuthKey`] is configured) carry
+//! version byte [`VERSION_AUTH`] (2) and a 32-byte HMAC-SHA-256 tag after the
+//! body, computed over header and body (`bytes[0 .. 20 + body_len]`). A
+//! receiver with a key refuses version-1 datagrams and wrong tags; a receiver
+//! without a key refuses version-2 datagrams (it cannot check them).
 
+use hmac::{Hmac, Mac};
 use serde::{Deserialize, Serialize};
+use sha2::Sha256;
 
 pub const MAGIC: [u8; 4] = *b"TWDI";
+/// Version byte of an unauthenticated datagram.
 pub const VERSION: u8 = 1;
+/// Version byte of an authenticated datagram (version 1 + a trailing tag).
+pub const VERSION_AUTH: u8 = 2;
 pub const HEADER_LEN: usize = 20;
+/// Length of the HMAC-SHA-256 tag of an authenticated datagram.
+pub const TAG_LEN: usize = 32;
 /// Largest datagram the bridge sends or accepts (fits an Ethernet MTU with
 /// room to spare for the 31-value excavation state).
 pub const MAX_DATAGRAM: usize = 1400;
@@ -103,14 +116,22 @@ pub struct State {
 
 /// Bridge → robot: start an episode (home, reset the soil). The emulator
 /// resets its simulator with `seed`.
+///
+/// On the wire the seed is a **decimal string** (`{"seed":"18446744073709551615"}`):
+/// a u64 does not survive a JSON parser that reads numbers as doubles (above
+/// 2⁵³). A plain JSON integer is accepted too when decoding.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Reset {
+    #[serde(with = "seed_string")]
     pub seed: u64,
 }
 
 /// Robot → bridge: the episode has started.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ResetAck {
+    /// The seed of the `reset` it answers, echoed (decimal string on the
+    /// wire, like [`Reset::seed`]).
+    #[serde(with = "seed_string")]
     pub seed: u64,
     pub task: String,
     pub obs_dim: u32,
@@ -132,6 +153,110 @@ pub struct Mass {
     pub kg: f64,
     #[serde(default)]
     pub step: u32,
+}
+
+/// A u64 as a decimal string on the wire; a string or a JSON integer is read.
+mod seed_string {
+    use serde::de::{self, Visitor};
+    use serde::{Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &u64, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(v)
+    }
+
+    struct SeedVisitor;
+
+    impl Visitor<'_> for SeedVisitor {
+        type Value = u64;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("a seed: a decimal string of a u64, or a non-negative integer")
+        }
+
+        fn visit_u64<E: de::Error>(self, v: u64) -> Result<u64, E> {
+            Ok(v)
+        }
+
+        fn visit_i64<E: de::Error>(self, v: i64) -> Result<u64, E> {
+            u64::try_from(v).map_err(|_| E::custom("negative seed"))
+        }
+
+        fn visit_str<E: de::Error>(self, v: &str) -> Result<u64, E> {
+            // Digits only (no sign, no spaces, no exponent), at most u64::MAX.
+            if v.is_empty() || !v.bytes().all(|b| b.is_ascii_digit()) {
+                return Err(E::custom("seed string must be decimal digits"));
+            }
+            v.parse().map_err(|_| E::custom("seed out of the u64 range"))
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        d.deserialize_any(SeedVisitor)
+    }
+}
+
+/// A pre-shared key for authenticated datagrams (HMAC-SHA-256), 16 to 64
+/// bytes. Its `Debug` form never shows the key.
+#[derive(Clone, PartialEq, Eq)]
+pub struct AuthKey(Vec<u8>);
+
+impl std::fmt::Debug for AuthKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "AuthKey(<{} bytes, redacted>)", self.0.len())
+    }
+}
+
+/// Why a key was refused.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum KeyError {
+    #[error("the key must be hexadecimal (two digits per byte)")]
+    NotHex,
+    #[error("the key has {0} bytes; 16 to 64 are required")]
+    Length(usize),
+}
+
+impl AuthKey {
+    pub const MIN_LEN: usize = 16;
+    pub const MAX_LEN: usize = 64;
+
+    pub fn new(bytes: Vec<u8>) -> Result<Self, KeyError> {
+        if !(Self::MIN_LEN..=Self::MAX_LEN).contains(&bytes.len()) {
+            return Err(KeyError::Length(bytes.len()));
+        }
+        Ok(Self(bytes))
+    }
+
+    /// A key written as hexadecimal text (surrounding white space ignored).
+    pub fn from_hex(text: &str) -> Result<Self, KeyError> {
+        let t = text.trim();
+        if !t.len().is_multiple_of(2) || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return Err(KeyError::NotHex);
+        }
+        let bytes = (0..t.len())
+            .step_by(2)
+            .map(|i| u8::from_str_radix(&t[i..i + 2], 16).map_err(|_| KeyError::NotHex))
+            .collect::<Result<Vec<u8>, _>>()?;
+        Self::new(bytes)
+    }
+
+    fn mac(&self) -> Hmac<Sha256> {
+        // HMAC takes keys of any length; `new` bounded it anyway.
+        <Hmac<Sha256> as Mac>::new_from_slice(&self.0).expect("HMAC accepts any key length")
+    }
+
+    /// HMAC-SHA-256 of `data`.
+    pub fn tag(&self, data: &[u8]) -> [u8; TAG_LEN] {
+        let mut m = self.mac();
+        m.update(data);
+        m.finalize().into_bytes().into()
+    }
+
+    /// Constant-time check of `tag` over `data`.
+    pub fn verify(&self, data: &[u8], tag: &[u8]) -> bool {
+        let mut m = self.mac();
+        m.update(data);
+        m.verify_slice(tag).is_ok()
+    }
 }
 
 /// A decoded message body.
@@ -171,6 +296,15 @@ pub enum DecodeError {
     Length { declared: usize, actual: usize },
     #[error("malformed body: {0}")]
     Body(String),
+    /// A version-1 (untagged) datagram where a key is configured.
+    #[error("unauthenticated datagram (a key is configured)")]
+    Unauthenticated,
+    /// A tagged datagram whose HMAC does not verify with our key.
+    #[error("authentication tag does not verify")]
+    BadTag,
+    /// A tagged datagram, but no key is configured to check it.
+    #[error("authenticated datagram, but no key is configured")]
+    NoKey,
 }
 
 /// Why a message could not be encoded.
@@ -182,8 +316,14 @@ pub enum EncodeError {
     NonFinite,
 }
 
-/// Encode header and body into one datagram.
+/// Encode header and body into one (unauthenticated, version 1) datagram.
 pub fn encode(seq: u32, stamp_us: u64, msg: &Message) -> Result<Vec<u8>, EncodeError> {
+    encode_with(seq, stamp_us, msg, None)
+}
+
+/// Encode a datagram; with a key, an authenticated one (version 2, the
+/// HMAC-SHA-256 of header and body appended).
+pub fn encode_with(seq: u32, stamp_us: u64, msg: &Message, key: Option<&AuthKey>) -> Result<Vec<u8>, EncodeError> {
     let body = match msg {
         Message::Command(m) => serde_json::to_vec(m),
         Message::State(m) => serde_json::to_vec(m),
@@ -196,18 +336,22 @@ pub fn encode(seq: u32, stamp_us: u64, msg: &Message) -> Result<Vec<u8>, EncodeE
     if contains_null(&body) {
         return Err(EncodeError::NonFinite);
     }
-    let total = HEADER_LEN + body.len();
+    let total = HEADER_LEN + body.len() + if key.is_some() { TAG_LEN } else { 0 };
     if total > MAX_DATAGRAM {
         return Err(EncodeError::TooLarge(total));
     }
     let mut out = Vec::with_capacity(total);
     out.extend_from_slice(&MAGIC);
-    out.push(VERSION);
+    out.push(if key.is_some() { VERSION_AUTH } else { VERSION });
     out.push(msg.kind() as u8);
     out.extend_from_slice(&(body.len() as u16).to_le_bytes());
     out.extend_from_slice(&seq.to_le_bytes());
     out.extend_from_slice(&stamp_us.to_le_bytes());
     out.extend_from_slice(&body);
+    if let Some(k) = key {
+        let tag = k.tag(&out);
+        out.extend_from_slice(&tag);
+    }
     Ok(out)
 }
 
@@ -215,22 +359,40 @@ fn contains_null(body: &[u8]) -> bool {
     body.windows(4).any(|w| w == b"null")
 }
 
-/// Decode one datagram. Never panics.
+/// Decode one unauthenticated datagram (no key configured). Never panics.
 pub fn decode(bytes: &[u8]) -> Result<(Header, Message), DecodeError> {
+    decode_with(bytes, None)
+}
+
+/// Decode one datagram; with a key, only an authenticated datagram whose tag
+/// verifies is accepted. Never panics.
+pub fn decode_with(bytes: &[u8], key: Option<&AuthKey>) -> Result<(Header, Message), DecodeError> {
     if bytes.len() < HEADER_LEN {
         return Err(DecodeError::TooShort(bytes.len()));
     }
     if bytes[0..4] != MAGIC {
         return Err(DecodeError::BadMagic);
     }
-    if bytes[4] != VERSION {
-        return Err(DecodeError::BadVersion(bytes[4]));
-    }
+    let tagged = match (bytes[4], key) {
+        (VERSION, None) => false,
+        (VERSION, Some(_)) => return Err(DecodeError::Unauthenticated),
+        (VERSION_AUTH, Some(_)) => true,
+        (VERSION_AUTH, None) => return Err(DecodeError::NoKey),
+        (v, _) => return Err(DecodeError::BadVersion(v)),
+    };
     let kind = Kind::from_u8(bytes[5]).ok_or(DecodeError::UnknownKind(bytes[5]))?;
     let declared = u16::from_le_bytes([bytes[6], bytes[7]]) as usize;
-    let body = &bytes[HEADER_LEN..];
-    if declared != body.len() {
-        return Err(DecodeError::Length { declared, actual: body.len() });
+    let rest = &bytes[HEADER_LEN..];
+    let actual = if tagged { rest.len().saturating_sub(TAG_LEN) } else { rest.len() };
+    if declared != actual || (tagged && rest.len() < TAG_LEN) {
+        return Err(DecodeError::Length { declared, actual });
+    }
+    let body = &rest[..declared];
+    if let Some(k) = key {
+        let signed = HEADER_LEN + declared;
+        if !k.verify(&bytes[..signed], &bytes[signed..]) {
+            return Err(DecodeError::BadTag);
+        }
     }
     let seq = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
     let mut stamp = [0u8; 8];
@@ -302,7 +464,88 @@ mod tests {
         assert_eq!(u16::from_le_bytes([bytes[6], bytes[7]]) as usize, bytes.len() - 20);
         assert_eq!(&bytes[8..12], &[4, 3, 2, 1]);
         assert_eq!(&bytes[12..20], &[0x88, 0x77, 0x66, 0x55, 0x44, 0x33, 0x22, 0x11]);
-        assert_eq!(&bytes[20..], br#"{"seed":5}"#);
+        assert_eq!(&bytes[20..], br#"{"seed":"5"}"#);
+    }
+
+    /// Seeds above 2⁵³ go out as decimal strings (exact through any JSON
+    /// parser); an ack echoing the string, or a small plain integer, decodes.
+    #[test]
+    fn seeds_travel_as_decimal_strings() {
+        let bytes = encode(0, 0, &Message::Reset(Reset { seed: u64::MAX })).unwrap();
+        assert_eq!(&bytes[20..], br#"{"seed":"18446744073709551615"}"#);
+        let body = |b: &[u8]| {
+            let mut d = encode(0, 0, &Message::Reset(Reset { seed: 0 })).unwrap();
+            d.truncate(HEADER_LEN);
+            d[6..8].copy_from_slice(&(b.len() as u16).to_le_bytes());
+            d.extend_from_slice(b);
+            decode(&d).map(|(_, m)| m)
+        };
+        assert_eq!(body(br#"{"seed":"9007199254740993"}"#), Ok(Message::Reset(Reset { seed: 9_007_199_254_740_993 })));
+        assert_eq!(body(br#"{"seed":1234}"#), Ok(Message::Reset(Reset { seed: 1234 })));
+        // A seed that went through a double is not silently taken for another.
+        assert!(body(br#"{"seed":1.8446744073709552e19}"#).is_err());
+        assert!(body(br#"{"seed":"-1"}"#).is_err());
+        assert!(body(br#"{"seed":"18446744073709551616"}"#).is_err());
+        assert!(body(br#"{"seed":" 12"}"#).is_err());
+    }
+
+    fn test_key() -> AuthKey {
+        AuthKey::new((0u8..32).collect()).unwrap()
+    }
+
+    const VECTOR_TAG_HEX: &str =
+        "7c 98 5f 32 14 f4 35 00 9b b3 f5 ca 4b f5 84 94 f9 ad fc 68 bd cd 17 8e 5a 13 a0 51 2c de 86 26";
+
+    /// The authentication test vector of docs/protocol.md, byte for byte (the
+    /// tag was computed independently with Python's `hmac`), and the same hex
+    /// text is in the document.
+    #[test]
+    fn documented_authentication_vector() {
+        let mut bytes = vec![
+            0x54, 0x57, 0x44, 0x49, 0x02, 0x01, 0x28, 0x00, 0x07, 0x00, 0x00, 0x00, 0x87, 0xd6, 0x12, 0x00, 0x00, 0x00,
+            0x00, 0x00,
+        ];
+        bytes.extend_from_slice(br#"{"velocity":[0.1,-0.2,0.3],"stop":false}"#);
+        let tag: Vec<u8> = VECTOR_TAG_HEX.split(' ').map(|h| u8::from_str_radix(h, 16).unwrap()).collect();
+        bytes.extend_from_slice(&tag);
+        let key = test_key();
+        let cmd = Message::Command(Command { velocity: vec![0.1, -0.2, 0.3], stop: false });
+        assert_eq!(encode_with(7, 1_234_567, &cmd, Some(&key)).unwrap(), bytes);
+        let (h, m) = decode_with(&bytes, Some(&key)).unwrap();
+        assert_eq!(h, Header { kind: Kind::Command, seq: 7, stamp_us: 1_234_567 });
+        assert_eq!(m, cmd);
+        let doc = include_str!("../../docs/protocol.md");
+        assert!(doc.contains(VECTOR_TAG_HEX), "docs/protocol.md shows the tag");
+        assert!(doc.contains("54 57 44 49  02  01  28 00  07 00 00 00  87 d6 12 00 00 00 00 00"));
+        assert!(doc.contains("000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1e1f"));
+    }
+
+    /// With a key, untagged, wrongly keyed and tampered datagrams are refused;
+    /// without one, tagged datagrams are refused (they cannot be checked).
+    #[test]
+    fn authentication_refuses_what_does_not_verify() {
+        let key = test_key();
+        let other = AuthKey::new(vec![7u8; 32]).unwrap();
+        let msg = state();
+        let plain = encode(1, 2, &msg).unwrap();
+        let good = encode_with(1, 2, &msg, Some(&key)).unwrap();
+        assert_eq!(good.len(), plain.len() + TAG_LEN);
+        assert_eq!(decode_with(&good, Some(&key)).unwrap().1, msg);
+        assert_eq!(decode_with(&plain, Some(&key)), Err(DecodeError::Unauthenticated));
+        assert_eq!(decode_with(&good, None), Err(DecodeError::NoKey));
+        let wrong = encode_with(1, 2, &msg, Some(&other)).unwrap();
+        assert_eq!(decode_with(&wrong, Some(&key)), Err(DecodeError::BadTag));
+        for i in [5, 8, 12, 25, good.len() - 1] {
+            let mut t = good.clone();
+            t[i] ^= 1;
+            assert!(decode_with(&t, Some(&key)).is_err(), "byte {i} flipped");
+        }
+        assert!(decode_with(&good[..good.len() - 1], Some(&key)).is_err());
+        assert!(decode_with(&good[..HEADER_LEN + 3], Some(&key)).is_err());
+        assert_eq!(format!("{key:?}"), "AuthKey(<32 bytes, redacted>)");
+        assert_eq!(AuthKey::from_hex(" 000102030405060708090a0b0c0d0e0f\n").unwrap().0, (0u8..16).collect::<Vec<_>>());
+        assert_eq!(AuthKey::from_hex("0001"), Err(KeyError::Length(2)));
+        assert_eq!(AuthKey::from_hex("zz"), Err(KeyError::NotHex));
     }
 
     /// The example datagram of docs/protocol.md, byte for byte.
@@ -333,9 +576,12 @@ mod tests {
         let mut foreign = good.clone();
         foreign[0] = b'X';
         assert_eq!(decode(&foreign), Err(DecodeError::BadMagic));
+        let mut v3 = good.clone();
+        v3[4] = 3;
+        assert_eq!(decode(&v3), Err(DecodeError::BadVersion(3)));
         let mut v2 = good.clone();
         v2[4] = 2;
-        assert_eq!(decode(&v2), Err(DecodeError::BadVersion(2)));
+        assert_eq!(decode(&v2), Err(DecodeError::NoKey), "a tagged datagram needs a key");
         let mut k = good.clone();
         k[5] = 99;
         assert_eq!(decode(&k), Err(DecodeError::UnknownKind(99)));
@@ -359,6 +605,16 @@ mod tests {
             let _ = decode(&good);
             let cut = bytes.len() % (good.len() + 1);
             let _ = decode(&good[..cut]);
+            let key = AuthKey::new(vec![1u8; 16]).unwrap();
+            let _ = decode_with(&bytes, Some(&key));
+            let mut tagged = encode_with(1, 2, &state(), Some(&key)).unwrap();
+            let cut = bytes.len() % (tagged.len() + 1);
+            let _ = decode_with(&tagged[..cut], Some(&key));
+            for (i, b) in bytes.iter().enumerate() {
+                let j = (*b as usize * 5 + i * 11) % tagged.len();
+                tagged[j] ^= b.wrapping_add(1);
+            }
+            let _ = decode_with(&tagged, Some(&key));
         }
     }
 }
