@@ -15,11 +15,20 @@
 //! In both, a command watchdog: no command for `command_timeout` → the robot
 //! applies zero velocity (and reports `timed_out`) until commands resume.
 //!
+//! **Pinned peer.** A `reset` makes its sender the peer; while an episode is
+//! in progress (started, not done, and the peer heard from within the command
+//! time-out) a `reset` or a command from any other address is refused and
+//! counted (`foreign_peer`): a second peer cannot take the machine over
+//! mid-episode. **Authentication** ([`spawn_with_key`]): with a key only
+//! datagrams whose HMAC verifies are accepted, and per sender and kind only a
+//! `seq` newer than the last accepted (replays refused).
+//!
 //! Fault knobs ([`Faults`], changeable while running): drop rate, delay and
 //! jitter, duplicates, reordering of state packets, a frozen sensor (state
 //! packets keep coming with the same frame and observation) and a dead link
 //! (nothing in, nothing out).
 
+use std::collections::HashMap;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -30,8 +39,8 @@ use serde::{Deserialize, Serialize};
 use tawdi::rng::{TawdiRng, rng_from_seed};
 use tawdi::task::{Task, TaskKind};
 
-use crate::protocol::{self, Command, Kind, MAX_DATAGRAM, Mass, Message, ResetAck, State};
-use crate::transport::monotonic_us;
+use crate::protocol::{self, AuthKey, Command, DecodeError, Kind, MAX_DATAGRAM, Mass, Message, ResetAck, State};
+use crate::transport::{ReplayWindow, log_refused, monotonic_us};
 
 /// How the emulator advances its simulator.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -43,7 +52,7 @@ pub enum ClockMode {
 
 /// Fault injection on the emulator's link.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Faults {
     /// Probability of dropping a state packet.
     pub drop_rate: f64,
@@ -63,7 +72,7 @@ pub struct Faults {
 
 /// Emulator configuration (the `[emulator]` table of the TOML config).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct EmulatorConfig {
     pub bind: SocketAddr,
     /// Task name (`excavation`, `reaching`).
@@ -113,7 +122,17 @@ pub struct EmulatorStats {
     pub commands: AtomicU64,
     /// Commands with a sequence number not newer than the last applied.
     pub stale_commands: AtomicU64,
+    /// Applied commands that asked for a stop (`stop: true`).
+    pub stop_commands: AtomicU64,
     pub malformed: AtomicU64,
+    /// Resets and commands from an address other than the pinned peer while
+    /// an episode is in progress (refused).
+    pub foreign_peer: AtomicU64,
+    /// With a key: untagged datagrams and tags that do not verify (refused).
+    pub unauthenticated: AtomicU64,
+    /// With a key: datagrams whose `seq` is not newer than the last one of the
+    /// same sender and kind (refused).
+    pub replayed: AtomicU64,
     pub resets: AtomicU64,
     pub steps: AtomicU64,
     pub states_generated: AtomicU64,
@@ -185,8 +204,13 @@ pub enum EmulatorError {
     Io(#[from] std::io::Error),
 }
 
-/// Start an emulator on its own thread.
+/// Start an emulator on its own thread (unauthenticated).
 pub fn spawn(config: EmulatorConfig) -> Result<EmulatorHandle, EmulatorError> {
+    spawn_with_key(config, None)
+}
+
+/// Start an emulator; with a key it speaks only authenticated datagrams.
+pub fn spawn_with_key(config: EmulatorConfig, key: Option<AuthKey>) -> Result<EmulatorHandle, EmulatorError> {
     let kind = TaskKind::from_name(&config.task).ok_or_else(|| EmulatorError::UnknownTask(config.task.clone()))?;
     let socket = UdpSocket::bind(config.bind)?;
     let addr = socket.local_addr()?;
@@ -194,6 +218,7 @@ pub fn spawn(config: EmulatorConfig) -> Result<EmulatorHandle, EmulatorError> {
     let stats = Arc::new(EmulatorStats::default());
     let stop = Arc::new(AtomicBool::new(false));
     let mut emu = Emulator::new(kind, config, socket, faults.clone(), stats.clone());
+    emu.key = key;
     let stop2 = stop.clone();
     let join = std::thread::Builder::new().name("tawdi-emulator".into()).spawn(move || emu.run(&stop2))?;
     Ok(EmulatorHandle { addr, faults, stats, stop, join: Some(join) })
@@ -212,6 +237,11 @@ struct Emulator {
     stats: Arc<EmulatorStats>,
     rng: TawdiRng,
     peer: Option<SocketAddr>,
+    /// When the peer was last heard from (any accepted datagram).
+    peer_heard: Option<Instant>,
+    key: Option<AuthKey>,
+    /// Replay windows per sender (authenticated mode).
+    windows: HashMap<SocketAddr, ReplayWindow>,
     last_command_seq: Option<u32>,
     last_command_at: Option<Instant>,
     command: Vec<f32>,
@@ -245,6 +275,9 @@ impl Emulator {
             stats,
             rng,
             peer: None,
+            peer_heard: None,
+            key: None,
+            windows: HashMap::new(),
             last_command_seq: None,
             last_command_at: None,
             command: vec![0.0; ad],
@@ -300,10 +333,46 @@ impl Emulator {
             self.stats.dead_link_drops.fetch_add(1, Ordering::Relaxed);
             return;
         }
-        let Ok((header, msg)) = protocol::decode(bytes) else {
-            self.stats.malformed.fetch_add(1, Ordering::Relaxed);
-            return;
+        let (header, msg) = match protocol::decode_with(bytes, self.key.as_ref()) {
+            Ok(m) => m,
+            Err(DecodeError::Unauthenticated | DecodeError::BadTag) => {
+                let n = self.stats.unauthenticated.fetch_add(1, Ordering::Relaxed) + 1;
+                log_refused(n, "authentication failed", from);
+                return;
+            }
+            Err(_) => {
+                self.stats.malformed.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
         };
+        if self.key.is_some() {
+            if self.windows.len() >= 1024 && !self.windows.contains_key(&from) {
+                // Bounded memory under a flood of authenticated senders (only
+                // key holders get here); the peer's window is kept.
+                let peer = self.peer.and_then(|p| self.windows.remove(&p).map(|w| (p, w)));
+                self.windows.clear();
+                self.windows.extend(peer);
+            }
+            if !self.windows.entry(from).or_default().accept(header.kind, header.seq) {
+                let n = self.stats.replayed.fetch_add(1, Ordering::Relaxed) + 1;
+                log_refused(n, &format!("replayed {:?} seq {}", header.kind, header.seq), from);
+                return;
+            }
+        }
+        let is_peer = Some(from) == self.peer;
+        let refused = match msg {
+            Message::Command(_) => !is_peer,
+            Message::Reset(_) => !is_peer && self.episode_in_progress(),
+            _ => false,
+        };
+        if refused {
+            let n = self.stats.foreign_peer.fetch_add(1, Ordering::Relaxed) + 1;
+            log_refused(n, "not the peer of the episode in progress", from);
+            return;
+        }
+        if is_peer || matches!(msg, Message::Reset(_)) {
+            self.peer_heard = Some(Instant::now());
+        }
         match msg {
             Message::Reset(r) => {
                 self.peer = Some(from);
@@ -332,10 +401,6 @@ impl Emulator {
                 self.send_now(Message::ResetAck(ack));
             }
             Message::Command(c) => {
-                if Some(from) != self.peer {
-                    self.stats.stale_commands.fetch_add(1, Ordering::Relaxed);
-                    return;
-                }
                 self.stats.commands.fetch_add(1, Ordering::Relaxed);
                 if self.last_command_seq.is_some_and(|s| header.seq <= s) {
                     self.stats.stale_commands.fetch_add(1, Ordering::Relaxed);
@@ -344,6 +409,9 @@ impl Emulator {
                 self.last_command_seq = Some(header.seq);
                 self.last_command_at = Some(Instant::now());
                 self.timed_out = false;
+                if c.stop {
+                    self.stats.stop_commands.fetch_add(1, Ordering::Relaxed);
+                }
                 self.set_command(&c);
                 if self.config.clock == ClockMode::Lockstep {
                     self.step_and_publish();
@@ -352,6 +420,15 @@ impl Emulator {
             // A robot ignores what robots send.
             Message::State(_) | Message::ResetAck(_) | Message::Mass(_) => {}
         }
+    }
+
+    /// An episode is in progress: started, not done, and the peer was heard
+    /// from within the command time-out. Only then is the peer pinned against
+    /// a `reset` from another address (a bridge that died releases the robot
+    /// once its watchdog has tripped).
+    fn episode_in_progress(&self) -> bool {
+        let timeout = Duration::from_secs_f64(self.config.command_timeout_ms.max(0.0) / 1e3);
+        self.started && !self.task.done() && self.peer_heard.is_some_and(|t| t.elapsed() <= timeout)
     }
 
     fn set_command(&mut self, c: &Command) {
@@ -445,7 +522,7 @@ impl Emulator {
             self.stats.dropped_seqs.lock().expect("dropped lock").push(seq);
             return;
         }
-        let Ok(bytes) = protocol::encode(seq, monotonic_us(), &Message::State(state)) else {
+        let Ok(bytes) = protocol::encode_with(seq, monotonic_us(), &Message::State(state), self.key.as_ref()) else {
             return;
         };
         let mut delay = faults.delay_ms.max(0.0);
@@ -470,7 +547,7 @@ impl Emulator {
     fn send_now(&mut self, msg: Message) {
         let seq = self.other_seq;
         self.other_seq = self.other_seq.wrapping_add(1);
-        if let Ok(bytes) = protocol::encode(seq, monotonic_us(), &msg) {
+        if let Ok(bytes) = protocol::encode_with(seq, monotonic_us(), &msg, self.key.as_ref()) {
             self.queue.push(Outgoing { due: Instant::now(), bytes });
             self.flush();
         }

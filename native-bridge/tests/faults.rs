@@ -163,7 +163,10 @@ fn garbage_on_the_wire_is_counted_and_dropped() {
         // Pace the flood (bounded wait) so that the socket buffer never
         // overflows: every datagram must reach the emulator to be counted.
         let until = Instant::now() + Duration::from_secs(5);
-        while emu.stats.malformed.load(Relaxed) + emu.stats.stale_commands.load(Relaxed) < sent
+        while emu.stats.malformed.load(Relaxed)
+            + emu.stats.stale_commands.load(Relaxed)
+            + emu.stats.foreign_peer.load(Relaxed)
+            < sent
             && Instant::now() < until
         {
             std::thread::yield_now();
@@ -176,7 +179,11 @@ fn garbage_on_the_wire_is_counted_and_dropped() {
     let o = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).unwrap();
     assert_eq!(o.trajectory.len(), 100);
     assert_eq!(o.link.states_lost, 0);
-    assert_eq!(emu.stats.malformed.load(Relaxed) + emu.stats.stale_commands.load(Relaxed), sent);
+    // A stranger's commands are refused as a foreign peer's.
+    let refused = emu.stats.malformed.load(Relaxed)
+        + emu.stats.stale_commands.load(Relaxed)
+        + emu.stats.foreign_peer.load(Relaxed);
+    assert_eq!(refused, sent);
 }
 
 /// Duplicated and reordered state packets are counted late and dropped, never
@@ -198,6 +205,15 @@ fn duplicates_and_reordering_are_dropped_not_applied() {
         o.link.states_lost, o.link.states_late
     );
     assert!(duplicated > 20 && reordered > 5);
+    // The stop guard's stops (sent as the episode ended) are applied too.
+    let until = Instant::now() + Duration::from_secs(10);
+    let settled = || {
+        emu.stats.stop_commands.load(Relaxed) >= tawdi_bridge::link::STOP_REPEATS as u64
+            && emu.stats.steps.load(Relaxed) == emu.stats.commands.load(Relaxed)
+    };
+    while !settled() && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(2));
+    }
     // Each command applied once: one simulator step per command.
     assert_eq!(emu.stats.steps.load(Relaxed), emu.stats.commands.load(Relaxed));
     assert_eq!(emu.stats.stale_commands.load(Relaxed), 0);
