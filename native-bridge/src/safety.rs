@@ -11,7 +11,12 @@
 //!    While latched the output is zero.
 //! 2. **Deadman** (when required, i.e. teleop and deploy): released → zero
 //!    velocity on this very tick (not latched; holding it again resumes,
-//!    ramping up under the acceleration limit).
+//!    ramping up under the acceleration limit). **Link loss** likewise: after
+//!    `link_loss_ticks` (default 1) consecutive control periods in which no
+//!    state arrived ([`SafetyLayer::note_link`]), the output is a stop until
+//!    states arrive again (flag [`flags::LINK_LOST`]): with the default the
+//!    stop goes out at most two periods after the last state. If the silence
+//!    lasts, the stale sensor latches.
 //! 3. **Limits** per joint, with ros2_control's `JointLimits` field names:
 //!    velocity `|v| ≤ max_velocity`; position, so that `q + v·dt` stays
 //!    within `[min_position, max_position]` and the joint can still brake
@@ -44,13 +49,15 @@ pub mod flags {
     pub const SEQUENCE_GAP: u32 = 1 << 7;
     /// The observation of this step was not fresh (no new state in the tick).
     pub const STALE_OBSERVATION: u32 = 1 << 8;
+    /// No state arrived for `link_loss_ticks` ticks: stopped (not latched).
+    pub const LINK_LOST: u32 = 1 << 9;
 }
 
 /// Limits of one joint, named as in ros2_control's `joint_limits::JointLimits`
 /// (`has_*` switches; effort and jerk are carried for completeness but a
 /// velocity-commanded excavator does not use them).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct JointLimits {
     pub has_position_limits: bool,
     /// rad (m for the reaching task).
@@ -93,7 +100,7 @@ impl Default for JointLimits {
 
 /// Configuration of the safety layer.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SafetyConfig {
     /// One entry per commanded joint.
     pub joints: Vec<JointLimits>,
@@ -106,6 +113,13 @@ pub struct SafetyConfig {
     pub max_stale_ticks: u32,
     /// Lost state packets in one gap before a latched stop.
     pub max_sequence_gap: u32,
+    /// Consecutive control periods without any state from the robot after
+    /// which the output is a stop (not latched; it lifts when states arrive
+    /// again). Default 1: the first tick that follows a whole period without
+    /// a state sends a stop, at most two periods after the last state. `n`
+    /// tolerates `n − 1` lost states in a row (stop within `n + 1` periods);
+    /// 0 disables the check (the stale sensor still latches).
+    pub link_loss_ticks: u32,
     /// Require the deadman input (teleop and deploy).
     pub require_deadman: bool,
     /// Cap on tr(Σ) for injected disturbances.
@@ -120,6 +134,7 @@ impl Default for SafetyConfig {
             position_offset: Some(0),
             max_stale_ticks: 10,
             max_sequence_gap: 10,
+            link_loss_ticks: 1,
             require_deadman: false,
             max_sigma_trace: Some(0.5),
         }
@@ -195,6 +210,8 @@ pub struct SafetyCounters {
     pub limited: u64,
     pub stopped: u64,
     pub latches: u64,
+    /// Ticks stopped because of link loss ([`flags::LINK_LOST`]).
+    pub link_lost: u64,
 }
 
 /// The stateful filter.
@@ -204,13 +221,21 @@ pub struct SafetyLayer {
     latched: Option<StopReason>,
     previous: Vec<f64>,
     stale_ticks: u32,
+    silent_ticks: u32,
     pub counters: SafetyCounters,
 }
 
 impl SafetyLayer {
     pub fn new(config: SafetyConfig) -> Self {
         let n = config.joints.len();
-        Self { config, latched: None, previous: vec![0.0; n], stale_ticks: 0, counters: SafetyCounters::default() }
+        Self {
+            config,
+            latched: None,
+            previous: vec![0.0; n],
+            stale_ticks: 0,
+            silent_ticks: 0,
+            counters: SafetyCounters::default(),
+        }
     }
 
     pub fn num_joints(&self) -> usize {
@@ -238,6 +263,7 @@ impl SafetyLayer {
     pub fn reset(&mut self) {
         self.latched = None;
         self.stale_ticks = 0;
+        self.silent_ticks = 0;
         self.previous.iter_mut().for_each(|v| *v = 0.0);
     }
 
@@ -246,6 +272,19 @@ impl SafetyLayer {
     /// stays latched (only [`SafetyLayer::reset`] clears it).
     pub fn start_episode(&mut self) {
         self.previous.iter_mut().for_each(|v| *v = 0.0);
+        self.silent_ticks = 0;
+    }
+
+    /// Before [`SafetyLayer::filter`]: did any state arrive from the robot
+    /// since the previous tick? (Callers that have no link, like the dry
+    /// run, never call it.)
+    pub fn note_link(&mut self, state_arrived: bool) {
+        self.silent_ticks = if state_arrived { 0 } else { self.silent_ticks.saturating_add(1) };
+    }
+
+    /// The link is silent for `link_loss_ticks` ticks or more.
+    pub fn link_lost(&self) -> bool {
+        self.config.link_loss_ticks > 0 && self.silent_ticks >= self.config.link_loss_ticks
     }
 
     /// One control tick: turn `command` into a safe velocity.
@@ -272,6 +311,9 @@ impl SafetyLayer {
             Some(flags::STOPPED | reason.flag())
         } else if self.config.require_deadman && !inputs.deadman {
             Some(flags::STOPPED | flags::DEADMAN_RELEASED)
+        } else if self.link_lost() {
+            self.counters.link_lost += 1;
+            Some(flags::STOPPED | flags::LINK_LOST)
         } else {
             None
         };
@@ -398,6 +440,29 @@ mod tests {
         TickInputs { obs: Some(obs), deadman: true, fresh_sensor: true, lost_in_gap: 0 }
     }
 
+    /// The joint-limit table of docs/protocol.md is the code's default.
+    #[test]
+    fn documented_joint_limits_are_the_defaults() {
+        let doc = include_str!("../../docs/protocol.md");
+        let d = crate::tasks::default_safety(tawdi::TaskKind::Excavation);
+        let mut rows = 0;
+        for line in doc.lines() {
+            let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+            let Some(i) = ["boom", "arm", "bucket"].iter().position(|n| cells.get(2) == Some(n)) else { continue };
+            let num = |k: usize| cells[k].parse::<f64>().unwrap();
+            let j = &d.joints[i];
+            assert!(j.has_position_limits && j.has_velocity_limits && j.has_acceleration_limits);
+            assert!((num(3) - j.min_position).abs() < 1e-4, "{line}");
+            assert!((num(4) - j.max_position).abs() < 1e-4, "{line}");
+            assert!((num(5) - j.max_velocity).abs() < 1e-6, "{line}");
+            assert!((num(6) - j.max_acceleration).abs() < 1e-9, "{line}");
+            rows += 1;
+        }
+        assert_eq!(rows, 3);
+        assert_eq!(d.link_loss_ticks, 1);
+        assert_eq!(d.max_stale_ticks, 10);
+    }
+
     #[test]
     fn estop_is_latched_until_reset() {
         let mut s = SafetyLayer::new(limits());
@@ -429,6 +494,40 @@ mod tests {
         let out = s.filter(&[0.8, -0.8, 0.5], ok(&obs));
         assert!((out.velocity[0] - 0.2).abs() < 1e-6, "{out:?}");
         assert!(s.latched().is_none());
+    }
+
+    /// A tick after a whole period without a state: the output is a stop
+    /// (default `link_loss_ticks` = 1), not latched; it lifts when states return.
+    #[test]
+    fn link_loss_stops_within_two_ticks() {
+        let mut s = SafetyLayer::new(limits());
+        assert_eq!(s.config.link_loss_ticks, 1);
+        let obs = [0.0f32; 6];
+        for _ in 0..20 {
+            s.note_link(true);
+            s.filter(&[0.8, -0.8, 0.5], ok(&obs));
+        }
+        for _ in 0..5 {
+            s.note_link(false);
+            let out = s.filter(&[0.8, -0.8, 0.5], ok(&obs));
+            assert_eq!(out.velocity, vec![0.0; 3]);
+            assert_eq!(out.flags & (flags::STOPPED | flags::LINK_LOST), flags::STOPPED | flags::LINK_LOST);
+        }
+        assert_eq!(s.counters.link_lost, 5);
+        assert!(s.latched().is_none());
+        s.note_link(true);
+        assert!(!s.filter(&[0.8, -0.8, 0.5], ok(&obs)).is_stopped(), "lifts when states return");
+        // Configurable: 2 tolerates one silent period; 0 disables.
+        let mut s = SafetyLayer::new(SafetyConfig { link_loss_ticks: 2, ..limits() });
+        s.note_link(false);
+        assert!(!s.filter(&[0.1, 0.1, 0.1], ok(&obs)).is_stopped());
+        s.note_link(false);
+        assert!(s.filter(&[0.1, 0.1, 0.1], ok(&obs)).is_stopped());
+        let mut s = SafetyLayer::new(SafetyConfig { link_loss_ticks: 0, ..limits() });
+        for _ in 0..5 {
+            s.note_link(false);
+        }
+        assert!(!s.filter(&[0.1, 0.1, 0.1], ok(&obs)).is_stopped());
     }
 
     #[test]
