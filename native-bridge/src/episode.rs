@@ -18,8 +18,17 @@
 //! core's convention: before actuator clamping); what the limiter did is in
 //! the flags ([`crate::safety::flags`]), and the replay reproduces it by
 //! running the same layer again.
+//!
+//! **A stop on every exit path.** A [`StopGuard`] is armed before the reset:
+//! whenever the loop ends — the horizon, an abort (link silence, a
+//! non-finite observation, the robot restarting the episode, a signal, the
+//! operator), an error returned with `?`, or a panic unwinding — it sends the
+//! stop command [`crate::link::STOP_REPEATS`] times. SIGINT/SIGTERM set a flag
+//! ([`install_signal_flag`]) that the loop checks every tick.
 
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use tawdi::alg1::EpisodeSeeds;
@@ -29,7 +38,7 @@ use tawdi::task::Demonstrator;
 use tawdi::{Disturbance, Policy};
 
 use crate::clock::{LoopStats, Ticker};
-use crate::link::{LinkError, LinkStats, RobotLink};
+use crate::link::{LinkError, LinkStats, RobotLink, StopGuard};
 use crate::recorder::{EpisodeRecorder, RecordError};
 use crate::safety::{SafetyCounters, SafetyLayer, StopReason, TickInputs, flags};
 use crate::teleop::{Teleop, TeleopInput};
@@ -89,6 +98,26 @@ pub struct EpisodeSpec {
     /// Refuse to run unless the robot serves this task (a scripted
     /// demonstrator only understands its own task's observation).
     pub expected_task: Option<String>,
+    /// Set by a signal handler ([`install_signal_flag`]): the episode ends
+    /// (aborted, the stop sent) at the next tick.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+/// The abort reason of an episode ended by SIGINT/SIGTERM.
+pub const INTERRUPTED: &str = "interrupted by a signal";
+
+/// Make SIGINT and SIGTERM set the returned flag instead of killing the
+/// process, so the control loop ends through its stop guard (a second
+/// signal kills the process at once, for an operator who insists).
+pub fn install_signal_flag() -> std::io::Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // Order matters: the conditional shutdown sees the flag still unset
+        // on the first signal, set on the second.
+        signal_hook::flag::register_conditional_shutdown(sig, 1, flag.clone())?;
+        signal_hook::flag::register(sig, flag.clone())?;
+    }
+    Ok(flag)
 }
 
 impl EpisodeSpec {
@@ -104,6 +133,7 @@ impl EpisodeSpec {
             abort_after_silence: Duration::from_secs(3),
             answer_timeout: None,
             expected_task: None,
+            interrupt: None,
         }
     }
 }
@@ -163,6 +193,12 @@ pub fn run_episode(
     progress: &mut dyn FnMut(Progress),
 ) -> Result<EpisodeOutcome, EpisodeError> {
     let started = Instant::now();
+    // Armed before anything can fail: every way out of this function sends
+    // the stop (an early error too — harmless on a robot that stands still).
+    let guard = StopGuard::new(link.stop_sender(), safety.num_joints());
+    if let Some(f) = &spec.interrupt {
+        link.set_interrupt(f.clone());
+    }
     let ack = link.reset(spec.seeds.task, 20, Duration::from_millis(250))?;
     let (od, ad, horizon) = (ack.obs_dim as usize, ack.action_dim as usize, ack.horizon as usize);
     if let Some(expected) = &spec.expected_task
@@ -240,9 +276,14 @@ pub fn run_episode(
     let mut after_send: Option<crate::link::PollResult> = None;
     let max_steps = spec.max_steps.unwrap_or(horizon).min(horizon.max(1) * 4);
     let mut t = 0usize;
+    let mut received = link.stats().states_received;
     loop {
         let (_, _next) = ticker.wait();
         let mut lost_in_gap = 0;
+        if spec.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+            aborted = Some(INTERRUPTED.to_string());
+            break;
+        }
         if awaited.is_some() {
             // 1. What arrived since the answer to the last command (nothing
             //    more in lockstep; newer frames from a free-running robot).
@@ -256,14 +297,27 @@ pub fn run_episode(
             } else {
                 silent += 1;
             }
+            if link.episode_restarted() {
+                aborted = Some("the robot restarted the episode (its step went backwards)".into());
+                break;
+            }
             if let Some(s) = link.latest() {
                 if s.obs.len() == od {
                     obs.clone_from(&s.obs);
                 }
-                if s.done {
+                if s.done && s.obs.iter().all(|x| x.is_finite()) {
                     break;
                 }
             }
+        }
+        // Did any state arrive since the previous tick? (Link loss stops the
+        // machine after `link_loss_ticks` silent ticks.)
+        let now_received = link.stats().states_received;
+        safety.note_link(now_received > received || awaited.is_none());
+        received = now_received;
+        if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
+            aborted = Some(format!("non-finite observation from the robot (obs[{i}] at step {t})"));
+            break;
         }
         if t >= max_steps {
             break;
@@ -339,6 +393,9 @@ pub fn run_episode(
         progress(Progress { t, horizon, flags: step_flags });
         t += 1;
     }
+    // The loop is over, whatever ended it: stop the machine now (the guard
+    // also covers the `?` and panic exits above).
+    drop(guard);
     let final_obs = link.latest().map(|s| s.obs.clone()).unwrap_or(obs);
     let moved_mass_kg = link.mass().map(|m| m.kg);
     let achievement = link.latest().and_then(|s| s.achievement).or(moved_mass_kg).unwrap_or(f64::NAN);
@@ -354,11 +411,19 @@ pub fn run_episode(
     footer.extra.insert("malformed".into(), link_stats.transport.malformed.into());
     footer.extra.insert("overruns".into(), ticker.stats.overruns.into());
     footer.extra.insert("safety_stops".into(), safety.counters.stopped.into());
-    if let Some(r) = safety.latched() {
-        footer.extra.insert("latched".into(), serde_json::to_value(r).unwrap_or_default());
-    }
+    footer.extra.insert("link_lost_ticks".into(), safety.counters.link_lost.into());
+    footer.extra.insert("foreign_peer".into(), link_stats.transport.foreign_peer.into());
+    footer.extra.insert("unauthenticated".into(), link_stats.transport.unauthenticated.into());
+    footer.extra.insert("replayed".into(), link_stats.transport.replayed.into());
+    footer.extra.insert("stops_sent".into(), link_stats.stops_sent.into());
+    // Always present: false rather than omitted.
+    let latched = match safety.latched() {
+        Some(r) => serde_json::to_value(r).unwrap_or(serde_json::Value::Bool(true)),
+        None => serde_json::Value::Bool(false),
+    };
+    footer.extra.insert("latched".into(), latched);
+    footer.extra.insert("aborted".into(), aborted.is_some().into());
     if let Some(a) = &aborted {
-        footer.extra.insert("aborted".into(), true.into());
         footer.extra.insert("abort_reason".into(), a.clone().into());
     }
     trajectory.footer = footer.clone();

@@ -1,6 +1,8 @@
 //! The bridge's side of the robot link: resets, commands, and the latest
 //! state with sequence-gap accounting.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use crate::protocol::{Command, Mass, Message, Reset, ResetAck, State};
@@ -18,7 +20,69 @@ pub struct LinkStats {
     pub states_late: u64,
     /// Largest single gap.
     pub max_gap: u32,
+    /// `reset_ack`s whose seed was not the one of our `reset` (ignored).
+    pub ack_seed_mismatch: u64,
+    /// Stop commands sent by the stop guard ([`StopSender`]).
+    pub stops_sent: u64,
     pub transport: StatsSnapshot,
+}
+
+/// How many times a stop is sent when the control loop ends (each a new
+/// command `seq`, [`STOP_SPACING`] apart), so one lost datagram does not
+/// leave the machine moving until its watchdog fires.
+pub const STOP_REPEATS: u32 = 3;
+/// Pause between the repeated stops.
+pub const STOP_SPACING: Duration = Duration::from_millis(2);
+
+/// Sends the stop command on the link's command stream, from anywhere (a
+/// `Drop` guard, an error path): shares the transport and the command
+/// sequence counter with its [`RobotLink`].
+#[derive(Clone)]
+pub struct StopSender {
+    transport: Arc<dyn Transport>,
+    command_seq: Arc<AtomicU32>,
+    sent: Arc<AtomicU64>,
+}
+
+impl StopSender {
+    /// Send `{"velocity": [0; action_dim], "stop": true}` [`STOP_REPEATS`]
+    /// times; returns how many went out (errors are ignored: this runs on
+    /// the way out, when nothing else can be done).
+    pub fn send_stop(&self, action_dim: usize) -> u32 {
+        let mut ok = 0;
+        for i in 0..STOP_REPEATS {
+            if i > 0 {
+                std::thread::sleep(STOP_SPACING);
+            }
+            let seq = self.command_seq.fetch_add(1, Ordering::Relaxed).wrapping_add(1);
+            let msg = Message::Command(Command { velocity: vec![0.0; action_dim], stop: true });
+            if self.transport.send(seq, &msg).is_ok() {
+                ok += 1;
+                self.sent.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        ok
+    }
+}
+
+/// Sends the stop ([`StopSender::send_stop`]) when dropped: on every way out
+/// of the control loop — a normal end, an error returned with `?`, a panic
+/// unwinding through it.
+pub struct StopGuard {
+    sender: StopSender,
+    action_dim: usize,
+}
+
+impl StopGuard {
+    pub fn new(sender: StopSender, action_dim: usize) -> Self {
+        Self { sender, action_dim }
+    }
+}
+
+impl Drop for StopGuard {
+    fn drop(&mut self) {
+        self.sender.send_stop(self.action_dim);
+    }
 }
 
 /// What the latest poll produced.
@@ -38,12 +102,19 @@ pub enum LinkError {
     Transport(#[from] TransportError),
     #[error("the robot did not acknowledge the reset after {0} attempts")]
     NoResetAck(u32),
+    #[error("interrupted (signal)")]
+    Interrupted,
 }
 
 /// The robot as the bridge sees it.
 pub struct RobotLink {
-    transport: Box<dyn Transport>,
-    command_seq: u32,
+    transport: Arc<dyn Transport>,
+    command_seq: Arc<AtomicU32>,
+    stops_sent: Arc<AtomicU64>,
+    interrupt: Option<Arc<AtomicBool>>,
+    /// A state's `step` went backwards within the episode: the robot started
+    /// another episode under us.
+    restarted: bool,
     reset_seq: u32,
     last_state_seq: Option<u32>,
     next_expected: Option<u32>,
@@ -63,8 +134,11 @@ pub struct RobotLink {
 impl RobotLink {
     pub fn new(transport: Box<dyn Transport>) -> Self {
         Self {
-            transport,
-            command_seq: 0,
+            transport: Arc::from(transport),
+            command_seq: Arc::new(AtomicU32::new(0)),
+            stops_sent: Arc::new(AtomicU64::new(0)),
+            interrupt: None,
+            restarted: false,
             reset_seq: 0,
             last_state_seq: None,
             next_expected: None,
@@ -81,7 +155,36 @@ impl RobotLink {
     }
 
     pub fn stats(&self) -> LinkStats {
-        LinkStats { transport: self.transport.stats(), ..self.stats }
+        LinkStats {
+            transport: self.transport.stats(),
+            stops_sent: self.stops_sent.load(Ordering::Relaxed),
+            ..self.stats
+        }
+    }
+
+    /// A handle that sends the stop command on this link's command stream.
+    pub fn stop_sender(&self) -> StopSender {
+        StopSender {
+            transport: self.transport.clone(),
+            command_seq: self.command_seq.clone(),
+            sent: self.stops_sent.clone(),
+        }
+    }
+
+    /// A flag (set by a signal handler) that makes [`RobotLink::reset`] give
+    /// up at once with [`LinkError::Interrupted`].
+    pub fn set_interrupt(&mut self, flag: Arc<AtomicBool>) {
+        self.interrupt = Some(flag);
+    }
+
+    fn interrupted(&self) -> bool {
+        self.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed))
+    }
+
+    /// The robot's `step` went backwards since the reset: another episode
+    /// was started on it (the episode in progress is void).
+    pub fn episode_restarted(&self) -> bool {
+        self.restarted
     }
 
     /// Take joint angles and velocities (`obs[0..3]`, `obs[3..6]`) from
@@ -129,12 +232,17 @@ impl RobotLink {
     }
 
     /// Start an episode: send `Reset` until acknowledged (`attempts` tries,
-    /// `timeout` each).
+    /// `timeout` each). Only an ack whose seed equals ours (as a u64) counts;
+    /// another is counted (`ack_seed_mismatch`), reported once, and ignored.
     pub fn reset(&mut self, seed: u64, attempts: u32, timeout: Duration) -> Result<ResetAck, LinkError> {
         self.latest = None;
         self.mass = None;
+        self.restarted = false;
         self.sent_at.clear();
         for _ in 0..attempts {
+            if self.interrupted() {
+                return Err(LinkError::Interrupted);
+            }
             let seq = self.reset_seq;
             self.reset_seq = self.reset_seq.wrapping_add(1);
             self.transport.send(seq, &Message::Reset(Reset { seed }))?;
@@ -142,6 +250,10 @@ impl RobotLink {
             while let Some(left) = deadline.checked_duration_since(Instant::now()) {
                 match self.transport.recv(left)? {
                     Some((_, Message::ResetAck(mut ack))) if ack.seed == seed => {
+                        // States drained while waiting belong to the previous
+                        // episode (answers to its final stop commands).
+                        self.latest = None;
+                        self.restarted = false;
                         self.last_frame = ack.frame;
                         self.next_expected = Some(ack.next_state_seq);
                         if let Some(rx) = self.mocap.as_mut() {
@@ -157,9 +269,21 @@ impl RobotLink {
                         // reset; ours continues, which it accepts (newer).
                         return Ok(ack);
                     }
+                    Some((_, Message::ResetAck(ack))) => {
+                        self.stats.ack_seed_mismatch += 1;
+                        if self.stats.ack_seed_mismatch == 1 {
+                            eprintln!(
+                                "tawdi: reset_ack for seed {:?}, expected {seed:?}: ignored (the robot must echo the seed string)",
+                                ack.seed.to_string()
+                            );
+                        }
+                    }
                     Some((h, Message::State(s))) => self.on_state(h.seq, s),
                     Some(_) => {}
                     None => break,
+                }
+                if self.interrupted() {
+                    return Err(LinkError::Interrupted);
                 }
             }
         }
@@ -168,8 +292,7 @@ impl RobotLink {
 
     /// Send a (safe) command; returns its sequence number.
     pub fn send_command(&mut self, velocity: &[f32], stop: bool) -> Result<u32, LinkError> {
-        self.command_seq = self.command_seq.wrapping_add(1);
-        let seq = self.command_seq;
+        let seq = self.command_seq.fetch_add(1, Ordering::Relaxed).wrapping_add(1);
         let msg = Message::Command(Command { velocity: velocity.to_vec(), stop });
         self.transport.send(seq, &msg)?;
         self.stats.commands_sent += 1;
@@ -191,6 +314,9 @@ impl RobotLink {
             let gap = seq - next;
             self.stats.states_lost += gap as u64;
             self.stats.max_gap = self.stats.max_gap.max(gap);
+        }
+        if self.latest.as_ref().is_some_and(|l| s.step < l.step) {
+            self.restarted = true;
         }
         self.last_state_seq = Some(seq);
         self.next_expected = Some(seq.wrapping_add(1));

@@ -104,13 +104,23 @@ fn thousand_cycles_lose_nothing() {
     }
     let s = link.stats();
     assert_eq!(s.commands_sent, 1000);
-    assert_eq!(s.states_received, 1000, "{s:?}");
+    // Each episode ends with the stop guard's stop commands; the lockstep
+    // emulator answers those too (until the horizon, with a zero-velocity step).
+    let stops = s.stops_sent;
+    assert_eq!(stops, 2 * tawdi_bridge::link::STOP_REPEATS as u64);
+    assert!(s.states_received >= 1000 && s.states_received <= 1000 + stops, "{s:?}");
     assert_eq!(s.states_lost, 0);
     assert_eq!(s.states_late, 0);
     assert_eq!(s.transport.malformed, 0);
     use std::sync::atomic::Ordering::Relaxed;
-    assert_eq!(emu.stats.commands.load(Relaxed), 1000);
-    assert_eq!(emu.stats.steps.load(Relaxed), 1000);
+    let wait = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while emu.stats.stop_commands.load(Relaxed) < stops && std::time::Instant::now() < wait {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    assert_eq!(emu.stats.stop_commands.load(Relaxed), stops);
+    assert_eq!(emu.stats.commands.load(Relaxed), 1000 + stops);
+    let steps = emu.stats.steps.load(Relaxed);
+    assert!((1000..=1000 + stops).contains(&steps), "{steps}");
     assert_eq!(emu.stats.stale_commands.load(Relaxed), 0);
     for tau in &trajectories {
         assert!(tau.flags.iter().all(|f| f & flags::STALE_OBSERVATION == 0), "every observation was fresh");
