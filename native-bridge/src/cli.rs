@@ -67,7 +67,13 @@ impl RobotArgs {
 
 fn connect(c: &BridgeConfig) -> Result<RobotLink> {
     let bind = if c.robot.ip().is_loopback() { "127.0.0.1:0".parse()? } else { c.bind };
-    let t = UdpTransport::connect(bind, c.robot).with_context(|| format!("binding {bind}"))?;
+    let key = c.auth_key()?;
+    eprintln!(
+        "robot link to {} only: {}",
+        c.robot,
+        if key.is_some() { "authenticated (HMAC-SHA-256)" } else { "UNAUTHENTICATED (no key configured)" }
+    );
+    let t = UdpTransport::connect_with_key(bind, c.robot, key).with_context(|| format!("binding {bind}"))?;
     let mut link = RobotLink::new(Box::new(t));
     if let Some(m) = &c.mocap {
         let rx = m.receiver().with_context(|| format!("motion capture on {}", m.bind))?;
@@ -113,6 +119,15 @@ fn summary(o: &EpisodeOutcome) -> String {
         o.latched.map(|r| format!(", latched {r:?}")).unwrap_or_default(),
         o.aborted.as_ref().map(|a| format!(", ABORTED: {a}")).unwrap_or_default(),
     )
+}
+
+/// After an episode ended by SIGINT/SIGTERM (its stop sent, its log marked
+/// aborted): no further episode, a non-zero exit.
+fn stop_if_interrupted(o: &EpisodeOutcome, e: usize) -> Result<()> {
+    if o.aborted.as_deref() == Some(crate::episode::INTERRUPTED) {
+        bail!("episode {e} interrupted by a signal: the stop was sent, the log is marked aborted");
+    }
+    Ok(())
 }
 
 // ---------------------------------------------------------------------------
@@ -161,7 +176,9 @@ pub struct EmulateArgs {
 }
 
 pub fn emulate(a: EmulateArgs) -> Result<()> {
-    let mut c = BridgeConfig::load(a.config.as_deref())?.emulator;
+    let full = BridgeConfig::load(a.config.as_deref())?;
+    let key = full.auth_key()?;
+    let mut c = full.emulator;
     macro_rules! set {
         ($field:expr, $v:expr) => {
             if let Some(v) = $v {
@@ -188,8 +205,9 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
     c.faults.frozen_sensor |= a.frozen_sensor;
     c.faults.dead_link |= a.dead_link;
     let task = c.task.clone();
-    let h = emulator::spawn(c)?;
-    eprintln!("tawdi emulate: serving task {task:?} on {} (ctrl-c to stop)", h.addr);
+    let auth = if key.is_some() { "authenticated" } else { "unauthenticated" };
+    let h = emulator::spawn_with_key(c, key)?;
+    eprintln!("tawdi emulate: serving task {task:?} on {} ({auth}; ctrl-c to stop)", h.addr);
     let start = std::time::Instant::now();
     loop {
         std::thread::sleep(Duration::from_secs(1));
@@ -283,6 +301,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
     let (k, episodes, first, out) = (a.iteration, a.episodes, a.first_episode, a.out.clone());
     let answer_timeout = a.answer_timeout_ms.map(|ms| Duration::from_secs_f64(ms / 1e3));
     let task_name = kind.name().to_string();
+    let interrupt = crate::episode::install_signal_flag()?;
     let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
         let mut safety = SafetyLayer::new(safety_cfg);
         let mut actors: Vec<Actor> = demos.into_iter().map(Actor::Demonstrator).collect();
@@ -296,6 +315,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
             spec.record = Some((out.clone(), format!("k{k:02}_e{e:03}_{}", actor.name())));
             spec.answer_timeout = answer_timeout;
             spec.expected_task = Some(task_name.clone());
+            spec.interrupt = Some(interrupt.clone());
             let o = run_episode(&mut link, actor, &mut safety, None, &spec, &mut progress_bar(format!("episode {e}")))?;
             eprintln!();
             println!(
@@ -303,6 +323,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
                 summary(&o),
                 o.path.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
             );
+            stop_if_interrupted(&o, e)?;
             if o.latched.is_some() {
                 eprintln!("safety latched; reset for the next episode");
                 safety.reset();
@@ -363,6 +384,7 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
     let source = teleop_source(a.source, a.speed)?;
     eprintln!("teleop: q/a w/s e/d move joints 1-3 (hold = deadman), space e-stop, r reset, x quit");
     let (k, episodes, out, seed) = (a.iteration, a.episodes, a.record.clone(), c.seed);
+    let interrupt = crate::episode::install_signal_flag()?;
     let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
         let mut safety = SafetyLayer::new(safety_cfg);
         let mut actor = Actor::Teleop(source);
@@ -373,10 +395,12 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
             spec.disturbance = sigma.clone();
             spec.abort_after_silence = Duration::from_secs(3600);
             spec.record = out.as_ref().map(|d| (d.clone(), format!("k{k:02}_e{e:03}_teleop")));
+            spec.interrupt = Some(interrupt.clone());
             let o =
                 run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut progress_bar(format!("teleop {e}")))?;
             eprintln!();
             println!("episode {e}: {}", summary(&o));
+            stop_if_interrupted(&o, e)?;
             if o.aborted.is_some() {
                 break;
             }
@@ -502,6 +526,7 @@ pub fn deploy(a: DeployArgs) -> Result<()> {
     };
     let mut link = connect(&c)?;
     let (episodes, out, seed) = (a.episodes, a.record.clone(), a.seed.unwrap_or(c.seed));
+    let interrupt = crate::episode::install_signal_flag()?;
     let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
         let mut operator = operator;
         let mut safety = SafetyLayer::new(safety_cfg);
@@ -510,6 +535,7 @@ pub fn deploy(a: DeployArgs) -> Result<()> {
             let mut spec = EpisodeSpec::new(EpisodeSeeds::test(seed, 0, j), rate);
             spec.episode = j;
             spec.record = out.as_ref().map(|d| (d.clone(), format!("deploy_e{j:03}")));
+            spec.interrupt = Some(interrupt.clone());
             let o = run_episode(
                 &mut link,
                 &mut actor,
@@ -520,6 +546,7 @@ pub fn deploy(a: DeployArgs) -> Result<()> {
             )?;
             eprintln!();
             println!("deploy {j}: {}", summary(&o));
+            stop_if_interrupted(&o, j)?;
         }
         Ok(())
     })?;

@@ -1,44 +1,28 @@
 //! The bridge's TOML configuration (`--config bridge.toml`).
 //!
-//! Every field has a default; a missing file section keeps the defaults.
-//! Example (all keys optional):
+//! Every field has a default; a missing table keeps the defaults. The
+//! `[safety]` and `[training]` tables are **overlays**: they change only the
+//! fields they name, on top of the task's defaults
+//! ([`crate::tasks::default_safety`], `MethodConfig::for_task`), and
+//! `[[safety.joints]]` entry `i` overlays joint `i`. An unknown field is an
+//! error in every table, nested ones included. The documented example is in
+//! `docs/bridge.md` (section "Configuration"); a test parses it from there.
 //!
-//! ```toml
-//! robot = "127.0.0.1:47800"   # the robot's (or emulator's) UDP address
-//! bind = "0.0.0.0:0"          # local address of the bridge
-//! task = "excavation"         # expected task (sets default rate and limits)
-//! rate_hz = 10.0              # control rate; default 1/dt of the task
-//! seed = 42                   # seeds of episodes (EpisodeSeeds::collection)
-//! method = "TAW-DI"
-//!
-//! [safety]                    # see safety::SafetyConfig
-//! max_stale_ticks = 10
-//! max_sequence_gap = 10
-//! max_sigma_trace = 0.5
-//! [[safety.joints]]
-//! has_position_limits = true
-//! min_position = -0.5
-//! max_position = 1.2
-//! max_velocity = 0.6
-//!
-//! [training]                  # tawdi::MethodConfig (β, threshold, policy …)
-//! temperature = 1.0
-//!
-//! [emulator]                  # emulator::EmulatorConfig
-//! bind = "127.0.0.1:47800"
-//! command_timeout_ms = 200
-//! [emulator.faults]
-//! drop_rate = 0.0
-//! ```
+//! `[auth]`: the pre-shared key of the authenticated link (docs/protocol.md):
+//! `key_file` (hex text), else the environment's `TAWDI_KEY_FILE` (a path)
+//! or `TAWDI_KEY` (hex). With a key, authentication is on unless
+//! `enabled = false`. The key is never printed.
 
 use std::net::SocketAddr;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use tawdi::alg1::MethodConfig;
 use tawdi::task::TaskKind;
 
 use crate::emulator::{EmulatorConfig, default_task_name};
+use crate::protocol::{AuthKey, KeyError};
 use crate::safety::SafetyConfig;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -50,11 +34,26 @@ pub struct BridgeConfig {
     pub rate_hz: Option<f64>,
     pub seed: u64,
     pub method: String,
-    pub safety: Option<SafetyConfig>,
-    pub training: Option<MethodConfig>,
+    /// Overlay on the task's safety defaults (only the named fields change).
+    pub safety: Option<toml::Table>,
+    /// Overlay on the task's training defaults (only the named fields change).
+    pub training: Option<toml::Table>,
     pub emulator: EmulatorConfig,
+    /// The pre-shared key of the authenticated link.
+    pub auth: AuthConfig,
     /// Joint state from motion capture (NatNet) instead of the robot's state.
     pub mocap: Option<MocapConfig>,
+}
+
+/// The `[auth]` table.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AuthConfig {
+    /// A file holding the key as hexadecimal text (16 to 64 bytes).
+    pub key_file: Option<PathBuf>,
+    /// Authenticate (default: whenever a key is configured). `true` without a
+    /// key is an error; `false` turns it off even with a key.
+    pub enabled: Option<bool>,
 }
 
 /// The `[mocap]` table: where NatNet frames arrive and how to read them.
@@ -112,6 +111,7 @@ impl Default for BridgeConfig {
             safety: None,
             training: None,
             emulator: EmulatorConfig::default(),
+            auth: AuthConfig::default(),
             mocap: None,
         }
     }
@@ -125,6 +125,82 @@ pub enum ConfigError {
     Toml(String, toml::de::Error),
     #[error("unknown task {0:?}")]
     UnknownTask(String),
+    #[error("[{0}]: {1}")]
+    Table(String, String),
+    #[error("unknown field `{0}`")]
+    UnknownField(String),
+    #[error("key {0}: {1}")]
+    Key(String, KeyError),
+    #[error("[auth] enabled = true, but no key is configured (key_file, TAWDI_KEY_FILE or TAWDI_KEY)")]
+    NoKey,
+}
+
+/// Merge `over` into `base`: tables field by field, arrays of tables entry
+/// by entry (entry `i` onto entry `i`, extra entries appended), anything else
+/// replaced.
+fn merge(base: &mut toml::Value, over: &toml::Value) {
+    use toml::Value;
+    match (base, over) {
+        (Value::Table(b), Value::Table(o)) => {
+            for (k, ov) in o {
+                match b.get_mut(k) {
+                    Some(bv) => merge(bv, ov),
+                    None => {
+                        b.insert(k.clone(), ov.clone());
+                    }
+                }
+            }
+        }
+        (Value::Array(b), Value::Array(o)) if o.iter().chain(b.iter()).all(|v| v.is_table()) => {
+            for (i, ov) in o.iter().enumerate() {
+                match b.get_mut(i) {
+                    Some(bv) => merge(bv, ov),
+                    None => b.push(ov.clone()),
+                }
+            }
+        }
+        (b, o) => *b = o.clone(),
+    }
+}
+
+/// The first key path of `user` that `known` (the parsed value, serialised
+/// again) does not have: a field the target type does not know.
+fn unknown_key(user: &toml::Value, known: &toml::Value, path: &str) -> Option<String> {
+    use toml::Value;
+    match (user, known) {
+        (Value::Table(u), Value::Table(k)) => u.iter().find_map(|(key, uv)| match k.get(key) {
+            None => Some(format!("{path}.{key}")),
+            Some(kv) => unknown_key(uv, kv, &format!("{path}.{key}")),
+        }),
+        (Value::Array(u), Value::Array(k)) => {
+            u.iter().zip(k.iter()).enumerate().find_map(|(i, (uv, kv))| unknown_key(uv, kv, &format!("{path}[{i}]")))
+        }
+        _ => None,
+    }
+}
+
+/// `base` with the fields of `user` laid over it; unknown fields are errors.
+pub fn overlay<T: Serialize + DeserializeOwned>(base: &T, user: &toml::Table, table: &str) -> Result<T, ConfigError> {
+    let err = |e: String| ConfigError::Table(table.to_string(), e);
+    let mut v = toml::Value::try_from(base).map_err(|e| err(e.to_string()))?;
+    let user = toml::Value::Table(user.clone());
+    merge(&mut v, &user);
+    let t: T = match v.try_into() {
+        Ok(t) => t,
+        Err(e) => {
+            // Name the path of an unknown field when the defaults lack it.
+            let base = toml::Value::try_from(base).map_err(|e| err(e.to_string()))?;
+            return Err(match unknown_key(&user, &base, table) {
+                Some(path) => ConfigError::UnknownField(path),
+                None => err(e.message().to_string()),
+            });
+        }
+    };
+    let back = toml::Value::try_from(&t).map_err(|e| err(e.to_string()))?;
+    if let Some(path) = unknown_key(&user, &back, table) {
+        return Err(ConfigError::UnknownField(path));
+    }
+    Ok(t)
 }
 
 impl BridgeConfig {
@@ -133,13 +209,45 @@ impl BridgeConfig {
             None => Ok(Self::default()),
             Some(p) => {
                 let text = std::fs::read_to_string(p).map_err(|e| ConfigError::Io(p.display().to_string(), e))?;
-                Self::parse(&text).map_err(|e| ConfigError::Toml(p.display().to_string(), e))
+                Self::parse(&text).map_err(|e| match e {
+                    ConfigError::Toml(_, e) => ConfigError::Toml(p.display().to_string(), e),
+                    e => e,
+                })
             }
         }
     }
 
-    pub fn parse(text: &str) -> Result<Self, toml::de::Error> {
-        toml::from_str(text)
+    /// Parse a configuration; the `[safety]` and `[training]` overlays are
+    /// checked at once against the configured task's defaults (unknown
+    /// fields, wrong types).
+    pub fn parse(text: &str) -> Result<Self, ConfigError> {
+        let c: Self = toml::from_str(text).map_err(|e| ConfigError::Toml("config".into(), e))?;
+        if TaskKind::from_name(&c.task).is_some() {
+            c.safety()?;
+            c.training()?;
+        }
+        Ok(c)
+    }
+
+    /// The pre-shared key, if authentication is on: `[auth] key_file`, else
+    /// `TAWDI_KEY_FILE`, else `TAWDI_KEY`.
+    pub fn auth_key(&self) -> Result<Option<AuthKey>, ConfigError> {
+        if self.auth.enabled == Some(false) {
+            return Ok(None);
+        }
+        let env_file = std::env::var_os("TAWDI_KEY_FILE").map(PathBuf::from);
+        let key = if let Some(p) = self.auth.key_file.as_ref().or(env_file.as_ref()) {
+            let text = std::fs::read_to_string(p).map_err(|e| ConfigError::Io(p.display().to_string(), e))?;
+            Some(AuthKey::from_hex(&text).map_err(|e| ConfigError::Key(p.display().to_string(), e))?)
+        } else if let Ok(hex) = std::env::var("TAWDI_KEY") {
+            Some(AuthKey::from_hex(&hex).map_err(|e| ConfigError::Key("TAWDI_KEY".into(), e))?)
+        } else {
+            None
+        };
+        if key.is_none() && self.auth.enabled == Some(true) {
+            return Err(ConfigError::NoKey);
+        }
+        Ok(key)
     }
 
     pub fn task_kind(&self) -> Result<TaskKind, ConfigError> {
@@ -154,19 +262,22 @@ impl BridgeConfig {
         }
     }
 
-    /// Safety limits: configured, or the task's defaults.
+    /// Safety limits: the task's defaults with the `[safety]` overlay.
     pub fn safety(&self) -> Result<SafetyConfig, ConfigError> {
+        let base = crate::tasks::default_safety(self.task_kind()?);
         match &self.safety {
-            Some(s) => Ok(s.clone()),
-            None => Ok(crate::tasks::default_safety(self.task_kind()?)),
+            Some(s) => overlay(&base, s, "safety"),
+            None => Ok(base),
         }
     }
 
-    /// The Alg. 1 configuration: configured, or the task's suggested one.
+    /// The Alg. 1 configuration: the task's suggested one with the
+    /// `[training]` overlay.
     pub fn training(&self) -> Result<MethodConfig, ConfigError> {
+        let base = MethodConfig::for_task(&self.task_kind()?.scenario().defaults);
         match &self.training {
-            Some(t) => Ok(t.clone()),
-            None => Ok(MethodConfig::for_task(&self.task_kind()?.scenario().defaults)),
+            Some(t) => overlay(&base, t, "training"),
+            None => Ok(base),
         }
     }
 }
@@ -201,7 +312,102 @@ drop_rate = 0.2
         assert_eq!(s.max_stale_ticks, 3);
         assert_eq!(s.joints.len(), 2);
         assert!(s.joints[1].has_position_limits);
+        assert_eq!(s.joints[0].max_velocity, 0.5);
         assert_eq!(c.emulator.faults.drop_rate, 0.2);
         assert!(BridgeConfig::parse("robto = 1").is_err(), "typos are errors");
+    }
+
+    /// `[safety] max_sigma_trace = 0.3` alone changes that field only: the
+    /// excavator keeps its position limits and joint speeds.
+    #[test]
+    fn partial_safety_table_keeps_the_task_defaults() {
+        let c = BridgeConfig::parse("task = \"excavation\"\n[safety]\nmax_sigma_trace = 0.3\n").unwrap();
+        let defaults = crate::tasks::default_safety(TaskKind::Excavation);
+        let s = c.safety().unwrap();
+        assert_eq!(s.max_sigma_trace, Some(0.3));
+        assert_eq!(SafetyConfig { max_sigma_trace: defaults.max_sigma_trace, ..s.clone() }, defaults);
+        assert!(s.joints.iter().all(|j| j.has_position_limits));
+        assert_eq!(s.joints, defaults.joints, "the machine's limits and speeds, not 1 rad/s");
+        // One joint entry changes that joint's named field only.
+        let c = BridgeConfig::parse("[[safety.joints]]\nmax_velocity = 0.2\n").unwrap();
+        let s = c.safety().unwrap();
+        assert_eq!(s.joints.len(), 3);
+        assert_eq!(s.joints[0].max_velocity, 0.2);
+        assert_eq!(s.joints[0].min_position, defaults.joints[0].min_position);
+        assert_eq!(s.joints[1..], defaults.joints[1..]);
+    }
+
+    /// A partial `[training]` keeps β = 500 and the threshold of the task.
+    #[test]
+    fn partial_training_table_keeps_the_task_defaults() {
+        let c = BridgeConfig::parse("[training]\niterations = 3\n[training.policy]\nepochs = 7\n").unwrap();
+        let base = MethodConfig::for_task(&TaskKind::Excavation.scenario().defaults);
+        let t = c.training().unwrap();
+        assert_eq!((t.iterations, t.policy.epochs), (3, 7));
+        assert_eq!(t.temperature, 500.0);
+        assert_eq!(t.optimal_threshold, base.optimal_threshold);
+        assert!(t.optimal_threshold > 1000.0);
+        let mut expected = base.clone();
+        expected.iterations = 3;
+        expected.policy.epochs = 7;
+        assert_eq!(t, expected);
+    }
+
+    /// Unknown fields are errors in every table, nested ones included.
+    #[test]
+    fn unknown_fields_are_errors_in_every_table() {
+        for (text, field) in [
+            ("[[safety.joints]]\nmax_velocty = 0.5\n", "safety.joints[0].max_velocty"),
+            ("[[safety.joints]]\n[[safety.joints]]\nmax_velocty = 0.5\n", "safety.joints[1].max_velocty"),
+            ("[safety]\nmax_stale_tick = 3\n", "max_stale_tick"),
+            ("[training]\ntemprature = 3.0\n", "training.temprature"),
+            ("[training.policy]\nepochz = 3\n", "training.policy.epochz"),
+            ("[emulator]\ncommand_timeout = 3\n", "command_timeout"),
+            ("[emulator.faults]\ndrop_rat = 0.1\n", "drop_rat"),
+            ("[mocap]\nbin = \"0.0.0.0:1\"\n", "bin"),
+            ("[mocap.model]\nbody_idz = [1, 2, 3, 4]\n", "body_idz"),
+            ("[mocap.version]\nmajor = 4\nminor = 1\npatch = 0\n", "patch"),
+            ("[auth]\nkey_fil = \"k\"\n", "key_fil"),
+        ] {
+            let err = BridgeConfig::parse(text).expect_err(text).to_string();
+            assert!(err.contains(field), "{text:?}: {err}");
+        }
+    }
+
+    /// The example configuration of docs/bridge.md, read from the file.
+    #[test]
+    fn documented_example_config_parses() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/bridge.md");
+        let doc = std::fs::read_to_string(&path).unwrap();
+        let section = &doc[doc.find("## Configuration").expect("a Configuration section")..];
+        let start = section.find("```toml\n").expect("a toml block") + "```toml\n".len();
+        let block = &section[start..start + section[start..].find("```").unwrap()];
+        let c = BridgeConfig::parse(block).unwrap_or_else(|e| panic!("docs/bridge.md example: {e}"));
+        let s = c.safety().unwrap();
+        let defaults = crate::tasks::default_safety(TaskKind::Excavation);
+        assert_eq!(s.joints.len(), defaults.joints.len());
+        assert_eq!(s.link_loss_ticks, 1);
+        assert!(s.joints.iter().all(|j| j.has_position_limits));
+        assert_eq!(c.training().unwrap().temperature, 500.0);
+        assert_eq!(c.auth.key_file.as_deref(), Some(Path::new("/etc/tawdi/lab.key")));
+    }
+
+    #[test]
+    fn auth_key_from_file_is_on_by_default_and_can_be_disabled() {
+        let dir = std::env::temp_dir().join(format!("tawdi-auth-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("lab.key");
+        std::fs::write(&p, "00112233445566778899aabbccddeeff\n").unwrap();
+        let mut c = BridgeConfig::default();
+        c.auth.key_file = Some(p.clone());
+        let k = c.auth_key().unwrap().expect("a key");
+        assert!(!format!("{k:?}").contains("0011"), "never shown");
+        c.auth.enabled = Some(false);
+        assert!(c.auth_key().unwrap().is_none());
+        std::fs::write(&p, "not hex").unwrap();
+        c.auth.enabled = None;
+        let err = c.auth_key().unwrap_err().to_string();
+        assert!(err.contains("hexadecimal") && !err.contains("not hex"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -41,6 +41,7 @@ pub const NAT_FRAMEOFDATA: u16 = 7;
 
 /// A NatNet stream version.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Version {
     pub major: u8,
     pub minor: u8,
@@ -300,7 +301,7 @@ pub fn wrap(a: f64) -> f64 {
 /// Which rigid bodies make the excavator's chain, and how angles map to the
 /// task's joint convention.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct JointModel {
     /// Streaming ids of cab, boom, arm, bucket (in chain order).
     pub body_ids: [i32; 4],
