@@ -584,3 +584,34 @@ fn lockstep_answers_arrive_within_half_a_period() {
     assert_eq!(stale, 0, "every answer within 25 ms (half of a 50 ms period)");
     assert_eq!(o.safety.link_lost, 0);
 }
+
+/// `tawdi record` with a key from `TAWDI_KEY_FILE` against an authenticated
+/// emulator: the whole episode is authenticated, and the key is not printed.
+#[test]
+fn authenticated_record_by_the_binary() {
+    let k = key();
+    let emu = keyed_emulator(Some(k));
+    let dir = common::scratch("authrec");
+    let hex: String = (100u8..132).map(|b| format!("{b:02x}")).collect();
+    let key_file = dir.join("lab.key");
+    std::fs::write(&key_file, format!("{hex}\n")).unwrap();
+    let out = Process::new(TAWDI)
+        .args(["record", "--robot", &emu.addr.to_string(), "--task", "excavation", "--rate-hz", "500"])
+        .args(["--episodes", "1", "--out"])
+        .arg(dir.join("episodes"))
+        .env("TAWDI_KEY_FILE", &key_file)
+        .env_remove("TAWDI_KEY")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("authenticated (HMAC-SHA-256)"), "{stderr}");
+    assert!(!stderr.contains(&hex[..16]) && !String::from_utf8_lossy(&out.stdout).contains(&hex[..16]));
+    assert_eq!(emu.stats.resets.load(Relaxed), 1);
+    assert_eq!(emu.stats.unauthenticated.load(Relaxed), 0);
+    assert!(emu.stats.steps.load(Relaxed) >= 600);
+    let d = tawdi_bridge::recorder::read_dir(&dir.join("episodes")).unwrap();
+    assert_eq!(d.dataset().len(), 1);
+    assert_eq!(d.complete[0].1.footer.extra["unauthenticated"], 0);
+    let _ = std::fs::remove_dir_all(&dir);
+}
