@@ -282,6 +282,11 @@ impl SafetyLayer {
         self.silent_ticks = if state_arrived { 0 } else { self.silent_ticks.saturating_add(1) };
     }
 
+    /// Consecutive ticks so far without any state from the robot.
+    pub fn silent_ticks(&self) -> u32 {
+        self.silent_ticks
+    }
+
     /// The link is silent for `link_loss_ticks` ticks or more.
     pub fn link_lost(&self) -> bool {
         self.config.link_loss_ticks > 0 && self.silent_ticks >= self.config.link_loss_ticks

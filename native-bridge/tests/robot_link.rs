@@ -407,6 +407,30 @@ fn episode_restarted_under_the_bridge_is_saved_as_aborted() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The robot goes silent shortly before the step limit (a dead link, or a
+/// robot taken over by another peer): the episode reaches its limit without
+/// the silence abort, and is still saved as aborted — before, it was saved
+/// complete with R = f64::MIN (−1.8e308) and `train` would have used it.
+#[test]
+fn episode_ending_on_a_lost_link_is_saved_as_aborted_not_complete() {
+    let robot = scripted_robot(Script { answer: Some(30), ..Script::default() });
+    let mut link = link_to(robot.addr);
+    let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
+    let dir = common::scratch("lostatend");
+    let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(1, 0, 0), 50.0);
+    spec.max_steps = Some(34);
+    spec.abort_after_silence = Duration::from_secs(30);
+    spec.record = Some((dir.clone(), "lost".into()));
+    let o =
+        run_episode(&mut link, &mut Actor::Teleop(Box::new(Steady)), &mut safety, None, &spec, &mut |_| {}).unwrap();
+    assert_eq!(o.trajectory.len(), 34);
+    assert!(o.aborted.as_deref().unwrap_or("").contains("no state from the robot"), "{:?}", o.aborted);
+    let d = tawdi_bridge::recorder::read_dir(&dir).unwrap();
+    assert_eq!(d.complete[0].1.footer.extra["aborted"], true);
+    assert!(d.dataset().is_empty(), "never trained on");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A policy (here a replayed command) that outputs NaN: the safety layer
 /// latches and every later command on the wire is a stop.
 #[test]
