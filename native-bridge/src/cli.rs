@@ -214,7 +214,8 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
         let s = &h.stats;
         use std::sync::atomic::Ordering::Relaxed;
         eprintln!(
-            "resets {} commands {} steps {} states {} dropped {} watchdog trips {} malformed {}",
+            "resets {} commands {} steps {} states {} dropped {} watchdog trips {} malformed {} \
+             refused: foreign peer {} unauthenticated {} replayed {}",
             s.resets.load(Relaxed),
             s.commands.load(Relaxed),
             s.steps.load(Relaxed),
@@ -222,6 +223,9 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
             s.states_dropped.load(Relaxed),
             s.watchdog_trips.load(Relaxed),
             s.malformed.load(Relaxed),
+            s.foreign_peer.load(Relaxed),
+            s.unauthenticated.load(Relaxed),
+            s.replayed.load(Relaxed),
         );
         if a.duration_s.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
             h.shutdown();

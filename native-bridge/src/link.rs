@@ -287,6 +287,15 @@ impl RobotLink {
                 }
             }
         }
+        let t = self.transport.stats();
+        eprintln!(
+            "tawdi: no reset_ack after {attempts} attempts (refused meanwhile: {} malformed, {} unauthenticated, \
+             {} replayed, {} from other addresses, {} acks for another seed). Is the robot running at that \
+             address, with the same key setting? A robot with a key ignores unauthenticated resets; a bridge \
+             without one counts the robot's authenticated answers as malformed. A robot busy with another \
+             peer's episode refuses the reset until that episode ends.",
+            t.malformed, t.unauthenticated, t.replayed, t.foreign_peer, self.stats.ack_seed_mismatch
+        );
         Err(LinkError::NoResetAck(attempts))
     }
 
