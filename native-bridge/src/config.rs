@@ -265,10 +265,12 @@ impl BridgeConfig {
     /// Safety limits: the task's defaults with the `[safety]` overlay.
     pub fn safety(&self) -> Result<SafetyConfig, ConfigError> {
         let base = crate::tasks::default_safety(self.task_kind()?);
-        match &self.safety {
-            Some(s) => overlay(&base, s, "safety"),
-            None => Ok(base),
-        }
+        let cfg = match &self.safety {
+            Some(s) => overlay(&base, s, "safety")?,
+            None => base,
+        };
+        cfg.validate().map_err(|e| ConfigError::Table("safety".into(), e))?;
+        Ok(cfg)
     }
 
     /// The Alg. 1 configuration: the task's suggested one with the
@@ -368,6 +370,11 @@ drop_rate = 0.2
             ("[mocap.model]\nbody_idz = [1, 2, 3, 4]\n", "body_idz"),
             ("[mocap.version]\nmajor = 4\nminor = 1\npatch = 0\n", "patch"),
             ("[auth]\nkey_fil = \"k\"\n", "key_fil"),
+            ("[safety]\ndt = 0.0\n", "dt must be a positive"),
+            ("[safety]\nmax_sigma_trace = nan\n", "max_sigma_trace"),
+            ("[[safety.joints]]\nmin_position = 2.0\nmax_position = 1.0\n", "min_position 2 > max_position 1"),
+            ("[[safety.joints]]\nmax_velocity = -1.0\n", "max_velocity must not be negative"),
+            ("[[safety.joints]]\nmax_acceleration = nan\n", "NaN"),
         ] {
             let err = BridgeConfig::parse(text).expect_err(text).to_string();
             assert!(err.contains(field), "{text:?}: {err}");

@@ -151,6 +151,51 @@ impl SafetyConfig {
         }
     }
 
+    /// Check the numbers a configuration file may set: a positive finite
+    /// `dt`; per joint no NaN, `min_position ≤ max_position`, non-negative
+    /// velocity/acceleration/deceleration bounds; a positive finite
+    /// `max_sigma_trace` if set.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(format!("dt must be a positive number of seconds, not {}", self.dt));
+        }
+        if self.joints.is_empty() {
+            return Err("at least one joint is needed".into());
+        }
+        for (i, j) in self.joints.iter().enumerate() {
+            let all = [
+                j.min_position,
+                j.max_position,
+                j.max_velocity,
+                j.max_acceleration,
+                j.max_deceleration,
+                j.max_jerk,
+                j.max_effort,
+            ];
+            if all.iter().any(|x| x.is_nan()) {
+                return Err(format!("joints[{i}]: NaN in a limit"));
+            }
+            if j.min_position > j.max_position {
+                return Err(format!("joints[{i}]: min_position {} > max_position {}", j.min_position, j.max_position));
+            }
+            for (name, v) in [
+                ("max_velocity", j.max_velocity),
+                ("max_acceleration", j.max_acceleration),
+                ("max_deceleration", j.max_deceleration),
+            ] {
+                if v < 0.0 {
+                    return Err(format!("joints[{i}]: {name} must not be negative ({v})"));
+                }
+            }
+        }
+        if let Some(t) = self.max_sigma_trace
+            && !(t.is_finite() && t >= 0.0)
+        {
+            return Err(format!("max_sigma_trace must be a non-negative number, not {t}"));
+        }
+        Ok(())
+    }
+
     /// The cap on Σ: scale a disturbance down to `max_sigma_trace`.
     pub fn cap_disturbance(&self, d: Disturbance) -> Disturbance {
         d.capped(self.max_sigma_trace)
