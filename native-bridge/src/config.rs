@@ -64,6 +64,9 @@ pub struct MocapConfig {
     pub bind: SocketAddr,
     /// Multicast group to join (Motive's default 239.255.42.99), if any.
     pub multicast: Option<std::net::Ipv4Addr>,
+    /// Use only frames from this IP address (the Motive machine). Without it
+    /// the stream is pinned to the first sender of a valid frame.
+    pub source: Option<std::net::IpAddr>,
     pub version: crate::natnet::Version,
     /// Motive's frame rate (velocities use frame numbers as the time base).
     pub frame_rate_hz: Option<f64>,
@@ -77,6 +80,7 @@ impl Default for MocapConfig {
         Self {
             bind: "0.0.0.0:1511".parse().expect("valid address"),
             multicast: None,
+            source: None,
             version: crate::natnet::Version::V4_1,
             frame_rate_hz: Some(120.0),
             cutoff_hz: Some(20.0),
@@ -95,6 +99,7 @@ impl MocapConfig {
             self.cutoff_hz,
         )?;
         rx.frame_rate_hz = self.frame_rate_hz;
+        rx.source = self.source;
         Ok(rx)
     }
 }

@@ -434,6 +434,14 @@ pub struct MocapReceiver {
     pub rejected: u64,
     /// Frames turned into joint states.
     pub accepted: u64,
+    /// Only frames from this IP address are used (Motive's), when set.
+    pub source: Option<std::net::IpAddr>,
+    /// The sender the stream is pinned to: the first one of a valid frame
+    /// (from `source` if set). NatNet has no authentication; pinning keeps a
+    /// second sender from feeding the joint state mid-run.
+    pinned: Option<std::net::SocketAddr>,
+    /// Datagrams from another sender than the pinned one (counted, dropped).
+    pub foreign: u64,
 }
 
 impl MocapReceiver {
@@ -459,6 +467,9 @@ impl MocapReceiver {
             last_frame: None,
             rejected: 0,
             accepted: 0,
+            source: None,
+            pinned: None,
+            foreign: 0,
         })
     }
 
@@ -486,13 +497,19 @@ impl MocapReceiver {
                 }
                 self.socket.set_read_timeout(Some((deadline - now).max(std::time::Duration::from_micros(100))))?;
             }
-            let n = match self.socket.recv_from(&mut buf) {
-                Ok((n, _)) => n,
+            let (n, from) = match self.socket.recv_from(&mut buf) {
+                Ok(got) => got,
                 Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
                     return Ok(None);
                 }
                 Err(e) => return Err(e),
             };
+            let foreign = self.pinned.is_some_and(|p| p != from) || self.source.is_some_and(|ip| ip != from.ip());
+            if foreign {
+                self.foreign += 1;
+                crate::transport::log_refused(self.foreign, "motion capture from another sender", from);
+                continue;
+            }
             let frame = match decode_frame(&buf[..n], self.version) {
                 Ok(f) => f,
                 Err(_) => {
@@ -508,6 +525,7 @@ impl MocapReceiver {
                 continue;
             };
             self.last_frame = Some(frame.frame_number);
+            self.pinned = Some(from);
             self.accepted += 1;
             let t = match self.frame_rate_hz {
                 Some(r) if r > 0.0 => frame.frame_number as f64 / r,
@@ -626,5 +644,16 @@ mod tests {
         // The same frame again is not new.
         tx.send_to(&bytes, rx.local_addr().unwrap()).unwrap();
         assert_eq!(rx.poll(std::time::Duration::from_millis(200)).unwrap(), None);
+        // A second sender is refused, even with a newer frame: the stream is
+        // pinned to the first sender of a valid frame.
+        let stranger = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut fake = decode_frame(&bytes, Version::V4_1).unwrap();
+        fake.frame_number = 6;
+        stranger.send_to(&encode_frame(&fake, Version::V4_1), rx.local_addr().unwrap()).unwrap();
+        assert_eq!(rx.poll(std::time::Duration::from_millis(200)).unwrap(), None);
+        assert_eq!(rx.foreign, 1);
+        fake.frame_number = 7;
+        tx.send_to(&encode_frame(&fake, Version::V4_1), rx.local_addr().unwrap()).unwrap();
+        assert_eq!(rx.poll(std::time::Duration::from_secs(5)).unwrap().unwrap().frame_number, 7);
     }
 }
