@@ -401,13 +401,10 @@ pub fn run_episode(
     let achievement = link.latest().and_then(|s| s.achievement).or(moved_mass_kg).unwrap_or(f64::NAN);
     // An episode that reached its step limit with the robot gone silent (a
     // dead link, or a robot taken over by another peer) is not a
-    // demonstration of the task; nor is one without a score (it would be
-    // recorded as R = f64::MIN and drag the weights). Neither is trained on.
+    // demonstration of the task (it was saved complete, with no score, i.e.
+    // R = f64::MIN in the log): aborted, never trained on.
     if aborted.is_none() && safety.silent_ticks() >= 2 {
         aborted = Some(format!("no state from the robot in the last {} ticks of the episode", safety.silent_ticks()));
-    }
-    if aborted.is_none() && !achievement.is_finite() {
-        aborted = Some("no achievement: the robot sent no final achievement and no mass reading".into());
     }
     let link_stats = link.stats();
     let duration_s = started.elapsed().as_secs_f64();
