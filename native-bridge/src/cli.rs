@@ -25,6 +25,10 @@ pub struct RobotArgs {
     /// TOML configuration file.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Pre-shared key file (hex) of the authenticated link; overrides
+    /// `[auth] key_file` (also `TAWDI_KEY_FILE`, `TAWDI_KEY`).
+    #[arg(long)]
+    pub key_file: Option<PathBuf>,
     /// The robot's (or emulator's) UDP address; overrides the config.
     #[arg(long)]
     pub robot: Option<SocketAddr>,
@@ -46,6 +50,9 @@ pub struct RobotArgs {
 impl RobotArgs {
     pub fn load(&self) -> Result<BridgeConfig> {
         let mut c = BridgeConfig::load(self.config.as_deref())?;
+        if let Some(k) = &self.key_file {
+            c.auth.key_file = Some(k.clone());
+        }
         if let Some(r) = self.robot {
             c.robot = r;
         }
@@ -138,6 +145,10 @@ fn stop_if_interrupted(o: &EpisodeOutcome, e: usize) -> Result<()> {
 pub struct EmulateArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Pre-shared key file (hex): serve only authenticated datagrams;
+    /// overrides `[auth] key_file` (also `TAWDI_KEY_FILE`, `TAWDI_KEY`).
+    #[arg(long)]
+    pub key_file: Option<PathBuf>,
     /// Address to serve on (default 127.0.0.1:47800).
     #[arg(long)]
     pub bind: Option<SocketAddr>,
@@ -176,7 +187,10 @@ pub struct EmulateArgs {
 }
 
 pub fn emulate(a: EmulateArgs) -> Result<()> {
-    let full = BridgeConfig::load(a.config.as_deref())?;
+    let mut full = BridgeConfig::load(a.config.as_deref())?;
+    if let Some(k) = &a.key_file {
+        full.auth.key_file = Some(k.clone());
+    }
     let key = full.auth_key()?;
     let mut c = full.emulator;
     macro_rules! set {

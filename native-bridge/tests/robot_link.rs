@@ -636,5 +636,32 @@ fn authenticated_record_by_the_binary() {
     let d = tawdi_bridge::recorder::read_dir(&dir.join("episodes")).unwrap();
     assert_eq!(d.dataset().len(), 1);
     assert_eq!(d.complete[0].1.footer.extra["unauthenticated"], 0);
+
+    // Both binaries with --key-file: `tawdi emulate` serves authenticated.
+    let mut emulate = Process::new(TAWDI)
+        .args(["emulate", "--bind", "127.0.0.1:0", "--duration-s", "60", "--key-file"])
+        .arg(&key_file)
+        .env_remove("TAWDI_KEY")
+        .env_remove("TAWDI_KEY_FILE")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    std::io::BufRead::read_line(&mut std::io::BufReader::new(emulate.stderr.take().unwrap()), &mut first).unwrap();
+    assert!(first.contains("(authenticated;"), "{first}");
+    let addr = first.split(" on ").nth(1).and_then(|r| r.split(' ').next()).expect("the address").to_string();
+    let keyed = Process::new(TAWDI)
+        .args(["record", "--robot", &addr, "--task", "excavation", "--rate-hz", "500", "--episodes", "1"])
+        .arg("--out")
+        .arg(dir.join("keyed"))
+        .arg("--key-file")
+        .arg(&key_file)
+        .env_remove("TAWDI_KEY")
+        .env_remove("TAWDI_KEY_FILE")
+        .output()
+        .unwrap();
+    let _ = emulate.kill();
+    let _ = emulate.wait();
+    assert!(keyed.status.success(), "{}", String::from_utf8_lossy(&keyed.stderr));
     let _ = std::fs::remove_dir_all(&dir);
 }
