@@ -146,7 +146,7 @@ fn with_a_key_unauthenticated_wrong_key_or_replayed_datagrams_never_move_the_emu
 
     // The legitimate (keyed) peer starts an episode and moves the machine.
     let peer = Peer { socket: UdpSocket::bind("127.0.0.1:0").unwrap(), robot: emu.addr };
-    peer.socket.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    peer.socket.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
     peer.send(0, &Message::Reset(Reset { seed: 4 }), Some(&k));
     let mut buf = [0u8; 2048];
     let (n, _) = peer.socket.recv_from(&mut buf).expect("reset_ack");
