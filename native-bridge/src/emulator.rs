@@ -297,7 +297,8 @@ impl Emulator {
     }
 
     fn run(&mut self, stop: &AtomicBool) {
-        let period = Duration::from_secs_f64(1.0 / self.config.rate_hz.unwrap_or(1.0 / self.task.dt()).max(1e-3));
+        let period =
+            millis(1e3 / self.config.rate_hz.unwrap_or(1.0 / self.task.dt()).max(1e-3)).max(Duration::from_micros(100));
         let mut next_tick = Instant::now() + period;
         let mut buf = [0u8; MAX_DATAGRAM + 64];
         while !stop.load(Ordering::Relaxed) {
@@ -427,7 +428,7 @@ impl Emulator {
     /// a `reset` from another address (a bridge that died releases the robot
     /// once its watchdog has tripped).
     fn episode_in_progress(&self) -> bool {
-        let timeout = Duration::from_secs_f64(self.config.command_timeout_ms.max(0.0) / 1e3);
+        let timeout = millis(self.config.command_timeout_ms);
         self.started && !self.task.done() && self.peer_heard.is_some_and(|t| t.elapsed() <= timeout)
     }
 
@@ -440,7 +441,7 @@ impl Emulator {
     }
 
     fn watchdog(&mut self) {
-        let timeout = Duration::from_secs_f64(self.config.command_timeout_ms.max(0.0) / 1e3);
+        let timeout = millis(self.config.command_timeout_ms);
         if let Some(at) = self.last_command_at {
             let since = at.elapsed();
             if !self.timed_out && since > timeout {
@@ -534,7 +535,7 @@ impl Emulator {
             delay += 2.0 * self.task.dt() * 1e3;
             self.stats.states_reordered.fetch_add(1, Ordering::Relaxed);
         }
-        let due = Instant::now() + Duration::from_secs_f64(delay / 1e3);
+        let due = Instant::now() + millis(delay);
         let dup = faults.duplicate_rate > 0.0 && self.rng.random::<f64>() < faults.duplicate_rate;
         if dup {
             self.stats.states_duplicated.fetch_add(1, Ordering::Relaxed);
@@ -576,6 +577,16 @@ impl Emulator {
             }
         }
     }
+}
+
+/// A duration of `ms` milliseconds that never panics: NaN or negative → 0,
+/// anything above an hour → an hour (a configuration file may hold any
+/// number; the command line validates its own).
+fn millis(ms: f64) -> Duration {
+    if ms.is_nan() || ms <= 0.0 {
+        return Duration::ZERO;
+    }
+    Duration::from_secs_f64(ms.min(3.6e6) / 1e3)
 }
 
 /// The kind byte of a datagram, for tools that only route.

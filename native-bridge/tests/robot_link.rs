@@ -665,3 +665,25 @@ fn authenticated_record_by_the_binary() {
     assert!(keyed.status.success(), "{}", String::from_utf8_lossy(&keyed.stderr));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Timing numbers that a configuration file may hold (1e30 ms, ∞, NaN) do
+/// not panic the emulator's thread: it keeps answering.
+#[test]
+fn absurd_emulator_timing_from_a_config_file_does_not_panic() {
+    let faults = Faults { delay_ms: f64::NAN, jitter_ms: f64::INFINITY, ..Faults::default() };
+    let mut cfg = EmulatorConfig {
+        bind: "127.0.0.1:0".parse().unwrap(),
+        command_timeout_ms: 1e30,
+        faults,
+        ..EmulatorConfig::default()
+    };
+    cfg.rate_hz = Some(f64::INFINITY);
+    let emu = emulator::spawn(cfg).unwrap();
+    let mut link = common::link(&emu);
+    link.reset(1, 20, Duration::from_millis(250)).unwrap();
+    link.send_command(&[0.01, 0.0, 0.0], false).unwrap();
+    wait_until("one step", || emu.stats.steps.load(Relaxed) == 1);
+    // Still alive: a second reset is answered.
+    link.reset(2, 20, Duration::from_millis(250)).unwrap();
+    assert_eq!(emu.stats.resets.load(Relaxed), 2);
+}
