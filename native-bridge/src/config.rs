@@ -138,7 +138,13 @@ pub enum ConfigError {
     Key(String, KeyError),
     #[error("[auth] enabled = true, but no key is configured (key_file, TAWDI_KEY_FILE or TAWDI_KEY)")]
     NoKey,
+    #[error("{0}")]
+    Value(String),
 }
+
+/// Highest control rate (Hz): beyond it the OS timer and the round trip
+/// (about a millisecond on loopback) no longer pace the loop.
+pub const MAX_RATE_HZ: f64 = 1000.0;
 
 /// Merge `over` into `base`: tables field by field, arrays of tables entry
 /// by entry (entry `i` onto entry `i`, extra entries appended), anything else
@@ -230,6 +236,7 @@ impl BridgeConfig {
         if TaskKind::from_name(&c.task).is_some() {
             c.safety()?;
             c.training()?;
+            c.rate_hz()?;
         }
         Ok(c)
     }
@@ -259,10 +266,15 @@ impl BridgeConfig {
         TaskKind::from_name(&self.task).ok_or_else(|| ConfigError::UnknownTask(self.task.clone()))
     }
 
-    /// Control rate: configured, or 1/dt of the task.
+    /// Control rate: configured, or 1/dt of the task. A configured rate must
+    /// be finite and within (0, [`MAX_RATE_HZ`]] — 0 or NaN would give a
+    /// 1000 s tick, a huge one commands without pacing.
     pub fn rate_hz(&self) -> Result<f64, ConfigError> {
         match self.rate_hz {
-            Some(r) => Ok(r),
+            Some(r) if r.is_finite() && r > 0.0 && r <= MAX_RATE_HZ => Ok(r),
+            Some(r) => Err(ConfigError::Value(format!(
+                "rate_hz = {r}: the control rate must be a number in (0, {MAX_RATE_HZ}] Hz"
+            ))),
             None => Ok(1.0 / self.task_kind()?.scenario().task.dt()),
         }
     }
@@ -380,6 +392,9 @@ drop_rate = 0.2
             ("[[safety.joints]]\nmin_position = 2.0\nmax_position = 1.0\n", "min_position 2 > max_position 1"),
             ("[[safety.joints]]\nmax_velocity = -1.0\n", "max_velocity must not be negative"),
             ("[[safety.joints]]\nmax_acceleration = nan\n", "NaN"),
+            ("rate_hz = 0.0\n", "rate_hz = 0"),
+            ("rate_hz = nan\n", "rate_hz = NaN"),
+            ("rate_hz = 1e12\n", "rate_hz = 1000000000000"),
         ] {
             let err = BridgeConfig::parse(text).expect_err(text).to_string();
             assert!(err.contains(field), "{text:?}: {err}");
