@@ -41,6 +41,7 @@ pub const NAT_FRAMEOFDATA: u16 = 7;
 
 /// A NatNet stream version.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Version {
     pub major: u8,
     pub minor: u8,
@@ -300,7 +301,7 @@ pub fn wrap(a: f64) -> f64 {
 /// Which rigid bodies make the excavator's chain, and how angles map to the
 /// task's joint convention.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct JointModel {
     /// Streaming ids of cab, boom, arm, bucket (in chain order).
     pub body_ids: [i32; 4],
@@ -433,6 +434,14 @@ pub struct MocapReceiver {
     pub rejected: u64,
     /// Frames turned into joint states.
     pub accepted: u64,
+    /// Only frames from this IP address are used (Motive's), when set.
+    pub source: Option<std::net::IpAddr>,
+    /// The sender the stream is pinned to: the first one of a valid frame
+    /// (from `source` if set). NatNet has no authentication; pinning keeps a
+    /// second sender from feeding the joint state mid-run.
+    pinned: Option<std::net::SocketAddr>,
+    /// Datagrams from another sender than the pinned one (counted, dropped).
+    pub foreign: u64,
 }
 
 impl MocapReceiver {
@@ -458,6 +467,9 @@ impl MocapReceiver {
             last_frame: None,
             rejected: 0,
             accepted: 0,
+            source: None,
+            pinned: None,
+            foreign: 0,
         })
     }
 
@@ -485,13 +497,19 @@ impl MocapReceiver {
                 }
                 self.socket.set_read_timeout(Some((deadline - now).max(std::time::Duration::from_micros(100))))?;
             }
-            let n = match self.socket.recv_from(&mut buf) {
-                Ok((n, _)) => n,
+            let (n, from) = match self.socket.recv_from(&mut buf) {
+                Ok(got) => got,
                 Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
                     return Ok(None);
                 }
                 Err(e) => return Err(e),
             };
+            let foreign = self.pinned.is_some_and(|p| p != from) || self.source.is_some_and(|ip| ip != from.ip());
+            if foreign {
+                self.foreign += 1;
+                crate::transport::log_refused(self.foreign, "motion capture from another sender", from);
+                continue;
+            }
             let frame = match decode_frame(&buf[..n], self.version) {
                 Ok(f) => f,
                 Err(_) => {
@@ -507,6 +525,7 @@ impl MocapReceiver {
                 continue;
             };
             self.last_frame = Some(frame.frame_number);
+            self.pinned = Some(from);
             self.accepted += 1;
             let t = match self.frame_rate_hz {
                 Some(r) if r > 0.0 => frame.frame_number as f64 / r,
@@ -625,5 +644,16 @@ mod tests {
         // The same frame again is not new.
         tx.send_to(&bytes, rx.local_addr().unwrap()).unwrap();
         assert_eq!(rx.poll(std::time::Duration::from_millis(200)).unwrap(), None);
+        // A second sender is refused, even with a newer frame: the stream is
+        // pinned to the first sender of a valid frame.
+        let stranger = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut fake = decode_frame(&bytes, Version::V4_1).unwrap();
+        fake.frame_number = 6;
+        stranger.send_to(&encode_frame(&fake, Version::V4_1), rx.local_addr().unwrap()).unwrap();
+        assert_eq!(rx.poll(std::time::Duration::from_millis(200)).unwrap(), None);
+        assert_eq!(rx.foreign, 1);
+        fake.frame_number = 7;
+        tx.send_to(&encode_frame(&fake, Version::V4_1), rx.local_addr().unwrap()).unwrap();
+        assert_eq!(rx.poll(std::time::Duration::from_secs(5)).unwrap().unwrap().frame_number, 7);
     }
 }
