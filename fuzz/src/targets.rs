@@ -3,6 +3,7 @@
 //! saved bytes must load again and save to the same bytes.
 use tawdi::dataset::{Dataset, EpisodeHeader, Rollout, Trajectory};
 use tawdi::policy::{Policy, PolicyConfig};
+use tawdi_bridge::config::BridgeConfig;
 use tawdi_bridge::natnet::{self, Frame, RigidBody, Version};
 use tawdi_bridge::protocol::{self, Command, Mass, Message, Reset, ResetAck, State};
 use tawdi_bridge::train::SigmaFile;
@@ -17,6 +18,7 @@ pub fn all() -> Vec<Target> {
         Target { name: "datagram", seeds: datagram_seeds(), check: datagram },
         Target { name: "natnet", seeds: natnet_seeds(), check: natnet },
         Target { name: "sigma", seeds: sigma_seeds(), check: sigma },
+        Target { name: "config", seeds: config_seeds(), check: config },
     ]
 }
 
@@ -202,5 +204,50 @@ fn sigma(bytes: &[u8]) -> Verdict {
             Err(e) => Verdict::Broken(format!("re-read Σ does not save: {e}")),
         },
         Err(e) => Verdict::Broken(format!("a saved Σ does not load: {e}")),
+    }
+}
+
+// --- the bridge's TOML configuration (tawdi_bridge::config) ---
+
+/// The example configuration of docs/bridge.md, as users copy it.
+const BRIDGE_DOC: &str = include_str!("../../docs/bridge.md");
+
+fn config_seeds() -> Vec<Vec<u8>> {
+    let mut seeds = vec![
+        b"task = \"reaching\"\nrate_hz = 20.0\n".to_vec(),
+        b"[safety]\nmax_sigma_trace = 0.3\n[[safety.joints]]\nmax_velocity = 0.2\n[training]\ntemperature = 300.0\n"
+            .to_vec(),
+    ];
+    if let Some(section) = BRIDGE_DOC.find("## Configuration").map(|i| &BRIDGE_DOC[i..])
+        && let Some(start) = section.find("```toml\n").map(|i| i + "```toml\n".len())
+        && let Some(len) = section[start..].find("```")
+    {
+        seeds.push(section[start..start + len].as_bytes().to_vec());
+    }
+    seeds
+}
+
+fn config(bytes: &[u8]) -> Verdict {
+    let Ok(text) = std::str::from_utf8(bytes) else { return Verdict::Refused };
+    let Ok(c) = BridgeConfig::parse(text) else { return Verdict::Refused };
+    // What the commands derive from it must be an answer or an error, never
+    // a panic; a rate or limits it accepts must be usable numbers.
+    if let Ok(rate) = c.rate_hz()
+        && !(rate.is_finite() && rate > 0.0)
+    {
+        return Verdict::Broken(format!("accepted a control rate of {rate} Hz"));
+    }
+    let _ = c.task_kind();
+    let _ = c.safety();
+    let _ = c.training();
+    // The parsed value saves (as JSON: the toml crate is built parse-only)
+    // and loads again to the same value.
+    let Ok(saved) = serde_json::to_vec(&c) else { return Verdict::Broken("a parsed config does not save".into()) };
+    match serde_json::from_slice::<BridgeConfig>(&saved) {
+        Ok(again) => match serde_json::to_vec(&again) {
+            Ok(resaved) => same("config", &saved, &resaved),
+            Err(e) => Verdict::Broken(format!("re-read config does not save: {e}")),
+        },
+        Err(e) => Verdict::Broken(format!("a saved config does not load: {e}")),
     }
 }

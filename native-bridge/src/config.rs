@@ -190,6 +190,18 @@ fn unknown_key(user: &toml::Value, known: &toml::Value, path: &str) -> Option<St
     }
 }
 
+/// The first non-finite float (`inf`, `nan`) in `v`, with its path.
+fn non_finite(v: &toml::Value, path: String) -> Option<(String, f64)> {
+    match v {
+        toml::Value::Float(f) if !f.is_finite() => Some((path, *f)),
+        toml::Value::Table(t) => {
+            t.iter().find_map(|(k, v)| non_finite(v, if path.is_empty() { k.clone() } else { format!("{path}.{k}") }))
+        }
+        toml::Value::Array(a) => a.iter().enumerate().find_map(|(i, v)| non_finite(v, format!("{path}[{i}]"))),
+        _ => None,
+    }
+}
+
 /// `base` with the fields of `user` laid over it; unknown fields are errors.
 pub fn overlay<T: Serialize + DeserializeOwned>(base: &T, user: &toml::Table, table: &str) -> Result<T, ConfigError> {
     let err = |e: String| ConfigError::Table(table.to_string(), e);
@@ -232,6 +244,12 @@ impl BridgeConfig {
     /// checked at once against the configured task's defaults (unknown
     /// fields, wrong types).
     pub fn parse(text: &str) -> Result<Self, ConfigError> {
+        let raw: toml::Table = toml::from_str(text).map_err(|e| ConfigError::Toml("config".into(), e))?;
+        if let Some((path, v)) = non_finite(&toml::Value::Table(raw.clone()), String::new()) {
+            return Err(ConfigError::Value(format!(
+                "{path} = {v}: numbers in the configuration must be finite (a limit of inf is no limit)"
+            )));
+        }
         let c: Self = toml::from_str(text).map_err(|e| ConfigError::Toml("config".into(), e))?;
         if TaskKind::from_name(&c.task).is_some() {
             c.safety()?;
@@ -402,6 +420,23 @@ drop_rate = 0.2
     }
 
     /// The example configuration of docs/bridge.md, read from the file.
+    #[test]
+    fn non_finite_numbers_in_the_config_are_refused() {
+        // Found by the fuzzer: `max_velocity = inf` was accepted (a joint
+        // without a speed limit) and the config no longer saved.
+        for text in [
+            "[[safety.joints]]\nmax_velocity = inf\n",
+            "[training]\ntemperature = nan\n",
+            "rate_hz = -inf\n",
+            "[safety]\njoints = [{ max_jerk = inf }]\n",
+        ] {
+            match BridgeConfig::parse(text) {
+                Err(ConfigError::Value(m)) => assert!(m.contains("finite"), "{text}: {m}"),
+                other => panic!("{text}: {other:?}"),
+            }
+        }
+    }
+
     #[test]
     fn documented_example_config_parses() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/bridge.md");

@@ -175,6 +175,9 @@ impl SafetyConfig {
             if all.iter().any(|x| x.is_nan()) {
                 return Err(format!("joints[{i}]: NaN in a limit"));
             }
+            if !j.max_velocity.is_finite() {
+                return Err(format!("joints[{i}]: max_velocity must be a finite speed, not {}", j.max_velocity));
+            }
             if j.min_position > j.max_position {
                 return Err(format!("joints[{i}]: min_position {} > max_position {}", j.min_position, j.max_position));
             }

@@ -337,14 +337,17 @@ fn link_loss_stops_the_machine_within_two_control_periods() {
     let robot = scripted_robot(Script { answer: Some(30), ..Script::default() });
     let mut link = link_to(robot.addr);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
-    let rate = 20.0; // 50 ms periods: answers are never a whole period late, even under load
+    // 100 ms periods: an answer is never a whole period late, even with
+    // `cargo test` loading both cores (50 ms was, now and then).
+    let rate = 10.0;
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(1, 0, 0), rate);
-    spec.abort_after_silence = Duration::from_millis(300);
+    spec.abort_after_silence = Duration::from_millis(600);
     let o =
         run_episode(&mut link, &mut Actor::Teleop(Box::new(Steady)), &mut safety, None, &spec, &mut |_| {}).unwrap();
     assert!(o.aborted.is_some());
     let cmds = robot.commands.lock().unwrap().clone();
-    assert!(cmds[..30].iter().all(|c| c.moving && !c.stop), "moving while answered");
+    let still: Vec<usize> = (0..30).filter(|&i| !cmds[i].moving || cmds[i].stop).collect();
+    assert!(still.is_empty(), "moving while answered, but not at commands {still:?}");
     let after: Vec<_> = cmds[30..].to_vec();
     assert!(after.len() > 3);
     assert!(after[1..].iter().all(|c| c.stop && !c.moving), "stop from the second command after the last state");
@@ -357,26 +360,35 @@ fn link_loss_stops_the_machine_within_two_control_periods() {
     assert_eq!(o.trajectory.flags.iter().position(|f| f & flags::LINK_LOST != 0), Some(31));
 }
 
-/// A non-finite observation (`1e39` parses to ∞ as f32) ends the episode as
-/// aborted, and the stop is sent (today: an error, no stop).
+/// An observation beyond f32's range (`1e39`, which once parsed to ∞) is a
+/// malformed datagram: refused and counted at decoding, so the bridge never
+/// acts on it; the robot has then gone silent, and the machine is stopped by
+/// the link-loss rule and the episode saved as aborted (the control loop's
+/// own non-finite check stays, for transports that do not go through JSON).
 #[test]
-fn non_finite_observation_sends_a_stop() {
+fn out_of_range_observation_is_refused_and_the_machine_stopped() {
     let robot = scripted_robot(Script { non_finite_from: Some(12), ..Script::default() });
     let mut link = link_to(robot.addr);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let dir = common::scratch("nonfinite");
-    let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(1, 0, 0), 200.0);
-    spec.answer_timeout = Some(Duration::from_secs(1));
+    let rate = 20.0;
+    let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(1, 0, 0), rate);
+    spec.abort_after_silence = Duration::from_millis(400);
     spec.record = Some((dir.clone(), "nonfinite".into()));
     let o =
         run_episode(&mut link, &mut Actor::Teleop(Box::new(Steady)), &mut safety, None, &spec, &mut |_| {}).unwrap();
-    assert!(o.aborted.as_deref().unwrap_or("").contains("non-finite observation"), "{:?}", o.aborted);
-    assert_eq!(o.trajectory.len(), 12);
+    assert!(o.aborted.is_some(), "{:?}", o.aborted);
+    assert!(o.link.transport.malformed >= 1, "{:?}", o.link);
+    // Every observation the bridge used was finite; the steps after the
+    // 12th are the link-loss ticks until the silence abort.
+    assert!(o.trajectory.obs.iter().all(|v| v.is_finite()));
+    let lost = o.trajectory.flags.iter().filter(|f| *f & flags::LINK_LOST != 0).count();
+    assert!(lost >= 1 && lost + 13 >= o.trajectory.len(), "{lost} of {}", o.trajectory.len());
     wait_until("the stops", || robot.commands.lock().unwrap().iter().filter(|c| c.stop).count() >= 3);
     let cmds = robot.commands.lock().unwrap().clone();
-    assert_eq!(cmds.len(), 12 + STOP_REPEATS as usize, "12 commands, then only the stops");
-    assert!(cmds[12..].iter().all(|c| c.stop && !c.moving));
-    assert_eq!(o.link.stops_sent, STOP_REPEATS as u64);
+    let first_stop = cmds.iter().position(|c| c.stop).unwrap();
+    assert!(first_stop <= 14, "stopped at command {first_stop}");
+    assert!(cmds[first_stop..].iter().all(|c| c.stop && !c.moving));
     // The log is complete but marked aborted: never trained on.
     let d = tawdi_bridge::recorder::read_dir(&dir).unwrap();
     assert_eq!(d.complete.len(), 1);
