@@ -222,7 +222,7 @@ fn config_seeds() -> Vec<Vec<u8>> {
         && let Some(start) = section.find("```toml\n").map(|i| i + "```toml\n".len())
         && let Some(len) = section[start..].find("```")
     {
-        seeds.push(section[start..start + len].as_bytes().to_vec());
+        seeds.push(section.as_bytes()[start..start + len].to_vec());
     }
     seeds
 }
