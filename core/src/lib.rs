@@ -23,6 +23,7 @@
 //!   soil-stripping experiment, a 2-D excavator on granular soil (rapier2d).
 //! - [`dataset`]: trajectories and their JSON Lines serialisation.
 //! - [`stats`]: means and 95 % intervals over seeds for reproduction reports.
+//! - [`palette`]: one colour and line style per method, for every viewer.
 
 pub mod alg1;
 pub mod dataset;
@@ -31,6 +32,7 @@ pub mod excavation;
 pub mod experiment;
 pub mod linalg;
 pub mod math;
+pub mod palette;
 pub mod policy;
 pub mod reaching;
 pub mod rng;

@@ -9,6 +9,8 @@ use std::fmt::Write as _;
 pub struct Series<'a> {
     pub name: &'a str,
     pub color: &'a str,
+    /// SVG `stroke-dasharray`, `None` for solid (`tawdi::palette`).
+    pub dash: Option<&'a str>,
     pub mean: &'a [f64],
     pub band: Option<&'a [[f64; 2]]>,
 }
@@ -26,8 +28,6 @@ pub struct Path<'a> {
     pub color: &'a str,
     pub points: &'a [[f64; 2]],
 }
-
-pub const COLORS: [&str; 8] = ["#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"];
 
 const W: f64 = 640.0;
 const H: f64 = 400.0;
@@ -157,10 +157,10 @@ fn escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
-fn legend(out: &mut String, i: usize, name: &str, color: &str, dashed: bool) {
+fn legend(out: &mut String, i: usize, name: &str, color: &str, dash: Option<&str>) {
     let y = TOP + 10.0 + 18.0 * i as f64;
     let x = W - RIGHT + 12.0;
-    let dash = if dashed { r#" stroke-dasharray="6 4""# } else { "" };
+    let dash = dash.map(|d| format!(r#" stroke-dasharray="{d}""#)).unwrap_or_default();
     let _ = writeln!(
         out,
         r#"<line x1="{x}" x2="{}" y1="{y}" y2="{y}" stroke="{color}" stroke-width="2.5"{dash}/><text x="{}" y="{}">{}</text>"#,
@@ -215,13 +215,15 @@ pub fn line_plot(title: &str, xlabel: &str, ylabel: &str, series: &[Series<'_>],
             .filter(|(_, v)| v.is_finite())
             .map(|(k, v)| format!("{:.1},{:.1} ", f.px(k as f64), f.py(*v)))
             .collect();
-        let _ = writeln!(out, r#"<polyline points="{pts}" fill="none" stroke="{}" stroke-width="2.5"/>"#, s.color);
+        let dash = s.dash.map(|d| format!(r#" stroke-dasharray="{d}""#)).unwrap_or_default();
+        let _ =
+            writeln!(out, r#"<polyline points="{pts}" fill="none" stroke="{}" stroke-width="2.5"{dash}/>"#, s.color);
     }
     for (i, s) in series.iter().enumerate() {
-        legend(&mut out, i, s.name, s.color, false);
+        legend(&mut out, i, s.name, s.color, s.dash);
     }
     for (i, h) in hlines.iter().enumerate() {
-        legend(&mut out, series.len() + i, h.name, h.color, true);
+        legend(&mut out, series.len() + i, h.name, h.color, Some("6 4"));
     }
     out.push_str("</svg>\n");
     out
@@ -265,7 +267,7 @@ pub fn xy_plot(title: &str, xlabel: &str, ylabel: &str, paths: &[Path<'_>], mark
         );
     }
     for (i, (n, c)) in names.iter().enumerate() {
-        legend(&mut out, i, n, c, false);
+        legend(&mut out, i, n, c, None);
     }
     out.push_str("</svg>\n");
     out
@@ -283,7 +285,7 @@ mod tests {
             "t <1>",
             "k",
             "R",
-            &[Series { name: "A&B", color: COLORS[0], mean: &mean, band: Some(&band) }],
+            &[Series { name: "A&B", color: "#d62728", dash: None, mean: &mean, band: Some(&band) }],
             &[HLine { name: "opt", color: "black", y: 3.5 }],
         );
         assert!(svg.starts_with("<svg") && svg.ends_with("</svg>\n"));

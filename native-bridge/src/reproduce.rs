@@ -18,7 +18,7 @@ use tawdi::experiment::{Results, aggregate, demonstrator_levels, first_iteration
 use tawdi::stats::summarize;
 use tawdi::task::TaskKind;
 
-use crate::report::{COLORS, HLine, Path, Series, line_plot, xy_plot};
+use crate::report::{HLine, Path, Series, line_plot, xy_plot};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -166,8 +166,9 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The method's colour, the same as in the app (`tawdi::palette`).
 fn color_of(m: Method) -> &'static str {
-    COLORS[Method::ALL.iter().position(|x| *x == m).unwrap_or(7)]
+    tawdi::palette::of(m).hex
 }
 
 fn write_plots(
@@ -192,6 +193,7 @@ fn write_plots(
                 results.method(*m).map(|r| Series {
                     name: m.name(),
                     color: color_of(*m),
+                    dash: tawdi::palette::of(*m).dash.svg_dasharray(),
                     mean: &r.achievement.mean,
                     band: Some(&r.achievement.ci95),
                 })
@@ -219,6 +221,7 @@ fn write_plots(
             results.method(*m).map(|r| Series {
                 name: m.name(),
                 color: color_of(*m),
+                dash: tawdi::palette::of(*m).dash.svg_dasharray(),
                 mean: &r.disturbance_trace.mean,
                 band: Some(&r.disturbance_trace.ci95),
             })
