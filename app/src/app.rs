@@ -7,6 +7,7 @@ use tawdi::{Dataset, Method, Policy, TaskKind};
 use web_time::{Duration, Instant};
 
 use crate::human::HumanDemo;
+use crate::lesson::{self, Numbers, STEPS};
 use crate::platform;
 use crate::runner::{Runner, Status};
 use crate::settings::{RunConfig, Settings};
@@ -15,6 +16,10 @@ use crate::tasks::{HumanInput, Scene, view_for};
 /// Work done per frame at watchable speed and in fast-forward.
 const BUDGET: Duration = Duration::from_millis(8);
 const FAST_BUDGET: Duration = Duration::from_millis(14);
+/// In fast-forward, when the browser's painting makes frames slow (software
+/// WebGL), the work per frame grows to half the last frame interval, up to
+/// this, so that at least about a third of the time goes to the run.
+const FAST_BUDGET_MAX: Duration = Duration::from_millis(100);
 
 pub struct TawdiApp {
     settings: Settings,
@@ -30,6 +35,8 @@ pub struct TawdiApp {
     import_path: String,
     first_frame_ms: Option<f64>,
     title: String,
+    /// The lesson panel's state as last written to storage.
+    saved_lesson: Option<(bool, usize)>,
 }
 
 impl TawdiApp {
@@ -47,6 +54,7 @@ impl TawdiApp {
             let (run, go, problems) = RunConfig::from_hash(&hash, &RunConfig::for_task(settings.run.task));
             settings.run = run;
             start = go;
+            Self::apply_lesson_hash(&mut settings, &hash);
             if let Some(ff) = crate::settings::hash_flag(&hash, "ff") {
                 settings.fast_forward = ff;
             }
@@ -73,7 +81,54 @@ impl TawdiApp {
             import_path: String::new(),
             first_frame_ms: None,
             title: String::new(),
+            saved_lesson: None,
         }
+    }
+
+    /// `#lesson=N`: open the lesson at step N (1-based). A link that names no
+    /// run (no `task=`) gets the step's own configuration.
+    fn apply_lesson_hash(settings: &mut Settings, hash: &str) -> bool {
+        let Some(n) = crate::settings::hash_number(hash, "lesson") else { return false };
+        settings.show_lesson = true;
+        settings.lesson_step = n.clamp(1, STEPS.len()) - 1;
+        if !hash.contains("task=")
+            && let Some(run) = STEPS[settings.lesson_step].run
+        {
+            settings.run = run.config();
+        }
+        true
+    }
+
+    /// Go to a lesson step: its configuration is set, not yet run.
+    fn go_to_step(&mut self, step: usize) {
+        self.settings.lesson_step = step.min(STEPS.len() - 1);
+        if let Some(run) = STEPS[self.settings.lesson_step].run {
+            let config = run.config();
+            if config != self.runner.config {
+                self.settings.run = config;
+                self.reset();
+            }
+        }
+    }
+
+    /// The numbers and the verdict of the current lesson step, once its run
+    /// has finished with the step's own configuration.
+    pub fn lesson_result(&self) -> Option<(Vec<Numbers>, Vec<String>)> {
+        let step = self.settings.lesson_step;
+        let run = STEPS.get(step)?.run?;
+        if self.runner.status != Status::Finished || self.runner.config != run.config() {
+            return None;
+        }
+        let numbers: Vec<Numbers> = run
+            .methods
+            .iter()
+            .filter_map(|m| {
+                let s = self.runner.session_of(*m)?;
+                lesson::numbers(run.task, *m, &s.learner.history, &s.learner.dataset, &s.last_tests)
+            })
+            .collect();
+        let verdict = lesson::verdict(step, &numbers);
+        Some((numbers, verdict))
     }
 
     fn reset(&mut self) {
@@ -107,6 +162,10 @@ impl TawdiApp {
             if let Some(spf) = crate::settings::hash_number(&hash, "spf") {
                 self.settings.steps_per_frame = spf.clamp(1, 200);
             }
+            let mut run = run;
+            if Self::apply_lesson_hash(&mut self.settings, &hash) && !hash.contains("task=") {
+                run = self.settings.run.clone();
+            }
             if run != self.runner.config || go != (self.runner.status != Status::Ready) {
                 self.settings.run = run;
                 self.reset();
@@ -118,7 +177,13 @@ impl TawdiApp {
         }
         let ff = if self.settings.fast_forward { "&ff=1" } else { "" };
         let spf = self.settings.steps_per_frame;
-        let wanted = format!("#{}{ff}&spf={spf}", self.settings.run.to_hash(self.runner.status != Status::Ready));
+        let lesson = if self.settings.show_lesson {
+            format!("&lesson={}", self.settings.lesson_step + 1)
+        } else {
+            String::new()
+        };
+        let wanted =
+            format!("#{}{ff}&spf={spf}{lesson}", self.settings.run.to_hash(self.runner.status != Status::Ready));
         if wanted != self.last_hash {
             platform::write_hash(&wanted[1..]);
             self.last_hash = wanted;
@@ -267,7 +332,7 @@ impl TawdiApp {
         }
     }
 
-    fn status_json(&self) -> String {
+    pub(crate) fn status_json(&self) -> String {
         let s = self.runner.focused();
         let last = s
             .learner
@@ -299,16 +364,126 @@ impl TawdiApp {
             "last_violation_rate": last_violation_rate,
             "human": self.human.is_some(),
             "message": self.message.as_ref().map(|m| m.0.clone()),
+            "lesson": self.lesson_status(),
         })
         .to_string()
     }
 
+    /// The lesson's part of the status: the step (1-based), whether the run
+    /// is the step's own configuration, and once it has finished the
+    /// numbers and sentences the panel shows.
+    fn lesson_status(&self) -> serde_json::Value {
+        let step = self.settings.lesson_step;
+        let config = STEPS[step].run.map(|r| r.config().to_hash(false));
+        let result = self.lesson_result();
+        serde_json::json!({
+            "shown": self.settings.show_lesson,
+            "step": step + 1,
+            "steps": STEPS.len(),
+            "config": config,
+            "is_step_config": STEPS[step].run.is_some_and(|r| r.config() == self.runner.config),
+            "numbers": result.as_ref().map(|r| &r.0),
+            "verdict": result.as_ref().map(|r| &r.1),
+        })
+    }
+
+    /// The lesson's "Run this step": the step's configuration, from scratch.
+    pub(crate) fn run_lesson_step(&mut self) {
+        let Some(run) = STEPS[self.settings.lesson_step].run else { return };
+        self.settings.run = run.config();
+        self.reset();
+        self.runner.run();
+    }
+
     // --- panels ----------------------------------------------------------
+
+    fn lesson_ui(&mut self, ui: &mut egui::Ui) {
+        let step_index = self.settings.lesson_step.min(STEPS.len() - 1);
+        let step = &STEPS[step_index];
+        ui.horizontal(|ui| {
+            ui.label(RichText::new("Lesson").heading());
+            ui.label(format!("step {} of {}", step_index + 1, STEPS.len()));
+            if ui
+                .small_button("close")
+                .on_hover_text("Back to the full sandbox (the top bar's Lesson reopens it)")
+                .clicked()
+            {
+                self.settings.show_lesson = false;
+            }
+        });
+        ui.horizontal(|ui| {
+            for i in 0..STEPS.len() {
+                let label = ["a", "b", "c", "d", "e"].get(i).copied().unwrap_or("?");
+                if ui.selectable_label(i == step_index, label).on_hover_text(STEPS[i].title).clicked()
+                    && i != step_index
+                {
+                    self.go_to_step(i);
+                }
+            }
+        });
+        ui.label(RichText::new(step.title).strong());
+        ui.label(step.text);
+        ui.label(RichText::new(format!("Look at: {}", step.look)).italics());
+        if let Some(run) = step.run {
+            let config = run.config();
+            let is_step = self.runner.config == config;
+            let status = self.runner.status;
+            ui.horizontal(|ui| {
+                let running = is_step && status == Status::Running;
+                let label = if is_step && status == Status::Finished { "Run this step again" } else { "Run this step" };
+                if ui
+                    .add_enabled(!running && self.human.is_none(), egui::Button::new(RichText::new(label).strong()))
+                    .on_hover_text(format!(
+                        "{} on {}, K = {}, seed {}",
+                        names(run.methods),
+                        run.task.name(),
+                        run.iterations,
+                        run.seed
+                    ))
+                    .clicked()
+                {
+                    self.run_lesson_step();
+                }
+                if running {
+                    ui.spinner();
+                    ui.label(format!("iteration {}/{}", self.runner.completed_iterations(), self.runner.iterations()));
+                }
+            });
+            if !is_step {
+                ui.colored_label(
+                    egui::Color32::YELLOW,
+                    "The settings differ from this step's: Run this step sets them back.",
+                );
+            }
+            if let Some((_, verdict)) = self.lesson_result() {
+                ui.label(RichText::new("What your run showed").strong());
+                for line in verdict {
+                    ui.label(format!("• {line}"));
+                }
+            }
+        }
+        ui.horizontal(|ui| {
+            if ui.add_enabled(step_index > 0, egui::Button::new("◀ Back")).clicked() {
+                self.go_to_step(step_index - 1);
+            }
+            if ui.add_enabled(step_index + 1 < STEPS.len(), egui::Button::new("Next ▶")).clicked() {
+                self.go_to_step(step_index + 1);
+            }
+        });
+    }
 
     fn top_bar_ui(&mut self, ui: &mut egui::Ui) {
         ui.horizontal_wrapped(|ui| {
             ui.heading("tawdi");
             ui.label("learning from demonstrations of mixed quality");
+            ui.separator();
+            if ui
+                .selectable_label(self.settings.show_lesson, RichText::new("Lesson").strong())
+                .on_hover_text("A guided tour of the paper's Fig. 1, one idea per step")
+                .clicked()
+            {
+                self.settings.show_lesson = !self.settings.show_lesson;
+            }
             ui.separator();
             let mut task = self.settings.run.task;
             egui::ComboBox::from_label("task").selected_text(task.name()).show_ui(ui, |ui| {
@@ -339,7 +514,13 @@ impl TawdiApp {
                     self.runner.config.method = method;
                 }
             }
-            ui.checkbox(&mut self.settings.run.compare, "compare all methods");
+            if ui
+                .checkbox(&mut self.settings.run.compare, "compare methods")
+                .on_hover_text("Every method on the same seed, side by side (the lesson compares a few)")
+                .changed()
+            {
+                self.settings.run.compare_methods.clear();
+            }
             ui.separator();
             let running = self.runner.status == Status::Running;
             let idle_human = self.human.is_none();
@@ -493,31 +674,49 @@ impl TawdiApp {
 
     fn side_panel_ui(&mut self, ui: &mut egui::Ui) {
         egui::ScrollArea::vertical().show(ui, |ui| {
-            let view = view_for(self.runner.config.task);
-            ui.label(view.description());
-            ui.separator();
-            self.settings_ui(ui);
-            ui.separator();
-            crate::teaching::method_ui(ui, self.runner.focused().learner.method);
-            ui.separator();
-            self.human_ui(ui);
-            ui.separator();
-            self.files_ui(ui);
+            if self.settings.show_lesson {
+                self.lesson_ui(ui);
+                ui.separator();
+                // The rest of the sandbox, out of the way until asked for.
+                egui::CollapsingHeader::new("All settings, the method's equations, files")
+                    .default_open(false)
+                    .show(ui, |ui| self.sandbox_ui(ui));
+            } else {
+                self.sandbox_ui(ui);
+            }
         });
     }
 
+    fn sandbox_ui(&mut self, ui: &mut egui::Ui) {
+        let view = view_for(self.runner.config.task);
+        ui.label(view.description());
+        ui.separator();
+        self.settings_ui(ui);
+        ui.checkbox(&mut self.settings.show_all_iterations, "draw every iteration's demonstrations strongly")
+            .on_hover_text("By default only the latest iteration's are strong, older ones faint");
+        ui.separator();
+        crate::teaching::method_ui(ui, self.runner.focused().learner.method);
+        ui.separator();
+        self.human_ui(ui);
+        ui.separator();
+        self.files_ui(ui);
+    }
+
     fn plots_ui(&self, ui: &mut egui::Ui) {
-        let h = ((ui.available_height() - 60.0) / 4.0).max(90.0);
         let sessions = &self.runner.sessions;
+        let focus = self.runner.focus;
+        crate::plots::legend_ui(ui, sessions, focus);
+        ui.separator();
+        let h = ((ui.available_height() - 80.0) / 4.0).max(90.0);
         ui.label(RichText::new("Test achievement (mean, band = worst…best test)").small());
-        crate::plots::achievement_ui(ui, sessions, h);
+        crate::plots::achievement_ui(ui, sessions, focus, h);
         if let Some(text) = crate::plots::violation_text(sessions) {
             ui.label(RichText::new(format!("Tests deeper than 1.5 m (violation rate per iteration)\n{text}")).small());
         }
         ui.label(RichText::new("Disturbance level tr Σ_k").small());
-        crate::plots::disturbance_ui(ui, sessions, h);
+        crate::plots::disturbance_ui(ui, sessions, focus, h);
         ui.label(RichText::new("Training loss").small());
-        crate::plots::loss_ui(ui, sessions, h);
+        crate::plots::loss_ui(ui, sessions, focus, h);
         ui.label(
             RichText::new(format!("Trajectory weights ({})", self.runner.focused().learner.method.name())).small(),
         );
@@ -527,16 +726,28 @@ impl TawdiApp {
     fn scene_ui(&self, ui: &mut egui::Ui) {
         let view = view_for(self.runner.config.task);
         let session = self.runner.focused();
-        match &self.human {
-            Some(demo) => view.scene_ui(ui, &demo.scene(session)),
-            None => view.scene_ui(ui, &Scene::of_session(session)),
-        }
+        let mut scene = match &self.human {
+            Some(demo) => demo.scene(session),
+            None => Scene::of_session(session),
+        };
+        scene.show_all_iterations = self.settings.show_all_iterations;
+        view.scene_ui(ui, &scene);
     }
 }
 
 impl eframe::App for TawdiApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         self.frame_ui(ui);
+        // The lesson step survives a reload at once, not only at eframe's
+        // next auto-save (every 30 s).
+        let lesson = (self.settings.show_lesson, self.settings.lesson_step);
+        if self.saved_lesson != Some(lesson)
+            && let Some(storage) = frame.storage_mut()
+        {
+            self.save(storage);
+            storage.flush();
+            self.saved_lesson = Some(lesson);
+        }
     }
 
     fn save(&mut self, storage: &mut dyn eframe::Storage) {
@@ -563,7 +774,12 @@ impl TawdiApp {
         }
 
         self.update_human(&ctx);
-        let budget = if self.settings.fast_forward { FAST_BUDGET } else { BUDGET };
+        let budget = if self.settings.fast_forward {
+            let half_interval = Duration::from_secs_f32(0.5 * self.frames.last_interval.unwrap_or(0.0));
+            half_interval.clamp(FAST_BUDGET, FAST_BUDGET_MAX)
+        } else {
+            BUDGET
+        };
         let compute_start = Instant::now();
         self.frames.ticks +=
             self.runner.advance(budget, self.settings.steps_per_frame, self.settings.fast_forward) as u64;
@@ -597,10 +813,17 @@ impl TawdiApp {
     }
 }
 
+/// `BC°, DART°, TAW-DI`.
+fn names(methods: &[Method]) -> String {
+    methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(", ")
+}
+
 /// Frame timing, for the fps shown and reported.
 #[derive(Default)]
 struct FrameStats {
     last: Option<Instant>,
+    /// The previous frame's interval, s.
+    last_interval: Option<f32>,
     count: u64,
     ticks: u64,
     /// Frame intervals (s) while a run was in progress (the last 2000).
@@ -615,6 +838,7 @@ struct FrameStats {
 impl FrameStats {
     fn tick(&mut self, running: bool) {
         let now = Instant::now();
+        self.last_interval = self.last.map(|last| (now - last).as_secs_f32());
         if let Some(last) = self.last.replace(now)
             && running
         {

@@ -5,6 +5,7 @@
 
 pub mod app;
 pub mod human;
+pub mod lesson;
 pub mod platform;
 pub mod plots;
 pub mod runner;

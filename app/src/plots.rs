@@ -1,36 +1,91 @@
 //! The learning curves: test achievement with a band over tests, the
 //! disturbance level, the training loss and every trajectory's weight.
+//!
+//! The four plots share one legend, drawn above them ([`legend_ui`]), so that
+//! no legend box covers a curve. Colours and line styles come from the
+//! core's `tawdi::palette`, the same as in the command line's SVG reports.
+//! Hovering a curve shows its method and value; the focused method (the
+//! one the scene shows) is drawn last, on top, and thicker.
 
-use eframe::egui::{self, Color32};
-use egui_plot::{Bar, BarChart, FilledArea, Legend, Line, Plot, PlotPoints, Points};
+use eframe::egui::{self, Color32, Stroke, vec2};
+use egui_plot::{Bar, BarChart, FilledArea, HoverPosition, Line, LineStyle, Plot, PlotPoints, Points};
 use tawdi::Method;
 use tawdi::alg1::Session;
+use tawdi::palette::Dash;
 
 use crate::tasks::source_color;
 
 pub fn method_color(method: Method) -> Color32 {
-    match method {
-        Method::TawDi => Color32::from_rgb(230, 60, 60),
-        Method::TawBc => Color32::from_rgb(240, 150, 150),
-        Method::DartAll => Color32::from_rgb(60, 120, 230),
-        Method::DartStar => Color32::from_rgb(130, 180, 255),
-        Method::BcAll => Color32::from_rgb(60, 170, 90),
-        Method::BcStar => Color32::from_rgb(150, 220, 150),
-        Method::Dagger => Color32::from_rgb(200, 160, 60),
+    let [r, g, b] = tawdi::palette::of(method).rgb;
+    Color32::from_rgb(r, g, b)
+}
+
+pub fn line_style(method: Method) -> LineStyle {
+    match tawdi::palette::of(method).dash {
+        Dash::Solid => LineStyle::Solid,
+        Dash::Dashed => LineStyle::Dashed { length: 8.0 },
+        Dash::Dotted => LineStyle::Dotted { spacing: 5.0 },
     }
+}
+
+/// The sessions in drawing order: the focused one last, on top.
+fn drawing_order(sessions: &[Session], focus: usize) -> impl Iterator<Item = (&Session, bool)> {
+    let others = sessions.iter().enumerate().filter(move |(i, _)| *i != focus).map(|(_, s)| (s, false));
+    others.chain(sessions.get(focus).map(|s| (s, true)))
+}
+
+/// The hover text: the curve's name and the value under the pointer.
+fn hover_label(x_name: &'static str, y_name: &'static str) -> impl Fn(&HoverPosition<'_>) -> Option<String> {
+    move |pos| match pos {
+        HoverPosition::NearDataPoint { plot_name, position, .. } if !plot_name.is_empty() => {
+            Some(format!("{plot_name}\n{x_name} = {:.2}\n{y_name} = {:.4}", position.x, position.y))
+        }
+        _ => None,
+    }
+}
+
+/// One legend for all the plots: a sample of each method's line and its
+/// name (the focused one in bold), wrapped over as many rows as it needs.
+pub fn legend_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize) {
+    ui.horizontal_wrapped(|ui| {
+        ui.spacing_mut().item_spacing.x = 10.0;
+        for (i, s) in sessions.iter().enumerate() {
+            let m = s.learner.method;
+            ui.horizontal(|ui| {
+                ui.spacing_mut().item_spacing.x = 3.0;
+                let (rect, _) = ui.allocate_exact_size(vec2(26.0, 12.0), egui::Sense::hover());
+                let y = rect.center().y;
+                let stroke = Stroke::new(if i == focus { 3.0 } else { 2.0 }, method_color(m));
+                let (a, b) = (egui::pos2(rect.left(), y), egui::pos2(rect.right(), y));
+                match tawdi::palette::of(m).dash {
+                    Dash::Solid => {
+                        ui.painter().line_segment([a, b], stroke);
+                    }
+                    Dash::Dashed => {
+                        ui.painter().extend(egui::Shape::dashed_line(&[a, b], stroke, 7.0, 3.0));
+                    }
+                    Dash::Dotted => {
+                        ui.painter().extend(egui::Shape::dotted_line(&[a, b], stroke.color, 5.0, 1.2));
+                    }
+                }
+                let text = egui::RichText::new(m.name()).small().color(method_color(m));
+                ui.label(if i == focus { text.strong() } else { text }).on_hover_text(m.summary());
+            });
+        }
+    });
 }
 
 /// Test achievement of π^k per iteration: the mean over tests, and a band
 /// from the worst to the best test.
-pub fn achievement_ui(ui: &mut egui::Ui, sessions: &[Session], height: f32) {
+pub fn achievement_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, height: f32) {
     Plot::new("achievement")
         .height(height)
-        .legend(Legend::default())
         .x_axis_label("iteration k")
         .y_axis_label("test achievement R")
+        .label_formatter(hover_label("k", "R"))
         .allow_scroll(false)
         .show(ui, |plot_ui| {
-            for s in sessions {
+            for (s, focused) in drawing_order(sessions, focus) {
                 let m = s.learner.method;
                 let (mut xs, mut lo, mut hi, mut mean) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
                 for rec in &s.learner.history {
@@ -46,9 +101,15 @@ pub fn achievement_ui(ui: &mut egui::Ui, sessions: &[Session], height: f32) {
                 }
                 let color = method_color(m);
                 if xs.len() > 1 {
-                    plot_ui.add(FilledArea::new(m.name(), &xs, &lo, &hi).fill_color(color.gamma_multiply(0.25)));
+                    let fill = color.gamma_multiply(if focused { 0.25 } else { 0.1 });
+                    plot_ui.add(FilledArea::new(m.name(), &xs, &lo, &hi).fill_color(fill).allow_hover(false));
                 }
-                plot_ui.line(Line::new(m.name(), PlotPoints::from(mean.clone())).color(color).width(2.0));
+                plot_ui.line(
+                    Line::new(m.name(), PlotPoints::from(mean.clone()))
+                        .color(color)
+                        .style(line_style(m))
+                        .width(if focused { 3.0 } else { 2.0 }),
+                );
                 plot_ui.points(Points::new(m.name(), PlotPoints::from(mean)).color(color).radius(3.0));
             }
         });
@@ -82,15 +143,15 @@ pub fn violation_text(sessions: &[Session]) -> Option<String> {
 }
 
 /// tr(Σ_k), the disturbance level in force while iteration k collected.
-pub fn disturbance_ui(ui: &mut egui::Ui, sessions: &[Session], height: f32) {
+pub fn disturbance_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, height: f32) {
     Plot::new("disturbance")
         .height(height)
-        .legend(Legend::default())
         .x_axis_label("iteration k")
         .y_axis_label("tr Σ_k")
+        .label_formatter(hover_label("k", "tr Σ"))
         .allow_scroll(false)
         .show(ui, |plot_ui| {
-            for s in sessions {
+            for (s, focused) in drawing_order(sessions, focus) {
                 let m = s.learner.method;
                 let mut pts: Vec<[f64; 2]> =
                     s.learner.history.iter().map(|r| [r.iteration as f64, r.sigma_trace]).collect();
@@ -98,21 +159,26 @@ pub fn disturbance_ui(ui: &mut egui::Ui, sessions: &[Session], height: f32) {
                 if let Some(last) = s.learner.history.last() {
                     pts.push([last.iteration as f64 + 1.0, last.next_sigma_trace]);
                 }
-                plot_ui.line(Line::new(m.name(), PlotPoints::from(pts)).color(method_color(m)).width(2.0));
+                plot_ui.line(
+                    Line::new(m.name(), PlotPoints::from(pts))
+                        .color(method_color(m))
+                        .style(line_style(m))
+                        .width(if focused { 3.0 } else { 2.0 }),
+                );
             }
         });
 }
 
 /// Training loss per epoch, iterations laid end to end (x = k + epoch/epochs).
-pub fn loss_ui(ui: &mut egui::Ui, sessions: &[Session], height: f32) {
+pub fn loss_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, height: f32) {
     Plot::new("loss")
         .height(height)
-        .legend(Legend::default())
         .x_axis_label("iteration k (+ epoch fraction)")
         .y_axis_label("log10 training loss")
+        .label_formatter(hover_label("k", "log10 loss"))
         .allow_scroll(false)
         .show(ui, |plot_ui| {
-            for s in sessions {
+            for (s, focused) in drawing_order(sessions, focus) {
                 let m = s.learner.method;
                 let mut pts = Vec::new();
                 for rec in &s.learner.history {
@@ -123,7 +189,12 @@ pub fn loss_ui(ui: &mut egui::Ui, sessions: &[Session], height: f32) {
                         }
                     }
                 }
-                plot_ui.line(Line::new(m.name(), PlotPoints::from(pts)).color(method_color(m)).width(1.5));
+                plot_ui.line(
+                    Line::new(m.name(), PlotPoints::from(pts))
+                        .color(method_color(m))
+                        .style(line_style(m))
+                        .width(if focused { 2.5 } else { 1.5 }),
+                );
             }
         });
 }
@@ -147,9 +218,21 @@ pub fn weights_ui(ui: &mut egui::Ui, session: &Session, height: f32) {
             )),
         );
     }
+    // The bars' colours are the scene's demonstrator colours, named in a
+    // line above the plot rather than in a legend box over the bars.
+    ui.horizontal_wrapped(|ui| {
+        for source in by_source.keys() {
+            ui.label(egui::RichText::new(format!("■ {source}")).small().color(source_color(source)));
+        }
+    });
     Plot::new("weights")
         .height(height)
-        .legend(Legend::default())
+        .label_formatter(|pos| match pos {
+            HoverPosition::NearDataPoint { plot_name, position, .. } if !plot_name.is_empty() => {
+                Some(format!("{plot_name}\nweight {:.3}", position.y))
+            }
+            _ => None,
+        })
         .x_axis_label("trajectory (collection order)")
         .y_axis_label("weight (sums to 1)")
         .allow_scroll(false)

@@ -24,8 +24,10 @@ pub struct RunConfig {
     /// Training epochs per iteration.
     pub epochs: usize,
     pub seed: u64,
-    /// Run every method on the same seed side by side.
+    /// Run several methods on the same seed side by side.
     pub compare: bool,
+    /// The methods compared (empty: all of them). The lesson compares a few.
+    pub compare_methods: Vec<Method>,
 }
 
 impl Default for RunConfig {
@@ -48,6 +50,7 @@ impl RunConfig {
             epochs: 100,
             seed: 1,
             compare: false,
+            compare_methods: Vec::new(),
         }
     }
 
@@ -62,16 +65,34 @@ impl RunConfig {
         }
     }
 
-    /// The methods this run trains: one, or all of them in compare mode.
+    /// The methods this run trains: one, or in compare mode the chosen ones
+    /// (all of them if none was chosen), always including `method`.
     pub fn methods(&self) -> Vec<Method> {
-        if self.compare { Method::ALL.to_vec() } else { vec![self.method] }
+        if !self.compare {
+            return vec![self.method];
+        }
+        if self.compare_methods.is_empty() {
+            return Method::ALL.to_vec();
+        }
+        let mut methods = self.compare_methods.clone();
+        if !methods.contains(&self.method) {
+            methods.push(self.method);
+        }
+        methods
     }
 
     /// `task=reaching&method=taw-di&K=10&E=2&beta=0.05&sigma=0.1&epochs=100&seed=1&compare=0`,
-    /// plus `&run=1` when the link should start the run on load.
+    /// plus `&methods=bco,darto` when only some methods are compared and
+    /// `&run=1` when the link should start the run on load.
     pub fn to_hash(&self, run: bool) -> String {
+        let methods = if self.compare && !self.compare_methods.is_empty() {
+            let names: Vec<String> = self.compare_methods.iter().map(|m| ascii_method_name(*m)).collect();
+            format!("&methods={}", names.join(","))
+        } else {
+            String::new()
+        };
         format!(
-            "task={}&method={}&K={}&E={}&beta={}&sigma={}&epochs={}&seed={}&compare={}{}",
+            "task={}&method={}&K={}&E={}&beta={}&sigma={}&epochs={}&seed={}&compare={}{methods}{}",
             self.task.name(),
             ascii_method_name(self.method),
             self.iterations,
@@ -126,8 +147,12 @@ impl RunConfig {
                 }
                 "seed" => parse_into(&v, &mut c.seed, |_| true).unwrap_or_else(|| bad(&mut problems)),
                 "compare" => c.compare = v == "1" || v == "true",
+                "methods" => match v.split(',').filter(|n| !n.is_empty()).map(Method::from_name).collect() {
+                    Some(methods) => c.compare_methods = methods,
+                    None => bad(&mut problems),
+                },
                 "run" => run = v == "1" || v == "true",
-                "ff" | "spf" => {} // UI settings: see hash_flag, hash_number
+                "ff" | "spf" | "lesson" => {} // UI settings: see hash_flag, hash_number
                 _ => {}
             }
         }
@@ -197,11 +222,27 @@ pub struct Settings {
     /// Fill each frame's budget with work instead of playing at watchable speed.
     pub fast_forward: bool,
     pub show_teaching: bool,
+    /// The lesson panel is open (on at the first visit).
+    pub show_lesson: bool,
+    /// The lesson step the student is at (0-based; `#lesson=N` is 1-based).
+    pub lesson_step: usize,
+    /// Draw every iteration's demonstrations strongly, not only the latest.
+    pub show_all_iterations: bool,
 }
 
 impl Default for Settings {
     fn default() -> Self {
-        Self { run: RunConfig::default(), steps_per_frame: 2, fast_forward: false, show_teaching: true }
+        // The first visit opens the lesson at its first step, set up.
+        let first_step = crate::lesson::STEPS[0].run.map(|r| r.config());
+        Self {
+            run: first_step.unwrap_or_default(),
+            steps_per_frame: 2,
+            fast_forward: false,
+            show_teaching: true,
+            show_lesson: true,
+            lesson_step: 0,
+            show_all_iterations: false,
+        }
     }
 }
 
@@ -256,9 +297,30 @@ mod tests {
     }
 
     #[test]
+    fn a_chosen_set_of_compared_methods_round_trips() {
+        let c = RunConfig {
+            method: Method::TawDi,
+            compare: true,
+            compare_methods: vec![Method::BcAll, Method::DartAll, Method::TawDi],
+            ..Default::default()
+        };
+        let hash = c.to_hash(false);
+        assert!(hash.contains("&methods=bco,darto,taw-di"), "{hash}");
+        let (back, _, problems) = RunConfig::from_hash(&hash, &RunConfig::default());
+        assert!(problems.is_empty(), "{problems:?}");
+        assert_eq!(back, c);
+        assert_eq!(back.methods(), vec![Method::BcAll, Method::DartAll, Method::TawDi]);
+        let (_, _, problems) = RunConfig::from_hash("methods=bco,nope", &RunConfig::default());
+        assert_eq!(problems.len(), 1);
+    }
+
+    #[test]
     fn old_saves_keep_loading() {
         let s: Settings = serde_json::from_str(r#"{"fast_forward":true,"unknown":1}"#).unwrap();
         assert!(s.fast_forward);
-        assert_eq!(s.run, RunConfig::default());
+        assert_eq!(s.run, Settings::default().run);
+        // A save from before the lesson opens it at its first step.
+        assert!(s.show_lesson);
+        assert_eq!(s.lesson_step, 0);
     }
 }

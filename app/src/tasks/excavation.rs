@@ -11,6 +11,8 @@ use super::{Actor, HumanInput, SCENE_BACKGROUND, Scene, TaskView, ellipse_axes, 
 const SOIL: Color32 = Color32::from_rgb(176, 132, 80);
 const GROUND: Color32 = Color32::from_rgb(70, 58, 46);
 const MACHINE: Color32 = Color32::from_rgb(235, 180, 40);
+/// Height of the Σ inset, in the strip below the world.
+const INSET_HEIGHT: f32 = 96.0;
 
 pub struct ExcavationView;
 
@@ -61,9 +63,13 @@ impl TaskView for ExcavationView {
         let (response, painter) = ui.allocate_painter(ui.available_size(), egui::Sense::hover());
         let rect = response.rect;
         painter.rect_filled(rect, 4.0, SCENE_BACKGROUND);
+        // The world above a strip of its own for the Σ inset and the status
+        // line, so that the machine can never cover them.
+        let strip = Rect::from_min_max(pos2(rect.left(), rect.bottom() - INSET_HEIGHT - 28.0), rect.max);
+        let view = Rect::from_min_max(rect.min + vec2(0.0, 34.0), pos2(rect.right(), strip.top()));
         let world = Rect::from_min_max(pos2(-1.8, -3.3), pos2(10.2, 5.4));
-        let scale = (rect.width() / world.width()).min(rect.height() / world.height());
-        let origin = rect.center() - vec2(world.center().x, -world.center().y) * scale;
+        let scale = (view.width() / world.width()).min(view.height() / world.height());
+        let origin = view.center() - vec2(world.center().x, -world.center().y) * scale;
         let to_screen = |p: [f64; 2]| -> Pos2 { origin + vec2(p[0] as f32, -(p[1] as f32)) * scale };
         let p = &task.params;
 
@@ -115,10 +121,15 @@ impl TaskView for ExcavationView {
         let tip_path = |obs: &[f32], dim: usize| -> Vec<Pos2> {
             obs.chunks(dim).map(bucket_tip_from_obs).filter(|t| t[0].is_finite()).map(to_screen).collect()
         };
-        for (n, tau) in scene.dataset.trajectories.iter().enumerate() {
-            let w = scene.weights.get(n).copied().unwrap_or(0.5);
-            let color = source_color(&tau.header.demonstrator).gamma_multiply((0.1 + 0.8 * w) as f32);
-            painter.add(egui::Shape::line(tip_path(&tau.obs, tau.header.obs_dim), Stroke::new(1.0 + w as f32, color)));
+        let latest = scene.latest_iteration();
+        let mut order: Vec<usize> = (0..scene.dataset.len()).collect();
+        order.sort_by_key(|n| Some(scene.dataset.trajectories[*n].header.iteration) == latest);
+        for n in order {
+            let tau = &scene.dataset.trajectories[n];
+            let (alpha, width) = scene.emphasis(n);
+            let color = source_color(&tau.header.demonstrator).gamma_multiply(alpha);
+            painter
+                .add(egui::Shape::line(tip_path(&tau.obs, tau.header.obs_dim), Stroke::new(1.0 + 0.7 * width, color)));
         }
         for tau in scene.tests {
             painter.add(egui::Shape::line(
@@ -153,7 +164,8 @@ impl TaskView for ExcavationView {
         let bucket: Vec<Pos2> = m.bucket.iter().copied().map(to_screen).collect();
         painter.add(egui::Shape::closed_line(bucket, Stroke::new(3.0, MACHINE)));
 
-        self.sigma_inset_ui(&painter, rect, scene);
+        painter.rect_filled(strip, 0.0, SCENE_BACKGROUND);
+        self.sigma_inset_ui(&painter, strip, scene);
 
         let text = format!(
             "t = {:.1} / {:.0} s   moved soil {:.0} kg   deepest cut {:.2} m{}   R = {:.0}",
@@ -186,8 +198,8 @@ impl TaskView for ExcavationView {
 impl ExcavationView {
     /// The demonstrator's joint-velocity command with ±σ whiskers per joint,
     /// and the Σ ellipse of (boom, arm).
-    fn sigma_inset_ui(&self, painter: &egui::Painter, rect: Rect, scene: &Scene<'_>) {
-        let inset = Rect::from_min_size(rect.right_top() + vec2(-190.0, 40.0), vec2(180.0, 120.0));
+    fn sigma_inset_ui(&self, painter: &egui::Painter, strip: Rect, scene: &Scene<'_>) {
+        let inset = Rect::from_min_size(strip.right_top() + vec2(-330.0, 4.0), vec2(320.0, INSET_HEIGHT));
         painter.rect_filled(inset, 4.0, Color32::from_black_alpha(120));
         painter.text(
             inset.left_top() + vec2(6.0, 4.0),
@@ -203,7 +215,7 @@ impl ExcavationView {
         let zero = inset.left_center().x + 95.0;
         let per_unit = 70.0;
         for (i, name) in ["boom", "arm", "bucket"].iter().enumerate() {
-            let y = inset.top() + 32.0 + 18.0 * i as f32;
+            let y = inset.top() + 30.0 + 20.0 * i as f32;
             painter.text(
                 pos2(inset.left() + 6.0, y),
                 egui::Align2::LEFT_CENTER,
@@ -223,18 +235,21 @@ impl ExcavationView {
                 );
             }
         }
+        // The (boom, arm) ellipse on the right, clipped to the inset.
         let (r1, r2, angle) = ellipse_axes(&scene.sigma, 0, 1);
+        let c = pos2(inset.right() - 60.0, inset.center().y + 6.0);
         if r1 > 0.0 {
-            let c = pos2(inset.left() + 40.0, inset.bottom() - 18.0);
             let pts = ellipse_points(c, r1 as f32 * per_unit, r2 as f32 * per_unit, angle as f32, true);
-            painter.add(egui::Shape::closed_line(pts, Stroke::new(1.5, Color32::from_rgb(240, 80, 80))));
-            painter.text(
-                c + vec2(40.0, 0.0),
-                egui::Align2::LEFT_CENTER,
-                format!("Σ (boom, arm), tr Σ = {:.4}", scene.sigma.trace()),
-                egui::FontId::proportional(10.0),
-                Color32::from_gray(200),
-            );
+            painter
+                .with_clip_rect(inset)
+                .add(egui::Shape::closed_line(pts, Stroke::new(1.5, Color32::from_rgb(240, 80, 80))));
         }
+        painter.text(
+            pos2(c.x, inset.top() + 4.0),
+            egui::Align2::CENTER_TOP,
+            format!("Σ (boom, arm)\ntr Σ = {:.4}", scene.sigma.trace()),
+            egui::FontId::proportional(10.0),
+            Color32::from_gray(200),
+        );
     }
 }

@@ -26,6 +26,8 @@ pub struct Scene<'a> {
     pub tests: &'a [Trajectory],
     /// Σ injected into the demonstrator's actions right now.
     pub sigma: Matrix,
+    /// Draw every iteration's demonstrations strongly, not only the latest.
+    pub show_all_iterations: bool,
 }
 
 /// Who acts in the episode being drawn.
@@ -66,6 +68,27 @@ impl<'a> Scene<'a> {
             weights,
             tests: &session.last_tests,
             sigma: session.collection_disturbance().sigma,
+            show_all_iterations: false,
+        }
+    }
+
+    /// The iteration whose demonstrations are drawn strongly: the latest one
+    /// collected.
+    pub fn latest_iteration(&self) -> Option<usize> {
+        self.dataset.trajectories.iter().map(|t| t.header.iteration).max()
+    }
+
+    /// How strongly to draw collected trajectory `n`: its weight (largest 1)
+    /// for the latest iteration's ones, faint for older ones unless all are
+    /// shown. Returns (opacity, extra line width).
+    pub fn emphasis(&self, n: usize) -> (f32, f32) {
+        let w = self.weights.get(n).copied().unwrap_or(0.5) as f32;
+        let latest = self.latest_iteration();
+        let old = self.dataset.trajectories.get(n).is_some_and(|t| Some(t.header.iteration) != latest);
+        if old && !self.show_all_iterations {
+            (0.06 + 0.12 * w, 0.0)
+        } else {
+            ((0.15 + 0.85 * w).clamp(0.0, 1.0), 1.5 * w)
         }
     }
 }

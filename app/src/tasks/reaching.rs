@@ -97,13 +97,16 @@ impl TaskView for ReachingView {
         let path = |obs: &[f32], dim: usize| -> Vec<Pos2> {
             obs.chunks(dim).map(|o| to_screen(o[0] as f64, o[1] as f64)).collect()
         };
-        // Collected demonstrations, faded by their weight.
-        for (n, tau) in scene.dataset.trajectories.iter().enumerate() {
-            let w = scene.weights.get(n).copied().unwrap_or(0.5);
-            let alpha = (0.12 + 0.88 * w).clamp(0.0, 1.0);
-            let color = source_color(&tau.header.demonstrator).gamma_multiply(alpha as f32);
-            painter
-                .add(egui::Shape::line(path(&tau.obs, tau.header.obs_dim), Stroke::new(1.0 + 1.5 * w as f32, color)));
+        // Collected demonstrations, faded by their weight; older iterations
+        // faint (unless all are shown), drawn first.
+        let latest = scene.latest_iteration();
+        let mut order: Vec<usize> = (0..scene.dataset.len()).collect();
+        order.sort_by_key(|n| Some(scene.dataset.trajectories[*n].header.iteration) == latest);
+        for n in order {
+            let tau = &scene.dataset.trajectories[n];
+            let (alpha, width) = scene.emphasis(n);
+            let color = source_color(&tau.header.demonstrator).gamma_multiply(alpha);
+            painter.add(egui::Shape::line(path(&tau.obs, tau.header.obs_dim), Stroke::new(1.0 + width, color)));
         }
         // The learned policy's latest tests.
         for tau in scene.tests {
@@ -150,7 +153,7 @@ impl TaskView for ReachingView {
         painter.circle_filled(agent, 7.0, Color32::WHITE);
 
         let legend = "green: optimal demo · orange: sub-optimal demo · purple: human · blue: learned policy tests\n\
-                      faded lines have little weight · white arrow: demonstrator's action · red: Σ ellipses (1σ, 2σ)";
+                      latest iteration strong, older faint · faded: little weight · white arrow: demonstrator's action · red: Σ (1σ, 2σ)";
         painter.text(
             rect.left_top() + vec2(8.0, 6.0),
             egui::Align2::LEFT_TOP,
