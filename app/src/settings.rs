@@ -10,6 +10,7 @@ use tawdi::{Method, MethodConfig, PolicyConfig, TaskKind};
 #[serde(default)]
 pub struct RunConfig {
     pub task: TaskKind,
+    #[serde(with = "method_name")]
     pub method: Method,
     /// Iterations K of Alg. 1.
     pub iterations: usize,
@@ -27,6 +28,7 @@ pub struct RunConfig {
     /// Run several methods on the same seed side by side.
     pub compare: bool,
     /// The methods compared (empty: all of them). The lesson compares a few.
+    #[serde(with = "method_names")]
     pub compare_methods: Vec<Method>,
 }
 
@@ -212,6 +214,40 @@ pub fn ascii_method_name(m: Method) -> String {
     m.name().to_ascii_lowercase().replace('°', "o").replace('*', "-star")
 }
 
+/// A method stored by its ASCII name (`taw-di`), a string: eframe stores
+/// settings as RON, which cannot write the core's names (`TAW-DI`, `BC°`)
+/// as enum identifiers, and then saved nothing at all.
+mod method_name {
+    use serde::{Deserialize, Deserializer, Serializer};
+    use tawdi::Method;
+
+    pub fn serialize<S: Serializer>(m: &Method, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&super::ascii_method_name(*m))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Method, D::Error> {
+        let name = String::deserialize(d)?;
+        Method::from_name(&name).ok_or_else(|| serde::de::Error::custom(format!("unknown method {name:?}")))
+    }
+}
+
+mod method_names {
+    use serde::{Deserialize, Deserializer, Serializer};
+    use tawdi::Method;
+
+    pub fn serialize<S: Serializer>(ms: &[Method], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(ms.iter().map(|m| super::ascii_method_name(*m)))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Method>, D::Error> {
+        let names = Vec::<String>::deserialize(d)?;
+        names
+            .iter()
+            .map(|n| Method::from_name(n).ok_or_else(|| serde::de::Error::custom(format!("unknown method {n:?}"))))
+            .collect()
+    }
+}
+
 /// UI settings kept between visits.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -322,5 +358,47 @@ mod tests {
         // A save from before the lesson opens it at its first step.
         assert!(s.show_lesson);
         assert_eq!(s.lesson_step, 0);
+    }
+}
+
+#[cfg(test)]
+mod storage_tests {
+    use super::*;
+
+    /// eframe's storage (localStorage on the web) in memory.
+    #[derive(Default)]
+    struct Memory(std::collections::HashMap<String, String>);
+
+    impl eframe::Storage for Memory {
+        fn get_string(&self, key: &str) -> Option<String> {
+            self.0.get(key).cloned()
+        }
+        fn set_string(&mut self, key: &str, value: String) {
+            self.0.insert(key.to_string(), value);
+        }
+        fn remove_string(&mut self, key: &str) {
+            self.0.remove(key);
+        }
+        fn flush(&mut self) {}
+    }
+
+    #[test]
+    fn settings_survive_eframe_storage() {
+        for m in Method::ALL {
+            let s = Settings {
+                run: RunConfig {
+                    method: m,
+                    compare: true,
+                    compare_methods: vec![m, Method::BcAll],
+                    ..Default::default()
+                },
+                lesson_step: 3,
+                ..Default::default()
+            };
+            let mut storage = Memory::default();
+            eframe::set_value(&mut storage, eframe::APP_KEY, &s);
+            let back: Option<Settings> = eframe::get_value(&storage, eframe::APP_KEY);
+            assert_eq!(back, Some(s.clone()), "{}: stored as {:?}", m.name(), storage.0.get(eframe::APP_KEY));
+        }
     }
 }
