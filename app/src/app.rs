@@ -91,10 +91,8 @@ impl TawdiApp {
         let Some(n) = crate::settings::hash_number(hash, "lesson") else { return false };
         settings.show_lesson = true;
         settings.lesson_step = n.clamp(1, STEPS.len()) - 1;
-        if !hash.contains("task=")
-            && let Some(run) = STEPS[settings.lesson_step].run
-        {
-            settings.run = run.config();
+        if !hash.contains("task=") {
+            settings.run = Self::step_config(settings.lesson_step, &settings.run);
         }
         true
     }
@@ -102,12 +100,20 @@ impl TawdiApp {
     /// Go to a lesson step: its configuration is set, not yet run.
     fn go_to_step(&mut self, step: usize) {
         self.settings.lesson_step = step.min(STEPS.len() - 1);
-        if let Some(run) = STEPS[self.settings.lesson_step].run {
-            let config = run.config();
-            if config != self.runner.config {
-                self.settings.run = config;
-                self.reset();
-            }
+        let config = Self::step_config(self.settings.lesson_step, &self.settings.run);
+        if config != self.runner.config {
+            self.settings.run = config;
+            self.reset();
+        }
+    }
+
+    /// The run a lesson step sets: its own, or for the sandbox step the
+    /// current one with one method (ticking *compare methods* then
+    /// compares all seven).
+    fn step_config(step: usize, current: &RunConfig) -> RunConfig {
+        match STEPS[step].run {
+            Some(run) => run.config(),
+            None => RunConfig { compare: false, compare_methods: Vec::new(), ..current.clone() },
         }
     }
 
@@ -677,10 +683,15 @@ impl TawdiApp {
             if self.settings.show_lesson {
                 self.lesson_ui(ui);
                 ui.separator();
-                // The rest of the sandbox, out of the way until asked for.
-                egui::CollapsingHeader::new("All settings, the method's equations, files")
-                    .default_open(false)
-                    .show(ui, |ui| self.sandbox_ui(ui));
+                if STEPS[self.settings.lesson_step].run.is_some() {
+                    // The rest of the sandbox, out of the way until asked for.
+                    egui::CollapsingHeader::new("All settings, the method's equations, files")
+                        .default_open(false)
+                        .show(ui, |ui| self.sandbox_ui(ui));
+                } else {
+                    // The last step hands over the sandbox: it is open.
+                    self.sandbox_ui(ui);
+                }
             } else {
                 self.sandbox_ui(ui);
             }
@@ -707,10 +718,12 @@ impl TawdiApp {
         let focus = self.runner.focus;
         crate::plots::legend_ui(ui, sessions, focus);
         ui.separator();
-        let h = ((ui.available_height() - 80.0) / 4.0).max(90.0);
+        let violations = crate::plots::violation_text(sessions);
+        let violation_lines = violations.as_ref().map_or(0, |t| t.lines().count() + 1);
+        let h = ((ui.available_height() - 80.0 - 13.0 * violation_lines as f32) / 4.0).max(90.0);
         ui.label(RichText::new("Test achievement (mean, band = worst…best test)").small());
         crate::plots::achievement_ui(ui, sessions, focus, h);
-        if let Some(text) = crate::plots::violation_text(sessions) {
+        if let Some(text) = violations {
             ui.label(RichText::new(format!("Tests deeper than 1.5 m (violation rate per iteration)\n{text}")).small());
         }
         ui.label(RichText::new("Disturbance level tr Σ_k").small());
@@ -1004,6 +1017,27 @@ mod tests {
         assert_eq!(app.runner.config, wanted);
         assert_eq!(app.runner.focused().learner.method, Method::DartAll);
         assert_eq!(app.runner.status, Status::Running);
+    }
+
+    #[test]
+    fn a_lesson_link_opens_its_step_with_its_configuration() {
+        let mut settings = Settings { show_lesson: false, ..Default::default() };
+        assert!(TawdiApp::apply_lesson_hash(&mut settings, "#lesson=3"));
+        assert!(settings.show_lesson);
+        assert_eq!(settings.lesson_step, 2);
+        assert_eq!(settings.run, STEPS[2].run.unwrap().config());
+        // Out of range: the nearest step; the sandbox step keeps the task
+        // and compares no chosen set.
+        assert!(TawdiApp::apply_lesson_hash(&mut settings, "#lesson=99"));
+        assert_eq!(settings.lesson_step, STEPS.len() - 1);
+        assert!(!settings.run.compare && settings.run.compare_methods.is_empty());
+        // A link that names a run keeps it and only opens the step.
+        let mut settings = Settings::default();
+        let run = RunConfig { seed: 9, ..RunConfig::for_task(TaskKind::Reaching) };
+        settings.run = run.clone();
+        assert!(TawdiApp::apply_lesson_hash(&mut settings, &format!("#{}&lesson=2", run.to_hash(false))));
+        assert_eq!((settings.lesson_step, settings.run), (1, run));
+        assert!(!TawdiApp::apply_lesson_hash(&mut Settings::default(), "#task=reaching"));
     }
 
     /// Prints the native cost of one frame of the UI code (layout, scene,

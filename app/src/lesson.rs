@@ -120,9 +120,9 @@ pub const STEPS: [Step; 5] = [
     },
     Step {
         title: "(e) Your turn: the sandbox",
-        text: "Every control is yours now: all seven methods (compare all methods), β (how sharply achievement \
-               weights), σ (how varied the demonstrations are), K, the seed, and your own demonstration \
-               (Demonstrate, in the left panel). Try a small β, a large σ, or a demonstration of your own that \
+        text: "Every control is yours now (below): all seven methods (tick compare methods in the top bar), β \
+               (how sharply achievement weights), σ (how varied the demonstrations are), K, the seed, and your \
+               own demonstration (Demonstrate). Try a small β, a large σ, or a demonstration of your own that \
                cuts a corner.",
         look: "whatever you change: one thing at a time, on the same seed.",
         run: None,

@@ -60,13 +60,15 @@ impl TaskView for ExcavationView {
             ui.label("(not an excavation task)");
             return;
         };
-        let (response, painter) = ui.allocate_painter(ui.available_size(), egui::Sense::hover());
+        let (response, scene_painter) = ui.allocate_painter(ui.available_size(), egui::Sense::hover());
         let rect = response.rect;
-        painter.rect_filled(rect, 4.0, SCENE_BACKGROUND);
-        // The world above a strip of its own for the Σ inset and the status
-        // line, so that the machine can never cover them.
-        let strip = Rect::from_min_max(pos2(rect.left(), rect.bottom() - INSET_HEIGHT - 28.0), rect.max);
+        scene_painter.rect_filled(rect, 4.0, SCENE_BACKGROUND);
+        // The world between the caption and a strip of its own for the Σ
+        // inset and the status lines, clipped, so that the machine (which
+        // can rise above the world window) never covers them.
+        let strip = Rect::from_min_max(pos2(rect.left(), rect.bottom() - INSET_HEIGHT - 12.0), rect.max);
         let view = Rect::from_min_max(rect.min + vec2(0.0, 34.0), pos2(rect.right(), strip.top()));
+        let painter = scene_painter.with_clip_rect(view.intersect(scene_painter.clip_rect()));
         let world = Rect::from_min_max(pos2(-1.8, -3.3), pos2(10.2, 5.4));
         let scale = (view.width() / world.width()).min(view.height() / world.height());
         let origin = view.center() - vec2(world.center().x, -world.center().y) * scale;
@@ -131,10 +133,11 @@ impl TaskView for ExcavationView {
             painter
                 .add(egui::Shape::line(tip_path(&tau.obs, tau.header.obs_dim), Stroke::new(1.0 + 0.7 * width, color)));
         }
+        // The latest tests, translucent: there are many, and they overlap.
         for tau in scene.tests {
             painter.add(egui::Shape::line(
                 tip_path(&tau.obs, tau.header.obs_dim),
-                Stroke::new(1.5, Color32::from_rgb(90, 160, 255)),
+                Stroke::new(1.2, Color32::from_rgb(90, 160, 255).gamma_multiply(0.55)),
             ));
         }
         if let Some((tau, actor)) = scene.current {
@@ -164,21 +167,21 @@ impl TaskView for ExcavationView {
         let bucket: Vec<Pos2> = m.bucket.iter().copied().map(to_screen).collect();
         painter.add(egui::Shape::closed_line(bucket, Stroke::new(3.0, MACHINE)));
 
-        painter.rect_filled(strip, 0.0, SCENE_BACKGROUND);
+        let painter = scene_painter;
         self.sigma_inset_ui(&painter, strip, scene);
 
         let text = format!(
-            "t = {:.1} / {:.0} s   moved soil {:.0} kg   deepest cut {:.2} m{}   R = {:.0}",
+            "t = {:.1} / {:.0} s\nmoved soil {:.0} kg   R = {:.0}\ndeepest cut {:.2} m{}",
             task.t() as f64 * p.dt,
             p.horizon as f64 * p.dt,
             task.moved_mass(),
+            task.achievement(),
             task.max_depth(),
-            if task.dangerous_depth_reached() { " (beyond 1.5 m: violation)" } else { "" },
-            task.achievement()
+            if task.dangerous_depth_reached() { " (beyond 1.5 m!)" } else { "" },
         );
         painter.text(
-            rect.left_bottom() + vec2(8.0, -6.0),
-            egui::Align2::LEFT_BOTTOM,
+            strip.left_top() + vec2(8.0, 8.0),
+            egui::Align2::LEFT_TOP,
             text,
             egui::FontId::monospace(12.0),
             Color32::from_gray(220),
@@ -199,7 +202,7 @@ impl ExcavationView {
     /// The demonstrator's joint-velocity command with ±σ whiskers per joint,
     /// and the Σ ellipse of (boom, arm).
     fn sigma_inset_ui(&self, painter: &egui::Painter, strip: Rect, scene: &Scene<'_>) {
-        let inset = Rect::from_min_size(strip.right_top() + vec2(-330.0, 4.0), vec2(320.0, INSET_HEIGHT));
+        let inset = Rect::from_min_size(strip.right_top() + vec2(-300.0, 4.0), vec2(292.0, INSET_HEIGHT));
         painter.rect_filled(inset, 4.0, Color32::from_black_alpha(120));
         painter.text(
             inset.left_top() + vec2(6.0, 4.0),
@@ -237,7 +240,7 @@ impl ExcavationView {
         }
         // The (boom, arm) ellipse on the right, clipped to the inset.
         let (r1, r2, angle) = ellipse_axes(&scene.sigma, 0, 1);
-        let c = pos2(inset.right() - 60.0, inset.center().y + 6.0);
+        let c = pos2(inset.right() - 52.0, inset.center().y + 6.0);
         if r1 > 0.0 {
             let pts = ellipse_points(c, r1 as f32 * per_unit, r2 as f32 * per_unit, angle as f32, true);
             painter
