@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use tawdi::TaskKind;
+use tawdi::{Method, MethodConfig, PolicyConfig, TaskKind};
 use tawdi_tests::webdriver::{ChromeDriver, Session, StaticServer};
 
 /// The scene's background colour (`tasks::SCENE_BACKGROUND` in the app).
@@ -207,4 +207,204 @@ fn frame_rate_during_runs() {
             let _ = std::fs::remove_dir_all(&profile);
         }
     }
+}
+
+/// What each lesson step must run: its task and methods, the step's own
+/// method last (`app/src/lesson.rs`, `STEPS`). `None`: the sandbox step.
+const LESSON: [Option<(TaskKind, &[Method])>; 5] = [
+    Some((TaskKind::Reaching, &[Method::BcAll])),
+    Some((TaskKind::Reaching, &[Method::BcAll, Method::DartAll])),
+    Some((TaskKind::Reaching, &[Method::BcAll, Method::DartAll, Method::TawDi])),
+    Some((TaskKind::Excavation, &[Method::BcAll, Method::DartAll, Method::TawDi])),
+    None,
+];
+
+/// A key of a `k=v&…` hash.
+fn hash_value<'a>(hash: &'a str, key: &str) -> Option<&'a str> {
+    hash.trim_start_matches('#').split('&').find_map(|p| p.strip_prefix(key).and_then(|r| r.strip_prefix('=')))
+}
+
+fn mean(xs: impl IntoIterator<Item = f64>) -> f64 {
+    let (s, n) = xs.into_iter().fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    s / n as f64
+}
+
+/// The numbers a lesson step reports for one method, computed here from a
+/// native run of the core (`alg1::run`) on the configuration the step
+/// reports: final test achievement (mean, worst), tr Σ at k = 1 and at the
+/// last iteration, the final offset (reaching: mean final |y|; excavation:
+/// mean deepest cut), the sub-optimal demonstrations' share of the weight.
+fn native_numbers(task: TaskKind, method: Method, config: &str) -> Value {
+    let num = |key: &str| -> f64 {
+        hash_value(config, key).and_then(|v| v.parse().ok()).unwrap_or_else(|| panic!("{key} in {config}"))
+    };
+    let mut scenario = task.scenario();
+    // The step uses the task's default support-point noise, so the core's
+    // own scenario is the app's.
+    let sigma_default = match task {
+        TaskKind::Reaching => tawdi::reaching::ReachingDemonstrator::sub_optimal(&Default::default()).aim_noise,
+        TaskKind::Excavation => tawdi::excavation::ExcavationParams::default().support_point_noise,
+    };
+    assert_eq!(num("sigma"), sigma_default, "{config}");
+    let mc = MethodConfig {
+        iterations: num("K") as usize,
+        episodes_per_iteration: num("E") as usize,
+        temperature: num("beta"),
+        policy: PolicyConfig { epochs: num("epochs") as usize, ..Default::default() },
+        ..MethodConfig::for_task(&scenario.defaults)
+    };
+    let run = tawdi::alg1::run(&mut scenario, method, &mc, num("seed") as u64);
+    let last = run.iterations.last().expect("an iteration");
+    let final_offset = match task {
+        TaskKind::Reaching => mean(run.last_tests.iter().map(|t| {
+            let d = t.header.obs_dim;
+            f64::from(t.obs[t.obs.len() - d + 1]).abs()
+        })),
+        TaskKind::Excavation => mean(last.test_metrics["deepest_cut_m"].iter().copied()),
+    };
+    let total: f64 = last.policy_weights.iter().sum();
+    let sub: f64 = run
+        .dataset
+        .trajectories
+        .iter()
+        .zip(&last.policy_weights)
+        .filter(|(t, _)| t.header.demonstrator == "sub_optimal")
+        .map(|(_, w)| w)
+        .sum();
+    serde_json::json!({
+        "method": method.name(),
+        "final_achievement": mean(last.test_achievements.iter().copied()),
+        "worst_achievement": last.test_achievements.iter().copied().fold(f64::INFINITY, f64::min),
+        "sigma_first": run.iterations.get(1).map_or(0.0, |r| r.sigma_trace),
+        "sigma_last": last.sigma_trace,
+        "final_offset": final_offset,
+        "sub_optimal_weight": sub / total,
+    })
+}
+
+/// The page's numbers equal the native ones (to 1e-9 relative: the core is
+/// bit-identical in the browser, the tolerance only covers this test's own
+/// arithmetic).
+fn assert_same_numbers(page: &Value, native: &Value, label: &str) {
+    assert_eq!(page["method"], native["method"], "{label}");
+    for key in
+        ["final_achievement", "worst_achievement", "sigma_first", "sigma_last", "final_offset", "sub_optimal_weight"]
+    {
+        let (a, b) = (page[key].as_f64(), native[key].as_f64());
+        let (Some(a), Some(b)) = (a, b) else { panic!("{label}: {key}: page {} native {}", page[key], native[key]) };
+        assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-6), "{label}: {key}: page {a} native {b}");
+    }
+}
+
+/// The lesson, as a student walks it: the first visit opens it at step (a);
+/// each step's run is started (its link with `run=1`), waited for, and the
+/// numbers the step reports are checked against the core's for the same
+/// configuration computed natively here; its sentences quote them. The step
+/// survives a reload. Screenshots: `lesson-a.png` … `lesson-e.png`.
+#[test]
+#[ignore = "needs a trunk-built dist/ and chromedriver: run by `cargo xtask test`"]
+fn lesson_walks_its_steps_and_reports_the_cores_numbers() {
+    let started = Instant::now();
+    let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
+    assert!(dist.join("index.html").is_file(), "no {}/index.html: run `trunk build --release` first", dist.display());
+    let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
+    let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
+    let artefacts = env_path("TAWDI_ARTEFACTS", concat!(env!("CARGO_TARGET_TMPDIR"), "/e2e"));
+    std::fs::create_dir_all(&artefacts).unwrap();
+    let server = StaticServer::start(&dist).unwrap();
+    let driver = ChromeDriver::start(&chromedriver.to_string_lossy()).unwrap();
+    let profile = std::env::temp_dir().join(format!("tawdi-e2e-lesson-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&profile);
+    let session = driver.session(&chromium.to_string_lossy(), 1400, 860, &profile).unwrap();
+
+    // The first visit: the lesson is open at step (a), nothing runs.
+    session.navigate(&server.url("index.html")).unwrap();
+    let s = wait_for(&session, "the app's first frames", Duration::from_secs(120), |s| {
+        s["app"] == "tawdi" && s["frames"].as_u64().unwrap_or(0) >= 2
+    });
+    assert_eq!(s["lesson"]["shown"], true, "{s}");
+    assert_eq!(s["lesson"]["step"], 1, "{s}");
+    assert_eq!(s["lesson"]["is_step_config"], true, "{s}");
+    assert_eq!(s["status"], "ready", "{s}");
+
+    let mut cache: Vec<(String, Value)> = Vec::new();
+    for (i, expected) in LESSON.iter().enumerate() {
+        let n = i + 1;
+        let letter = ["a", "b", "c", "d", "e"][i];
+        let t = Instant::now();
+        let Some((task, methods)) = expected else {
+            // The sandbox step: nothing is set or run.
+            session.execute(&format!("location.hash = 'lesson={n}'; return null;")).unwrap();
+            let s = wait_for(&session, "the sandbox step", Duration::from_secs(30), |s| s["lesson"]["step"] == n);
+            assert!(s["lesson"]["config"].is_null(), "{s}");
+            std::thread::sleep(Duration::from_secs(2));
+            let shot = session.screenshot().unwrap();
+            std::fs::write(artefacts.join(format!("lesson-{letter}.png")), &shot).unwrap();
+            assert_scene_drawn(&shot, &format!("lesson {letter}"));
+            continue;
+        };
+        // The teacher's link to the step, with run=1 (the button does the
+        // same); fast-forward so that the test does not wait for the
+        // watchable speed.
+        session.execute(&format!("location.hash = 'lesson={n}&run=1&ff=1'; return null;")).unwrap();
+        let s = wait_for(&session, &format!("step {letter} to finish"), Duration::from_secs(1800), |s| {
+            s["lesson"]["step"] == n && s["lesson"]["numbers"].is_array()
+        });
+        let browser_s = t.elapsed().as_secs_f64();
+        assert_eq!(s["task"], task.name(), "{s}");
+        assert_eq!(s["method"], methods.last().unwrap().name(), "{s}");
+        let config = s["lesson"]["config"].as_str().expect("the step's configuration").to_string();
+        let page = s["lesson"]["numbers"].as_array().unwrap();
+        assert_eq!(page.len(), methods.len(), "{s}");
+        let shot = session.screenshot().unwrap();
+        std::fs::write(artefacts.join(format!("lesson-{letter}.png")), &shot).unwrap();
+        assert_scene_drawn(&shot, &format!("lesson {letter}"));
+
+        let t_native = Instant::now();
+        for (page_numbers, method) in page.iter().zip(methods.iter()) {
+            let key = format!("{}:{config}", method.name());
+            let native = match cache.iter().find(|(k, _)| *k == key) {
+                Some((_, v)) => v.clone(),
+                None => {
+                    let v = native_numbers(*task, *method, &config);
+                    cache.push((key, v.clone()));
+                    v
+                }
+            };
+            assert_same_numbers(page_numbers, &native, &format!("step {letter} {}", method.name()));
+        }
+        // The sentences quote the run's own numbers.
+        let verdict: Vec<String> =
+            s["lesson"]["verdict"].as_array().unwrap().iter().map(|v| v.as_str().unwrap().to_string()).collect();
+        let me = page.last().unwrap();
+        let quoted = match task {
+            TaskKind::Reaching => format!("{:.2} m from the goal", -me["final_achievement"].as_f64().unwrap()),
+            TaskKind::Excavation => format!("TAW-DI {:.0} kg", me["final_achievement"].as_f64().unwrap()),
+        };
+        // Step (c) gives TAW-DI's distance to the millimetre.
+        let quoted =
+            if i == 2 { format!("{:.3} m from the goal", -me["final_achievement"].as_f64().unwrap()) } else { quoted };
+        assert!(verdict.iter().any(|l| l.contains(&quoted)), "step {letter}: {verdict:?} should quote {quoted:?}");
+        println!(
+            "lesson {letter}: {:.1} s in the browser, native check {:.1} s; {}\n  {}",
+            browser_s,
+            t_native.elapsed().as_secs_f64(),
+            config,
+            verdict.join("\n  ")
+        );
+
+        // The step survives a reload (eframe's storage, localStorage): the
+        // page opened without a hash comes back at this step.
+        if i == 1 {
+            session.navigate(&server.url("index.html")).unwrap();
+            let s = wait_for(&session, "the reloaded page", Duration::from_secs(120), |s| {
+                s["app"] == "tawdi" && s["frames"].as_u64().unwrap_or(0) >= 2
+            });
+            assert_eq!(s["lesson"]["shown"], true, "{s}");
+            assert_eq!(s["lesson"]["step"], n, "the lesson step after a reload: {s}");
+        }
+    }
+    println!("lesson: the whole walk took {:.0} s", started.elapsed().as_secs_f64());
+    drop(session);
+    let _ = std::fs::remove_dir_all(&profile);
 }
