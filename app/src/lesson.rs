@@ -257,12 +257,17 @@ pub fn verdict(step: usize, all: &[Numbers]) -> Vec<String> {
                 me.sigma_last,
                 if grew {
                     format!(
-                        ": it grew {:.1}×, with the disagreement between the two demonstrators.",
+                        ": it grew {:.1}× while the policy was fitted to both demonstrators at once.",
                         me.sigma_last / me.sigma_first.max(1e-12)
                     )
                 } else {
                     ": in this run it did not grow.".to_string()
                 }
+            ));
+            out.push(format!(
+                "Its tests end {:.2} m to the side on average (the optimal demonstrator aims on the axis, the \
+                 sub-optimal one 0.25 m off it).",
+                me.final_offset
             ));
         }
         2 => {
