@@ -238,7 +238,7 @@ pub fn verdict(step: usize, all: &[Numbers]) -> Vec<String> {
                 let how = if d < 0.8 * b {
                     "closer: the noise taught it to recover"
                 } else if d <= 1.25 * b {
-                    "about as far: the noise alone did not fix it, because it still copies the sub-optimal aim"
+                    "about as far: the noise alone did not bring it closer"
                 } else {
                     "further away"
                 };
