@@ -186,6 +186,30 @@ mod tests {
     use super::*;
 
     #[test]
+    fn only_the_latest_iterations_demonstrations_are_drawn_strongly() {
+        let config = crate::settings::RunConfig { iterations: 3, epochs: 2, ..Default::default() };
+        let mut runner = crate::runner::Runner::new(config);
+        runner.run();
+        while runner.status == crate::runner::Status::Running {
+            runner.advance(web_time::Duration::from_millis(50), 1000, true);
+        }
+        let mut scene = Scene::of_session(runner.focused());
+        assert_eq!(scene.latest_iteration(), Some(2));
+        let strong = |scene: &Scene<'_>, n: usize| scene.emphasis(n).0;
+        for (n, tau) in scene.dataset.trajectories.iter().enumerate() {
+            let alpha = strong(&scene, n);
+            if tau.header.iteration == 2 {
+                assert!(alpha >= 0.15, "τ{n} of the latest iteration: {alpha}");
+            } else {
+                assert!(alpha <= 0.18, "τ{n} of iteration {}: {alpha}", tau.header.iteration);
+            }
+        }
+        // The toggle draws every iteration by its weight alone.
+        scene.show_all_iterations = true;
+        assert!((0..scene.dataset.len()).all(|n| strong(&scene, n) >= 0.15));
+    }
+
+    #[test]
     fn ellipse_of_a_diagonal_covariance() {
         let m = Matrix::diagonal(&[4.0, 1.0]);
         let (r1, r2, a) = ellipse_axes(&m, 0, 1);
