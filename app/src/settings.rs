@@ -10,6 +10,7 @@ use tawdi::{Method, MethodConfig, PolicyConfig, TaskKind};
 #[serde(default)]
 pub struct RunConfig {
     pub task: TaskKind,
+    #[serde(with = "method_name")]
     pub method: Method,
     /// Iterations K of Alg. 1.
     pub iterations: usize,
@@ -24,8 +25,11 @@ pub struct RunConfig {
     /// Training epochs per iteration.
     pub epochs: usize,
     pub seed: u64,
-    /// Run every method on the same seed side by side.
+    /// Run several methods on the same seed side by side.
     pub compare: bool,
+    /// The methods compared (empty: all of them). The lesson compares a few.
+    #[serde(with = "method_names")]
+    pub compare_methods: Vec<Method>,
 }
 
 impl Default for RunConfig {
@@ -48,6 +52,7 @@ impl RunConfig {
             epochs: 100,
             seed: 1,
             compare: false,
+            compare_methods: Vec::new(),
         }
     }
 
@@ -62,16 +67,34 @@ impl RunConfig {
         }
     }
 
-    /// The methods this run trains: one, or all of them in compare mode.
+    /// The methods this run trains: one, or in compare mode the chosen ones
+    /// (all of them if none was chosen), always including `method`.
     pub fn methods(&self) -> Vec<Method> {
-        if self.compare { Method::ALL.to_vec() } else { vec![self.method] }
+        if !self.compare {
+            return vec![self.method];
+        }
+        if self.compare_methods.is_empty() {
+            return Method::ALL.to_vec();
+        }
+        let mut methods = self.compare_methods.clone();
+        if !methods.contains(&self.method) {
+            methods.push(self.method);
+        }
+        methods
     }
 
     /// `task=reaching&method=taw-di&K=10&E=2&beta=0.05&sigma=0.1&epochs=100&seed=1&compare=0`,
-    /// plus `&run=1` when the link should start the run on load.
+    /// plus `&methods=bco,darto` when only some methods are compared and
+    /// `&run=1` when the link should start the run on load.
     pub fn to_hash(&self, run: bool) -> String {
+        let methods = if self.compare && !self.compare_methods.is_empty() {
+            let names: Vec<String> = self.compare_methods.iter().map(|m| ascii_method_name(*m)).collect();
+            format!("&methods={}", names.join(","))
+        } else {
+            String::new()
+        };
         format!(
-            "task={}&method={}&K={}&E={}&beta={}&sigma={}&epochs={}&seed={}&compare={}{}",
+            "task={}&method={}&K={}&E={}&beta={}&sigma={}&epochs={}&seed={}&compare={}{methods}{}",
             self.task.name(),
             ascii_method_name(self.method),
             self.iterations,
@@ -126,8 +149,12 @@ impl RunConfig {
                 }
                 "seed" => parse_into(&v, &mut c.seed, |_| true).unwrap_or_else(|| bad(&mut problems)),
                 "compare" => c.compare = v == "1" || v == "true",
+                "methods" => match v.split(',').filter(|n| !n.is_empty()).map(Method::from_name).collect() {
+                    Some(methods) => c.compare_methods = methods,
+                    None => bad(&mut problems),
+                },
                 "run" => run = v == "1" || v == "true",
-                "ff" | "spf" => {} // UI settings: see hash_flag, hash_number
+                "ff" | "spf" | "lesson" => {} // UI settings: see hash_flag, hash_number
                 _ => {}
             }
         }
@@ -187,6 +214,40 @@ pub fn ascii_method_name(m: Method) -> String {
     m.name().to_ascii_lowercase().replace('°', "o").replace('*', "-star")
 }
 
+/// A method stored by its ASCII name (`taw-di`), a string: eframe stores
+/// settings as RON, which cannot write the core's names (`TAW-DI`, `BC°`)
+/// as enum identifiers, and then saved nothing at all.
+mod method_name {
+    use serde::{Deserialize, Deserializer, Serializer};
+    use tawdi::Method;
+
+    pub fn serialize<S: Serializer>(m: &Method, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&super::ascii_method_name(*m))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Method, D::Error> {
+        let name = String::deserialize(d)?;
+        Method::from_name(&name).ok_or_else(|| serde::de::Error::custom(format!("unknown method {name:?}")))
+    }
+}
+
+mod method_names {
+    use serde::{Deserialize, Deserializer, Serializer};
+    use tawdi::Method;
+
+    pub fn serialize<S: Serializer>(ms: &[Method], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(ms.iter().map(|m| super::ascii_method_name(*m)))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Method>, D::Error> {
+        let names = Vec::<String>::deserialize(d)?;
+        names
+            .iter()
+            .map(|n| Method::from_name(n).ok_or_else(|| serde::de::Error::custom(format!("unknown method {n:?}"))))
+            .collect()
+    }
+}
+
 /// UI settings kept between visits.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -197,11 +258,27 @@ pub struct Settings {
     /// Fill each frame's budget with work instead of playing at watchable speed.
     pub fast_forward: bool,
     pub show_teaching: bool,
+    /// The lesson panel is open (on at the first visit).
+    pub show_lesson: bool,
+    /// The lesson step the student is at (0-based; `#lesson=N` is 1-based).
+    pub lesson_step: usize,
+    /// Draw every iteration's demonstrations strongly, not only the latest.
+    pub show_all_iterations: bool,
 }
 
 impl Default for Settings {
     fn default() -> Self {
-        Self { run: RunConfig::default(), steps_per_frame: 2, fast_forward: false, show_teaching: true }
+        // The first visit opens the lesson at its first step, set up.
+        let first_step = crate::lesson::STEPS[0].run.map(|r| r.config());
+        Self {
+            run: first_step.unwrap_or_default(),
+            steps_per_frame: 2,
+            fast_forward: false,
+            show_teaching: true,
+            show_lesson: true,
+            lesson_step: 0,
+            show_all_iterations: false,
+        }
     }
 }
 
@@ -256,9 +333,72 @@ mod tests {
     }
 
     #[test]
+    fn a_chosen_set_of_compared_methods_round_trips() {
+        let c = RunConfig {
+            method: Method::TawDi,
+            compare: true,
+            compare_methods: vec![Method::BcAll, Method::DartAll, Method::TawDi],
+            ..Default::default()
+        };
+        let hash = c.to_hash(false);
+        assert!(hash.contains("&methods=bco,darto,taw-di"), "{hash}");
+        let (back, _, problems) = RunConfig::from_hash(&hash, &RunConfig::default());
+        assert!(problems.is_empty(), "{problems:?}");
+        assert_eq!(back, c);
+        assert_eq!(back.methods(), vec![Method::BcAll, Method::DartAll, Method::TawDi]);
+        let (_, _, problems) = RunConfig::from_hash("methods=bco,nope", &RunConfig::default());
+        assert_eq!(problems.len(), 1);
+    }
+
+    #[test]
     fn old_saves_keep_loading() {
         let s: Settings = serde_json::from_str(r#"{"fast_forward":true,"unknown":1}"#).unwrap();
         assert!(s.fast_forward);
-        assert_eq!(s.run, RunConfig::default());
+        assert_eq!(s.run, Settings::default().run);
+        // A save from before the lesson opens it at its first step.
+        assert!(s.show_lesson);
+        assert_eq!(s.lesson_step, 0);
+    }
+}
+
+#[cfg(test)]
+mod storage_tests {
+    use super::*;
+
+    /// eframe's storage (localStorage on the web) in memory.
+    #[derive(Default)]
+    struct Memory(std::collections::HashMap<String, String>);
+
+    impl eframe::Storage for Memory {
+        fn get_string(&self, key: &str) -> Option<String> {
+            self.0.get(key).cloned()
+        }
+        fn set_string(&mut self, key: &str, value: String) {
+            self.0.insert(key.to_string(), value);
+        }
+        fn remove_string(&mut self, key: &str) {
+            self.0.remove(key);
+        }
+        fn flush(&mut self) {}
+    }
+
+    #[test]
+    fn settings_survive_eframe_storage() {
+        for m in Method::ALL {
+            let s = Settings {
+                run: RunConfig {
+                    method: m,
+                    compare: true,
+                    compare_methods: vec![m, Method::BcAll],
+                    ..Default::default()
+                },
+                lesson_step: 3,
+                ..Default::default()
+            };
+            let mut storage = Memory::default();
+            eframe::set_value(&mut storage, eframe::APP_KEY, &s);
+            let back: Option<Settings> = eframe::get_value(&storage, eframe::APP_KEY);
+            assert_eq!(back, Some(s.clone()), "{}: stored as {:?}", m.name(), storage.0.get(eframe::APP_KEY));
+        }
     }
 }

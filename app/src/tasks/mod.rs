@@ -26,6 +26,8 @@ pub struct Scene<'a> {
     pub tests: &'a [Trajectory],
     /// Σ injected into the demonstrator's actions right now.
     pub sigma: Matrix,
+    /// Draw every iteration's demonstrations strongly, not only the latest.
+    pub show_all_iterations: bool,
 }
 
 /// Who acts in the episode being drawn.
@@ -66,6 +68,27 @@ impl<'a> Scene<'a> {
             weights,
             tests: &session.last_tests,
             sigma: session.collection_disturbance().sigma,
+            show_all_iterations: false,
+        }
+    }
+
+    /// The iteration whose demonstrations are drawn strongly: the latest one
+    /// collected.
+    pub fn latest_iteration(&self) -> Option<usize> {
+        self.dataset.trajectories.iter().map(|t| t.header.iteration).max()
+    }
+
+    /// How strongly to draw collected trajectory `n`: its weight (largest 1)
+    /// for the latest iteration's ones, faint for older ones unless all are
+    /// shown. Returns (opacity, extra line width).
+    pub fn emphasis(&self, n: usize) -> (f32, f32) {
+        let w = self.weights.get(n).copied().unwrap_or(0.5) as f32;
+        let latest = self.latest_iteration();
+        let old = self.dataset.trajectories.get(n).is_some_and(|t| Some(t.header.iteration) != latest);
+        if old && !self.show_all_iterations {
+            (0.06 + 0.12 * w, 0.0)
+        } else {
+            ((0.15 + 0.85 * w).clamp(0.0, 1.0), 1.5 * w)
         }
     }
 }
@@ -161,6 +184,30 @@ pub fn ellipse_points(center: egui::Pos2, r1: f32, r2: f32, angle: f32, flip_y: 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_the_latest_iterations_demonstrations_are_drawn_strongly() {
+        let config = crate::settings::RunConfig { iterations: 3, epochs: 2, ..Default::default() };
+        let mut runner = crate::runner::Runner::new(config);
+        runner.run();
+        while runner.status == crate::runner::Status::Running {
+            runner.advance(web_time::Duration::from_millis(50), 1000, true);
+        }
+        let mut scene = Scene::of_session(runner.focused());
+        assert_eq!(scene.latest_iteration(), Some(2));
+        let strong = |scene: &Scene<'_>, n: usize| scene.emphasis(n).0;
+        for (n, tau) in scene.dataset.trajectories.iter().enumerate() {
+            let alpha = strong(&scene, n);
+            if tau.header.iteration == 2 {
+                assert!(alpha >= 0.15, "τ{n} of the latest iteration: {alpha}");
+            } else {
+                assert!(alpha <= 0.18, "τ{n} of iteration {}: {alpha}", tau.header.iteration);
+            }
+        }
+        // The toggle draws every iteration by its weight alone.
+        scene.show_all_iterations = true;
+        assert!((0..scene.dataset.len()).all(|n| strong(&scene, n) >= 0.15));
+    }
 
     #[test]
     fn ellipse_of_a_diagonal_covariance() {
