@@ -1374,7 +1374,15 @@ mod tests {
             let mut b = (edited.len() as u64).to_le_bytes().to_vec();
             b.extend_from_slice(edited.as_bytes());
             b.extend_from_slice(&bytes[8 + header_len..]);
-            assert!(matches!(Policy::from_safetensors(&b), Err(PolicyError::InvalidConfig(_))), "{field} = {bad}");
+            // 1e39 is beyond f32: the exact float parser refuses it while
+            // reading (InvalidHeader); the others parse and are refused by
+            // the config's own check.
+            let got = Policy::from_safetensors(&b);
+            assert!(
+                matches!(got, Err(PolicyError::InvalidConfig(_)) | Err(PolicyError::InvalidHeader(_))),
+                "{field} = {bad}: {got:?}"
+            );
+            assert!(bad == "1e39" || matches!(got, Err(PolicyError::InvalidConfig(_))), "{field} = {bad}: {got:?}");
         }
     }
 
