@@ -383,6 +383,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
             spec.episode = e;
             spec.disturbance = sigma.clone();
             spec.record = Some((out.clone(), format!("k{k:02}_e{e:03}_{}", actor.name())));
+            spec.replace_recording = a.overwrite;
             spec.answer_timeout = answer_timeout;
             spec.expected_task = Some(task_name.clone());
             spec.interrupt = Some(interrupt.clone());

@@ -190,6 +190,9 @@ fn unknown_key(user: &toml::Value, known: &toml::Value, path: &str) -> Option<St
     }
 }
 
+/// Largest configuration file read (bytes): 1 MiB.
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
 /// The first non-finite float (`inf`, `nan`) in `v`, with its path.
 fn non_finite(v: &toml::Value, path: String) -> Option<(String, f64)> {
     match v {
@@ -231,6 +234,15 @@ impl BridgeConfig {
         match path {
             None => Ok(Self::default()),
             Some(p) => {
+                // A configuration is a few hundred bytes; a huge file is a mistake
+                // (and the TOML parser's memory grows with it).
+                let len = std::fs::metadata(p).map_err(|e| ConfigError::Io(p.display().to_string(), e))?.len();
+                if len > MAX_CONFIG_BYTES {
+                    return Err(ConfigError::Value(format!(
+                        "{} is {len} bytes; a configuration file may have at most {MAX_CONFIG_BYTES}",
+                        p.display()
+                    )));
+                }
                 let text = std::fs::read_to_string(p).map_err(|e| ConfigError::Io(p.display().to_string(), e))?;
                 Self::parse(&text).map_err(|e| match e {
                     ConfigError::Toml(_, e) => ConfigError::Toml(p.display().to_string(), e),
@@ -420,6 +432,18 @@ drop_rate = 0.2
     }
 
     /// The example configuration of docs/bridge.md, read from the file.
+    #[test]
+    fn a_huge_config_file_is_refused_before_it_is_read() {
+        let p = std::env::temp_dir().join(format!("tawdi-huge-config-{}.toml", std::process::id()));
+        let f = std::fs::File::create(&p).unwrap();
+        f.set_len(MAX_CONFIG_BYTES + 1).unwrap(); // sparse: no disk used
+        match BridgeConfig::load(Some(&p)) {
+            Err(ConfigError::Value(m)) => assert!(m.contains("at most"), "{m}"),
+            other => panic!("{other:?}"),
+        }
+        let _ = std::fs::remove_file(&p);
+    }
+
     #[test]
     fn non_finite_numbers_in_the_config_are_refused() {
         // Found by the fuzzer: `max_velocity = inf` was accepted (a joint

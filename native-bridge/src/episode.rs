@@ -84,6 +84,9 @@ pub struct EpisodeSpec {
     pub rate_hz: f64,
     /// Record to `<dir>/<name>.jsonl`.
     pub record: Option<(PathBuf, String)>,
+    /// Whether a complete `<name>.jsonl` already there may be replaced
+    /// (`record --overwrite`); otherwise the episode refuses to start.
+    pub replace_recording: bool,
     /// Stop after this many steps even if the robot does not say done.
     pub max_steps: Option<usize>,
     /// End the episode (aborted) after this long without an answer from the
@@ -129,6 +132,7 @@ impl EpisodeSpec {
             disturbance: Disturbance::zero(0),
             rate_hz,
             record: None,
+            replace_recording: false,
             max_steps: None,
             abort_after_silence: Duration::from_secs(3),
             answer_timeout: None,
@@ -257,7 +261,7 @@ pub fn run_episode(
     header.extra.insert("demonstrator_seed".into(), spec.seeds.demonstrator.into());
     header.extra.insert("noise_seed".into(), spec.seeds.noise.into());
     let mut recorder = match &spec.record {
-        Some((dir, name)) => Some(EpisodeRecorder::create(dir, name, &header)?),
+        Some((dir, name)) => Some(EpisodeRecorder::create(dir, name, &header, spec.replace_recording)?),
         None => None,
     };
     let mut trajectory = Trajectory::new(header);

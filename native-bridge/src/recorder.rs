@@ -33,6 +33,11 @@ pub enum RecordError {
          (`tawdi replay`/`export` read it) and move it away before recording this episode again"
     )]
     PartialExists(PathBuf),
+    #[error(
+        "{0} is already recorded; it is not replaced: record into another folder, move it away, or (`record`) \
+         pass --overwrite"
+    )]
+    CompleteExists(PathBuf),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RecordError + '_ {
@@ -49,11 +54,16 @@ pub struct EpisodeRecorder {
 }
 
 impl EpisodeRecorder {
-    /// Create `<dir>/<name>.jsonl.partial` and write the header line.
-    pub fn create(dir: &Path, name: &str, header: &EpisodeHeader) -> Result<Self, RecordError> {
+    /// Create `<dir>/<name>.jsonl.partial` and write the header line. A
+    /// complete `<name>.jsonl` already there is an error unless `replace`
+    /// (then it is replaced when this episode finishes, not before).
+    pub fn create(dir: &Path, name: &str, header: &EpisodeHeader, replace: bool) -> Result<Self, RecordError> {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let final_path = dir.join(format!("{name}.jsonl"));
         let partial = dir.join(format!("{name}.jsonl.partial"));
+        if !replace && final_path.exists() {
+            return Err(RecordError::CompleteExists(final_path));
+        }
         // create_new: never truncate a `.partial` that is already there.
         let file = match OpenOptions::new().write(true).create_new(true).open(&partial) {
             Ok(f) => f,
@@ -286,7 +296,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("tawdi-rec-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let h = EpisodeHeader::new("reaching", "optimal", Rollout::Demonstrator, 2, 2);
-        let mut r = EpisodeRecorder::create(&dir, "ep", &h).unwrap();
+        let mut r = EpisodeRecorder::create(&dir, "ep", &h, false).unwrap();
         for t in 0..3 {
             r.step(&StepRecord {
                 t,
@@ -322,13 +332,36 @@ mod tests {
     }
 
     #[test]
+    fn a_complete_recording_is_never_replaced_unless_asked() {
+        // `teleop --record` and `deploy --record` name their episodes by
+        // index only, so running one twice into a folder used to replace
+        // the first run's files.
+        let dir = scratch("complete");
+        let h = EpisodeHeader::new("reaching", "teleop", Rollout::Demonstrator, 2, 2);
+        let mut r = EpisodeRecorder::create(&dir, "deploy_e000", &h, false).unwrap();
+        r.step(&step(0)).unwrap();
+        let done = r.finish(&EpisodeFooter { steps: 0, achievement: 1.0, extra: Default::default() }).unwrap();
+        let before = std::fs::read(&done).unwrap();
+        let e = EpisodeRecorder::create(&dir, "deploy_e000", &h, false).unwrap_err();
+        assert!(matches!(&e, RecordError::CompleteExists(p) if *p == done), "{e}");
+        assert_eq!(std::fs::read(&done).unwrap(), before, "untouched");
+        assert!(!dir.join("deploy_e000.jsonl.partial").exists(), "nothing was started");
+        // Asked to replace (record --overwrite): replaced when the new episode finishes.
+        let r = EpisodeRecorder::create(&dir, "deploy_e000", &h, true).unwrap();
+        assert_eq!(std::fs::read(&done).unwrap(), before, "not before the new one is complete");
+        r.finish(&EpisodeFooter { steps: 0, achievement: 2.0, extra: Default::default() }).unwrap();
+        assert_ne!(std::fs::read(&done).unwrap(), before);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn another_runs_partial_is_never_truncated() {
         let dir = scratch("other-partial");
         let h = EpisodeHeader::new("reaching", "optimal", Rollout::Demonstrator, 2, 2);
-        let mut first = EpisodeRecorder::create(&dir, "k00_e000_optimal", &h).unwrap();
+        let mut first = EpisodeRecorder::create(&dir, "k00_e000_optimal", &h, false).unwrap();
         first.step(&step(0)).unwrap();
         let before = std::fs::read(first.partial_path()).unwrap();
-        let e = EpisodeRecorder::create(&dir, "k00_e000_optimal", &h).unwrap_err();
+        let e = EpisodeRecorder::create(&dir, "k00_e000_optimal", &h, false).unwrap_err();
         assert!(matches!(&e, RecordError::PartialExists(p) if p.ends_with("k00_e000_optimal.jsonl.partial")), "{e}");
         assert!(e.to_string().contains("k00_e000_optimal.jsonl.partial"), "the error names it: {e}");
         assert_eq!(std::fs::read(first.partial_path()).unwrap(), before, "untouched");
