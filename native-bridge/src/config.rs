@@ -90,6 +90,19 @@ impl Default for MocapConfig {
 }
 
 impl MocapConfig {
+    /// Frame rate and cutoff, if given, are rates in (0, 10 kHz]: a zero,
+    /// negative or absurd rate would turn the velocity estimate into ∞ or NaN.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (name, v) in [("frame_rate_hz", self.frame_rate_hz), ("cutoff_hz", self.cutoff_hz)] {
+            if let Some(v) = v
+                && !(v > 0.0 && v <= 10_000.0)
+            {
+                return Err(ConfigError::Value(format!("mocap.{name} = {v}: a rate in (0, 10000] Hz")));
+            }
+        }
+        Ok(())
+    }
+
     pub fn receiver(&self) -> std::io::Result<crate::natnet::MocapReceiver> {
         let mut rx = crate::natnet::MocapReceiver::bind(
             self.bind,
@@ -268,6 +281,9 @@ impl BridgeConfig {
             c.training()?;
             c.rate_hz()?;
         }
+        if let Some(m) = &c.mocap {
+            m.validate()?;
+        }
         Ok(c)
     }
 
@@ -432,6 +448,17 @@ drop_rate = 0.2
     }
 
     /// The example configuration of docs/bridge.md, read from the file.
+    #[test]
+    fn motion_capture_rates_must_be_rates() {
+        for bad in ["frame_rate_hz = 0.0", "cutoff_hz = -20.0", "frame_rate_hz = 1e9"] {
+            match BridgeConfig::parse(&format!("[mocap]\n{bad}\n")) {
+                Err(ConfigError::Value(m)) => assert!(m.contains("mocap."), "{bad}: {m}"),
+                other => panic!("{bad}: {other:?}"),
+            }
+        }
+        assert!(BridgeConfig::parse("[mocap]\nframe_rate_hz = 240.0\ncutoff_hz = 15.0\n").is_ok());
+    }
+
     #[test]
     fn a_huge_config_file_is_refused_before_it_is_read() {
         let p = std::env::temp_dir().join(format!("tawdi-huge-config-{}.toml", std::process::id()));
