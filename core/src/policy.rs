@@ -730,83 +730,54 @@ pub mod kernels {
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
     mod x86 {
-        #[target_feature(enable = "avx2")]
-        #[allow(clippy::too_many_arguments)]
-        fn avx2_impl(
-            m: usize,
-            n: usize,
-            k: usize,
-            a: &[f32],
-            ars: usize,
-            acs: usize,
-            b: &[f32],
-            ldb: usize,
-            c: &mut [f32],
-            ldc: usize,
-            pad: &mut Vec<f32>,
-        ) {
-            super::gemm_generic::<4>(m, n, k, a, ars, acs, b, ldb, c, ldc, pad)
+        /// `$name`: the generic kernel with `$rows`-row tiles, compiled with
+        /// `$feature` enabled (`$imp`), called after checking the CPU has it.
+        macro_rules! variant {
+            ($name:ident, $imp:ident, $feature:tt, $rows:literal) => {
+                #[target_feature(enable = $feature)]
+                #[allow(clippy::too_many_arguments)]
+                fn $imp(
+                    m: usize,
+                    n: usize,
+                    k: usize,
+                    a: &[f32],
+                    ars: usize,
+                    acs: usize,
+                    b: &[f32],
+                    ldb: usize,
+                    c: &mut [f32],
+                    ldc: usize,
+                    pad: &mut Vec<f32>,
+                ) {
+                    super::gemm_generic::<$rows>(m, n, k, a, ars, acs, b, ldb, c, ldc, pad)
+                }
+
+                #[allow(clippy::too_many_arguments)]
+                pub fn $name(
+                    m: usize,
+                    n: usize,
+                    k: usize,
+                    a: &[f32],
+                    ars: usize,
+                    acs: usize,
+                    b: &[f32],
+                    ldb: usize,
+                    c: &mut [f32],
+                    ldc: usize,
+                    pad: &mut Vec<f32>,
+                ) {
+                    assert!(std::arch::is_x86_feature_detected!($feature));
+                    // SAFETY: the only precondition of calling a function
+                    // compiled with `target_feature(enable = $feature)` is that
+                    // the CPU has that feature, checked on the line above. The
+                    // body is safe Rust.
+                    unsafe { $imp(m, n, k, a, ars, acs, b, ldb, c, ldc, pad) }
+                }
+            };
         }
 
-        #[target_feature(enable = "avx512f")]
-        #[allow(clippy::too_many_arguments)]
-        fn avx512_impl(
-            m: usize,
-            n: usize,
-            k: usize,
-            a: &[f32],
-            ars: usize,
-            acs: usize,
-            b: &[f32],
-            ldb: usize,
-            c: &mut [f32],
-            ldc: usize,
-            pad: &mut Vec<f32>,
-        ) {
-            super::gemm_generic::<8>(m, n, k, a, ars, acs, b, ldb, c, ldc, pad)
-        }
-
-        #[allow(clippy::too_many_arguments)]
-        pub fn avx2(
-            m: usize,
-            n: usize,
-            k: usize,
-            a: &[f32],
-            ars: usize,
-            acs: usize,
-            b: &[f32],
-            ldb: usize,
-            c: &mut [f32],
-            ldc: usize,
-            pad: &mut Vec<f32>,
-        ) {
-            assert!(std::arch::is_x86_feature_detected!("avx2"));
-            // SAFETY: the only precondition of calling a function compiled
-            // with `target_feature(enable = "avx2")` is that the CPU has
-            // AVX2, checked on the line above. The body is safe Rust.
-            unsafe { avx2_impl(m, n, k, a, ars, acs, b, ldb, c, ldc, pad) }
-        }
-
-        #[allow(clippy::too_many_arguments)]
-        pub fn avx512(
-            m: usize,
-            n: usize,
-            k: usize,
-            a: &[f32],
-            ars: usize,
-            acs: usize,
-            b: &[f32],
-            ldb: usize,
-            c: &mut [f32],
-            ldc: usize,
-            pad: &mut Vec<f32>,
-        ) {
-            assert!(std::arch::is_x86_feature_detected!("avx512f"));
-            // SAFETY: the only precondition of calling a function compiled
-            // with `target_feature(enable = "avx512f")` is that the CPU has
-            // AVX-512F, checked on the line above. The body is safe Rust.
-            unsafe { avx512_impl(m, n, k, a, ars, acs, b, ldb, c, ldc, pad) }
-        }
+        variant!(avx2, avx2_impl, "avx2", 4);
+        variant!(avx512, avx512_impl, "avx512f", 8);
     }
 
     /// The kernel with tiles of `R` rows × [`NR`] columns.
