@@ -123,10 +123,7 @@ impl TaskView for ExcavationView {
         let tip_path = |obs: &[f32], dim: usize| -> Vec<Pos2> {
             obs.chunks(dim).map(bucket_tip_from_obs).filter(|t| t[0].is_finite()).map(to_screen).collect()
         };
-        let latest = scene.latest_iteration();
-        let mut order: Vec<usize> = (0..scene.dataset.len()).collect();
-        order.sort_by_key(|n| Some(scene.dataset.trajectories[*n].header.iteration) == latest);
-        for n in order {
+        for n in scene.draw_order() {
             let tau = &scene.dataset.trajectories[n];
             let (alpha, width) = scene.emphasis(n);
             let color = source_color(&tau.header.demonstrator).gamma_multiply(alpha);

@@ -78,6 +78,15 @@ impl<'a> Scene<'a> {
         self.dataset.trajectories.iter().map(|t| t.header.iteration).max()
     }
 
+    /// The order to draw the collected trajectories in: older iterations
+    /// first, the latest one's on top.
+    pub fn draw_order(&self) -> Vec<usize> {
+        let latest = self.latest_iteration();
+        let mut order: Vec<usize> = (0..self.dataset.len()).collect();
+        order.sort_by_key(|n| Some(self.dataset.trajectories[*n].header.iteration) == latest);
+        order
+    }
+
     /// How strongly to draw collected trajectory `n`: its weight (largest 1)
     /// for the latest iteration's ones, faint for older ones unless all are
     /// shown. Returns (opacity, extra line width).

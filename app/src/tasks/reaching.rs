@@ -99,10 +99,7 @@ impl TaskView for ReachingView {
         };
         // Collected demonstrations, faded by their weight; older iterations
         // faint (unless all are shown), drawn first.
-        let latest = scene.latest_iteration();
-        let mut order: Vec<usize> = (0..scene.dataset.len()).collect();
-        order.sort_by_key(|n| Some(scene.dataset.trajectories[*n].header.iteration) == latest);
-        for n in order {
+        for n in scene.draw_order() {
             let tau = &scene.dataset.trajectories[n];
             let (alpha, width) = scene.emphasis(n);
             let color = source_color(&tau.header.demonstrator).gamma_multiply(alpha);
