@@ -90,14 +90,13 @@ impl Default for MocapConfig {
 }
 
 impl MocapConfig {
-    /// Frame rate and cutoff, if given, are rates in (0, 10 kHz]: a zero,
-    /// negative or absurd rate would turn the velocity estimate into ∞ or NaN.
+    /// Frame rate and cutoff, if given, pass the `--mocap-rate-hz` flag's
+    /// check ([`crate::args::MOCAP_RATE_HZ`]): a zero, negative or absurd rate
+    /// would turn the velocity estimate into ∞ or NaN.
     pub fn validate(&self) -> Result<(), ConfigError> {
         for (name, v) in [("frame_rate_hz", self.frame_rate_hz), ("cutoff_hz", self.cutoff_hz)] {
-            if let Some(v) = v
-                && !(v > 0.0 && v <= 10_000.0)
-            {
-                return Err(ConfigError::Value(format!("mocap.{name} = {v}: a rate in (0, 10000] Hz")));
+            if let Some(v) = v {
+                crate::args::MOCAP_RATE_HZ.check(v).map_err(|e| ConfigError::Value(format!("mocap.{name}: {e}")))?;
             }
         }
         Ok(())
@@ -154,10 +153,6 @@ pub enum ConfigError {
     #[error("{0}")]
     Value(String),
 }
-
-/// Highest control rate (Hz): beyond it the OS timer and the round trip
-/// (about a millisecond on loopback) no longer pace the loop.
-pub const MAX_RATE_HZ: f64 = 1000.0;
 
 /// Merge `over` into `base`: tables field by field, arrays of tables entry
 /// by entry (entry `i` onto entry `i`, extra entries appended), anything else
@@ -312,15 +307,12 @@ impl BridgeConfig {
         TaskKind::from_name(&self.task).ok_or_else(|| ConfigError::UnknownTask(self.task.clone()))
     }
 
-    /// Control rate: configured, or 1/dt of the task. A configured rate must
-    /// be finite and within (0, [`MAX_RATE_HZ`]] — 0 or NaN would give a
-    /// 1000 s tick, a huge one commands without pacing.
+    /// Control rate: configured, or 1/dt of the task. A configured rate
+    /// passes the `--rate-hz` flag's check ([`crate::args::RATE_HZ`]) — 0 or
+    /// NaN would give a 1000 s tick, a huge one commands without pacing.
     pub fn rate_hz(&self) -> Result<f64, ConfigError> {
         match self.rate_hz {
-            Some(r) if r.is_finite() && r > 0.0 && r <= MAX_RATE_HZ => Ok(r),
-            Some(r) => Err(ConfigError::Value(format!(
-                "rate_hz = {r}: the control rate must be a number in (0, {MAX_RATE_HZ}] Hz"
-            ))),
+            Some(r) => crate::args::RATE_HZ.check(r).map_err(|e| ConfigError::Value(format!("rate_hz = {r}: {e}"))),
             None => Ok(1.0 / self.task_kind()?.scenario().task.dt()),
         }
     }
