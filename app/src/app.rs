@@ -130,7 +130,7 @@ impl TawdiApp {
             .iter()
             .filter_map(|m| {
                 let s = self.runner.session_of(*m)?;
-                lesson::numbers(run.task, *m, &s.learner.history, &s.learner.dataset, &s.last_tests)
+                lesson::numbers(run.task, *m, s.learner().history(), s.learner().dataset(), &s.last_tests)
             })
             .collect();
         let verdict = lesson::verdict(step, &numbers);
@@ -242,20 +242,22 @@ impl TawdiApp {
     fn import(&mut self, name: &str, bytes: &[u8]) {
         let task = self.runner.config.task;
         let view = view_for(task);
-        let probe = view.scenario(None);
-        let (od, ad) = (probe.task.obs_dim(), probe.task.action_dim());
+        let info = task.info();
+        let (od, ad) = (info.obs_dim, info.action_dim);
         let looks_like_policy = name.ends_with(".safetensors") || bytes.first() != Some(&b'{');
         if looks_like_policy {
             match Policy::from_safetensors(bytes) {
                 Ok(p) if p.obs_dim() == od && p.action_dim() == ad => {
-                    let mut scenario = probe;
+                    let mut scenario = view.scenario(None);
                     let seeds = EpisodeSeeds::test(self.runner.config.seed, 0, 0);
                     let zero = Disturbance::zero(ad);
                     let tau = run_episode(EpisodeKind::Test, scenario.task.as_mut(), None, Some(&p), &zero, seeds);
                     let focus = self.runner.focus;
                     let session = &mut self.runner.sessions[focus];
-                    session.learner.policy = Some(p);
                     session.last_tests = vec![tau.clone()];
+                    // The sizes were checked above, so the learner takes it.
+                    let installed = session.install_policy(p);
+                    debug_assert!(installed.is_ok());
                     self.say(
                         format!("Loaded policy {name}: a test rollout scores R = {:.3}.", tau.achievement()),
                         false,
@@ -305,12 +307,12 @@ impl TawdiApp {
         let name = format!(
             "tawdi-{}-{}-seed{}.jsonl",
             self.runner.config.task.name(),
-            crate::settings::ascii_method_name(s.learner.method),
-            s.learner.seed
+            crate::settings::ascii_method_name(s.learner().method()),
+            s.learner().seed()
         );
         let result = s
-            .learner
-            .dataset
+            .learner()
+            .dataset()
             .to_jsonl()
             .map_err(|e| e.to_string())
             .and_then(|text| platform::save_file(&name, text.as_bytes(), "application/jsonl"));
@@ -322,15 +324,15 @@ impl TawdiApp {
 
     fn export_policy(&mut self) {
         let s = self.runner.focused();
-        let Some(policy) = &s.learner.policy else {
+        let Some(policy) = s.learner().policy() else {
             self.say("No policy yet: run at least one iteration first.", true);
             return;
         };
         let name = format!(
             "tawdi-{}-{}-seed{}.safetensors",
             self.runner.config.task.name(),
-            crate::settings::ascii_method_name(s.learner.method),
-            s.learner.seed
+            crate::settings::ascii_method_name(s.learner().method()),
+            s.learner().seed()
         );
         match platform::save_file(&name, &policy.to_safetensors(), "application/octet-stream") {
             Ok(m) => self.say(m, false),
@@ -341,23 +343,23 @@ impl TawdiApp {
     pub(crate) fn status_json(&self) -> String {
         let s = self.runner.focused();
         let last = s
-            .learner
-            .history
+            .learner()
+            .history()
             .last()
             .map(|r| r.test_achievements.iter().sum::<f64>() / r.test_achievements.len().max(1) as f64);
         let last_violation_rate =
-            s.learner.history.last().and_then(|r| crate::plots::metric_rate(r, "depth_violation"));
+            s.learner().history().last().and_then(|r| crate::plots::metric_rate(r, "depth_violation"));
         serde_json::json!({
             "app": "tawdi",
             "frames": self.frames.count,
             "first_frame_ms": self.first_frame_ms,
             "task": self.runner.config.task.name(),
-            "method": s.learner.method.name(),
+            "method": s.learner().method().name(),
             "compare": self.runner.config.compare,
             "status": self.runner.status.name(),
             "iteration": self.runner.completed_iterations(),
             "iterations": self.runner.iterations(),
-            "trajectories": s.learner.dataset.len(),
+            "trajectories": s.learner().dataset().len(),
             "ticks": self.frames.ticks,
             "fps_median": self.frames.fps_median(),
             "fps_p5": self.frames.fps_percentile(0.05),
@@ -514,7 +516,7 @@ impl TawdiApp {
             });
             if method != self.settings.run.method {
                 self.settings.run.method = method;
-                if let Some(i) = self.runner.sessions.iter().position(|s| s.learner.method == method) {
+                if let Some(i) = self.runner.sessions.iter().position(|s| s.learner().method() == method) {
                     // Compare mode: just look at another method's session.
                     self.runner.focus = i;
                     self.runner.config.method = method;
@@ -706,7 +708,7 @@ impl TawdiApp {
         ui.checkbox(&mut self.settings.show_all_iterations, "draw every iteration's demonstrations strongly")
             .on_hover_text("By default only the latest iteration's are strong, older ones faint");
         ui.separator();
-        crate::teaching::method_ui(ui, self.runner.focused().learner.method);
+        crate::teaching::method_ui(ui, self.runner.focused().learner().method());
         ui.separator();
         self.human_ui(ui);
         ui.separator();
@@ -731,7 +733,7 @@ impl TawdiApp {
         ui.label(RichText::new("Training loss").small());
         crate::plots::loss_ui(ui, sessions, focus, h);
         ui.label(
-            RichText::new(format!("Trajectory weights ({})", self.runner.focused().learner.method.name())).small(),
+            RichText::new(format!("Trajectory weights ({})", self.runner.focused().learner().method().name())).small(),
         );
         crate::plots::weights_ui(ui, self.runner.focused(), h);
     }
@@ -810,7 +812,7 @@ impl TawdiApp {
         let title = format!(
             "tawdi · {} · {} · {} {}/{}",
             self.runner.config.task.name(),
-            s.learner.method.name(),
+            s.learner().method().name(),
             self.runner.status.name(),
             self.runner.completed_iterations(),
             self.runner.iterations()
@@ -965,8 +967,8 @@ mod tests {
         while app.runner.status == Status::Running {
             app.runner.advance(Duration::from_millis(50), 1000, true);
         }
-        let before = app.runner.focused().learner.dataset.clone();
-        let policy_before = app.runner.focused().learner.policy.clone();
+        let before = app.runner.focused().learner().dataset().clone();
+        let policy_before = app.runner.focused().learner().policy().cloned();
         let dataset_text = before.to_jsonl().unwrap();
         let policy_bytes = policy_before.as_ref().unwrap().to_safetensors();
 
@@ -980,28 +982,28 @@ mod tests {
             app.import(name, &bytes);
             let (text, error) = app.message.clone().unwrap();
             assert!(error, "{name}: {text}");
-            assert_eq!(app.runner.focused().learner.dataset, before, "{name}");
-            assert_eq!(app.runner.focused().learner.policy, policy_before, "{name}");
+            assert_eq!(app.runner.focused().learner().dataset(), &before, "{name}");
+            assert_eq!(app.runner.focused().learner().policy(), policy_before.as_ref(), "{name}");
         }
 
         // A reaching data set is foreign to the excavation task.
         let mut other = small_app(TaskKind::Excavation, false);
-        let n = other.runner.focused().learner.dataset.len();
+        let n = other.runner.focused().learner().dataset().len();
         other.import("reaching.jsonl", dataset_text.as_bytes());
         assert!(other.message.clone().unwrap().1);
-        assert_eq!(other.runner.focused().learner.dataset.len(), n);
+        assert_eq!(other.runner.focused().learner().dataset().len(), n);
         other.import("reaching.safetensors", &policy_bytes);
         assert!(other.message.clone().unwrap().1);
-        assert!(other.runner.focused().learner.policy.is_none());
+        assert!(other.runner.focused().learner().policy().is_none());
 
         // Our own files load back.
         let mut fresh = small_app(TaskKind::Reaching, false);
         fresh.import("mine.jsonl", dataset_text.as_bytes());
         assert!(!fresh.message.clone().unwrap().1, "{:?}", fresh.message);
-        assert_eq!(fresh.runner.focused().learner.dataset.len(), before.len());
+        assert_eq!(fresh.runner.focused().learner().dataset().len(), before.len());
         fresh.import("mine.safetensors", &policy_bytes);
         assert!(!fresh.message.clone().unwrap().1, "{:?}", fresh.message);
-        assert_eq!(fresh.runner.focused().learner.policy, policy_before);
+        assert_eq!(fresh.runner.focused().learner().policy(), policy_before.as_ref());
     }
 
     #[test]
@@ -1015,7 +1017,7 @@ mod tests {
         app.reset();
         app.runner.run();
         assert_eq!(app.runner.config, wanted);
-        assert_eq!(app.runner.focused().learner.method, Method::DartAll);
+        assert_eq!(app.runner.focused().learner().method(), Method::DartAll);
         assert_eq!(app.runner.status, Status::Running);
     }
 

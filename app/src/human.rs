@@ -47,8 +47,9 @@ impl HumanDemo {
         let mut scenario = view.scenario(Some(support_noise));
         let disturbance = session.collection_disturbance();
         let mut demonstrator = HumanDemonstrator { action: vec![0.0; scenario.task.action_dim()] };
-        let k = session.learner.iteration();
-        let seeds = EpisodeSeeds::collection(tawdi::rng::derive_seed(session.learner.seed, "human", &[number]), k, 0);
+        let k = session.learner().iteration();
+        let seeds =
+            EpisodeSeeds::collection(tawdi::rng::derive_seed(session.learner().seed(), "human", &[number]), k, 0);
         let episode = Episode::start(
             EpisodeKind::Demonstration,
             scenario.task.as_mut(),
@@ -111,9 +112,9 @@ mod tests {
         assert_eq!(tau.header.demonstrator, "human");
         assert_eq!(tau.len(), 60);
         assert!(tau.labels.chunks(2).all(|a| a[0] == 1.0));
-        let before = session.learner.dataset.len();
+        let before = session.learner().dataset().len();
         session.add_external_trajectory(tau.clone());
-        assert_eq!(session.learner.dataset.len(), before + 1);
-        assert_eq!(session.learner.dataset.trajectories.last().unwrap().achievement(), tau.achievement());
+        assert_eq!(session.learner().dataset().len(), before + 1);
+        assert_eq!(session.learner().dataset().trajectories.last().unwrap().achievement(), tau.achievement());
     }
 }

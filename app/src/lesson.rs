@@ -466,12 +466,18 @@ mod tests {
             let runner = finished(run.config());
             println!("step {}: {:.1} s", i + 1, t.elapsed().as_secs_f64());
             for s in &runner.sessions {
-                let n = numbers(run.task, s.learner.method, &s.learner.history, &s.learner.dataset, &s.last_tests);
+                let n = numbers(
+                    run.task,
+                    s.learner().method(),
+                    &s.learner().history(),
+                    &s.learner().dataset(),
+                    &s.last_tests,
+                );
                 println!("  {n:?}");
-                let sig: Vec<String> = s.learner.history.iter().map(|r| format!("{:.4}", r.sigma_trace)).collect();
+                let sig: Vec<String> = s.learner().history().iter().map(|r| format!("{:.4}", r.sigma_trace)).collect();
                 let r: Vec<String> = s
-                    .learner
-                    .history
+                    .learner()
+                    .history()
                     .iter()
                     .map(|r| format!("{:.3}", mean(r.test_achievements.iter().copied())))
                     .collect();

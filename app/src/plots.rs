@@ -50,7 +50,7 @@ pub fn legend_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize) {
     ui.horizontal_wrapped(|ui| {
         ui.spacing_mut().item_spacing.x = 10.0;
         for (i, s) in sessions.iter().enumerate() {
-            let m = s.learner.method;
+            let m = s.learner().method();
             ui.horizontal(|ui| {
                 ui.spacing_mut().item_spacing.x = 3.0;
                 let (rect, _) = ui.allocate_exact_size(vec2(26.0, 12.0), egui::Sense::hover());
@@ -86,9 +86,9 @@ pub fn achievement_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, hei
         .allow_scroll(false)
         .show(ui, |plot_ui| {
             for (s, focused) in drawing_order(sessions, focus) {
-                let m = s.learner.method;
+                let m = s.learner().method();
                 let (mut xs, mut lo, mut hi, mut mean) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-                for rec in &s.learner.history {
+                for rec in s.learner().history() {
                     let r = &rec.test_achievements;
                     if r.is_empty() {
                         continue;
@@ -129,14 +129,14 @@ pub fn violation_text(sessions: &[Session]) -> Option<String> {
     let mut lines = Vec::new();
     for s in sessions {
         let rates: Vec<String> = s
-            .learner
-            .history
+            .learner()
+            .history()
             .iter()
             .filter_map(|rec| metric_rate(rec, "depth_violation"))
             .map(|r| format!("{:.0}", 100.0 * r))
             .collect();
         if !rates.is_empty() {
-            lines.push(format!("{}: {} %", s.learner.method.name(), rates.join(" · ")));
+            lines.push(format!("{}: {} %", s.learner().method().name(), rates.join(" · ")));
         }
     }
     (!lines.is_empty()).then(|| lines.join("\n"))
@@ -152,11 +152,11 @@ pub fn disturbance_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, hei
         .allow_scroll(false)
         .show(ui, |plot_ui| {
             for (s, focused) in drawing_order(sessions, focus) {
-                let m = s.learner.method;
+                let m = s.learner().method();
                 let mut pts: Vec<[f64; 2]> =
-                    s.learner.history.iter().map(|r| [r.iteration as f64, r.sigma_trace]).collect();
+                    s.learner().history().iter().map(|r| [r.iteration as f64, r.sigma_trace]).collect();
                 // The level that the next iteration will use.
-                if let Some(last) = s.learner.history.last() {
+                if let Some(last) = s.learner().history().last() {
                     pts.push([last.iteration as f64 + 1.0, last.next_sigma_trace]);
                 }
                 plot_ui.line(
@@ -179,9 +179,9 @@ pub fn loss_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, height: f3
         .allow_scroll(false)
         .show(ui, |plot_ui| {
             for (s, focused) in drawing_order(sessions, focus) {
-                let m = s.learner.method;
+                let m = s.learner().method();
                 let mut pts = Vec::new();
-                for rec in &s.learner.history {
+                for rec in s.learner().history() {
                     let n = rec.train_losses.len().max(1) as f64;
                     for (i, l) in rec.train_losses.iter().enumerate() {
                         if *l > 0.0 && l.is_finite() {
@@ -202,13 +202,13 @@ pub fn loss_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, height: f3
 /// The normalised weight of every trajectory collected so far in the latest
 /// policy update, coloured by demonstrator.
 pub fn weights_ui(ui: &mut egui::Ui, session: &Session, height: f32) {
-    let Some(rec) = session.learner.history.last() else {
+    let Some(rec) = session.learner().history().last() else {
         ui.label("Trajectory weights appear after the first policy update.");
         return;
     };
     let total: f64 = rec.policy_weights.iter().sum();
     let mut by_source: std::collections::BTreeMap<String, Vec<Bar>> = Default::default();
-    for (n, (tau, w)) in session.learner.dataset.trajectories.iter().zip(&rec.policy_weights).enumerate() {
+    for (n, (tau, w)) in session.learner().dataset().trajectories.iter().zip(&rec.policy_weights).enumerate() {
         let w = if total > 0.0 { w / total } else { 0.0 };
         by_source.entry(tau.header.demonstrator.clone()).or_default().push(
             Bar::new(n as f64, w).width(0.8).name(format!(

@@ -52,7 +52,7 @@ impl Runner {
                 Session::new(scenario, method, method_config, config.seed)
             })
             .collect();
-        let focus = sessions.iter().position(|s| s.learner.method == config.method).unwrap_or(0);
+        let focus = sessions.iter().position(|s| s.learner().method() == config.method).unwrap_or(0);
         Self { config, sessions, focus, status: Status::Ready, target_iterations: 0, next: 0 }
     }
 
@@ -66,7 +66,7 @@ impl Runner {
 
     /// Finished iterations of the slowest session.
     pub fn completed_iterations(&self) -> usize {
-        self.sessions.iter().map(|s| s.learner.history.len()).min().unwrap_or(0)
+        self.sessions.iter().map(|s| s.learner().history().len()).min().unwrap_or(0)
     }
 
     pub fn is_done(&self) -> bool {
@@ -95,7 +95,7 @@ impl Runner {
     }
 
     fn active(&self, s: &Session) -> bool {
-        !s.is_done() && s.learner.history.len() < self.target_iterations
+        !s.is_done() && s.learner().history().len() < self.target_iterations
     }
 
     /// Advance the running sessions. At watchable speed each session takes
@@ -144,7 +144,7 @@ impl Runner {
 
     /// A method's session, if this runner trains it.
     pub fn session_of(&self, method: Method) -> Option<&Session> {
-        self.sessions.iter().find(|s| s.learner.method == method)
+        self.sessions.iter().find(|s| s.learner().method() == method)
     }
 }
 
@@ -169,7 +169,7 @@ mod tests {
         let mut scenario = view.scenario(Some(config.support_noise));
         let method_config = config.method_config(&scenario.defaults);
         let reference = tawdi::alg1::run(&mut scenario, config.method, &method_config, config.seed);
-        assert_eq!(runner.focused().learner.history, reference.iterations);
+        assert_eq!(runner.focused().learner().history(), reference.iterations);
     }
 
     #[test]
@@ -181,7 +181,7 @@ mod tests {
             runner.advance(Duration::from_millis(5), 100, true);
         }
         assert_eq!(runner.status, Status::Paused);
-        assert!(runner.sessions.iter().all(|s| s.learner.history.len() == 1));
+        assert!(runner.sessions.iter().all(|s| s.learner().history().len() == 1));
     }
 
     #[test]

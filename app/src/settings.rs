@@ -119,7 +119,7 @@ impl RunConfig {
         // The task first: it changes the defaults of the other keys.
         for (k, v) in pairs(hash) {
             if k == "task" {
-                match TaskKind::from_name(&v) {
+                match (&v).parse::<tawdi::TaskKind>().ok() {
                     Some(t) if t != c.task => c = RunConfig { seed: c.seed, ..RunConfig::for_task(t) },
                     Some(_) => {}
                     None => problems.push(format!("unknown task {v:?}")),

@@ -91,7 +91,8 @@ impl Method {
     }
 
     /// Parse a paper name; ASCII spellings `BCo`, `DARTo`, `BC-all`,
-    /// `DART-all`, `BC-star`, `DART-star` and lower case are accepted too.
+    /// `DART-all`, `BC-star`, `DART-star` and lower case are accepted too
+    /// (the same as `name.parse::<Method>()`).
     pub fn from_name(name: &str) -> Option<Method> {
         let n = name.to_ascii_lowercase().replace('°', "o");
         Some(match n.as_str() {
@@ -133,6 +134,26 @@ impl Method {
             }
             Method::Dagger => "Let the learner drive and have the demonstrators label the states it visits.",
         }
+    }
+}
+
+/// A name that is none of the methods' spellings ([`Method::from_name`]).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown method {0:?} (known: TAW-DI, TAW-BC, DART°/DARTo, DART*, BC°/BCo, BC*, DAgger)")]
+pub struct UnknownMethod(pub String);
+
+impl std::str::FromStr for Method {
+    type Err = UnknownMethod;
+
+    fn from_str(name: &str) -> Result<Self, UnknownMethod> {
+        Method::from_name(name).ok_or_else(|| UnknownMethod(name.to_owned()))
+    }
+}
+
+impl std::fmt::Display for Method {
+    /// The paper's name ([`Method::name`]).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -420,22 +441,37 @@ pub fn run_episode(
 // ---------------------------------------------------------------------------
 
 /// State of one method's run between the steps of Alg. 1.
+///
+/// The state is private: it changes only through the steps of Alg. 1, and
+/// from outside only through [`Learner::resume`] (a run rebuilt from logs),
+/// [`Learner::install_policy`] (a policy loaded from a file) and
+/// [`Learner::cap_disturbance`] (a robot's own Σ limit).
 #[derive(Clone, Debug)]
 pub struct Learner {
-    pub method: Method,
-    pub config: MethodConfig,
-    pub seed: u64,
-    pub obs_dim: usize,
-    pub action_dim: usize,
+    method: Method,
+    config: MethodConfig,
+    seed: u64,
+    obs_dim: usize,
+    action_dim: usize,
     /// Every trajectory collected so far (τ_0^0 … τ_k^E).
-    pub dataset: Dataset,
+    dataset: Dataset,
     /// π^k, once trained.
-    pub policy: Option<Policy>,
+    policy: Option<Policy>,
     /// Σ_k, the disturbance in force for the next collection.
-    pub disturbance: Disturbance,
-    pub history: Vec<IterationRecord>,
+    disturbance: Disturbance,
+    history: Vec<IterationRecord>,
     /// Scratch for the iteration in progress.
     pending: Option<IterationRecord>,
+}
+
+/// A policy whose sizes are not the learner's.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("the policy maps {got_obs} → {got_action} values, the task {want_obs} → {want_action}")]
+pub struct PolicyMismatch {
+    pub got_obs: usize,
+    pub got_action: usize,
+    pub want_obs: usize,
+    pub want_action: usize,
 }
 
 impl Learner {
@@ -453,6 +489,92 @@ impl Learner {
             disturbance: Disturbance::zero(action_dim),
             history: Vec::new(),
             pending: None,
+        }
+    }
+
+    /// Continue a run from its logs: `history` holds the records of the
+    /// iterations `0..history.len()` already closed, `dataset` every
+    /// trajectory so far (those of the current iteration `history.len()`
+    /// included), and `disturbance` the Σ_k in force for the current
+    /// iteration. Consumes a fresh learner (one made by [`Learner::new`]).
+    pub fn resume(mut self, history: Vec<IterationRecord>, dataset: Dataset, disturbance: Disturbance) -> Self {
+        self.history = history;
+        self.dataset = dataset;
+        self.disturbance = disturbance;
+        self.pending = None;
+        self
+    }
+
+    /// Use `policy` as π^k (a policy loaded from a file), if its sizes fit.
+    pub fn install_policy(&mut self, policy: Policy) -> Result<(), PolicyMismatch> {
+        if policy.obs_dim() != self.obs_dim || policy.action_dim() != self.action_dim {
+            return Err(PolicyMismatch {
+                got_obs: policy.obs_dim(),
+                got_action: policy.action_dim(),
+                want_obs: self.obs_dim,
+                want_action: self.action_dim,
+            });
+        }
+        self.policy = Some(policy);
+        Ok(())
+    }
+
+    /// Scale Σ_k down to `tr Σ ≤ max_trace` ([`Disturbance::capped`]), for
+    /// a limit beyond the method's own (a robot's safety configuration).
+    pub fn cap_disturbance(&mut self, max_trace: Option<f64>) {
+        self.disturbance = self.disturbance.clone().capped(max_trace);
+    }
+
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    pub fn config(&self) -> &MethodConfig {
+        &self.config
+    }
+
+    /// The run's seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    pub fn action_dim(&self) -> usize {
+        self.action_dim
+    }
+
+    /// Every trajectory collected so far (τ_0^0 … τ_k^E).
+    pub fn dataset(&self) -> &Dataset {
+        &self.dataset
+    }
+
+    /// π^k, once trained (or installed).
+    pub fn policy(&self) -> Option<&Policy> {
+        self.policy.as_ref()
+    }
+
+    /// Σ_k, the disturbance in force for the next collection.
+    pub fn disturbance(&self) -> &Disturbance {
+        &self.disturbance
+    }
+
+    /// The records of the iterations closed so far.
+    pub fn history(&self) -> &[IterationRecord] {
+        &self.history
+    }
+
+    /// The run so far as a [`RunRecord`].
+    pub fn into_record(self, last_tests: Vec<Trajectory>) -> RunRecord {
+        RunRecord {
+            method: self.method,
+            seed: self.seed,
+            iterations: self.history,
+            dataset: self.dataset,
+            policy: self.policy,
+            last_tests,
         }
     }
 
@@ -522,7 +644,8 @@ impl Learner {
     /// The training set of Eq. (rw_dart_policy): every step of every
     /// trajectory so far, with its trajectory's weight. Uniform methods train
     /// without weights (plain BC); zero-weight trajectories are left out.
-    pub fn training_data(&mut self) -> TrainingData {
+    /// Also returns the weights of all trajectories and how many are in scope.
+    pub fn training_data(&self) -> (TrainingData, Vec<f64>, usize) {
         let achievements: Vec<f64> = self.dataset.trajectories.iter().map(|t| t.achievement()).collect();
         let weights = self.weights(&achievements);
         let uniform = self.method.selection() == Selection::Uniform;
@@ -541,6 +664,13 @@ impl Learner {
         if !uniform {
             data.weights = Some(w);
         }
+        (data, weights, num_trajectories)
+    }
+
+    /// [`Learner::training_data`], with the weights and the data's size
+    /// written into this iteration's record.
+    fn record_training_data(&mut self) -> TrainingData {
+        let (data, weights, num_trajectories) = self.training_data();
         let rec = self.pending();
         rec.effective_trajectories = effective_sample_size(&weights);
         rec.policy_weights = weights;
@@ -566,7 +696,7 @@ impl Learner {
     /// [`Learner::start_training`] for a data set that came from outside (a
     /// file): non-finite data or an invalid configuration is an error.
     pub fn try_start_training(&mut self) -> Result<Option<Trainer>, crate::policy::PolicyError> {
-        let data = self.training_data();
+        let data = self.record_training_data();
         if data.is_empty() {
             return Ok(None);
         }
@@ -699,14 +829,7 @@ pub fn run(scenario: &mut Scenario, method: Method, config: &MethodConfig, seed:
         last_tests = learner.evaluate(task);
         learner.end_iteration();
     }
-    RunRecord {
-        method,
-        seed,
-        iterations: learner.history,
-        dataset: learner.dataset,
-        policy: learner.policy,
-        last_tests,
-    }
+    learner.into_record(last_tests)
 }
 
 // ---------------------------------------------------------------------------
@@ -741,7 +864,7 @@ pub enum TickEvent {
 /// `batches_per_tick` training batches, so a caller can fill a frame budget.
 pub struct Session {
     pub scenario: Scenario,
-    pub learner: Learner,
+    learner: Learner,
     pub phase: Phase,
     pub batches_per_tick: usize,
     /// Test episodes of the latest finished iteration.
@@ -769,6 +892,17 @@ impl Session {
 
     pub fn is_done(&self) -> bool {
         matches!(self.phase, Phase::Done)
+    }
+
+    /// The learner's state (read only: it changes by ticking).
+    pub fn learner(&self) -> &Learner {
+        &self.learner
+    }
+
+    /// Use `policy` as the current π (a policy loaded from a file); the
+    /// next training replaces it.
+    pub fn install_policy(&mut self, policy: Policy) -> Result<(), PolicyMismatch> {
+        self.learner.install_policy(policy)
     }
 
     /// The disturbance demonstrations are being collected under.
@@ -863,7 +997,7 @@ impl Session {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::task::TaskKind;
+    use crate::registry::TaskKind;
 
     fn quick_config() -> MethodConfig {
         let defaults = TaskKind::Reaching.scenario().defaults;
@@ -905,8 +1039,8 @@ mod tests {
             let mut s = Session::new(TaskKind::Reaching.scenario(), method, quick_config(), 4);
             s.batches_per_tick = 3;
             s.run_to_end();
-            assert_eq!(a.iterations, s.learner.history, "{}", method.name());
-            assert_eq!(a.dataset, s.learner.dataset);
+            assert_eq!(a.iterations, s.learner().history(), "{}", method.name());
+            assert_eq!(&a.dataset, s.learner().dataset());
             assert_eq!(a.last_tests, s.last_tests);
         }
     }

@@ -252,7 +252,7 @@ pub fn first_iteration_reaching(series: &SeriesSummary, level: f64) -> Option<us
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::task::TaskKind;
+    use crate::registry::TaskKind;
 
     #[test]
     fn aggregate_has_every_method_and_iteration() {

@@ -20,7 +20,9 @@
 //! - [`alg1`]: the iterative loop of Alg. 1 and the methods.
 //! - [`task`]: the task and demonstrator interfaces; [`reaching`] is the 2-D
 //!   reaching task of the paper's Fig. 1; [`excavation`] is the paper's
-//!   soil-stripping experiment, a 2-D excavator on granular soil (rapier2d).
+//!   soil-stripping experiment, a 2-D excavator on granular soil (rapier2d);
+//!   [`registry`] names them ([`TaskKind`]) and hands out their facts and
+//!   scenarios.
 //! - [`dataset`]: trajectories and their JSON Lines serialisation.
 //! - [`stats`]: means and 95 % intervals over seeds for reproduction reports.
 //! - [`palette`]: one colour and line style per method, for every viewer.
@@ -35,6 +37,7 @@ pub mod math;
 pub mod palette;
 pub mod policy;
 pub mod reaching;
+pub mod registry;
 pub mod rng;
 pub mod stats;
 pub mod task;
@@ -44,4 +47,5 @@ pub use alg1::{Method, MethodConfig};
 pub use dataset::{Dataset, Trajectory};
 pub use disturbance::Disturbance;
 pub use policy::{Policy, PolicyConfig};
-pub use task::{Demonstrator, Task, TaskKind};
+pub use registry::TaskKind;
+pub use task::{Demonstrator, Task, TaskInfo};

@@ -22,7 +22,7 @@
 //! Each episode draws its start from `U(−σ_s, σ_s)²` around the origin and each
 //! demonstrator draws its aim point from `U(−σ_g, σ_g)²` around its nominal one.
 
-use crate::task::{Demonstrator, Scenario, Task, TaskDefaults};
+use crate::task::{ActuatorLimits, Demonstrator, Plane, Scenario, Task, TaskDefaults, TaskInfo};
 
 /// Parameters of the reaching task.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -117,8 +117,8 @@ impl Task for Reaching {
         self.position[1] += self.params.dt * (vy + drift);
         // Keep the state bounded (an arena of ±5 m) so that a diverging
         // policy gives a finite, very poor score rather than overflow.
-        self.position[0] = self.position[0].clamp(-5.0, 5.0);
-        self.position[1] = self.position[1].clamp(-5.0, 5.0);
+        self.position[0] = self.position[0].clamp(-ARENA, ARENA);
+        self.position[1] = self.position[1].clamp(-ARENA, ARENA);
         self.t += 1;
     }
     fn t(&self) -> usize {
@@ -208,14 +208,61 @@ pub fn scenario_with(params: ReachingParams) -> Scenario {
             Box::new(ReachingDemonstrator::sub_optimal(&params)),
         ],
         task: Box::new(Reaching::new(params)),
-        defaults: TaskDefaults {
-            // 5 cm of final error costs a factor e in weight.
-            temperature: 0.05,
-            // Within 10 cm of the goal counts as optimal for BC*/DART*.
-            optimal_threshold: -0.1,
-            max_disturbance_trace: Some(2.0),
-            tests_per_iteration: 3,
+        defaults: defaults(),
+    }
+}
+
+/// The protocol defaults of the reaching task.
+fn defaults() -> TaskDefaults {
+    TaskDefaults {
+        // 5 cm of final error costs a factor e in weight.
+        temperature: 0.05,
+        // Within 10 cm of the goal counts as optimal for BC*/DART*.
+        optimal_threshold: -0.1,
+        max_disturbance_trace: Some(2.0),
+        tests_per_iteration: 3,
+    }
+}
+
+/// Half-width of the arena the state is kept in (m; [`Reaching`]'s `step`).
+const ARENA: f64 = 5.0;
+
+/// The task's facts without building it (default parameters).
+///
+/// Actuators: the velocity limit per axis, the arena kept 0.5 m clear as
+/// the position envelope, and 40 m/s² (the velocity limit reached in
+/// 0.025 s, half a control period).
+pub fn info() -> TaskInfo {
+    let p = ReachingParams::default();
+    let axis = |name| ActuatorLimits {
+        name,
+        max_speed: p.max_speed,
+        position: [-(ARENA - 0.5), ARENA - 0.5],
+        max_acceleration: 40.0,
+    };
+    TaskInfo {
+        name: "reaching",
+        obs_dim: 2,
+        action_dim: 2,
+        horizon: p.horizon,
+        dt: p.dt,
+        actuators: vec![axis("x"), axis("y")],
+        defaults: defaults(),
+        plane: Plane {
+            x_label: "x (m)",
+            y_label: "y (m)",
+            project: position_from_obs,
+            marks: vec![(p.goal, "goal"), (p.start, "start")],
         },
+    }
+}
+
+/// The point's position `[x, y]` (m) from an observation; `[NaN, NaN]` for
+/// a too short one.
+pub fn position_from_obs(obs: &[f32]) -> [f64; 2] {
+    match obs {
+        [x, y, ..] => [f64::from(*x), f64::from(*y)],
+        _ => [f64::NAN; 2],
     }
 }
 

@@ -53,6 +53,11 @@ pub trait Task: Send {
     }
     /// Per-dimension actuator limit `|a_i| ≤ limit_i`.
     fn action_limits(&self) -> Vec<f32>;
+    /// The mass a scale on the task would read (kg), for tasks that move
+    /// material (the excavation's dump bin); `None` for tasks without one.
+    fn payload_mass(&self) -> Option<f64> {
+        None
+    }
     /// For viewers that know the concrete type.
     fn as_any(&self) -> &dyn Any;
 }
@@ -94,33 +99,57 @@ pub struct Scenario {
     pub defaults: TaskDefaults,
 }
 
-/// The tasks this crate provides.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TaskKind {
-    Reaching,
-    Excavation,
+/// What callers need to know about a task without building it: sizes,
+/// timing, limits, the protocol defaults and how to draw its states.
+///
+/// Each task module provides one (`reaching::info`, `excavation::info`)
+/// from its default parameters; `registry` hands it out per
+/// `TaskKind`. A test checks that it agrees with the built scenario.
+#[derive(Clone, Debug)]
+pub struct TaskInfo {
+    /// The task's stable name (the same as [`Task::name`]).
+    pub name: &'static str,
+    /// Dimension of the observation `s_t`.
+    pub obs_dim: usize,
+    /// Dimension of the action `a_t`.
+    pub action_dim: usize,
+    /// Steps `T` of an episode.
+    pub horizon: usize,
+    /// Control period (s).
+    pub dt: f64,
+    /// The limits of each actuated coordinate, one per action dimension.
+    pub actuators: Vec<ActuatorLimits>,
+    /// The protocol defaults ([`Scenario::defaults`]).
+    pub defaults: TaskDefaults,
+    /// How a state is drawn in a 2-D plot.
+    pub plane: Plane,
 }
 
-impl TaskKind {
-    pub const ALL: &'static [TaskKind] = &[TaskKind::Reaching, TaskKind::Excavation];
+/// Limits of one actuated coordinate (a joint of the excavator, an axis of
+/// the reaching point): what a safety layer enforces on a real machine.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActuatorLimits {
+    /// Name for reports and configuration files ("boom", "x", …).
+    pub name: &'static str,
+    /// Actuator limit `|a_i| ≤ max_speed` (the action's unit per second:
+    /// rad/s for joints, m/s for the point).
+    pub max_speed: f64,
+    /// Lowest and highest position the coordinate may take.
+    pub position: [f64; 2],
+    /// Largest safe change of the command per second (per s²).
+    pub max_acceleration: f64,
+}
 
-    pub fn name(self) -> &'static str {
-        match self {
-            TaskKind::Reaching => "reaching",
-            TaskKind::Excavation => "excavation",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<TaskKind> {
-        Self::ALL.iter().copied().find(|k| k.name() == name)
-    }
-
-    /// The task with its optimal and sub-optimal demonstrators.
-    pub fn scenario(self) -> Scenario {
-        match self {
-            TaskKind::Reaching => crate::reaching::scenario(),
-            TaskKind::Excavation => crate::excavation::scenario(),
-        }
-    }
+/// The projection of an observation into a plane, for trajectory plots.
+#[derive(Clone, Debug)]
+pub struct Plane {
+    /// Label of the horizontal axis, with its unit.
+    pub x_label: &'static str,
+    /// Label of the vertical axis, with its unit.
+    pub y_label: &'static str,
+    /// Where an observation lies in the plane (`[NaN, NaN]` for an
+    /// observation the projection cannot read).
+    pub project: fn(&[f32]) -> [f64; 2],
+    /// Fixed landmarks to mark (the goal, the dump area) with their labels.
+    pub marks: Vec<([f64; 2], &'static str)>,
 }

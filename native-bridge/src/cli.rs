@@ -539,7 +539,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
     }
     let ds = dir.dataset();
     let Some(first) = ds.trajectories.first() else { bail!("no complete episodes in {}", a.episodes.display()) };
-    if let Some(kind) = tawdi::TaskKind::from_name(&first.header.task) {
+    if let Some(kind) = (&first.header.task).parse::<tawdi::TaskKind>().ok() {
         c.task = kind.name().into();
     }
     let mut cfg = c.training()?;
@@ -678,7 +678,7 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         a.episode.display(),
         file.note.map(|n| format!(" ({n})")).unwrap_or_default()
     );
-    if tawdi::TaskKind::from_name(&tau.header.task).is_some() && a.robot.task.is_none() {
+    if (&tau.header.task).parse::<tawdi::TaskKind>().ok().is_some() && a.robot.task.is_none() {
         c.task = tau.header.task.clone();
     }
     let safety: SafetyConfig = c.safety()?;

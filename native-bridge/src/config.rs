@@ -18,8 +18,8 @@ use std::path::{Path, PathBuf};
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
+use tawdi::TaskKind;
 use tawdi::alg1::MethodConfig;
-use tawdi::task::TaskKind;
 
 use crate::emulator::{EmulatorConfig, default_task_name};
 use crate::protocol::{AuthKey, KeyError};
@@ -271,7 +271,7 @@ impl BridgeConfig {
             )));
         }
         let c: Self = toml::from_str(text).map_err(|e| ConfigError::Toml("config".into(), e))?;
-        if TaskKind::from_name(&c.task).is_some() {
+        if (&c.task).parse::<tawdi::TaskKind>().ok().is_some() {
             c.safety()?;
             c.training()?;
             c.rate_hz()?;
@@ -304,7 +304,7 @@ impl BridgeConfig {
     }
 
     pub fn task_kind(&self) -> Result<TaskKind, ConfigError> {
-        TaskKind::from_name(&self.task).ok_or_else(|| ConfigError::UnknownTask(self.task.clone()))
+        (&self.task).parse::<tawdi::TaskKind>().ok().ok_or_else(|| ConfigError::UnknownTask(self.task.clone()))
     }
 
     /// Control rate: configured, or 1/dt of the task. A configured rate

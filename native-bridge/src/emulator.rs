@@ -36,8 +36,9 @@ use std::time::{Duration, Instant};
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
+use tawdi::TaskKind;
 use tawdi::rng::{TawdiRng, rng_from_seed};
-use tawdi::task::{Task, TaskKind};
+use tawdi::task::Task;
 
 use crate::protocol::{self, AuthKey, Command, DecodeError, Kind, MAX_DATAGRAM, Mass, Message, ResetAck, State};
 use crate::transport::{ReplayWindow, log_refused, monotonic_us};
@@ -108,7 +109,7 @@ impl Default for EmulatorConfig {
 
 /// The task the emulator serves by default.
 pub fn default_task_name() -> &'static str {
-    if TaskKind::from_name("excavation").is_some() { "excavation" } else { "reaching" }
+    if ("excavation").parse::<tawdi::TaskKind>().ok().is_some() { "excavation" } else { "reaching" }
 }
 
 /// Moved soil mass (kg) if the task has one.
@@ -211,7 +212,10 @@ pub fn spawn(config: EmulatorConfig) -> Result<EmulatorHandle, EmulatorError> {
 
 /// Start an emulator; with a key it speaks only authenticated datagrams.
 pub fn spawn_with_key(config: EmulatorConfig, key: Option<AuthKey>) -> Result<EmulatorHandle, EmulatorError> {
-    let kind = TaskKind::from_name(&config.task).ok_or_else(|| EmulatorError::UnknownTask(config.task.clone()))?;
+    let kind = (&config.task)
+        .parse::<tawdi::TaskKind>()
+        .ok()
+        .ok_or_else(|| EmulatorError::UnknownTask(config.task.clone()))?;
     let socket = UdpSocket::bind(config.bind)?;
     let addr = socket.local_addr()?;
     let faults = Arc::new(Mutex::new(config.faults.clone()));

@@ -11,7 +11,6 @@
 
 use tawdi::alg1::EpisodeSeeds;
 use tawdi::dataset::Trajectory;
-use tawdi::task::TaskKind;
 
 use crate::episode::{Actor, EpisodeError, EpisodeSpec, run_episode};
 use crate::link::RobotLink;
@@ -80,7 +79,9 @@ pub enum DryRunError {
 
 /// Replay `recorded` in-process on the core task (no robot).
 pub fn dry_run(recorded: &Trajectory, safety: SafetyConfig) -> Result<ReplayReport, DryRunError> {
-    let kind = TaskKind::from_name(&recorded.header.task)
+    let kind = (&recorded.header.task)
+        .parse::<tawdi::TaskKind>()
+        .ok()
         .ok_or_else(|| DryRunError::UnknownTask(recorded.header.task.clone()))?;
     let mut task = kind.scenario().task;
     let mut layer = SafetyLayer::new(SafetyConfig { require_deadman: false, ..safety });

@@ -13,10 +13,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
+use tawdi::TaskKind;
 use tawdi::alg1::{Method, MethodConfig, RunRecord, run};
 use tawdi::experiment::{Results, aggregate, demonstrator_levels, first_iteration_reaching};
 use tawdi::stats::summarize;
-use tawdi::task::TaskKind;
 
 use tawdi_bridge::args;
 
@@ -66,7 +66,7 @@ pub struct Args {
 }
 
 pub fn main(args: Args) -> anyhow::Result<()> {
-    let Some(kind) = TaskKind::from_name(&args.task) else {
+    let Some(kind) = (&args.task).parse::<tawdi::TaskKind>().ok() else {
         let names: Vec<_> = TaskKind::ALL.iter().map(|k| k.name()).collect();
         bail!("unknown task {:?}; known: {}", args.task, names.join(", "));
     };

@@ -1,55 +1,35 @@
-//! Task-specific knowledge the bridge needs beyond the `Task` trait: the
-//! moved mass (the excavation's mass sensor) and default safety limits.
+//! What the bridge needs of a task beyond the `Task` trait, read from the
+//! core's registry ([`TaskKind::info`]): default safety limits.
 
-use tawdi::excavation::{Excavation, ExcavationParams};
-use tawdi::task::{Task, TaskKind};
+use tawdi::TaskKind;
+use tawdi::task::Task;
 
 use crate::safety::{JointLimits, SafetyConfig};
 
 /// Moved soil mass (kg) — what the dump bin's mass sensor reads — for tasks
-/// that move soil.
+/// that move material ([`Task::payload_mass`]).
 pub fn moved_mass(task: &dyn Task) -> Option<f64> {
-    task.as_any().downcast_ref::<Excavation>().map(|e| e.moved_mass())
+    task.payload_mass()
 }
 
-/// Default safety limits for a task.
-///
-/// - excavation: the machine's joint limits (`joint_min`/`joint_max`, boom
-///   absolute, arm and bucket relative) as position limits, its actuator
-///   limits as velocity limits, and an acceleration limit of 4 rad/s²
-///   (0.4 rad/s per 0.1 s tick; the hydraulics' own lag is τ = 0.15 s);
-/// - reaching: the velocity limits, the ±5 m arena (kept 0.5 m clear) and
-///   40 m/s².
+/// Default safety limits for a task: each actuator's speed limit, position
+/// envelope and acceleration limit from [`tawdi::task::ActuatorLimits`]
+/// (excavation: the machine's exact joint limits and 4 rad/s²; reaching: the
+/// ±5 m arena kept 0.5 m clear and 40 m/s²).
 pub fn default_safety(kind: TaskKind) -> SafetyConfig {
-    let scenario = kind.scenario();
-    let task = scenario.task;
-    let mut cfg = SafetyConfig::for_velocity_limits(&task.action_limits(), task.dt());
-    match kind {
-        TaskKind::Excavation => {
-            let p = ExcavationParams::default();
-            for (i, j) in cfg.joints.iter_mut().enumerate() {
-                *j = JointLimits {
-                    has_position_limits: true,
-                    min_position: p.joint_min[i],
-                    max_position: p.joint_max[i],
-                    has_acceleration_limits: true,
-                    max_acceleration: 4.0,
-                    ..j.clone()
-                };
-            }
-        }
-        TaskKind::Reaching => {
-            for j in &mut cfg.joints {
-                *j = JointLimits {
-                    has_position_limits: true,
-                    min_position: -4.5,
-                    max_position: 4.5,
-                    has_acceleration_limits: true,
-                    max_acceleration: 40.0,
-                    ..j.clone()
-                };
-            }
-        }
+    let info = kind.info();
+    // The limits pass through f32 as the task's own `action_limits` do.
+    let speeds: Vec<f32> = info.actuators.iter().map(|a| a.max_speed as f32).collect();
+    let mut cfg = SafetyConfig::for_velocity_limits(&speeds, info.dt);
+    for (j, a) in cfg.joints.iter_mut().zip(&info.actuators) {
+        *j = JointLimits {
+            has_position_limits: true,
+            min_position: a.position[0],
+            max_position: a.position[1],
+            has_acceleration_limits: true,
+            max_acceleration: a.max_acceleration,
+            ..j.clone()
+        };
     }
     cfg
 }

@@ -118,8 +118,8 @@ pub fn train_iteration(
         sigmas.push(d);
     }
     let k = dataset.trajectories.iter().map(|t| t.header.iteration).max().unwrap_or(0);
-    let mut learner = Learner::new(method, config.clone(), seed, od, ad);
     // Rebuild the history of iterations 0..k from the logs.
+    let mut history = Vec::with_capacity(k);
     for i in 0..k {
         let of_i: Vec<_> = dataset.trajectories.iter().filter(|t| t.header.iteration == i).collect();
         let sigma = dataset
@@ -131,27 +131,29 @@ pub fn train_iteration(
             .unwrap_or_else(|| Matrix::zeros(ad));
         let mut record = IterationRecord::new(i, &sigma);
         record.collected_achievements = of_i.iter().map(|t| t.achievement()).collect();
-        learner.history.push(record);
+        history.push(record);
     }
-    learner.dataset = dataset.clone();
     // Σ_k in force for iteration k (recorded in its episodes' headers).
-    if let Some((_, d)) = dataset.trajectories.iter().zip(&sigmas).find(|(t, _)| t.header.iteration == k) {
-        learner.disturbance = d.clone();
-    }
+    let sigma_k = match dataset.trajectories.iter().zip(&sigmas).find(|(t, _)| t.header.iteration == k) {
+        Some((_, d)) => d.clone(),
+        None => Disturbance::zero(ad),
+    };
+    let mut learner = Learner::new(method, config.clone(), seed, od, ad).resume(history, dataset.clone(), sigma_k);
     learner.try_update_policy()?;
-    if learner.policy.is_none() {
+    if learner.policy().is_none() {
         return Err(TrainError::NoPolicy);
     }
     learner.update_disturbance();
-    let next_sigma = learner.disturbance.clone().capped(max_sigma_trace);
+    learner.cap_disturbance(max_sigma_trace);
+    let next_sigma = learner.disturbance().clone();
     tawdi::disturbance::validate_sigma(&next_sigma.sigma, max_sigma_trace).map_err(TrainError::NextSigma)?;
-    learner.disturbance = next_sigma.clone();
     learner.end_iteration();
-    let record = learner.history.last().cloned().ok_or(TrainError::Empty)?;
+    let record = learner.history().last().cloned().ok_or(TrainError::Empty)?;
     if let Some((epoch, &loss)) = record.train_losses.iter().enumerate().find(|(_, l)| !l.is_finite()) {
         return Err(TrainError::NonFiniteLoss { epoch, loss });
     }
-    Ok(TrainOutcome { iteration: k, policy: learner.policy, next_sigma, num_trajectories: dataset.len(), record })
+    let policy = learner.policy().cloned();
+    Ok(TrainOutcome { iteration: k, policy, next_sigma, num_trajectories: dataset.len(), record })
 }
 
 /// Write `policy.safetensors`, `sigma.json` and `train.json` into `out`,

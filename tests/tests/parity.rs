@@ -57,7 +57,7 @@ fn sliced_session_equals_the_loop_on_every_task() {
         let mut session = Session::new(task.scenario(), method, config, 3);
         session.batches_per_tick = 2;
         session.run_to_end();
-        assert_eq!(session.learner.history, reference.iterations, "{}", task.name());
-        assert!(session.learner.policy.is_some());
+        assert_eq!(session.learner().history(), reference.iterations, "{}", task.name());
+        assert!(session.learner().policy().is_some());
     }
 }

@@ -54,7 +54,7 @@ impl<'a> Scene<'a> {
             Phase::Test { episode, .. } => Some((&episode.trajectory, Actor::Test)),
             _ => None,
         };
-        let weights = match session.learner.history.last() {
+        let weights = match session.learner().history().last() {
             Some(rec) => {
                 let max = rec.policy_weights.iter().copied().fold(0.0, f64::max);
                 rec.policy_weights.iter().map(|w| if max > 0.0 { w / max } else { 0.0 }).collect()
@@ -64,7 +64,7 @@ impl<'a> Scene<'a> {
         Scene {
             task: session.scenario.task.as_ref(),
             current,
-            dataset: &session.learner.dataset,
+            dataset: &session.learner().dataset(),
             weights,
             tests: &session.last_tests,
             sigma: session.collection_disturbance().sigma,

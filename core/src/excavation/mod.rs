@@ -60,7 +60,7 @@ pub use kinematics::{ChainPose, Kinematics, bucket_tip_from_obs};
 pub use params::ExcavationParams;
 pub use world::{World, surface_profile};
 
-use crate::task::{Demonstrator, Scenario, Task, TaskDefaults};
+use crate::task::{ActuatorLimits, Demonstrator, Plane, Scenario, Task, TaskDefaults, TaskInfo};
 
 /// Columns of the surface-height profile.
 pub const NUM_COLUMNS: usize = 25;
@@ -394,6 +394,11 @@ impl Task for Excavation {
         self.params.max_joint_speed.iter().map(|v| *v as f32).collect()
     }
 
+    /// The dump bin's mass sensor: [`Excavation::moved_mass`].
+    fn payload_mass(&self) -> Option<f64> {
+        Some(self.moved_mass())
+    }
+
     fn as_any(&self) -> &dyn std::any::Any {
         self
     }
@@ -410,18 +415,54 @@ pub fn scenario_with(params: ExcavationParams) -> Scenario {
         Box::new(ExcavationDemonstrator::optimal(&params)),
         Box::new(ExcavationDemonstrator::sub_optimal(&params)),
     ];
-    Scenario {
-        demonstrators,
-        task: Box::new(Excavation::new(params)),
-        defaults: TaskDefaults {
-            // 500 kg (about 8 particles) less soil costs a factor e in weight.
-            temperature: 500.0,
-            // Between the demonstrators' achievements (docs/excavation.md):
-            // optimal 2,450 ± 225 kg (lowest 2,144), sub-optimal 570 ± 263 (highest 919).
-            optimal_threshold: 1500.0,
-            max_disturbance_trace: Some(0.1),
-            // Single tests vary by hundreds of kilograms: 10 per iteration.
-            tests_per_iteration: 10,
+    Scenario { demonstrators, task: Box::new(Excavation::new(params)), defaults: defaults() }
+}
+
+/// The protocol defaults of the excavation task.
+fn defaults() -> TaskDefaults {
+    TaskDefaults {
+        // 500 kg (about 8 particles) less soil costs a factor e in weight.
+        temperature: 500.0,
+        // Between the demonstrators' achievements (docs/excavation.md):
+        // optimal 2,450 ± 225 kg (lowest 2,144), sub-optimal 570 ± 263 (highest 919).
+        optimal_threshold: 1500.0,
+        max_disturbance_trace: Some(0.1),
+        // Single tests vary by hundreds of kilograms: 10 per iteration.
+        tests_per_iteration: 10,
+    }
+}
+
+/// The task's facts without building it (default parameters; no physics
+/// world is made, no soil settled).
+///
+/// Actuators: the joints' speed limits and exact joint limits (boom
+/// absolute, arm and bucket relative), and 4 rad/s² (0.4 rad/s per 0.1 s
+/// tick; the hydraulics' own lag is τ = 0.15 s).
+pub fn info() -> TaskInfo {
+    let p = ExcavationParams::default();
+    let [x0, y0, x1, _] = p.dump_area();
+    TaskInfo {
+        name: "excavation",
+        obs_dim: OBS_DIM,
+        action_dim: NUM_JOINTS,
+        horizon: p.horizon,
+        dt: p.dt,
+        actuators: ["boom", "arm", "bucket"]
+            .into_iter()
+            .enumerate()
+            .map(|(i, name)| ActuatorLimits {
+                name,
+                max_speed: p.max_joint_speed[i],
+                position: [p.joint_min[i], p.joint_max[i]],
+                max_acceleration: 4.0,
+            })
+            .collect(),
+        defaults: defaults(),
+        plane: Plane {
+            x_label: "bucket tip x (m)",
+            y_label: "bucket tip height (m)",
+            project: bucket_tip_from_obs,
+            marks: vec![([0.5 * (x0 + x1), y0], "dump area")],
         },
     }
 }
