@@ -75,6 +75,8 @@
 //! soil bed (`soil_beyond = 1.0 m` past `x₁`) leaves it room, and the bench
 //! on the cab side is never in the way of the teeth.
 
+use glam::DVec2;
+
 use crate::excavation::kinematics::{Kinematics, wrap_near};
 use crate::excavation::params::ExcavationParams;
 use crate::excavation::{NUM_COLUMNS, NUM_JOINTS};
@@ -85,7 +87,7 @@ use crate::task::Demonstrator;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SupportPoint {
     /// Bucket-tip position (m).
-    pub tip: [f64; 2],
+    pub tip: DVec2,
     /// Bucket angle φ₃ (rad).
     pub bucket_angle: f64,
 }
@@ -133,7 +135,7 @@ pub fn nominal_support_points(p: &ExcavationParams, depth: f64) -> Vec<SupportPo
     let l3 = p.bucket_length;
     let tip_at = |angle: f64| [w[0] + l3 * crate::math::cos(angle * deg), w[1] + l3 * crate::math::sin(angle * deg)];
     let (carry, dump) = (tip_at(-180.0), tip_at(-50.0));
-    let sp = |x: f64, y: f64, a: f64| SupportPoint { tip: [x, y], bucket_angle: a * deg };
+    let sp = |x: f64, y: f64, a: f64| SupportPoint { tip: DVec2::new(x, y), bucket_angle: a * deg };
     let mut out = Vec::new();
     for j in 0..NUM_SCOOPS {
         let x_far = p.pit_x[1] - j as f64 * strip - 0.1;
@@ -146,7 +148,7 @@ pub fn nominal_support_points(p: &ExcavationParams, depth: f64) -> Vec<SupportPo
         out.push(sp(carry[0], carry[1], -180.0));
         out.push(sp(dump[0], dump[1], -50.0));
     }
-    out.push(SupportPoint { tip: p.initial_tip, bucket_angle: p.initial_bucket_angle });
+    out.push(SupportPoint { tip: DVec2::from_array(p.initial_tip), bucket_angle: p.initial_bucket_angle });
     out
 }
 
@@ -308,7 +310,7 @@ impl ExcavationDemonstrator {
         loop {
             let c = point_along(&zs, s);
             let phi_c = c[2] / ANGLE_SCALE;
-            let q_star = self.kin.inverse([c[0], c[1]], phi_c);
+            let q_star = self.kin.inverse(DVec2::new(c[0], c[1]), phi_c);
             let reached = self.kin.forward(q_star).tip;
             let miss = crate::math::sqrt((reached[0] - c[0]).powi(2) + (reached[1] - c[1]).powi(2));
             if miss <= REACH_TOLERANCE || s >= end {

@@ -16,13 +16,22 @@
 //! opening towards the cab, −180° is the curled (loaded) bucket with its
 //! opening up, about −50° empties it towards the cab.
 
+use glam::{DMat2, DVec2};
+
 use crate::excavation::params::ExcavationParams;
-use crate::math::{acos, atan2, cos, sin, sqrt};
+use crate::math::{acos, atan2, cos, sin};
+
+/// `(cos a, sin a)`, through the portable [`crate::math`] (glam's own
+/// `from_angle` would use the platform's sin/cos on native builds).
+fn unit(a: f64) -> DVec2 {
+    DVec2::new(cos(a), sin(a))
+}
 
 /// The kinematic chain of one excavator.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Kinematics {
-    pub boom_pivot: [f64; 2],
+    /// `P₀` (m).
+    pub boom_pivot: DVec2,
     pub lengths: [f64; 3],
     pub joint_min: [f64; 3],
     pub joint_max: [f64; 3],
@@ -32,11 +41,11 @@ pub struct Kinematics {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ChainPose {
     /// `P₀, P₁, P₂`: boom, arm and bucket pivots (m).
-    pub pivots: [[f64; 2]; 3],
+    pub pivots: [DVec2; 3],
     /// `φ₁, φ₂, φ₃`: absolute link angles (rad).
     pub angles: [f64; 3],
     /// Bucket tip (m).
-    pub tip: [f64; 2],
+    pub tip: DVec2,
 }
 
 /// Outline of the bucket in its own frame (pivot at the origin, `x` towards
@@ -49,7 +58,7 @@ pub const BUCKET_SHELL: [[f64; 2]; 4] = [[0.0, 0.0], [0.17, 0.5], [0.6, 0.57], [
 impl Kinematics {
     pub fn new(p: &ExcavationParams) -> Self {
         Self {
-            boom_pivot: p.boom_pivot,
+            boom_pivot: DVec2::from_array(p.boom_pivot),
             lengths: [p.boom_length, p.arm_length, p.bucket_length],
             joint_min: p.joint_min,
             joint_max: p.joint_max,
@@ -75,14 +84,14 @@ impl Kinematics {
         let [l1, l2, l3] = self.lengths;
         let phi = [q[0], q[0] + q[1], q[0] + q[1] + q[2]];
         let p0 = self.boom_pivot;
-        let p1 = [p0[0] + l1 * cos(phi[0]), p0[1] + l1 * sin(phi[0])];
-        let p2 = [p1[0] + l2 * cos(phi[1]), p1[1] + l2 * sin(phi[1])];
-        let tip = [p2[0] + l3 * cos(phi[2]), p2[1] + l3 * sin(phi[2])];
+        let p1 = p0 + l1 * unit(phi[0]);
+        let p2 = p1 + l2 * unit(phi[1]);
+        let tip = p2 + l3 * unit(phi[2]);
         ChainPose { pivots: [p0, p1, p2], angles: phi, tip }
     }
 
     /// The bucket tip for joint angles `q`.
-    pub fn bucket_tip(&self, q: [f64; 3]) -> [f64; 2] {
+    pub fn bucket_tip(&self, q: [f64; 3]) -> DVec2 {
         self.forward(q).tip
     }
 
@@ -91,11 +100,13 @@ impl Kinematics {
     /// excavator's working configuration, `q₂ < 0`). An unreachable wrist is
     /// projected onto the reachable annulus; the result is clamped to the
     /// joint limits, so the answer is always a valid, finite pose.
-    pub fn inverse(&self, tip: [f64; 2], bucket_angle: f64) -> [f64; 3] {
+    pub fn inverse(&self, tip: DVec2, bucket_angle: f64) -> [f64; 3] {
         let [l1, l2, l3] = self.lengths;
-        let wx = tip[0] - l3 * cos(bucket_angle) - self.boom_pivot[0];
-        let wy = tip[1] - l3 * sin(bucket_angle) - self.boom_pivot[1];
-        let d = sqrt(wx * wx + wy * wy);
+        // The wrist (bucket pivot) relative to the boom pivot.
+        let w = tip - l3 * unit(bucket_angle) - self.boom_pivot;
+        let (wx, wy) = (w.x, w.y);
+        // `length` is `sqrt(x² + y²)` with IEEE sqrt: the same bits everywhere.
+        let d = w.length();
         let (dmin, dmax) = ((l1 - l2).abs() + 1e-6, l1 + l2 - 1e-6);
         let dc = d.clamp(dmin, dmax);
         let c = ((dc * dc - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)).clamp(-1.0, 1.0);
@@ -107,11 +118,13 @@ impl Kinematics {
     }
 
     /// Bucket outline in the world frame (closed polyline, see [`BUCKET_SHELL`]).
-    pub fn bucket_outline(&self, pose: &ChainPose) -> Vec<[f64; 2]> {
+    pub fn bucket_outline(&self, pose: &ChainPose) -> Vec<DVec2> {
         let l3 = self.lengths[2];
-        let (c, s) = (cos(pose.angles[2]), sin(pose.angles[2]));
+        let u = unit(pose.angles[2]);
+        // Rotation by φ₃: columns (cos, sin) and (−sin, cos).
+        let rotation = DMat2::from_cols(u, u.perp());
         let p = pose.pivots[2];
-        BUCKET_SHELL.iter().map(|v| [p[0] + l3 * (c * v[0] - s * v[1]), p[1] + l3 * (s * v[0] + c * v[1])]).collect()
+        BUCKET_SHELL.iter().map(|v| p + l3 * (rotation * DVec2::from_array(*v))).collect()
     }
 }
 
@@ -141,7 +154,7 @@ pub fn bucket_tip_from_obs(obs: &[f32]) -> [f64; 2] {
         return [f64::NAN; 2];
     }
     let k = Kinematics::new(&ExcavationParams::default());
-    k.bucket_tip([obs[0] as f64, obs[1] as f64, obs[2] as f64])
+    k.bucket_tip([obs[0] as f64, obs[1] as f64, obs[2] as f64]).to_array()
 }
 
 #[cfg(test)]
@@ -153,7 +166,7 @@ mod tests {
         let k = Kinematics::new(&ExcavationParams::default());
         let deg = std::f64::consts::PI / 180.0;
         for &(x, y, phi) in &[(7.9, -1.6, -100.0), (6.1, -1.6, -150.0), (4.1, 2.4, -50.0), (6.2, 1.5, -120.0)] {
-            let q = k.inverse([x, y], phi * deg);
+            let q = k.inverse(DVec2::new(x, y), phi * deg);
             let pose = k.forward(q);
             assert!((pose.tip[0] - x).abs() < 1e-9 && (pose.tip[1] - y).abs() < 1e-9, "{x},{y}: {:?}", pose.tip);
             assert!((wrap_near(pose.angles[2], phi * deg) - phi * deg).abs() < 1e-9);
@@ -165,7 +178,7 @@ mod tests {
     fn inverse_of_unreachable_or_nan_targets_is_a_valid_pose() {
         let k = Kinematics::new(&ExcavationParams::default());
         for t in [[100.0, 0.0], [1.0, 1.8], [f64::NAN, 0.0], [f64::INFINITY, -3.0]] {
-            let q = k.inverse(t, -1.0);
+            let q = k.inverse(DVec2::from_array(t), -1.0);
             for i in 0..3 {
                 assert!(q[i].is_finite() && q[i] >= k.joint_min[i] && q[i] <= k.joint_max[i], "{t:?} {q:?}");
             }
@@ -177,7 +190,7 @@ mod tests {
         let k = Kinematics::new(&ExcavationParams::default());
         let q = [0.2f32, -1.2, -0.7];
         let tip = bucket_tip_from_obs(&[q[0], q[1], q[2], 0.0, 0.0]);
-        let want = k.bucket_tip([q[0] as f64, q[1] as f64, q[2] as f64]);
+        let want = k.bucket_tip([q[0] as f64, q[1] as f64, q[2] as f64]).to_array();
         assert_eq!(tip, want);
         // Hand-checked: boom (1, 1.8) + 5.2∠0.2 + 3∠−1.0 + 1.5∠−1.7.
         let hand_x = 1.0 + 5.2 * 0.2f64.cos() + 3.0 * (-1.0f64).cos() + 1.5 * (-1.7f64).cos();

@@ -105,7 +105,7 @@ impl Excavation {
     pub fn new(params: ExcavationParams) -> Self {
         let params = params.sanitised();
         let kinematics = Kinematics::new(&params);
-        let q0 = kinematics.inverse(params.initial_tip, params.initial_bucket_angle);
+        let q0 = kinematics.inverse(glam::DVec2::from_array(params.initial_tip), params.initial_bucket_angle);
         let template = World::new(&params, &kinematics, q0);
         let world = template.clone();
         let mut task =
@@ -131,7 +131,7 @@ impl Excavation {
 
     /// Bucket tip `[x, y]` (m).
     pub fn bucket_tip(&self) -> [f64; 2] {
-        self.chain_pose().tip
+        self.chain_pose().tip.to_array()
     }
 
     /// Outlines of cab, boom, arm and bucket in the world frame.
@@ -141,10 +141,10 @@ impl Excavation {
         let cab = vec![[p0[0] - 2.2, 0.0], [p0[0] + 0.6, 0.0], [p0[0] + 0.6, p0[1] + 0.6], [p0[0] - 2.2, p0[1] + 0.6]];
         MachineOutline {
             cab,
-            boom: [pose.pivots[0], pose.pivots[1]],
-            arm: [pose.pivots[1], pose.pivots[2]],
+            boom: [pose.pivots[0].to_array(), pose.pivots[1].to_array()],
+            arm: [pose.pivots[1].to_array(), pose.pivots[2].to_array()],
             link_radii: world::LINK_RADII,
-            bucket: self.kinematics.bucket_outline(&pose),
+            bucket: self.kinematics.bucket_outline(&pose).into_iter().map(|v| v.to_array()).collect(),
         }
     }
 
@@ -248,7 +248,7 @@ impl Excavation {
         let mut worst = f64::NEG_INFINITY;
         for i in 0..outline.len() {
             let (a, b) = (outline[i], outline[(i + 1) % outline.len()]);
-            for v in [a, [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])]] {
+            for v in [a, 0.5 * (a + b)] {
                 worst = worst.max(self.ground_height(v[0]) + r - v[1]);
             }
         }
@@ -325,7 +325,7 @@ impl Task for Excavation {
             self.params.initial_tip[0] + crate::rng::symmetric_uniform(&mut rng, s),
             self.params.initial_tip[1] + crate::rng::symmetric_uniform(&mut rng, s),
         ];
-        self.q = self.kinematics.inverse(tip, self.params.initial_bucket_angle);
+        self.q = self.kinematics.inverse(glam::DVec2::from_array(tip), self.params.initial_bucket_angle);
         self.q_dot = [0.0; 3];
         self.t = 0;
         self.max_depth = 0.0;

@@ -94,9 +94,9 @@ fn v(x: f64, y: f64) -> Vector {
 
 /// A rapier pose from a pivot and an angle; sin/cos through the portable
 /// [`crate::math`], so native and wasm agree.
-fn pose(p: [f64; 2], angle: f64) -> Pose {
+fn pose(p: glam::DVec2, angle: f64) -> Pose {
     let (s, c) = (crate::math::sin(angle), crate::math::cos(angle));
-    Pose::from_parts(v(p[0], p[1]), Rotation::from_cos_sin_unchecked(c as f32, s as f32))
+    Pose::from_parts(v(p.x, p.y), Rotation::from_cos_sin_unchecked(c as f32, s as f32))
 }
 
 /// Centres of the initial hexagonal lattice of particles filling the pit.
