@@ -4,14 +4,21 @@
 //!    target, `wasm-bindgen` and `node` are there: `bench/wasm-train`
 //!    (skipped with a message otherwise; `wasm_train_samples_per_s` is null).
 //! 2. `cargo bench -p tawdi --bench train`: training and inference (native,
-//!    portable build), the sgemm peak, PyTorch (`bench/pytorch_mlp.py`, when
-//!    torch is importable), the simulators and one TAW-DI excavation run.
-//!    That bench writes `bench.json` at the workspace root
-//!    (`TAWDI_BENCH_JSON`), with the wasm figure passed in
-//!    `TAWDI_WASM_TRAIN_SPS`.
+//!    portable build), the sgemm peak, PyTorch (`bench/pytorch_mlp.py`), the
+//!    simulators and one TAW-DI excavation run. That bench writes
+//!    `bench.json` at the workspace root (`TAWDI_BENCH_JSON`), with the wasm
+//!    figure passed in `TAWDI_WASM_TRAIN_SPS`.
+//!
+//! PyTorch comes from a virtual environment this command makes once under
+//! the target directory (`<target>/bench-venv`, [`TORCH`] and [`NUMPY`]
+//! pinned, from PyPI: the wheel brings its CUDA libraries, about 6 GB, though
+//! the bench runs it on the CPU with one thread). `TAWDI_PYTHON` names another
+//! interpreter instead. When the environment cannot be made (no network, no
+//! `python3 -m venv`), the bench runs without PyTorch and says why.
 //!
 //! `quick` passes fewer repeats and skips the TAW-DI run.
 
+use std::path::PathBuf;
 use std::process::Command;
 
 use anyhow::{Context, Result};
@@ -27,8 +34,18 @@ pub fn bench() -> Result<()> {
             None
         }
     };
+    let python = match torch_python() {
+        Ok(p) => Some(p),
+        Err(e) => {
+            step(&format!("PyTorch: not available, the bench runs without it ({e:#})"));
+            None
+        }
+    };
     let json = root().join("bench.json");
     let mut cmd = cargo();
+    if let Some(p) = &python {
+        cmd.env("TAWDI_PYTHON", p);
+    }
     cmd.args(["bench", "-p", "tawdi", "--bench", "train", "--"]);
     if quick {
         cmd.arg("quick");
@@ -75,4 +92,47 @@ fn wasm_train(quick: bool) -> Result<f64> {
         .find_map(|l| l.strip_prefix("wasm_train_samples_per_s="))
         .and_then(|v| v.trim().parse().ok())
         .context("no wasm_train_samples_per_s line from run.js")
+}
+
+/// The pinned PyTorch of the bench's environment.
+pub const TORCH: &str = "torch==2.15.0";
+/// The pinned numpy of the bench's environment.
+pub const NUMPY: &str = "numpy==2.4.6";
+
+/// An interpreter that imports torch and numpy: `TAWDI_PYTHON` if set, else
+/// the bench's own virtual environment, made (once) if missing.
+fn torch_python() -> Result<PathBuf> {
+    if let Ok(p) = std::env::var("TAWDI_PYTHON") {
+        return Ok(p.into());
+    }
+    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root().join("target"));
+    let venv = target.join("bench-venv");
+    let python = venv.join("bin/python");
+    let imports = |py: &PathBuf| {
+        Command::new(py)
+            .args(["-c", "import torch, numpy; print(torch.__version__, numpy.__version__)"])
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    if let Some(v) = imports(&python) {
+        step(&format!("PyTorch: {} (torch, numpy {v})", venv.display()));
+        return Ok(python);
+    }
+    step(&format!("PyTorch: making {} with {TORCH} and {NUMPY} (once; about 6 GB, several minutes)", venv.display()));
+    if !python.exists() {
+        run(Command::new("python3").args(["-m", "venv"]).arg(&venv), "python3 -m venv")?;
+    }
+    run(
+        Command::new(&python).args(["-m", "pip", "install", "--disable-pip-version-check", "--no-input", TORCH, NUMPY]),
+        "pip install torch numpy",
+    )?;
+    match imports(&python) {
+        Some(v) => {
+            step(&format!("PyTorch: ready (torch, numpy {v})"));
+            Ok(python)
+        }
+        None => anyhow::bail!("{} still cannot import torch and numpy", python.display()),
+    }
 }
