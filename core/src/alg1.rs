@@ -695,7 +695,7 @@ impl Learner {
 
     /// [`Learner::start_training`] for a data set that came from outside (a
     /// file): non-finite data or an invalid configuration is an error.
-    pub fn try_start_training(&mut self) -> Result<Option<Trainer>, crate::policy::PolicyError> {
+    pub fn try_start_training(&mut self) -> Result<Option<Trainer>, crate::policy::TrainingError> {
         let data = self.record_training_data();
         if data.is_empty() {
             return Ok(None);
@@ -723,7 +723,7 @@ impl Learner {
 
     /// [`Learner::update_policy`] on data from outside: the same steps, with
     /// an error instead of a panic when the data or configuration is invalid.
-    pub fn try_update_policy(&mut self) -> Result<(), crate::policy::PolicyError> {
+    pub fn try_update_policy(&mut self) -> Result<(), crate::policy::TrainingError> {
         let mut trainer = self.try_start_training()?;
         if let Some(t) = trainer.as_mut() {
             t.step_batches(usize::MAX);

@@ -14,7 +14,7 @@ use tawdi::alg1::{IterationRecord, Learner, Method, MethodConfig};
 use tawdi::dataset::Dataset;
 use tawdi::disturbance::SigmaError;
 use tawdi::linalg::Matrix;
-use tawdi::policy::PolicyError;
+use tawdi::policy::TrainingError;
 use tawdi::{Disturbance, Policy};
 
 /// The disturbance file written by `train` and read by `record`.
@@ -74,7 +74,7 @@ pub enum TrainError {
     #[error("the episodes have obs_dim {obs_dim} and action_dim {action_dim}: nothing to learn")]
     EmptyDimensions { obs_dim: usize, action_dim: usize },
     #[error("training failed: {0}")]
-    Policy(#[from] PolicyError),
+    Policy(#[from] TrainingError),
     #[error("no policy was trained: no step of a trajectory with weight > 0 (steps in scope: 0)")]
     NoPolicy,
     #[error("training diverged: loss {loss} at epoch {epoch} is not finite; nothing was written")]
