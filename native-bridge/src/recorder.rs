@@ -40,6 +40,46 @@ pub enum RecordError {
     CompleteExists(PathBuf),
 }
 
+/// Why the lines of one episode file cannot all be used. It does not name
+/// the file: [`EpisodeFileError`] does, or the path next to it in
+/// [`EpisodeDir::errors`].
+#[derive(Debug, thiserror::Error)]
+pub enum EpisodeProblem {
+    /// The file could not be read.
+    #[error(transparent)]
+    Io(std::io::Error),
+    /// A line is over the limit ([`crate::fsio::MAX_LINE_BYTES`]).
+    #[error("line {line} is longer than the limit of {limit} bytes")]
+    LineTooLong { line: usize, limit: usize },
+    /// A line that does not parse, or an episode that breaks the format
+    /// (the error names the line).
+    #[error(transparent)]
+    Corrupt(tawdi::dataset::DatasetError),
+    /// A complete `.jsonl` whose last episode has no end line.
+    #[error("the end line is missing (a complete .jsonl must have one)")]
+    MissingEndLine,
+    /// No episode starts in the file.
+    #[error("no episode header")]
+    NoHeader,
+}
+
+/// Errors of reading one episode file ([`read_file`], [`read_episode`]).
+#[derive(Debug, thiserror::Error)]
+pub enum EpisodeFileError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    /// A problem stops the reading and the valid prefix was not asked for
+    /// (`--partial`).
+    #[error("{path}: {problem}; refusing to use the {steps} steps before it (pass --partial to use them)")]
+    Refused { path: PathBuf, problem: EpisodeProblem, steps: usize },
+    /// Not one episode could be read (`problem` says why).
+    #[error("{path}: no episode ({problem})")]
+    NoEpisode { path: PathBuf, problem: EpisodeProblem },
+    /// The file holds no episode.
+    #[error("{path}: no episode")]
+    Empty { path: PathBuf },
+}
+
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RecordError + '_ {
     move |source| RecordError::Io { path: path.to_path_buf(), source }
 }
@@ -118,7 +158,7 @@ pub struct EpisodeDir {
     /// `.partial` files: their recoverable steps (not used for training).
     pub partial: Vec<(PathBuf, Recovered)>,
     /// Files that could not be read or parsed.
-    pub errors: Vec<(PathBuf, String)>,
+    pub errors: Vec<(PathBuf, EpisodeProblem)>,
 }
 
 impl EpisodeDir {
@@ -138,10 +178,10 @@ impl EpisodeDir {
 
 /// Read a file of episodes with the line limit (16 MiB): its bytes, or an
 /// error naming the first line over the limit.
-fn read_bounded(path: &Path) -> Result<Vec<u8>, String> {
-    let r = crate::fsio::read_lines_bounded(path, crate::fsio::MAX_LINE_BYTES).map_err(|e| e.to_string())?;
+fn read_bounded(path: &Path) -> Result<Vec<u8>, EpisodeProblem> {
+    let r = crate::fsio::read_lines_bounded(path, crate::fsio::MAX_LINE_BYTES).map_err(EpisodeProblem::Io)?;
     match r.line_too_long {
-        Some(line) => Err(format!("line {line} is longer than the limit of {} bytes", crate::fsio::MAX_LINE_BYTES)),
+        Some(line) => Err(EpisodeProblem::LineTooLong { line, limit: crate::fsio::MAX_LINE_BYTES }),
         None => Ok(r.bytes),
     }
 }
@@ -175,7 +215,7 @@ pub fn read_dir(dir: &Path) -> Result<EpisodeDir, RecordError> {
         if name.ends_with(".jsonl") {
             match Dataset::from_jsonl(&bytes) {
                 Ok(ds) => out.complete.extend(ds.trajectories.into_iter().map(|t| (p.clone(), t))),
-                Err(e) => out.errors.push((p, e.to_string())),
+                Err(e) => out.errors.push((p, EpisodeProblem::Corrupt(e))),
             }
         } else {
             out.partial.push((p, Dataset::recover_jsonl(&bytes)));
@@ -204,44 +244,35 @@ pub struct FileEpisodes {
 /// the reading — a corrupt line, a line over the limit, a `.jsonl` without
 /// its end line — is an error unless `allow_partial`, which takes the valid
 /// prefix and says so in `note`.
-pub fn read_file(path: &Path, allow_partial: bool) -> Result<FileEpisodes, String> {
+pub fn read_file(path: &Path, allow_partial: bool) -> Result<FileEpisodes, EpisodeFileError> {
     let r = crate::fsio::read_lines_bounded(path, crate::fsio::MAX_LINE_BYTES)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(|source| EpisodeFileError::Io { path: path.to_path_buf(), source })?;
     let is_partial_file = path.to_string_lossy().ends_with(".partial");
     let rec = Dataset::recover_jsonl(&r.bytes);
     // The number of the file's last line, if it has no newline (a torn write).
     let torn_last_line = (r.line_too_long.is_none() && !r.bytes.is_empty() && !r.bytes.ends_with(b"\n"))
         .then(|| r.bytes.iter().filter(|b| **b == b'\n').count() + 1);
-    let problem: Option<String> = match (&rec.error, r.line_too_long) {
-        (_, Some(line)) => {
-            Some(format!("line {line} is longer than the limit of {} bytes", crate::fsio::MAX_LINE_BYTES))
-        }
+    let problem: Option<EpisodeProblem> = match (rec.error, r.line_too_long) {
+        (_, Some(line)) => Some(EpisodeProblem::LineTooLong { line, limit: crate::fsio::MAX_LINE_BYTES }),
         (Some(tawdi::dataset::DatasetError::Parse { line, .. }), None)
-            if is_partial_file && torn_last_line == Some(*line) =>
+            if is_partial_file && torn_last_line == Some(line) =>
         {
             None
         }
-        (Some(e), None) => Some(e.to_string()),
-        (None, None) if rec.partial.is_some() && !is_partial_file => {
-            Some("the end line is missing (a complete .jsonl must have one)".into())
-        }
+        (Some(e), None) => Some(EpisodeProblem::Corrupt(e)),
+        (None, None) if rec.partial.is_some() && !is_partial_file => Some(EpisodeProblem::MissingEndLine),
         (None, None) => None,
     };
     let mut trajectories = rec.complete;
     let cut_short = rec.partial.is_some();
     trajectories.extend(rec.partial);
     let steps = trajectories.iter().map(|t| t.len()).sum();
-    if let Some(p) = &problem
-        && !allow_partial
-    {
-        return Err(format!(
-            "{}: {p}; refusing to use the {steps} steps before it (pass --partial to use them)",
-            path.display()
-        ));
+    if !allow_partial && let Some(problem) = problem {
+        return Err(EpisodeFileError::Refused { path: path.to_path_buf(), problem, steps });
     }
     if trajectories.is_empty() {
-        let why = problem.unwrap_or_else(|| "no episode header".into());
-        return Err(format!("{}: no episode ({why})", path.display()));
+        let problem = problem.unwrap_or(EpisodeProblem::NoHeader);
+        return Err(EpisodeFileError::NoEpisode { path: path.to_path_buf(), problem });
     }
     let note = match (problem, cut_short) {
         (Some(p), _) => Some(format!("{p}: used the {steps} steps before it (--partial)")),
@@ -253,10 +284,10 @@ pub fn read_file(path: &Path, allow_partial: bool) -> Result<FileEpisodes, Strin
 
 /// Read one episode file (complete or a crash's `.partial`): its first
 /// episode. Corrupt files are refused (see [`read_file`]).
-pub fn read_episode(path: &Path) -> Result<Trajectory, String> {
+pub fn read_episode(path: &Path) -> Result<Trajectory, EpisodeFileError> {
     read_file(path, false)
         .map(|f| f.trajectories.into_iter().next())
-        .and_then(|t| t.ok_or_else(|| format!("{}: no episode", path.display())))
+        .and_then(|t| t.ok_or_else(|| EpisodeFileError::Empty { path: path.to_path_buf() }))
 }
 
 /// Episode files in `dir` that a recording of iteration `k`, episodes
@@ -391,7 +422,7 @@ mod tests {
         lines[4] = "{\"kind\":\"step\",garbage".into(); // step t = 3
         let corrupt = dir.join("k00_e000_optimal.jsonl");
         std::fs::write(&corrupt, lines.join("\n") + "\n").unwrap();
-        let e = read_file(&corrupt, false).unwrap_err();
+        let e = read_file(&corrupt, false).unwrap_err().to_string();
         assert!(e.contains("line 5") && e.contains("--partial") && e.contains("3 steps"), "{e}");
         assert!(read_episode(&corrupt).is_err());
         let f = read_file(&corrupt, true).unwrap();
@@ -412,6 +443,46 @@ mod tests {
         std::fs::write(&bad_partial, lines[..6].join("\n") + "\n").unwrap();
         assert!(read_file(&bad_partial, false).is_err());
         assert_eq!(read_file(&bad_partial, true).unwrap().steps, 3);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The typed errors read as the messages they replace did (the command
+    /// line prints them, and scripts may look for them).
+    #[test]
+    fn episode_file_errors_keep_their_words() {
+        let limit = crate::fsio::MAX_LINE_BYTES;
+        let path = PathBuf::from("eps/k00_e000_optimal.jsonl");
+        let too_long = || EpisodeProblem::LineTooLong { line: 7, limit };
+        assert_eq!(too_long().to_string(), format!("line 7 is longer than the limit of {limit} bytes"));
+        let refused = EpisodeFileError::Refused { path: path.clone(), problem: too_long(), steps: 3 };
+        assert_eq!(
+            refused.to_string(),
+            format!(
+                "eps/k00_e000_optimal.jsonl: line 7 is longer than the limit of {limit} bytes; refusing to use the 3 \
+                 steps before it (pass --partial to use them)"
+            )
+        );
+        let no_end =
+            EpisodeFileError::Refused { path: path.clone(), problem: EpisodeProblem::MissingEndLine, steps: 2 };
+        assert_eq!(
+            no_end.to_string(),
+            "eps/k00_e000_optimal.jsonl: the end line is missing (a complete .jsonl must have one); refusing to use \
+             the 2 steps before it (pass --partial to use them)"
+        );
+        let none = EpisodeFileError::NoEpisode { path: path.clone(), problem: EpisodeProblem::NoHeader };
+        assert_eq!(none.to_string(), "eps/k00_e000_optimal.jsonl: no episode (no episode header)");
+        assert_eq!(EpisodeFileError::Empty { path }.to_string(), "eps/k00_e000_optimal.jsonl: no episode");
+        // From the files themselves: an empty file, a missing one.
+        let dir = scratch("words");
+        let empty = dir.join("k00_e000_optimal.jsonl");
+        std::fs::write(&empty, "").unwrap();
+        let e = read_file(&empty, true).unwrap_err();
+        assert!(matches!(e, EpisodeFileError::NoEpisode { problem: EpisodeProblem::NoHeader, .. }), "{e}");
+        assert_eq!(e.to_string(), format!("{}: no episode (no episode header)", empty.display()));
+        let missing = dir.join("missing.jsonl");
+        let e = read_episode(&missing).unwrap_err();
+        let EpisodeFileError::Io { source, .. } = &e else { panic!("{e}") };
+        assert_eq!(e.to_string(), format!("{}: {source}", missing.display()));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
