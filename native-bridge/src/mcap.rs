@@ -158,24 +158,39 @@ pub struct RawRecord {
     pub content: Vec<u8>,
 }
 
+/// Why bytes are not an MCAP file [`read_records`] can split.
+#[derive(Clone, Debug, thiserror::Error, PartialEq, Eq)]
+pub enum McapError {
+    /// The file does not start and end with [`MAGIC`].
+    #[error("missing MCAP magic")]
+    MissingMagic,
+    /// A record's opcode and length do not fit before the closing magic
+    /// (offset from the end of the opening magic).
+    #[error("truncated record at {0}")]
+    TruncatedRecord(usize),
+    /// A record's length runs past the closing magic.
+    #[error("record at {0} overruns")]
+    Overrun(usize),
+}
+
 /// Split an MCAP file into records, checking both magics.
-pub fn read_records(bytes: &[u8]) -> Result<Vec<RawRecord>, String> {
+pub fn read_records(bytes: &[u8]) -> Result<Vec<RawRecord>, McapError> {
     if bytes.len() < 16 || &bytes[..8] != MAGIC || &bytes[bytes.len() - 8..] != MAGIC {
-        return Err("missing MCAP magic".into());
+        return Err(McapError::MissingMagic);
     }
     let body = &bytes[8..bytes.len() - 8];
     let mut i = 0;
     let mut out = Vec::new();
     while i < body.len() {
         if i + 9 > body.len() {
-            return Err(format!("truncated record at {i}"));
+            return Err(McapError::TruncatedRecord(i));
         }
         let op = body[i];
         let mut l = [0u8; 8];
         l.copy_from_slice(&body[i + 1..i + 9]);
         let len = u64::from_le_bytes(l) as usize;
         let start = i + 9;
-        let end = start.checked_add(len).filter(|e| *e <= body.len()).ok_or(format!("record at {i} overruns"))?;
+        let end = start.checked_add(len).filter(|e| *e <= body.len()).ok_or(McapError::Overrun(i))?;
         out.push(RawRecord { op, content: body[start..end].to_vec() });
         i = end;
     }
@@ -213,5 +228,29 @@ mod tests {
             .map(|r| u64::from_le_bytes(r.content[6..14].try_into().unwrap()))
             .collect();
         assert!(times.windows(2).all(|w| w[0] <= w[1]));
+    }
+
+    /// Broken files are typed errors with today's messages, never a panic.
+    #[test]
+    fn broken_files_are_typed_errors() {
+        let good = export(&[], 0.1);
+        assert!(read_records(&good).is_ok());
+        assert_eq!(read_records(b"not mcap"), Err(McapError::MissingMagic));
+        assert_eq!(McapError::MissingMagic.to_string(), "missing MCAP magic");
+        // Four stray bytes before the closing magic: too short for a record.
+        let mut short = good[..good.len() - 8].to_vec();
+        let at = short.len() - 8;
+        short.extend_from_slice(&[OP_MESSAGE, 1, 2, 3]);
+        short.extend_from_slice(MAGIC);
+        assert_eq!(read_records(&short), Err(McapError::TruncatedRecord(at)));
+        assert_eq!(McapError::TruncatedRecord(at).to_string(), format!("truncated record at {at}"));
+        // A record whose length runs past the end.
+        let mut long = good[..good.len() - 8].to_vec();
+        let at = long.len() - 8;
+        long.push(OP_MESSAGE);
+        long.extend_from_slice(&u64::MAX.to_le_bytes());
+        long.extend_from_slice(MAGIC);
+        assert_eq!(read_records(&long), Err(McapError::Overrun(at)));
+        assert_eq!(McapError::Overrun(at).to_string(), format!("record at {at} overruns"));
     }
 }
