@@ -12,6 +12,18 @@
 use std::sync::mpsc::{Receiver, TryRecvError};
 use std::time::{Duration, Instant};
 
+/// Why a teleoperation source could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum TeleopError {
+    /// The keyboard's reader thread could not be started.
+    #[error(transparent)]
+    Keyboard(std::io::Error),
+    /// gilrs found no usable gamepad backend (feature `gamepad`). Its error
+    /// is kept as text: gilrs's error type may hold the backend itself.
+    #[error("{0}")]
+    Gamepad(String),
+}
+
 /// One tick of operator input.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TeleopInput {
@@ -74,7 +86,7 @@ pub struct KeyboardTeleop {
 
 impl KeyboardTeleop {
     /// Put the terminal in raw mode (restored on drop) and read keys.
-    pub fn start(speed: f32) -> std::io::Result<Self> {
+    pub fn start(speed: f32) -> Result<Self, TeleopError> {
         let saved = std::process::Command::new("stty")
             .arg("-g")
             .stdin(std::process::Stdio::inherit())
@@ -83,16 +95,19 @@ impl KeyboardTeleop {
             .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
         let _ = std::process::Command::new("stty").args(["-icanon", "-echo", "min", "1"]).status();
         let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::Builder::new().name("tawdi-keyboard".into()).spawn(move || {
-            use std::io::Read;
-            let mut stdin = std::io::stdin();
-            let mut b = [0u8; 1];
-            while let Ok(1) = stdin.read(&mut b) {
-                if tx.send(b[0]).is_err() {
-                    break;
+        std::thread::Builder::new()
+            .name("tawdi-keyboard".into())
+            .spawn(move || {
+                use std::io::Read;
+                let mut stdin = std::io::stdin();
+                let mut b = [0u8; 1];
+                while let Ok(1) = stdin.read(&mut b) {
+                    if tx.send(b[0]).is_err() {
+                        break;
+                    }
                 }
-            }
-        })?;
+            })
+            .map_err(TeleopError::Keyboard)?;
         Ok(Self { keys: rx, speed, velocity: Vec::new(), last_motion: None, restore: saved })
     }
 }
@@ -168,7 +183,7 @@ pub use gamepad::GamepadTeleop;
 
 #[cfg(feature = "gamepad")]
 mod gamepad {
-    use super::{Teleop, TeleopInput};
+    use super::{Teleop, TeleopError, TeleopInput};
     use gilrs::{Axis, Button, Gilrs};
 
     /// A gamepad via gilrs.
@@ -178,8 +193,8 @@ mod gamepad {
     }
 
     impl GamepadTeleop {
-        pub fn start(speed: f32) -> Result<Self, String> {
-            let gilrs = Gilrs::new().map_err(|e| e.to_string())?;
+        pub fn start(speed: f32) -> Result<Self, TeleopError> {
+            let gilrs = Gilrs::new().map_err(|e| TeleopError::Gamepad(e.to_string()))?;
             Ok(Self { gilrs, speed })
         }
     }
@@ -230,5 +245,13 @@ mod tests {
         }
         assert_eq!(seen.len(), 6);
         assert_eq!(key_motion(b' '), None);
+    }
+
+    /// A source that cannot start says why in the words of its cause.
+    #[test]
+    fn start_errors_read_as_their_cause() {
+        let io = std::io::Error::other("no threads left");
+        assert_eq!(TeleopError::Keyboard(io).to_string(), "no threads left");
+        assert_eq!(TeleopError::Gamepad("no backend".into()).to_string(), "no backend");
     }
 }
