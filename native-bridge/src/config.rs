@@ -324,7 +324,7 @@ impl BridgeConfig {
             Some(s) => overlay(&base, s, "safety")?,
             None => base,
         };
-        cfg.validate().map_err(|e| ConfigError::Table("safety".into(), e))?;
+        cfg.validate().map_err(|e| ConfigError::Table("safety".into(), e.to_string()))?;
         Ok(cfg)
     }
 

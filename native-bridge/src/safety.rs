@@ -141,6 +141,30 @@ impl Default for SafetyConfig {
     }
 }
 
+/// Why [`SafetyConfig::validate`] refuses a configuration.
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
+pub enum SafetyConfigError {
+    /// `dt` is not a positive finite number of seconds.
+    #[error("dt must be a positive number of seconds, not {0}")]
+    Dt(f64),
+    #[error("at least one joint is needed")]
+    NoJoints,
+    /// Some limit of joint `joint` is NaN.
+    #[error("joints[{joint}]: NaN in a limit")]
+    NanLimit { joint: usize },
+    #[error("joints[{joint}]: max_velocity must be a finite speed, not {max_velocity}")]
+    InfiniteVelocity { joint: usize, max_velocity: f64 },
+    #[error("joints[{joint}]: min_position {min_position} > max_position {max_position}")]
+    PositionRange { joint: usize, min_position: f64, max_position: f64 },
+    /// A velocity, acceleration or deceleration bound (named by `limit`) is
+    /// negative.
+    #[error("joints[{joint}]: {limit} must not be negative ({value})")]
+    NegativeLimit { joint: usize, limit: &'static str, value: f64 },
+    /// `max_sigma_trace` is set but not a non-negative finite number.
+    #[error("max_sigma_trace must be a non-negative number, not {0}")]
+    SigmaTrace(f64),
+}
+
 impl SafetyConfig {
     /// Velocity limits from the task's actuator limits, nothing else.
     pub fn for_velocity_limits(limits: &[f32], dt: f64) -> Self {
@@ -155,12 +179,12 @@ impl SafetyConfig {
     /// `dt`; per joint no NaN, `min_position ≤ max_position`, non-negative
     /// velocity/acceleration/deceleration bounds; a positive finite
     /// `max_sigma_trace` if set.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), SafetyConfigError> {
         if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(format!("dt must be a positive number of seconds, not {}", self.dt));
+            return Err(SafetyConfigError::Dt(self.dt));
         }
         if self.joints.is_empty() {
-            return Err("at least one joint is needed".into());
+            return Err(SafetyConfigError::NoJoints);
         }
         for (i, j) in self.joints.iter().enumerate() {
             let all = [
@@ -173,13 +197,17 @@ impl SafetyConfig {
                 j.max_effort,
             ];
             if all.iter().any(|x| x.is_nan()) {
-                return Err(format!("joints[{i}]: NaN in a limit"));
+                return Err(SafetyConfigError::NanLimit { joint: i });
             }
             if !j.max_velocity.is_finite() {
-                return Err(format!("joints[{i}]: max_velocity must be a finite speed, not {}", j.max_velocity));
+                return Err(SafetyConfigError::InfiniteVelocity { joint: i, max_velocity: j.max_velocity });
             }
             if j.min_position > j.max_position {
-                return Err(format!("joints[{i}]: min_position {} > max_position {}", j.min_position, j.max_position));
+                return Err(SafetyConfigError::PositionRange {
+                    joint: i,
+                    min_position: j.min_position,
+                    max_position: j.max_position,
+                });
             }
             for (name, v) in [
                 ("max_velocity", j.max_velocity),
@@ -187,14 +215,14 @@ impl SafetyConfig {
                 ("max_deceleration", j.max_deceleration),
             ] {
                 if v < 0.0 {
-                    return Err(format!("joints[{i}]: {name} must not be negative ({v})"));
+                    return Err(SafetyConfigError::NegativeLimit { joint: i, limit: name, value: v });
                 }
             }
         }
         if let Some(t) = self.max_sigma_trace
             && !(t.is_finite() && t >= 0.0)
         {
-            return Err(format!("max_sigma_trace must be a non-negative number, not {t}"));
+            return Err(SafetyConfigError::SigmaTrace(t));
         }
         Ok(())
     }
@@ -514,6 +542,43 @@ mod tests {
         assert_eq!(rows, 3);
         assert_eq!(d.link_loss_ticks, 1);
         assert_eq!(d.max_stale_ticks, 10);
+    }
+
+    /// Each refusal names the joint and the number, in the words the
+    /// configuration errors have always used.
+    #[test]
+    fn invalid_configs_are_typed_errors_with_their_old_words() {
+        let joint = |f: fn(&mut JointLimits)| {
+            let mut c = limits();
+            f(&mut c.joints[1]);
+            c.validate().map_err(|e| (e.clone(), e.to_string()))
+        };
+        assert_eq!(limits().validate(), Ok(()));
+        let e = SafetyConfig { dt: 0.0, ..limits() }.validate().unwrap_err();
+        assert_eq!(
+            (e.clone(), e.to_string()),
+            (SafetyConfigError::Dt(0.0), "dt must be a positive number of seconds, not 0".into())
+        );
+        let e = SafetyConfig { joints: vec![], ..limits() }.validate().unwrap_err();
+        assert_eq!(e.to_string(), "at least one joint is needed");
+        assert_eq!(
+            joint(|j| j.max_jerk = f64::NAN),
+            Err((SafetyConfigError::NanLimit { joint: 1 }, "joints[1]: NaN in a limit".into()))
+        );
+        assert_eq!(
+            joint(|j| j.max_velocity = f64::INFINITY).unwrap_err().1,
+            "joints[1]: max_velocity must be a finite speed, not inf"
+        );
+        assert_eq!(joint(|j| j.min_position = 2.0).unwrap_err().1, "joints[1]: min_position 2 > max_position 1.5");
+        assert_eq!(
+            joint(|j| j.max_acceleration = -0.5),
+            Err((
+                SafetyConfigError::NegativeLimit { joint: 1, limit: "max_acceleration", value: -0.5 },
+                "joints[1]: max_acceleration must not be negative (-0.5)".into()
+            ))
+        );
+        let e = SafetyConfig { max_sigma_trace: Some(-1.0), ..limits() }.validate().unwrap_err();
+        assert_eq!(e.to_string(), "max_sigma_trace must be a non-negative number, not -1");
     }
 
     #[test]
