@@ -237,7 +237,6 @@ fn config(bytes: &[u8]) -> Verdict {
     {
         return Verdict::Broken(format!("accepted a control rate of {rate} Hz"));
     }
-    let _ = c.task_kind();
     let _ = c.safety();
     let _ = c.training();
     // The parsed value saves (as JSON: the toml crate is built parse-only)

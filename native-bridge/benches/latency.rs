@@ -20,10 +20,10 @@ fn percentiles(mut v: Vec<u64>) -> (u64, u64, u64) {
     (v[n / 2], v[(n * 99) / 100], v[n - 1])
 }
 
-fn emulator(task: &str) -> emulator::EmulatorHandle {
+fn emulator(task: TaskKind) -> emulator::EmulatorHandle {
     emulator::spawn(EmulatorConfig {
         bind: "127.0.0.1:0".parse().unwrap(),
-        task: task.into(),
+        task,
         clock: ClockMode::Lockstep,
         command_timeout_ms: 10_000.0,
         rate_hz: None,
@@ -39,7 +39,7 @@ fn link(emu: &emulator::EmulatorHandle) -> RobotLink {
 }
 
 /// Back-to-back round trips: send a command, wait for the state answering it.
-fn round_trips(task: &str, n: usize) {
+fn round_trips(task: TaskKind, n: usize) {
     let emu = emulator(task);
     let mut link = link(&emu);
     let ack = link.reset(1, 20, Duration::from_millis(250)).unwrap();
@@ -59,12 +59,12 @@ fn round_trips(task: &str, n: usize) {
         }
     }
     let (p50, p99, max) = percentiles(lat);
-    println!("round trip, {task:<10} ({n} commands): p50 {p50:>5} µs  p99 {p99:>5} µs  max {max:>6} µs");
+    println!("round trip, {:<10} ({n} commands): p50 {p50:>5} µs  p99 {p99:>5} µs  max {max:>6} µs", task.name());
 }
 
 /// The episode loop at a fixed rate (answers arrive within the tick).
 fn control_loop(rate_hz: f64) {
-    let emu = emulator("excavation");
+    let emu = emulator(TaskKind::Excavation);
     let mut link = link(&emu);
     link.latencies_us = Some(Vec::new());
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
@@ -90,8 +90,8 @@ fn per_op(name: &str, n: usize, mut f: impl FnMut()) {
 }
 
 fn main() {
-    round_trips("reaching", 5000);
-    round_trips("excavation", 2000);
+    round_trips(TaskKind::Reaching, 5000);
+    round_trips(TaskKind::Excavation, 2000);
     control_loop(100.0);
     let state = Message::State(State {
         step: 1,

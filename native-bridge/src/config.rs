@@ -8,6 +8,9 @@
 //! error in every table, nested ones included. The documented example is in
 //! `docs/bridge.md` (section "Configuration"); a test parses it from there.
 //!
+//! `task` is a [`TaskKind`] and `method` a [`Method`], parsed with the
+//! file: a name that is neither is a TOML error listing the known ones.
+//!
 //! `[auth]`: the pre-shared key of the authenticated link (docs/protocol.md):
 //! `key_file` (hex text), else the environment's `TAWDI_KEY_FILE` (a path)
 //! or `TAWDI_KEY` (hex). With a key, authentication is on unless
@@ -19,9 +22,9 @@ use std::path::{Path, PathBuf};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use tawdi::TaskKind;
-use tawdi::alg1::MethodConfig;
+use tawdi::alg1::{Method, MethodConfig};
 
-use crate::emulator::{EmulatorConfig, default_task_name};
+use crate::emulator::{DEFAULT_TASK, EmulatorConfig};
 use crate::protocol::{AuthKey, KeyError};
 use crate::safety::SafetyConfig;
 
@@ -30,10 +33,13 @@ use crate::safety::SafetyConfig;
 pub struct BridgeConfig {
     pub robot: SocketAddr,
     pub bind: SocketAddr,
-    pub task: String,
+    /// The task on the robot (its defaults: rate, safety limits, training).
+    pub task: TaskKind,
     pub rate_hz: Option<f64>,
     pub seed: u64,
-    pub method: String,
+    /// The method `train` uses, by any of its spellings ([`Method::from_name`]).
+    #[serde(with = "method_name")]
+    pub method: Method,
     /// Overlay on the task's safety defaults (only the named fields change).
     pub safety: Option<toml::Table>,
     /// Overlay on the task's training defaults (only the named fields change).
@@ -121,10 +127,10 @@ impl Default for BridgeConfig {
         Self {
             robot: "127.0.0.1:47800".parse().expect("valid address"),
             bind: "0.0.0.0:0".parse().expect("valid address"),
-            task: default_task_name().into(),
+            task: DEFAULT_TASK,
             rate_hz: None,
             seed: 42,
-            method: "TAW-DI".into(),
+            method: Method::TawDi,
             safety: None,
             training: None,
             emulator: EmulatorConfig::default(),
@@ -140,8 +146,6 @@ pub enum ConfigError {
     Io(String, std::io::Error),
     #[error("{0}: {1}")]
     Toml(String, toml::de::Error),
-    #[error("unknown task {0:?}")]
-    UnknownTask(String),
     #[error("[{0}]: {1}")]
     Table(String, String),
     #[error("unknown field `{0}`")]
@@ -271,11 +275,9 @@ impl BridgeConfig {
             )));
         }
         let c: Self = toml::from_str(text).map_err(|e| ConfigError::Toml("config".into(), e))?;
-        if (&c.task).parse::<tawdi::TaskKind>().ok().is_some() {
-            c.safety()?;
-            c.training()?;
-            c.rate_hz()?;
-        }
+        c.safety()?;
+        c.training()?;
+        c.rate_hz()?;
         if let Some(m) = &c.mocap {
             m.validate()?;
         }
@@ -303,23 +305,19 @@ impl BridgeConfig {
         Ok(key)
     }
 
-    pub fn task_kind(&self) -> Result<TaskKind, ConfigError> {
-        (&self.task).parse::<tawdi::TaskKind>().ok().ok_or_else(|| ConfigError::UnknownTask(self.task.clone()))
-    }
-
     /// Control rate: configured, or 1/dt of the task. A configured rate
     /// passes the `--rate-hz` flag's check ([`crate::args::RATE_HZ`]) — 0 or
     /// NaN would give a 1000 s tick, a huge one commands without pacing.
     pub fn rate_hz(&self) -> Result<f64, ConfigError> {
         match self.rate_hz {
             Some(r) => crate::args::RATE_HZ.check(r).map_err(|e| ConfigError::Value(format!("rate_hz = {r}: {e}"))),
-            None => Ok(1.0 / self.task_kind()?.scenario().task.dt()),
+            None => Ok(1.0 / self.task.info().dt),
         }
     }
 
     /// Safety limits: the task's defaults with the `[safety]` overlay.
     pub fn safety(&self) -> Result<SafetyConfig, ConfigError> {
-        let base = crate::tasks::default_safety(self.task_kind()?);
+        let base = crate::tasks::default_safety(self.task);
         let cfg = match &self.safety {
             Some(s) => overlay(&base, s, "safety")?,
             None => base,
@@ -331,7 +329,7 @@ impl BridgeConfig {
     /// The Alg. 1 configuration: the task's suggested one with the
     /// `[training]` overlay.
     pub fn training(&self) -> Result<MethodConfig, ConfigError> {
-        let base = MethodConfig::for_task(&self.task_kind()?.scenario().defaults);
+        let base = MethodConfig::for_task(&self.task.info().defaults);
         match &self.training {
             Some(t) => overlay(&base, t, "training"),
             None => Ok(base),
@@ -339,9 +337,43 @@ impl BridgeConfig {
     }
 }
 
+/// `method` as its paper name ([`Method::name`]); read back by any of its
+/// spellings ([`Method::from_name`]: `"DARTo"`, `"taw-di"`, …).
+mod method_name {
+    use serde::{Deserialize, Deserializer, Serializer};
+    use tawdi::alg1::Method;
+
+    pub fn serialize<S: Serializer>(m: &Method, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(m.name())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Method, D::Error> {
+        let name = String::deserialize(d)?;
+        name.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn task_and_method_are_parsed_with_the_file() {
+        let c = BridgeConfig::parse("task = \"reaching\"\nmethod = \"DARTo\"\n").unwrap();
+        assert_eq!((c.task, c.method), (TaskKind::Reaching, Method::DartAll));
+        let d = BridgeConfig::default();
+        assert_eq!((d.task, d.method), (TaskKind::Excavation, Method::TawDi));
+        let err = BridgeConfig::parse("task = \"juggling\"\n").unwrap_err().to_string();
+        assert!(err.contains("juggling") && err.contains("reaching") && err.contains("excavation"), "{err}");
+        let err = BridgeConfig::parse("method = \"NOPE\"\n").unwrap_err().to_string();
+        assert!(err.contains("unknown method \"NOPE\""), "{err}");
+        let err = BridgeConfig::parse("[emulator]\ntask = \"juggling\"\n").unwrap_err().to_string();
+        assert!(err.contains("juggling") && err.contains("reaching"), "{err}");
+        // Saved with the paper's name, read back the same.
+        let v = toml::Value::try_from(BridgeConfig { method: Method::DartAll, ..d }).unwrap();
+        assert_eq!((v["method"].as_str(), v["task"].as_str()), (Some("DART°"), Some("excavation")));
+        assert_eq!(v.try_into::<BridgeConfig>().unwrap().method, Method::DartAll);
+    }
 
     #[test]
     fn example_parses() {

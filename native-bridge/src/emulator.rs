@@ -44,11 +44,49 @@ use crate::protocol::{self, AuthKey, Command, DecodeError, Kind, MAX_DATAGRAM, M
 use crate::transport::{ReplayWindow, log_refused, monotonic_us};
 
 /// How the emulator advances its simulator.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ClockMode {
+    /// One simulator step per new command, answered at once.
     Lockstep,
+    /// The simulator steps at its own rate with the latest command.
     Realtime,
+}
+
+/// A name that is none of [`ClockMode::NAMES`].
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown clock mode {0:?} (known: lockstep, realtime)")]
+pub struct UnknownClockMode(pub String);
+
+impl ClockMode {
+    /// Every mode's name, the serde and command-line spelling.
+    pub const NAMES: [&'static str; 2] = ["lockstep", "realtime"];
+
+    /// The mode's name (`"lockstep"`, `"realtime"`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            ClockMode::Lockstep => "lockstep",
+            ClockMode::Realtime => "realtime",
+        }
+    }
+}
+
+impl std::fmt::Display for ClockMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for ClockMode {
+    type Err = UnknownClockMode;
+
+    /// The exact [`ClockMode::name`].
+    fn from_str(name: &str) -> Result<Self, UnknownClockMode> {
+        [ClockMode::Lockstep, ClockMode::Realtime]
+            .into_iter()
+            .find(|m| m.name() == name)
+            .ok_or_else(|| UnknownClockMode(name.to_owned()))
+    }
 }
 
 /// Fault injection on the emulator's link.
@@ -76,8 +114,8 @@ pub struct Faults {
 #[serde(default, deny_unknown_fields)]
 pub struct EmulatorConfig {
     pub bind: SocketAddr,
-    /// Task name (`excavation`, `reaching`).
-    pub task: String,
+    /// The task served (`task = "excavation"` or `"reaching"` in TOML).
+    pub task: TaskKind,
     pub clock: ClockMode,
     /// Command watchdog (ms).
     pub command_timeout_ms: f64,
@@ -96,7 +134,7 @@ impl Default for EmulatorConfig {
     fn default() -> Self {
         Self {
             bind: "127.0.0.1:47800".parse().expect("valid address"),
-            task: default_task_name().into(),
+            task: DEFAULT_TASK,
             clock: ClockMode::Lockstep,
             command_timeout_ms: 200.0,
             rate_hz: None,
@@ -107,10 +145,8 @@ impl Default for EmulatorConfig {
     }
 }
 
-/// The task the emulator serves by default.
-pub fn default_task_name() -> &'static str {
-    if ("excavation").parse::<tawdi::TaskKind>().ok().is_some() { "excavation" } else { "reaching" }
-}
+/// The task the emulator (and the bridge) serves by default.
+pub const DEFAULT_TASK: TaskKind = TaskKind::Excavation;
 
 /// Moved soil mass (kg) if the task has one.
 pub fn moved_mass(task: &dyn Task) -> Option<f64> {
@@ -199,8 +235,6 @@ impl Drop for EmulatorHandle {
 
 #[derive(Debug, thiserror::Error)]
 pub enum EmulatorError {
-    #[error("unknown task {0:?}")]
-    UnknownTask(String),
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),
 }
@@ -212,10 +246,7 @@ pub fn spawn(config: EmulatorConfig) -> Result<EmulatorHandle, EmulatorError> {
 
 /// Start an emulator; with a key it speaks only authenticated datagrams.
 pub fn spawn_with_key(config: EmulatorConfig, key: Option<AuthKey>) -> Result<EmulatorHandle, EmulatorError> {
-    let kind = (&config.task)
-        .parse::<tawdi::TaskKind>()
-        .ok()
-        .ok_or_else(|| EmulatorError::UnknownTask(config.task.clone()))?;
+    let kind = config.task;
     let socket = UdpSocket::bind(config.bind)?;
     let addr = socket.local_addr()?;
     let faults = Arc::new(Mutex::new(config.faults.clone()));

@@ -35,7 +35,7 @@ use tawdi::alg1::EpisodeSeeds;
 use tawdi::dataset::{EpisodeFooter, EpisodeHeader, Rollout, StepRecord, Trajectory};
 use tawdi::rng::rng_from_seed;
 use tawdi::task::Demonstrator;
-use tawdi::{Disturbance, Policy};
+use tawdi::{Disturbance, Policy, TaskKind};
 
 use crate::clock::{LoopStats, Ticker};
 use crate::link::{LinkError, LinkStats, RobotLink, StopGuard};
@@ -100,7 +100,7 @@ pub struct EpisodeSpec {
     pub answer_timeout: Option<Duration>,
     /// Refuse to run unless the robot serves this task (a scripted
     /// demonstrator only understands its own task's observation).
-    pub expected_task: Option<String>,
+    pub expected_task: Option<TaskKind>,
     /// Set by a signal handler ([`install_signal_flag`]): the episode ends
     /// (aborted, the stop sent) at the next tick.
     pub interrupt: Option<Arc<AtomicBool>>,
@@ -175,8 +175,10 @@ pub enum EpisodeError {
     Link(#[from] LinkError),
     #[error("record: {0}")]
     Record(#[from] RecordError),
-    #[error("the robot serves task {got:?}, this episode needs {expected:?}")]
-    Task { got: String, expected: String },
+    /// The robot's reset acknowledgement names another task (or one this
+    /// build does not know: `got` is the wire's text).
+    #[error("the robot serves task {got:?}, this episode needs \"{expected}\"")]
+    Task { got: String, expected: TaskKind },
     #[error(
         "the robot's task has obs_dim {obs_dim}, action_dim {action_dim}; the actor needs {expected_obs}/{expected_action}"
     )]
@@ -205,10 +207,11 @@ pub fn run_episode(
     }
     let ack = link.reset(spec.seeds.task, 20, Duration::from_millis(250))?;
     let (od, ad, horizon) = (ack.obs_dim as usize, ack.action_dim as usize, ack.horizon as usize);
-    if let Some(expected) = &spec.expected_task
-        && *expected != ack.task
+    // The acknowledgement's task is wire text: parsed here, at the edge.
+    if let Some(expected) = spec.expected_task
+        && ack.task.parse::<TaskKind>().ok() != Some(expected)
     {
-        return Err(EpisodeError::Task { got: ack.task.clone(), expected: expected.clone() });
+        return Err(EpisodeError::Task { got: ack.task.clone(), expected });
     }
     if ack.obs.len() != od {
         return Err(EpisodeError::Dimension {

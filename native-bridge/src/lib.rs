@@ -15,14 +15,17 @@
 //! - sensors: [`natnet`] (motion capture → joint angles), [`depth`]
 //!   (depth image → height profile), the mass sensor as a protocol message;
 //! - [`teleop`]: operator input; [`mcap`]: export for Foxglove;
-//! - [`cli`]: the subcommands of the `tawdi` binary; [`args`]: the checks
-//!   of every number on the command line; [`config`]: TOML; [`fsio`]:
-//!   atomic writes and bounded reads.
+//! - [`args`]: the checks of every number on the command line and in the
+//!   configuration; [`config`]: TOML; [`fsio`]: atomic writes and bounded
+//!   reads; [`tasks`]: what the bridge needs of a task.
 //!
-//! Threads and `std::net` only: no async runtime.
+//! A library without a command line: the `tawdi` binary (package
+//! `tawdi-cli`) parses the flags and drives it. Tasks are
+//! [`tawdi::TaskKind`]s throughout; names are parsed at the edges (the TOML
+//! configuration, the CLI, a trajectory file's header, the robot's reset
+//! acknowledgement). Threads and `std::net` only: no async runtime.
 
 pub mod args;
-pub mod cli;
 pub mod clock;
 pub mod config;
 pub mod depth;

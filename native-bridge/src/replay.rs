@@ -5,10 +5,11 @@
 //! the lockstep emulator the trajectory is reproduced exactly; the report
 //! gives the largest deviation of the observations.
 //!
-//! `--dry-run` talks to no robot: it runs the core task of the same name
-//! in-process, through the same safety layer, and reports the same numbers
+//! `--dry-run` talks to no robot: it runs the core task the episode was
+//! recorded on (the caller parses the header's task name) in-process, through the same safety layer, and reports the same numbers
 //! (and what the safety layer would have changed).
 
+use tawdi::TaskKind;
 use tawdi::alg1::EpisodeSeeds;
 use tawdi::dataset::Trajectory;
 
@@ -71,18 +72,13 @@ pub fn replay_on_robot(
 
 #[derive(Debug, thiserror::Error)]
 pub enum DryRunError {
-    #[error("unknown task {0:?}")]
-    UnknownTask(String),
     #[error("the episode has {got} joints, the safety layer {expected}")]
     Dimension { got: usize, expected: usize },
 }
 
-/// Replay `recorded` in-process on the core task (no robot).
-pub fn dry_run(recorded: &Trajectory, safety: SafetyConfig) -> Result<ReplayReport, DryRunError> {
-    let kind = (&recorded.header.task)
-        .parse::<tawdi::TaskKind>()
-        .ok()
-        .ok_or_else(|| DryRunError::UnknownTask(recorded.header.task.clone()))?;
+/// Replay `recorded` in-process on the core task `kind` (no robot): the
+/// task it was recorded on, parsed from its header by the caller.
+pub fn dry_run(recorded: &Trajectory, kind: TaskKind, safety: SafetyConfig) -> Result<ReplayReport, DryRunError> {
     let mut task = kind.scenario().task;
     let mut layer = SafetyLayer::new(SafetyConfig { require_deadman: false, ..safety });
     if layer.num_joints() != recorded.header.action_dim {

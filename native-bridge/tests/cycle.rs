@@ -19,7 +19,7 @@ const SEED: u64 = 42;
 /// the policy with the deadman held, and read the moved mass.
 #[test]
 fn whole_tawdi_cycle_over_the_wire() {
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let mut link = common::link(&emu);
     let dir = common::scratch("cycle");
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
@@ -87,7 +87,7 @@ fn whole_tawdi_cycle_over_the_wire() {
 /// came over the wire is what the simulator computes in-process.
 #[test]
 fn thousand_cycles_lose_nothing() {
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let mut link = common::link(&emu);
     link.latencies_us = Some(Vec::new());
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
@@ -124,7 +124,7 @@ fn thousand_cycles_lose_nothing() {
     assert_eq!(emu.stats.stale_commands.load(Relaxed), 0);
     for tau in &trajectories {
         assert!(tau.flags.iter().all(|f| f & flags::STALE_OBSERVATION == 0), "every observation was fresh");
-        let r = tawdi_bridge::replay::dry_run(tau, default_safety(TaskKind::Excavation)).unwrap();
+        let r = tawdi_bridge::replay::dry_run(tau, TaskKind::Excavation, default_safety(TaskKind::Excavation)).unwrap();
         assert_eq!(r.max_obs_error, 0.0, "wire observations equal the in-process simulator's");
     }
     let mut lat = link.latencies_us.take().unwrap();
@@ -137,7 +137,7 @@ fn thousand_cycles_lose_nothing() {
 /// matches the injected Σ within sampling error.
 #[test]
 fn executed_minus_label_has_covariance_sigma() {
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let mut link = common::link(&emu);
     let sigma = Matrix::from_rows(&[vec![0.02, 0.006, 0.0], vec![0.006, 0.03, -0.004], vec![0.0, -0.004, 0.05]]);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));

@@ -23,7 +23,7 @@ fn demonstrator() -> Actor {
 #[test]
 fn dropped_sensor_packets_are_counted_from_sequence_gaps() {
     let faults = Faults { drop_rate: 0.2, ..Faults::default() };
-    let emu = common::emulator_with("excavation", ClockMode::Lockstep, faults, 1000.0);
+    let emu = common::emulator_with(TaskKind::Excavation, ClockMode::Lockstep, faults, 1000.0);
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(1, 0, 0), 500.0);
@@ -53,7 +53,7 @@ fn dropped_sensor_packets_are_counted_from_sequence_gaps() {
 /// the stop; from then on only zero velocity is sent.
 #[test]
 fn frozen_sensor_latches_the_stop() {
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let max_stale = safety.config.max_stale_ticks as usize;
@@ -81,7 +81,7 @@ fn frozen_sensor_latches_the_stop() {
 #[test]
 fn killed_bridge_makes_the_emulator_stop() {
     let timeout_ms = 100.0;
-    let emu = common::emulator_with("excavation", ClockMode::Realtime, Faults::default(), timeout_ms);
+    let emu = common::emulator_with(TaskKind::Excavation, ClockMode::Realtime, Faults::default(), timeout_ms);
     let mut link = common::link(&emu);
     link.reset(3, 20, Duration::from_millis(250)).unwrap();
     let cmd = [0.05f32, -0.05, 0.05];
@@ -113,7 +113,7 @@ fn killed_bridge_makes_the_emulator_stop() {
 /// that very tick — through the whole loop, on the wire.
 #[test]
 fn estop_latched_until_reset_and_deadman_release_stops_next_tick() {
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let mut link = common::link(&emu);
     let v = vec![0.05f32, -0.05, 0.05];
     let mut script = Vec::new();
@@ -147,7 +147,7 @@ fn estop_latched_until_reset_and_deadman_release_stops_next_tick() {
 #[test]
 fn garbage_on_the_wire_is_counted_and_dropped() {
     use rand::Rng;
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let stranger = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let mut rng = tawdi::rng::rng_from_seed(9);
     let mut sent = 0;
@@ -191,7 +191,7 @@ fn garbage_on_the_wire_is_counted_and_dropped() {
 #[test]
 fn duplicates_and_reordering_are_dropped_not_applied() {
     let faults = Faults { duplicate_rate: 0.2, reorder_rate: 0.05, jitter_ms: 0.2, ..Faults::default() };
-    let emu = common::emulator_with("excavation", ClockMode::Lockstep, faults, 1000.0);
+    let emu = common::emulator_with(TaskKind::Excavation, ClockMode::Lockstep, faults, 1000.0);
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(6, 0, 0), 200.0);
@@ -228,7 +228,7 @@ fn duplicates_and_reordering_are_dropped_not_applied() {
 /// ends as aborted after the silence limit and is marked so in its log.
 #[test]
 fn dead_link_stops_both_sides() {
-    let emu = common::emulator_with("excavation", ClockMode::Lockstep, Faults::default(), 100.0);
+    let emu = common::emulator_with(TaskKind::Excavation, ClockMode::Lockstep, Faults::default(), 100.0);
     let mut link = common::link(&emu);
     let dir = common::scratch("deadlink");
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
@@ -261,11 +261,11 @@ fn dead_link_stops_both_sides() {
 /// A robot serving another task is refused with an error, not a panic.
 #[test]
 fn wrong_task_on_the_robot_is_an_error() {
-    let emu = common::emulator("reaching");
+    let emu = common::emulator(TaskKind::Reaching);
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(8, 0, 0), 200.0);
-    spec.expected_task = Some("excavation".into());
+    spec.expected_task = Some(TaskKind::Excavation);
     let err = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("reaching"), "{err}");
     // Without the task check, the dimensions still do not match the safety layer.
@@ -286,7 +286,7 @@ fn realtime_robot_episode() {
     let emu = {
         let mut cfg = tawdi_bridge::emulator::EmulatorConfig {
             bind: "127.0.0.1:0".parse().unwrap(),
-            task: "excavation".into(),
+            task: TaskKind::Excavation,
             clock: ClockMode::Realtime,
             command_timeout_ms: 200.0,
             ..Default::default()

@@ -206,7 +206,7 @@ fn episode_on_motion_capture_joint_state() {
     rx.frame_rate_hz = Some(10.0); // the emulator's sensor rate: 1/dt
     let emu = emulator::spawn(EmulatorConfig {
         bind: "127.0.0.1:0".parse().unwrap(),
-        task: "excavation".into(),
+        task: TaskKind::Excavation,
         clock: ClockMode::Lockstep,
         command_timeout_ms: 1000.0,
         rate_hz: None,
@@ -227,7 +227,8 @@ fn episode_on_motion_capture_joint_state() {
     assert_eq!(o.trajectory.len(), 150);
     assert!(link.mocap().unwrap().accepted >= 150, "frames decoded: {}", link.mocap().unwrap().accepted);
     assert_eq!(o.latched, None);
-    let r = tawdi_bridge::replay::dry_run(&o.trajectory, default_safety(TaskKind::Excavation)).unwrap();
+    let r = tawdi_bridge::replay::dry_run(&o.trajectory, TaskKind::Excavation, default_safety(TaskKind::Excavation))
+        .unwrap();
     println!("motion-capture joint state vs simulator: max deviation {:.2e}", r.max_obs_error);
     assert!(r.max_obs_error < 1e-3, "{r:?}");
     // The joints really moved (the comparison is not trivially zero).

@@ -1,17 +1,20 @@
 //! Helpers shared by the integration tests: an emulator on an ephemeral
-//! port of 127.0.0.1, a link to it, and scratch directories.
+//! port of 127.0.0.1, a link to it, and scratch directories. The tests of
+//! `tawdi-cli` (which spawn the binary) use this file too, through
+//! `#[path = "../../native-bridge/tests/common/mod.rs"]`.
 #![allow(dead_code)]
 
 use std::path::PathBuf;
 
+use tawdi::TaskKind;
 use tawdi_bridge::emulator::{self, ClockMode, EmulatorConfig, EmulatorHandle, Faults};
 use tawdi_bridge::link::RobotLink;
 use tawdi_bridge::transport::UdpTransport;
 
-pub fn emulator_with(task: &str, clock: ClockMode, faults: Faults, timeout_ms: f64) -> EmulatorHandle {
+pub fn emulator_with(task: TaskKind, clock: ClockMode, faults: Faults, timeout_ms: f64) -> EmulatorHandle {
     let cfg = EmulatorConfig {
         bind: "127.0.0.1:0".parse().unwrap(),
-        task: task.into(),
+        task,
         clock,
         command_timeout_ms: timeout_ms,
         rate_hz: None,
@@ -22,7 +25,7 @@ pub fn emulator_with(task: &str, clock: ClockMode, faults: Faults, timeout_ms: f
     emulator::spawn(cfg).expect("emulator starts")
 }
 
-pub fn emulator(task: &str) -> EmulatorHandle {
+pub fn emulator(task: TaskKind) -> EmulatorHandle {
     emulator_with(task, ClockMode::Lockstep, Faults::default(), 1000.0)
 }
 

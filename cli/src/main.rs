@@ -1,12 +1,15 @@
-//! `tawdi`: the project's native command line.
+//! `tawdi`: the project's native command line, a thin layer over the
+//! libraries (clap lives only here).
 //!
 //! - `tawdi reproduce …` runs the paper's protocol for every method over many
-//!   seeds and writes `results.json` and SVG plots ([`reproduce`]).
+//!   seeds and writes `results.json`, `results.md` and SVG plots
+//!   ([`reproduce`], over `tawdi_research`).
 //! - The excavator bridge commands (`emulate`, `teleop`, `record`, `train`,
-//!   `deploy`, `replay`, `export`) link the same core to a robot.
+//!   `deploy`, `replay`, `export`) link the same core to a robot ([`robot`],
+//!   over `tawdi_bridge`).
 
-mod report;
 mod reproduce;
+mod robot;
 
 use clap::{Parser, Subcommand};
 
@@ -22,31 +25,31 @@ enum Command {
     /// Run the paper's protocol for every method over N seeds; write results.json and plots.
     Reproduce(reproduce::Args),
     /// Serve the core simulator as an emulated robot over UDP (fault knobs included).
-    Emulate(tawdi_bridge::cli::EmulateArgs),
+    Emulate(robot::EmulateArgs),
     /// Drive the robot by hand (keyboard, or gamepad with the `gamepad` feature), optionally recording.
-    Teleop(tawdi_bridge::cli::TeleopArgs),
+    Teleop(robot::TeleopArgs),
     /// Record demonstrations of iteration k with Σ_k injected (scripted demonstrators).
-    Record(tawdi_bridge::cli::RecordArgs),
+    Record(robot::RecordArgs),
     /// Weights, policy π^k and Σ_{k+1} from recorded episodes (the simulator's own functions).
-    Train(tawdi_bridge::cli::TrainArgs),
+    Train(robot::TrainArgs),
     /// Run a trained policy on the robot (deadman required).
-    Deploy(tawdi_bridge::cli::DeployArgs),
+    Deploy(robot::DeployArgs),
     /// Replay a recorded episode on the robot, or --dry-run on the simulator.
-    Replay(tawdi_bridge::cli::ReplayArgs),
+    Replay(robot::ReplayArgs),
     /// Export episodes to MCAP for Foxglove.
-    Export(tawdi_bridge::cli::ExportArgs),
+    Export(robot::ExportArgs),
 }
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Reproduce(args) => reproduce::main(args),
-        Command::Emulate(args) => tawdi_bridge::cli::emulate(args),
-        Command::Teleop(args) => tawdi_bridge::cli::teleop(args),
-        Command::Record(args) => tawdi_bridge::cli::record(args),
-        Command::Train(args) => tawdi_bridge::cli::train(args),
-        Command::Deploy(args) => tawdi_bridge::cli::deploy(args),
-        Command::Replay(args) => tawdi_bridge::cli::replay(args),
-        Command::Export(args) => tawdi_bridge::cli::export(args),
+        Command::Emulate(args) => robot::emulate(args),
+        Command::Teleop(args) => robot::teleop(args),
+        Command::Record(args) => robot::record(args),
+        Command::Train(args) => robot::train(args),
+        Command::Deploy(args) => robot::deploy(args),
+        Command::Replay(args) => robot::replay(args),
+        Command::Export(args) => robot::export(args),
     }
 }

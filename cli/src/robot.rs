@@ -1,24 +1,34 @@
-//! The bridge subcommands of the `tawdi` binary. `main.rs` only dispatches.
+//! The bridge subcommands of the `tawdi` binary: their flags (clap) and how
+//! each drives `tawdi_bridge`. `main.rs` only dispatches.
+//!
+//! `--task` parses to [`TaskKind`] and `--method` to [`Method`] here, at the
+//! edge; the library below sees no task or method names. The episode
+//! commands (`record`, `teleop`, `deploy`) share one control-thread loop
+//! ([`run_episodes`]).
 
 use std::io::Write;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use std::ops::Range;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
 use anyhow::{Context, Result, bail};
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, ValueEnum};
 use tawdi::alg1::{EpisodeSeeds, Method};
-use tawdi::{Disturbance, Policy};
-
-use crate::args;
-use crate::config::BridgeConfig;
-use crate::emulator::{self, ClockMode};
-use crate::episode::{Actor, EpisodeOutcome, EpisodeSpec, Progress, run_episode};
-use crate::link::RobotLink;
-use crate::safety::{SafetyConfig, SafetyLayer};
-use crate::teleop::{KeyboardTeleop, ScriptedTeleop, Teleop};
-use crate::train::SigmaFile;
-use crate::transport::UdpTransport;
+use tawdi::{Disturbance, Policy, TaskKind};
+use tawdi_bridge::args;
+use tawdi_bridge::config::BridgeConfig;
+use tawdi_bridge::emulator::{self, ClockMode};
+use tawdi_bridge::episode::{Actor, EpisodeOutcome, EpisodeSpec, Progress, run_episode};
+use tawdi_bridge::link::RobotLink;
+use tawdi_bridge::safety::{SafetyConfig, SafetyLayer};
+use tawdi_bridge::teleop::{KeyboardTeleop, ScriptedTeleop, Teleop};
+use tawdi_bridge::train::SigmaFile;
+use tawdi_bridge::transport::UdpTransport;
 
 /// Options shared by the commands that talk to a robot.
 #[derive(Args, Debug, Clone)]
@@ -38,7 +48,7 @@ pub struct RobotArgs {
     pub rate_hz: Option<f64>,
     /// Task expected on the robot (sets default rate and limits).
     #[arg(long)]
-    pub task: Option<String>,
+    pub task: Option<TaskKind>,
     /// Receive NatNet motion capture on this address and take the joint
     /// state from it (`[mocap]` in the config for the rest).
     #[arg(long)]
@@ -60,8 +70,8 @@ impl RobotArgs {
         if let Some(r) = self.rate_hz {
             c.rate_hz = Some(r);
         }
-        if let Some(t) = &self.task {
-            c.task = t.clone();
+        if let Some(t) = self.task {
+            c.task = t;
         }
         if let Some(m) = self.mocap {
             c.mocap.get_or_insert_with(Default::default).bind = m;
@@ -136,10 +146,50 @@ fn summary(o: &EpisodeOutcome) -> String {
 /// After an episode ended by SIGINT/SIGTERM (its stop sent, its log marked
 /// aborted): no further episode, a non-zero exit.
 fn stop_if_interrupted(o: &EpisodeOutcome, e: usize) -> Result<()> {
-    if o.aborted.as_deref() == Some(crate::episode::INTERRUPTED) {
+    if o.aborted.as_deref() == Some(tawdi_bridge::episode::INTERRUPTED) {
         bail!("episode {e} interrupted by a signal: the stop was sent, the log is marked aborted");
     }
     Ok(())
+}
+
+/// What the episode loop does after an episode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Next {
+    Continue,
+    Stop,
+}
+
+/// The episode loop of `record`, `teleop` and `deploy`: SIGINT/SIGTERM turn
+/// into a stop flag, and on the control thread ("tawdi-control", with a
+/// fresh safety layer) each episode `e` of `episodes` is run by
+/// `episode(e, link, safety, interrupt)`, which returns the outcome and the
+/// line to print on stdout once the progress bar is done. An episode ended
+/// by a signal ends the command with an error; otherwise `after` decides
+/// whether the next episode runs.
+fn run_episodes(
+    mut link: RobotLink,
+    safety: SafetyConfig,
+    episodes: Range<usize>,
+    mut episode: impl FnMut(usize, &mut RobotLink, &mut SafetyLayer, &Arc<AtomicBool>) -> Result<(EpisodeOutcome, String)>
+    + Send
+    + 'static,
+    mut after: impl FnMut(&EpisodeOutcome, &mut SafetyLayer) -> Next + Send + 'static,
+) -> Result<()> {
+    let interrupt = tawdi_bridge::episode::install_signal_flag()?;
+    let handle = tawdi_bridge::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
+        let mut safety = SafetyLayer::new(safety);
+        for e in episodes {
+            let (o, line) = episode(e, &mut link, &mut safety, &interrupt)?;
+            eprintln!();
+            println!("{line}");
+            stop_if_interrupted(&o, e)?;
+            if after(&o, &mut safety) == Next::Stop {
+                break;
+            }
+        }
+        Ok(())
+    })?;
+    handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
 }
 
 // ---------------------------------------------------------------------------
@@ -159,8 +209,8 @@ pub struct EmulateArgs {
     pub bind: Option<SocketAddr>,
     /// Task to serve (default: excavation when available).
     #[arg(long)]
-    pub task: Option<String>,
-    #[arg(long, value_enum)]
+    pub task: Option<TaskKind>,
+    #[arg(long, value_parser = clock_mode())]
     pub clock: Option<ClockMode>,
     /// Command watchdog (ms): zero velocity when commands stop.
     #[arg(long, value_parser = args::timeout_ms)]
@@ -189,6 +239,12 @@ pub struct EmulateArgs {
     /// Stop after this many seconds (default: run until killed).
     #[arg(long, value_parser = args::duration_s)]
     pub duration_s: Option<f64>,
+}
+
+/// `--clock`: one of [`ClockMode::NAMES`] (listed in the usage error),
+/// parsed by the library's `FromStr`.
+fn clock_mode() -> impl TypedValueParser<Value = ClockMode> {
+    PossibleValuesParser::new(ClockMode::NAMES).try_map(|name| name.parse::<ClockMode>())
 }
 
 pub fn emulate(a: EmulateArgs) -> Result<()> {
@@ -224,10 +280,10 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
     c.faults.frozen_sensor |= a.frozen_sensor;
     c.faults.dead_link |= a.dead_link;
     args::check_emulator(&c).map_err(anyhow::Error::msg)?;
-    let task = c.task.clone();
+    let task = c.task;
     let auth = if key.is_some() { "authenticated" } else { "unauthenticated" };
     let h = emulator::spawn_with_key(c, key)?;
-    eprintln!("tawdi emulate: serving task {task:?} on {} ({auth}; ctrl-c to stop)", h.addr);
+    eprintln!("tawdi emulate: serving task {:?} on {} ({auth}; ctrl-c to stop)", task.name(), h.addr);
     let start = std::time::Instant::now();
     loop {
         std::thread::sleep(Duration::from_secs(1));
@@ -324,7 +380,7 @@ fn load_sigma(path: Option<&Path>, iteration: usize, dim: usize, max_trace: Opti
 
 pub fn record(a: RecordArgs) -> Result<()> {
     let c = a.robot.load()?;
-    let kind = c.task_kind()?;
+    let kind = c.task;
     let scenario = kind.scenario();
     let ad = scenario.task.action_dim();
     let safety_cfg = c.safety()?;
@@ -341,7 +397,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
     // Nothing recorded before is lost: complete episodes of the same
     // iteration and index need --overwrite, a .partial is never replaced.
     let range = a.first_episode..a.first_episode + a.episodes;
-    let existing = crate::recorder::existing_episodes(&a.out, a.iteration, range.clone());
+    let existing = tawdi_bridge::recorder::existing_episodes(&a.out, a.iteration, range.clone());
     if let Some(p) = existing.partial.first() {
         bail!(
             "{} exists (another run's recording, or a crash's): not touched; recover it (`tawdi replay`/`export`) \
@@ -367,15 +423,15 @@ pub fn record(a: RecordArgs) -> Result<()> {
         }
         eprintln!("--overwrite: replacing {}", names.join(", "));
     }
-    let mut link = connect(&c)?;
-    let (k, episodes, first, out) = (a.iteration, a.episodes, a.first_episode, a.out.clone());
+    let link = connect(&c)?;
+    let (k, out, overwrite) = (a.iteration, a.out.clone(), a.overwrite);
     let answer_timeout = a.answer_timeout_ms.map(|ms| Duration::from_secs_f64(ms / 1e3));
-    let task_name = kind.name().to_string();
-    let interrupt = crate::episode::install_signal_flag()?;
-    let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
-        let mut safety = SafetyLayer::new(safety_cfg);
-        let mut actors: Vec<Actor> = demos.into_iter().map(Actor::Demonstrator).collect();
-        for e in first..first + episodes {
+    let mut actors: Vec<Actor> = demos.into_iter().map(Actor::Demonstrator).collect();
+    run_episodes(
+        link,
+        safety_cfg,
+        range,
+        move |e, link, safety, interrupt| {
             let n = actors.len();
             let actor = &mut actors[e % n];
             let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(seed, k, e), rate);
@@ -383,32 +439,32 @@ pub fn record(a: RecordArgs) -> Result<()> {
             spec.episode = e;
             spec.disturbance = sigma.clone();
             spec.record = Some((out.clone(), format!("k{k:02}_e{e:03}_{}", actor.name())));
-            spec.replace_recording = a.overwrite;
+            spec.replace_recording = overwrite;
             spec.answer_timeout = answer_timeout;
-            spec.expected_task = Some(task_name.clone());
+            spec.expected_task = Some(kind);
             spec.interrupt = Some(interrupt.clone());
-            let o = run_episode(&mut link, actor, &mut safety, None, &spec, &mut progress_bar(format!("episode {e}")))?;
-            eprintln!();
-            println!(
+            let o = run_episode(link, actor, safety, None, &spec, &mut progress_bar(format!("episode {e}")))?;
+            let line = format!(
                 "episode {e}: {} → {}",
                 summary(&o),
                 o.path.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
             );
-            stop_if_interrupted(&o, e)?;
+            Ok((o, line))
+        },
+        |o, safety| {
             if o.latched.is_some() {
                 eprintln!("safety latched; reset for the next episode");
                 safety.reset();
             }
-        }
-        Ok(())
-    })?;
-    handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
+            Next::Continue
+        },
+    )
 }
 
 /// The first episode index after every recorded episode of iteration `k`.
 fn next_free_episode(dir: &Path, k: usize) -> usize {
     let prefix = format!("k{k:02}_e");
-    crate::recorder::episode_files(dir)
+    tawdi_bridge::recorder::episode_files(dir)
         .unwrap_or_default()
         .iter()
         .filter_map(|p| {
@@ -451,7 +507,9 @@ fn teleop_source(s: TeleopSource, speed: f32) -> Result<Box<dyn Teleop>> {
     match s {
         TeleopSource::Keyboard => Ok(Box::new(KeyboardTeleop::start(speed)?)),
         #[cfg(feature = "gamepad")]
-        TeleopSource::Gamepad => Ok(Box::new(crate::teleop::GamepadTeleop::start(speed).map_err(anyhow::Error::msg)?)),
+        TeleopSource::Gamepad => {
+            Ok(Box::new(tawdi_bridge::teleop::GamepadTeleop::start(speed).map_err(anyhow::Error::msg)?))
+        }
         #[cfg(not(feature = "gamepad"))]
         TeleopSource::Gamepad => {
             bail!("this build has no gamepad support: rebuild with `--features gamepad` (needs libudev-dev)")
@@ -461,20 +519,21 @@ fn teleop_source(s: TeleopSource, speed: f32) -> Result<Box<dyn Teleop>> {
 
 pub fn teleop(a: TeleopArgs) -> Result<()> {
     let c = a.robot.load()?;
-    let ad = c.task_kind()?.scenario().task.action_dim();
+    let ad = c.task.info().action_dim;
     let mut safety_cfg = c.safety()?;
     let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
     safety_cfg.require_deadman = true;
     let rate = c.rate_hz()?;
-    let mut link = connect(&c)?;
+    let link = connect(&c)?;
     let source = teleop_source(a.source, a.speed)?;
     eprintln!("teleop: q/a w/s e/d move joints 1-3 (hold = deadman), space e-stop, r reset, x quit");
-    let (k, episodes, out, seed) = (a.iteration, a.episodes, a.record.clone(), c.seed);
-    let interrupt = crate::episode::install_signal_flag()?;
-    let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
-        let mut safety = SafetyLayer::new(safety_cfg);
-        let mut actor = Actor::Teleop(source);
-        for e in 0..episodes {
+    let (k, out, seed) = (a.iteration, a.record.clone(), c.seed);
+    let mut actor = Actor::Teleop(source);
+    run_episodes(
+        link,
+        safety_cfg,
+        0..a.episodes,
+        move |e, link, safety, interrupt| {
             let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(seed, k, e), rate);
             spec.iteration = k;
             spec.episode = e;
@@ -482,18 +541,12 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
             spec.abort_after_silence = Duration::from_secs(3600);
             spec.record = out.as_ref().map(|d| (d.clone(), format!("k{k:02}_e{e:03}_teleop")));
             spec.interrupt = Some(interrupt.clone());
-            let o =
-                run_episode(&mut link, &mut actor, &mut safety, None, &spec, &mut progress_bar(format!("teleop {e}")))?;
-            eprintln!();
-            println!("episode {e}: {}", summary(&o));
-            stop_if_interrupted(&o, e)?;
-            if o.aborted.is_some() {
-                break;
-            }
-        }
-        Ok(())
-    })?;
-    handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
+            let o = run_episode(link, &mut actor, safety, None, &spec, &mut progress_bar(format!("teleop {e}")))?;
+            let line = format!("episode {e}: {}", summary(&o));
+            Ok((o, line))
+        },
+        |o, _| if o.aborted.is_some() { Next::Stop } else { Next::Continue },
+    )
 }
 
 // ---------------------------------------------------------------------------
@@ -512,7 +565,7 @@ pub struct TrainArgs {
     pub config: Option<PathBuf>,
     /// Method (TAW-DI, DART°, BC°, …); default from the config.
     #[arg(long)]
-    pub method: Option<String>,
+    pub method: Option<Method>,
     #[arg(long)]
     pub seed: Option<u64>,
     /// Override the training epochs.
@@ -525,8 +578,8 @@ pub fn train(a: TrainArgs) -> Result<()> {
     if let Some(m) = a.method {
         c.method = m;
     }
-    let method = Method::from_name(&c.method).with_context(|| format!("unknown method {:?}", c.method))?;
-    let dir = crate::recorder::read_dir(&a.episodes)?;
+    let method = c.method;
+    let dir = tawdi_bridge::recorder::read_dir(&a.episodes)?;
     for (p, e) in &dir.errors {
         eprintln!("skipping {}: {e}", p.display());
     }
@@ -539,8 +592,10 @@ pub fn train(a: TrainArgs) -> Result<()> {
     }
     let ds = dir.dataset();
     let Some(first) = ds.trajectories.first() else { bail!("no complete episodes in {}", a.episodes.display()) };
-    if let Some(kind) = (&first.header.task).parse::<tawdi::TaskKind>().ok() {
-        c.task = kind.name().into();
+    // The recording's task, when it is one of ours (the header is a file
+    // format: a foreign task's recording still loads).
+    if let Ok(kind) = first.header.task.parse::<TaskKind>() {
+        c.task = kind;
     }
     let mut cfg = c.training()?;
     if let Some(e) = a.epochs {
@@ -554,9 +609,9 @@ pub fn train(a: TrainArgs) -> Result<()> {
         bail!("safety.max_sigma_trace = {cap}: must be a finite number ≥ 0");
     }
     eprintln!("training {} on {} episodes …", method.name(), ds.len());
-    let o = crate::train::train_iteration(&ds, method, &cfg, a.seed.unwrap_or(c.seed), safety.max_sigma_trace)
+    let o = tawdi_bridge::train::train_iteration(&ds, method, &cfg, a.seed.unwrap_or(c.seed), safety.max_sigma_trace)
         .context("nothing was written")?;
-    crate::train::write_outputs(&a.out, &o)
+    tawdi_bridge::train::write_outputs(&a.out, &o)
         .with_context(|| format!("writing {} (nothing written)", a.out.display()))?;
     println!(
         "iteration {}: {} trajectories, weights {:?}, final loss {:.5}, tr Σ_{} = {:.5} → {}",
@@ -618,33 +673,32 @@ pub fn deploy(a: DeployArgs) -> Result<()> {
             Box::new(ScriptedTeleop::deadman_held())
         }
     };
-    let mut link = connect(&c)?;
-    let (episodes, out, seed) = (a.episodes, a.record.clone(), a.seed.unwrap_or(c.seed));
-    let interrupt = crate::episode::install_signal_flag()?;
-    let handle = crate::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
-        let mut operator = operator;
-        let mut safety = SafetyLayer::new(safety_cfg);
-        let mut actor = Actor::Policy(policy);
-        for j in 0..episodes {
+    let link = connect(&c)?;
+    let (out, seed) = (a.record.clone(), a.seed.unwrap_or(c.seed));
+    let mut operator = operator;
+    let mut actor = Actor::Policy(policy);
+    run_episodes(
+        link,
+        safety_cfg,
+        0..a.episodes,
+        move |j, link, safety, interrupt| {
             let mut spec = EpisodeSpec::new(EpisodeSeeds::test(seed, 0, j), rate);
             spec.episode = j;
             spec.record = out.as_ref().map(|d| (d.clone(), format!("deploy_e{j:03}")));
             spec.interrupt = Some(interrupt.clone());
             let o = run_episode(
-                &mut link,
+                link,
                 &mut actor,
-                &mut safety,
+                safety,
                 Some(operator.as_mut()),
                 &spec,
                 &mut progress_bar(format!("deploy {j}")),
             )?;
-            eprintln!();
-            println!("deploy {j}: {}", summary(&o));
-            stop_if_interrupted(&o, j)?;
-        }
-        Ok(())
-    })?;
-    handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
+            let line = format!("deploy {j}: {}", summary(&o));
+            Ok((o, line))
+        },
+        |_, _| Next::Continue,
+    )
 }
 
 // ---------------------------------------------------------------------------
@@ -667,7 +721,7 @@ pub struct ReplayArgs {
 
 pub fn replay(a: ReplayArgs) -> Result<()> {
     let mut c = a.robot.load()?;
-    let file = crate::recorder::read_file(&a.episode, a.partial).map_err(anyhow::Error::msg)?;
+    let file = tawdi_bridge::recorder::read_file(&a.episode, a.partial).map_err(anyhow::Error::msg)?;
     if file.trajectories.len() > 1 {
         eprintln!("{}: {} episodes in the file, replaying the first", a.episode.display(), file.trajectories.len());
     }
@@ -678,16 +732,20 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         a.episode.display(),
         file.note.map(|n| format!(" ({n})")).unwrap_or_default()
     );
-    if (&tau.header.task).parse::<tawdi::TaskKind>().ok().is_some() && a.robot.task.is_none() {
-        c.task = tau.header.task.clone();
+    // The header's task is text (a file format); parse it here, at the edge.
+    let recorded = tau.header.task.parse::<TaskKind>();
+    if let Ok(kind) = recorded
+        && a.robot.task.is_none()
+    {
+        c.task = kind;
     }
     let safety: SafetyConfig = c.safety()?;
     let report = if a.dry_run {
-        crate::replay::dry_run(&tau, safety)?
+        tawdi_bridge::replay::dry_run(&tau, recorded?, safety)?
     } else {
         let mut link = connect(&c)?;
         let rate = c.rate_hz()?;
-        crate::replay::replay_on_robot(&mut link, &tau, safety, rate)?
+        tawdi_bridge::replay::replay_on_robot(&mut link, &tau, safety, rate)?
     };
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
@@ -713,19 +771,19 @@ pub fn export(a: ExportArgs) -> Result<()> {
     let mut files = Vec::new();
     for p in &a.inputs {
         if p.is_dir() {
-            files.extend(crate::recorder::episode_files(p)?);
+            files.extend(tawdi_bridge::recorder::episode_files(p)?);
         } else {
             files.push(p.clone());
         }
     }
     // Never write over an input (also through another path, a symlink or a hard link).
-    if let Some(f) = files.iter().chain(&a.inputs).find(|f| crate::fsio::same_file(f, &a.out)) {
+    if let Some(f) = files.iter().chain(&a.inputs).find(|f| tawdi_bridge::fsio::same_file(f, &a.out)) {
         bail!("refusing to write {} over its input {}", a.out.display(), f.display());
     }
     let mut trajectories = Vec::new();
     let mut steps = 0;
     for p in &files {
-        let f = crate::recorder::read_file(p, a.partial).map_err(anyhow::Error::msg)?;
+        let f = tawdi_bridge::recorder::read_file(p, a.partial).map_err(anyhow::Error::msg)?;
         if let Some(n) = &f.note {
             eprintln!("{}: {n}", p.display());
         }
@@ -740,8 +798,8 @@ pub fn export(a: ExportArgs) -> Result<()> {
             .map(|r| 1.0 / r)
             .unwrap_or(0.1)
     });
-    let bytes = crate::mcap::export(&trajectories, dt);
-    crate::fsio::write_atomic(&a.out, &bytes).with_context(|| a.out.display().to_string())?;
+    let bytes = tawdi_bridge::mcap::export(&trajectories, dt);
+    tawdi_bridge::fsio::write_atomic(&a.out, &bytes).with_context(|| a.out.display().to_string())?;
     println!("wrote {} episodes ({steps} steps, {} bytes) to {}", trajectories.len(), bytes.len(), a.out.display());
     Ok(())
 }

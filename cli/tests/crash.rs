@@ -3,6 +3,7 @@
 //! `replay` against the emulator with the same seed reproduces it. Also the
 //! rest of the command line end to end (train, deploy, replay, export).
 
+#[path = "../../native-bridge/tests/common/mod.rs"]
 mod common;
 
 use std::process::{Command, Stdio};
@@ -22,7 +23,7 @@ fn count_lines(path: &std::path::Path) -> usize {
 
 #[test]
 fn kill_9_mid_episode_keeps_every_flushed_step_and_replay_reproduces_it() {
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let dir = common::scratch("kill9");
     let mut child = Command::new(TAWDI)
         .args(["record", "--robot", &emu.addr.to_string(), "--task", "excavation", "--rate-hz", "50"])
@@ -85,7 +86,7 @@ fn kill_9_mid_episode_keeps_every_flushed_step_and_replay_reproduces_it() {
 /// record → train → deploy → export, each by the binary, against the emulator.
 #[test]
 fn command_line_cycle() {
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let dir = common::scratch("cli");
     let robot = emu.addr.to_string();
     let run = |args: &[&str]| {

@@ -1,31 +1,46 @@
-//! SVG plots and the markdown report of a reproduction run.
+//! SVG plots, strings in and strings out.
 //!
 //! Plots are written by hand as SVG (no plotting dependency): line plots of a
 //! per-iteration mean with its 95 % band, and x–y plots of trajectories.
+//! Text is escaped; non-finite values are left out of every drawn shape
+//! (a NaN never reaches the SVG).
 
 use std::fmt::Write as _;
 
 /// One curve of a line plot.
+#[derive(Clone, Copy, Debug)]
 pub struct Series<'a> {
+    /// Legend text.
     pub name: &'a str,
+    /// SVG colour of the line and its band.
     pub color: &'a str,
     /// SVG `stroke-dasharray`, `None` for solid (`tawdi::palette`).
     pub dash: Option<&'a str>,
+    /// The value at each iteration `k = 0, 1, …`.
     pub mean: &'a [f64],
+    /// The `[low, high]` band at each iteration, if any.
     pub band: Option<&'a [[f64; 2]]>,
 }
 
 /// A horizontal reference line.
+#[derive(Clone, Copy, Debug)]
 pub struct HLine<'a> {
+    /// Legend text.
     pub name: &'a str,
+    /// SVG colour.
     pub color: &'a str,
+    /// Where the line is, in data units.
     pub y: f64,
 }
 
 /// One polyline of an x–y plot.
+#[derive(Clone, Copy, Debug)]
 pub struct Path<'a> {
+    /// Legend text (paths with the same name share one legend entry).
     pub name: &'a str,
+    /// SVG colour.
     pub color: &'a str,
+    /// The points in data units.
     pub points: &'a [[f64; 2]],
 }
 

@@ -3,12 +3,14 @@
 //! with a deadline (a hang is a failure, the child is killed), or the
 //! library on crafted files. Sockets: 127.0.0.1 only.
 
+#[path = "../../native-bridge/tests/common/mod.rs"]
 mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use tawdi::TaskKind;
 use tawdi::dataset::{EpisodeFooter, EpisodeHeader, Rollout, Trajectory, trajectory_to_jsonl};
 
 const TAWDI: &str = env!("CARGO_BIN_EXE_tawdi");
@@ -328,7 +330,7 @@ fn a_gigabyte_line_fails_fast_with_bounded_memory() {
 
 #[test]
 fn record_refuses_to_overwrite_complete_episodes_and_never_touches_a_partial() {
-    let emu = common::emulator("reaching");
+    let emu = common::emulator(TaskKind::Reaching);
     let robot = emu.addr.to_string();
     let dir = common::scratch("overwrite");
     let eps = dir.join("episodes");

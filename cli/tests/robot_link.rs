@@ -1,6 +1,7 @@
 //! Issue 10, part B: a pinned, authenticated link and a stop on every exit
 //! path. Everything on 127.0.0.1; every wait is a bounded loop.
 
+#[path = "../../native-bridge/tests/common/mod.rs"]
 mod common;
 
 use std::net::{SocketAddr, UdpSocket};
@@ -74,12 +75,12 @@ fn wait_until(what: &str, mut cond: impl FnMut() -> bool) {
 #[test]
 fn foreign_peer_datagram_never_moves_the_emulated_machine() {
     let clean = {
-        let emu = common::emulator("excavation");
+        let emu = common::emulator(TaskKind::Excavation);
         let mut link = common::link(&emu);
         let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
         run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec(21, 80), &mut |_| {}).unwrap()
     };
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let stranger = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -447,7 +448,7 @@ fn episode_ending_on_a_lost_link_is_saved_as_aborted_not_complete() {
 /// latches and every later command on the wire is a stop.
 #[test]
 fn non_finite_policy_output_sends_stops() {
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut cmds = vec![vec![0.05f32, -0.05, 0.05]; 40];
@@ -479,7 +480,7 @@ impl Teleop for Panicking {
 /// machine gets the stop before the panic leaves `run_episode`.
 #[test]
 fn panic_in_the_control_loop_sends_the_stop() {
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let spec = spec(4, 100);
@@ -497,7 +498,7 @@ fn panic_in_the_control_loop_sends_the_stop() {
 /// non-zero.
 #[test]
 fn sigterm_mid_episode_sends_a_stop_first() {
-    let emu = common::emulator("excavation");
+    let emu = common::emulator(TaskKind::Excavation);
     let dir = common::scratch("sigterm");
     let mut child = Process::new(TAWDI)
         .args(["record", "--robot", &emu.addr.to_string(), "--task", "excavation", "--rate-hz", "50"])
@@ -609,7 +610,7 @@ fn reset_seed_above_2_53_is_acknowledged_exactly() {
 /// at the default wait a fault-free episode has no stale observation.
 #[test]
 fn lockstep_answers_arrive_within_half_a_period() {
-    let emu = common::emulator_with("excavation", ClockMode::Lockstep, Faults::default(), 1000.0);
+    let emu = common::emulator_with(TaskKind::Excavation, ClockMode::Lockstep, Faults::default(), 1000.0);
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(6, 0, 0), 20.0);

@@ -1,0 +1,254 @@
+//! `results.md`: the protocol, the table of final achievements, the
+//! findings ([`crate::findings`]) and the diagnostics, generated from the
+//! results (never typed by hand).
+
+use tawdi::alg1::Method;
+use tawdi::experiment::{MethodResults, Results};
+use tawdi::stats::Summary;
+
+use crate::findings::{Finding, findings};
+
+/// `mean [low, high]` with four decimals.
+pub fn fmt_ci(s: &Summary) -> String {
+    format!("{:.4} [{:.4}, {:.4}]", s.mean, s.ci95[0], s.ci95[1])
+}
+
+/// The table printed at the end of `tawdi reproduce` and used in the markdown.
+pub fn summary_table(results: &Results) -> String {
+    let mut out = String::from(
+        "| method | final achievement, mean [95% CI] | last three iterations, mean [95% CI] | tr Σ at last iteration | samples |\n|---|---|---|---|---|\n",
+    );
+    for m in Method::ALL {
+        let Some(r) = results.method(m) else { continue };
+        let last = |v: &Vec<f64>| v.last().copied().unwrap_or(f64::NAN);
+        out.push_str(&format!(
+            "| {} | {} | {} | {:.4} | {:.0} |\n",
+            m.name(),
+            fmt_ci(&r.final_achievement),
+            fmt_ci(&r.last_three_achievement),
+            last(&r.disturbance_trace.mean),
+            last(&r.samples.mean)
+        ));
+    }
+    for (name, s) in &results.demonstrators {
+        out.push_str(&format!("| demonstrator: {name} | {} | – | – | – |\n", fmt_ci(s)));
+    }
+    out
+}
+
+/// The diagnostics section of `results.md`: what explains the findings.
+pub fn diagnostics_markdown(results: &Results) -> String {
+    let mut md = String::from("\n## Diagnostics\n\n");
+    let metric_final = |r: &MethodResults, name: &str| {
+        r.test_metrics.get(name).and_then(|s| s.mean.last().copied()).unwrap_or(f64::NAN)
+    };
+    let metric_all = |r: &MethodResults, name: &str| {
+        r.test_metrics.get(name).map_or(f64::NAN, |s| s.mean.iter().sum::<f64>() / s.mean.len().max(1) as f64)
+    };
+    let has_depth = results.methods.values().any(|r| r.test_metrics.contains_key("depth_violation"));
+    md.push_str(
+        "Residual = the final policy's mean squared error `‖π(s) − a^D‖²` per step on its own run's \
+         trajectories of each demonstrator (mean over seeds). Σ jump = `max_k tr Σ_k / median_k tr Σ_k` \
+         over the iterations with Σ ≠ 0 (mean over seeds, and the largest seed).",
+    );
+    if has_depth {
+        md.push_str(
+            " Violation rate = the fraction of test episodes whose deepest cut exceeded the dangerous \
+             depth (1.5 m); deepest cut = mean over tests.",
+        );
+    }
+    md.push_str("\n\n| method | residual on optimal | residual on sub-optimal | Σ jump, mean (max) |");
+    if has_depth {
+        md.push_str(" violation rate, final (all iterations) | deepest cut, final (m) |");
+    }
+    md.push_str(if has_depth { "\n|---|---|---|---|---|---|\n" } else { "\n|---|---|---|---|\n" });
+    for m in Method::ALL {
+        let Some(r) = results.method(m) else { continue };
+        let res = |d: &str| r.residual_by_demonstrator.get(d).map_or(f64::NAN, |s| s.mean);
+        let jump = match (&r.sigma_jump, r.sigma_jump_max) {
+            (Some(j), Some(max)) => format!("{:.2} ({:.2})", j.mean, max),
+            _ => "–".to_string(),
+        };
+        md.push_str(&format!("| {} | {:.5} | {:.5} | {jump} |", m.name(), res("optimal"), res("sub_optimal")));
+        if has_depth {
+            md.push_str(&format!(
+                " {:.2} ({:.2}) | {:.2} |",
+                metric_final(r, "depth_violation"),
+                metric_all(r, "depth_violation"),
+                metric_final(r, "deepest_cut_m")
+            ));
+        }
+        md.push('\n');
+    }
+    if has_depth {
+        md.push_str("\nViolation rate per iteration (fraction of test episodes deeper than 1.5 m):\n\n| method |");
+        let k = results.iterations;
+        for i in 0..k {
+            md.push_str(&format!(" {i} |"));
+        }
+        md.push_str("\n|---|");
+        md.push_str(&"---|".repeat(k));
+        md.push('\n');
+        for m in Method::ALL {
+            let Some(r) = results.method(m) else { continue };
+            let Some(v) = r.test_metrics.get("depth_violation") else { continue };
+            md.push_str(&format!("| {} |", m.name()));
+            for x in &v.mean {
+                md.push_str(&format!(" {x:.2} |"));
+            }
+            md.push('\n');
+        }
+    }
+    if let Some(opt) = results.demonstrators.get("optimal") {
+        md.push_str("\nFinal achievement as a share of the optimal demonstrator's mean:");
+        for m in Method::ALL {
+            if let Some(r) = results.method(m) {
+                md.push_str(&format!(" {} {:.0} %;", m.name(), 100.0 * r.final_achievement.mean / opt.mean));
+            }
+        }
+        md.push('\n');
+    }
+    if let Some(r) = results.method(Method::Dagger) {
+        let positive = r.final_achievement_per_seed.iter().filter(|x| **x > 0.0).count();
+        md.push_str(&format!(
+            "\nDAgger's final achievement is above 0 on {positive} of {} seeds (per seed: {}).\n",
+            r.final_achievement_per_seed.len(),
+            r.final_achievement_per_seed.iter().map(|x| format!("{x:.0}")).collect::<Vec<_>>().join(", ")
+        ));
+    }
+    md
+}
+
+/// The numbered list of `findings` as markdown: finding `n` is either one
+/// line (`n. claim evidence: verdict`, for a single piece of evidence
+/// without a subject) or the claim with one item per piece of evidence
+/// (`- subject: verdict — numbers`) and a last `- verdict:` item when the
+/// claim has a verdict of its own.
+pub fn findings_list(findings: &[Finding]) -> String {
+    let mut md = String::new();
+    for (i, f) in findings.iter().enumerate() {
+        let n = i + 1;
+        if let [e] = f.evidence.as_slice()
+            && e.subject.is_none()
+        {
+            md.push_str(&format!("{n}. {} {}", f.claim, e.text));
+            if let Some(v) = f.verdict {
+                md.push_str(&format!(": {}", v.markdown()));
+            }
+            md.push('\n');
+            continue;
+        }
+        md.push_str(&format!("{n}. {}:\n", f.claim));
+        for e in &f.evidence {
+            md.push_str("   - ");
+            if let Some(s) = &e.subject {
+                md.push_str(&format!("{s}: "));
+            }
+            if let Some(v) = e.verdict {
+                md.push_str(&format!("{} — ", v.markdown()));
+            }
+            md.push_str(&e.text);
+            md.push('\n');
+        }
+        if let Some(v) = f.verdict {
+            md.push_str(&format!("   - verdict: {}\n", v.markdown()));
+        }
+    }
+    md
+}
+
+/// `results.md`: each of the paper's findings, checked against the numbers.
+pub fn findings_markdown(results: &Results) -> String {
+    let mut md = String::new();
+    md.push_str(&format!(
+        "# Reproduction: {} task\n\nGenerated by `tawdi reproduce` from `results.json`; do not edit by hand.\n\n\
+         Protocol: K = {} iterations of E = {} episodes, {} test episodes per iteration, {} seeds ({}), \
+         {} epochs per policy update, temperature β = {}, optimal threshold {}, disturbance scale α = {}.\n\n",
+        results.task,
+        results.iterations,
+        results.episodes_per_iteration,
+        results.tests_per_iteration,
+        results.seeds.len(),
+        results.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", "),
+        results.config.policy.epochs,
+        results.config.temperature,
+        results.config.optimal_threshold,
+        results.config.disturbance_scale,
+    ));
+    md.push_str("## Final test task achievement\n\n");
+    md.push_str(&summary_table(results));
+    md.push_str("\nIntervals are 95 % t-intervals of the mean over seeds; each seed's value is the mean of its test episodes.\n\n## Findings\n\n");
+    md.push_str(&findings_list(&findings(results)));
+    md.push_str(&diagnostics_markdown(results));
+    md.push_str("\nPlots: `achievement.svg`, `convergence.svg`, `disturbance.svg`, `trajectories.svg`.\n");
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::findings::tests::results;
+    use crate::findings::{Evidence, Verdict};
+
+    #[test]
+    fn a_finding_renders_as_items_or_as_one_line() {
+        let items = Finding {
+            claim: "A beats B".into(),
+            verdict: Some(Verdict::Holds),
+            evidence: vec![
+                Evidence {
+                    subject: Some("A > B".into()),
+                    verdict: Some(Verdict::HoldsOnTheMeans),
+                    text: "1 vs 0".into(),
+                },
+                Evidence { subject: Some("A".into()), verdict: None, text: "first at iteration 2".into() },
+            ],
+        };
+        let line = Finding {
+            claim: "A ends near B".into(),
+            verdict: Some(Verdict::DoesNotHold),
+            evidence: vec![Evidence { subject: None, verdict: None, text: "(1): gap 2".into() }],
+        };
+        let empty = Finding { claim: "Nothing to show".into(), verdict: None, evidence: vec![] };
+        assert_eq!(
+            findings_list(&[items, line, empty]),
+            "1. A beats B:\n   - A > B: **holds on the means** (intervals overlap) — 1 vs 0\n   - A: first at iteration 2\n   - verdict: **holds**\n\
+             2. A ends near B (1): gap 2: **does not hold**\n\
+             3. Nothing to show:\n"
+        );
+    }
+
+    #[test]
+    fn the_report_has_its_sections_and_numbers_findings_in_order() {
+        let (k, late) = ([0.0, 9.5, 10.0], [0.0, 0.0, 9.5]);
+        let r = results(
+            &[
+                (Method::TawDi, 10.0, 0.5, &k, &k),
+                (Method::DartAll, 5.0, 3.0, &k, &k),
+                (Method::DartStar, 2.0, 1.0, &late, &k),
+            ],
+            Some(10.0),
+        );
+        let md = findings_markdown(&r);
+        assert!(md.starts_with("# Reproduction: reaching task\n\nGenerated by `tawdi reproduce`"), "{md}");
+        let at = |s: &str| md.find(s).unwrap_or_else(|| panic!("{s:?} missing in\n{md}"));
+        assert!(at("## Final test task achievement") < at("## Findings") && at("## Findings") < at("## Diagnostics"));
+        assert!(at("\n1. Final achievement") < at("\n2. DART°'s") && at("\n2. DART°'s") < at("\n3. TAW-DI reaches"));
+        assert!(at("\n3. TAW-DI reaches") < at("\n4. TAW-DI ends"));
+        assert!(md.contains("   - TAW-DI > DART°: **holds** (intervals separate) — TAW-DI 10.0000 [9.5000, 10.5000]"));
+        assert!(md.contains("   - DART*: first at iteration 2\n   - verdict: **holds**\n"), "{md}");
+        assert!(md.contains("| demonstrator: optimal | 10.0000 [9.9900, 10.0100] | – | – | – |"));
+        assert!(md.ends_with("`trajectories.svg`.\n"));
+        assert!(!md.contains("DAgger's final achievement"), "no DAgger run, no DAgger line");
+    }
+
+    #[test]
+    fn missing_numbers_are_written_as_nan_not_dropped() {
+        let r = results(&[(Method::BcAll, f64::NAN, f64::NAN, &[], &[])], None);
+        let table = summary_table(&r);
+        assert!(table.contains("| BC° | NaN [NaN, NaN] | NaN [NaN, NaN] | NaN | NaN |"), "{table}");
+        let diag = diagnostics_markdown(&r);
+        assert!(diag.contains("| BC° | NaN | NaN | – |"), "{diag}");
+        assert!(!diag.contains("violation rate"), "no depth metrics, no depth columns");
+    }
+}

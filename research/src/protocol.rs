@@ -1,0 +1,225 @@
+//! The protocol parameters and the job grid: every method on every seed.
+//!
+//! Each (method, seed) pair is one run of Alg. 1 ([`tawdi::alg1::run`]) on a
+//! fresh scenario; runs are independent, so a caller may run them in any
+//! order and on any number of threads, and [`Protocol::results`] gives the
+//! same [`Results`] (the core sorts the runs by seed).
+
+use tawdi::TaskKind;
+use tawdi::alg1::{Method, MethodConfig, RunRecord, run};
+use tawdi::experiment::{Results, aggregate, demonstrator_levels};
+
+/// Episodes per seed and demonstrator for the demonstrators' reference levels.
+pub const DEMONSTRATOR_EPISODES: usize = 3;
+
+/// Changes to a task's protocol defaults ([`MethodConfig::for_task`]).
+///
+/// Applied in this order: `quick` (K = 4, 30 epochs), then each value given.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Overrides {
+    /// Quick mode: K = 4 iterations, 30 epochs (a smoke run, not the paper's protocol).
+    pub quick: bool,
+    /// Iterations K (paper: 10).
+    pub iterations: Option<usize>,
+    /// Episodes per iteration E (paper: 2).
+    pub episodes_per_iteration: Option<usize>,
+    /// Test episodes per iteration (paper: 3).
+    pub tests_per_iteration: Option<usize>,
+    /// Training epochs per policy update.
+    pub epochs: Option<usize>,
+    /// Temperature β of the weights (Eq. 6), task units.
+    pub temperature: Option<f64>,
+    /// Multiplier α on the estimated Σ (DART's α).
+    pub disturbance_scale: Option<f64>,
+}
+
+/// A protocol parameter outside its domain.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ProtocolError {
+    /// β ≤ 0 or NaN: the weights of Eq. 6 are undefined.
+    #[error("temperature β = {0} must be positive")]
+    Temperature(f64),
+    /// α < 0, NaN or infinite.
+    #[error("disturbance scale α = {0} must be a finite non-negative number")]
+    DisturbanceScale(f64),
+}
+
+impl Overrides {
+    /// The task's defaults with these overrides applied.
+    pub fn config(&self, task: TaskKind) -> Result<MethodConfig, ProtocolError> {
+        let mut config = MethodConfig::for_task(&task.info().defaults);
+        if self.quick {
+            config.iterations = 4;
+            config.policy.epochs = 30;
+        }
+        if let Some(k) = self.iterations {
+            config.iterations = k;
+        }
+        if let Some(e) = self.episodes_per_iteration {
+            config.episodes_per_iteration = e;
+        }
+        if let Some(t) = self.tests_per_iteration {
+            config.tests_per_iteration = t;
+        }
+        if let Some(e) = self.epochs {
+            config.policy.epochs = e;
+        }
+        if let Some(b) = self.temperature {
+            if b.is_nan() || b <= 0.0 {
+                return Err(ProtocolError::Temperature(b));
+            }
+            config.temperature = b;
+        }
+        if let Some(a) = self.disturbance_scale {
+            if !(a >= 0.0 && a.is_finite()) {
+                return Err(ProtocolError::DisturbanceScale(a));
+            }
+            config.disturbance_scale = a;
+        }
+        Ok(config)
+    }
+}
+
+/// One run of the grid: a method on a seed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Job {
+    /// The method of Alg. 1.
+    pub method: Method,
+    /// The run's seed.
+    pub seed: u64,
+}
+
+impl Job {
+    /// Run Alg. 1 for this job on a fresh scenario of `task` (pure: the same
+    /// inputs give the same record on every platform).
+    pub fn run(self, task: TaskKind, config: &MethodConfig) -> RunRecord {
+        run(&mut task.scenario(), self.method, config, self.seed)
+    }
+}
+
+/// The paper's protocol: a task, one configuration, methods and seeds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Protocol {
+    /// The task.
+    pub task: TaskKind,
+    /// The configuration shared by every run.
+    pub config: MethodConfig,
+    /// The methods, in the order their jobs are listed.
+    pub methods: Vec<Method>,
+    /// The seeds of each method.
+    pub seeds: Vec<u64>,
+}
+
+impl Protocol {
+    /// The protocol for `task` with `overrides`; no methods means all of them
+    /// ([`Method::ALL`]).
+    pub fn new(
+        task: TaskKind,
+        overrides: &Overrides,
+        methods: Vec<Method>,
+        seeds: Vec<u64>,
+    ) -> Result<Self, ProtocolError> {
+        let methods = if methods.is_empty() { Method::ALL.to_vec() } else { methods };
+        Ok(Self { task, config: overrides.config(task)?, methods, seeds })
+    }
+
+    /// Every (method, seed) pair, method by method, seeds in order.
+    pub fn jobs(&self) -> Vec<Job> {
+        self.methods.iter().flat_map(|&method| self.seeds.iter().map(move |&seed| Job { method, seed })).collect()
+    }
+
+    /// Run one job with this protocol's task and configuration.
+    pub fn run(&self, job: Job) -> RunRecord {
+        job.run(self.task, &self.config)
+    }
+
+    /// The summary over seeds of `runs` (in any order), with the
+    /// demonstrators' reference levels ([`DEMONSTRATOR_EPISODES`] episodes
+    /// per seed and demonstrator).
+    pub fn results(&self, runs: &[RunRecord]) -> Results {
+        let levels = demonstrator_levels(&mut self.task.scenario(), &self.seeds, DEMONSTRATOR_EPISODES);
+        aggregate(self.task.name(), &self.config, &self.seeds, runs, levels)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_grid_lists_every_method_on_every_seed_method_by_method() {
+        let p = Protocol::new(
+            TaskKind::Reaching,
+            &Overrides::default(),
+            vec![Method::TawDi, Method::BcStar],
+            vec![3, 5, 7],
+        )
+        .unwrap();
+        let jobs: Vec<(Method, u64)> = p.jobs().iter().map(|j| (j.method, j.seed)).collect();
+        assert_eq!(
+            jobs,
+            [
+                (Method::TawDi, 3),
+                (Method::TawDi, 5),
+                (Method::TawDi, 7),
+                (Method::BcStar, 3),
+                (Method::BcStar, 5),
+                (Method::BcStar, 7),
+            ]
+        );
+    }
+
+    #[test]
+    fn no_methods_means_all_and_no_seeds_means_no_jobs() {
+        let p = Protocol::new(TaskKind::Reaching, &Overrides::default(), vec![], vec![0]).unwrap();
+        assert_eq!(p.methods, Method::ALL);
+        assert_eq!(p.jobs().len(), Method::ALL.len());
+        let p = Protocol::new(TaskKind::Reaching, &Overrides::default(), vec![], vec![]).unwrap();
+        assert!(p.jobs().is_empty());
+    }
+
+    #[test]
+    fn overrides_apply_quick_first_then_each_value() {
+        let base = MethodConfig::for_task(&TaskKind::Excavation.scenario().defaults);
+        assert_eq!(Overrides::default().config(TaskKind::Excavation).unwrap(), base);
+        let o = Overrides { quick: true, epochs: Some(7), ..Overrides::default() };
+        let c = o.config(TaskKind::Excavation).unwrap();
+        assert_eq!((c.iterations, c.policy.epochs), (4, 7));
+        let o = Overrides {
+            iterations: Some(2),
+            episodes_per_iteration: Some(3),
+            tests_per_iteration: Some(1),
+            temperature: Some(0.5),
+            disturbance_scale: Some(0.0),
+            ..Overrides::default()
+        };
+        let c = o.config(TaskKind::Reaching).unwrap();
+        assert_eq!((c.iterations, c.episodes_per_iteration, c.tests_per_iteration), (2, 3, 1));
+        assert_eq!((c.temperature, c.disturbance_scale), (0.5, 0.0));
+    }
+
+    #[test]
+    fn a_temperature_or_scale_outside_its_domain_is_an_error() {
+        for b in [0.0, -1.0, f64::NAN] {
+            let o = Overrides { temperature: Some(b), ..Overrides::default() };
+            assert!(matches!(o.config(TaskKind::Reaching), Err(ProtocolError::Temperature(_))), "{b}");
+        }
+        for a in [-1.0, f64::NAN, f64::INFINITY] {
+            let o = Overrides { disturbance_scale: Some(a), ..Overrides::default() };
+            assert!(matches!(o.config(TaskKind::Reaching), Err(ProtocolError::DisturbanceScale(_))), "{a}");
+        }
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_order_of_the_runs() {
+        let o =
+            Overrides { iterations: Some(1), epochs: Some(1), tests_per_iteration: Some(1), ..Overrides::default() };
+        let p = Protocol::new(TaskKind::Reaching, &o, vec![Method::BcAll], vec![0, 1]).unwrap();
+        let mut runs: Vec<RunRecord> = p.jobs().into_iter().map(|j| p.run(j)).collect();
+        let a = crate::results_json(&p.results(&runs)).unwrap();
+        runs.reverse();
+        let b = crate::results_json(&p.results(&runs)).unwrap();
+        assert_eq!(a, b);
+        assert!(a.contains("\"task\": \"reaching\"") && a.ends_with("}\n"));
+    }
+}
