@@ -315,4 +315,71 @@ mod tests {
         );
         assert!(svg.contains("<polyline") && svg.contains("goal"));
     }
+
+    #[test]
+    fn text_is_escaped_everywhere_it_is_written() {
+        let svg = xy_plot(
+            "a<b & c>d",
+            "x <m>",
+            "y & z",
+            &[Path { name: "p&q", color: "red", points: &[[0.0, 0.0]] }],
+            &[([0.0, 0.0], "<goal>")],
+        );
+        for raw in ["a<b", "c>d", "x <m>", "y & z", "p&q", "<goal>"] {
+            assert!(!svg.contains(raw), "{raw:?} unescaped");
+        }
+        for escaped in ["a&lt;b &amp; c&gt;d", "x &lt;m&gt;", "y &amp; z", "p&amp;q", "&lt;goal&gt;"] {
+            assert!(svg.contains(escaped), "{escaped:?} missing");
+        }
+    }
+
+    #[test]
+    fn nothing_finite_to_draw_still_gives_a_well_formed_plot() {
+        let nan = [f64::NAN; 3];
+        let band = [[f64::NAN, f64::NAN]; 3];
+        let line = line_plot(
+            "empty",
+            "k",
+            "R",
+            &[Series { name: "s", color: "blue", dash: Some("4 2"), mean: &nan, band: Some(&band) }],
+            &[],
+        );
+        let xy = xy_plot("empty", "x", "y", &[Path { name: "p", color: "red", points: &[[f64::NAN, 1.0]] }], &[]);
+        let none = line_plot("none", "k", "R", &[], &[]);
+        for svg in [&line, &xy, &none] {
+            assert!(svg.starts_with("<svg") && svg.ends_with("</svg>\n"), "{svg}");
+            assert!(!svg.contains("NaN") && !svg.contains("inf"), "{svg}");
+            assert_eq!(svg.matches("<svg").count(), 1);
+        }
+        assert!(line.contains(r#"stroke-dasharray="4 2""#), "dashes reach the line and its legend");
+    }
+
+    #[test]
+    fn the_same_path_name_gets_one_legend_entry_and_iterations_get_integer_ticks() {
+        let pts = [[0.0, 0.0], [1.0, 1.0]];
+        let svg = xy_plot(
+            "xy",
+            "x",
+            "y",
+            &[
+                Path { name: "TAW-DI (optimal)", color: "red", points: &pts },
+                Path { name: "TAW-DI (optimal)", color: "red", points: &pts },
+            ],
+            &[],
+        );
+        assert_eq!(svg.matches(">TAW-DI (optimal)</text>").count(), 1);
+        assert_eq!(svg.matches("<polyline").count(), 2);
+        let mean = [0.0, 1.0, 2.0, 3.0];
+        let svg = line_plot(
+            "k",
+            "iteration k",
+            "R",
+            &[Series { name: "m", color: "red", dash: None, mean: &mean, band: None }],
+            &[],
+        );
+        for k in 0..4 {
+            assert!(svg.contains(&format!(r#"text-anchor="middle">{k}</text>"#)), "tick {k}");
+        }
+        assert!(!svg.contains("<polygon"), "no band, no polygon");
+    }
 }

@@ -124,10 +124,37 @@ const FORBIDDEN: &[(&str, &[&str])] = &[
             "getrandom",
             "tawdi-app",
             "tawdi-bridge",
+            "tawdi-research",
+            "tawdi-cli",
         ],
     ),
-    ("tawdi-bridge", &["egui", "eframe", "winit", "web-sys", "tawdi-app"]),
-    ("tawdi-app", &["tawdi-bridge"]),
+    // The research library is pure like the core (it builds for wasm32 so the
+    // app can use its findings and plots): no UI, no I/O crates, no CLI.
+    (
+        "tawdi-research",
+        &[
+            "egui",
+            "eframe",
+            "winit",
+            "web-sys",
+            "js-sys",
+            "wasm-bindgen",
+            "tokio",
+            "getrandom",
+            "clap",
+            "anyhow",
+            "toml",
+            "signal-hook",
+            "gilrs",
+            "tawdi-app",
+            "tawdi-bridge",
+            "tawdi-cli",
+        ],
+    ),
+    // The robot bridge is a library: no command line, no research reports.
+    ("tawdi-bridge", &["egui", "eframe", "winit", "web-sys", "clap", "tawdi-app", "tawdi-research", "tawdi-cli"]),
+    ("tawdi-app", &["tawdi-bridge", "tawdi-cli"]),
+    ("tawdi-cli", &["egui", "eframe", "winit", "web-sys", "tawdi-app"]),
     ("tawdi-fuzz", &["egui", "eframe", "winit", "web-sys", "tawdi-app"]),
 ];
 
