@@ -3,7 +3,8 @@
 //!
 //! - `tawdi reproduce …` runs the paper's protocol for every method over many
 //!   seeds and writes `results.json`, `results.md` and SVG plots
-//!   ([`reproduce`], over `tawdi_research`).
+//!   ([`reproduce`], over `tawdi_research`); `--shard I/N` runs a slice of it
+//!   and `tawdi merge` joins the slices.
 //! - The excavator bridge commands (`emulate`, `teleop`, `record`, `train`,
 //!   `deploy`, `replay`, `export`) link the same core to a robot ([`robot`],
 //!   over `tawdi_bridge`).
@@ -24,6 +25,8 @@ struct Cli {
 enum Command {
     /// Run the paper's protocol for every method over N seeds; write results.json and plots.
     Reproduce(reproduce::Args),
+    /// Merge the shards of a `reproduce --shard I/N` split into one report.
+    Merge(reproduce::MergeArgs),
     /// Serve the core simulator as an emulated robot over UDP (fault knobs included).
     Emulate(robot::EmulateArgs),
     /// Drive the robot by hand (keyboard, or gamepad with the `gamepad` feature), optionally recording.
@@ -44,6 +47,7 @@ fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Reproduce(args) => reproduce::main(args),
+        Command::Merge(args) => reproduce::merge(args),
         Command::Emulate(args) => robot::emulate(args),
         Command::Teleop(args) => robot::teleop(args),
         Command::Record(args) => robot::record(args),

@@ -1,12 +1,16 @@
-//! `tawdi reproduce`: the paper's protocol for every method over many seeds.
+//! `tawdi reproduce`: the paper's protocol for every method over many seeds,
+//! and `tawdi merge`: the shards of one split back into one report.
 //!
-//! The protocol, its job grid and the report are `tawdi_research`'s; this
-//! command parses the flags, runs the jobs on plain threads (one job per
-//! (method, seed) pair, spread over the available cores) and writes to
-//! `--out`: `results.json` ([`tawdi::experiment::Results`]), `results.md`
-//! (the paper's findings checked against the numbers, generated, never typed
-//! by hand), and SVG plots: `achievement.svg`, `disturbance.svg`,
-//! `convergence.svg`, `trajectories.svg`.
+//! The protocol, its job grid, the shards and the report are
+//! `tawdi_research`'s; these commands parse the flags, run the jobs on plain
+//! threads (one job per (method, seed) pair, spread over the available
+//! cores) and write to `--out`: `results.json`
+//! ([`tawdi::experiment::Results`]), `results.md` (the paper's findings
+//! checked against the numbers, generated, never typed by hand), and SVG
+//! plots: `achievement.svg`, `disturbance.svg`, `convergence.svg`,
+//! `trajectories.svg`. With `--shard I/N`, `reproduce` runs only shard I's
+//! jobs and writes `shard.json` instead (and `shard.started` while it runs:
+//! a shard that died leaves that marker and no `shard.json`).
 
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -15,10 +19,10 @@ use std::time::Instant;
 
 use anyhow::Context;
 use tawdi::TaskKind;
-use tawdi::alg1::{Method, RunRecord};
+use tawdi::alg1::Method;
 use tawdi::stats::summarize;
 use tawdi_bridge::args;
-use tawdi_research::{Job, Overrides, Protocol, markdown, plots, results_json};
+use tawdi_research::{Job, JobOutput, Overrides, Protocol, Shard, ShardFile, markdown};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -61,7 +65,31 @@ pub struct Args {
     /// Worker threads (default: available cores).
     #[arg(long, value_parser = args::threads)]
     threads: Option<usize>,
+    /// Run only shard I of N of the job grid (e.g. 0/4) and write shard.json
+    /// to --out; `tawdi merge` makes the report from all N.
+    #[arg(long)]
+    shard: Option<Shard>,
+    /// No progress lines.
+    #[arg(long)]
+    quiet: bool,
 }
+
+/// `tawdi merge`: the shards' `shard.json` files into one report.
+#[derive(clap::Args, Debug)]
+pub struct MergeArgs {
+    /// The shards' output directories (each holding shard.json).
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Where the report goes (results.json, results.md, plots).
+    #[arg(long)]
+    out: PathBuf,
+    /// No progress lines.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// A shard file is at most this large (a 20-seed excavation shard is a few MB).
+const MAX_SHARD_BYTES: u64 = 1 << 30;
 
 pub fn main(args: Args) -> anyhow::Result<()> {
     let kind = args.task;
@@ -80,57 +108,119 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
 
-    let jobs = protocol.jobs();
-    eprintln!(
-        "reproduce: task {} | {} methods × {} seeds = {} runs | K={} E={} tests={} epochs={} β={} | {} threads",
-        kind.name(),
-        protocol.methods.len(),
-        protocol.seeds.len(),
-        jobs.len(),
-        config.iterations,
-        config.episodes_per_iteration,
-        config.tests_per_iteration,
-        config.policy.epochs,
-        config.temperature,
-        threads
-    );
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    let jobs = shard.jobs(&protocol);
+    let quiet = args.quiet;
+    if !quiet {
+        let part = args.shard.map(|s| format!(" | shard {s}: {} of them", jobs.len())).unwrap_or_default();
+        eprintln!(
+            "reproduce: task {} | {} methods × {} seeds = {} runs{part} | K={} E={} tests={} epochs={} β={} | {} threads",
+            kind.name(),
+            protocol.methods.len(),
+            protocol.seeds.len(),
+            protocol.jobs().len(),
+            config.iterations,
+            config.episodes_per_iteration,
+            config.tests_per_iteration,
+            config.policy.epochs,
+            config.temperature,
+            threads
+        );
+    }
+    let started_marker = args.out.join("shard.started");
+    if let Some(s) = args.shard {
+        let _ = std::fs::remove_file(args.out.join("shard.json"));
+        write_file(&started_marker, format!("shard {s} started; shard.json is written when it finishes\n"))?;
+    }
     let started = Instant::now();
     let done = AtomicUsize::new(0);
-    let runs = run_jobs(&jobs, threads, |job| {
+    let outputs = run_jobs(&jobs, threads, |job| {
         let t0 = Instant::now();
-        let record = protocol.run(job);
-        let fin = record.iterations.last().map(|it| summarize(&it.test_achievements).mean).unwrap_or(f64::NAN);
+        let output = protocol.run_output(job);
+        let fin = output.summary.iterations.last().map(|it| summarize(&it.test_achievements).mean).unwrap_or(f64::NAN);
         let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-        eprintln!(
-            "[{n:>3}/{}] {:7} seed {:>3}: final achievement {fin:>9.4} ({:.1} s, {:.0} s elapsed)",
-            jobs.len(),
-            job.method.name(),
-            job.seed,
-            t0.elapsed().as_secs_f64(),
-            started.elapsed().as_secs_f64()
-        );
-        record
+        if !quiet {
+            eprintln!(
+                "[{n:>3}/{}] {:7} seed {:>3}: final achievement {fin:>9.4} ({:.1} s, {:.0} s elapsed)",
+                jobs.len(),
+                job.method.name(),
+                job.seed,
+                t0.elapsed().as_secs_f64(),
+                started.elapsed().as_secs_f64()
+            );
+        }
+        output
     });
-    let results = protocol.results(&runs);
-    let write = |name: &str, text: String| -> anyhow::Result<()> {
-        let path = args.out.join(name);
-        tawdi_bridge::fsio::write_atomic(&path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
-    };
-    write("results.json", results_json(&results)?)?;
-    for (name, svg) in plots::plots(kind, &results, &runs) {
-        write(name, svg)?;
+    if let Some(s) = args.shard {
+        let file = ShardFile::new(protocol, s, outputs);
+        write_file(&args.out.join("shard.json"), file.to_json()?)?;
+        std::fs::remove_file(&started_marker).with_context(|| format!("removing {}", started_marker.display()))?;
+        if !quiet {
+            eprintln!("wrote shard {s} to {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
+        }
+        return Ok(());
     }
-    write("results.md", markdown::findings_markdown(&results))?;
-    eprintln!("wrote {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
-    println!("{}", markdown::summary_table(&results));
+    write_report(&protocol, &outputs, &args.out)?;
+    if !quiet {
+        eprintln!("wrote {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
+    }
     Ok(())
+}
+
+/// Write `text` to `path` atomically.
+fn write_file(path: &std::path::Path, text: String) -> anyhow::Result<()> {
+    tawdi_bridge::fsio::write_atomic(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Write the report of `outputs` into `out` and print its table.
+fn write_report(protocol: &Protocol, outputs: &[JobOutput], out: &std::path::Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let report = tawdi_research::report(protocol, outputs)?;
+    for (name, text) in report.files {
+        write_file(&out.join(name), text)?;
+    }
+    println!("{}", markdown::summary_table(&report.results));
+    Ok(())
+}
+
+/// `tawdi merge DIR... --out DIR`.
+pub fn merge(args: MergeArgs) -> anyhow::Result<()> {
+    let mut files = Vec::with_capacity(args.dirs.len());
+    for dir in &args.dirs {
+        let path = dir.join("shard.json");
+        let name = dir.display().to_string();
+        if !path.exists() {
+            if dir.join("shard.started").exists() {
+                anyhow::bail!("{name}: the shard started but did not finish (shard.started, no shard.json)");
+            }
+            anyhow::bail!("{name}: no shard.json (not a shard's output directory?)");
+        }
+        let size = std::fs::metadata(&path).with_context(|| format!("reading {}", path.display()))?.len();
+        if size > MAX_SHARD_BYTES {
+            anyhow::bail!("{}: {size} bytes, more than a shard file can be ({MAX_SHARD_BYTES})", path.display());
+        }
+        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let file = ShardFile::from_json(&text).with_context(|| format!("reading {}", path.display()))?;
+        files.push((name, file));
+    }
+    let (protocol, outputs) = tawdi_research::merge(files)?;
+    if !args.quiet {
+        eprintln!(
+            "merge: {} shards, {} runs of task {} → {}",
+            args.dirs.len(),
+            outputs.len(),
+            protocol.task,
+            args.out.display()
+        );
+    }
+    write_report(&protocol, &outputs, &args.out)
 }
 
 /// Run every job on `threads` worker threads (each takes the next job not
 /// yet taken); the records come back in the order of `jobs`.
-fn run_jobs(jobs: &[Job], threads: usize, run: impl Fn(Job) -> RunRecord + Sync) -> Vec<RunRecord> {
+fn run_jobs<T: Send>(jobs: &[Job], threads: usize, run: impl Fn(Job) -> T + Sync) -> Vec<T> {
     let next = AtomicUsize::new(0);
-    let slots: Mutex<Vec<Option<RunRecord>>> = Mutex::new(jobs.iter().map(|_| None).collect());
+    let slots: Mutex<Vec<Option<T>>> = Mutex::new(jobs.iter().map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..threads.min(jobs.len()) {
             scope.spawn(|| {

@@ -206,32 +206,41 @@ impl MethodConfig {
     }
 }
 
-/// What one iteration produced.
+/// What one iteration produced. Its JSON form keeps every number exactly,
+/// NaN included ([`crate::lossless`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct IterationRecord {
     pub iteration: usize,
     /// Σ_k, in force while this iteration's demonstrations were collected.
+    #[serde(with = "crate::lossless")]
     pub sigma: Vec<Vec<f64>>,
+    #[serde(with = "crate::lossless")]
     pub sigma_trace: f64,
     /// Achievement of this iteration's collected episodes.
+    #[serde(with = "crate::lossless")]
     pub collected_achievements: Vec<f64>,
     /// Weights of every trajectory collected so far, as used by the policy
     /// update of this iteration (in collection order).
+    #[serde(with = "crate::lossless")]
     pub policy_weights: Vec<f64>,
     /// Effective number of trajectories behind the policy.
+    #[serde(with = "crate::lossless")]
     pub effective_trajectories: f64,
     /// Training samples with non-zero weight.
     pub num_samples: usize,
     pub num_trajectories: usize,
     /// Loss per epoch of this iteration's training.
+    #[serde(with = "crate::lossless")]
     pub train_losses: Vec<f64>,
     /// Test achievements of π^k.
+    #[serde(with = "crate::lossless")]
     pub test_achievements: Vec<f64>,
     /// The task's other measurements of each test episode
     /// ([`Task::episode_metrics`]), by name, in test order.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty", with = "crate::lossless")]
     pub test_metrics: BTreeMap<String, Vec<f64>>,
     /// tr(Σ_{k+1}), the estimate made after this iteration.
+    #[serde(with = "crate::lossless")]
     pub next_sigma_trace: f64,
 }
 

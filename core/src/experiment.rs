@@ -158,6 +158,34 @@ pub fn demonstrator_levels(scenario: &mut Scenario, seeds: &[u64], episodes: usi
     out
 }
 
+/// What [`aggregate`] needs of one run: its method and seed, its iteration
+/// records and the policy's residual on each demonstrator's trajectories.
+/// Much smaller than a [`RunRecord`] (no data set, no policy) and exact in
+/// JSON ([`crate::lossless`]), so runs made elsewhere (shards of a sweep)
+/// aggregate to the same bits as runs made here.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    pub method: Method,
+    pub seed: u64,
+    pub iterations: Vec<crate::alg1::IterationRecord>,
+    /// Mean squared residual `‖π(s) − a^D‖²` per action component of the
+    /// final policy on each demonstrator's trajectories (by demonstrator name).
+    #[serde(with = "crate::lossless")]
+    pub residual_by_demonstrator: BTreeMap<String, f64>,
+}
+
+impl RunSummary {
+    /// The summary of `run`.
+    pub fn of(run: &RunRecord) -> Self {
+        Self {
+            method: run.method,
+            seed: run.seed,
+            iterations: run.iterations.clone(),
+            residual_by_demonstrator: residuals_by_demonstrator(run),
+        }
+    }
+}
+
 /// Summarise runs (any order) into [`Results`].
 pub fn aggregate(
     task: &str,
@@ -166,9 +194,21 @@ pub fn aggregate(
     runs: &[RunRecord],
     demonstrators: BTreeMap<String, Summary>,
 ) -> Results {
+    let summaries: Vec<RunSummary> = runs.iter().map(RunSummary::of).collect();
+    aggregate_summaries(task, config, seeds, &summaries, demonstrators)
+}
+
+/// [`aggregate`] over run summaries (any order).
+pub fn aggregate_summaries(
+    task: &str,
+    config: &MethodConfig,
+    seeds: &[u64],
+    runs: &[RunSummary],
+    demonstrators: BTreeMap<String, Summary>,
+) -> Results {
     let mut methods = BTreeMap::new();
     for method in Method::ALL {
-        let mut mine: Vec<&RunRecord> = runs.iter().filter(|r| r.method == method).collect();
+        let mut mine: Vec<&RunSummary> = runs.iter().filter(|r| r.method == method).collect();
         if mine.is_empty() {
             continue;
         }
@@ -199,7 +239,7 @@ pub fn aggregate(
                 (name, s)
             })
             .collect();
-        let per_run_residuals: Vec<BTreeMap<String, f64>> = mine.iter().map(|r| residuals_by_demonstrator(r)).collect();
+        let per_run_residuals: Vec<&BTreeMap<String, f64>> = mine.iter().map(|r| &r.residual_by_demonstrator).collect();
         let mut demo_names: Vec<String> = per_run_residuals.iter().flat_map(|m| m.keys().cloned()).collect();
         demo_names.sort();
         demo_names.dedup();

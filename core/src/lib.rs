@@ -33,6 +33,7 @@ pub mod disturbance;
 pub mod excavation;
 pub mod experiment;
 pub mod linalg;
+pub mod lossless;
 pub mod math;
 pub mod palette;
 pub mod policy;

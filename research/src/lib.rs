@@ -11,6 +11,9 @@
 //!   as data ([`Finding`]: claim, [`Verdict`], evidence).
 //! - [`markdown`]: `results.md` (protocol, table, findings, diagnostics).
 //! - [`plots`]: the report's four SVG plots; [`svg`]: the plot primitives.
+//! - [`shard`]: a slice of the job grid run elsewhere ([`Shard`], the
+//!   `shard.json` format) and the merge of all slices back into one report.
+//! - [`report`]: the results and every file of a report, from the jobs' outputs.
 //!
 //! No I/O, no clock, no threads: it builds for `wasm32-unknown-unknown`
 //! and gives the same bytes on every platform.
@@ -19,10 +22,32 @@ pub mod findings;
 pub mod markdown;
 pub mod plots;
 pub mod protocol;
+pub mod shard;
 pub mod svg;
 
 pub use findings::{Evidence, Finding, Verdict, findings};
-pub use protocol::{Job, Overrides, Protocol, ProtocolError};
+pub use protocol::{DemoPath, Job, JobOutput, Overrides, Protocol, ProtocolError};
+pub use shard::{MergeError, Shard, ShardFile, merge};
+
+/// A report: the results and its files.
+#[derive(Clone, Debug)]
+pub struct Report {
+    /// The summary over seeds.
+    pub results: tawdi::experiment::Results,
+    /// `(name, contents)`: `results.json`, the plots ([`plots::FILES`]) and
+    /// `results.md`, in the order a writer should write them.
+    pub files: Vec<(&'static str, String)>,
+}
+
+/// The report of the jobs' outputs (any order). The same outputs give the
+/// same bytes, however and wherever the jobs ran.
+pub fn report(protocol: &Protocol, outputs: &[JobOutput]) -> Result<Report, serde_json::Error> {
+    let results = protocol.results(outputs);
+    let mut files = vec![("results.json", results_json(&results)?)];
+    files.extend(plots::plots(protocol.task, &results, outputs));
+    files.push(("results.md", markdown::findings_markdown(&results)));
+    Ok(Report { results, files })
+}
 
 /// `results.json`: the results as pretty-printed JSON with a final newline.
 pub fn results_json(results: &tawdi::experiment::Results) -> Result<String, serde_json::Error> {

@@ -9,8 +9,10 @@
 //! (`tawdi::palette`).
 
 use tawdi::TaskKind;
-use tawdi::alg1::{Method, RunRecord};
+use tawdi::alg1::Method;
 use tawdi::experiment::Results;
+
+use crate::protocol::JobOutput;
 
 use crate::svg::{HLine, Path, Series, line_plot, xy_plot};
 
@@ -42,10 +44,13 @@ fn series<'a>(
         .collect()
 }
 
+/// The methods whose first-seed demonstrations `trajectories.svg` draws.
+pub const TRAJECTORY_METHODS: [Method; 3] = [Method::BcAll, Method::DartAll, Method::TawDi];
+
 /// The four plots as `(file name, SVG)`, in the order of [`FILES`].
-/// `runs` supply the trajectories (the first seed's, of BC°, DART° and
-/// TAW-DI); `task` the plane they are drawn in.
-pub fn plots(task: TaskKind, results: &Results, runs: &[RunRecord]) -> Vec<(&'static str, String)> {
+/// `outputs` supply the trajectories (the first seed's, of
+/// [`TRAJECTORY_METHODS`]); `task` the plane they are drawn in.
+pub fn plots(task: TaskKind, results: &Results, outputs: &[JobOutput]) -> Vec<(&'static str, String)> {
     let name = task.name();
     let mut hlines = Vec::new();
     if let Some(s) = results.demonstrators.get("optimal") {
@@ -73,12 +78,10 @@ pub fn plots(task: TaskKind, results: &Results, runs: &[RunRecord]) -> Vec<(&'st
     let plane = task.info().plane;
     let seed0 = results.seeds.first().copied().unwrap_or(0);
     let mut paths_store: Vec<(Method, String, Vec<[f64; 2]>)> = Vec::new();
-    for m in [Method::BcAll, Method::DartAll, Method::TawDi] {
-        let Some(r) = runs.iter().find(|r| r.method == m && r.seed == seed0) else { continue };
-        let last_k = r.iterations.len().saturating_sub(1);
-        for tau in r.dataset.trajectories.iter().filter(|t| t.header.iteration == last_k) {
-            let pts: Vec<[f64; 2]> = (0..tau.len()).map(|t| (plane.project)(tau.obs_at(t))).collect();
-            paths_store.push((m, format!("{} ({})", m.name(), tau.header.demonstrator), pts));
+    for m in TRAJECTORY_METHODS {
+        let Some(o) = outputs.iter().find(|o| o.job.method == m && o.job.seed == seed0) else { continue };
+        for p in &o.paths {
+            paths_store.push((m, format!("{} ({})", m.name(), p.demonstrator), p.points.clone()));
         }
     }
     let paths: Vec<Path<'_>> = paths_store
@@ -106,7 +109,7 @@ mod tests {
         let o =
             Overrides { iterations: Some(2), epochs: Some(1), tests_per_iteration: Some(1), ..Overrides::default() };
         let p = Protocol::new(TaskKind::Reaching, &o, vec![Method::TawDi, Method::BcStar], vec![0]).unwrap();
-        let runs: Vec<RunRecord> = p.jobs().into_iter().map(|j| p.run(j)).collect();
+        let runs: Vec<JobOutput> = p.jobs().into_iter().map(|j| p.run_output(j)).collect();
         let results = p.results(&runs);
         let plots = plots(TaskKind::Reaching, &results, &runs);
         let names: Vec<&str> = plots.iter().map(|(n, _)| *n).collect();

@@ -5,9 +5,10 @@
 //! order and on any number of threads, and [`Protocol::results`] gives the
 //! same [`Results`] (the core sorts the runs by seed).
 
+use serde::{Deserialize, Serialize};
 use tawdi::TaskKind;
 use tawdi::alg1::{Method, MethodConfig, RunRecord, run};
-use tawdi::experiment::{Results, aggregate, demonstrator_levels};
+use tawdi::experiment::{Results, RunSummary, aggregate_summaries, demonstrator_levels};
 
 /// Episodes per seed and demonstrator for the demonstrators' reference levels.
 pub const DEMONSTRATOR_EPISODES: usize = 3;
@@ -81,7 +82,7 @@ impl Overrides {
 }
 
 /// One run of the grid: a method on a seed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct Job {
     /// The method of Alg. 1.
     pub method: Method,
@@ -98,7 +99,7 @@ impl Job {
 }
 
 /// The paper's protocol: a task, one configuration, methods and seeds.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Protocol {
     /// The task.
     pub task: TaskKind,
@@ -133,13 +134,61 @@ impl Protocol {
         job.run(self.task, &self.config)
     }
 
-    /// The summary over seeds of `runs` (in any order), with the
+    /// What the report keeps of a finished run of `job` ([`JobOutput`]):
+    /// its summary, and for the first seed the last iteration's
+    /// demonstrations in the task's plane (for `trajectories.svg`).
+    pub fn output(&self, record: &RunRecord) -> JobOutput {
+        let plotted =
+            self.seeds.first() == Some(&record.seed) && crate::plots::TRAJECTORY_METHODS.contains(&record.method);
+        let mut paths = Vec::new();
+        if plotted {
+            let plane = self.task.info().plane;
+            let last_k = record.iterations.len().saturating_sub(1);
+            for tau in record.dataset.trajectories.iter().filter(|t| t.header.iteration == last_k) {
+                let points = (0..tau.len()).map(|t| (plane.project)(tau.obs_at(t))).collect();
+                paths.push(DemoPath { demonstrator: tau.header.demonstrator.clone(), points });
+            }
+        }
+        JobOutput { job: Job { method: record.method, seed: record.seed }, summary: RunSummary::of(record), paths }
+    }
+
+    /// [`Protocol::run`] then [`Protocol::output`].
+    pub fn run_output(&self, job: Job) -> JobOutput {
+        self.output(&self.run(job))
+    }
+
+    /// The summary over seeds of the jobs' outputs (in any order), with the
     /// demonstrators' reference levels ([`DEMONSTRATOR_EPISODES`] episodes
     /// per seed and demonstrator).
-    pub fn results(&self, runs: &[RunRecord]) -> Results {
+    pub fn results(&self, outputs: &[JobOutput]) -> Results {
         let levels = demonstrator_levels(&mut self.task.scenario(), &self.seeds, DEMONSTRATOR_EPISODES);
-        aggregate(self.task.name(), &self.config, &self.seeds, runs, levels)
+        let summaries: Vec<RunSummary> = outputs.iter().map(|o| o.summary.clone()).collect();
+        aggregate_summaries(self.task.name(), &self.config, &self.seeds, &summaries, levels)
     }
+}
+
+/// What the report needs of one finished job: the run's summary and the
+/// paths it draws. Exact in JSON, so a job run on another machine (a shard)
+/// reports to the same bytes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JobOutput {
+    /// The job that produced it.
+    pub job: Job,
+    /// What the results need of the run.
+    pub summary: RunSummary,
+    /// The last iteration's demonstrations in the task's plane (first seed
+    /// and [`crate::plots::TRAJECTORY_METHODS`] only; empty otherwise).
+    pub paths: Vec<DemoPath>,
+}
+
+/// One demonstration drawn in the task's plane.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DemoPath {
+    /// The demonstrator's name (`optimal`, `sub_optimal`).
+    pub demonstrator: String,
+    /// The states projected by the task's [`tawdi::task::Plane`].
+    #[serde(with = "tawdi::lossless")]
+    pub points: Vec<[f64; 2]>,
 }
 
 #[cfg(test)]
@@ -215,7 +264,7 @@ mod tests {
         let o =
             Overrides { iterations: Some(1), epochs: Some(1), tests_per_iteration: Some(1), ..Overrides::default() };
         let p = Protocol::new(TaskKind::Reaching, &o, vec![Method::BcAll], vec![0, 1]).unwrap();
-        let mut runs: Vec<RunRecord> = p.jobs().into_iter().map(|j| p.run(j)).collect();
+        let mut runs: Vec<JobOutput> = p.jobs().into_iter().map(|j| p.run_output(j)).collect();
         let a = crate::results_json(&p.results(&runs)).unwrap();
         runs.reverse();
         let b = crate::results_json(&p.results(&runs)).unwrap();

@@ -1,0 +1,330 @@
+//! A reproduction split over machines: shards of the job grid and their merge.
+//!
+//! Shard `I/N` holds the jobs whose position `j` in [`Protocol::jobs`] has
+//! `j mod N = I` (round robin, so every shard gets a share of every
+//! method). A shard writes a [`ShardFile`] (`shard.json`): the protocol, its
+//! place in the split, and the outputs of its jobs. [`merge`] checks that
+//! the files belong together — one protocol, one code version, every shard
+//! of the split exactly once, each with exactly its own jobs — and returns
+//! the protocol and every output in grid order, from which
+//! [`crate::report`] writes the same bytes as one unsharded run.
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::protocol::{Job, JobOutput, Protocol};
+
+/// The `format` of a shard file.
+pub const FORMAT: &str = "tawdi-shard";
+/// The `version` of the shard format this code writes and reads.
+pub const VERSION: u32 = 1;
+/// The code version written into shard files: shards of different
+/// versions are not merged (their numbers may differ). The workspace's
+/// version, not a commit: shards built from different commits of one
+/// version are the user's responsibility.
+pub const CODE_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Shard `index` of `count` (written `I/N`, `0 ≤ I < N`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+/// A shard that is not `I/N` with `0 ≤ I < N`, `1 ≤ N ≤` [`Shard::MAX_COUNT`].
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("shard {0:?} is not I/N with 0 ≤ I < N ≤ {max} (e.g. 0/4)", max = Shard::MAX_COUNT)]
+pub struct BadShard(pub String);
+
+impl Shard {
+    /// More shards than this is a typo, not a cluster.
+    pub const MAX_COUNT: usize = 100_000;
+
+    /// The whole grid as one shard.
+    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
+
+    /// Whether the job at grid position `j` is this shard's.
+    pub fn owns(self, j: usize) -> bool {
+        j % self.count == self.index
+    }
+
+    /// This shard's jobs of `protocol`, in grid order.
+    pub fn jobs(self, protocol: &Protocol) -> Vec<Job> {
+        protocol.jobs().into_iter().enumerate().filter(|(j, _)| self.owns(*j)).map(|(_, job)| job).collect()
+    }
+}
+
+impl fmt::Display for Shard {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl FromStr for Shard {
+    type Err = BadShard;
+
+    fn from_str(s: &str) -> Result<Self, BadShard> {
+        let bad = || BadShard(s.to_owned());
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count): (usize, usize) =
+            (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        if count == 0 || count > Self::MAX_COUNT || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// `shard.json`: one shard's part of a reproduction.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShardFile {
+    /// [`FORMAT`].
+    pub format: String,
+    /// [`VERSION`].
+    pub version: u32,
+    /// [`CODE_VERSION`] of the code that ran the jobs.
+    pub code_version: String,
+    /// The whole protocol (every shard of a split holds the same).
+    pub protocol: Protocol,
+    /// Which shard this is.
+    pub shard: Shard,
+    /// The outputs of the shard's jobs, in grid order.
+    pub outputs: Vec<JobOutput>,
+}
+
+impl ShardFile {
+    /// A shard file of `outputs`, the results of `shard`'s jobs.
+    pub fn new(protocol: Protocol, shard: Shard, outputs: Vec<JobOutput>) -> Self {
+        Self { format: FORMAT.into(), version: VERSION, code_version: CODE_VERSION.into(), protocol, shard, outputs }
+    }
+
+    /// The file's text (JSON, numbers exact, final newline).
+    pub fn to_json(&self) -> Result<String, serde_json::Error> {
+        Ok(serde_json::to_string(self)? + "\n")
+    }
+
+    /// Parse a shard file; a foreign JSON or another format version is an error.
+    pub fn from_json(text: &str) -> Result<Self, MergeError> {
+        #[derive(Deserialize)]
+        struct Head {
+            format: Option<String>,
+            version: Option<u32>,
+        }
+        let head: Head = serde_json::from_str(text).map_err(|e| MergeError::Parse(e.to_string()))?;
+        if head.format.as_deref() != Some(FORMAT) {
+            return Err(MergeError::NotAShard(head.format.unwrap_or_else(|| "none".into())));
+        }
+        if head.version != Some(VERSION) {
+            return Err(MergeError::Version { found: head.version.unwrap_or(0), want: VERSION });
+        }
+        serde_json::from_str(text).map_err(|e| MergeError::Parse(e.to_string()))
+    }
+}
+
+/// Why shard files cannot be merged.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum MergeError {
+    #[error("no shard files to merge")]
+    Empty,
+    #[error("not JSON of a shard file: {0}")]
+    Parse(String),
+    #[error("not a tawdi shard file (format {0:?})")]
+    NotAShard(String),
+    #[error("shard format version {found}, this tawdi reads {want}")]
+    Version { found: u32, want: u32 },
+    #[error(
+        "{source_name} was written by tawdi {found}, {first} by {want}: shards of one run must come from one version"
+    )]
+    CodeVersion { source_name: String, found: String, first: String, want: String },
+    #[error("{source_name} belongs to another protocol than {first} (different {what})")]
+    MixedProtocols { source_name: String, first: String, what: &'static str },
+    #[error("{source_name} is shard {shard}, {first} is of a split into {count}")]
+    MixedCounts { source_name: String, first: String, shard: Shard, count: usize },
+    #[error("shard {index} appears twice: {a} and {b}")]
+    Duplicate { index: usize, a: String, b: String },
+    #[error("missing shard(s) {missing:?} of {count}")]
+    Missing { missing: Vec<usize>, count: usize },
+    #[error("{source_name} (shard {shard}) does not hold exactly its jobs: {detail}")]
+    WrongJobs { source_name: String, shard: Shard, detail: String },
+}
+
+/// Which part of two protocols differs, for [`MergeError::MixedProtocols`].
+fn difference(a: &Protocol, b: &Protocol) -> &'static str {
+    if a.task != b.task {
+        "task"
+    } else if a.methods != b.methods {
+        "methods"
+    } else if a.seeds != b.seeds {
+        "seeds"
+    } else {
+        "protocol parameters"
+    }
+}
+
+/// Merge named shard files (`(name, file)`, the name for messages, e.g. the
+/// directory): the protocol and every job's output in grid order.
+pub fn merge(files: Vec<(String, ShardFile)>) -> Result<(Protocol, Vec<JobOutput>), MergeError> {
+    let Some((first_name, first)) = files.first() else { return Err(MergeError::Empty) };
+    let (first_name, protocol, count) = (first_name.clone(), first.protocol.clone(), first.shard.count);
+    let mut by_index: Vec<Option<(String, ShardFile)>> = (0..count).map(|_| None).collect();
+    for (name, file) in files {
+        if file.code_version != CODE_VERSION {
+            return Err(MergeError::CodeVersion {
+                source_name: name,
+                found: file.code_version,
+                first: first_name,
+                want: CODE_VERSION.into(),
+            });
+        }
+        if file.protocol != protocol {
+            let what = difference(&protocol, &file.protocol);
+            return Err(MergeError::MixedProtocols { source_name: name, first: first_name, what });
+        }
+        if file.shard.count != count || file.shard.index >= count {
+            return Err(MergeError::MixedCounts { source_name: name, first: first_name, shard: file.shard, count });
+        }
+        let slot = &mut by_index[file.shard.index];
+        if let Some((a, _)) = slot {
+            return Err(MergeError::Duplicate { index: file.shard.index, a: a.clone(), b: name });
+        }
+        *slot = Some((name, file));
+    }
+    let missing: Vec<usize> = (0..count).filter(|i| by_index[*i].is_none()).collect();
+    if !missing.is_empty() {
+        return Err(MergeError::Missing { missing, count });
+    }
+    let jobs = protocol.jobs();
+    let mut outputs: Vec<Option<JobOutput>> = jobs.iter().map(|_| None).collect();
+    for (name, file) in by_index.into_iter().flatten() {
+        let want = file.shard.jobs(&protocol);
+        let got: Vec<Job> = file.outputs.iter().map(|o| o.job).collect();
+        if got != want {
+            let detail = format!("{} outputs for {} jobs, or in another order", got.len(), want.len());
+            return Err(MergeError::WrongJobs { source_name: name, shard: file.shard, detail });
+        }
+        if let Some(o) = file.outputs.iter().find(|o| o.summary.method != o.job.method || o.summary.seed != o.job.seed)
+        {
+            let detail = format!("the output of {} seed {} is another run's", o.job.method, o.job.seed);
+            return Err(MergeError::WrongJobs { source_name: name, shard: file.shard, detail });
+        }
+        let positions = (0..jobs.len()).filter(|j| file.shard.owns(*j));
+        for (j, output) in positions.zip(file.outputs) {
+            outputs[j] = Some(output);
+        }
+    }
+    Ok((protocol, outputs.into_iter().flatten().collect()))
+}
+
+#[cfg(test)]
+mod tests {
+    use tawdi::TaskKind;
+    use tawdi::alg1::Method;
+
+    use super::*;
+    use crate::protocol::Overrides;
+
+    fn protocol(seeds: Vec<u64>) -> Protocol {
+        let o =
+            Overrides { iterations: Some(2), epochs: Some(2), tests_per_iteration: Some(1), ..Overrides::default() };
+        Protocol::new(TaskKind::Reaching, &o, vec![Method::TawDi, Method::DartAll, Method::BcAll], seeds).unwrap()
+    }
+
+    /// Run `shard`'s jobs and pass its file through its JSON text, as a
+    /// shard on another machine would.
+    fn shard_file(p: &Protocol, shard: Shard) -> ShardFile {
+        let outputs = shard.jobs(p).into_iter().map(|j| p.run_output(j)).collect();
+        ShardFile::from_json(&ShardFile::new(p.clone(), shard, outputs).to_json().unwrap()).unwrap()
+    }
+
+    fn split(p: &Protocol, count: usize) -> Vec<(String, ShardFile)> {
+        (0..count).map(|index| (format!("s{index}"), shard_file(p, Shard { index, count }))).collect()
+    }
+
+    #[test]
+    fn three_shards_merge_to_the_bytes_of_one_run() {
+        let p = protocol(vec![0, 1, 2]);
+        let whole: Vec<JobOutput> = p.jobs().into_iter().map(|j| p.run_output(j)).collect();
+        let want = crate::report(&p, &whole).unwrap().files;
+        for count in [1, 3, 4] {
+            let mut files = split(&p, count);
+            files.reverse();
+            let (merged_protocol, outputs) = merge(files).unwrap();
+            assert_eq!(merged_protocol, p);
+            assert_eq!(outputs, whole, "{count} shards");
+            assert_eq!(crate::report(&merged_protocol, &outputs).unwrap().files, want, "{count} shards");
+        }
+    }
+
+    #[test]
+    fn shards_split_the_grid_round_robin_without_overlap() {
+        let p = protocol(vec![0, 1, 2, 3]);
+        let all = p.jobs();
+        let parts: Vec<Vec<Job>> = (0..5).map(|index| Shard { index, count: 5 }.jobs(&p)).collect();
+        let mut seen: Vec<Job> = parts.iter().flatten().copied().collect();
+        assert_eq!(seen.len(), all.len());
+        seen.sort_by_key(|j| all.iter().position(|a| a == j));
+        assert_eq!(seen, all);
+        assert!(parts.iter().all(|p| p.len() == 2 || p.len() == 3), "balanced: {parts:?}");
+        assert_eq!(Shard::WHOLE.jobs(&p), all);
+    }
+
+    #[test]
+    fn shard_names_parse_and_absurd_ones_are_refused() {
+        assert_eq!("2/5".parse::<Shard>(), Ok(Shard { index: 2, count: 5 }));
+        assert_eq!(Shard { index: 2, count: 5 }.to_string(), "2/5");
+        for bad in ["5/5", "0/0", "-1/3", "1", "a/b", "1/2/3", "0/100001", ""] {
+            let err = bad.parse::<Shard>().unwrap_err();
+            assert!(err.to_string().contains("I/N"), "{bad}: {err}");
+        }
+    }
+
+    #[test]
+    fn merge_refuses_missing_duplicate_and_foreign_shards() {
+        let p = protocol(vec![0, 1]);
+        let files = split(&p, 3);
+
+        let mut missing = files.clone();
+        missing.remove(1);
+        assert_eq!(merge(missing).unwrap_err(), MergeError::Missing { missing: vec![1], count: 3 });
+
+        let mut twice = files.clone();
+        twice.push(("again".into(), files[2].1.clone()));
+        assert!(
+            matches!(merge(twice).unwrap_err(), MergeError::Duplicate { index: 2, ref a, ref b } if a == "s2" && b == "again")
+        );
+
+        let other = protocol(vec![0, 1, 2]);
+        let mut mixed = files.clone();
+        mixed[1] = ("other".into(), shard_file(&other, Shard { index: 1, count: 3 }));
+        let err = merge(mixed).unwrap_err();
+        assert!(matches!(err, MergeError::MixedProtocols { what: "seeds", .. }), "{err}");
+        assert!(err.to_string().contains("other") && err.to_string().contains("s0"), "{err}");
+
+        let mut config = files.clone();
+        config[2].1.protocol.config.temperature *= 2.0;
+        assert!(matches!(merge(config).unwrap_err(), MergeError::MixedProtocols { what: "protocol parameters", .. }));
+
+        let mut counts = files.clone();
+        counts[0] = ("of-two".into(), shard_file(&p, Shard { index: 0, count: 2 }));
+        assert!(matches!(merge(counts).unwrap_err(), MergeError::MixedCounts { .. }));
+
+        let mut short = files.clone();
+        short[0].1.outputs.pop();
+        assert!(matches!(merge(short).unwrap_err(), MergeError::WrongJobs { .. }));
+
+        let mut version = files;
+        version[1].1.code_version = "0.0.0-other".into();
+        assert!(matches!(merge(version).unwrap_err(), MergeError::CodeVersion { .. }));
+        assert_eq!(merge(Vec::new()).unwrap_err(), MergeError::Empty);
+    }
+
+    #[test]
+    fn a_foreign_or_newer_file_is_named_as_such() {
+        assert!(matches!(ShardFile::from_json("{\"task\": \"reaching\"}"), Err(MergeError::NotAShard(_))));
+        assert!(matches!(ShardFile::from_json("not json"), Err(MergeError::Parse(_))));
+        let newer = format!("{{\"format\": \"{FORMAT}\", \"version\": 99}}");
+        assert_eq!(ShardFile::from_json(&newer).unwrap_err(), MergeError::Version { found: 99, want: VERSION });
+    }
+}
