@@ -13,6 +13,11 @@
 //! with the task's protocol (K = 10, E = 2, 10 tests per iteration, default
 //! `PolicyConfig`). `sanity` instead runs TAW-DI and DART° for a few seeds
 //! and prints the achievements per iteration (a check that learning works).
+#![allow(
+    clippy::disallowed_methods,
+    clippy::disallowed_types,
+    reason = "a program around the core, not the core: it times, reads the environment and writes files (core/clippy.toml)"
+)]
 
 use std::time::Instant;
 

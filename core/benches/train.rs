@@ -31,6 +31,11 @@
 //! The synthetic data is defined so that Python can regenerate it exactly
 //! (see [`synthetic`]); a checksum of the trained policy is printed so that
 //! builds (portable, target-cpu=native, wasm) can be compared bit for bit.
+#![allow(
+    clippy::disallowed_methods,
+    clippy::disallowed_types,
+    reason = "a program around the core, not the core: it times, reads the environment and writes files (core/clippy.toml)"
+)]
 
 use std::process::Command;
 use std::time::Instant;

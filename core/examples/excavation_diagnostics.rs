@@ -4,6 +4,11 @@
 //! train, 2 held out).
 //!
 //! `cargo run --release -p tawdi --example excavation_diagnostics [seeds]`
+#![allow(
+    clippy::disallowed_methods,
+    clippy::disallowed_types,
+    reason = "a program around the core, not the core: it times, reads the environment and writes files (core/clippy.toml)"
+)]
 use std::time::Instant;
 
 use tawdi::excavation::ExcavationParams;

@@ -2,6 +2,11 @@
 //! demonstrator's reading of the observation, action, soil force, moved soil,
 //! depth). `cargo run --release -p tawdi --example excavation_trace [seed] [0 optimal | 1 sub-optimal]
 //! [every n steps] [F₀ in N/m] [tr Σ]`; `PLAN=1` prints the episode's support points.
+#![allow(
+    clippy::disallowed_methods,
+    clippy::disallowed_types,
+    reason = "a program around the core, not the core: it times, reads the environment and writes files (core/clippy.toml)"
+)]
 use tawdi::excavation::{Excavation, ExcavationDemonstrator, ExcavationParams, OBS_DIM};
 use tawdi::task::{Demonstrator, Task};
 fn main() {

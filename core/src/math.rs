@@ -29,6 +29,12 @@ pub fn atan2(y: f64, x: f64) -> f64 {
 pub fn acos(x: f64) -> f64 {
     libm::acos(x)
 }
+/// `x²` as one multiplication: the same bits as `x.powi(2)` gives today, without
+/// `powi`'s unspecified precision (disallowed in `core/clippy.toml`).
+#[inline]
+pub fn sq(x: f64) -> f64 {
+    x * x
+}
 #[inline]
 pub fn sqrt(x: f64) -> f64 {
     // IEEE 754 square root is correctly rounded everywhere.

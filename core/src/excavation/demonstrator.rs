@@ -310,7 +310,7 @@ impl ExcavationDemonstrator {
             let phi_c = c[2] / ANGLE_SCALE;
             let q_star = self.kin.inverse([c[0], c[1]], phi_c);
             let reached = self.kin.forward(q_star).tip;
-            let miss = crate::math::sqrt((reached[0] - c[0]).powi(2) + (reached[1] - c[1]).powi(2));
+            let miss = crate::math::sqrt(crate::math::sq(reached[0] - c[0]) + crate::math::sq(reached[1] - c[1]));
             if miss <= REACH_TOLERANCE || s >= end {
                 return q_star;
             }
@@ -320,7 +320,7 @@ impl ExcavationDemonstrator {
 }
 
 fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
-    crate::math::sqrt((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2))
+    crate::math::sqrt(crate::math::sq(a[0] - b[0]) + crate::math::sq(a[1] - b[1]) + crate::math::sq(a[2] - b[2]))
 }
 
 /// Arc length and distance of the point of polyline `zs` nearest to `p`.

@@ -67,7 +67,7 @@ pub struct ImitationFit {
 
 fn mse(pred: &[f32], labels: &[f32]) -> f64 {
     let n = labels.len().max(1);
-    pred.iter().zip(labels).map(|(p, a)| ((*p - *a) as f64).powi(2)).sum::<f64>() / n as f64
+    pred.iter().zip(labels).map(|(p, a)| crate::math::sq((*p - *a) as f64)).sum::<f64>() / n as f64
 }
 
 fn stack(trajs: &[&Trajectory]) -> TrainingData {
@@ -92,7 +92,7 @@ pub fn imitation_fit(train_set: &[&Trajectory], held_out: &[&Trajectory], config
     let mut label_variance = 0.0;
     for i in 0..d {
         let mean = (0..n).map(|r| test.labels[r * d + i] as f64).sum::<f64>() / n as f64;
-        label_variance += (0..n).map(|r| (test.labels[r * d + i] as f64 - mean).powi(2)).sum::<f64>() / n as f64;
+        label_variance += (0..n).map(|r| crate::math::sq(test.labels[r * d + i] as f64 - mean)).sum::<f64>() / n as f64;
     }
     ImitationFit {
         in_sample_mse: mse(&pred_train, &data.labels),

@@ -145,6 +145,10 @@ pub fn bucket_tip_from_obs(obs: &[f32]) -> [f64; 2] {
 }
 
 #[cfg(test)]
+#[allow(
+    clippy::disallowed_methods,
+    reason = "the hand check uses std cos/sin as a reference independent of the libm the code uses"
+)]
 mod tests {
     use super::*;
 

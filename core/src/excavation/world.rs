@@ -348,6 +348,10 @@ pub fn surface_profile(particles: &[[f64; 2]], r: f64, x0: f64, x1: f64, floor: 
 }
 
 #[cfg(test)]
+#[allow(
+    clippy::disallowed_methods,
+    reason = "test geometry checks, not numbers that must match wasm32: std math is fine here"
+)]
 mod tests {
     use super::*;
 
