@@ -1,11 +1,12 @@
 //! Just enough to drive headless Chromium from a test, with no dependency
-//! beyond std and serde_json: a static file server, a chromedriver process
-//! and a WebDriver (W3C) client over HTTP/1.1. Everything listens on
+//! beyond std, serde_json and the workspace's static file server
+//! (`tawdi-static-server`, re-exported as [`StaticServer`]): a chromedriver
+//! process and a WebDriver (W3C) client over HTTP/1.1. Everything listens on
 //! 127.0.0.1 on ephemeral ports.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -13,78 +14,9 @@ use serde_json::{Value, json};
 
 pub type Result<T> = std::result::Result<T, String>;
 
-// ---------------------------------------------------------------------------
-// Static files.
-// ---------------------------------------------------------------------------
-
-/// Serves a directory on `127.0.0.1:<ephemeral>` from a background thread.
-pub struct StaticServer {
-    pub addr: SocketAddr,
-}
-
-impl StaticServer {
-    pub fn start(root: &Path) -> Result<Self> {
-        let listener = TcpListener::bind("127.0.0.1:0").map_err(|e| format!("bind: {e}"))?;
-        let addr = listener.local_addr().map_err(|e| e.to_string())?;
-        let root = root.to_path_buf();
-        std::thread::spawn(move || {
-            for stream in listener.incoming().flatten() {
-                let root = root.clone();
-                std::thread::spawn(move || {
-                    let _ = serve_one(stream, &root);
-                });
-            }
-        });
-        Ok(Self { addr })
-    }
-
-    pub fn url(&self, path: &str) -> String {
-        format!("http://{}/{}", self.addr, path.trim_start_matches('/'))
-    }
-}
-
-pub fn content_type(path: &Path) -> &'static str {
-    match path.extension().and_then(|e| e.to_str()) {
-        Some("html") => "text/html; charset=utf-8",
-        Some("js") => "text/javascript",
-        Some("wasm") => "application/wasm",
-        Some("css") => "text/css",
-        Some("json") => "application/json",
-        Some("png") => "image/png",
-        Some("svg") => "image/svg+xml",
-        _ => "application/octet-stream",
-    }
-}
-
-fn serve_one(stream: TcpStream, root: &Path) -> std::io::Result<()> {
-    let mut reader = BufReader::new(stream.try_clone()?);
-    let mut request_line = String::new();
-    reader.read_line(&mut request_line)?;
-    loop {
-        let mut line = String::new();
-        if reader.read_line(&mut line)? == 0 || line == "\r\n" || line == "\n" {
-            break;
-        }
-    }
-    let path = request_line.split_whitespace().nth(1).unwrap_or("/");
-    let path = path.split(['?', '#']).next().unwrap_or("/");
-    let rel = if path == "/" { "index.html" } else { path.trim_start_matches('/') };
-    let mut stream = stream;
-    let file: PathBuf = root.join(rel);
-    let inside = !rel.split('/').any(|c| c == "..");
-    match std::fs::read(&file) {
-        Ok(body) if inside => {
-            write!(
-                stream,
-                "HTTP/1.1 200 OK\r\nContent-Type: {}\r\nContent-Length: {}\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n",
-                content_type(&file),
-                body.len()
-            )?;
-            stream.write_all(&body)
-        }
-        _ => write!(stream, "HTTP/1.1 404 Not Found\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"),
-    }
-}
+/// The static file server of the end-to-end test: the workspace's one
+/// (`static-server/`, shared with `cargo xtask demo`).
+pub use tawdi_static_server::StaticServer;
 
 // ---------------------------------------------------------------------------
 // HTTP client.
@@ -339,24 +271,5 @@ mod tests {
     #[test]
     fn dechunks() {
         assert_eq!(dechunk("4\r\nWiki\r\n5\r\npedia\r\n0\r\n\r\n"), "Wikipedia");
-    }
-
-    #[test]
-    fn static_server_serves_files_with_their_type() {
-        let dir = std::env::temp_dir().join(format!("tawdi-static-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        std::fs::write(dir.join("index.html"), "<p>hi</p>").unwrap();
-        let server = StaticServer::start(&dir).unwrap();
-        let mut s = TcpStream::connect(server.addr).unwrap();
-        write!(s, "GET /index.html HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
-        let mut text = String::new();
-        s.read_to_string(&mut text).unwrap();
-        assert!(text.starts_with("HTTP/1.1 200"), "{text}");
-        assert!(text.contains("text/html") && text.ends_with("<p>hi</p>"));
-        let mut s = TcpStream::connect(server.addr).unwrap();
-        write!(s, "GET /../etc/passwd HTTP/1.1\r\n\r\n").unwrap();
-        let mut text = String::new();
-        s.read_to_string(&mut text).unwrap();
-        assert!(text.starts_with("HTTP/1.1 404"));
     }
 }

@@ -8,8 +8,7 @@
 //!
 //! Everything runs from the workspace root; `CARGO_TARGET_DIR` is honoured.
 
-use std::io::{BufRead, BufReader, Write};
-use std::net::{TcpListener, TcpStream};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -246,62 +245,16 @@ fn bundle_size(dist: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Serve `dist` on 127.0.0.1 (port 8080, or any free one) until interrupted.
+/// Serve `dist` on 127.0.0.1 (port 8080, or any free one) until interrupted,
+/// with the workspace's one static file server (`static-server/`).
 fn serve(dist: &Path) -> Result<()> {
-    let listener = TcpListener::bind("127.0.0.1:8080")
-        .or_else(|_| TcpListener::bind("127.0.0.1:0"))
-        .context("binding 127.0.0.1")?;
-    let addr = listener.local_addr()?;
-    println!("[web] serving {} — open http://{addr}/ (Ctrl-C to stop)", dist.display());
+    let server = tawdi_static_server::StaticServer::start_on(dist, 8080)
+        .or_else(|_| tawdi_static_server::StaticServer::start(dist))
+        .with_context(|| format!("serving {} on 127.0.0.1", dist.display()))?;
+    println!("[web] serving {} — open {} (Ctrl-C to stop)", dist.display(), server.url(""));
     let _ = std::io::stdout().flush();
-    for stream in listener.incoming().flatten() {
-        let dist = dist.to_path_buf();
-        std::thread::spawn(move || {
-            let _ = serve_one(stream, &dist);
-        });
-    }
+    server.wait();
     Ok(())
-}
-
-fn content_type(path: &Path) -> &'static str {
-    match path.extension().and_then(|e| e.to_str()) {
-        Some("html") => "text/html; charset=utf-8",
-        Some("js") => "text/javascript",
-        Some("wasm") => "application/wasm",
-        Some("css") => "text/css",
-        Some("json") => "application/json",
-        Some("png") => "image/png",
-        _ => "application/octet-stream",
-    }
-}
-
-fn serve_one(stream: TcpStream, root: &Path) -> std::io::Result<()> {
-    let mut reader = BufReader::new(stream.try_clone()?);
-    let mut request_line = String::new();
-    reader.read_line(&mut request_line)?;
-    loop {
-        let mut line = String::new();
-        if reader.read_line(&mut line)? == 0 || line.trim().is_empty() {
-            break;
-        }
-    }
-    let path = request_line.split_whitespace().nth(1).unwrap_or("/");
-    let path = path.split(['?', '#']).next().unwrap_or("/");
-    let rel = if path == "/" { "index.html" } else { path.trim_start_matches('/') };
-    let mut stream = stream;
-    let file = root.join(rel);
-    match std::fs::read(&file) {
-        Ok(body) if !rel.split('/').any(|c| c == "..") => {
-            write!(
-                stream,
-                "HTTP/1.1 200 OK\r\nContent-Type: {}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
-                content_type(&file),
-                body.len()
-            )?;
-            stream.write_all(&body)
-        }
-        _ => write!(stream, "HTTP/1.1 404 Not Found\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"),
-    }
 }
 
 #[cfg(test)]
