@@ -1,53 +1,17 @@
 //! The training benchmark of `core/benches/train.rs`, compiled to wasm32 with
 //! simd128 and called from Node (`run.js`), which does the timing: the core
-//! reads no clock. The synthetic data is the bench's, so the checksum of the
-//! trained policy can be compared with the native run bit for bit.
+//! reads no clock. The synthetic data is the bench's (`core/benches/common/data.rs`,
+//! included by both), so the checksum of the trained policy can be compared
+//! with the native run bit for bit.
 
-use tawdi::policy::{Activation, PolicyConfig, Trainer, TrainingData};
+use tawdi::policy::{Activation, PolicyConfig, Trainer};
 use wasm_bindgen::prelude::*;
 
-const OBS: usize = 31;
-const ACT: usize = 3;
+/// The synthetic data and checksum of the native bench, from the one file both include.
+#[path = "../../../core/benches/common/data.rs"]
+mod data;
 
-struct XorShift(u64);
-
-impl XorShift {
-    fn next_u64(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn unit(&mut self) -> f32 {
-        ((self.next_u64() >> 40) as f32) * (2.0 / 16_777_216.0) - 1.0
-    }
-}
-
-/// `core/benches/train.rs::synthetic`, verbatim.
-fn synthetic(n: usize) -> TrainingData {
-    let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
-    let mut d = TrainingData::new(OBS, ACT);
-    let mut w = Vec::with_capacity(n);
-    for _ in 0..n {
-        let s: Vec<f32> = (0..OBS).map(|_| rng.unit()).collect();
-        for o in 0..ACT {
-            d.labels.push(tawdi::math::sinf(s[o] + s[o + 3]) + s[o + 6] * s[o + 9]);
-        }
-        d.obs.extend(s);
-        w.push(0.5 + 0.5 * rng.unit());
-    }
-    d.weights = Some(w);
-    d
-}
-
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= u64::from(*b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
+use data::{fnv1a, synthetic};
 
 /// A trainer ready to run (data generation and whitening are not timed).
 #[wasm_bindgen]
