@@ -12,9 +12,10 @@
 //! neighbours (or the nearest filled column at the ends); an image with no
 //! valid point in the strip is an error.
 //!
-//! A RealSense D455 source would deliver `DepthImage`s; it sits behind the
-//! off-by-default `realsense` feature (librealsense is not packaged in
-//! Debian), see `docs/bridge.md`.
+//! No camera backend is provided (no RealSense either: librealsense2 is not
+//! packaged in Debian). A depth source plugs in by producing [`DepthImage`]s
+//! from its SDK and calling [`height_profile`] with its [`DepthCamera`]
+//! intrinsics and pose; see `docs/bridge.md`.
 
 use serde::{Deserialize, Serialize};
 
@@ -187,10 +188,3 @@ pub fn render_height_field(cam: &DepthCamera, width: usize, height: usize, h: &d
     }
     DepthImage { width, height, data }
 }
-
-#[cfg(feature = "realsense")]
-compile_error!(
-    "the `realsense` feature has no backend yet: librealsense2 is not packaged in Debian and no Rust \
-     binding is vendored. Build librealsense2 from source, add the `realsense-rust` crate, and implement \
-     a `DepthImage` source in native-bridge/src/depth.rs (see docs/bridge.md)."
-);
