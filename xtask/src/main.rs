@@ -2,16 +2,19 @@
 //!
 //! - `cargo xtask demo`: the main job: build the browser teaching demo and serve it on
 //!   127.0.0.1 (installs trunk and the wasm target if missing).
-//! - `cargo xtask test`: every test, as CI runs it: formatting, the layering check, the
-//!   core's wasm32 build, the native tests of the whole workspace, then the browser tests in
-//!   headless Chromium (installs the wasm target, wasm-bindgen-cli, trunk and Chromium if
-//!   missing).
+//! - `cargo xtask test`: every test, as CI runs it: formatting, the layering check
+//!   (ARCHITECTURE.md's dependency rules), clippy with warnings denied (as `lint`), the docs
+//!   with broken intra-doc links denied, the core's wasm32 build, the native tests of the
+//!   whole workspace, 30 s of fuzzing, then the browser tests in headless Chromium (installs
+//!   the wasm target, libudev-dev, wasm-bindgen-cli, trunk and Chromium if missing).
+//! - `cargo xtask layers`, `cargo xtask doc`: the layering check, the docs check, alone.
 //! - `cargo xtask bench [quick]`: the performance benchmarks; writes `bench.json`.
 //! - `cargo xtask fuzz [seconds]`: the mutation fuzzer (`fuzz/`, release build) over every
 //!   parser of outside data for `seconds` (default 600) in total; findings go to
 //!   `target/fuzz-findings/`. `test` runs a 30 s pass in the test profile.
-//! - `cargo xtask lint`: clippy with warnings denied (not part of `test`: it would compile
-//!   the whole tree a second time).
+//! - `cargo xtask lint`: clippy with warnings denied, alone: the whole workspace natively
+//!   (with the core's purity lint, `core/clippy.toml`), the core on wasm32, and every
+//!   feature on (the bridge's `gamepad`; installs libudev-dev if missing and root).
 
 mod bench;
 mod web;
@@ -28,10 +31,12 @@ fn main() -> Result<()> {
         Some("demo") => web::demo(),
         Some("test") => test(),
         Some("lint") => lint(),
+        Some("layers") => check_layers(),
+        Some("doc") => doc(),
         Some("bench") => bench::bench(),
         Some("fuzz") => fuzz(args.get(1).map(String::as_str).unwrap_or("600"), true),
         _ => {
-            eprintln!("usage: cargo xtask <demo|test|lint|bench [quick]|fuzz [seconds]>");
+            eprintln!("usage: cargo xtask <demo|test|lint|layers|doc|bench [quick]|fuzz [seconds]>");
             bail!("unknown or missing command");
         }
     }
@@ -66,8 +71,14 @@ fn test() -> Result<()> {
     step("cargo fmt --check");
     run(cargo().args(["fmt", "--all", "--check"]), "formatting")?;
 
-    step("layering: the core must not pull in UI or browser crates");
+    step("layering: every crate's direct dependencies as ARCHITECTURE.md lists them, and none it must never have");
     check_layers()?;
+
+    // Before the tests: a check is faster than a test build, so a lint or a
+    // broken doc link fails within minutes. Clippy's and rustdoc's check
+    // builds of the dependencies are shared, so the docs cost little more.
+    lint()?;
+    doc()?;
 
     step("the core builds for wasm32-unknown-unknown");
     ensure_wasm_target()?;
@@ -109,52 +120,290 @@ fn ensure_wasm_target() -> Result<()> {
     )
 }
 
-/// Crates each crate must never depend on (see ARCHITECTURE.md).
-const FORBIDDEN: &[(&str, &[&str])] = &[
-    (
-        "tawdi",
-        &[
-            "egui",
-            "eframe",
-            "winit",
-            "web-sys",
-            "js-sys",
-            "wasm-bindgen",
-            "tokio",
-            "getrandom",
-            "tawdi-app",
-            "tawdi-bridge",
-        ],
-    ),
-    ("tawdi-bridge", &["egui", "eframe", "winit", "web-sys", "tawdi-app"]),
-    ("tawdi-app", &["tawdi-bridge"]),
-    ("tawdi-fuzz", &["egui", "eframe", "winit", "web-sys", "tawdi-app"]),
+// ---------------------------------------------------------------------------
+// The layering check: ARCHITECTURE.md's dependency rules, checked.
+// ---------------------------------------------------------------------------
+
+/// UI, windowing and browser crates.
+const UI_AND_BROWSER: &[&str] = &["egui", "eframe", "winit", "web-sys", "js-sys", "wasm-bindgen"];
+
+/// What the core must never depend on, even indirectly: no UI or browser
+/// crate, no async runtime, no OS entropy, no other crate of this workspace.
+const NOT_IN_CORE: &[&str] = &[
+    "egui",
+    "eframe",
+    "winit",
+    "web-sys",
+    "js-sys",
+    "wasm-bindgen",
+    "tokio",
+    "getrandom",
+    "tawdi-app",
+    "tawdi-bridge",
+    "tawdi-static-server",
 ];
 
+/// The native tools: no UI or browser crate and not the app.
+const NOT_IN_NATIVE: &[&str] = &["egui", "eframe", "winit", "web-sys", "tawdi-app"];
+
+/// For which targets a crate's dependency tree is read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Targets {
+    /// Every target (`--target all`): crates that build for wasm32 too.
+    All,
+    /// The host only: native crates (an optional native dependency may have
+    /// wasm32-only dependencies of its own, e.g. gilrs → web-sys).
+    Host,
+}
+
+/// One crate of the workspace and its rules, as ARCHITECTURE.md states them.
+#[derive(Debug)]
+struct Layer {
+    /// Its directory; ARCHITECTURE.md describes it in the paragraph that
+    /// starts with ``**`<dir>/`…``, which must name every one of `deps`.
+    dir: &'static str,
+    /// Its package name.
+    krate: &'static str,
+    targets: Targets,
+    /// Its direct normal and build dependencies, every feature on, exactly
+    /// (a new dependency is added here and to ARCHITECTURE.md, or refused).
+    deps: &'static [&'static str],
+    /// Crates it must never depend on, directly or not (normal dependencies).
+    never: &'static [&'static str],
+}
+
+/// Every crate of the workspace: adding a crate is adding its row (and its
+/// paragraph in ARCHITECTURE.md).
+#[rustfmt::skip]
+const LAYERS: &[Layer] = &[
+    Layer { dir: "core", krate: "tawdi", targets: Targets::All, deps: &["libm", "rand", "rand_pcg", "rapier2d", "serde", "serde_json", "thiserror"], never: NOT_IN_CORE },
+    Layer { dir: "app", krate: "tawdi-app", targets: Targets::All, deps: &["tawdi", "eframe", "egui_plot", "serde", "serde_json", "web-time", "log", "wasm-bindgen", "wasm-bindgen-futures", "js-sys", "web-sys"], never: &["tawdi-bridge", "tawdi-static-server"] },
+    Layer { dir: "native-bridge", krate: "tawdi-bridge", targets: Targets::Host, deps: &["tawdi", "anyhow", "thiserror", "clap", "serde", "serde_json", "toml", "rand", "hmac", "sha2", "signal-hook", "gilrs"], never: NOT_IN_NATIVE },
+    Layer { dir: "tests", krate: "tawdi-tests", targets: Targets::All, deps: &["tawdi", "serde_json", "tawdi-static-server"], never: &["tawdi-app", "tawdi-bridge"] },
+    Layer { dir: "fuzz", krate: "tawdi-fuzz", targets: Targets::Host, deps: &["tawdi", "tawdi-bridge", "anyhow", "rand", "rand_pcg", "serde_json"], never: NOT_IN_NATIVE },
+    Layer { dir: "static-server", krate: "tawdi-static-server", targets: Targets::Host, deps: &[], never: UI_AND_BROWSER },
+    Layer { dir: "xtask", krate: "xtask", targets: Targets::Host, deps: &["anyhow", "tawdi-static-server"], never: UI_AND_BROWSER },
+];
+
+/// `cargo tree -p <krate> --all-features` with `args`, for the layer's targets.
+fn tree(layer: &Layer, args: &[&str]) -> Result<String> {
+    let mut cmd = cargo();
+    cmd.args(["tree", "-p", layer.krate, "--all-features"]).args(args);
+    if layer.targets == Targets::All {
+        cmd.args(["--target", "all"]);
+    }
+    let out = cmd.output().context("running cargo tree")?;
+    if !out.status.success() {
+        bail!("cargo tree -p {} failed: {}", layer.krate, String::from_utf8_lossy(&out.stderr));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// The package names of `cargo tree --prefix none` lines (the first word of
+/// each; section headers such as `[build-dependencies]` skipped).
+fn package_names(tree: &str) -> Vec<&str> {
+    tree.lines().filter_map(|l| l.split_whitespace().next()).filter(|w| !w.starts_with('[')).collect()
+}
+
+/// The paragraph of ARCHITECTURE.md about the crate in `dir`: the lines from
+/// the one starting with ``**`<dir>/` `` up to the next blank line.
+fn architecture_paragraph<'a>(doc: &'a str, dir: &str) -> Option<String> {
+    let start = format!("**`{dir}/`");
+    let mut lines = doc.lines().skip_while(|l| !l.starts_with(&start));
+    let first: &'a str = lines.next()?;
+    let mut text = first.to_string();
+    for l in lines.take_while(|l| !l.trim().is_empty()) {
+        text.push('\n');
+        text.push_str(l);
+    }
+    Some(text)
+}
+
+/// What is wrong with one crate: `direct` are its direct dependencies,
+/// `all` every crate in its tree, `paragraph` ARCHITECTURE.md's text on it.
+fn layer_problems(layer: &Layer, direct: &[&str], all: &[&str], paragraph: Option<&str>) -> Vec<String> {
+    let mut problems = Vec::new();
+    let krate = layer.krate;
+    for d in direct.iter().filter(|d| !layer.deps.contains(d)) {
+        problems
+            .push(format!("{krate} depends on {d}, which its row in xtask's LAYERS and ARCHITECTURE.md do not allow"));
+    }
+    for d in layer.deps.iter().filter(|d| !direct.contains(d)) {
+        problems.push(format!("{krate} no longer depends on {d}: remove it from LAYERS and ARCHITECTURE.md"));
+    }
+    for b in layer.never.iter().filter(|b| all.contains(b)) {
+        problems.push(format!("layering violation: {krate} depends on {b} (`cargo tree -p {krate} -i {b}`)"));
+    }
+    match paragraph {
+        None => problems.push(format!("ARCHITECTURE.md has no paragraph starting with **`{}/`", layer.dir)),
+        Some(p) => {
+            let words: Vec<&str> = p.split(|c: char| !(c.is_ascii_alphanumeric() || c == '_' || c == '-')).collect();
+            for d in layer.deps.iter().filter(|d| !words.contains(d)) {
+                problems.push(format!(
+                    "ARCHITECTURE.md's paragraph on `{}/` does not name {krate}'s dependency {d}",
+                    layer.dir
+                ));
+            }
+        }
+    }
+    problems
+}
+
 fn check_layers() -> Result<()> {
-    for (krate, banned) in FORBIDDEN {
-        let out = cargo()
-            .args(["tree", "-p", krate, "-e", "normal", "--prefix", "none", "--target", "all"])
-            .output()
-            .context("running cargo tree")?;
-        if !out.status.success() {
-            bail!("cargo tree -p {krate} failed: {}", String::from_utf8_lossy(&out.stderr));
+    let doc = std::fs::read_to_string(root().join("ARCHITECTURE.md")).context("reading ARCHITECTURE.md")?;
+    let members = cargo()
+        .args(["tree", "--workspace", "--depth", "0", "--prefix", "none"])
+        .output()
+        .context("running cargo tree --workspace")?;
+    let members = String::from_utf8_lossy(&members.stdout).into_owned();
+    let mut problems = Vec::new();
+    for m in package_names(&members) {
+        if !LAYERS.iter().any(|l| l.krate == m) {
+            problems.push(format!("workspace crate {m} has no row in xtask's LAYERS (and ARCHITECTURE.md)"));
         }
-        let tree = String::from_utf8_lossy(&out.stdout);
-        let found: Vec<&str> =
-            banned.iter().copied().filter(|b| tree.lines().any(|l| l.split_whitespace().next() == Some(*b))).collect();
-        if !found.is_empty() {
-            bail!("layering violation: {krate} depends on {}", found.join(", "));
+    }
+    for layer in LAYERS {
+        let direct_tree = tree(layer, &["-e", "normal,build", "--depth", "1", "--prefix", "none"])?;
+        let direct: Vec<&str> = package_names(&direct_tree).into_iter().skip(1).collect();
+        let all_tree = tree(layer, &["-e", "normal", "--prefix", "none"])?;
+        let all = package_names(&all_tree);
+        let found = layer_problems(layer, &direct, &all, architecture_paragraph(&doc, layer.dir).as_deref());
+        if found.is_empty() {
+            let deps = if layer.deps.is_empty() { "std".to_string() } else { layer.deps.join(", ") };
+            step(&format!("  {}: depends on {deps} only; never on {}", layer.krate, layer.never.join(", ")));
         }
-        step(&format!("  {krate}: no {}", banned.join(", ")));
+        problems.extend(found);
+    }
+    if !problems.is_empty() {
+        bail!("the layering check failed:\n  {}", problems.join("\n  "));
     }
     Ok(())
 }
 
+// ---------------------------------------------------------------------------
+// Clippy and the docs.
+// ---------------------------------------------------------------------------
+
+/// `cargo xtask lint`, and the clippy half of `cargo xtask test`: warnings
+/// denied, natively for every crate and target, for the core on wasm32, and
+/// with every feature on (the bridge's `gamepad`, which needs libudev).
 fn lint() -> Result<()> {
+    step("clippy, warnings denied: the whole workspace, every target (the core's purity lint in core/clippy.toml)");
     run(cargo().args(["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]), "clippy (native)")?;
+    step("clippy, warnings denied: the core for wasm32-unknown-unknown");
+    ensure_wasm_target()?;
     run(
         cargo().args(["clippy", "-p", "tawdi", "--target", "wasm32-unknown-unknown", "--", "-D", "warnings"]),
         "clippy (core, wasm32)",
+    )?;
+    step("clippy, warnings denied: every feature (the bridge's gamepad teleop)");
+    ensure_libudev()?;
+    run(
+        cargo().args(["clippy", "--workspace", "--all-targets", "--all-features", "--", "-D", "warnings"]),
+        "clippy (every feature)",
     )
+}
+
+/// The API docs of every crate of the workspace, broken intra-doc links denied.
+fn doc() -> Result<()> {
+    step("cargo doc --workspace --no-deps, broken intra-doc links denied");
+    run(
+        cargo().args(["doc", "--workspace", "--no-deps"]).env("RUSTDOCFLAGS", "-D rustdoc::broken_intra_doc_links"),
+        "docs",
+    )
+}
+
+/// libudev's development files, which gilrs (the bridge's `gamepad` feature)
+/// links against on Linux: installed with apt-get if pkg-config does not
+/// find them and we are root (as the browser tests install Chromium).
+fn ensure_libudev() -> Result<()> {
+    if !cfg!(target_os = "linux") {
+        return Ok(());
+    }
+    let found = |name: &str| Command::new("pkg-config").args(["--exists", name]).status().is_ok_and(|s| s.success());
+    if found("libudev") {
+        step("libudev (for the gamepad feature): present");
+        return Ok(());
+    }
+    let root_user = Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| o.status.success() && String::from_utf8_lossy(&o.stdout).trim() == "0");
+    if !root_user {
+        bail!("the gamepad feature needs libudev's development files: apt-get install libudev-dev pkg-config");
+    }
+    step("installing libudev-dev and pkg-config (apt-get; the gamepad feature links libudev)");
+    run(Command::new("apt-get").arg("update"), "apt-get update")?;
+    run(
+        Command::new("apt-get")
+            .args(["install", "-y", "--no-install-recommends", "libudev-dev", "pkg-config"])
+            .env("DEBIAN_FRONTEND", "noninteractive"),
+        "apt-get install libudev-dev",
+    )?;
+    if !found("libudev") {
+        bail!("libudev-dev is installed but pkg-config still does not find libudev");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CORE: Layer =
+        Layer { dir: "core", krate: "tawdi", targets: Targets::All, deps: &["libm", "serde"], never: NOT_IN_CORE };
+
+    const DOC: &str =
+        "# A\n\n**`core/` — crate `tawdi`.** Depends on libm\nand serde.\n\n**`app/` — crate `tawdi-app`.** egui.\n";
+
+    #[test]
+    fn package_names_are_the_first_words_without_section_headers() {
+        let tree = "tawdi v0.1.0 (/w/core)\nlibm v0.2.16\n[build-dependencies]\ncc v1.0 (*)\n";
+        assert_eq!(package_names(tree), ["tawdi", "libm", "cc"]);
+    }
+
+    #[test]
+    fn the_architecture_paragraph_ends_at_a_blank_line() {
+        let p = architecture_paragraph(DOC, "core").unwrap();
+        assert!(p.starts_with("**`core/`") && p.ends_with("and serde."), "{p}");
+        assert!(architecture_paragraph(DOC, "app").unwrap().ends_with("egui."));
+        assert_eq!(architecture_paragraph(DOC, "fuzz"), None);
+    }
+
+    #[test]
+    fn a_crate_that_keeps_its_rules_has_no_problems() {
+        let p = architecture_paragraph(DOC, "core");
+        assert!(layer_problems(&CORE, &["libm", "serde"], &["tawdi", "libm", "serde"], p.as_deref()).is_empty());
+    }
+
+    #[test]
+    fn an_unlisted_missing_or_forbidden_dependency_is_a_problem() {
+        let p = architecture_paragraph(DOC, "core");
+        let found = layer_problems(&CORE, &["libm", "tokio"], &["tawdi", "libm", "tokio"], p.as_deref());
+        assert_eq!(found.len(), 3, "{found:?}");
+        assert!(found[0].contains("depends on tokio, which"), "{found:?}");
+        assert!(found[1].contains("no longer depends on serde"), "{found:?}");
+        assert!(found[2].contains("layering violation: tawdi depends on tokio"), "{found:?}");
+    }
+
+    #[test]
+    fn a_dependency_the_architecture_does_not_name_is_a_problem() {
+        let doc = "**`core/` — crate `tawdi`.** Depends on libm and serde_json only.\n";
+        let p = architecture_paragraph(doc, "core");
+        let found = layer_problems(&CORE, &["libm", "serde"], &[], p.as_deref());
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert!(found[0].contains("does not name tawdi's dependency serde"), "{found:?}");
+        let found = layer_problems(&CORE, &["libm", "serde"], &[], None);
+        assert!(found[0].contains("no paragraph starting with **`core/`"), "{found:?}");
+    }
+
+    #[test]
+    fn every_layer_has_a_distinct_crate_and_directory() {
+        for (i, a) in LAYERS.iter().enumerate() {
+            assert!(root().join(a.dir).join("Cargo.toml").is_file(), "{}", a.dir);
+            for b in &LAYERS[i + 1..] {
+                assert!(a.krate != b.krate && a.dir != b.dir, "{} / {}", a.krate, b.krate);
+            }
+        }
+    }
 }
