@@ -2,7 +2,7 @@
 //!
 //! - [`demo`] (`cargo xtask demo`): install trunk and the wasm target if
 //!   missing, build the release bundle, serve it on 127.0.0.1.
-//! - [`test`] (called by `cargo xtask test`): install what the browser tests
+//! - [`test()`] (called by `cargo xtask test`): install what the browser tests
 //!   need if missing, run the wasm-bindgen tests in headless Chromium and the
 //!   end-to-end page test.
 //!
