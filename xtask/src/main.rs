@@ -250,6 +250,7 @@ fn layer_problems(layer: &Layer, direct: &[&str], all: &[&str], paragraph: Optio
 }
 
 fn check_layers() -> Result<()> {
+    let t0 = Instant::now();
     let doc = std::fs::read_to_string(root().join("ARCHITECTURE.md")).context("reading ARCHITECTURE.md")?;
     let members = cargo()
         .args(["tree", "--workspace", "--depth", "0", "--prefix", "none"])
@@ -277,6 +278,7 @@ fn check_layers() -> Result<()> {
     if !problems.is_empty() {
         bail!("the layering check failed:\n  {}", problems.join("\n  "));
     }
+    step(&format!("layering: ok ({:.0} s)", t0.elapsed().as_secs_f64()));
     Ok(())
 }
 
