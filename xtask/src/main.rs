@@ -256,6 +256,9 @@ fn check_layers() -> Result<()> {
         .args(["tree", "--workspace", "--depth", "0", "--prefix", "none"])
         .output()
         .context("running cargo tree --workspace")?;
+    if !members.status.success() {
+        bail!("cargo tree --workspace failed: {}", String::from_utf8_lossy(&members.stderr));
+    }
     let members = String::from_utf8_lossy(&members.stdout).into_owned();
     let mut problems = Vec::new();
     for m in package_names(&members) {
