@@ -7,7 +7,7 @@
 //!   methods × seeds ([`Protocol::jobs`]); each [`Job`] is one run of Alg. 1,
 //!   a pure function of the task, the configuration and the seed; the runs
 //!   assemble into [`tawdi::experiment::Results`] ([`Protocol::results`]).
-//! - [`findings`]: each of the paper's findings checked against the numbers,
+//! - [`findings`](mod@findings): each of the paper's findings checked against the numbers,
 //!   as data ([`Finding`]: claim, [`Verdict`], evidence).
 //! - [`markdown`]: `results.md` (protocol, table, findings, diagnostics).
 //! - [`plots`]: the report's four SVG plots; [`svg`]: the plot primitives.

@@ -1,5 +1,5 @@
 //! `results.md`: the protocol, the table of final achievements, the
-//! findings ([`crate::findings`]) and the diagnostics, generated from the
+//! findings ([`crate::findings()`]) and the diagnostics, generated from the
 //! results (never typed by hand).
 
 use tawdi::alg1::Method;
