@@ -168,7 +168,8 @@ const NOT_IN_RESEARCH: &[&str] = &[
 ];
 
 /// The robot library: no UI, no command line, no research reports.
-const NOT_IN_BRIDGE: &[&str] = &["egui", "eframe", "winit", "web-sys", "clap", "tawdi-app", "tawdi-research", "tawdi-cli"];
+const NOT_IN_BRIDGE: &[&str] =
+    &["egui", "eframe", "winit", "web-sys", "clap", "tawdi-app", "tawdi-research", "tawdi-cli"];
 
 /// The native tools: no UI or browser crate and not the app.
 const NOT_IN_NATIVE: &[&str] = &["egui", "eframe", "winit", "web-sys", "tawdi-app"];
