@@ -3,7 +3,8 @@
 # `cluster.sh start DIR` installs Debian's slurm-wlm and munge if missing,
 # writes DIR/slurm.conf (127.0.0.1 only, this host's CPUs and memory), and
 # starts munged, slurmctld and slurmd with their state, logs and pids in DIR;
-# `cluster.sh stop DIR` stops them. Needs root (the daemons and apt-get).
+# `cluster.sh stop DIR` stops them. Needs root (the daemons and apt-get); DIR
+# must be reachable by the munge and slurm users (e.g. under /tmp).
 # Use the cluster with `export SLURM_CONF=DIR/slurm.conf`.
 set -euo pipefail
 

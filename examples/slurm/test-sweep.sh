@@ -10,13 +10,16 @@ here=$(cd "$(dirname "$0")" && pwd)
 tawdi=$(realpath "${TAWDI:?TAWDI must name the tawdi binary}")
 work=$(realpath -m "${1:-$(mktemp -d /tmp/tawdi-slurm.XXXXXX)}")
 mkdir -p "$work"
-cluster="$work/cluster"
+# The daemons run as the munge and slurm users: their state lives under /tmp,
+# which they can reach (a work dir under /root would not be).
+cluster=$(mktemp -d /tmp/tawdi-cluster.XXXXXX)
+chmod 0755 "$cluster"
 out="$work/sharded"
 grid=(--task reaching --seeds 3 --iterations 2 --epochs 5 --methods TAW-DI,DARTo,BCo --quiet)
 shards=3
 t0=$(date +%s)
 
-trap '"$here/cluster.sh" stop "$cluster"' EXIT
+trap '"$here/cluster.sh" stop "$cluster"; rm -rf "$cluster"' EXIT
 "$here/cluster.sh" start "$cluster"
 export SLURM_CONF="$cluster/slurm.conf"
 

@@ -12,6 +12,10 @@
 //! - `cargo xtask fuzz [seconds]`: the mutation fuzzer (`fuzz/`, release build) over every
 //!   parser of outside data for `seconds` (default 600) in total; findings go to
 //!   `target/fuzz-findings/`. `test` runs a 30 s pass in the test profile.
+//! - `cargo xtask test-cluster`: the Slurm sweep for real (not part of `test`: it installs
+//!   and starts daemons): a single-node cluster on 127.0.0.1, a small grid as an array job
+//!   of three shards and a dependent merge job, compared byte for byte with an unsharded
+//!   run (`examples/slurm/test-sweep.sh`; needs root).
 //! - `cargo xtask lint`: clippy with warnings denied, alone: the whole workspace natively
 //!   (with the core's purity lint, `core/clippy.toml`), the core on wasm32, and every
 //!   feature on (the bridge's `gamepad`; installs libudev-dev if missing and root).
@@ -35,11 +39,31 @@ fn main() -> Result<()> {
         Some("doc") => doc(),
         Some("bench") => bench::bench(),
         Some("fuzz") => fuzz(args.get(1).map(String::as_str).unwrap_or("600"), true),
+        Some("test-cluster") => test_cluster(),
         _ => {
-            eprintln!("usage: cargo xtask <demo|test|lint|layers|doc|bench [quick]|fuzz [seconds]>");
+            eprintln!("usage: cargo xtask <demo|test|test-cluster|lint|layers|doc|bench [quick]|fuzz [seconds]>");
             bail!("unknown or missing command");
         }
     }
+}
+
+/// `cargo xtask test-cluster`: build `tawdi` (the test profile) and run
+/// `examples/slurm/test-sweep.sh` with it.
+fn test_cluster() -> Result<()> {
+    let t0 = Instant::now();
+    run(cargo().args(["build", "-p", "tawdi-cli", "--bin", "tawdi"]), "build tawdi")?;
+    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root().join("target"));
+    let work = target.join("slurm-test");
+    let _ = std::fs::remove_dir_all(&work);
+    run(
+        Command::new("bash")
+            .arg(root().join("examples/slurm/test-sweep.sh"))
+            .arg(&work)
+            .env("TAWDI", target.join("debug/tawdi")),
+        "the Slurm sweep (examples/slurm/test-sweep.sh)",
+    )?;
+    step(&format!("test-cluster: ok ({:.0} s)", t0.elapsed().as_secs_f64()));
+    Ok(())
 }
 
 fn root() -> PathBuf {
