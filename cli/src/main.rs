@@ -9,6 +9,7 @@
 //!   `deploy`, `replay`, `export`) link the same core to a robot ([`robot`],
 //!   over `tawdi_bridge`).
 
+mod progress;
 mod reproduce;
 mod robot;
 

@@ -24,6 +24,8 @@ use tawdi::stats::summarize;
 use tawdi_bridge::args;
 use tawdi_research::{Job, JobOutput, Overrides, Protocol, Shard, ShardFile, markdown};
 
+use crate::progress::Meter;
+
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Task: reaching or excavation.
@@ -134,23 +136,24 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     }
     let started = Instant::now();
     let done = AtomicUsize::new(0);
+    let meter = Meter::new("reproduce", jobs.len() as u64, "runs", quiet);
     let outputs = run_jobs(&jobs, threads, |job| {
         let t0 = Instant::now();
         let output = protocol.run_output(job);
         let fin = output.summary.iterations.last().map(|it| summarize(&it.test_achievements).mean).unwrap_or(f64::NAN);
         let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-        if !quiet {
-            eprintln!(
-                "[{n:>3}/{}] {:7} seed {:>3}: final achievement {fin:>9.4} ({:.1} s, {:.0} s elapsed)",
-                jobs.len(),
-                job.method.name(),
-                job.seed,
-                t0.elapsed().as_secs_f64(),
-                started.elapsed().as_secs_f64()
-            );
-        }
+        meter.note(&format!(
+            "[{n:>3}/{}] {:7} seed {:>3}: final achievement {fin:>9.4} ({:.1} s, {:.0} s elapsed)",
+            jobs.len(),
+            job.method.name(),
+            job.seed,
+            t0.elapsed().as_secs_f64(),
+            started.elapsed().as_secs_f64()
+        ));
+        meter.set(n as u64);
         output
     });
+    meter.finish();
     if let Some(s) = args.shard {
         let file = ShardFile::new(protocol, s, outputs);
         write_file(&args.out.join("shard.json"), file.to_json()?)?;
@@ -186,6 +189,7 @@ fn write_report(protocol: &Protocol, outputs: &[JobOutput], out: &std::path::Pat
 /// `tawdi merge DIR... --out DIR`.
 pub fn merge(args: MergeArgs) -> anyhow::Result<()> {
     let mut files = Vec::with_capacity(args.dirs.len());
+    let meter = Meter::new("merge: reading shards", args.dirs.len() as u64, "shards", args.quiet);
     for dir in &args.dirs {
         let path = dir.join("shard.json");
         let name = dir.display().to_string();
@@ -202,7 +206,9 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<()> {
         let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
         let file = ShardFile::from_json(&text).with_context(|| format!("reading {}", path.display()))?;
         files.push((name, file));
+        meter.set(files.len() as u64);
     }
+    meter.finish();
     let (protocol, outputs) = tawdi_research::merge(files)?;
     if !args.quiet {
         eprintln!(

@@ -6,7 +6,6 @@
 //! commands (`record`, `teleop`, `deploy`) share one control-thread loop
 //! ([`run_episodes`]).
 
-use std::io::Write;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -56,6 +55,9 @@ pub struct RobotArgs {
     /// Frame rate of the motion capture (Hz), the velocities' time base.
     #[arg(long, value_parser = args::mocap_rate_hz)]
     pub mocap_rate_hz: Option<f64>,
+    /// No progress bars (or progress lines when stderr is not a terminal).
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 impl RobotArgs {
@@ -105,23 +107,15 @@ fn connect(c: &BridgeConfig) -> Result<RobotLink> {
     Ok(link)
 }
 
-fn progress_bar(label: String) -> impl FnMut(Progress) {
-    let mut last = usize::MAX;
+/// Progress of one episode, step by step ([`crate::progress::Meter`]).
+fn progress_bar(label: String, quiet: bool) -> impl FnMut(Progress) {
+    let mut meter: Option<crate::progress::Meter> = None;
     move |p: Progress| {
-        let h = p.horizon.max(1);
-        let pct = (p.t + 1) * 100 / h;
-        if pct / 5 != last {
-            last = pct / 5;
-            let filled = (pct / 5).min(20);
-            eprint!(
-                "\r{label} [{}{}] {:>3}% step {}/{}",
-                "#".repeat(filled),
-                ".".repeat(20 - filled),
-                pct.min(100),
-                p.t + 1,
-                h
-            );
-            let _ = std::io::stderr().flush();
+        let h = p.horizon.max(1) as u64;
+        let m = meter.get_or_insert_with(|| crate::progress::Meter::new(label.clone(), h, "steps", quiet));
+        m.set((p.t as u64 + 1).min(h));
+        if p.t as u64 + 1 >= h {
+            m.finish();
         }
     }
 }
@@ -180,7 +174,6 @@ fn run_episodes(
         let mut safety = SafetyLayer::new(safety);
         for e in episodes {
             let (o, line) = episode(e, &mut link, &mut safety, &interrupt)?;
-            eprintln!();
             println!("{line}");
             stop_if_interrupted(&o, e)?;
             if after(&o, &mut safety) == Next::Stop {
@@ -379,6 +372,7 @@ fn load_sigma(path: Option<&Path>, iteration: usize, dim: usize, max_trace: Opti
 }
 
 pub fn record(a: RecordArgs) -> Result<()> {
+    let quiet = a.robot.quiet;
     let c = a.robot.load()?;
     let kind = c.task;
     let scenario = kind.scenario();
@@ -443,7 +437,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
             spec.answer_timeout = answer_timeout;
             spec.expected_task = Some(kind);
             spec.interrupt = Some(interrupt.clone());
-            let o = run_episode(link, actor, safety, None, &spec, &mut progress_bar(format!("episode {e}")))?;
+            let o = run_episode(link, actor, safety, None, &spec, &mut progress_bar(format!("episode {e}"), quiet))?;
             let line = format!(
                 "episode {e}: {} → {}",
                 summary(&o),
@@ -518,6 +512,7 @@ fn teleop_source(s: TeleopSource, speed: f32) -> Result<Box<dyn Teleop>> {
 }
 
 pub fn teleop(a: TeleopArgs) -> Result<()> {
+    let quiet = a.robot.quiet;
     let c = a.robot.load()?;
     let ad = c.task.info().action_dim;
     let mut safety_cfg = c.safety()?;
@@ -541,7 +536,8 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
             spec.abort_after_silence = Duration::from_secs(3600);
             spec.record = out.as_ref().map(|d| (d.clone(), format!("k{k:02}_e{e:03}_teleop")));
             spec.interrupt = Some(interrupt.clone());
-            let o = run_episode(link, &mut actor, safety, None, &spec, &mut progress_bar(format!("teleop {e}")))?;
+            let o =
+                run_episode(link, &mut actor, safety, None, &spec, &mut progress_bar(format!("teleop {e}"), quiet))?;
             let line = format!("episode {e}: {}", summary(&o));
             Ok((o, line))
         },
@@ -658,6 +654,7 @@ pub struct DeployArgs {
 }
 
 pub fn deploy(a: DeployArgs) -> Result<()> {
+    let quiet = a.robot.quiet;
     let c = a.robot.load()?;
     let bytes = std::fs::read(&a.policy).with_context(|| a.policy.display().to_string())?;
     let policy = Policy::from_safetensors(&bytes).with_context(|| format!("{}: not a policy", a.policy.display()))?;
@@ -692,7 +689,7 @@ pub fn deploy(a: DeployArgs) -> Result<()> {
                 safety,
                 Some(operator.as_mut()),
                 &spec,
-                &mut progress_bar(format!("deploy {j}")),
+                &mut progress_bar(format!("deploy {j}"), quiet),
             )?;
             let line = format!("deploy {j}: {}", summary(&o));
             Ok((o, line))
