@@ -581,7 +581,7 @@ impl TawdiApp {
 
     fn settings_ui(&mut self, ui: &mut egui::Ui) {
         // β is in units of task achievement: metres for reaching, kg for excavation.
-        let beta = crate::tasks::defaults(self.settings.run.task).temperature;
+        let beta = self.settings.run.task.info().defaults.temperature;
         let run = &mut self.settings.run;
         ui.label(RichText::new("Experiment").strong());
         egui::Grid::new("settings").num_columns(2).show(ui, |ui| {

@@ -41,7 +41,7 @@ impl Default for RunConfig {
 impl RunConfig {
     /// The paper's protocol with the task's suggested β and σ.
     pub fn for_task(task: TaskKind) -> Self {
-        let defaults = crate::tasks::defaults(task);
+        let defaults = task.info().defaults;
         Self {
             task,
             method: Method::TawDi,
@@ -119,10 +119,10 @@ impl RunConfig {
         // The task first: it changes the defaults of the other keys.
         for (k, v) in pairs(hash) {
             if k == "task" {
-                match (&v).parse::<tawdi::TaskKind>().ok() {
-                    Some(t) if t != c.task => c = RunConfig { seed: c.seed, ..RunConfig::for_task(t) },
-                    Some(_) => {}
-                    None => problems.push(format!("unknown task {v:?}")),
+                match v.parse::<TaskKind>() {
+                    Ok(t) if t != c.task => c = RunConfig { seed: c.seed, ..RunConfig::for_task(t) },
+                    Ok(_) => {}
+                    Err(_) => problems.push(format!("unknown task {v:?}")),
                 }
             }
         }
@@ -311,6 +311,19 @@ mod tests {
         assert_eq!(c, base);
         assert!(!run);
         assert_eq!(problems.len(), 4, "{problems:?}");
+    }
+
+    #[test]
+    fn tasks_parse_by_their_exact_names_and_others_are_reported() {
+        let base = RunConfig { seed: 7, ..RunConfig::default() };
+        let (c, _, problems) = RunConfig::from_hash("task=excavation", &base);
+        assert!(problems.is_empty(), "{problems:?}");
+        assert_eq!(c, RunConfig { seed: 7, ..RunConfig::for_task(TaskKind::Excavation) });
+        for bad in ["digging", "Reaching", ""] {
+            let (c, _, problems) = RunConfig::from_hash(&format!("task={bad}&K=3"), &base);
+            assert_eq!(problems, vec![format!("unknown task {bad:?}")]);
+            assert_eq!(c, RunConfig { iterations: 3, ..base.clone() });
+        }
     }
 
     #[test]

@@ -3,7 +3,7 @@
 
 use eframe::egui::{self, Color32, Pos2, Rect, Stroke, pos2, vec2};
 use tawdi::TaskKind;
-use tawdi::excavation::{Excavation, ExcavationParams, bucket_tip_from_obs};
+use tawdi::excavation::{Excavation, ExcavationParams};
 use tawdi::task::{Scenario, Task};
 
 use super::{Actor, HumanInput, SCENE_BACKGROUND, Scene, TaskView, ellipse_axes, ellipse_points, source_color};
@@ -119,9 +119,11 @@ impl TaskView for ExcavationView {
             task.surface_columns().iter().zip(task.surface_heights()).map(|(x, h)| to_screen([*x, h])).collect();
         painter.add(egui::Shape::line(profile, Stroke::new(2.0, Color32::from_rgb(255, 230, 120))));
 
-        // Bucket-tip paths: collected demonstrations (faded by weight), tests.
+        // Bucket-tip paths (the core's plot projection): collected
+        // demonstrations (faded by weight), tests.
+        let project = self.kind().info().plane.project;
         let tip_path = |obs: &[f32], dim: usize| -> Vec<Pos2> {
-            obs.chunks(dim).map(bucket_tip_from_obs).filter(|t| t[0].is_finite()).map(to_screen).collect()
+            obs.chunks(dim).map(project).filter(|t| t[0].is_finite()).map(to_screen).collect()
         };
         for n in scene.draw_order() {
             let tau = &scene.dataset.trajectories[n];

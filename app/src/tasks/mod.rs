@@ -6,7 +6,7 @@ use tawdi::TaskKind;
 use tawdi::alg1::{Phase, Session};
 use tawdi::dataset::{Dataset, Trajectory};
 use tawdi::linalg::Matrix;
-use tawdi::task::{Scenario, Task, TaskDefaults};
+use tawdi::task::{Scenario, Task};
 
 pub mod excavation;
 pub mod reaching;
@@ -131,27 +131,14 @@ pub trait TaskView {
     fn scene_ui(&self, ui: &mut egui::Ui, scene: &Scene<'_>);
 }
 
+/// The view of a task: the one place in the app that lists the tasks (a new
+/// task needs its view module and a line here; its sizes, timing, limits and
+/// defaults come from the core's registry, [`TaskKind::info`]).
 pub fn view_for(kind: TaskKind) -> Box<dyn TaskView> {
     match kind {
         TaskKind::Reaching => Box::new(reaching::ReachingView),
         TaskKind::Excavation => Box::new(excavation::ExcavationView),
     }
-}
-
-/// The task's suggested β, threshold and Σ cap, computed once per task
-/// (building the excavation site settles its soil, which takes a moment).
-pub fn defaults(kind: TaskKind) -> TaskDefaults {
-    thread_local! {
-        static CACHE: std::cell::RefCell<Vec<(TaskKind, TaskDefaults)>> = const { std::cell::RefCell::new(Vec::new()) };
-    }
-    CACHE.with(|c| {
-        if let Some((_, d)) = c.borrow().iter().find(|(k, _)| *k == kind) {
-            return d.clone();
-        }
-        let d = view_for(kind).scenario(None).defaults;
-        c.borrow_mut().push((kind, d.clone()));
-        d
-    })
 }
 
 /// Every scene paints this background first (the end-to-end test looks for it).
@@ -216,6 +203,15 @@ mod tests {
         // The toggle draws every iteration by its weight alone.
         scene.show_all_iterations = true;
         assert!((0..scene.dataset.len()).all(|n| strong(&scene, n) >= 0.15));
+    }
+
+    #[test]
+    fn every_task_has_a_view_of_its_own_kind() {
+        for &kind in TaskKind::ALL {
+            assert_eq!(view_for(kind).kind(), kind);
+            let run = crate::settings::RunConfig::for_task(kind);
+            assert_eq!(run.temperature, kind.info().defaults.temperature, "{kind}");
+        }
     }
 
     #[test]

@@ -94,8 +94,10 @@ impl TaskView for ReachingView {
         painter.circle_stroke(goal, 0.1 * scale, Stroke::new(1.0, Color32::from_rgb(60, 170, 90)));
         painter.circle_filled(goal, 5.0, Color32::from_rgb(60, 170, 90));
 
+        // The point's path (the core's plot projection).
+        let project = self.kind().info().plane.project;
         let path = |obs: &[f32], dim: usize| -> Vec<Pos2> {
-            obs.chunks(dim).map(|o| to_screen(o[0] as f64, o[1] as f64)).collect()
+            obs.chunks(dim).map(project).filter(|p| p[0].is_finite()).map(|[x, y]| to_screen(x, y)).collect()
         };
         // Collected demonstrations, faded by their weight; older iterations
         // faint (unless all are shown), drawn first.
@@ -107,12 +109,11 @@ impl TaskView for ReachingView {
         }
         // The learned policy's latest tests.
         for tau in scene.tests {
-            painter.add(egui::Shape::line(
-                path(&tau.obs, tau.header.obs_dim),
-                Stroke::new(2.0, Color32::from_rgb(90, 160, 255)),
-            ));
-            if let Some(last) = tau.obs.chunks(tau.header.obs_dim).last() {
-                painter.circle_filled(to_screen(last[0] as f64, last[1] as f64), 3.0, Color32::from_rgb(90, 160, 255));
+            let pts = path(&tau.obs, tau.header.obs_dim);
+            let last = pts.last().copied();
+            painter.add(egui::Shape::line(pts, Stroke::new(2.0, Color32::from_rgb(90, 160, 255))));
+            if let Some(last) = last {
+                painter.circle_filled(last, 3.0, Color32::from_rgb(90, 160, 255));
             }
         }
         // The episode in progress.
