@@ -6,8 +6,10 @@ use tawdi::disturbance::Disturbance;
 use tawdi::{Dataset, Method, Policy, TaskKind};
 use web_time::{Duration, Instant};
 
+use crate::frame_stats::FrameStats;
 use crate::human::HumanDemo;
 use crate::lesson::{self, Numbers, STEPS};
+use crate::notice::Notice;
 use crate::platform;
 use crate::runner::{Runner, Status};
 use crate::settings::{RunConfig, Settings};
@@ -26,7 +28,7 @@ pub struct TawdiApp {
     runner: Runner,
     human: Option<HumanDemo>,
     num_human_demos: u64,
-    message: Option<(String, bool)>,
+    message: Option<Notice>,
     frames: FrameStats,
     picker: platform::FilePicker,
     /// The hash we last read or wrote (with `#`).
@@ -62,7 +64,7 @@ impl TawdiApp {
                 settings.steps_per_frame = spf.clamp(1, 200);
             }
             if !problems.is_empty() {
-                message = Some((format!("URL: {}", problems.join("; ")), true));
+                message = Some(Notice::Error(format!("URL: {}", problems.join("; "))));
             }
         }
         let mut runner = Runner::new(settings.run.clone());
@@ -143,12 +145,12 @@ impl TawdiApp {
         self.frames.run_intervals.clear();
     }
 
-    fn say(&mut self, text: impl Into<String>, error: bool) {
-        let text = text.into();
-        if error {
-            log::warn!("{text}");
+    /// Show `notice` under the top bar (an error is logged too).
+    fn notify(&mut self, notice: Notice) {
+        if notice.is_error() {
+            log::warn!("{notice}");
         }
-        self.message = Some((text, error));
+        self.message = Some(notice);
     }
 
     // --- the frame -------------------------------------------------------
@@ -160,7 +162,7 @@ impl TawdiApp {
             self.last_hash = hash.clone();
             let (run, go, problems) = RunConfig::from_hash(&hash, &self.settings.run);
             if !problems.is_empty() {
-                self.say(format!("URL: {}", problems.join("; ")), true);
+                self.notify(Notice::Error(format!("URL: {}", problems.join("; "))));
             }
             if let Some(ff) = crate::settings::hash_flag(&hash, "ff") {
                 self.settings.fast_forward = ff;
@@ -229,12 +231,9 @@ impl TawdiApp {
             }
             self.human = None;
             self.num_human_demos += 1;
-            self.say(
-                format!(
-                    "Your demonstration scored R = {r:.3}; it joined the data set and will be weighted like the others."
-                ),
-                false,
-            );
+            self.notify(Notice::Info(format!(
+                "Your demonstration scored R = {r:.3}; it joined the data set and will be weighted like the others."
+            )));
         }
         ctx.request_repaint();
     }
@@ -258,36 +257,36 @@ impl TawdiApp {
                     // The sizes were checked above, so the learner takes it.
                     let installed = session.install_policy(p);
                     debug_assert!(installed.is_ok());
-                    self.say(
-                        format!("Loaded policy {name}: a test rollout scores R = {:.3}.", tau.achievement()),
-                        false,
-                    );
+                    self.notify(Notice::Info(format!(
+                        "Loaded policy {name}: a test rollout scores R = {:.3}.",
+                        tau.achievement()
+                    )));
                 }
-                Ok(p) => self.say(
-                    format!(
-                        "{name} is a policy for {}→{} dimensions, but {} needs {od}→{ad}; nothing changed.",
-                        p.obs_dim(),
-                        p.action_dim(),
-                        task.name()
-                    ),
-                    true,
-                ),
-                Err(e) => self.say(format!("{name} is not a tawdi policy ({e}); nothing changed."), true),
+                Ok(p) => self.notify(Notice::Error(format!(
+                    "{name} is a policy for {}→{} dimensions, but {} needs {od}→{ad}; nothing changed.",
+                    p.obs_dim(),
+                    p.action_dim(),
+                    task.name()
+                ))),
+                Err(e) => self.notify(Notice::Error(format!("{name} is not a tawdi policy ({e}); nothing changed."))),
             }
             return;
         }
         match Dataset::from_jsonl(bytes) {
-            Ok(ds) if ds.is_empty() => self.say(format!("{name} holds no trajectory; nothing changed."), true),
+            Ok(ds) if ds.is_empty() => {
+                self.notify(Notice::Error(format!("{name} holds no trajectory; nothing changed.")))
+            }
             Ok(ds) => {
                 if let Some(t) = ds
                     .trajectories
                     .iter()
                     .find(|t| t.header.task != task.name() || t.header.obs_dim != od || t.header.action_dim != ad)
                 {
-                    self.say(
-                        format!("{name} holds {} trajectories, not {}; nothing changed.", t.header.task, task.name()),
-                        true,
-                    );
+                    self.notify(Notice::Error(format!(
+                        "{name} holds {} trajectories, not {}; nothing changed.",
+                        t.header.task,
+                        task.name()
+                    )));
                     return;
                 }
                 let n = ds.len();
@@ -296,9 +295,9 @@ impl TawdiApp {
                         s.add_external_trajectory(tau.clone());
                     }
                 }
-                self.say(format!("Added {n} trajectories from {name} to the data set."), false);
+                self.notify(Notice::Info(format!("Added {n} trajectories from {name} to the data set.")));
             }
-            Err(e) => self.say(format!("{name} is not a tawdi data set ({e}); nothing changed."), true),
+            Err(e) => self.notify(Notice::Error(format!("{name} is not a tawdi data set ({e}); nothing changed."))),
         }
     }
 
@@ -317,15 +316,15 @@ impl TawdiApp {
             .map_err(|e| e.to_string())
             .and_then(|text| platform::save_file(&name, text.as_bytes(), "application/jsonl"));
         match result {
-            Ok(m) => self.say(m, false),
-            Err(e) => self.say(format!("export failed: {e}"), true),
+            Ok(m) => self.notify(Notice::Info(m)),
+            Err(e) => self.notify(Notice::Error(format!("export failed: {e}"))),
         }
     }
 
     fn export_policy(&mut self) {
         let s = self.runner.focused();
         let Some(policy) = s.learner().policy() else {
-            self.say("No policy yet: run at least one iteration first.", true);
+            self.notify(Notice::Error("No policy yet: run at least one iteration first.".into()));
             return;
         };
         let name = format!(
@@ -335,8 +334,8 @@ impl TawdiApp {
             s.learner().seed()
         );
         match platform::save_file(&name, &policy.to_safetensors(), "application/octet-stream") {
-            Ok(m) => self.say(m, false),
-            Err(e) => self.say(format!("export failed: {e}"), true),
+            Ok(m) => self.notify(Notice::Info(m)),
+            Err(e) => self.notify(Notice::Error(format!("export failed: {e}"))),
         }
     }
 
@@ -371,7 +370,7 @@ impl TawdiApp {
             "last_test_achievement": last,
             "last_violation_rate": last_violation_rate,
             "human": self.human.is_some(),
-            "message": self.message.as_ref().map(|m| m.0.clone()),
+            "message": self.message.as_ref().map(Notice::text),
             "lesson": self.lesson_status(),
         })
         .to_string()
@@ -565,10 +564,8 @@ impl TawdiApp {
                 self.frames.fps_median().unwrap_or(0.0)
             ));
         });
-        if let Some((text, error)) = &self.message {
-            let color =
-                if *error { egui::Color32::from_rgb(255, 120, 100) } else { egui::Color32::from_rgb(150, 220, 150) };
-            ui.colored_label(color, text);
+        if let Some(notice) = &self.message {
+            ui.colored_label(notice.color(), notice.text());
         }
     }
 
@@ -672,7 +669,7 @@ impl TawdiApp {
                     let path = self.import_path.clone();
                     match std::fs::read(&path) {
                         Ok(bytes) => self.import(&path, &bytes),
-                        Err(e) => self.say(format!("reading {path}: {e}"), true),
+                        Err(e) => self.notify(Notice::Error(format!("reading {path}: {e}"))),
                     }
                 }
             });
@@ -784,7 +781,7 @@ impl TawdiApp {
         for (name, bytes) in self.picker.take() {
             match bytes {
                 Ok(bytes) => self.import(&name, &bytes),
-                Err(e) => self.say(format!("reading {name}: {e}"), true),
+                Err(e) => self.notify(Notice::Error(format!("reading {name}: {e}"))),
             }
         }
 
@@ -831,81 +828,6 @@ impl TawdiApp {
 /// `BC°, DART°, TAW-DI`.
 fn names(methods: &[Method]) -> String {
     methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(", ")
-}
-
-/// Frame timing, for the fps shown and reported.
-#[derive(Default)]
-struct FrameStats {
-    last: Option<Instant>,
-    /// The previous frame's interval, s.
-    last_interval: Option<f32>,
-    count: u64,
-    ticks: u64,
-    /// Frame intervals (s) while a run was in progress (the last 2000).
-    run_intervals: Vec<f32>,
-    /// Time spent in the app's own frame code (a slice of training or
-    /// simulation plus the UI layout; not the browser's painting), s.
-    work: Vec<f32>,
-    /// The part of `work` spent training and simulating, s.
-    compute: Vec<f32>,
-}
-
-impl FrameStats {
-    fn tick(&mut self, running: bool) {
-        let now = Instant::now();
-        self.last_interval = self.last.map(|last| (now - last).as_secs_f32());
-        if let Some(last) = self.last.replace(now)
-            && running
-        {
-            if self.run_intervals.len() >= 2000 {
-                self.run_intervals.remove(0);
-            }
-            self.run_intervals.push((now - last).as_secs_f32());
-        }
-        self.count += 1;
-    }
-
-    /// fps at the `q`-quantile of frame rates (0.5 = median, 0.05 = the slow frames).
-    fn fps_percentile(&self, q: f64) -> Option<f64> {
-        if self.run_intervals.is_empty() {
-            return None;
-        }
-        let mut v = self.run_intervals.clone();
-        v.sort_by(|a, b| b.total_cmp(a));
-        let i = ((v.len() - 1) as f64 * q).round() as usize;
-        Some(1.0 / v[i].max(1e-6) as f64)
-    }
-
-    fn push_work(&mut self, seconds: f32, compute: f32) {
-        if self.work.len() >= 2000 {
-            self.work.remove(0);
-            self.compute.remove(0);
-        }
-        self.work.push(seconds);
-        self.compute.push(compute);
-    }
-
-    fn median_ms(xs: &[f32]) -> Option<f64> {
-        if xs.is_empty() {
-            return None;
-        }
-        let mut v = xs.to_vec();
-        v.sort_by(f32::total_cmp);
-        Some(1000.0 * v[v.len() / 2] as f64)
-    }
-
-    /// Median time of the app's own frame code, ms.
-    fn work_ms_median(&self) -> Option<f64> {
-        Self::median_ms(&self.work)
-    }
-
-    fn compute_ms_median(&self) -> Option<f64> {
-        Self::median_ms(&self.compute)
-    }
-
-    fn fps_median(&self) -> Option<f64> {
-        self.fps_percentile(0.5)
-    }
 }
 
 #[cfg(test)]
@@ -980,8 +902,8 @@ mod tests {
             ("cut.safetensors", policy_bytes[..policy_bytes.len() / 2].to_vec()),
         ] {
             app.import(name, &bytes);
-            let (text, error) = app.message.clone().unwrap();
-            assert!(error, "{name}: {text}");
+            let notice = app.message.clone().unwrap();
+            assert!(notice.is_error(), "{name}: {notice}");
             assert_eq!(app.runner.focused().learner().dataset(), &before, "{name}");
             assert_eq!(app.runner.focused().learner().policy(), policy_before.as_ref(), "{name}");
         }
@@ -990,19 +912,19 @@ mod tests {
         let mut other = small_app(TaskKind::Excavation, false);
         let n = other.runner.focused().learner().dataset().len();
         other.import("reaching.jsonl", dataset_text.as_bytes());
-        assert!(other.message.clone().unwrap().1);
+        assert!(other.message.clone().unwrap().is_error());
         assert_eq!(other.runner.focused().learner().dataset().len(), n);
         other.import("reaching.safetensors", &policy_bytes);
-        assert!(other.message.clone().unwrap().1);
+        assert!(other.message.clone().unwrap().is_error());
         assert!(other.runner.focused().learner().policy().is_none());
 
         // Our own files load back.
         let mut fresh = small_app(TaskKind::Reaching, false);
         fresh.import("mine.jsonl", dataset_text.as_bytes());
-        assert!(!fresh.message.clone().unwrap().1, "{:?}", fresh.message);
+        assert!(!fresh.message.clone().unwrap().is_error(), "{:?}", fresh.message);
         assert_eq!(fresh.runner.focused().learner().dataset().len(), before.len());
         fresh.import("mine.safetensors", &policy_bytes);
-        assert!(!fresh.message.clone().unwrap().1, "{:?}", fresh.message);
+        assert!(!fresh.message.clone().unwrap().is_error(), "{:?}", fresh.message);
         assert_eq!(fresh.runner.focused().learner().policy(), policy_before.as_ref());
     }
 

@@ -469,8 +469,8 @@ mod tests {
                 let n = numbers(
                     run.task,
                     s.learner().method(),
-                    &s.learner().history(),
-                    &s.learner().dataset(),
+                    s.learner().history(),
+                    s.learner().dataset(),
                     &s.last_tests,
                 );
                 println!("  {n:?}");

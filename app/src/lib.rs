@@ -4,8 +4,10 @@
 //! only build start-up options and call [`TawdiApp::new`].
 
 pub mod app;
+pub mod frame_stats;
 pub mod human;
 pub mod lesson;
+pub mod notice;
 pub mod platform;
 pub mod plots;
 pub mod runner;

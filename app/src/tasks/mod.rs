@@ -64,7 +64,7 @@ impl<'a> Scene<'a> {
         Scene {
             task: session.scenario.task.as_ref(),
             current,
-            dataset: &session.learner().dataset(),
+            dataset: session.learner().dataset(),
             weights,
             tests: &session.last_tests,
             sigma: session.collection_disturbance().sigma,
