@@ -1,12 +1,12 @@
 //! The app: controls, the live scene, the plots and the teaching text.
 
 use eframe::egui::{self, Key, RichText};
-use tawdi::alg1::{EpisodeKind, EpisodeSeeds, run_episode};
-use tawdi::disturbance::Disturbance;
-use tawdi::{Dataset, Method, Policy, TaskKind};
+use tawdi::{Method, TaskKind};
 use web_time::{Duration, Instant};
 
+use crate::files;
 use crate::frame_stats::FrameStats;
+use crate::hash::Link;
 use crate::human::HumanDemo;
 use crate::lesson::{self, Numbers, STEPS};
 use crate::notice::Notice;
@@ -53,19 +53,11 @@ impl TawdiApp {
         let mut start = false;
         let hash = platform::read_hash().unwrap_or_default();
         if hash.len() > 1 {
-            let (run, go, problems) = RunConfig::from_hash(&hash, &RunConfig::for_task(settings.run.task));
-            settings.run = run;
-            start = go;
-            Self::apply_lesson_hash(&mut settings, &hash);
-            if let Some(ff) = crate::settings::hash_flag(&hash, "ff") {
-                settings.fast_forward = ff;
-            }
-            if let Some(spf) = crate::settings::hash_number(&hash, "spf") {
-                settings.steps_per_frame = spf.clamp(1, 200);
-            }
-            if !problems.is_empty() {
-                message = Some(Notice::Error(format!("URL: {}", problems.join("; "))));
-            }
+            // A link opened: its run on top of the task's defaults.
+            let link = Link::parse(&hash, &RunConfig::for_task(settings.run.task)).apply(&mut settings);
+            message = link.problem_text().map(Notice::Error);
+            settings.run = link.run;
+            start = link.start;
         }
         let mut runner = Runner::new(settings.run.clone());
         if start {
@@ -87,35 +79,13 @@ impl TawdiApp {
         }
     }
 
-    /// `#lesson=N`: open the lesson at step N (1-based). A link that names no
-    /// run (no `task=`) gets the step's own configuration.
-    fn apply_lesson_hash(settings: &mut Settings, hash: &str) -> bool {
-        let Some(n) = crate::settings::hash_number(hash, "lesson") else { return false };
-        settings.show_lesson = true;
-        settings.lesson_step = n.clamp(1, STEPS.len()) - 1;
-        if !hash.contains("task=") {
-            settings.run = Self::step_config(settings.lesson_step, &settings.run);
-        }
-        true
-    }
-
     /// Go to a lesson step: its configuration is set, not yet run.
     fn go_to_step(&mut self, step: usize) {
         self.settings.lesson_step = step.min(STEPS.len() - 1);
-        let config = Self::step_config(self.settings.lesson_step, &self.settings.run);
+        let config = lesson::step_config(self.settings.lesson_step, &self.settings.run);
         if config != self.runner.config {
             self.settings.run = config;
             self.reset();
-        }
-    }
-
-    /// The run a lesson step sets: its own, or for the sandbox step the
-    /// current one with one method (ticking *compare methods* then
-    /// compares all seven).
-    fn step_config(step: usize, current: &RunConfig) -> RunConfig {
-        match STEPS[step].run {
-            Some(run) => run.config(),
-            None => RunConfig { compare: false, compare_methods: Vec::new(), ..current.clone() },
         }
     }
 
@@ -155,43 +125,27 @@ impl TawdiApp {
 
     // --- the frame -------------------------------------------------------
 
+    /// Apply the URL hash if the student (or a test) edited it, else write
+    /// the current state into it.
     fn sync_hash(&mut self) {
         let Some(hash) = platform::read_hash() else { return };
         if hash != self.last_hash {
-            // The student (or a test) edited the URL: apply it.
             self.last_hash = hash.clone();
-            let (run, go, problems) = RunConfig::from_hash(&hash, &self.settings.run);
-            if !problems.is_empty() {
-                self.notify(Notice::Error(format!("URL: {}", problems.join("; "))));
+            let link = Link::parse(&hash, &self.settings.run);
+            if let Some(text) = link.problem_text() {
+                self.notify(Notice::Error(text));
             }
-            if let Some(ff) = crate::settings::hash_flag(&hash, "ff") {
-                self.settings.fast_forward = ff;
-            }
-            if let Some(spf) = crate::settings::hash_number(&hash, "spf") {
-                self.settings.steps_per_frame = spf.clamp(1, 200);
-            }
-            let mut run = run;
-            if Self::apply_lesson_hash(&mut self.settings, &hash) && !hash.contains("task=") {
-                run = self.settings.run.clone();
-            }
-            if run != self.runner.config || go != (self.runner.status != Status::Ready) {
-                self.settings.run = run;
+            let link = link.apply(&mut self.settings);
+            if link.run != self.runner.config || link.start != (self.runner.status != Status::Ready) {
+                self.settings.run = link.run;
                 self.reset();
-                if go {
+                if link.start {
                     self.runner.run();
                 }
             }
             return;
         }
-        let ff = if self.settings.fast_forward { "&ff=1" } else { "" };
-        let spf = self.settings.steps_per_frame;
-        let lesson = if self.settings.show_lesson {
-            format!("&lesson={}", self.settings.lesson_step + 1)
-        } else {
-            String::new()
-        };
-        let wanted =
-            format!("#{}{ff}&spf={spf}{lesson}", self.settings.run.to_hash(self.runner.status != Status::Ready));
+        let wanted = crate::hash::format(&self.settings, self.runner.status != Status::Ready);
         if wanted != self.last_hash {
             platform::write_hash(&wanted[1..]);
             self.last_hash = wanted;
@@ -239,104 +193,8 @@ impl TawdiApp {
     }
 
     fn import(&mut self, name: &str, bytes: &[u8]) {
-        let task = self.runner.config.task;
-        let view = view_for(task);
-        let info = task.info();
-        let (od, ad) = (info.obs_dim, info.action_dim);
-        let looks_like_policy = name.ends_with(".safetensors") || bytes.first() != Some(&b'{');
-        if looks_like_policy {
-            match Policy::from_safetensors(bytes) {
-                Ok(p) if p.obs_dim() == od && p.action_dim() == ad => {
-                    let mut scenario = view.scenario(None);
-                    let seeds = EpisodeSeeds::test(self.runner.config.seed, 0, 0);
-                    let zero = Disturbance::zero(ad);
-                    let tau = run_episode(EpisodeKind::Test, scenario.task.as_mut(), None, Some(&p), &zero, seeds);
-                    let focus = self.runner.focus;
-                    let session = &mut self.runner.sessions[focus];
-                    session.last_tests = vec![tau.clone()];
-                    // The sizes were checked above, so the learner takes it.
-                    let installed = session.install_policy(p);
-                    debug_assert!(installed.is_ok());
-                    self.notify(Notice::Info(format!(
-                        "Loaded policy {name}: a test rollout scores R = {:.3}.",
-                        tau.achievement()
-                    )));
-                }
-                Ok(p) => self.notify(Notice::Error(format!(
-                    "{name} is a policy for {}→{} dimensions, but {} needs {od}→{ad}; nothing changed.",
-                    p.obs_dim(),
-                    p.action_dim(),
-                    task.name()
-                ))),
-                Err(e) => self.notify(Notice::Error(format!("{name} is not a tawdi policy ({e}); nothing changed."))),
-            }
-            return;
-        }
-        match Dataset::from_jsonl(bytes) {
-            Ok(ds) if ds.is_empty() => {
-                self.notify(Notice::Error(format!("{name} holds no trajectory; nothing changed.")))
-            }
-            Ok(ds) => {
-                if let Some(t) = ds
-                    .trajectories
-                    .iter()
-                    .find(|t| t.header.task != task.name() || t.header.obs_dim != od || t.header.action_dim != ad)
-                {
-                    self.notify(Notice::Error(format!(
-                        "{name} holds {} trajectories, not {}; nothing changed.",
-                        t.header.task,
-                        task.name()
-                    )));
-                    return;
-                }
-                let n = ds.len();
-                for s in &mut self.runner.sessions {
-                    for tau in &ds.trajectories {
-                        s.add_external_trajectory(tau.clone());
-                    }
-                }
-                self.notify(Notice::Info(format!("Added {n} trajectories from {name} to the data set.")));
-            }
-            Err(e) => self.notify(Notice::Error(format!("{name} is not a tawdi data set ({e}); nothing changed."))),
-        }
-    }
-
-    fn export_dataset(&mut self) {
-        let s = self.runner.focused();
-        let name = format!(
-            "tawdi-{}-{}-seed{}.jsonl",
-            self.runner.config.task.name(),
-            crate::settings::ascii_method_name(s.learner().method()),
-            s.learner().seed()
-        );
-        let result = s
-            .learner()
-            .dataset()
-            .to_jsonl()
-            .map_err(|e| e.to_string())
-            .and_then(|text| platform::save_file(&name, text.as_bytes(), "application/jsonl"));
-        match result {
-            Ok(m) => self.notify(Notice::Info(m)),
-            Err(e) => self.notify(Notice::Error(format!("export failed: {e}"))),
-        }
-    }
-
-    fn export_policy(&mut self) {
-        let s = self.runner.focused();
-        let Some(policy) = s.learner().policy() else {
-            self.notify(Notice::Error("No policy yet: run at least one iteration first.".into()));
-            return;
-        };
-        let name = format!(
-            "tawdi-{}-{}-seed{}.safetensors",
-            self.runner.config.task.name(),
-            crate::settings::ascii_method_name(s.learner().method()),
-            s.learner().seed()
-        );
-        match platform::save_file(&name, &policy.to_safetensors(), "application/octet-stream") {
-            Ok(m) => self.notify(Notice::Info(m)),
-            Err(e) => self.notify(Notice::Error(format!("export failed: {e}"))),
-        }
+        let notice = files::import(&mut self.runner, name, bytes);
+        self.notify(notice);
     }
 
     pub(crate) fn status_json(&self) -> String {
@@ -648,10 +506,10 @@ impl TawdiApp {
         ui.label(RichText::new("Files").strong());
         ui.horizontal(|ui| {
             if ui.button("Download data set (.jsonl)").clicked() {
-                self.export_dataset();
+                self.notify(files::export_dataset(&self.runner));
             }
             if ui.button("Download policy (.safetensors)").clicked() {
-                self.export_policy();
+                self.notify(files::export_policy(&self.runner));
             }
         });
         if platform::HAS_FILE_PICKER {
@@ -666,11 +524,8 @@ impl TawdiApp {
                         .desired_width(180.0),
                 );
                 if ui.button("Import").clicked() {
-                    let path = self.import_path.clone();
-                    match std::fs::read(&path) {
-                        Ok(bytes) => self.import(&path, &bytes),
-                        Err(e) => self.notify(Notice::Error(format!("reading {path}: {e}"))),
-                    }
+                    let notice = files::import_path(&mut self.runner, &self.import_path);
+                    self.notify(notice);
                 }
             });
         }
@@ -941,27 +796,6 @@ mod tests {
         assert_eq!(app.runner.config, wanted);
         assert_eq!(app.runner.focused().learner().method(), Method::DartAll);
         assert_eq!(app.runner.status, Status::Running);
-    }
-
-    #[test]
-    fn a_lesson_link_opens_its_step_with_its_configuration() {
-        let mut settings = Settings { show_lesson: false, ..Default::default() };
-        assert!(TawdiApp::apply_lesson_hash(&mut settings, "#lesson=3"));
-        assert!(settings.show_lesson);
-        assert_eq!(settings.lesson_step, 2);
-        assert_eq!(settings.run, STEPS[2].run.unwrap().config());
-        // Out of range: the nearest step; the sandbox step keeps the task
-        // and compares no chosen set.
-        assert!(TawdiApp::apply_lesson_hash(&mut settings, "#lesson=99"));
-        assert_eq!(settings.lesson_step, STEPS.len() - 1);
-        assert!(!settings.run.compare && settings.run.compare_methods.is_empty());
-        // A link that names a run keeps it and only opens the step.
-        let mut settings = Settings::default();
-        let run = RunConfig { seed: 9, ..RunConfig::for_task(TaskKind::Reaching) };
-        settings.run = run.clone();
-        assert!(TawdiApp::apply_lesson_hash(&mut settings, &format!("#{}&lesson=2", run.to_hash(false))));
-        assert_eq!((settings.lesson_step, settings.run), (1, run));
-        assert!(!TawdiApp::apply_lesson_hash(&mut Settings::default(), "#task=reaching"));
     }
 
     /// Prints the native cost of one frame of the UI code (layout, scene,

@@ -154,6 +154,16 @@ pub struct Numbers {
     pub sub_optimal_weight: f64,
 }
 
+/// The run a lesson step sets: its own, or for the sandbox step (no run of
+/// its own) `current` with one method (ticking *compare methods* then
+/// compares all seven).
+pub fn step_config(step: usize, current: &RunConfig) -> RunConfig {
+    match STEPS[step].run {
+        Some(run) => run.config(),
+        None => RunConfig { compare: false, compare_methods: Vec::new(), ..current.clone() },
+    }
+}
+
 fn mean(xs: impl IntoIterator<Item = f64>) -> f64 {
     let (s, n) = xs.into_iter().fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
     if n == 0 { f64::NAN } else { s / n as f64 }

@@ -4,7 +4,9 @@
 //! only build start-up options and call [`TawdiApp::new`].
 
 pub mod app;
+pub mod files;
 pub mod frame_stats;
+pub mod hash;
 pub mod human;
 pub mod lesson;
 pub mod notice;

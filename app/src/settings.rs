@@ -5,6 +5,8 @@
 use serde::{Deserialize, Serialize};
 use tawdi::{Method, MethodConfig, PolicyConfig, TaskKind};
 
+use crate::hash::pairs;
+
 /// One run's configuration: everything a link needs to reproduce a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -154,30 +156,12 @@ impl RunConfig {
                     None => bad(&mut problems),
                 },
                 "run" => run = v == "1" || v == "true",
-                "ff" | "spf" | "lesson" => {} // UI settings: see hash_flag, hash_number
+                "ff" | "spf" | "lesson" => {} // UI settings: see crate::hash::Link
                 _ => {}
             }
         }
         (c, run, problems)
     }
-}
-
-/// A boolean key of the hash that is a UI setting, not part of the run
-/// (`ff=1`: fast-forward).
-pub fn hash_flag(hash: &str, key: &str) -> Option<bool> {
-    pairs(hash.trim_start_matches('#')).find(|(k, _)| k == key).map(|(_, v)| v == "1" || v == "true")
-}
-
-/// A numeric UI setting in the hash (`spf=N`: control steps per frame).
-pub fn hash_number(hash: &str, key: &str) -> Option<usize> {
-    pairs(hash.trim_start_matches('#')).find(|(k, _)| k == key).and_then(|(_, v)| v.parse().ok())
-}
-
-fn pairs(hash: &str) -> impl Iterator<Item = (String, String)> + '_ {
-    hash.split('&').filter(|p| !p.is_empty()).map(|p| {
-        let (k, v) = p.split_once('=').unwrap_or((p, ""));
-        (k.to_string(), percent_decode(v))
-    })
 }
 
 fn parse_into<T: std::str::FromStr>(v: &str, out: &mut T, ok: impl Fn(&T) -> bool) -> Option<()> {
@@ -187,26 +171,6 @@ fn parse_into<T: std::str::FromStr>(v: &str, out: &mut T, ok: impl Fn(&T) -> boo
     }
     *out = x;
     Some(())
-}
-
-/// `%C2%B0` → `°` and friends (browsers percent-encode the hash).
-fn percent_decode(s: &str) -> String {
-    let bytes = s.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        if bytes[i] == b'%' && i + 2 < bytes.len() {
-            let hex = std::str::from_utf8(&bytes[i + 1..i + 3]).ok();
-            if let Some(b) = hex.and_then(|h| u8::from_str_radix(h, 16).ok()) {
-                out.push(b);
-                i += 3;
-                continue;
-            }
-        }
-        out.push(bytes[i]);
-        i += 1;
-    }
-    String::from_utf8_lossy(&out).into_owned()
 }
 
 /// A spelling of the method name that needs no escaping in a URL.
@@ -285,6 +249,7 @@ impl Default for Settings {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::hash::{hash_flag, hash_number};
 
     #[test]
     fn hash_round_trips_every_method() {
