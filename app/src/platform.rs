@@ -1,6 +1,12 @@
 //! The few things that differ between the browser and a native window:
 //! the URL hash, the page title and status element, saving and opening
 //! files, and gamepads. Everything else is one code path.
+//!
+//! On the web, files are read and offered for download with `gloo-file`
+//! (blobs, object URLs, the file reader) and the picker's event is listened
+//! to with `gloo-events`; web-sys is left for what gloo does not wrap (the
+//! hash, the title, the status element, the anchor click that starts a
+//! download, gamepads).
 
 #[cfg(target_arch = "wasm32")]
 pub use web::*;
@@ -8,20 +14,52 @@ pub use web::*;
 #[cfg(not(target_arch = "wasm32"))]
 pub use native::*;
 
-/// Files read asynchronously (picked or dropped), waiting for the app.
-type Inbox = std::rc::Rc<std::cell::RefCell<Vec<(String, Result<Vec<u8>, String>)>>>;
+/// What can go wrong in the platform layer.
+#[derive(Debug, thiserror::Error)]
+pub enum PlatformError {
+    /// Natively: a file could not be written.
+    #[error("writing {name}: {source}")]
+    Write {
+        name: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// On the web: the page has no document to work in.
+    #[error("no document")]
+    NoDocument,
+    /// On the web: the browser refused, with its exception as text.
+    #[error("{0}")]
+    Browser(String),
+    /// A picked or dropped file could not be read.
+    #[error("{0}")]
+    Read(String),
+}
+
+/// A file read asynchronously (picked or dropped): its name and contents.
+pub type Received = (String, Result<Vec<u8>, PlatformError>);
+
+/// Files read asynchronously, waiting for the app.
+type Inbox = std::rc::Rc<std::cell::RefCell<Vec<Received>>>;
 
 #[cfg(target_arch = "wasm32")]
 mod web {
     use eframe::egui;
+    use gloo_events::EventListener;
+    use gloo_file::{Blob, ObjectUrl};
     use wasm_bindgen::JsCast;
-    use wasm_bindgen::prelude::Closure;
+
+    use super::{PlatformError, Received};
 
     /// Files arrive asynchronously from the browser's file picker.
     pub const HAS_FILE_PICKER: bool = true;
 
     fn document() -> Option<web_sys::Document> {
         web_sys::window()?.document()
+    }
+
+    /// A browser exception as an error.
+    fn browser(e: wasm_bindgen::JsValue) -> PlatformError {
+        PlatformError::Browser(format!("{e:?}"))
     }
 
     /// The URL hash, with its leading `#`.
@@ -56,21 +94,20 @@ mod web {
     }
 
     /// Offer `bytes` as a download called `name`.
-    pub fn save_file(name: &str, bytes: &[u8], mime: &str) -> Result<String, String> {
-        let err = |e: wasm_bindgen::JsValue| format!("{e:?}");
-        let document = document().ok_or("no document")?;
-        let array = js_sys::Uint8Array::from(bytes);
-        let parts = js_sys::Array::of1(&array);
-        let options = web_sys::BlobPropertyBag::new();
-        options.set_type(mime);
-        let blob = web_sys::Blob::new_with_u8_array_sequence_and_options(&parts, &options).map_err(err)?;
-        let url = web_sys::Url::create_object_url_with_blob(&blob).map_err(err)?;
-        let a: web_sys::HtmlAnchorElement =
-            document.create_element("a").map_err(err)?.dyn_into().map_err(|_| "no anchor")?;
+    pub fn save_file(name: &str, bytes: &[u8], mime: &str) -> Result<String, PlatformError> {
+        let document = document().ok_or(PlatformError::NoDocument)?;
+        let url = ObjectUrl::from(Blob::new_with_options(bytes, Some(mime)));
+        // gloo has no download helper: clicking an anchor with a `download`
+        // attribute is how a page offers one, so this element is web-sys.
+        let a: web_sys::HtmlAnchorElement = document
+            .create_element("a")
+            .map_err(browser)?
+            .dyn_into()
+            .map_err(|_| PlatformError::Browser("no anchor".into()))?;
         a.set_href(&url);
         a.set_download(name);
         a.click();
-        let _ = web_sys::Url::revoke_object_url(&url);
+        // The click has started the download: dropping `url` revokes it.
         Ok(format!("downloaded {name}"))
     }
 
@@ -92,24 +129,24 @@ mod web {
             let inbox = self.inbox.clone();
             let ctx = ctx.clone();
             let picked = input.clone();
-            let on_change = Closure::<dyn FnMut()>::new(move || {
-                let Some(file) = picked.files().and_then(|f| f.get(0)) else { return };
+            // The element lives as long as the dialog: the listener stays with it.
+            EventListener::once(&input, "change", move |_| {
+                let Some(file) = picked.files().map(gloo_file::FileList::from).and_then(|f| f.first().cloned()) else {
+                    return;
+                };
                 let name = file.name();
-                let inbox = inbox.clone();
-                let ctx = ctx.clone();
                 wasm_bindgen_futures::spawn_local(async move {
-                    let bytes = wasm_bindgen_futures::JsFuture::from(file.array_buffer()).await;
-                    let bytes = bytes.map(|b| js_sys::Uint8Array::new(&b).to_vec()).map_err(|e| format!("{e:?}"));
+                    let bytes = gloo_file::futures::read_as_bytes(&file).await;
+                    let bytes = bytes.map_err(|e| PlatformError::Read(e.to_string()));
                     inbox.borrow_mut().push((name, bytes));
                     ctx.request_repaint();
                 });
-            });
-            input.set_onchange(Some(on_change.as_ref().unchecked_ref()));
-            on_change.forget();
+            })
+            .forget();
             input.click();
         }
 
-        pub fn take(&self) -> Vec<(String, Result<Vec<u8>, String>)> {
+        pub fn take(&self) -> Vec<Received> {
             std::mem::take(&mut *self.inbox.borrow_mut())
         }
     }
@@ -121,7 +158,7 @@ mod web {
             let ctx = ctx.clone();
             wasm_bindgen_futures::spawn_local(async move {
                 let name = file.path().display().to_string();
-                let bytes = file.bytes_async().await;
+                let bytes = file.bytes_async().await.map_err(PlatformError::Read);
                 inbox.borrow_mut().push((name, bytes));
                 ctx.request_repaint();
             });
@@ -154,6 +191,8 @@ mod web {
 mod native {
     use eframe::egui;
 
+    use super::{PlatformError, Received};
+
     /// Natively, files are opened by path (or dropped on the window).
     pub const HAS_FILE_PICKER: bool = false;
 
@@ -174,8 +213,8 @@ mod native {
     }
 
     /// Write `bytes` to `name` in the current directory.
-    pub fn save_file(name: &str, bytes: &[u8], _mime: &str) -> Result<String, String> {
-        std::fs::write(name, bytes).map_err(|e| format!("writing {name}: {e}"))?;
+    pub fn save_file(name: &str, bytes: &[u8], _mime: &str) -> Result<String, PlatformError> {
+        std::fs::write(name, bytes).map_err(|source| PlatformError::Write { name: name.to_string(), source })?;
         let path = std::env::current_dir().map(|d| d.join(name)).unwrap_or_else(|_| name.into());
         Ok(format!("saved {}", path.display()))
     }
@@ -189,19 +228,41 @@ mod native {
     impl FilePicker {
         pub fn open(&self, _ctx: &egui::Context, _accept: &str) {}
 
-        pub fn take(&self) -> Vec<(String, Result<Vec<u8>, String>)> {
+        pub fn take(&self) -> Vec<Received> {
             std::mem::take(&mut *self.inbox.borrow_mut())
         }
     }
 
     pub fn read_dropped_files(ctx: &egui::Context, picker: &FilePicker) {
         for file in ctx.input(|i| i.raw.dropped_files.clone()) {
-            picker.inbox.borrow_mut().push((file.path().display().to_string(), file.bytes()));
+            let bytes = file.bytes().map_err(PlatformError::Read);
+            picker.inbox.borrow_mut().push((file.path().display().to_string(), bytes));
         }
     }
 
     /// Gamepads natively (gilrs) are not wired up; the keyboard works.
     pub fn gamepad_axes() -> Option<[f32; 4]> {
         None
+    }
+}
+
+#[cfg(all(test, not(target_arch = "wasm32")))]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_save_is_a_write_error_that_names_the_file() {
+        let name = "no-such-directory-for-tawdi/x.jsonl";
+        let err = save_file(name, b"{}", "application/jsonl").unwrap_err();
+        assert!(matches!(err, PlatformError::Write { .. }), "{err:?}");
+        assert!(err.to_string().starts_with(&format!("writing {name}: ")), "{err}");
+        assert!(std::error::Error::source(&err).is_some());
+    }
+
+    #[test]
+    fn the_native_picker_holds_nothing_until_a_drop() {
+        let picker = FilePicker::default();
+        picker.open(&eframe::egui::Context::default(), ".jsonl");
+        assert!(picker.take().is_empty());
     }
 }
