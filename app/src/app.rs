@@ -1,17 +1,22 @@
-//! The app: controls, the live scene, the plots and the teaching text.
+//! The app: its state, one frame (input, a slice of work, the panels), the
+//! URL hash kept in step, and the status for tests. The panels are drawn in
+//! [`panels`].
 
-use eframe::egui::{self, Key, RichText};
-use tawdi::alg1::{EpisodeKind, EpisodeSeeds, run_episode};
-use tawdi::disturbance::Disturbance;
-use tawdi::{Dataset, Method, Policy, TaskKind};
+mod panels;
+
+use eframe::egui::{self, Key};
 use web_time::{Duration, Instant};
 
+use crate::files;
+use crate::frame_stats::FrameStats;
+use crate::hash::Link;
 use crate::human::HumanDemo;
 use crate::lesson::{self, Numbers, STEPS};
+use crate::notice::Notice;
 use crate::platform;
 use crate::runner::{Runner, Status};
 use crate::settings::{RunConfig, Settings};
-use crate::tasks::{HumanInput, Scene, view_for};
+use crate::tasks::HumanInput;
 
 /// Work done per frame at watchable speed and in fast-forward.
 const BUDGET: Duration = Duration::from_millis(8);
@@ -26,7 +31,7 @@ pub struct TawdiApp {
     runner: Runner,
     human: Option<HumanDemo>,
     num_human_demos: u64,
-    message: Option<(String, bool)>,
+    message: Option<Notice>,
     frames: FrameStats,
     picker: platform::FilePicker,
     /// The hash we last read or wrote (with `#`).
@@ -51,19 +56,11 @@ impl TawdiApp {
         let mut start = false;
         let hash = platform::read_hash().unwrap_or_default();
         if hash.len() > 1 {
-            let (run, go, problems) = RunConfig::from_hash(&hash, &RunConfig::for_task(settings.run.task));
-            settings.run = run;
-            start = go;
-            Self::apply_lesson_hash(&mut settings, &hash);
-            if let Some(ff) = crate::settings::hash_flag(&hash, "ff") {
-                settings.fast_forward = ff;
-            }
-            if let Some(spf) = crate::settings::hash_number(&hash, "spf") {
-                settings.steps_per_frame = spf.clamp(1, 200);
-            }
-            if !problems.is_empty() {
-                message = Some((format!("URL: {}", problems.join("; ")), true));
-            }
+            // A link opened: its run on top of the task's defaults.
+            let link = Link::parse(&hash, &RunConfig::for_task(settings.run.task)).apply(&mut settings);
+            message = link.problem_text().map(Notice::Error);
+            settings.run = link.run;
+            start = link.start;
         }
         let mut runner = Runner::new(settings.run.clone());
         if start {
@@ -85,35 +82,13 @@ impl TawdiApp {
         }
     }
 
-    /// `#lesson=N`: open the lesson at step N (1-based). A link that names no
-    /// run (no `task=`) gets the step's own configuration.
-    fn apply_lesson_hash(settings: &mut Settings, hash: &str) -> bool {
-        let Some(n) = crate::settings::hash_number(hash, "lesson") else { return false };
-        settings.show_lesson = true;
-        settings.lesson_step = n.clamp(1, STEPS.len()) - 1;
-        if !hash.contains("task=") {
-            settings.run = Self::step_config(settings.lesson_step, &settings.run);
-        }
-        true
-    }
-
     /// Go to a lesson step: its configuration is set, not yet run.
     fn go_to_step(&mut self, step: usize) {
         self.settings.lesson_step = step.min(STEPS.len() - 1);
-        let config = Self::step_config(self.settings.lesson_step, &self.settings.run);
+        let config = lesson::step_config(self.settings.lesson_step, &self.settings.run);
         if config != self.runner.config {
             self.settings.run = config;
             self.reset();
-        }
-    }
-
-    /// The run a lesson step sets: its own, or for the sandbox step the
-    /// current one with one method (ticking *compare methods* then
-    /// compares all seven).
-    fn step_config(step: usize, current: &RunConfig) -> RunConfig {
-        match STEPS[step].run {
-            Some(run) => run.config(),
-            None => RunConfig { compare: false, compare_methods: Vec::new(), ..current.clone() },
         }
     }
 
@@ -143,53 +118,37 @@ impl TawdiApp {
         self.frames.run_intervals.clear();
     }
 
-    fn say(&mut self, text: impl Into<String>, error: bool) {
-        let text = text.into();
-        if error {
-            log::warn!("{text}");
+    /// Show `notice` under the top bar (an error is logged too).
+    fn notify(&mut self, notice: Notice) {
+        if notice.is_error() {
+            log::warn!("{notice}");
         }
-        self.message = Some((text, error));
+        self.message = Some(notice);
     }
 
     // --- the frame -------------------------------------------------------
 
+    /// Apply the URL hash if the student (or a test) edited it, else write
+    /// the current state into it.
     fn sync_hash(&mut self) {
         let Some(hash) = platform::read_hash() else { return };
         if hash != self.last_hash {
-            // The student (or a test) edited the URL: apply it.
             self.last_hash = hash.clone();
-            let (run, go, problems) = RunConfig::from_hash(&hash, &self.settings.run);
-            if !problems.is_empty() {
-                self.say(format!("URL: {}", problems.join("; ")), true);
+            let link = Link::parse(&hash, &self.settings.run);
+            if let Some(text) = link.problem_text() {
+                self.notify(Notice::Error(text));
             }
-            if let Some(ff) = crate::settings::hash_flag(&hash, "ff") {
-                self.settings.fast_forward = ff;
-            }
-            if let Some(spf) = crate::settings::hash_number(&hash, "spf") {
-                self.settings.steps_per_frame = spf.clamp(1, 200);
-            }
-            let mut run = run;
-            if Self::apply_lesson_hash(&mut self.settings, &hash) && !hash.contains("task=") {
-                run = self.settings.run.clone();
-            }
-            if run != self.runner.config || go != (self.runner.status != Status::Ready) {
-                self.settings.run = run;
+            let link = link.apply(&mut self.settings);
+            if link.run != self.runner.config || link.start != (self.runner.status != Status::Ready) {
+                self.settings.run = link.run;
                 self.reset();
-                if go {
+                if link.start {
                     self.runner.run();
                 }
             }
             return;
         }
-        let ff = if self.settings.fast_forward { "&ff=1" } else { "" };
-        let spf = self.settings.steps_per_frame;
-        let lesson = if self.settings.show_lesson {
-            format!("&lesson={}", self.settings.lesson_step + 1)
-        } else {
-            String::new()
-        };
-        let wanted =
-            format!("#{}{ff}&spf={spf}{lesson}", self.settings.run.to_hash(self.runner.status != Status::Ready));
+        let wanted = crate::hash::format(&self.settings, self.runner.status != Status::Ready);
         if wanted != self.last_hash {
             platform::write_hash(&wanted[1..]);
             self.last_hash = wanted;
@@ -229,115 +188,16 @@ impl TawdiApp {
             }
             self.human = None;
             self.num_human_demos += 1;
-            self.say(
-                format!(
-                    "Your demonstration scored R = {r:.3}; it joined the data set and will be weighted like the others."
-                ),
-                false,
-            );
+            self.notify(Notice::Info(format!(
+                "Your demonstration scored R = {r:.3}; it joined the data set and will be weighted like the others."
+            )));
         }
         ctx.request_repaint();
     }
 
     fn import(&mut self, name: &str, bytes: &[u8]) {
-        let task = self.runner.config.task;
-        let view = view_for(task);
-        let info = task.info();
-        let (od, ad) = (info.obs_dim, info.action_dim);
-        let looks_like_policy = name.ends_with(".safetensors") || bytes.first() != Some(&b'{');
-        if looks_like_policy {
-            match Policy::from_safetensors(bytes) {
-                Ok(p) if p.obs_dim() == od && p.action_dim() == ad => {
-                    let mut scenario = view.scenario(None);
-                    let seeds = EpisodeSeeds::test(self.runner.config.seed, 0, 0);
-                    let zero = Disturbance::zero(ad);
-                    let tau = run_episode(EpisodeKind::Test, scenario.task.as_mut(), None, Some(&p), &zero, seeds);
-                    let focus = self.runner.focus;
-                    let session = &mut self.runner.sessions[focus];
-                    session.last_tests = vec![tau.clone()];
-                    // The sizes were checked above, so the learner takes it.
-                    let installed = session.install_policy(p);
-                    debug_assert!(installed.is_ok());
-                    self.say(
-                        format!("Loaded policy {name}: a test rollout scores R = {:.3}.", tau.achievement()),
-                        false,
-                    );
-                }
-                Ok(p) => self.say(
-                    format!(
-                        "{name} is a policy for {}→{} dimensions, but {} needs {od}→{ad}; nothing changed.",
-                        p.obs_dim(),
-                        p.action_dim(),
-                        task.name()
-                    ),
-                    true,
-                ),
-                Err(e) => self.say(format!("{name} is not a tawdi policy ({e}); nothing changed."), true),
-            }
-            return;
-        }
-        match Dataset::from_jsonl(bytes) {
-            Ok(ds) if ds.is_empty() => self.say(format!("{name} holds no trajectory; nothing changed."), true),
-            Ok(ds) => {
-                if let Some(t) = ds
-                    .trajectories
-                    .iter()
-                    .find(|t| t.header.task != task.name() || t.header.obs_dim != od || t.header.action_dim != ad)
-                {
-                    self.say(
-                        format!("{name} holds {} trajectories, not {}; nothing changed.", t.header.task, task.name()),
-                        true,
-                    );
-                    return;
-                }
-                let n = ds.len();
-                for s in &mut self.runner.sessions {
-                    for tau in &ds.trajectories {
-                        s.add_external_trajectory(tau.clone());
-                    }
-                }
-                self.say(format!("Added {n} trajectories from {name} to the data set."), false);
-            }
-            Err(e) => self.say(format!("{name} is not a tawdi data set ({e}); nothing changed."), true),
-        }
-    }
-
-    fn export_dataset(&mut self) {
-        let s = self.runner.focused();
-        let name = format!(
-            "tawdi-{}-{}-seed{}.jsonl",
-            self.runner.config.task.name(),
-            crate::settings::ascii_method_name(s.learner().method()),
-            s.learner().seed()
-        );
-        let result = s
-            .learner()
-            .dataset()
-            .to_jsonl()
-            .map_err(|e| e.to_string())
-            .and_then(|text| platform::save_file(&name, text.as_bytes(), "application/jsonl"));
-        match result {
-            Ok(m) => self.say(m, false),
-            Err(e) => self.say(format!("export failed: {e}"), true),
-        }
-    }
-
-    fn export_policy(&mut self) {
-        let s = self.runner.focused();
-        let Some(policy) = s.learner().policy() else {
-            self.say("No policy yet: run at least one iteration first.", true);
-            return;
-        };
-        let name = format!(
-            "tawdi-{}-{}-seed{}.safetensors",
-            self.runner.config.task.name(),
-            crate::settings::ascii_method_name(s.learner().method()),
-            s.learner().seed()
-        );
-        match platform::save_file(&name, &policy.to_safetensors(), "application/octet-stream") {
-            Ok(m) => self.say(m, false),
-            Err(e) => self.say(format!("export failed: {e}"), true),
-        }
+        let notice = files::import(&mut self.runner, name, bytes);
+        self.notify(notice);
     }
 
     pub(crate) fn status_json(&self) -> String {
@@ -371,7 +231,7 @@ impl TawdiApp {
             "last_test_achievement": last,
             "last_violation_rate": last_violation_rate,
             "human": self.human.is_some(),
-            "message": self.message.as_ref().map(|m| m.0.clone()),
+            "message": self.message.as_ref().map(Notice::text),
             "lesson": self.lesson_status(),
         })
         .to_string()
@@ -401,352 +261,6 @@ impl TawdiApp {
         self.settings.run = run.config();
         self.reset();
         self.runner.run();
-    }
-
-    // --- panels ----------------------------------------------------------
-
-    fn lesson_ui(&mut self, ui: &mut egui::Ui) {
-        let step_index = self.settings.lesson_step.min(STEPS.len() - 1);
-        let step = &STEPS[step_index];
-        ui.horizontal(|ui| {
-            ui.label(RichText::new("Lesson").heading());
-            ui.label(format!("step {} of {}", step_index + 1, STEPS.len()));
-            if ui
-                .small_button("close")
-                .on_hover_text("Back to the full sandbox (the top bar's Lesson reopens it)")
-                .clicked()
-            {
-                self.settings.show_lesson = false;
-            }
-        });
-        ui.horizontal(|ui| {
-            for i in 0..STEPS.len() {
-                let label = ["a", "b", "c", "d", "e"].get(i).copied().unwrap_or("?");
-                if ui.selectable_label(i == step_index, label).on_hover_text(STEPS[i].title).clicked()
-                    && i != step_index
-                {
-                    self.go_to_step(i);
-                }
-            }
-        });
-        ui.label(RichText::new(step.title).strong());
-        ui.label(step.text);
-        ui.label(RichText::new(format!("Look at: {}", step.look)).italics());
-        if let Some(run) = step.run {
-            let config = run.config();
-            let is_step = self.runner.config == config;
-            let status = self.runner.status;
-            ui.horizontal(|ui| {
-                let running = is_step && status == Status::Running;
-                let label = if is_step && status == Status::Finished { "Run this step again" } else { "Run this step" };
-                if ui
-                    .add_enabled(!running && self.human.is_none(), egui::Button::new(RichText::new(label).strong()))
-                    .on_hover_text(format!(
-                        "{} on {}, K = {}, seed {}",
-                        names(run.methods),
-                        run.task.name(),
-                        run.iterations,
-                        run.seed
-                    ))
-                    .clicked()
-                {
-                    self.run_lesson_step();
-                }
-                if running {
-                    ui.spinner();
-                    ui.label(format!("iteration {}/{}", self.runner.completed_iterations(), self.runner.iterations()));
-                }
-            });
-            if !is_step {
-                ui.colored_label(
-                    egui::Color32::YELLOW,
-                    "The settings differ from this step's: Run this step sets them back.",
-                );
-            }
-            if let Some((_, verdict)) = self.lesson_result() {
-                ui.label(RichText::new("What your run showed").strong());
-                for line in verdict {
-                    ui.label(format!("• {line}"));
-                }
-            }
-        }
-        ui.horizontal(|ui| {
-            if ui.add_enabled(step_index > 0, egui::Button::new("◀ Back")).clicked() {
-                self.go_to_step(step_index - 1);
-            }
-            if ui.add_enabled(step_index + 1 < STEPS.len(), egui::Button::new("Next ▶")).clicked() {
-                self.go_to_step(step_index + 1);
-            }
-        });
-    }
-
-    fn top_bar_ui(&mut self, ui: &mut egui::Ui) {
-        ui.horizontal_wrapped(|ui| {
-            ui.heading("tawdi");
-            ui.label("learning from demonstrations of mixed quality");
-            ui.separator();
-            if ui
-                .selectable_label(self.settings.show_lesson, RichText::new("Lesson").strong())
-                .on_hover_text("A guided tour of the paper's Fig. 1, one idea per step")
-                .clicked()
-            {
-                self.settings.show_lesson = !self.settings.show_lesson;
-            }
-            ui.separator();
-            let mut task = self.settings.run.task;
-            egui::ComboBox::from_label("task").selected_text(task.name()).show_ui(ui, |ui| {
-                for t in TaskKind::ALL {
-                    ui.selectable_value(&mut task, *t, t.name());
-                }
-            });
-            if task != self.settings.run.task {
-                self.settings.run = RunConfig {
-                    seed: self.settings.run.seed,
-                    compare: self.settings.run.compare,
-                    method: self.settings.run.method,
-                    ..RunConfig::for_task(task)
-                };
-                self.reset();
-            }
-            let mut method = self.settings.run.method;
-            egui::ComboBox::from_label("method").selected_text(method.name()).show_ui(ui, |ui| {
-                for m in Method::ALL {
-                    ui.selectable_value(&mut method, m, m.name()).on_hover_text(m.summary());
-                }
-            });
-            if method != self.settings.run.method {
-                self.settings.run.method = method;
-                if let Some(i) = self.runner.sessions.iter().position(|s| s.learner().method() == method) {
-                    // Compare mode: just look at another method's session.
-                    self.runner.focus = i;
-                    self.runner.config.method = method;
-                }
-            }
-            if ui
-                .checkbox(&mut self.settings.run.compare, "compare methods")
-                .on_hover_text("Every method on the same seed, side by side (the lesson compares a few)")
-                .changed()
-            {
-                self.settings.run.compare_methods.clear();
-            }
-            ui.separator();
-            let running = self.runner.status == Status::Running;
-            let idle_human = self.human.is_none();
-            if ui
-                .add_enabled(!running && idle_human && !self.runner.is_done(), egui::Button::new("Step"))
-                .on_hover_text("Run one iteration of Alg. 1, then pause")
-                .clicked()
-            {
-                self.apply_pending_config();
-                self.runner.step_iteration();
-            }
-            if running {
-                if ui.button("Pause").clicked() {
-                    self.runner.pause();
-                }
-            } else if ui.add_enabled(idle_human && !self.runner.is_done(), egui::Button::new("Run")).clicked() {
-                self.apply_pending_config();
-                self.runner.run();
-            }
-            if ui.button("Reset").on_hover_text("Start over with the current settings").clicked() {
-                self.reset();
-            }
-            ui.checkbox(&mut self.settings.fast_forward, "fast-forward");
-            ui.add_enabled(
-                !self.settings.fast_forward,
-                egui::Slider::new(&mut self.settings.steps_per_frame, 1..=100).logarithmic(true).text("steps/frame"),
-            );
-            ui.separator();
-            let k = self.runner.completed_iterations();
-            ui.label(format!(
-                "{} · iteration {k}/{} · {:.0} fps",
-                self.runner.status.name(),
-                self.runner.iterations(),
-                self.frames.fps_median().unwrap_or(0.0)
-            ));
-        });
-        if let Some((text, error)) = &self.message {
-            let color =
-                if *error { egui::Color32::from_rgb(255, 120, 100) } else { egui::Color32::from_rgb(150, 220, 150) };
-            ui.colored_label(color, text);
-        }
-    }
-
-    /// Settings edits take effect immediately before a run starts, else on Reset.
-    fn apply_pending_config(&mut self) {
-        if self.runner.status == Status::Ready && self.runner.config != self.settings.run {
-            self.reset();
-        }
-    }
-
-    fn settings_ui(&mut self, ui: &mut egui::Ui) {
-        // β is in units of task achievement: metres for reaching, kg for excavation.
-        let beta = crate::tasks::defaults(self.settings.run.task).temperature;
-        let run = &mut self.settings.run;
-        ui.label(RichText::new("Experiment").strong());
-        egui::Grid::new("settings").num_columns(2).show(ui, |ui| {
-            ui.label("iterations K");
-            ui.add(egui::Slider::new(&mut run.iterations, 1..=30));
-            ui.end_row();
-            ui.label("episodes per iteration E");
-            ui.add(egui::Slider::new(&mut run.episodes, 1..=8));
-            ui.end_row();
-            ui.label("temperature β");
-            ui.add(egui::Slider::new(&mut run.temperature, beta / 100.0..=beta * 100.0).logarithmic(true));
-            ui.end_row();
-            ui.label("support-point noise σ (m)");
-            ui.add(egui::Slider::new(&mut run.support_noise, 0.0..=0.6));
-            ui.end_row();
-            ui.label("epochs");
-            ui.add(egui::Slider::new(&mut run.epochs, 1..=300));
-            ui.end_row();
-            ui.label("seed");
-            ui.add(egui::DragValue::new(&mut run.seed));
-            ui.end_row();
-        });
-        let mut pending = self.runner.config.clone();
-        pending.method = self.settings.run.method;
-        if pending != self.settings.run {
-            if self.runner.status == Status::Ready {
-                self.reset();
-            } else {
-                ui.colored_label(egui::Color32::YELLOW, "Changed settings apply on Reset.");
-            }
-        }
-    }
-
-    fn human_ui(&mut self, ui: &mut egui::Ui) {
-        let view = view_for(self.runner.config.task);
-        ui.label(RichText::new("Your demonstration").strong());
-        ui.label(view.controls_help());
-        match &self.human {
-            None => {
-                let sigma = self.runner.focused().collection_disturbance().trace();
-                if ui
-                    .button("Demonstrate")
-                    .on_hover_text("Drive one episode yourself; the current Σ is injected")
-                    .clicked()
-                {
-                    self.runner.pause();
-                    let focused = self.runner.focused();
-                    self.human = Some(HumanDemo::start(
-                        self.runner.config.task,
-                        self.runner.config.support_noise,
-                        focused,
-                        self.num_human_demos,
-                    ));
-                }
-                ui.label(format!("Σ injected now: tr Σ = {sigma:.4}"));
-            }
-            Some(_) => {
-                ui.colored_label(egui::Color32::from_rgb(170, 90, 220), "Driving… (the episode ends by itself)");
-                if ui.button("Cancel").clicked() {
-                    self.human = None;
-                }
-            }
-        }
-    }
-
-    fn files_ui(&mut self, ui: &mut egui::Ui) {
-        ui.label(RichText::new("Files").strong());
-        ui.horizontal(|ui| {
-            if ui.button("Download data set (.jsonl)").clicked() {
-                self.export_dataset();
-            }
-            if ui.button("Download policy (.safetensors)").clicked() {
-                self.export_policy();
-            }
-        });
-        if platform::HAS_FILE_PICKER {
-            if ui.button("Import data set or policy…").clicked() {
-                self.picker.open(ui.ctx(), ".jsonl,.json,.safetensors");
-            }
-        } else {
-            ui.horizontal(|ui| {
-                ui.add(
-                    egui::TextEdit::singleline(&mut self.import_path)
-                        .hint_text("path to .jsonl or .safetensors")
-                        .desired_width(180.0),
-                );
-                if ui.button("Import").clicked() {
-                    let path = self.import_path.clone();
-                    match std::fs::read(&path) {
-                        Ok(bytes) => self.import(&path, &bytes),
-                        Err(e) => self.say(format!("reading {path}: {e}"), true),
-                    }
-                }
-            });
-        }
-        ui.small("You can also drop a file on the window.");
-    }
-
-    fn side_panel_ui(&mut self, ui: &mut egui::Ui) {
-        egui::ScrollArea::vertical().show(ui, |ui| {
-            if self.settings.show_lesson {
-                self.lesson_ui(ui);
-                ui.separator();
-                if STEPS[self.settings.lesson_step].run.is_some() {
-                    // The rest of the sandbox, out of the way until asked for.
-                    egui::CollapsingHeader::new("All settings, the method's equations, files")
-                        .default_open(false)
-                        .show(ui, |ui| self.sandbox_ui(ui));
-                } else {
-                    // The last step hands over the sandbox: it is open.
-                    self.sandbox_ui(ui);
-                }
-            } else {
-                self.sandbox_ui(ui);
-            }
-        });
-    }
-
-    fn sandbox_ui(&mut self, ui: &mut egui::Ui) {
-        let view = view_for(self.runner.config.task);
-        ui.label(view.description());
-        ui.separator();
-        self.settings_ui(ui);
-        ui.checkbox(&mut self.settings.show_all_iterations, "draw every iteration's demonstrations strongly")
-            .on_hover_text("By default only the latest iteration's are strong, older ones faint");
-        ui.separator();
-        crate::teaching::method_ui(ui, self.runner.focused().learner().method());
-        ui.separator();
-        self.human_ui(ui);
-        ui.separator();
-        self.files_ui(ui);
-    }
-
-    fn plots_ui(&self, ui: &mut egui::Ui) {
-        let sessions = &self.runner.sessions;
-        let focus = self.runner.focus;
-        crate::plots::legend_ui(ui, sessions, focus);
-        ui.separator();
-        let violations = crate::plots::violation_text(sessions);
-        let violation_lines = violations.as_ref().map_or(0, |t| t.lines().count() + 1);
-        let h = ((ui.available_height() - 80.0 - 13.0 * violation_lines as f32) / 4.0).max(90.0);
-        ui.label(RichText::new("Test achievement (mean, band = worst…best test)").small());
-        crate::plots::achievement_ui(ui, sessions, focus, h);
-        if let Some(text) = violations {
-            ui.label(RichText::new(format!("Tests deeper than 1.5 m (violation rate per iteration)\n{text}")).small());
-        }
-        ui.label(RichText::new("Disturbance level tr Σ_k").small());
-        crate::plots::disturbance_ui(ui, sessions, focus, h);
-        ui.label(RichText::new("Training loss").small());
-        crate::plots::loss_ui(ui, sessions, focus, h);
-        ui.label(
-            RichText::new(format!("Trajectory weights ({})", self.runner.focused().learner().method().name())).small(),
-        );
-        crate::plots::weights_ui(ui, self.runner.focused(), h);
-    }
-
-    fn scene_ui(&self, ui: &mut egui::Ui) {
-        let view = view_for(self.runner.config.task);
-        let session = self.runner.focused();
-        let mut scene = match &self.human {
-            Some(demo) => demo.scene(session),
-            None => Scene::of_session(session),
-        };
-        scene.show_all_iterations = self.settings.show_all_iterations;
-        view.scene_ui(ui, &scene);
     }
 }
 
@@ -784,7 +298,7 @@ impl TawdiApp {
         for (name, bytes) in self.picker.take() {
             match bytes {
                 Ok(bytes) => self.import(&name, &bytes),
-                Err(e) => self.say(format!("reading {name}: {e}"), true),
+                Err(e) => self.notify(Notice::Error(format!("reading {name}: {e}"))),
             }
         }
 
@@ -828,89 +342,10 @@ impl TawdiApp {
     }
 }
 
-/// `BC°, DART°, TAW-DI`.
-fn names(methods: &[Method]) -> String {
-    methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(", ")
-}
-
-/// Frame timing, for the fps shown and reported.
-#[derive(Default)]
-struct FrameStats {
-    last: Option<Instant>,
-    /// The previous frame's interval, s.
-    last_interval: Option<f32>,
-    count: u64,
-    ticks: u64,
-    /// Frame intervals (s) while a run was in progress (the last 2000).
-    run_intervals: Vec<f32>,
-    /// Time spent in the app's own frame code (a slice of training or
-    /// simulation plus the UI layout; not the browser's painting), s.
-    work: Vec<f32>,
-    /// The part of `work` spent training and simulating, s.
-    compute: Vec<f32>,
-}
-
-impl FrameStats {
-    fn tick(&mut self, running: bool) {
-        let now = Instant::now();
-        self.last_interval = self.last.map(|last| (now - last).as_secs_f32());
-        if let Some(last) = self.last.replace(now)
-            && running
-        {
-            if self.run_intervals.len() >= 2000 {
-                self.run_intervals.remove(0);
-            }
-            self.run_intervals.push((now - last).as_secs_f32());
-        }
-        self.count += 1;
-    }
-
-    /// fps at the `q`-quantile of frame rates (0.5 = median, 0.05 = the slow frames).
-    fn fps_percentile(&self, q: f64) -> Option<f64> {
-        if self.run_intervals.is_empty() {
-            return None;
-        }
-        let mut v = self.run_intervals.clone();
-        v.sort_by(|a, b| b.total_cmp(a));
-        let i = ((v.len() - 1) as f64 * q).round() as usize;
-        Some(1.0 / v[i].max(1e-6) as f64)
-    }
-
-    fn push_work(&mut self, seconds: f32, compute: f32) {
-        if self.work.len() >= 2000 {
-            self.work.remove(0);
-            self.compute.remove(0);
-        }
-        self.work.push(seconds);
-        self.compute.push(compute);
-    }
-
-    fn median_ms(xs: &[f32]) -> Option<f64> {
-        if xs.is_empty() {
-            return None;
-        }
-        let mut v = xs.to_vec();
-        v.sort_by(f32::total_cmp);
-        Some(1000.0 * v[v.len() / 2] as f64)
-    }
-
-    /// Median time of the app's own frame code, ms.
-    fn work_ms_median(&self) -> Option<f64> {
-        Self::median_ms(&self.work)
-    }
-
-    fn compute_ms_median(&self) -> Option<f64> {
-        Self::median_ms(&self.compute)
-    }
-
-    fn fps_median(&self) -> Option<f64> {
-        self.fps_percentile(0.5)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tawdi::{Method, TaskKind};
 
     fn small_app(task: TaskKind, compare: bool) -> TawdiApp {
         let run = RunConfig { iterations: 2, epochs: 3, compare, ..RunConfig::for_task(task) };
@@ -980,8 +415,8 @@ mod tests {
             ("cut.safetensors", policy_bytes[..policy_bytes.len() / 2].to_vec()),
         ] {
             app.import(name, &bytes);
-            let (text, error) = app.message.clone().unwrap();
-            assert!(error, "{name}: {text}");
+            let notice = app.message.clone().unwrap();
+            assert!(notice.is_error(), "{name}: {notice}");
             assert_eq!(app.runner.focused().learner().dataset(), &before, "{name}");
             assert_eq!(app.runner.focused().learner().policy(), policy_before.as_ref(), "{name}");
         }
@@ -990,19 +425,19 @@ mod tests {
         let mut other = small_app(TaskKind::Excavation, false);
         let n = other.runner.focused().learner().dataset().len();
         other.import("reaching.jsonl", dataset_text.as_bytes());
-        assert!(other.message.clone().unwrap().1);
+        assert!(other.message.clone().unwrap().is_error());
         assert_eq!(other.runner.focused().learner().dataset().len(), n);
         other.import("reaching.safetensors", &policy_bytes);
-        assert!(other.message.clone().unwrap().1);
+        assert!(other.message.clone().unwrap().is_error());
         assert!(other.runner.focused().learner().policy().is_none());
 
         // Our own files load back.
         let mut fresh = small_app(TaskKind::Reaching, false);
         fresh.import("mine.jsonl", dataset_text.as_bytes());
-        assert!(!fresh.message.clone().unwrap().1, "{:?}", fresh.message);
+        assert!(!fresh.message.clone().unwrap().is_error(), "{:?}", fresh.message);
         assert_eq!(fresh.runner.focused().learner().dataset().len(), before.len());
         fresh.import("mine.safetensors", &policy_bytes);
-        assert!(!fresh.message.clone().unwrap().1, "{:?}", fresh.message);
+        assert!(!fresh.message.clone().unwrap().is_error(), "{:?}", fresh.message);
         assert_eq!(fresh.runner.focused().learner().policy(), policy_before.as_ref());
     }
 
@@ -1019,27 +454,6 @@ mod tests {
         assert_eq!(app.runner.config, wanted);
         assert_eq!(app.runner.focused().learner().method(), Method::DartAll);
         assert_eq!(app.runner.status, Status::Running);
-    }
-
-    #[test]
-    fn a_lesson_link_opens_its_step_with_its_configuration() {
-        let mut settings = Settings { show_lesson: false, ..Default::default() };
-        assert!(TawdiApp::apply_lesson_hash(&mut settings, "#lesson=3"));
-        assert!(settings.show_lesson);
-        assert_eq!(settings.lesson_step, 2);
-        assert_eq!(settings.run, STEPS[2].run.unwrap().config());
-        // Out of range: the nearest step; the sandbox step keeps the task
-        // and compares no chosen set.
-        assert!(TawdiApp::apply_lesson_hash(&mut settings, "#lesson=99"));
-        assert_eq!(settings.lesson_step, STEPS.len() - 1);
-        assert!(!settings.run.compare && settings.run.compare_methods.is_empty());
-        // A link that names a run keeps it and only opens the step.
-        let mut settings = Settings::default();
-        let run = RunConfig { seed: 9, ..RunConfig::for_task(TaskKind::Reaching) };
-        settings.run = run.clone();
-        assert!(TawdiApp::apply_lesson_hash(&mut settings, &format!("#{}&lesson=2", run.to_hash(false))));
-        assert_eq!((settings.lesson_step, settings.run), (1, run));
-        assert!(!TawdiApp::apply_lesson_hash(&mut Settings::default(), "#task=reaching"));
     }
 
     /// Prints the native cost of one frame of the UI code (layout, scene,

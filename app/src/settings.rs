@@ -5,6 +5,8 @@
 use serde::{Deserialize, Serialize};
 use tawdi::{Method, MethodConfig, PolicyConfig, TaskKind};
 
+use crate::hash::pairs;
+
 /// One run's configuration: everything a link needs to reproduce a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -41,7 +43,7 @@ impl Default for RunConfig {
 impl RunConfig {
     /// The paper's protocol with the task's suggested β and σ.
     pub fn for_task(task: TaskKind) -> Self {
-        let defaults = crate::tasks::defaults(task);
+        let defaults = task.info().defaults;
         Self {
             task,
             method: Method::TawDi,
@@ -119,10 +121,10 @@ impl RunConfig {
         // The task first: it changes the defaults of the other keys.
         for (k, v) in pairs(hash) {
             if k == "task" {
-                match (&v).parse::<tawdi::TaskKind>().ok() {
-                    Some(t) if t != c.task => c = RunConfig { seed: c.seed, ..RunConfig::for_task(t) },
-                    Some(_) => {}
-                    None => problems.push(format!("unknown task {v:?}")),
+                match v.parse::<TaskKind>() {
+                    Ok(t) if t != c.task => c = RunConfig { seed: c.seed, ..RunConfig::for_task(t) },
+                    Ok(_) => {}
+                    Err(_) => problems.push(format!("unknown task {v:?}")),
                 }
             }
         }
@@ -154,30 +156,12 @@ impl RunConfig {
                     None => bad(&mut problems),
                 },
                 "run" => run = v == "1" || v == "true",
-                "ff" | "spf" | "lesson" => {} // UI settings: see hash_flag, hash_number
+                "ff" | "spf" | "lesson" => {} // UI settings: see crate::hash::Link
                 _ => {}
             }
         }
         (c, run, problems)
     }
-}
-
-/// A boolean key of the hash that is a UI setting, not part of the run
-/// (`ff=1`: fast-forward).
-pub fn hash_flag(hash: &str, key: &str) -> Option<bool> {
-    pairs(hash.trim_start_matches('#')).find(|(k, _)| k == key).map(|(_, v)| v == "1" || v == "true")
-}
-
-/// A numeric UI setting in the hash (`spf=N`: control steps per frame).
-pub fn hash_number(hash: &str, key: &str) -> Option<usize> {
-    pairs(hash.trim_start_matches('#')).find(|(k, _)| k == key).and_then(|(_, v)| v.parse().ok())
-}
-
-fn pairs(hash: &str) -> impl Iterator<Item = (String, String)> + '_ {
-    hash.split('&').filter(|p| !p.is_empty()).map(|p| {
-        let (k, v) = p.split_once('=').unwrap_or((p, ""));
-        (k.to_string(), percent_decode(v))
-    })
 }
 
 fn parse_into<T: std::str::FromStr>(v: &str, out: &mut T, ok: impl Fn(&T) -> bool) -> Option<()> {
@@ -187,26 +171,6 @@ fn parse_into<T: std::str::FromStr>(v: &str, out: &mut T, ok: impl Fn(&T) -> boo
     }
     *out = x;
     Some(())
-}
-
-/// `%C2%B0` → `°` and friends (browsers percent-encode the hash).
-fn percent_decode(s: &str) -> String {
-    let bytes = s.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        if bytes[i] == b'%' && i + 2 < bytes.len() {
-            let hex = std::str::from_utf8(&bytes[i + 1..i + 3]).ok();
-            if let Some(b) = hex.and_then(|h| u8::from_str_radix(h, 16).ok()) {
-                out.push(b);
-                i += 3;
-                continue;
-            }
-        }
-        out.push(bytes[i]);
-        i += 1;
-    }
-    String::from_utf8_lossy(&out).into_owned()
 }
 
 /// A spelling of the method name that needs no escaping in a URL.
@@ -285,6 +249,7 @@ impl Default for Settings {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::hash::{hash_flag, hash_number};
 
     #[test]
     fn hash_round_trips_every_method() {
@@ -311,6 +276,19 @@ mod tests {
         assert_eq!(c, base);
         assert!(!run);
         assert_eq!(problems.len(), 4, "{problems:?}");
+    }
+
+    #[test]
+    fn tasks_parse_by_their_exact_names_and_others_are_reported() {
+        let base = RunConfig { seed: 7, ..RunConfig::default() };
+        let (c, _, problems) = RunConfig::from_hash("task=excavation", &base);
+        assert!(problems.is_empty(), "{problems:?}");
+        assert_eq!(c, RunConfig { seed: 7, ..RunConfig::for_task(TaskKind::Excavation) });
+        for bad in ["digging", "Reaching", ""] {
+            let (c, _, problems) = RunConfig::from_hash(&format!("task={bad}&K=3"), &base);
+            assert_eq!(problems, vec![format!("unknown task {bad:?}")]);
+            assert_eq!(c, RunConfig { iterations: 3, ..base.clone() });
+        }
     }
 
     #[test]
