@@ -199,17 +199,7 @@ pub fn numbers(
         sigma_last: last.sigma_trace,
         final_offset,
         violation_rate: crate::plots::metric_rate(last, "depth_violation"),
-        sub_optimal_weight: {
-            let total: f64 = last.policy_weights.iter().sum();
-            let sub: f64 = dataset
-                .trajectories
-                .iter()
-                .zip(&last.policy_weights)
-                .filter(|(t, _)| t.header.demonstrator == "sub_optimal")
-                .map(|(_, w)| w)
-                .sum();
-            if total > 0.0 { sub / total } else { f64::NAN }
-        },
+        sub_optimal_weight: tawdi::weighting::weight_share(&dataset.trajectories, &last.policy_weights, "sub_optimal"),
     })
 }
 

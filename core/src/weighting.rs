@@ -55,6 +55,17 @@ pub fn threshold_weights(achievements: &[f64], threshold: f64) -> Vec<f64> {
     achievements.iter().map(|&r| if r.is_finite() && r >= threshold { 1.0 } else { 0.0 }).collect()
 }
 
+/// The share of the total weight held by the trajectories of
+/// `demonstrator`: `Σ_{τ of d} w_τ / Σ_τ w_τ` over `trajectories` zipped
+/// with their `weights` (NaN when no trajectory has weight). How much of
+/// the policy's training comes from, e.g., the sub-optimal demonstrator.
+pub fn weight_share(trajectories: &[crate::dataset::Trajectory], weights: &[f64], demonstrator: &str) -> f64 {
+    let total: f64 = weights.iter().sum();
+    let mine: f64 =
+        trajectories.iter().zip(weights).filter(|(t, _)| t.header.demonstrator == demonstrator).map(|(_, w)| w).sum();
+    if total > 0.0 { mine / total } else { f64::NAN }
+}
+
 /// Effective sample size `(Σw)² / Σw²` of a set of weights: how many
 /// trajectories the weighted set is worth.
 pub fn effective_sample_size(weights: &[f64]) -> f64 {
@@ -111,5 +122,16 @@ mod tests {
             let mean = w.iter().sum::<f64>() / w.len() as f64;
             prop_assert!((mean - 1.0).abs() < 1e-9, "mean {}", mean);
         }
+    }
+
+    #[test]
+    fn weight_share_is_the_demonstrators_part_of_the_total() {
+        use crate::dataset::{EpisodeHeader, Rollout, Trajectory};
+        let tau = |d: &str| Trajectory::new(EpisodeHeader::new("reaching", d, Rollout::Demonstrator, 2, 2));
+        let ts = [tau("optimal"), tau("sub_optimal"), tau("sub_optimal")];
+        assert_eq!(weight_share(&ts, &[2.0, 1.0, 1.0], "sub_optimal"), 0.5);
+        assert_eq!(weight_share(&ts, &[2.0, 1.0, 1.0], "optimal"), 0.5);
+        assert_eq!(weight_share(&ts, &[2.0, 1.0, 1.0], "human"), 0.0);
+        assert!(weight_share(&ts, &[0.0; 3], "optimal").is_nan());
     }
 }

@@ -262,15 +262,8 @@ fn native_numbers(task: TaskKind, method: Method, config: &str) -> Value {
         })),
         TaskKind::Excavation => mean(last.test_metrics["deepest_cut_m"].iter().copied()),
     };
-    let total: f64 = last.policy_weights.iter().sum();
-    let sub: f64 = run
-        .dataset
-        .trajectories
-        .iter()
-        .zip(&last.policy_weights)
-        .filter(|(t, _)| t.header.demonstrator == "sub_optimal")
-        .map(|(_, w)| w)
-        .sum();
+    let sub_optimal_weight =
+        tawdi::weighting::weight_share(&run.dataset.trajectories, &last.policy_weights, "sub_optimal");
     serde_json::json!({
         "method": method.name(),
         "final_achievement": mean(last.test_achievements.iter().copied()),
@@ -278,7 +271,7 @@ fn native_numbers(task: TaskKind, method: Method, config: &str) -> Value {
         "sigma_first": run.iterations.get(1).map_or(0.0, |r| r.sigma_trace),
         "sigma_last": last.sigma_trace,
         "final_offset": final_offset,
-        "sub_optimal_weight": sub / total,
+        "sub_optimal_weight": sub_optimal_weight,
     })
 }
 
