@@ -567,6 +567,9 @@ pub struct TrainArgs {
     /// Override the training epochs.
     #[arg(long, value_parser = args::epochs)]
     pub epochs: Option<usize>,
+    /// No progress bar (or progress lines when stderr is not a terminal).
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 pub fn train(a: TrainArgs) -> Result<()> {
@@ -605,8 +608,17 @@ pub fn train(a: TrainArgs) -> Result<()> {
         bail!("safety.max_sigma_trace = {cap}: must be a finite number ≥ 0");
     }
     eprintln!("training {} on {} episodes …", method.name(), ds.len());
-    let o = tawdi_bridge::train::train_iteration(&ds, method, &cfg, a.seed.unwrap_or(c.seed), safety.max_sigma_trace)
-        .context("nothing was written")?;
+    let meter = crate::progress::Meter::new("training", cfg.policy.epochs as u64, "epochs", a.quiet);
+    let o = tawdi_bridge::train::train_iteration_with_progress(
+        &ds,
+        method,
+        &cfg,
+        a.seed.unwrap_or(c.seed),
+        safety.max_sigma_trace,
+        &mut |done, _| meter.set(done as u64),
+    )
+    .context("nothing was written")?;
+    meter.finish();
     tawdi_bridge::train::write_outputs(&a.out, &o)
         .with_context(|| format!("writing {} (nothing written)", a.out.display()))?;
     println!(

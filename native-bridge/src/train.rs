@@ -97,6 +97,20 @@ pub fn train_iteration(
     seed: u64,
     max_sigma_trace: Option<f64>,
 ) -> Result<TrainOutcome, TrainError> {
+    train_iteration_with_progress(dataset, method, config, seed, max_sigma_trace, &mut |_, _| {})
+}
+
+/// [`train_iteration`], calling `progress(epochs_done, epochs)` after each
+/// training epoch (the same result: training in epoch-sized steps is the
+/// same sequence of batches).
+pub fn train_iteration_with_progress(
+    dataset: &Dataset,
+    method: Method,
+    config: &MethodConfig,
+    seed: u64,
+    max_sigma_trace: Option<f64>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<TrainOutcome, TrainError> {
     let first = dataset.trajectories.first().ok_or(TrainError::Empty)?;
     let (od, ad) = (first.header.obs_dim, first.header.action_dim);
     if let Some(t) = dataset.trajectories.iter().find(|t| t.header.obs_dim != od || t.header.action_dim != ad) {
@@ -139,7 +153,15 @@ pub fn train_iteration(
         None => Disturbance::zero(ad),
     };
     let mut learner = Learner::new(method, config.clone(), seed, od, ad).resume(history, dataset.clone(), sigma_k);
-    learner.try_update_policy()?;
+    let mut trainer = learner.try_start_training()?;
+    if let Some(t) = trainer.as_mut() {
+        let epochs = config.policy.epochs;
+        while !t.step_batches(t.batches_per_epoch().max(1)) {
+            progress(t.epoch().min(epochs), epochs);
+        }
+        progress(epochs, epochs);
+    }
+    learner.finish_training(trainer);
     if learner.policy().is_none() {
         return Err(TrainError::NoPolicy);
     }
@@ -274,5 +296,21 @@ mod tests {
         assert_eq!(f.iteration, 1);
         assert_eq!(d, o.next_sigma);
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn training_in_epoch_steps_reports_each_epoch_and_trains_the_same_policy() {
+        let ds = dataset(6, vec![vec![0.01, 0.0], vec![0.0, 0.02]], 0.5);
+        let whole = train_iteration(&ds, Method::TawDi, &config(2), 1, Some(0.5)).unwrap();
+        let mut seen = Vec::new();
+        let stepped =
+            train_iteration_with_progress(&ds, Method::TawDi, &config(2), 1, Some(0.5), &mut |d, n| seen.push((d, n)))
+                .unwrap();
+        let epochs = config(2).policy.epochs;
+        assert_eq!(seen.last(), Some(&(epochs, epochs)));
+        assert!(seen.windows(2).all(|w| w[0].0 <= w[1].0) && seen.len() >= epochs, "{seen:?}");
+        assert_eq!(stepped.policy, whole.policy);
+        assert_eq!(stepped.next_sigma, whole.next_sigma);
+        assert_eq!(stepped.record, whole.record);
     }
 }
