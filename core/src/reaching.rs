@@ -24,6 +24,9 @@
 
 use crate::task::{ActuatorLimits, Demonstrator, Plane, Scenario, Task, TaskDefaults, TaskInfo};
 
+/// The task's stable name ([`Task::name`], `TaskInfo::name`, the registry's).
+pub const NAME: &str = "reaching";
+
 /// Parameters of the reaching task.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
@@ -81,7 +84,7 @@ impl Reaching {
 
 impl Task for Reaching {
     fn name(&self) -> &'static str {
-        "reaching"
+        NAME
     }
     fn obs_dim(&self) -> usize {
         2
@@ -241,7 +244,7 @@ pub fn info() -> TaskInfo {
         max_acceleration: 40.0,
     };
     TaskInfo {
-        name: "reaching",
+        name: NAME,
         obs_dim: 2,
         action_dim: 2,
         horizon: p.horizon,

@@ -44,8 +44,8 @@ impl TaskKind {
     /// and trajectory-header spelling.
     pub const fn name(self) -> &'static str {
         match self {
-            TaskKind::Reaching => "reaching",
-            TaskKind::Excavation => "excavation",
+            TaskKind::Reaching => crate::reaching::NAME,
+            TaskKind::Excavation => crate::excavation::NAME,
         }
     }
 

@@ -62,6 +62,9 @@ pub use world::{World, surface_profile};
 
 use crate::task::{ActuatorLimits, Demonstrator, Plane, Scenario, Task, TaskDefaults, TaskInfo};
 
+/// The task's stable name ([`Task::name`], `TaskInfo::name`, the registry's).
+pub const NAME: &str = "excavation";
+
 /// Columns of the surface-height profile.
 pub const NUM_COLUMNS: usize = 25;
 /// Joints: boom, arm, bucket.
@@ -301,7 +304,7 @@ impl Excavation {
 
 impl Task for Excavation {
     fn name(&self) -> &'static str {
-        "excavation"
+        NAME
     }
     fn obs_dim(&self) -> usize {
         OBS_DIM
@@ -442,7 +445,7 @@ pub fn info() -> TaskInfo {
     let p = ExcavationParams::default();
     let [x0, y0, x1, _] = p.dump_area();
     TaskInfo {
-        name: "excavation",
+        name: NAME,
         obs_dim: OBS_DIM,
         action_dim: NUM_JOINTS,
         horizon: p.horizon,
