@@ -146,6 +146,8 @@ pub enum MergeError {
     Duplicate { index: usize, a: String, b: String },
     #[error("missing shard(s) {missing:?} of {count}")]
     Missing { missing: Vec<usize>, count: usize },
+    #[error("{source_name} claims shard {shard}: not I/N with 0 ≤ I < N ≤ {max}", max = Shard::MAX_COUNT)]
+    BadShard { source_name: String, shard: Shard },
     #[error("{source_name} (shard {shard}) does not hold exactly its jobs: {detail}")]
     WrongJobs { source_name: String, shard: Shard, detail: String },
 }
@@ -168,6 +170,13 @@ fn difference(a: &Protocol, b: &Protocol) -> &'static str {
 pub fn merge(files: Vec<(String, ShardFile)>) -> Result<(Protocol, Vec<JobOutput>), MergeError> {
     let Some((first_name, first)) = files.first() else { return Err(MergeError::Empty) };
     let (first_name, protocol, count) = (first_name.clone(), first.protocol.clone(), first.shard.count);
+    // A file's counts are outside data: bounded before anything is sized by them.
+    if let Some((name, file)) = files
+        .iter()
+        .find(|(_, f)| f.shard.count == 0 || f.shard.count > Shard::MAX_COUNT || f.shard.index >= f.shard.count)
+    {
+        return Err(MergeError::BadShard { source_name: name.clone(), shard: file.shard });
+    }
     let mut by_index: Vec<Option<(String, ShardFile)>> = (0..count).map(|_| None).collect();
     for (name, file) in files {
         if file.code_version != CODE_VERSION {
@@ -313,6 +322,13 @@ mod tests {
         let mut short = files.clone();
         short[0].1.outputs.pop();
         assert!(matches!(merge(short).unwrap_err(), MergeError::WrongJobs { .. }));
+
+        let mut absurd = files.clone();
+        absurd[0].1.shard = Shard { index: 0, count: usize::MAX };
+        assert!(matches!(merge(absurd).unwrap_err(), MergeError::BadShard { .. }));
+        let mut beyond = files.clone();
+        beyond[1].1.shard = Shard { index: 7, count: 3 };
+        assert!(matches!(merge(beyond).unwrap_err(), MergeError::BadShard { .. }));
 
         let mut version = files;
         version[1].1.code_version = "0.0.0-other".into();
