@@ -4,6 +4,7 @@
 //! cargo bench -p tawdi --bench excavation                 # the numbers
 //! cargo bench -p tawdi --bench excavation -- sanity [K] [seeds] [TAW-DI,DARTo,...]
 //! EXCAVATION_PARAMS='{"particle_radius": 0.1}' cargo bench ... -- sanity
+//! cargo bench -p tawdi --bench excavation -- steps [repeats]   # on-CPU cost per control step only
 //! ```
 //!
 //! Prints (medians of several repeats): control steps per second of a
@@ -122,6 +123,58 @@ fn speed() {
     );
 }
 
+/// The calling thread's on-CPU time in seconds (Linux), if available: on a
+/// shared machine the figure other processes disturb least.
+fn cpu_time() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+/// On-CPU milliseconds per control step (median of `repeats`) of an
+/// optimal and a sub-optimal demonstration and of bang-bang flailing, and a
+/// checksum of the final states (equal checksums: the same simulation).
+fn steps(repeats: usize) {
+    let params = params_from_env();
+    let mut sc = excavation::scenario_with(params.clone());
+    let mut checksum = 0u64;
+    let mut mix = |x: f64| checksum = (checksum ^ x.to_bits()).wrapping_mul(0x100_0000_01b3);
+    for (which, label) in [(0, "optimal"), (1, "sub-optimal")] {
+        let mut per_step = Vec::new();
+        for r in 0..repeats {
+            let d = sc.demonstrators[which].as_mut();
+            let c0 = cpu_time().unwrap_or(f64::NAN);
+            let tau = run_episode(
+                EpisodeKind::Demonstration,
+                sc.task.as_mut(),
+                Some(d),
+                None,
+                &Disturbance::zero(3),
+                EpisodeSeeds::collection(r as u64, 0, which),
+            );
+            per_step.push((cpu_time().unwrap_or(f64::NAN) - c0) / tau.len() as f64);
+            mix(tau.achievement());
+        }
+        println!("steps: {label} demonstration {:.4} ms/control step on-CPU", median(per_step) * 1e3);
+    }
+    let mut task = Excavation::new(params);
+    let mut per_step = Vec::new();
+    for r in 0..repeats as u64 {
+        task.reset(r);
+        let c0 = cpu_time().unwrap_or(f64::NAN);
+        let mut k = 0u64;
+        while !task.done() {
+            k += 1;
+            let a = [((k / 37) % 3) as f32 - 1.0, ((k / 23) % 3) as f32 - 1.0, ((k / 11) % 3) as f32 - 1.0];
+            task.step(&a);
+        }
+        per_step.push((cpu_time().unwrap_or(f64::NAN) - c0) / task.horizon() as f64);
+        mix(task.achievement());
+    }
+    println!("steps: bang-bang flailing {:.4} ms/control step on-CPU", median(per_step) * 1e3);
+    println!("steps: checksum {checksum:016x}");
+}
+
 /// Parameters from the `EXCAVATION_PARAMS` environment variable (JSON,
 /// missing fields default), for trying variants without recompiling.
 fn params_from_env() -> ExcavationParams {
@@ -198,6 +251,8 @@ fn main() {
             None => vec![Method::TawDi, Method::DartAll, Method::BcAll],
         };
         sanity(k, n, &methods);
+    } else if args.first().map(String::as_str) == Some("steps") {
+        steps(args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5));
     } else if args.first().map(String::as_str) == Some("trace") {
         let k = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
         let seed = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
