@@ -156,13 +156,19 @@ pub struct ReachingDemonstrator {
     pub current_aim: [f64; 2],
 }
 
+/// The optimal demonstrator's default aim noise σ_g (m).
+pub const OPTIMAL_AIM_NOISE: f64 = 0.02;
+/// The sub-optimal demonstrator's default aim noise σ_g (m): the task's
+/// demonstration noise σ ([`scenario_with_noise`]).
+pub const SUB_OPTIMAL_AIM_NOISE: f64 = 0.1;
+
 impl ReachingDemonstrator {
     pub fn optimal(params: &ReachingParams) -> Self {
-        Self::new("optimal", params.goal, 0.02, params)
+        Self::new("optimal", params.goal, OPTIMAL_AIM_NOISE, params)
     }
 
     pub fn sub_optimal(params: &ReachingParams) -> Self {
-        Self::new("sub_optimal", [params.goal[0] - 0.15, params.goal[1] + 0.25], 0.1, params)
+        Self::new("sub_optimal", [params.goal[0] - 0.15, params.goal[1] + 0.25], SUB_OPTIMAL_AIM_NOISE, params)
     }
 
     pub fn new(name: &str, aim: [f64; 2], aim_noise: f64, params: &ReachingParams) -> Self {
@@ -204,6 +210,22 @@ pub fn scenario() -> Scenario {
     scenario_with(ReachingParams::default())
 }
 
+/// The reaching task with demonstration noise σ (m): the sub-optimal
+/// demonstrator's aim noise σ_g is σ and the optimal one's σ / 5 (their
+/// defaults' ratio, [`OPTIMAL_AIM_NOISE`] and [`SUB_OPTIMAL_AIM_NOISE`]), so
+/// σ = [`SUB_OPTIMAL_AIM_NOISE`] is [`scenario`] (docs/decisions.md §14).
+pub fn scenario_with_noise(sigma: f64) -> Scenario {
+    let params = ReachingParams::default();
+    let mut optimal = ReachingDemonstrator::optimal(&params);
+    optimal.aim_noise = sigma * (OPTIMAL_AIM_NOISE / SUB_OPTIMAL_AIM_NOISE);
+    let mut sub_optimal = ReachingDemonstrator::sub_optimal(&params);
+    sub_optimal.aim_noise = sigma;
+    let mut scenario = scenario_with(params);
+    scenario.demonstrators = vec![Box::new(optimal), Box::new(sub_optimal)];
+    scenario
+}
+
+/// The reaching task with custom parameters.
 pub fn scenario_with(params: ReachingParams) -> Scenario {
     Scenario {
         demonstrators: vec![

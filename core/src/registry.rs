@@ -4,12 +4,13 @@
 //! arguments, configuration files and URLs parse to it; nothing below
 //! matches on task names). For each kind the registry hands out the
 //! cheap facts ([`TaskKind::info`]) and the task with its demonstrators
-//! ([`TaskKind::scenario`]).
+//! ([`TaskKind::scenario`]), also with the paper's demonstration noise σ
+//! set ([`TaskKind::scenario_with_noise`], [`TaskKind::demonstration_noise`]).
 //!
 //! Adding a task: a module implementing [`Task`](crate::task::Task) and
-//! [`Demonstrator`](crate::task::Demonstrator) with an `info()` and a
-//! `scenario()`, one variant here with its three match arms, and a view in
-//! the app (`app/src/tasks/`).
+//! [`Demonstrator`](crate::task::Demonstrator) with an `info()`, a
+//! `scenario()` and a `scenario_with_noise(σ)`, one variant here with its
+//! match arms, and a view in the app (`app/src/tasks/`).
 
 use std::fmt;
 use std::str::FromStr;
@@ -63,6 +64,29 @@ impl TaskKind {
         match self {
             TaskKind::Reaching => crate::reaching::scenario(),
             TaskKind::Excavation => crate::excavation::scenario(),
+        }
+    }
+
+    /// The demonstration noise σ of [`TaskKind::scenario`] (m): the
+    /// half-width of the paper's `U(−σ, σ)` on the demonstrators' plans.
+    /// Excavation: the support-point noise (the paper's 0.3 m); reaching:
+    /// the sub-optimal demonstrator's aim noise σ_g (docs/decisions.md §14).
+    pub fn demonstration_noise(self) -> f64 {
+        match self {
+            TaskKind::Reaching => crate::reaching::SUB_OPTIMAL_AIM_NOISE,
+            TaskKind::Excavation => crate::excavation::ExcavationParams::default().support_point_noise,
+        }
+    }
+
+    /// The task with demonstration noise σ (m; see
+    /// [`TaskKind::demonstration_noise`] for what σ is on each task); `None`
+    /// is [`TaskKind::scenario`]. The one home of this mapping: the app's σ
+    /// slider and `tawdi reproduce --demonstration-noise` both use it.
+    pub fn scenario_with_noise(self, sigma: Option<f64>) -> Scenario {
+        let Some(sigma) = sigma else { return self.scenario() };
+        match self {
+            TaskKind::Reaching => crate::reaching::scenario_with_noise(sigma),
+            TaskKind::Excavation => crate::excavation::scenario_with_noise(sigma),
         }
     }
 }
@@ -120,6 +144,40 @@ mod tests {
                 assert!(a.position[0] < a.position[1] && a.max_acceleration > 0.0, "{k}: {a:?}");
             }
         }
+    }
+
+    /// Each demonstrator's achievement on a few seeds, of `scenario`.
+    fn demonstrations(scenario: &mut Scenario) -> Vec<f64> {
+        use crate::alg1::{EpisodeKind, EpisodeSeeds, run_episode};
+        use crate::disturbance::Disturbance;
+        let dim = scenario.task.action_dim();
+        let mut out = Vec::new();
+        for d in scenario.demonstrators.iter_mut() {
+            for seed in 0..2 {
+                let tau = run_episode(
+                    EpisodeKind::Demonstration,
+                    scenario.task.as_mut(),
+                    Some(d.as_mut()),
+                    None,
+                    &Disturbance::zero(dim),
+                    EpisodeSeeds::collection(seed, 0, 0),
+                );
+                out.push(tau.achievement());
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_default_demonstration_noise_is_the_default_scenario_and_another_sigma_changes_the_demonstrations() {
+        for &k in TaskKind::ALL {
+            let sigma = k.demonstration_noise();
+            let default = demonstrations(&mut k.scenario());
+            assert_eq!(demonstrations(&mut k.scenario_with_noise(None)), default, "{k}");
+            assert_eq!(demonstrations(&mut k.scenario_with_noise(Some(sigma))), default, "{k}: σ = {sigma}");
+            assert_ne!(demonstrations(&mut k.scenario_with_noise(Some(3.0 * sigma))), default, "{k}");
+        }
+        assert_eq!(TaskKind::Excavation.demonstration_noise(), 0.3, "the paper's σ");
     }
 
     #[test]

@@ -3,8 +3,8 @@
 
 use eframe::egui::{self, Color32, Pos2, Rect, Stroke, pos2, vec2};
 use tawdi::TaskKind;
-use tawdi::excavation::{Excavation, ExcavationParams};
-use tawdi::task::{Scenario, Task};
+use tawdi::excavation::Excavation;
+use tawdi::task::Task;
 
 use super::{Actor, HumanInput, SCENE_BACKGROUND, Scene, TaskView, ellipse_axes, ellipse_points, source_color};
 
@@ -19,18 +19,6 @@ pub struct ExcavationView;
 impl TaskView for ExcavationView {
     fn kind(&self) -> TaskKind {
         TaskKind::Excavation
-    }
-
-    fn default_support_noise(&self) -> f64 {
-        ExcavationParams::default().support_point_noise
-    }
-
-    fn scenario(&self, support_noise: Option<f64>) -> Scenario {
-        let mut params = ExcavationParams::default();
-        if let Some(sigma) = support_noise {
-            params.support_point_noise = sigma;
-        }
-        tawdi::excavation::scenario_with(params)
     }
 
     fn description(&self) -> &'static str {

@@ -112,11 +112,17 @@ pub struct HumanInput {
 /// A task as the app shows it.
 pub trait TaskView {
     fn kind(&self) -> TaskKind;
-    /// The support-point noise σ the core's scenario uses.
-    fn default_support_noise(&self) -> f64;
-    /// The scenario, with the demonstrators' support-point noise set to σ
-    /// (`None`: the core's defaults).
-    fn scenario(&self, support_noise: Option<f64>) -> Scenario;
+    /// The demonstration noise σ the core's scenario uses
+    /// ([`TaskKind::demonstration_noise`]).
+    fn default_support_noise(&self) -> f64 {
+        self.kind().demonstration_noise()
+    }
+    /// The scenario, with the demonstrators' noise set to σ (`None`: the
+    /// core's defaults; the core's registry maps σ onto each task,
+    /// [`TaskKind::scenario_with_noise`]).
+    fn scenario(&self, support_noise: Option<f64>) -> Scenario {
+        self.kind().scenario_with_noise(support_noise)
+    }
     /// A line for the student: what the task is and what "achievement" means.
     fn description(&self) -> &'static str;
     /// Which keys / sticks do what.

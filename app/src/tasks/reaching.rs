@@ -2,14 +2,11 @@
 
 use eframe::egui::{self, Color32, Pos2, Rect, Stroke, pos2, vec2};
 use tawdi::TaskKind;
-use tawdi::reaching::{Reaching, ReachingDemonstrator, ReachingParams};
-use tawdi::task::{Scenario, Task};
+use tawdi::reaching::Reaching;
+use tawdi::task::Task;
 
 use super::{Actor, HumanInput, SCENE_BACKGROUND, Scene, TaskView, ellipse_axes, ellipse_points, source_color};
 
-/// The sub-optimal demonstrator's aim noise over the optimal one's (the
-/// core's defaults: 0.1 m and 0.02 m).
-const SUB_OVER_OPTIMAL_NOISE: f64 = 5.0;
 /// Metres of arrow per m/s of action, for the demonstrator's action and Σ.
 const ACTION_SCALE: f32 = 0.25;
 
@@ -18,26 +15,6 @@ pub struct ReachingView;
 impl TaskView for ReachingView {
     fn kind(&self) -> TaskKind {
         TaskKind::Reaching
-    }
-
-    fn default_support_noise(&self) -> f64 {
-        let params = ReachingParams::default();
-        ReachingDemonstrator::sub_optimal(&params).aim_noise
-    }
-
-    fn scenario(&self, support_noise: Option<f64>) -> Scenario {
-        let mut scenario = tawdi::reaching::scenario();
-        if let Some(sigma) = support_noise {
-            // The demonstrators are boxed trait objects; rebuild them with the
-            // chosen noise on their aim point (the task's "support point").
-            let params = ReachingParams::default();
-            let mut optimal = ReachingDemonstrator::optimal(&params);
-            optimal.aim_noise = sigma / SUB_OVER_OPTIMAL_NOISE;
-            let mut sub_optimal = ReachingDemonstrator::sub_optimal(&params);
-            sub_optimal.aim_noise = sigma;
-            scenario.demonstrators = vec![Box::new(optimal), Box::new(sub_optimal)];
-        }
-        scenario
     }
 
     fn description(&self) -> &'static str {

@@ -412,7 +412,15 @@ pub fn scenario() -> Scenario {
     scenario_with(ExcavationParams::default())
 }
 
-/// [`scenario`] with custom parameters (e.g. the browser's noise slider).
+/// The excavation task with demonstration noise σ (m): the paper's
+/// `U(−σ, σ)` on the support points ([`ExcavationParams::support_point_noise`]);
+/// the noise on the initial pose, the task's own uncertainty, stays at its
+/// default (docs/decisions.md §14).
+pub fn scenario_with_noise(sigma: f64) -> Scenario {
+    scenario_with(ExcavationParams { support_point_noise: sigma, ..ExcavationParams::default() })
+}
+
+/// [`scenario`] with custom parameters.
 pub fn scenario_with(params: ExcavationParams) -> Scenario {
     let demonstrators: Vec<Box<dyn Demonstrator>> = vec![
         Box::new(ExcavationDemonstrator::optimal(&params)),
