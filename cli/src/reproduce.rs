@@ -61,6 +61,10 @@ pub struct Args {
     /// Multiplier α on the estimated Σ (DART's α; default 1).
     #[arg(long, value_parser = args::disturbance_scale)]
     disturbance_scale: Option<f64>,
+    /// Demonstration noise σ in m: the paper's U(−σ, σ) on the excavation's
+    /// support points, the reaching's aim (default: the task's, 0.3 and 0.1).
+    #[arg(long, value_parser = args::demonstration_noise)]
+    demonstration_noise: Option<f64>,
     /// Quick mode: K = 4, 30 epochs (a smoke run, not the paper's protocol).
     #[arg(long)]
     quick: bool,
@@ -103,6 +107,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         epochs: args.epochs,
         temperature: args.temperature,
         disturbance_scale: args.disturbance_scale,
+        demonstration_noise: args.demonstration_noise,
     };
     let seeds: Vec<u64> = args::seed_range(args.first_seed, args.seeds).map_err(anyhow::Error::msg)?.collect();
     let protocol = Protocol::new(kind, &overrides, args.methods, seeds)?;

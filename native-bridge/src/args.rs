@@ -131,6 +131,15 @@ pub const DISTURBANCE_SCALE: Range = Range {
     unit: "",
 };
 
+/// The demonstration noise σ of `reproduce` (m; `TaskKind::scenario_with_noise`).
+pub const DEMONSTRATION_NOISE: Range = Range {
+    min: 0.0,
+    min_exclusive: false,
+    max: 2.0,
+    why: "beyond the scale of both tasks' workspaces (the paper's σ is 0.3 m; the app's slider ends at 2 m)",
+    unit: "m",
+};
+
 /// Most episodes one command records, deploys or tele-operates.
 pub const MAX_EPISODES: u64 = 100_000;
 /// Largest episode index (file names `e{e:03}`; keeps `first + episodes` far from overflow).
@@ -186,6 +195,10 @@ pub fn temperature(s: &str) -> Result<f64, String> {
 
 pub fn disturbance_scale(s: &str) -> Result<f64, String> {
     DISTURBANCE_SCALE.parse(s)
+}
+
+pub fn demonstration_noise(s: &str) -> Result<f64, String> {
+    DEMONSTRATION_NOISE.parse(s)
 }
 
 /// Episodes of one command: 1 ..= [`MAX_EPISODES`].

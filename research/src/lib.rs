@@ -45,7 +45,7 @@ pub fn report(protocol: &Protocol, outputs: &[JobOutput]) -> Result<Report, serd
     let results = protocol.results(outputs);
     let mut files = vec![("results.json", results_json(&results)?)];
     files.extend(plots::plots(protocol.task, &results, outputs));
-    files.push(("results.md", markdown::findings_markdown(&results)));
+    files.push(("results.md", markdown::findings_markdown_with_noise(&results, protocol.demonstration_noise)));
     Ok(Report { results, files })
 }
 

@@ -32,6 +32,8 @@ pub struct Overrides {
     pub temperature: Option<f64>,
     /// Multiplier α on the estimated Σ (DART's α).
     pub disturbance_scale: Option<f64>,
+    /// The demonstration noise σ (m; [`TaskKind::scenario_with_noise`]).
+    pub demonstration_noise: Option<f64>,
 }
 
 /// A protocol parameter outside its domain.
@@ -43,10 +45,23 @@ pub enum ProtocolError {
     /// α < 0, NaN or infinite.
     #[error("disturbance scale α = {0} must be a finite non-negative number")]
     DisturbanceScale(f64),
+    /// σ < 0, NaN or infinite.
+    #[error("demonstration noise σ = {0} m must be a finite non-negative number")]
+    DemonstrationNoise(f64),
 }
 
 impl Overrides {
-    /// The task's defaults with these overrides applied.
+    /// The demonstration noise σ given, checked (−0 is 0).
+    pub fn demonstration_noise(&self) -> Result<Option<f64>, ProtocolError> {
+        match self.demonstration_noise {
+            Some(s) if !(s >= 0.0 && s.is_finite()) => Err(ProtocolError::DemonstrationNoise(s)),
+            Some(s) => Ok(Some(s + 0.0)),
+            None => Ok(None),
+        }
+    }
+
+    /// The task's defaults with these overrides applied (all but σ, which
+    /// is the scenario's: [`Overrides::demonstration_noise`]).
     pub fn config(&self, task: TaskKind) -> Result<MethodConfig, ProtocolError> {
         let mut config = MethodConfig::for_task(&task.info().defaults);
         if self.quick {
@@ -91,10 +106,11 @@ pub struct Job {
 }
 
 impl Job {
-    /// Run Alg. 1 for this job on a fresh scenario of `task` (pure: the same
+    /// Run Alg. 1 for this job on a fresh scenario of `task` with
+    /// demonstration noise σ (`None`: the task's default; pure: the same
     /// inputs give the same record on every platform).
-    pub fn run(self, task: TaskKind, config: &MethodConfig) -> RunRecord {
-        run(&mut task.scenario(), self.method, config, self.seed)
+    pub fn run(self, task: TaskKind, demonstration_noise: Option<f64>, config: &MethodConfig) -> RunRecord {
+        run(&mut task.scenario_with_noise(demonstration_noise), self.method, config, self.seed)
     }
 }
 
@@ -109,6 +125,10 @@ pub struct Protocol {
     pub methods: Vec<Method>,
     /// The seeds of each method.
     pub seeds: Vec<u64>,
+    /// The demonstration noise σ (m) when it is not the task's default
+    /// ([`TaskKind::scenario_with_noise`]); absent from the JSON when `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub demonstration_noise: Option<f64>,
 }
 
 impl Protocol {
@@ -121,7 +141,13 @@ impl Protocol {
         seeds: Vec<u64>,
     ) -> Result<Self, ProtocolError> {
         let methods = if methods.is_empty() { Method::ALL.to_vec() } else { methods };
-        Ok(Self { task, config: overrides.config(task)?, methods, seeds })
+        let demonstration_noise = overrides.demonstration_noise()?;
+        Ok(Self { task, config: overrides.config(task)?, methods, seeds, demonstration_noise })
+    }
+
+    /// A fresh scenario of the task with this protocol's demonstration noise.
+    pub fn scenario(&self) -> tawdi::task::Scenario {
+        self.task.scenario_with_noise(self.demonstration_noise)
     }
 
     /// Every (method, seed) pair, method by method, seeds in order.
@@ -131,7 +157,7 @@ impl Protocol {
 
     /// Run one job with this protocol's task and configuration.
     pub fn run(&self, job: Job) -> RunRecord {
-        job.run(self.task, &self.config)
+        job.run(self.task, self.demonstration_noise, &self.config)
     }
 
     /// What the report keeps of a finished run of `job` ([`JobOutput`]):
@@ -161,7 +187,7 @@ impl Protocol {
     /// demonstrators' reference levels ([`DEMONSTRATOR_EPISODES`] episodes
     /// per seed and demonstrator).
     pub fn results(&self, outputs: &[JobOutput]) -> Results {
-        let levels = demonstrator_levels(&mut self.task.scenario(), &self.seeds, DEMONSTRATOR_EPISODES);
+        let levels = demonstrator_levels(&mut self.scenario(), &self.seeds, DEMONSTRATOR_EPISODES);
         let summaries: Vec<RunSummary> = outputs.iter().map(|o| o.summary.clone()).collect();
         aggregate_summaries(self.task.name(), &self.config, &self.seeds, &summaries, levels)
     }
@@ -257,6 +283,38 @@ mod tests {
             let o = Overrides { disturbance_scale: Some(a), ..Overrides::default() };
             assert!(matches!(o.config(TaskKind::Reaching), Err(ProtocolError::DisturbanceScale(_))), "{a}");
         }
+    }
+
+    #[test]
+    fn demonstration_noise_outside_its_domain_is_an_error_and_the_default_is_left_out_of_the_json() {
+        for s in [-0.1, f64::NAN, f64::INFINITY] {
+            let o = Overrides { demonstration_noise: Some(s), ..Overrides::default() };
+            let err = Protocol::new(TaskKind::Reaching, &o, vec![], vec![0]).unwrap_err();
+            assert!(matches!(err, ProtocolError::DemonstrationNoise(_)), "{s}: {err}");
+        }
+        let o = Overrides { demonstration_noise: Some(-0.0), ..Overrides::default() };
+        let p = Protocol::new(TaskKind::Reaching, &o, vec![], vec![0]).unwrap();
+        assert!(p.demonstration_noise.unwrap().is_sign_positive(), "−0 is 0");
+        let plain = Protocol::new(TaskKind::Reaching, &Overrides::default(), vec![], vec![0]).unwrap();
+        let json = serde_json::to_string(&plain).unwrap();
+        assert!(!json.contains("demonstration_noise"), "{json}");
+        assert_eq!(serde_json::from_str::<Protocol>(&json).unwrap(), plain);
+        let json = serde_json::to_string(&p).unwrap();
+        assert!(json.contains("\"demonstration_noise\":0.0"), "{json}");
+    }
+
+    #[test]
+    fn demonstration_noise_reaches_the_demonstrators() {
+        let o =
+            Overrides { iterations: Some(1), epochs: Some(1), tests_per_iteration: Some(1), ..Overrides::default() };
+        let levels = |sigma: Option<f64>| {
+            let o = Overrides { demonstration_noise: sigma, ..o.clone() };
+            let p = Protocol::new(TaskKind::Reaching, &o, vec![Method::BcAll], vec![0, 1]).unwrap();
+            demonstrator_levels(&mut p.scenario(), &p.seeds, 1)
+        };
+        let default = TaskKind::Reaching.demonstration_noise();
+        assert_eq!(levels(Some(default)), levels(None));
+        assert_ne!(levels(Some(4.0 * default)), levels(None));
     }
 
     #[test]

@@ -160,6 +160,8 @@ fn difference(a: &Protocol, b: &Protocol) -> &'static str {
         "methods"
     } else if a.seeds != b.seeds {
         "seeds"
+    } else if a.demonstration_noise != b.demonstration_noise {
+        "demonstration noise σ"
     } else {
         "protocol parameters"
     }
