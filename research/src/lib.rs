@@ -13,6 +13,10 @@
 //! - [`plots`]: the report's four SVG plots; [`svg`]: the plot primitives.
 //! - [`shard`]: a slice of the job grid run elsewhere ([`Shard`], the
 //!   `shard.json` format) and the merge of all slices back into one report.
+//! - [`sweep`]: sweeps as data — a grid of parameters ([`SweepSpec`], read
+//!   from a TOML file by the CLI), its configurations ([`Sweep`]: one
+//!   protocol each, keyed), the job grid configuration × method × seed, and
+//!   the report across configurations (`sweep.json`, the top `results.md`).
 //! - [`report`]: the results and every file of a report, from the jobs' outputs.
 //!
 //! No I/O, no clock, no threads: it builds for `wasm32-unknown-unknown`
@@ -24,10 +28,12 @@ pub mod plots;
 pub mod protocol;
 pub mod shard;
 pub mod svg;
+pub mod sweep;
 
 pub use findings::{Evidence, Finding, Verdict, findings};
 pub use protocol::{DemoPath, Job, JobOutput, Overrides, Protocol, ProtocolError};
-pub use shard::{MergeError, Shard, ShardFile, merge};
+pub use shard::{AnyShardFile, MergeError, Merged, Shard, ShardFile, SweepShardFile, merge, merge_any, merge_sweep};
+pub use sweep::{Configuration, Sweep, SweepError, SweepJob, SweepOutput, SweepReport, SweepSpec, sweep_report};
 
 /// A report: the results and its files.
 #[derive(Clone, Debug)]

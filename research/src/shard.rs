@@ -15,9 +15,12 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::protocol::{Job, JobOutput, Protocol};
+use crate::sweep::{Sweep, SweepOutput};
 
 /// The `format` of a shard file.
 pub const FORMAT: &str = "tawdi-shard";
+/// The `format` of a sweep's shard file ([`SweepShardFile`]).
+pub const SWEEP_FORMAT: &str = "tawdi-sweep-shard";
 /// The `version` of the shard format this code writes and reads.
 pub const VERSION: u32 = 1;
 /// The code version written into shard files: shards of different
@@ -52,7 +55,12 @@ impl Shard {
 
     /// This shard's jobs of `protocol`, in grid order.
     pub fn jobs(self, protocol: &Protocol) -> Vec<Job> {
-        protocol.jobs().into_iter().enumerate().filter(|(j, _)| self.owns(*j)).map(|(_, job)| job).collect()
+        self.slice(protocol.jobs())
+    }
+
+    /// This shard's items of a grid (`j mod N = I`), in grid order.
+    pub fn slice<T>(self, grid: Vec<T>) -> Vec<T> {
+        grid.into_iter().enumerate().filter(|(j, _)| self.owns(*j)).map(|(_, job)| job).collect()
     }
 }
 
@@ -107,19 +115,114 @@ impl ShardFile {
 
     /// Parse a shard file; a foreign JSON or another format version is an error.
     pub fn from_json(text: &str) -> Result<Self, MergeError> {
+        match AnyShardFile::from_json(text)? {
+            AnyShardFile::Protocol(f) => Ok(f),
+            AnyShardFile::Sweep(_) => Err(MergeError::NotAShard(SWEEP_FORMAT.into())),
+        }
+    }
+}
+
+/// `shard.json` of a sweep: one shard's part of the sweep's job grid
+/// (configuration × method × seed, [`Sweep::jobs`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepShardFile {
+    /// [`SWEEP_FORMAT`].
+    pub format: String,
+    /// [`VERSION`].
+    pub version: u32,
+    /// [`CODE_VERSION`] of the code that ran the jobs.
+    pub code_version: String,
+    /// The whole sweep (every shard of a split holds the same).
+    pub sweep: Sweep,
+    /// Which shard this is.
+    pub shard: Shard,
+    /// The outputs of the shard's jobs, in grid order.
+    pub outputs: Vec<SweepOutput>,
+}
+
+impl SweepShardFile {
+    /// A shard file of `outputs`, the results of `shard`'s jobs of `sweep`.
+    pub fn new(sweep: Sweep, shard: Shard, outputs: Vec<SweepOutput>) -> Self {
+        Self { format: SWEEP_FORMAT.into(), version: VERSION, code_version: CODE_VERSION.into(), sweep, shard, outputs }
+    }
+
+    /// The file's text (JSON, numbers exact, final newline).
+    pub fn to_json(&self) -> Result<String, serde_json::Error> {
+        Ok(serde_json::to_string(self)? + "\n")
+    }
+}
+
+/// A shard file of either kind.
+#[derive(Clone, Debug, PartialEq)]
+pub enum AnyShardFile {
+    /// A single protocol's shard (`tawdi reproduce --shard`).
+    Protocol(ShardFile),
+    /// A sweep's shard (`tawdi reproduce --sweep FILE --shard`).
+    Sweep(SweepShardFile),
+}
+
+impl AnyShardFile {
+    /// Parse a shard file of either format; a foreign JSON or another
+    /// format version is an error.
+    pub fn from_json(text: &str) -> Result<Self, MergeError> {
         #[derive(Deserialize)]
         struct Head {
             format: Option<String>,
             version: Option<u32>,
         }
         let head: Head = serde_json::from_str(text).map_err(|e| MergeError::Parse(e.to_string()))?;
-        if head.format.as_deref() != Some(FORMAT) {
-            return Err(MergeError::NotAShard(head.format.unwrap_or_else(|| "none".into())));
-        }
+        let sweep = match head.format.as_deref() {
+            Some(FORMAT) => false,
+            Some(SWEEP_FORMAT) => true,
+            _ => return Err(MergeError::NotAShard(head.format.unwrap_or_else(|| "none".into()))),
+        };
         if head.version != Some(VERSION) {
             return Err(MergeError::Version { found: head.version.unwrap_or(0), want: VERSION });
         }
-        serde_json::from_str(text).map_err(|e| MergeError::Parse(e.to_string()))
+        let parse = |e: serde_json::Error| MergeError::Parse(e.to_string());
+        Ok(if sweep {
+            AnyShardFile::Sweep(serde_json::from_str(text).map_err(parse)?)
+        } else {
+            AnyShardFile::Protocol(serde_json::from_str(text).map_err(parse)?)
+        })
+    }
+}
+
+/// What merged shards hold: a protocol's or a sweep's outputs in grid order.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Merged {
+    /// The protocol and its jobs' outputs ([`merge`]).
+    Protocol(Protocol, Vec<JobOutput>),
+    /// The sweep and its jobs' outputs ([`merge_sweep`]).
+    Sweep(Sweep, Vec<SweepOutput>),
+}
+
+/// Merge named shard files of either kind; mixing the kinds is an error.
+pub fn merge_any(files: Vec<(String, AnyShardFile)>) -> Result<Merged, MergeError> {
+    let Some((first_name, first)) = files.first() else { return Err(MergeError::Empty) };
+    let (first_name, sweep) = (first_name.clone(), matches!(first, AnyShardFile::Sweep(_)));
+    if sweep {
+        let mut out = Vec::with_capacity(files.len());
+        for (name, f) in files {
+            match f {
+                AnyShardFile::Sweep(f) => out.push((name, f)),
+                AnyShardFile::Protocol(_) => {
+                    return Err(MergeError::MixedKinds { source_name: name, first: first_name });
+                }
+            }
+        }
+        let (s, o) = merge_sweep(out)?;
+        Ok(Merged::Sweep(s, o))
+    } else {
+        let mut out = Vec::with_capacity(files.len());
+        for (name, f) in files {
+            match f {
+                AnyShardFile::Protocol(f) => out.push((name, f)),
+                AnyShardFile::Sweep(_) => return Err(MergeError::MixedKinds { source_name: name, first: first_name }),
+            }
+        }
+        let (p, o) = merge(out)?;
+        Ok(Merged::Protocol(p, o))
     }
 }
 
@@ -140,6 +243,17 @@ pub enum MergeError {
     CodeVersion { source_name: String, found: String, first: String, want: String },
     #[error("{source_name} belongs to another protocol than {first} (different {what})")]
     MixedProtocols { source_name: String, first: String, what: &'static str },
+    /// Shards of two different sweeps.
+    #[error("{source_name} belongs to another sweep than {first} (different {what})")]
+    MixedSweeps { source_name: String, first: String, what: &'static str },
+    /// A sweep's shard with a single protocol's.
+    #[error(
+        "{source_name} and {first} are not shards of the same kind of run: one is a sweep's, the other a single protocol's"
+    )]
+    MixedKinds { source_name: String, first: String },
+    /// A sweep shard whose configurations are not its own grid's expansion.
+    #[error("{source_name} holds a sweep whose configurations are not its grid's (a changed or foreign file)")]
+    BadSweep { source_name: String },
     #[error("{source_name} is shard {shard}, {first} is of a split into {count}")]
     MixedCounts { source_name: String, first: String, shard: Shard, count: usize },
     #[error("shard {index} appears twice: {a} and {b}")]
@@ -167,65 +281,158 @@ fn difference(a: &Protocol, b: &Protocol) -> &'static str {
     }
 }
 
-/// Merge named shard files (`(name, file)`, the name for messages, e.g. the
-/// directory): the protocol and every job's output in grid order.
-pub fn merge(files: Vec<(String, ShardFile)>) -> Result<(Protocol, Vec<JobOutput>), MergeError> {
-    let Some((first_name, first)) = files.first() else { return Err(MergeError::Empty) };
-    let (first_name, protocol, count) = (first_name.clone(), first.protocol.clone(), first.shard.count);
-    // A file's counts are outside data: bounded before anything is sized by them.
-    if let Some((name, file)) = files
-        .iter()
-        .find(|(_, f)| f.shard.count == 0 || f.shard.count > Shard::MAX_COUNT || f.shard.index >= f.shard.count)
-    {
-        return Err(MergeError::BadShard { source_name: name.clone(), shard: file.shard });
+/// Which part of two sweeps differs, for [`MergeError::MixedSweeps`].
+fn sweep_difference(a: &Sweep, b: &Sweep) -> &'static str {
+    let (x, y) = (&a.spec, &b.spec);
+    if x.task != y.task {
+        "task"
+    } else if x.methods != y.methods {
+        "methods"
+    } else if (x.seeds, x.first_seed) != (y.seeds, y.first_seed) {
+        "seeds"
+    } else if x.grid != y.grid {
+        "grid"
+    } else {
+        "configurations"
     }
-    let mut by_index: Vec<Option<(String, ShardFile)>> = (0..count).map(|_| None).collect();
-    for (name, file) in files {
-        if file.code_version != CODE_VERSION {
+}
+
+/// One shard file's part, whatever its grid (a protocol's or a sweep's).
+struct Part<G, O> {
+    name: String,
+    code_version: String,
+    grid: G,
+    shard: Shard,
+    outputs: Vec<O>,
+}
+
+/// The checks and the reassembly of [`merge`] and [`merge_sweep`]: `jobs`
+/// lists a grid's jobs, `job_of` names an output's job, `foreign` says why
+/// an output is another run's, `mixed` makes the error of two grids.
+fn merge_parts<G: PartialEq + Clone, J: PartialEq, O>(
+    parts: Vec<Part<G, O>>,
+    jobs: impl Fn(&G) -> Vec<J>,
+    job_of: impl Fn(&O) -> J,
+    foreign: impl Fn(&O) -> Option<String>,
+    mixed: impl Fn(String, String, &G, &G) -> MergeError,
+) -> Result<(G, Vec<O>), MergeError> {
+    let Some(first) = parts.first() else { return Err(MergeError::Empty) };
+    let (first_name, grid, count) = (first.name.clone(), first.grid.clone(), first.shard.count);
+    // A file's counts are outside data: bounded before anything is sized by them.
+    if let Some(p) =
+        parts.iter().find(|p| p.shard.count == 0 || p.shard.count > Shard::MAX_COUNT || p.shard.index >= p.shard.count)
+    {
+        return Err(MergeError::BadShard { source_name: p.name.clone(), shard: p.shard });
+    }
+    let mut by_index: Vec<Option<Part<G, O>>> = (0..count).map(|_| None).collect();
+    for part in parts {
+        if part.code_version != CODE_VERSION {
             return Err(MergeError::CodeVersion {
-                source_name: name,
-                found: file.code_version,
+                source_name: part.name,
+                found: part.code_version,
                 first: first_name,
                 want: CODE_VERSION.into(),
             });
         }
-        if file.protocol != protocol {
-            let what = difference(&protocol, &file.protocol);
-            return Err(MergeError::MixedProtocols { source_name: name, first: first_name, what });
+        if part.grid != grid {
+            return Err(mixed(part.name, first_name, &grid, &part.grid));
         }
-        if file.shard.count != count || file.shard.index >= count {
-            return Err(MergeError::MixedCounts { source_name: name, first: first_name, shard: file.shard, count });
+        if part.shard.count != count || part.shard.index >= count {
+            return Err(MergeError::MixedCounts {
+                source_name: part.name,
+                first: first_name,
+                shard: part.shard,
+                count,
+            });
         }
-        let slot = &mut by_index[file.shard.index];
-        if let Some((a, _)) = slot {
-            return Err(MergeError::Duplicate { index: file.shard.index, a: a.clone(), b: name });
+        let slot = &mut by_index[part.shard.index];
+        if let Some(a) = slot {
+            return Err(MergeError::Duplicate { index: part.shard.index, a: a.name.clone(), b: part.name });
         }
-        *slot = Some((name, file));
+        *slot = Some(part);
     }
     let missing: Vec<usize> = (0..count).filter(|i| by_index[*i].is_none()).collect();
     if !missing.is_empty() {
         return Err(MergeError::Missing { missing, count });
     }
-    let jobs = protocol.jobs();
-    let mut outputs: Vec<Option<JobOutput>> = jobs.iter().map(|_| None).collect();
-    for (name, file) in by_index.into_iter().flatten() {
-        let want = file.shard.jobs(&protocol);
-        let got: Vec<Job> = file.outputs.iter().map(|o| o.job).collect();
-        if got != want {
+    let all = jobs(&grid);
+    let total = all.len();
+    let mut want_by_shard: Vec<Vec<J>> = (0..count).map(|_| Vec::new()).collect();
+    for (j, job) in all.into_iter().enumerate() {
+        want_by_shard[j % count].push(job);
+    }
+    let mut outputs: Vec<Option<O>> = (0..total).map(|_| None).collect();
+    for part in by_index.into_iter().flatten() {
+        let want = &want_by_shard[part.shard.index];
+        let got: Vec<J> = part.outputs.iter().map(&job_of).collect();
+        if &got != want {
             let detail = format!("{} outputs for {} jobs, or in another order", got.len(), want.len());
-            return Err(MergeError::WrongJobs { source_name: name, shard: file.shard, detail });
+            return Err(MergeError::WrongJobs { source_name: part.name, shard: part.shard, detail });
         }
-        if let Some(o) = file.outputs.iter().find(|o| o.summary.method != o.job.method || o.summary.seed != o.job.seed)
-        {
-            let detail = format!("the output of {} seed {} is another run's", o.job.method, o.job.seed);
-            return Err(MergeError::WrongJobs { source_name: name, shard: file.shard, detail });
+        if let Some(detail) = part.outputs.iter().find_map(&foreign) {
+            return Err(MergeError::WrongJobs { source_name: part.name, shard: part.shard, detail });
         }
-        let positions = (0..jobs.len()).filter(|j| file.shard.owns(*j));
-        for (j, output) in positions.zip(file.outputs) {
+        let positions = (0..total).filter(|j| part.shard.owns(*j));
+        for (j, output) in positions.zip(part.outputs) {
             outputs[j] = Some(output);
         }
     }
-    Ok((protocol, outputs.into_iter().flatten().collect()))
+    Ok((grid, outputs.into_iter().flatten().collect()))
+}
+
+/// Why `o` is another run's than its job's, if it is.
+fn foreign_output(o: &JobOutput) -> Option<String> {
+    (o.summary.method != o.job.method || o.summary.seed != o.job.seed)
+        .then(|| format!("the output of {} seed {} is another run's", o.job.method, o.job.seed))
+}
+
+/// Merge named sweep shard files (`(name, file)`): the sweep and every
+/// run's output in grid order ([`Sweep::jobs`]). The same checks as
+/// [`merge`], and the sweep must be its own grid's expansion.
+pub fn merge_sweep(files: Vec<(String, SweepShardFile)>) -> Result<(Sweep, Vec<SweepOutput>), MergeError> {
+    if let Some((name, f)) = files.first()
+        && Sweep::new(f.sweep.spec.clone()).as_ref() != Ok(&f.sweep)
+    {
+        return Err(MergeError::BadSweep { source_name: name.clone() });
+    }
+    let parts = files
+        .into_iter()
+        .map(|(name, f)| Part { name, code_version: f.code_version, grid: f.sweep, shard: f.shard, outputs: f.outputs })
+        .collect();
+    merge_parts(
+        parts,
+        |s: &Sweep| {
+            s.jobs()
+                .into_iter()
+                .map(|j| (s.configurations[j.configuration].key.clone(), j.job))
+                .collect::<Vec<(String, Job)>>()
+        },
+        |o: &SweepOutput| (o.configuration.clone(), o.output.job),
+        |o: &SweepOutput| foreign_output(&o.output),
+        |source_name, first, a, b| MergeError::MixedSweeps { source_name, first, what: sweep_difference(a, b) },
+    )
+}
+
+/// Merge named shard files (`(name, file)`, the name for messages, e.g. the
+/// directory): the protocol and every job's output in grid order.
+pub fn merge(files: Vec<(String, ShardFile)>) -> Result<(Protocol, Vec<JobOutput>), MergeError> {
+    let parts = files
+        .into_iter()
+        .map(|(name, f)| Part {
+            name,
+            code_version: f.code_version,
+            grid: f.protocol,
+            shard: f.shard,
+            outputs: f.outputs,
+        })
+        .collect();
+    merge_parts(
+        parts,
+        Protocol::jobs,
+        |o: &JobOutput| o.job,
+        foreign_output,
+        |source_name, first, a, b| MergeError::MixedProtocols { source_name, first, what: difference(a, b) },
+    )
 }
 
 #[cfg(test)]
