@@ -4,7 +4,8 @@
 //! - `tawdi reproduce …` runs the paper's protocol for every method over many
 //!   seeds and writes `results.json`, `results.md` and SVG plots
 //!   ([`reproduce`], over `tawdi_research`); `--shard I/N` runs a slice of it
-//!   and `tawdi merge` joins the slices.
+//!   and `tawdi merge` joins the slices; `--sweep FILE` runs a grid of
+//!   configurations ([`sweep`]: the TOML edge).
 //! - The excavator bridge commands (`emulate`, `teleop`, `record`, `train`,
 //!   `deploy`, `replay`, `export`) link the same core to a robot ([`robot`],
 //!   over `tawdi_bridge`).
@@ -12,6 +13,7 @@
 mod progress;
 mod reproduce;
 mod robot;
+mod sweep;
 
 use clap::{Parser, Subcommand};
 

@@ -11,6 +11,12 @@
 //! `trajectories.svg`. With `--shard I/N`, `reproduce` runs only shard I's
 //! jobs and writes `shard.json` instead (and `shard.started` while it runs:
 //! a shard that died leaves that marker and no `shard.json`).
+//!
+//! With `--sweep FILE` ([`crate::sweep`]), `reproduce` runs every
+//! configuration of a grid: the jobs of all configurations on one pool
+//! of threads (and `--shard I/N` slices all of them), one folder per
+//! configuration holding exactly what a `reproduce` of it writes, and
+//! `sweep.json` and a `results.md` across configurations at the top.
 
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -22,12 +28,36 @@ use tawdi::TaskKind;
 use tawdi::alg1::Method;
 use tawdi::stats::summarize;
 use tawdi_bridge::args;
-use tawdi_research::{Job, JobOutput, Overrides, Protocol, Shard, ShardFile, markdown};
+use tawdi_research::{
+    AnyShardFile, JobOutput, Merged, Overrides, Protocol, Shard, ShardFile, Sweep, SweepOutput, SweepShardFile,
+    markdown,
+};
 
 use crate::progress::Meter;
 
+/// The flags a sweep file replaces.
+const PROTOCOL_FLAGS: [&str; 12] = [
+    "task",
+    "seeds",
+    "first_seed",
+    "methods",
+    "iterations",
+    "episodes",
+    "tests",
+    "epochs",
+    "temperature",
+    "disturbance_scale",
+    "demonstration_noise",
+    "quick",
+];
+
 #[derive(clap::Args, Debug)]
 pub struct Args {
+    /// Run every configuration of a sweep file (TOML: task, methods, seeds
+    /// and a [grid] of parameter values; docs/reproduce.md, "Sweeps")
+    /// instead of one protocol: one folder per configuration in --out.
+    #[arg(long, value_name = "FILE", conflicts_with_all = PROTOCOL_FLAGS)]
+    sweep: Option<PathBuf>,
     /// Task: reaching or excavation.
     #[arg(long, default_value = "reaching")]
     task: TaskKind,
@@ -98,6 +128,10 @@ pub struct MergeArgs {
 const MAX_SHARD_BYTES: u64 = 1 << 30;
 
 pub fn main(args: Args) -> anyhow::Result<()> {
+    if let Some(path) = &args.sweep {
+        let sweep = crate::sweep::load(path)?;
+        return run_sweep(&args, sweep);
+    }
     let kind = args.task;
     let overrides = Overrides {
         quick: args.quick,
@@ -112,7 +146,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let seeds: Vec<u64> = args::seed_range(args.first_seed, args.seeds).map_err(anyhow::Error::msg)?.collect();
     let protocol = Protocol::new(kind, &overrides, args.methods, seeds)?;
     let config = &protocol.config;
-    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    let threads = threads(args.threads);
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
 
     let shard = args.shard.unwrap_or(Shard::WHOLE);
@@ -175,6 +209,120 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The worker threads: `--threads`, or the available cores.
+fn threads(flag: Option<usize>) -> usize {
+    flag.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1)
+}
+
+/// `reproduce --sweep`: every configuration's jobs (or `--shard`'s slice of
+/// them) on one pool of threads, then the sweep's report or `shard.json`.
+fn run_sweep(args: &Args, sweep: Sweep) -> anyhow::Result<()> {
+    let threads = threads(args.threads);
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    let all = sweep.jobs();
+    let total = all.len();
+    let jobs = shard.slice(all);
+    let quiet = args.quiet;
+    if !quiet {
+        let part = args.shard.map(|s| format!(" | shard {s}: {} of them", jobs.len())).unwrap_or_default();
+        let swept: Vec<&str> = sweep.swept().into_iter().map(|p| p.symbol()).collect();
+        eprintln!(
+            "reproduce --sweep: task {} | {} configurations (swept: {}) × {} methods × {} seeds = {total} runs{part} | {threads} threads",
+            sweep.spec.task,
+            sweep.configurations.len(),
+            if swept.is_empty() { "nothing".to_string() } else { swept.join(", ") },
+            sweep.configurations.first().map_or(0, |c| c.protocol.methods.len()),
+            sweep.spec.seeds,
+        );
+    }
+    let started_marker = args.out.join("shard.started");
+    if let Some(s) = args.shard {
+        let _ = std::fs::remove_file(args.out.join("shard.json"));
+        write_file(&started_marker, format!("sweep shard {s} started; shard.json is written when it finishes\n"))?;
+    }
+    let started = Instant::now();
+    let done = AtomicUsize::new(0);
+    let meter = Meter::new("reproduce --sweep", jobs.len() as u64, "runs", quiet);
+    let outputs = run_jobs(&jobs, threads, |job| {
+        let t0 = Instant::now();
+        let output = sweep.run_output(job);
+        let fin = output.output.summary.iterations.last().map(|it| summarize(&it.test_achievements).mean);
+        let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+        meter.note(&format!(
+            "[{n:>4}/{}] {} {:7} seed {:>3}: final achievement {:>9.4} ({:.1} s, {:.0} s elapsed)",
+            jobs.len(),
+            output.configuration,
+            job.job.method.name(),
+            job.job.seed,
+            fin.unwrap_or(f64::NAN),
+            t0.elapsed().as_secs_f64(),
+            started.elapsed().as_secs_f64()
+        ));
+        meter.set(n as u64);
+        output
+    });
+    meter.finish();
+    if let Some(s) = args.shard {
+        let file = SweepShardFile::new(sweep, s, outputs);
+        write_file(&args.out.join("shard.json"), file.to_json()?)?;
+        std::fs::remove_file(&started_marker).with_context(|| format!("removing {}", started_marker.display()))?;
+        if !quiet {
+            eprintln!("wrote sweep shard {s} to {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
+        }
+        return Ok(());
+    }
+    write_sweep_report(&sweep, &outputs, &args.out, threads, quiet)?;
+    if !quiet {
+        eprintln!("wrote {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+/// Write a sweep's report into `out`: each configuration's report in its
+/// folder (made on `threads` threads: each recomputes its demonstrators'
+/// levels), then `sweep.json` and `results.md`; print the findings table.
+fn write_sweep_report(
+    sweep: &Sweep,
+    outputs: &[SweepOutput],
+    out: &std::path::Path,
+    threads: usize,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    let groups = sweep.group(outputs);
+    let meter = Meter::new("report", groups.len() as u64, "configurations", quiet);
+    let done = AtomicUsize::new(0);
+    let indices: Vec<usize> = (0..groups.len()).collect();
+    let reports = run_jobs(&indices, threads, |i| {
+        let (c, outs) = &groups[i];
+        let report = tawdi_research::report(&c.protocol, outs);
+        meter.set(done.fetch_add(1, Ordering::Relaxed) as u64 + 1);
+        report
+    });
+    meter.finish();
+    let mut results = Vec::with_capacity(reports.len());
+    for ((c, _), report) in groups.iter().zip(reports) {
+        let report = report?;
+        let dir = out.join(&c.key);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        for (name, text) in report.files {
+            write_file(&dir.join(name), text)?;
+        }
+        results.push(report.results);
+    }
+    let refs: Vec<&tawdi::experiment::Results> = results.iter().collect();
+    for (name, text) in tawdi_research::sweep::summary_files(sweep, &refs)? {
+        if name == "results.md"
+            && let Some(table) = text.split("## Findings across configurations\n\n").nth(1)
+            && let Some(table) = table.split("\n\n").next()
+        {
+            println!("{table}\n");
+        }
+        write_file(&out.join(name), text)?;
+    }
+    Ok(())
+}
+
 /// Write `text` to `path` atomically.
 fn write_file(path: &std::path::Path, text: String) -> anyhow::Result<()> {
     tawdi_bridge::fsio::write_atomic(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
@@ -209,27 +357,43 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<()> {
             anyhow::bail!("{}: {size} bytes, more than a shard file can be ({MAX_SHARD_BYTES})", path.display());
         }
         let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-        let file = ShardFile::from_json(&text).with_context(|| format!("reading {}", path.display()))?;
+        let file = AnyShardFile::from_json(&text).with_context(|| format!("reading {}", path.display()))?;
         files.push((name, file));
         meter.set(files.len() as u64);
     }
     meter.finish();
-    let (protocol, outputs) = tawdi_research::merge(files)?;
-    if !args.quiet {
-        eprintln!(
-            "merge: {} shards, {} runs of task {} → {}",
-            args.dirs.len(),
-            outputs.len(),
-            protocol.task,
-            args.out.display()
-        );
+    let shards = args.dirs.len();
+    match tawdi_research::merge_any(files)? {
+        Merged::Protocol(protocol, outputs) => {
+            if !args.quiet {
+                eprintln!(
+                    "merge: {shards} shards, {} runs of task {} → {}",
+                    outputs.len(),
+                    protocol.task,
+                    args.out.display()
+                );
+            }
+            write_report(&protocol, &outputs, &args.out)
+        }
+        Merged::Sweep(sweep, outputs) => {
+            if !args.quiet {
+                eprintln!(
+                    "merge: {shards} sweep shards, {} runs of {} configurations of task {} → {}",
+                    outputs.len(),
+                    sweep.configurations.len(),
+                    sweep.spec.task,
+                    args.out.display()
+                );
+            }
+            std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+            write_sweep_report(&sweep, &outputs, &args.out, threads(None), args.quiet)
+        }
     }
-    write_report(&protocol, &outputs, &args.out)
 }
 
 /// Run every job on `threads` worker threads (each takes the next job not
 /// yet taken); the records come back in the order of `jobs`.
-fn run_jobs<T: Send>(jobs: &[Job], threads: usize, run: impl Fn(Job) -> T + Sync) -> Vec<T> {
+fn run_jobs<J: Copy + Sync, T: Send>(jobs: &[J], threads: usize, run: impl Fn(J) -> T + Sync) -> Vec<T> {
     let next = AtomicUsize::new(0);
     let slots: Mutex<Vec<Option<T>>> = Mutex::new(jobs.iter().map(|_| None).collect());
     std::thread::scope(|scope| {
@@ -262,6 +426,6 @@ mod tests {
             let order: Vec<(Method, u64)> = runs.iter().map(|r| (r.method, r.seed)).collect();
             assert_eq!(order, jobs.iter().map(|j| (j.method, j.seed)).collect::<Vec<_>>(), "{threads} threads");
         }
-        assert!(run_jobs(&[], 4, |j| p.run(j)).is_empty());
+        assert!(run_jobs(&[] as &[tawdi_research::Job], 4, |j| p.run(j)).is_empty());
     }
 }
