@@ -8,7 +8,7 @@
 //! one the scene shows) is drawn last, on top, and thicker.
 
 use eframe::egui::{self, Color32, Stroke, vec2};
-use egui_plot::{Bar, BarChart, FilledArea, HoverPosition, Line, LineStyle, Plot, PlotPoints, Points};
+use egui_plot::{Bar, BarChart, FilledArea, HLine, HoverPosition, Line, LineStyle, Plot, PlotPoints, Points};
 use tawdi::Method;
 use tawdi::alg1::Session;
 use tawdi::palette::Dash;
@@ -44,18 +44,114 @@ fn hover_label(x_name: &'static str, y_name: &'static str) -> impl Fn(&HoverPosi
     }
 }
 
+/// A shaded band under a curve: from `lo` to `hi` at each `x`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Band {
+    pub xs: Vec<f64>,
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+}
+
+/// One method's curve over iterations, with an optional band, as drawn by
+/// [`achievement_plot`] and [`trace_plot`]: a live session's
+/// ([`session_achievement_curves`]) and a loaded `results.json`'s
+/// (`crate::results_view`) are drawn by the same code.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Curve {
+    pub method: Method,
+    /// `[k, y]` per iteration.
+    pub points: Vec<[f64; 2]>,
+    pub band: Option<Band>,
+}
+
+/// A horizontal reference line (a demonstrator's level), coloured like the
+/// demonstrator in the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reference {
+    /// The demonstrator's name (`optimal`, `sub_optimal`).
+    pub name: String,
+    pub level: f64,
+}
+
+/// The curves in drawing order: the focused method's last, on top.
+fn curves_in_order(curves: &[Curve], focus: Option<Method>) -> impl Iterator<Item = (&Curve, bool)> {
+    let others = curves.iter().filter(move |c| Some(c.method) != focus).map(|c| (c, false));
+    others.chain(curves.iter().filter(move |c| Some(c.method) == focus).map(|c| (c, true)))
+}
+
+/// The curves, their bands and the reference lines into one plot.
+fn draw_curves(plot_ui: &mut egui_plot::PlotUi<'_>, curves: &[Curve], focus: Option<Method>, markers: bool) {
+    for (c, focused) in curves_in_order(curves, focus) {
+        let m = c.method;
+        let color = method_color(m);
+        if let Some(band) = c.band.as_ref().filter(|b| b.xs.len() > 1) {
+            let fill = color.gamma_multiply(if focused { 0.25 } else { 0.1 });
+            plot_ui.add(FilledArea::new(m.name(), &band.xs, &band.lo, &band.hi).fill_color(fill).allow_hover(false));
+        }
+        plot_ui.line(
+            Line::new(m.name(), PlotPoints::from(c.points.clone()))
+                .color(color)
+                .style(line_style(m))
+                .width(if focused { 3.0 } else { 2.0 }),
+        );
+        if markers {
+            plot_ui.points(Points::new(m.name(), PlotPoints::from(c.points.clone())).color(color).radius(3.0));
+        }
+    }
+}
+
+/// Test achievement per iteration: each curve with its band, and the
+/// demonstrators' levels as dashed reference lines.
+pub fn achievement_plot(
+    ui: &mut egui::Ui,
+    id: &str,
+    curves: &[Curve],
+    focus: Option<Method>,
+    references: &[Reference],
+    height: f32,
+) {
+    Plot::new(id)
+        .height(height)
+        .x_axis_label("iteration k")
+        .y_axis_label("test achievement R")
+        .label_formatter(hover_label("k", "R"))
+        .allow_scroll(false)
+        .show(ui, |plot_ui| {
+            for r in references {
+                plot_ui.hline(
+                    HLine::new(format!("{} demonstrator", r.name), r.level)
+                        .color(source_color(&r.name))
+                        .style(LineStyle::Dashed { length: 4.0 })
+                        .width(1.5),
+                );
+            }
+            draw_curves(plot_ui, curves, focus, true);
+        });
+}
+
+/// A per-iteration level (tr Σ_k) for each curve, with its band if any.
+pub fn trace_plot(ui: &mut egui::Ui, id: &str, curves: &[Curve], focus: Option<Method>, height: f32) {
+    Plot::new(id)
+        .height(height)
+        .x_axis_label("iteration k")
+        .y_axis_label("tr Σ_k")
+        .label_formatter(hover_label("k", "tr Σ"))
+        .allow_scroll(false)
+        .show(ui, |plot_ui| draw_curves(plot_ui, curves, focus, false));
+}
+
 /// One legend for all the plots: a sample of each method's line and its
 /// name (the focused one in bold), wrapped over as many rows as it needs.
-pub fn legend_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize) {
+pub fn legend_ui(ui: &mut egui::Ui, methods: &[Method], focus: Option<Method>) {
     ui.horizontal_wrapped(|ui| {
         ui.spacing_mut().item_spacing.x = 10.0;
-        for (i, s) in sessions.iter().enumerate() {
-            let m = s.learner().method();
+        for &m in methods {
+            let focused = Some(m) == focus;
             ui.horizontal(|ui| {
                 ui.spacing_mut().item_spacing.x = 3.0;
                 let (rect, _) = ui.allocate_exact_size(vec2(26.0, 12.0), egui::Sense::hover());
                 let y = rect.center().y;
-                let stroke = Stroke::new(if i == focus { 3.0 } else { 2.0 }, method_color(m));
+                let stroke = Stroke::new(if focused { 3.0 } else { 2.0 }, method_color(m));
                 let (a, b) = (egui::pos2(rect.left(), y), egui::pos2(rect.right(), y));
                 match tawdi::palette::of(m).dash {
                     Dash::Solid => {
@@ -69,50 +165,61 @@ pub fn legend_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize) {
                     }
                 }
                 let text = egui::RichText::new(m.name()).small().color(method_color(m));
-                ui.label(if i == focus { text.strong() } else { text }).on_hover_text(m.summary());
+                ui.label(if focused { text.strong() } else { text }).on_hover_text(m.summary());
             });
         }
     });
 }
 
-/// Test achievement of π^k per iteration: the mean over tests, and a band
-/// from the worst to the best test.
-pub fn achievement_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, height: f32) {
-    Plot::new("achievement")
-        .height(height)
-        .x_axis_label("iteration k")
-        .y_axis_label("test achievement R")
-        .label_formatter(hover_label("k", "R"))
-        .allow_scroll(false)
-        .show(ui, |plot_ui| {
-            for (s, focused) in drawing_order(sessions, focus) {
-                let m = s.learner().method();
-                let (mut xs, mut lo, mut hi, mut mean) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-                for rec in s.learner().history() {
-                    let r = &rec.test_achievements;
-                    if r.is_empty() {
-                        continue;
-                    }
-                    let k = rec.iteration as f64;
-                    xs.push(k);
-                    lo.push(r.iter().copied().fold(f64::INFINITY, f64::min));
-                    hi.push(r.iter().copied().fold(f64::NEG_INFINITY, f64::max));
-                    mean.push([k, r.iter().sum::<f64>() / r.len() as f64]);
-                }
-                let color = method_color(m);
-                if xs.len() > 1 {
-                    let fill = color.gamma_multiply(if focused { 0.25 } else { 0.1 });
-                    plot_ui.add(FilledArea::new(m.name(), &xs, &lo, &hi).fill_color(fill).allow_hover(false));
-                }
-                plot_ui.line(
-                    Line::new(m.name(), PlotPoints::from(mean.clone()))
-                        .color(color)
-                        .style(line_style(m))
-                        .width(if focused { 3.0 } else { 2.0 }),
-                );
-                plot_ui.points(Points::new(m.name(), PlotPoints::from(mean)).color(color).radius(3.0));
+/// The methods of the live sessions, in their order, and the focused one.
+pub fn session_methods(sessions: &[Session], focus: usize) -> (Vec<Method>, Option<Method>) {
+    let methods = sessions.iter().map(|s| s.learner().method()).collect();
+    (methods, sessions.get(focus).map(|s| s.learner().method()))
+}
+
+/// Each live session's test achievement per iteration: the mean over
+/// tests, and a band from the worst to the best test.
+pub fn session_achievement_curves(sessions: &[Session]) -> Vec<Curve> {
+    let mut curves = Vec::new();
+    for s in sessions {
+        let mut band = Band::default();
+        let mut points = Vec::new();
+        for rec in s.learner().history() {
+            let r = &rec.test_achievements;
+            if r.is_empty() {
+                continue;
             }
-        });
+            let k = rec.iteration as f64;
+            band.xs.push(k);
+            band.lo.push(r.iter().copied().fold(f64::INFINITY, f64::min));
+            band.hi.push(r.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+            points.push([k, r.iter().sum::<f64>() / r.len() as f64]);
+        }
+        curves.push(Curve { method: s.learner().method(), points, band: Some(band) });
+    }
+    curves
+}
+
+/// Each live session's tr(Σ_k), with the level the next iteration will use.
+pub fn session_trace_curves(sessions: &[Session]) -> Vec<Curve> {
+    sessions
+        .iter()
+        .map(|s| {
+            let history = s.learner().history();
+            let mut points: Vec<[f64; 2]> = history.iter().map(|r| [r.iteration as f64, r.sigma_trace]).collect();
+            if let Some(last) = history.last() {
+                points.push([last.iteration as f64 + 1.0, last.next_sigma_trace]);
+            }
+            Curve { method: s.learner().method(), points, band: None }
+        })
+        .collect()
+}
+
+/// Test achievement of π^k per iteration of the live sessions: the mean
+/// over tests, and a band from the worst to the best test.
+pub fn achievement_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, height: f32) {
+    let (_, focused) = session_methods(sessions, focus);
+    achievement_plot(ui, "achievement", &session_achievement_curves(sessions), focused, &[], height);
 }
 
 /// The share of an iteration's tests whose episode metric `name` is 1 (e.g.
@@ -142,31 +249,11 @@ pub fn violation_text(sessions: &[Session]) -> Option<String> {
     (!lines.is_empty()).then(|| lines.join("\n"))
 }
 
-/// tr(Σ_k), the disturbance level in force while iteration k collected.
+/// tr(Σ_k) of the live sessions, the disturbance level in force while
+/// iteration k collected.
 pub fn disturbance_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, height: f32) {
-    Plot::new("disturbance")
-        .height(height)
-        .x_axis_label("iteration k")
-        .y_axis_label("tr Σ_k")
-        .label_formatter(hover_label("k", "tr Σ"))
-        .allow_scroll(false)
-        .show(ui, |plot_ui| {
-            for (s, focused) in drawing_order(sessions, focus) {
-                let m = s.learner().method();
-                let mut pts: Vec<[f64; 2]> =
-                    s.learner().history().iter().map(|r| [r.iteration as f64, r.sigma_trace]).collect();
-                // The level that the next iteration will use.
-                if let Some(last) = s.learner().history().last() {
-                    pts.push([last.iteration as f64 + 1.0, last.next_sigma_trace]);
-                }
-                plot_ui.line(
-                    Line::new(m.name(), PlotPoints::from(pts))
-                        .color(method_color(m))
-                        .style(line_style(m))
-                        .width(if focused { 3.0 } else { 2.0 }),
-                );
-            }
-        });
+    let (_, focused) = session_methods(sessions, focus);
+    trace_plot(ui, "disturbance", &session_trace_curves(sessions), focused, height);
 }
 
 /// Training loss per epoch, iterations laid end to end (x = k + epoch/epochs).

@@ -323,7 +323,8 @@ impl TawdiApp {
     pub(super) fn plots_ui(&self, ui: &mut egui::Ui) {
         let sessions = &self.runner.sessions;
         let focus = self.runner.focus;
-        crate::plots::legend_ui(ui, sessions, focus);
+        let (methods, focused) = crate::plots::session_methods(sessions, focus);
+        crate::plots::legend_ui(ui, &methods, focused);
         ui.separator();
         let violations = crate::plots::violation_text(sessions);
         let violation_lines = violations.as_ref().map_or(0, |t| t.lines().count() + 1);
