@@ -4,6 +4,7 @@
 //! only build start-up options and call [`TawdiApp::new`].
 
 pub mod app;
+pub mod examples;
 pub mod files;
 pub mod frame_stats;
 pub mod hash;
@@ -12,6 +13,7 @@ pub mod lesson;
 pub mod notice;
 pub mod platform;
 pub mod plots;
+pub mod results_view;
 pub mod runner;
 pub mod settings;
 pub mod tasks;
