@@ -1,8 +1,9 @@
 //! The app: its state, one frame (input, a slice of work, the panels), the
 //! URL hash kept in step, and the status for tests. The panels are drawn in
-//! [`panels`].
+//! [`panels`]; the Results view of a loaded `results.json` in [`results`].
 
 mod panels;
+mod results;
 
 use eframe::egui::{self, Key};
 use web_time::{Duration, Instant};
@@ -14,6 +15,7 @@ use crate::human::HumanDemo;
 use crate::lesson::{self, Numbers, STEPS};
 use crate::notice::Notice;
 use crate::platform;
+use crate::results_view::{self, ResultsView};
 use crate::runner::{Runner, Status};
 use crate::settings::{RunConfig, Settings};
 use crate::tasks::HumanInput;
@@ -42,6 +44,46 @@ pub struct TawdiApp {
     title: String,
     /// The lesson panel's state as last written to storage.
     saved_lesson: Option<(bool, usize)>,
+    /// The last `results.json` opened, and whether the Results view shows
+    /// it (instead of the live demo, which waits as it was).
+    results: Option<OpenResults>,
+    show_results: bool,
+    /// Why the last results file was refused (cleared by the next one opened).
+    results_error: Option<String>,
+    /// The Results view's own file picker (everything it picks is a results file).
+    results_picker: platform::FilePicker,
+    fetcher: platform::Fetcher,
+    /// A `#results=` URL to fetch at the next frame, and the one being fetched.
+    wanted_url: Option<String>,
+    fetching: Option<String>,
+}
+
+/// Where a shown `results.json` came from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ResultsSource {
+    /// A bundled example (`crate::examples`), by its folder name.
+    Example(&'static str),
+    /// A picked or dropped file, by name.
+    File(String),
+    /// Fetched from `#results=URL`.
+    Url(String),
+}
+
+impl ResultsSource {
+    pub fn label(&self) -> String {
+        match self {
+            ResultsSource::Example(name) => format!("docs/results/{name}/results.json (bundled example)"),
+            ResultsSource::File(name) => name.clone(),
+            ResultsSource::Url(url) => url.clone(),
+        }
+    }
+}
+
+/// A loaded `results.json`.
+#[derive(Clone, Debug)]
+pub struct OpenResults {
+    pub source: ResultsSource,
+    pub view: ResultsView,
 }
 
 impl TawdiApp {
@@ -55,7 +97,9 @@ impl TawdiApp {
         let mut message = None;
         let mut start = false;
         let hash = platform::read_hash().unwrap_or_default();
-        if hash.len() > 1 {
+        let link = Link::parse(&hash, &settings.run);
+        let wanted_url = link.results.clone();
+        if hash.len() > 1 && !link.only_results {
             // A link opened: its run on top of the task's defaults.
             let link = Link::parse(&hash, &RunConfig::for_task(settings.run.task)).apply(&mut settings);
             message = link.problem_text().map(Notice::Error);
@@ -79,6 +123,86 @@ impl TawdiApp {
             first_frame_ms: None,
             title: String::new(),
             saved_lesson: None,
+            results: None,
+            show_results: false,
+            results_error: None,
+            results_picker: platform::FilePicker::default(),
+            fetcher: platform::Fetcher::default(),
+            wanted_url,
+            fetching: None,
+        }
+    }
+
+    // --- results files ---------------------------------------------------
+
+    /// Show `bytes` (a `results.json` from `source`) in the Results view, or
+    /// say why not and leave everything as it was.
+    pub fn open_results(&mut self, source: ResultsSource, bytes: &[u8]) {
+        match ResultsView::from_json(bytes) {
+            Ok(view) => {
+                self.notify(Notice::Info(format!(
+                    "Showing {}: {}, {} methods, {} seeds.",
+                    source.label(),
+                    view.task.name(),
+                    view.methods.len(),
+                    view.results.seeds.len()
+                )));
+                self.results = Some(OpenResults { source, view });
+                self.show_results = true;
+                self.results_error = None;
+            }
+            Err(e) => self.refuse_results(&source.label(), &e.to_string()),
+        }
+    }
+
+    /// Say that the results file `what` could not be shown, and why.
+    fn refuse_results(&mut self, what: &str, why: &str) {
+        self.results_refused(&format!("{what} was not opened: {why}"));
+    }
+
+    /// Show `problem` and that the state is as it was.
+    fn results_refused(&mut self, problem: &str) {
+        let kept = if self.show_results { "the results shown stay" } else { "nothing changed" };
+        let text = format!("{problem}; {kept}.");
+        self.results_error = Some(text.clone());
+        self.notify(Notice::Error(text));
+    }
+
+    /// Open one of the bundled reproductions.
+    pub fn open_example(&mut self, example: &crate::examples::Example) {
+        self.open_results(ResultsSource::Example(example.name), example.json.as_bytes());
+    }
+
+    /// Start fetching `url` (from `#results=`) if it is on this site.
+    fn fetch_results(&mut self, ctx: &egui::Context, url: String) {
+        let shown = self.results.as_ref().is_some_and(|r| r.source == ResultsSource::Url(url.clone()));
+        if (shown && self.show_results) || self.fetching.as_ref() == Some(&url) {
+            return;
+        }
+        match results_view::same_origin_url(&url, platform::origin().as_deref()) {
+            Ok(url) => {
+                self.fetcher.get(ctx, &url, results_view::MAX_BYTES);
+                self.fetching = Some(url);
+            }
+            Err(why) => self.results_refused(&why),
+        }
+    }
+
+    /// A file picked or dropped: a results file goes to the Results view
+    /// (everything does while it is open), the rest into the live run.
+    fn receive(&mut self, name: &str, bytes: &[u8]) {
+        if self.show_results || results_view::is_results_candidate(name, bytes) {
+            self.open_results(ResultsSource::File(name.to_string()), bytes);
+        } else {
+            self.import(name, bytes);
+        }
+    }
+
+    /// The URL of the results shown, if they were opened by URL.
+    fn shown_url(&self) -> Option<&str> {
+        match &self.results {
+            Some(OpenResults { source: ResultsSource::Url(url), .. }) if self.show_results => Some(url),
+            _ => None,
         }
     }
 
@@ -135,6 +259,12 @@ impl TawdiApp {
         if hash != self.last_hash {
             self.last_hash = hash.clone();
             let link = Link::parse(&hash, &self.settings.run);
+            if let Some(url) = &link.results {
+                self.wanted_url = Some(url.clone());
+            }
+            if link.only_results {
+                return;
+            }
             if let Some(text) = link.problem_text() {
                 self.notify(Notice::Error(text));
             }
@@ -148,7 +278,7 @@ impl TawdiApp {
             }
             return;
         }
-        let wanted = crate::hash::format(&self.settings, self.runner.status != Status::Ready);
+        let wanted = crate::hash::format(&self.settings, self.runner.status != Status::Ready, self.shown_url());
         if wanted != self.last_hash {
             platform::write_hash(&wanted[1..]);
             self.last_hash = wanted;
@@ -233,6 +363,13 @@ impl TawdiApp {
             "human": self.human.is_some(),
             "message": self.message.as_ref().map(Notice::text),
             "lesson": self.lesson_status(),
+            "results": self.results.as_ref().filter(|_| self.show_results).map(|r| {
+                let mut status = r.view.status();
+                status["source"] = r.source.label().into();
+                status
+            }),
+            "results_error": self.results_error,
+            "results_loading": self.fetching,
         })
         .to_string()
     }
@@ -292,14 +429,38 @@ impl TawdiApp {
         if self.first_frame_ms.is_none() {
             self.first_frame_ms = platform::page_time_ms();
         }
-        self.frames.tick(self.runner.status == Status::Running);
+        self.frames.tick(self.runner.status == Status::Running && !self.show_results);
         self.sync_hash();
         platform::read_dropped_files(&ctx, &self.picker);
         for (name, bytes) in self.picker.take() {
             match bytes {
-                Ok(bytes) => self.import(&name, &bytes),
+                Ok(bytes) => self.receive(&name, &bytes),
                 Err(e) => self.notify(Notice::Error(format!("reading {name}: {e}"))),
             }
+        }
+        for (name, bytes) in self.results_picker.take() {
+            match bytes {
+                Ok(bytes) => self.open_results(ResultsSource::File(name), &bytes),
+                Err(e) => self.refuse_results(&name, &e.to_string()),
+            }
+        }
+        if let Some(url) = self.wanted_url.take() {
+            self.fetch_results(&ctx, url);
+        }
+        for (url, bytes) in self.fetcher.take() {
+            if self.fetching.as_ref() == Some(&url) {
+                self.fetching = None;
+            }
+            match bytes {
+                Ok(bytes) => self.open_results(ResultsSource::Url(url), &bytes),
+                Err(e) => self.refuse_results(&url, &e.to_string()),
+            }
+        }
+        if self.show_results {
+            // The live demo waits, exactly as it was, until the view closes.
+            self.results_frame(ui);
+            platform::set_status(&self.status_json());
+            return;
         }
 
         self.update_human(&ctx);
@@ -439,6 +600,100 @@ mod tests {
         fresh.import("mine.safetensors", &policy_bytes);
         assert!(!fresh.message.clone().unwrap().is_error(), "{:?}", fresh.message);
         assert_eq!(fresh.runner.focused().learner().policy(), policy_before.as_ref());
+    }
+
+    /// What the live run is: its configuration, status and every number so far.
+    fn live_state(app: &TawdiApp) -> (RunConfig, Status, usize, usize, Vec<tawdi::alg1::IterationRecord>) {
+        let s = app.runner.focused();
+        (
+            app.runner.config.clone(),
+            app.runner.status,
+            app.runner.completed_iterations(),
+            s.learner().dataset().len(),
+            s.learner().history().to_vec(),
+        )
+    }
+
+    #[test]
+    fn the_results_view_shows_a_reproduction_and_closing_it_returns_to_the_live_run_as_it_was() {
+        let ctx = egui::Context::default();
+        // Watchable speed, so that the run is still going after a frame.
+        let run = RunConfig { iterations: 3, epochs: 50, ..RunConfig::for_task(TaskKind::Reaching) };
+        let mut app = TawdiApp::with_settings(Settings { run, steps_per_frame: 1, ..Default::default() });
+        app.runner.run();
+        frame(&ctx, &mut app);
+        let before = live_state(&app);
+        let ticks = app.frames.ticks;
+        assert_eq!(before.1, Status::Running);
+        let example = &crate::examples::EXAMPLES[1];
+        app.open_example(example);
+        assert!(app.show_results && app.results_error.is_none());
+        for _ in 0..5 {
+            let out = frame(&ctx, &mut app);
+            assert!(!out.shapes.is_empty());
+        }
+        assert_eq!((live_state(&app), app.frames.ticks), (before.clone(), ticks), "the live run waits");
+        let status: serde_json::Value = serde_json::from_str(&app.status_json()).unwrap();
+        let parsed: tawdi::experiment::Results = serde_json::from_str(example.json).unwrap();
+        assert_eq!(status["results"]["task"], parsed.task);
+        assert_eq!(status["results"]["findings"], serde_json::to_value(tawdi_research::findings(&parsed)).unwrap());
+        assert_eq!(status["results"]["source"], "docs/results/excavation/results.json (bundled example)");
+        // Back to the live demo: it goes on from where it was.
+        app.show_results = false;
+        let status: serde_json::Value = serde_json::from_str(&app.status_json()).unwrap();
+        assert!(status["results"].is_null(), "{status}");
+        assert_eq!((live_state(&app), app.frames.ticks), (before, ticks));
+        frame(&ctx, &mut app);
+        assert!(app.frames.ticks > ticks, "the live run goes on");
+    }
+
+    #[test]
+    fn a_bad_or_foreign_results_file_leaves_the_results_shown() {
+        let mut app = small_app(TaskKind::Reaching, false);
+        let example = &crate::examples::EXAMPLES[0];
+        app.open_example(example);
+        let shown = app.results.as_ref().unwrap().view.clone();
+        let live = live_state(&app);
+        let sigma = br#"{ "format": "tawdi-sigma", "iteration": 1, "sigma": [[0.1]], "trace": 0.1 }"#;
+        let cut = &example.json.as_bytes()[..1000];
+        for (name, bytes) in [("sigma.json", &sigma[..]), ("cut.json", cut), ("empty.json", b""), ("x.json", b"{}")] {
+            app.receive(name, bytes);
+            let error = app.results_error.clone().unwrap_or_else(|| panic!("{name}: no error"));
+            assert!(error.starts_with(&format!("{name} was not opened: it is ")), "{error}");
+            assert!(error.ends_with("; the results shown stay."), "{error}");
+            assert_eq!(app.message, Some(Notice::Error(error)), "{name}");
+            assert_eq!(app.results.as_ref().unwrap().view, shown, "{name}");
+            assert!(app.show_results);
+            assert_eq!(live_state(&app), live, "{name}");
+        }
+        // A URL of another site is refused before anything is fetched.
+        let ctx = egui::Context::default();
+        app.fetch_results(&ctx, "https://example.com/results.json".into());
+        assert!(app.fetching.is_none());
+        assert!(app.results_error.as_deref().unwrap().contains("is on another site"), "{:?}", app.results_error);
+        assert_eq!(app.results.as_ref().unwrap().view, shown);
+        // A good file replaces the shown one and clears the error.
+        app.receive("excavation.json", crate::examples::EXAMPLES[1].json.as_bytes());
+        assert_eq!(app.results.as_ref().unwrap().view.task, TaskKind::Excavation);
+        assert!(app.results_error.is_none());
+    }
+
+    #[test]
+    fn with_the_results_view_closed_a_foreign_json_changes_nothing_and_a_data_set_still_imports() {
+        let mut app = small_app(TaskKind::Reaching, false);
+        app.receive("sigma.json", br#"{ "format": "tawdi-sigma", "sigma": [[0.1]] }"#);
+        assert!(!app.show_results && app.results.is_none());
+        assert!(app.results_error.as_deref().unwrap().ends_with("; nothing changed."), "{:?}", app.results_error);
+        // A data set, even one named .json, joins the live run.
+        let mut other = small_app(TaskKind::Reaching, false);
+        other.runner.step_iteration();
+        while other.runner.status == Status::Running {
+            other.runner.advance(Duration::from_millis(50), 1000, true);
+        }
+        let text = other.runner.focused().learner().dataset().to_jsonl().unwrap();
+        app.receive("demo.json", text.as_bytes());
+        assert!(!app.show_results);
+        assert_eq!(app.runner.focused().learner().dataset().len(), other.runner.focused().learner().dataset().len());
     }
 
     #[test]

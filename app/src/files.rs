@@ -117,11 +117,16 @@ fn saved_notice(saved: Result<String, String>) -> Notice {
     }
 }
 
+/// Natively: the bytes of the file at the typed `path`, or why not.
+pub fn read_path(path: &str) -> Result<Vec<u8>, Notice> {
+    std::fs::read(path).map_err(|e| Notice::Error(format!("reading {path}: {e}")))
+}
+
 /// Natively: read the file at the typed `path` and import it.
 pub fn import_path(runner: &mut Runner, path: &str) -> Notice {
-    match std::fs::read(path) {
+    match read_path(path) {
         Ok(bytes) => import(runner, path, &bytes),
-        Err(e) => Notice::Error(format!("reading {path}: {e}")),
+        Err(notice) => notice,
     }
 }
 

@@ -1,7 +1,9 @@
 //! The URL hash: a link to the page's state. It names the run
 //! ([`RunConfig::to_hash`]), whether to start it (`run=1`), and the UI
 //! settings that go with it: fast-forward (`ff=1`), control steps per frame
-//! (`spf=N`) and the open lesson step (`lesson=N`, 1-based). Read once at
+//! (`spf=N`) and the open lesson step (`lesson=N`, 1-based), and the
+//! `results.json` the Results view shows (`results=URL`, a path on the same
+//! site, percent-encoded). Read once at
 //! start-up and again whenever the student (or a test) edits the URL; written
 //! back whenever the state changes.
 
@@ -23,6 +25,11 @@ pub struct Link {
     pub steps_per_frame: Option<usize>,
     /// `lesson=N` (1-based as in the link).
     pub lesson: Option<usize>,
+    /// `results=URL`: a `results.json` to fetch and show.
+    pub results: Option<String>,
+    /// The hash has only `results=…` (a link to a reproduction): the live
+    /// run is left as it is.
+    pub only_results: bool,
     /// The hash names a task (`task=…`): it describes a run of its own, so a
     /// lesson step it opens keeps it.
     pub names_task: bool,
@@ -40,6 +47,11 @@ impl Link {
             fast_forward: hash_flag(hash, "ff"),
             steps_per_frame: hash_number(hash, "spf"),
             lesson: hash_number(hash, "lesson"),
+            results: pairs(hash.trim_start_matches('#')).find(|(k, _)| k == "results").map(|(_, v)| v),
+            only_results: {
+                let mut keys = pairs(hash.trim_start_matches('#')).map(|(k, _)| k).peekable();
+                keys.peek().is_some() && keys.all(|k| k == "results")
+            },
             names_task: pairs(hash.trim_start_matches('#')).any(|(k, _)| k == "task"),
             problems,
         }
@@ -79,12 +91,28 @@ impl Link {
 }
 
 /// The hash (with its `#`) for the current state: the run, whether it has
-/// started, and the UI settings.
-pub fn format(settings: &Settings, started: bool) -> String {
+/// started, the UI settings, and the URL of the results shown, if they were
+/// opened by URL.
+pub fn format(settings: &Settings, started: bool, results: Option<&str>) -> String {
     let ff = if settings.fast_forward { "&ff=1" } else { "" };
     let spf = settings.steps_per_frame;
     let lesson = if settings.show_lesson { format!("&lesson={}", settings.lesson_step + 1) } else { String::new() };
-    format!("#{}{ff}&spf={spf}{lesson}", settings.run.to_hash(started))
+    let results = results.map(|u| format!("&results={}", percent_encode(u))).unwrap_or_default();
+    format!("#{}{ff}&spf={spf}{lesson}{results}", settings.run.to_hash(started))
+}
+
+/// Percent-encode what would end a hash value (`&`, `#`, `%`, spaces and
+/// anything outside printable ASCII).
+fn percent_encode(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for b in s.bytes() {
+        if b.is_ascii_graphic() && !matches!(b, b'&' | b'#' | b'%' | b'+') {
+            out.push(char::from(b));
+        } else {
+            out.push_str(&format!("%{b:02X}"));
+        }
+    }
+    out
 }
 
 /// A boolean key of the hash that is a UI setting, not part of the run
@@ -148,7 +176,7 @@ mod tests {
                 lesson_step: 2,
                 ..Settings::default()
             };
-            let hash = format(&settings, started);
+            let hash = format(&settings, started, None);
             assert!(hash.starts_with("#task=excavation&"), "{hash}");
             let mut back = Settings { show_lesson: false, ..Settings::default() };
             let link = Link::parse(&hash, &RunConfig::default()).apply(&mut back);
@@ -165,8 +193,26 @@ mod tests {
                 assert_eq!(back.lesson_step, 2, "{hash}");
             }
             // Formatting the state read back gives the same hash.
-            assert_eq!(format(&Settings { run: link.run, ..back }, started), hash);
+            assert_eq!(format(&Settings { run: link.run, ..back }, started, None), hash);
         }
+    }
+
+    #[test]
+    fn the_results_url_reads_back_and_alone_leaves_the_run() {
+        let settings = Settings::default();
+        for url in ["results/reaching/results.json", "/a b&c=d#e%f+ü.json"] {
+            let hash = format(&settings, true, Some(url));
+            let link = Link::parse(&hash, &RunConfig::default());
+            assert_eq!(link.results.as_deref(), Some(url), "{hash}");
+            assert!(!link.only_results, "{hash}");
+            assert_eq!((link.run, link.start), (settings.run.clone(), true), "{hash}");
+        }
+        let link = Link::parse("#results=r.json", &RunConfig::default());
+        assert!(link.only_results);
+        assert_eq!(link.results.as_deref(), Some("r.json"));
+        assert!(!Link::parse("#task=reaching", &RunConfig::default()).only_results);
+        assert!(!Link::parse("#", &RunConfig::default()).only_results);
+        assert_eq!(Link::parse("#task=reaching", &RunConfig::default()).results, None);
     }
 
     #[test]

@@ -33,6 +33,15 @@ pub enum PlatformError {
     /// A picked or dropped file could not be read.
     #[error("{0}")]
     Read(String),
+    /// On the web: a fetch was answered with an HTTP error.
+    #[error("the server answered {status} {text}")]
+    Http { status: u16, text: String },
+    /// A fetched file is larger than asked for (it was not read).
+    #[error("it is {size} bytes, more than the {max} bytes accepted")]
+    TooLarge { size: usize, max: usize },
+    /// Natively there is no page to fetch from.
+    #[error("fetching by URL works only in the browser")]
+    NoFetch,
 }
 
 /// A file read asynchronously (picked or dropped): its name and contents.
@@ -151,6 +160,60 @@ mod web {
         }
     }
 
+    /// The page's origin (`http://127.0.0.1:8080`), for the same-origin check.
+    pub fn origin() -> Option<String> {
+        web_sys::window()?.location().origin().ok()
+    }
+
+    /// Files fetched from the page's site by URL, read asynchronously into
+    /// an inbox read each frame (the `#results=` link).
+    #[derive(Clone, Default)]
+    pub struct Fetcher {
+        inbox: super::Inbox,
+    }
+
+    impl Fetcher {
+        /// Start fetching `url`; at most `max_bytes` are read.
+        pub fn get(&self, ctx: &egui::Context, url: &str, max_bytes: usize) {
+            let inbox = self.inbox.clone();
+            let ctx = ctx.clone();
+            let url = url.to_string();
+            wasm_bindgen_futures::spawn_local(async move {
+                let bytes = fetch_bytes(&url, max_bytes).await;
+                inbox.borrow_mut().push((url, bytes));
+                ctx.request_repaint();
+            });
+        }
+
+        pub fn take(&self) -> Vec<Received> {
+            std::mem::take(&mut *self.inbox.borrow_mut())
+        }
+    }
+
+    /// The browser's `fetch`: the body's bytes, refused before reading when
+    /// its `Content-Length` says it is larger than `max_bytes`.
+    async fn fetch_bytes(url: &str, max_bytes: usize) -> Result<Vec<u8>, PlatformError> {
+        use wasm_bindgen_futures::JsFuture;
+        let window = web_sys::window().ok_or(PlatformError::NoDocument)?;
+        let response = JsFuture::from(window.fetch_with_str(url)).await.map_err(browser)?;
+        let response: web_sys::Response =
+            response.dyn_into().map_err(|_| PlatformError::Browser("fetch gave no response".into()))?;
+        if !response.ok() {
+            return Err(PlatformError::Http { status: response.status(), text: response.status_text() });
+        }
+        let length = response.headers().get("content-length").ok().flatten().and_then(|v| v.parse::<usize>().ok());
+        if let Some(size) = length.filter(|n| *n > max_bytes) {
+            return Err(PlatformError::TooLarge { size, max: max_bytes });
+        }
+        let buffer = JsFuture::from(response.array_buffer().map_err(browser)?).await.map_err(browser)?;
+        let bytes = js_sys::Uint8Array::new(&buffer);
+        let size = bytes.length() as usize;
+        if size > max_bytes {
+            return Err(PlatformError::TooLarge { size, max: max_bytes });
+        }
+        Ok(bytes.to_vec())
+    }
+
     /// Files dropped on the page are read asynchronously into the picker's inbox.
     pub fn read_dropped_files(ctx: &egui::Context, picker: &FilePicker) {
         for file in ctx.input(|i| i.raw.dropped_files.clone()) {
@@ -227,6 +290,28 @@ mod native {
 
     impl FilePicker {
         pub fn open(&self, _ctx: &egui::Context, _accept: &str) {}
+
+        pub fn take(&self) -> Vec<Received> {
+            std::mem::take(&mut *self.inbox.borrow_mut())
+        }
+    }
+
+    /// Natively there is no page, hence no origin.
+    pub fn origin() -> Option<String> {
+        None
+    }
+
+    /// Natively nothing is fetched by URL (no hash reaches the app): a
+    /// request is answered with [`PlatformError::NoFetch`].
+    #[derive(Clone, Default)]
+    pub struct Fetcher {
+        inbox: super::Inbox,
+    }
+
+    impl Fetcher {
+        pub fn get(&self, _ctx: &egui::Context, url: &str, _max_bytes: usize) {
+            self.inbox.borrow_mut().push((url.to_string(), Err(PlatformError::NoFetch)));
+        }
 
         pub fn take(&self) -> Vec<Received> {
             std::mem::take(&mut *self.inbox.borrow_mut())

@@ -102,6 +102,16 @@ impl TawdiApp {
             {
                 self.settings.show_lesson = !self.settings.show_lesson;
             }
+            if ui
+                .button(RichText::new("Results").strong())
+                .on_hover_text("The committed reproductions (results.json of `tawdi reproduce`), plots and findings")
+                .clicked()
+            {
+                match &self.results {
+                    Some(_) => self.show_results = true,
+                    None => self.open_example(&crate::examples::EXAMPLES[0]),
+                }
+            }
             ui.separator();
             let mut task = self.settings.run.task;
             egui::ComboBox::from_label("task").selected_text(task.name()).show_ui(ui, |ui| {
@@ -273,16 +283,24 @@ impl TawdiApp {
             ui.horizontal(|ui| {
                 ui.add(
                     egui::TextEdit::singleline(&mut self.import_path)
-                        .hint_text("path to .jsonl or .safetensors")
+                        .hint_text("path to .jsonl, .safetensors or results.json")
                         .desired_width(180.0),
                 );
-                if ui.button("Import").clicked() {
-                    let notice = files::import_path(&mut self.runner, &self.import_path);
-                    self.notify(notice);
+                if ui.button("Open").clicked() {
+                    let path = self.import_path.clone();
+                    // A results.json opens the Results view, the rest joins the run.
+                    match files::read_path(&path) {
+                        Ok(bytes) => self.receive(&path, &bytes),
+                        Err(notice) => self.notify(notice),
+                    }
                 }
             });
         }
         ui.small("You can also drop a file on the window.");
+        ui.separator();
+        ui.label(RichText::new("Reproductions").strong());
+        ui.small("A results.json of `tawdi reproduce`: its plots and the paper's findings.");
+        self.reproductions_ui(ui);
     }
 
     pub(super) fn side_panel_ui(&mut self, ui: &mut egui::Ui) {
