@@ -401,3 +401,155 @@ fn lesson_walks_its_steps_and_reports_the_cores_numbers() {
     drop(session);
     let _ = std::fs::remove_dir_all(&profile);
 }
+
+/// Copy the directory `from` into `to`, recursively.
+fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), &target).unwrap();
+        }
+    }
+}
+
+/// Pixels of `rgb` (±24 per channel: the light dashed lines are
+/// anti-aliased) at or below row `top` and right of column `left` of a
+/// screenshot: where the Results view draws its plots.
+fn colour_count(png_bytes: &[u8], rgb: [u8; 3], left: usize, top: usize) -> usize {
+    let (w, _, pixels) = decode_png(png_bytes);
+    let near = |p: &[u8; 3]| p.iter().zip(rgb).all(|(a, b)| (i16::from(*a) - i16::from(b)).abs() <= 24);
+    pixels.iter().enumerate().filter(|(i, p)| i % w >= left && i / w >= top && near(p)).count()
+}
+
+/// A student opens a committed reproduction by its link,
+/// `index.html#results=<path>`: the page shows its task, methods and seeds,
+/// the findings equal the ones computed here from the same file with
+/// `tawdi_research::findings`, and the plots are drawn (each method's
+/// colour in the plot area of the screenshot). Then a foreign JSON (a
+/// sigma.json) and a URL of another site are refused with a message while
+/// the reproduction stays shown. Screenshot: `results-view.png`.
+#[test]
+#[ignore = "needs a trunk-built dist/ and chromedriver: run by `cargo xtask test`"]
+fn a_committed_reproduction_opens_by_link_with_its_findings_and_plots() {
+    let started = Instant::now();
+    let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
+    assert!(dist.join("index.html").is_file(), "no {}/index.html: run `trunk build --release` first", dist.display());
+    let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
+    let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
+    let artefacts = env_path("TAWDI_ARTEFACTS", concat!(env!("CARGO_TARGET_TMPDIR"), "/e2e"));
+    std::fs::create_dir_all(&artefacts).unwrap();
+
+    // The site: the bundle, a committed reproduction as a researcher would
+    // publish it next to the demo, and a file put there by mistake.
+    let site = std::env::temp_dir().join(format!("tawdi-e2e-results-site-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&site);
+    copy_dir(&dist, &site);
+    let json = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/results/excavation/results.json"))
+        .unwrap();
+    std::fs::create_dir_all(site.join("runs/excavation")).unwrap();
+    std::fs::write(site.join("runs/excavation/results.json"), &json).unwrap();
+    let sigma = r#"{ "format": "tawdi-sigma", "iteration": 1, "sigma": [[0.01, 0.0], [0.0, 0.02]], "trace": 0.03 }"#;
+    std::fs::write(site.join("sigma.json"), sigma).unwrap();
+
+    // What the page must show, computed natively from the same file.
+    let results: tawdi::experiment::Results = serde_json::from_str(&json).unwrap();
+    let findings = serde_json::to_value(tawdi_research::findings(&results)).unwrap();
+    let methods: Vec<Method> = Method::ALL.into_iter().filter(|m| results.method(*m).is_some()).collect();
+    let names: Vec<&str> = methods.iter().map(|m| m.name()).collect();
+    let disturbed: Vec<&str> = methods.iter().filter(|m| m.injects_disturbance()).map(|m| m.name()).collect();
+
+    let server = StaticServer::start(&site).unwrap();
+    let driver = ChromeDriver::start(&chromedriver.to_string_lossy()).unwrap();
+    let profile = std::env::temp_dir().join(format!("tawdi-e2e-results-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&profile);
+    let session = driver.session(&chromium.to_string_lossy(), 1400, 860, &profile).unwrap();
+    session.navigate(&server.url("index.html#results=runs/excavation/results.json")).unwrap();
+    let s = wait_for(&session, "the reproduction to be shown", Duration::from_secs(120), |s| {
+        s["results"]["task"].is_string() && s["frames"].as_u64().unwrap_or(0) >= 3
+    });
+    let shown = &s["results"];
+    println!(
+        "results: shown after {:.1} s: {} from {}",
+        started.elapsed().as_secs_f64(),
+        shown["task"],
+        shown["source"]
+    );
+    assert_eq!(shown["source"], "runs/excavation/results.json", "{shown}");
+    assert_eq!(shown["task"], results.task);
+    assert_eq!(shown["seeds"], results.seeds.len());
+    assert_eq!(shown["iterations"], results.iterations);
+    assert_eq!(shown["methods"], serde_json::json!(names));
+    assert_eq!(shown["findings"], findings, "the page's findings are the CLI's");
+    assert!(s["results_error"].is_null(), "{s}");
+    let plots = shown["plots"].as_array().unwrap();
+    let curve_methods = |p: &Value| -> Vec<String> {
+        p["curves"].as_array().unwrap().iter().map(|c| c["method"].as_str().unwrap().to_string()).collect()
+    };
+    assert_eq!(
+        (plots[0]["id"].as_str(), curve_methods(&plots[0])),
+        (Some("achievement"), names.iter().map(|n| n.to_string()).collect())
+    );
+    assert_eq!(
+        (plots[1]["id"].as_str(), curve_methods(&plots[1])),
+        (Some("disturbance"), disturbed.iter().map(|n| n.to_string()).collect())
+    );
+    for c in plots.iter().flat_map(|p| p["curves"].as_array().unwrap()) {
+        assert_eq!((c["points"].as_u64(), c["band"].as_bool()), (Some(results.iterations as u64), Some(true)), "{c}");
+    }
+    let references: Vec<&str> = results.demonstrators.keys().map(String::as_str).collect();
+    assert_eq!(plots[0]["references"], serde_json::json!(references));
+    let verdicts: Vec<String> = findings
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| format!("{} → {}", f["claim"].as_str().unwrap(), f["verdict"]))
+        .collect();
+    println!("results: findings on the page = native:\n  {}", verdicts.join("\n  "));
+    let hash = session.execute("return location.hash;").unwrap();
+    assert!(hash.as_str().is_some_and(|h| h.contains("results=runs/excavation/results.json")), "hash {hash}");
+
+    // The plots are drawn: every method's colour in the plot area (right of
+    // the side panel, below the legend).
+    std::thread::sleep(Duration::from_secs(1));
+    let shot = session.screenshot().unwrap();
+    std::fs::write(artefacts.join("results-view.png"), &shot).unwrap();
+    let counts: Vec<(Method, usize)> =
+        methods.iter().map(|m| (*m, colour_count(&shot, tawdi::palette::of(*m).rgb, 520, 160))).collect();
+    println!(
+        "results: pixels of each method's colour in the plot area: {}",
+        counts.iter().map(|(m, n)| format!("{} {n}", m.name())).collect::<Vec<_>>().join(", ")
+    );
+    for (m, n) in &counts {
+        assert!(*n >= 30, "{}: only {n} pixels of its colour in the plot area: is its curve drawn?", m.name());
+    }
+
+    // A foreign JSON by URL: a message, the reproduction stays.
+    session.execute("location.hash = 'results=sigma.json'; return null;").unwrap();
+    let s = wait_for(&session, "the sigma.json to be refused", Duration::from_secs(60), |s| {
+        s["results_error"].as_str().is_some_and(|e| e.contains("sigma.json"))
+    });
+    let error = s["results_error"].as_str().unwrap();
+    println!("results: refused: {error}");
+    assert_eq!(
+        error,
+        "sigma.json was not opened: it is a sigma.json (a disturbance Σ), not a results.json of `tawdi reproduce`; the results shown stay."
+    );
+    assert_eq!(s["message"], error);
+    assert_eq!(s["results"]["source"], "runs/excavation/results.json", "{s}");
+    assert_eq!(s["results"]["findings"], findings);
+    // Another site: refused without a fetch.
+    session.execute("location.hash = 'results=https://example.com/results.json'; return null;").unwrap();
+    let s = wait_for(&session, "the other site to be refused", Duration::from_secs(30), |s| {
+        s["results_error"].as_str().is_some_and(|e| e.contains("example.com"))
+    });
+    assert!(s["results_error"].as_str().unwrap().contains("is on another site"), "{s}");
+    assert_eq!(s["results"]["source"], "runs/excavation/results.json", "{s}");
+    println!("results: the whole check took {:.0} s", started.elapsed().as_secs_f64());
+    drop(session);
+    let _ = std::fs::remove_dir_all(&profile);
+    let _ = std::fs::remove_dir_all(&site);
+}

@@ -233,7 +233,7 @@ const LAYERS: &[Layer] = &[
     Layer { dir: "app", krate: "tawdi-app", targets: Targets::All, deps: &["tawdi", "tawdi-research", "eframe", "egui_plot", "serde", "serde_json", "web-time", "log", "thiserror", "wasm-bindgen", "wasm-bindgen-futures", "js-sys", "gloo-file", "gloo-events", "web-sys"], never: &["tawdi-bridge", "tawdi-cli", "tawdi-static-server"] },
     Layer { dir: "native-bridge", krate: "tawdi-bridge", targets: Targets::Host, deps: &["tawdi", "thiserror", "serde", "serde_json", "toml", "rand", "hmac", "sha2", "signal-hook", "gilrs"], never: NOT_IN_BRIDGE },
     Layer { dir: "cli", krate: "tawdi-cli", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "tawdi-bridge", "anyhow", "serde_json", "clap", "indicatif"], never: NOT_IN_NATIVE },
-    Layer { dir: "tests", krate: "tawdi-tests", targets: Targets::All, deps: &["tawdi", "serde_json", "tawdi-static-server"], never: &["tawdi-app", "tawdi-bridge"] },
+    Layer { dir: "tests", krate: "tawdi-tests", targets: Targets::All, deps: &["tawdi", "tawdi-research", "serde_json", "tawdi-static-server"], never: &["tawdi-app", "tawdi-bridge"] },
     Layer { dir: "fuzz", krate: "tawdi-fuzz", targets: Targets::Host, deps: &["tawdi", "tawdi-bridge", "anyhow", "rand", "rand_pcg", "serde_json"], never: NOT_IN_NATIVE },
     Layer { dir: "static-server", krate: "tawdi-static-server", targets: Targets::Host, deps: &[], never: UI_AND_BROWSER },
     Layer { dir: "xtask", krate: "xtask", targets: Targets::Host, deps: &["anyhow", "tawdi-static-server"], never: UI_AND_BROWSER },
