@@ -807,7 +807,7 @@ pub fn export(a: ExportArgs) -> Result<()> {
             .map(|r| 1.0 / r)
             .unwrap_or(0.1)
     });
-    let bytes = tawdi_bridge::mcap::export(&trajectories, dt);
+    let bytes = tawdi_bridge::mcap::export(&trajectories, dt)?;
     tawdi_bridge::fsio::write_atomic(&a.out, &bytes).with_context(|| a.out.display().to_string())?;
     println!("wrote {} episodes ({steps} steps, {} bytes) to {}", trajectories.len(), bytes.len(), a.out.display());
     Ok(())

@@ -158,8 +158,12 @@ fn command_line_cycle() {
     let mcap = dir.join("out.mcap");
     run(&["export", eps_s, "-o", mcap.to_str().unwrap()]);
     let bytes = std::fs::read(&mcap).unwrap();
-    let records = tawdi_bridge::mcap::read_records(&bytes).unwrap();
-    assert_eq!(records.iter().filter(|r| r.op == 0x05).count(), 3 * (600 + 2));
+    let summary = tawdi_bridge::mcap::read_summary(&bytes).unwrap();
+    assert_eq!(summary.message_count, 3 * (600 + 2), "{summary:?}");
+    let per_topic = [("/tawdi/episode".to_string(), 3 * 2), ("/tawdi/step".to_string(), 3 * 600)].into();
+    assert_eq!(summary.read_per_topic, per_topic);
+    assert_eq!(summary.indexed_per_topic, per_topic);
+    assert!(summary.chunk_indexes >= 1);
     // Refused: an always-held deadman on a non-loopback robot.
     let out = Command::new(TAWDI)
         .args([

@@ -231,7 +231,7 @@ const LAYERS: &[Layer] = &[
     Layer { dir: "core", krate: "tawdi", targets: Targets::All, deps: &["glam", "libm", "rand", "rand_pcg", "rapier2d", "serde", "serde_json", "thiserror"], never: NOT_IN_CORE },
     Layer { dir: "research", krate: "tawdi-research", targets: Targets::All, deps: &["tawdi", "serde", "serde_json", "thiserror"], never: NOT_IN_RESEARCH },
     Layer { dir: "app", krate: "tawdi-app", targets: Targets::All, deps: &["tawdi", "eframe", "egui_plot", "serde", "serde_json", "web-time", "log", "thiserror", "wasm-bindgen", "wasm-bindgen-futures", "js-sys", "gloo-file", "gloo-events", "web-sys"], never: &["tawdi-bridge", "tawdi-cli", "tawdi-static-server"] },
-    Layer { dir: "native-bridge", krate: "tawdi-bridge", targets: Targets::Host, deps: &["tawdi", "thiserror", "serde", "serde_json", "toml", "rand", "hmac", "sha2", "signal-hook", "gilrs"], never: NOT_IN_BRIDGE },
+    Layer { dir: "native-bridge", krate: "tawdi-bridge", targets: Targets::Host, deps: &["tawdi", "thiserror", "serde", "serde_json", "toml", "rand", "hmac", "sha2", "signal-hook", "mcap", "gilrs"], never: NOT_IN_BRIDGE },
     Layer { dir: "cli", krate: "tawdi-cli", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "tawdi-bridge", "anyhow", "serde_json", "clap", "indicatif"], never: NOT_IN_NATIVE },
     Layer { dir: "tests", krate: "tawdi-tests", targets: Targets::All, deps: &["tawdi", "serde_json", "tawdi-static-server"], never: &["tawdi-app", "tawdi-bridge"] },
     Layer { dir: "fuzz", krate: "tawdi-fuzz", targets: Targets::Host, deps: &["tawdi", "tawdi-bridge", "anyhow", "rand", "rand_pcg", "serde_json"], never: NOT_IN_NATIVE },
