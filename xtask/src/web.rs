@@ -1,7 +1,8 @@
 //! The web parts of the project automation.
 //!
-//! - [`demo`] (`cargo xtask demo`): install trunk and the wasm target if
-//!   missing, build the release bundle, serve it on 127.0.0.1.
+//! - [`demo`] (`cargo xtask demo`): install trunk, binaryen (wasm-opt) and
+//!   the wasm target if missing, build the release bundle, serve it on
+//!   127.0.0.1.
 //! - [`test()`] (called by `cargo xtask test`): install what the browser tests
 //!   need if missing, run the wasm-bindgen tests in headless Chromium and the
 //!   end-to-end page test.
@@ -19,6 +20,10 @@ const TRUNK_VERSION: &str = "0.21.14";
 const CHROMIUM: &str = "/usr/bin/chromium";
 const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
 const WASM_TARGET: &str = "wasm32-unknown-unknown";
+/// binaryen from npm (its wasm-opt runs under node). Trunk.toml pins
+/// `[tools] wasm_opt = "version_132"`, so trunk takes this one from PATH and
+/// refuses another version (Debian's binaryen 108 breaks the module).
+const BINARYEN_VERSION: &str = "132.0.0";
 
 /// `cargo xtask demo`: build the release bundle and serve it on 127.0.0.1.
 pub fn demo() -> Result<()> {
@@ -26,7 +31,8 @@ pub fn demo() -> Result<()> {
     ensure_wasm_target()?;
     ensure_wasm_bindgen(&root)?;
     ensure_trunk()?;
-    build_bundle(&root)?;
+    let binaryen = ensure_binaryen(&root)?;
+    build_bundle(&root, &binaryen)?;
     let dist = root.join("dist");
     bundle_size(&dist)?;
     serve(&dist)
@@ -40,6 +46,7 @@ pub fn test() -> Result<()> {
     ensure_wasm_bindgen(&root)?;
     ensure_chromium()?;
     ensure_trunk()?;
+    let binaryen = ensure_binaryen(&root)?;
 
     // The browser's numbers are compared with native ones computed now.
     let native = target_dir(&root).join("tmp").join("parity-native.json");
@@ -60,7 +67,7 @@ pub fn test() -> Result<()> {
         .env("WASM_BINDGEN_TEST_TIMEOUT", "900");
     run(&mut wasm_tests, "wasm-bindgen tests")?;
 
-    build_bundle(&root)?;
+    build_bundle(&root, &binaryen)?;
     bundle_size(&root.join("dist"))?;
 
     step("end-to-end page test in headless Chromium");
@@ -184,6 +191,51 @@ fn ensure_wasm_bindgen(root: &Path) -> Result<()> {
     )
 }
 
+/// The bin directory of binaryen `BINARYEN_VERSION`, installed from npm
+/// under the target directory (`<target>/tools/binaryen-<version>`, not the
+/// repository) if it is not there yet. Without npm, node and npm are
+/// installed with apt-get (as Chromium is); if that fails too, the error
+/// says what to install.
+fn ensure_binaryen(root: &Path) -> Result<PathBuf> {
+    let dir = target_dir(root).join("tools").join(format!("binaryen-{BINARYEN_VERSION}"));
+    let bin = dir.join("node_modules").join(".bin");
+    let wasm_opt = bin.join("wasm-opt");
+    let major = BINARYEN_VERSION.split('.').next().unwrap_or(BINARYEN_VERSION);
+    let works = || {
+        let v = version_of(wasm_opt.to_str().unwrap_or_default());
+        v.filter(|v| v.contains(&format!("(version_{major})")))
+    };
+    if let Some(v) = works() {
+        step(&format!("wasm-opt: {v} ({})", bin.display()));
+        return Ok(bin);
+    }
+    if version_of("npm").is_none() {
+        step("npm is missing: installing nodejs and npm (apt-get) for binaryen's wasm-opt");
+        let installed = run(tool("apt-get").arg("update"), "apt-get update").and_then(|()| {
+            run(
+                tool("apt-get").args(["install", "-y", "nodejs", "npm"]).env("DEBIAN_FRONTEND", "noninteractive"),
+                "apt-get install nodejs npm",
+            )
+        });
+        installed.context(
+            "the release bundle is built with wasm-opt from npm's binaryen: install node and npm, \
+             or put binaryen 132's wasm-opt on PATH and run trunk build --release yourself",
+        )?;
+    }
+    step(&format!("installing binaryen {BINARYEN_VERSION} (npm) into {}", dir.display()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    run(
+        tool("npm")
+            .args(["install", "--no-save", "--no-audit", "--no-fund", "--prefix"])
+            .arg(&dir)
+            .arg(format!("binaryen@{BINARYEN_VERSION}")),
+        "npm install binaryen",
+    )?;
+    let v = works().with_context(|| format!("{} does not run after npm install", wasm_opt.display()))?;
+    step(&format!("wasm-opt: {v}"));
+    Ok(bin)
+}
+
 fn ensure_chromium() -> Result<()> {
     if Path::new(CHROMIUM).exists() && Path::new(CHROMEDRIVER).exists() {
         step(&format!("chromium: {}", version_of(CHROMIUM).unwrap_or_else(|| "present".into())));
@@ -201,10 +253,16 @@ fn ensure_chromium() -> Result<()> {
 // Building, measuring and serving the bundle.
 // ---------------------------------------------------------------------------
 
-fn build_bundle(root: &Path) -> Result<()> {
-    step("building the release bundle: trunk build --release (dist/)");
+/// `trunk build --release` with binaryen's bin directory first on PATH: trunk
+/// runs its wasm-opt (`data-wasm-opt` in www/index.html) and writes the
+/// bundle's integrity hashes after it.
+fn build_bundle(root: &Path, binaryen_bin: &Path) -> Result<()> {
+    step("building the release bundle: trunk build --release (dist/; wasm-opt -O2 included)");
     let start = Instant::now();
-    run(tool("trunk").current_dir(root).args(["build", "--release"]), "trunk build --release")?;
+    let mut paths = vec![binaryen_bin.to_path_buf()];
+    paths.extend(std::env::split_paths(&path_env()));
+    let path = std::env::join_paths(paths).context("binaryen's directory cannot be on PATH")?;
+    run(tool("trunk").current_dir(root).args(["build", "--release"]).env("PATH", path), "trunk build --release")?;
     step(&format!("bundle built in {:.0} s", start.elapsed().as_secs_f64()));
     Ok(())
 }
