@@ -401,3 +401,134 @@ fn lesson_walks_its_steps_and_reports_the_cores_numbers() {
     drop(session);
     let _ = std::fs::remove_dir_all(&profile);
 }
+
+/// The calling thread's on-CPU time in seconds (Linux), if available.
+fn thread_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+/// The `q` quantile (nearest rank) of `xs`.
+fn quantile(xs: &[f64], q: f64) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// One whole TAW-DI excavation run in the page at its default settings
+/// (K = 10, E = 2, 100 epochs, the task's β, σ and tests per iteration,
+/// seed 1: `RunConfig::for_task`, which is the native protocol's
+/// `MethodConfig::for_task`), in fast-forward as a student would press it.
+/// Prints (does not assert a time) the wall time of the run, the frame rate
+/// over the whole run (the test counts the page's frames each second: the
+/// app's own median covers only its last 2000 frames), the load average
+/// before and after, and the same run natively in this process. Asserts
+/// only that the page's last test achievement is the native run's.
+#[test]
+#[ignore = "needs a trunk-built dist/ and chromedriver: run by `cargo xtask test`"]
+fn whole_excavation_run_wall_time_and_fps() {
+    let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
+    assert!(dist.join("index.html").is_file(), "no {}/index.html: run `trunk build --release` first", dist.display());
+    let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
+    let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
+    let server = StaticServer::start(&dist).unwrap();
+    let driver = ChromeDriver::start(&chromedriver.to_string_lossy()).unwrap();
+    let profile = std::env::temp_dir().join(format!("tawdi-e2e-whole-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&profile);
+    let session = driver.session(&chromium.to_string_lossy(), 1400, 860, &profile).unwrap();
+    let load = || std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim().to_string();
+
+    session.navigate(&server.url("index.html#task=excavation")).unwrap();
+    wait_for(&session, "the app's first frames", Duration::from_secs(120), |s| {
+        s["app"] == "tawdi" && s["frames"].as_u64().unwrap_or(0) >= 2
+    });
+    let load_before = load();
+    let hash = "task=excavation&method=taw-di&compare=0&run=1&ff=1";
+    session.execute(&format!("location.hash = '{hash}'; return null;")).unwrap();
+    let t0 = Instant::now();
+    let timeout = Duration::from_secs(15 * 60);
+    let mut samples: Vec<(f64, u64)> = Vec::new();
+    let last = loop {
+        let s = status(&session);
+        if let Some(err) = s.get("error") {
+            panic!("the app reported an error during the run: {err}");
+        }
+        let now = t0.elapsed().as_secs_f64();
+        if let Some(f) = s["frames"].as_u64() {
+            samples.push((now, f));
+        }
+        if s["status"] == "finished" {
+            break s;
+        }
+        assert!(t0.elapsed() < timeout, "the run did not finish within {timeout:?}; last status {s}");
+        std::thread::sleep(Duration::from_millis(250));
+    };
+    let wall = t0.elapsed().as_secs_f64();
+    let load_after = load();
+    assert_eq!((last["task"].as_str(), last["method"].as_str()), (Some("excavation"), Some("TAW-DI")), "{last}");
+    // Frames per second in windows of at least one second.
+    let mut fps = Vec::new();
+    let mut from = samples.first().copied().unwrap_or((0.0, 0));
+    for &(t, f) in &samples {
+        if t - from.0 >= 1.0 {
+            fps.push((f - from.1) as f64 / (t - from.0));
+            from = (t, f);
+        }
+    }
+    let frames = samples.last().map_or(0, |s| s.1) - samples.first().map_or(0, |s| s.1);
+    println!(
+        "browser whole run ({hash}): {wall:.1} s wall (±0.25 s polling), {} iterations, {} trajectories; \
+         fps over the run: median {:.1}, 5th percentile {:.1} ({} one-second windows, {frames} frames, mean {:.1}); \
+         the app's own over its last {} frames: median {}, 5th percentile {}; \
+         app work per frame {} ms, of which compute {} ms (medians)",
+        last["iterations"],
+        last["trajectories"],
+        quantile(&fps, 0.5),
+        quantile(&fps, 0.05),
+        fps.len(),
+        frames as f64 / wall,
+        last["run_frames"],
+        last["fps_median"],
+        last["fps_p5"],
+        last["work_ms_median"],
+        last["compute_ms_median"],
+    );
+    println!("browser whole run: load average before {load_before}; after {load_after}");
+    drop(session);
+    let _ = std::fs::remove_dir_all(&profile);
+
+    // The same run natively: the page's defaults are the protocol's.
+    let task = TaskKind::Excavation;
+    let mut scenario = task.scenario();
+    let mc = MethodConfig::for_task(&scenario.defaults);
+    assert_eq!((mc.iterations, mc.episodes_per_iteration, mc.policy.epochs), (10, 2, 100));
+    assert_eq!(last["iterations"].as_u64(), Some(mc.iterations as u64), "{last}");
+    let load_native = load();
+    let c0 = thread_cpu_s();
+    let n0 = Instant::now();
+    let run = tawdi::alg1::run(&mut scenario, Method::TawDi, &mc, 1);
+    let native_wall = n0.elapsed().as_secs_f64();
+    let native_cpu = c0.zip(thread_cpu_s()).map(|(a, b)| b - a);
+    let last_native = run.iterations.last().expect("an iteration");
+    let native_achievement = mean(last_native.test_achievements.iter().copied());
+    let page_achievement = last["last_test_achievement"].as_f64().expect("the page's last test achievement");
+    println!(
+        "native whole run (same configuration, seed 1; this test binary built {}): {native_wall:.1} s wall, {} on-CPU; \
+         load average before {load_native}; browser / native wall = {:.2}",
+        if cfg!(debug_assertions) {
+            "in the dev profile (core at opt-level 1): use --release to compare"
+        } else {
+            "with --release"
+        },
+        native_cpu.map_or("n/a".to_string(), |c| format!("{c:.1} s")),
+        wall / native_wall,
+    );
+    assert!(
+        (page_achievement - native_achievement).abs() <= 1e-9 * native_achievement.abs().max(1e-6),
+        "the page's last test achievement {page_achievement} is not the native run's {native_achievement}"
+    );
+}
