@@ -1,6 +1,6 @@
 //! The app: its state, one frame (input, a slice of work, the panels), the
 //! URL hash kept in step, and the status for tests. The panels are drawn in
-//! [`panels`]; the Results view of a loaded `results.json` in [`results`].
+//! `panels`; the Results view of a loaded `results.json` in `results`.
 
 mod panels;
 mod results;

@@ -1,7 +1,7 @@
 //! A reproduction's `results.json` (written by `tawdi reproduce`), loaded
 //! for the Results view: parsed as the core's [`Results`], checked (a known
 //! task, known methods, series as long as the run), its findings computed
-//! by the same pure code as the CLI's report ([`tawdi_research::findings`])
+//! by the same pure code as the CLI's report ([`tawdi_research::findings()`])
 //! and its curves ready for the live run's plotting code
 //! ([`crate::plots`]).
 //!
