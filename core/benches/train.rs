@@ -420,11 +420,111 @@ fn main() {
         None => println!("wasm training: not measured here (cargo xtask bench measures it under Node)"),
     }
     json.insert("wasm_train_samples_per_s".into(), wasm.into());
+    if let Ok(path) = std::env::var("TAWDI_BENCH_MD") {
+        std::fs::write(&path, bench_markdown(&json)).unwrap_or_else(|e| panic!("writing {path}: {e}"));
+        println!("wrote {path}");
+    }
     if let Ok(path) = std::env::var("TAWDI_BENCH_JSON") {
         let text = serde_json::to_string_pretty(&serde_json::Value::Object(json)).expect("JSON") + "\n";
         std::fs::write(&path, text).unwrap_or_else(|e| panic!("writing {path}: {e}"));
         println!("wrote {path}");
     }
+}
+
+/// `docs/bench.md`: the figures of one bench run as tables, generated from
+/// the same map that becomes `bench.json` (never edited by hand).
+fn bench_markdown(json: &serde_json::Map<String, serde_json::Value>) -> String {
+    let num = |key: &str| json.get(key).and_then(|v| v.as_f64());
+    let msps = |v: Option<f64>| v.map_or("not measured".to_string(), |v| format!("{:.3} M samples/s", v * 1e-6));
+    let mut md = String::new();
+    md.push_str("# Bench figures (generated)\n\n");
+    md.push_str("Made by `cargo xtask bench` (core/benches/train.rs), which also writes `bench.json`; ");
+    md.push_str("regenerate, do not edit. How each figure is measured: [performance.md](performance.md).\n\n");
+    let date = std::env::var("TAWDI_BENCH_DATE").unwrap_or_else(|_| "unknown date".into());
+    let load = num("load_average").map_or("unknown".into(), |l| format!("{l:.2}"));
+    md.push_str(&format!("Run of {date}; machine load average (1 min) at the start: {load}. "));
+    md.push_str("Training figures are on-CPU time of one thread, medians of the repeats.\n\n");
+    md.push_str("## Training, side by side\n\n| figure | value |\n|---|---|\n");
+    let train = num("train_samples_per_s");
+    let pt = num("pytorch_samples_per_s");
+    let wasm = num("wasm_train_samples_per_s");
+    let kernel = json.get("kernel").and_then(|v| v.as_str()).unwrap_or("?");
+    md.push_str(&format!(
+        "| native training, tanh, n = 12,000 (kernel chosen at run time: {kernel}) | {} |\n",
+        msps(train)
+    ));
+    md.push_str(&format!("| PyTorch, one CPU thread, same network and data | {} |\n", msps(pt)));
+    let ratio = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(a), Some(b)) if b > 0.0 => format!("{:.2}×", a / b),
+        _ => "not measured".into(),
+    };
+    md.push_str(&format!("| **native / PyTorch** | **{}** |\n", ratio(train, pt)));
+    md.push_str(&format!(
+        "| wasm32 + simd128 under Node | {} ({} native, {} PyTorch) |\n",
+        msps(wasm),
+        ratio(wasm, train),
+        ratio(wasm, pt)
+    ));
+    if let (Some(g), Some(f), Some(peak)) =
+        (num("train_gflops"), num("train_fraction_of_sgemm_peak"), num("sgemm_peak_gflops"))
+    {
+        md.push_str(&format!(
+            "| train GFLOP/s | {g:.1} = {:.1} % of one core's sgemm peak ({peak:.0} GFLOP/s) |\n",
+            100.0 * f
+        ));
+    }
+    if let Some(i) = num("inference_us") {
+        md.push_str(&format!("| inference, one state | {i:.2} µs |\n"));
+    }
+    for (key, label) in [
+        ("train_tanh_12000", "tanh, n = 12,000"),
+        ("train_tanh_120000", "tanh, n = 120,000"),
+        ("train_relu_12000", "ReLU, n = 12,000"),
+        ("train_relu_120000", "ReLU, n = 120,000"),
+    ] {
+        if let Some(v) = json.get(key).and_then(|v| v.get("cpu_samples_per_s")).and_then(|v| v.as_f64()) {
+            md.push_str(&format!("| native training, {label} | {} |\n", msps(Some(v))));
+        }
+    }
+    if let Some(variants) = json.get("kernel_variants").and_then(|v| v.as_object()) {
+        md.push_str("\n## Kernel variants (same bits: equal checksums)\n\n| variant | on-CPU | policy checksum |\n|---|---|---|\n");
+        for (name, v) in variants {
+            let sps = v.get("cpu_samples_per_s").and_then(|x| x.as_f64());
+            let sum = v.get("policy_fnv1a").and_then(|x| x.as_str()).unwrap_or("?");
+            md.push_str(&format!("| {name} | {} | `{sum}` |\n", msps(sps)));
+        }
+    }
+    md.push_str("\n## Simulation and the whole loop\n\n| figure | value |\n|---|---|\n");
+    if let (Some(s), Some(r)) = (num("excavation_steps_per_s"), num("excavation_real_time_factor")) {
+        md.push_str(&format!(
+            "| excavation, optimal demonstration | {s:.0} control steps/s (wall), real-time factor {r:.0}× |\n"
+        ));
+    }
+    if let Some(s) = num("reaching_steps_per_s") {
+        md.push_str(&format!("| reaching | {s:.0} control steps/s (wall) |\n"));
+    }
+    if let Some(t) = num("tawdi_excavation_run_s") {
+        md.push_str(&format!("| one TAW-DI excavation run (K = 10, E = 2, 10 tests) | {t:.1} s on-CPU |\n"));
+    }
+    if let Some(phases) = json.get("phases").and_then(|v| v.as_object()) {
+        md.push_str("\n| task | whole run | simulation | demonstrator | inference | training | Σ̂ | rest |\n");
+        md.push_str("|---|---|---|---|---|---|---|---|\n");
+        for (task, p) in phases {
+            let get = |k: &str| p.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+            let total = get("total_s");
+            let cell = |k: &str| format!("{:.2} s ({:.0} %)", get(k), 100.0 * get(k) / total.max(1e-12));
+            md.push_str(&format!(
+                "| {task} | {total:.2} s | {} | {} | {} | {} | {} | {} |\n",
+                cell("simulation_s"),
+                cell("demonstrator_s"),
+                cell("inference_s"),
+                cell("training_s"),
+                cell("sigma_s"),
+                cell("rest_s")
+            ));
+        }
+    }
+    md
 }
 
 // ---------------------------------------------------------------------------

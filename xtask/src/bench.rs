@@ -7,7 +7,8 @@
 //!    portable build), the sgemm peak, PyTorch (`bench/pytorch_mlp.py`), the
 //!    simulators and one TAW-DI excavation run. That bench writes
 //!    `bench.json` at the workspace root (`TAWDI_BENCH_JSON`), with the wasm
-//!    figure passed in `TAWDI_WASM_TRAIN_SPS`.
+//!    figure passed in `TAWDI_WASM_TRAIN_SPS`, and the same figures as tables
+//!    in `docs/bench.md` (`TAWDI_BENCH_MD`, generated: committed, never edited).
 //!
 //! PyTorch comes from a virtual environment this command makes once under
 //! the target directory (`<target>/bench-venv`, [`TORCH`] and [`NUMPY`]
@@ -51,11 +52,17 @@ pub fn bench() -> Result<()> {
         cmd.arg("quick");
     }
     cmd.env("TAWDI_BENCH_JSON", &json);
+    // The generated tables of this run (docs/bench.md), dated.
+    let md = root().join("docs").join("bench.md");
+    cmd.env("TAWDI_BENCH_MD", &md);
+    if let Ok(out) = Command::new("date").args(["-u", "+%Y-%m-%d %H:%M UTC"]).output() {
+        cmd.env("TAWDI_BENCH_DATE", String::from_utf8_lossy(&out.stdout).trim());
+    }
     if let Some(sps) = wasm {
         cmd.env("TAWDI_WASM_TRAIN_SPS", format!("{sps}"));
     }
     run(&mut cmd, "cargo bench -p tawdi --bench train")?;
-    step(&format!("wrote {}", json.display()));
+    step(&format!("wrote {} and {}", json.display(), md.display()));
     Ok(())
 }
 
