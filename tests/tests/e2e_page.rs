@@ -581,7 +581,7 @@ fn quantile(xs: &[f64], q: f64) -> f64 {
 /// before and after, and the same run natively in this process. Asserts
 /// only that the page's last test achievement is the native run's.
 #[test]
-#[ignore = "needs a trunk-built dist/ and chromedriver: run by `cargo xtask test`"]
+#[ignore = "a benchmark: needs a trunk-built dist/ and chromedriver; run by `cargo xtask bench browser`"]
 fn whole_excavation_run_wall_time_and_fps() {
     let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
     assert!(dist.join("index.html").is_file(), "no {}/index.html: run `trunk build --release` first", dist.display());

@@ -8,7 +8,9 @@
 //!   whole workspace, 30 s of fuzzing, then the browser tests in headless Chromium (installs
 //!   the wasm target, libudev-dev, wasm-bindgen-cli, trunk and Chromium if missing).
 //! - `cargo xtask layers`, `cargo xtask doc`: the layering check, the docs check, alone.
-//! - `cargo xtask bench [quick]`: the performance benchmarks; writes `bench.json`.
+//! - `cargo xtask bench [quick]`: the performance benchmarks; writes `bench.json` and
+//!   `docs/bench.md`. `cargo xtask bench browser`: one whole excavation run in headless
+//!   Chromium beside the same run natively (the page test `whole_excavation_run_wall_time_and_fps`).
 //! - `cargo xtask fuzz [seconds]`: the mutation fuzzer (`fuzz/`, release build) over every
 //!   parser of outside data for `seconds` (default 600) in total; findings go to
 //!   `target/fuzz-findings/`. `test` runs a 30 s pass in the test profile.
@@ -37,11 +39,14 @@ fn main() -> Result<()> {
         Some("lint") => lint(),
         Some("layers") => check_layers(),
         Some("doc") => doc(),
+        Some("bench") if args.get(1).map(String::as_str) == Some("browser") => web::browser_bench(),
         Some("bench") => bench::bench(),
         Some("fuzz") => fuzz(args.get(1).map(String::as_str).unwrap_or("600"), true),
         Some("test-cluster") => test_cluster(),
         _ => {
-            eprintln!("usage: cargo xtask <demo|test|test-cluster|lint|layers|doc|bench [quick]|fuzz [seconds]>");
+            eprintln!(
+                "usage: cargo xtask <demo|test|test-cluster|lint|layers|doc|bench [quick|browser]|fuzz [seconds]>"
+            );
             bail!("unknown or missing command");
         }
     }

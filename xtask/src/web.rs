@@ -25,6 +25,11 @@ const WASM_TARGET: &str = "wasm32-unknown-unknown";
 /// refuses another version (Debian's binaryen 108 breaks the module).
 const BINARYEN_VERSION: &str = "132.0.0";
 
+/// The page test that times one whole excavation run in the browser: a
+/// benchmark (it prints, asserts no time), run by `cargo xtask bench browser`
+/// and skipped by `cargo xtask test`, whose warm run must stay short.
+const WHOLE_RUN_TEST: &str = "whole_excavation_run_wall_time_and_fps";
+
 /// `cargo xtask demo`: build the release bundle and serve it on 127.0.0.1.
 pub fn demo() -> Result<()> {
     let root = workspace_root();
@@ -73,12 +78,36 @@ pub fn test() -> Result<()> {
     step("end-to-end page test in headless Chromium");
     let mut e2e = cargo(&root);
     e2e.args(["test", "-p", "tawdi-tests", "--test", "e2e_page", "--", "--ignored", "--nocapture", "--test-threads=1"])
+        .args(["--skip", WHOLE_RUN_TEST])
         .env("TAWDI_DIST", root.join("dist"))
         .env("CHROMIUM", CHROMIUM)
         .env("CHROMEDRIVER", CHROMEDRIVER);
     run(&mut e2e, "end-to-end page test")?;
     println!("[web] all browser tests passed in {:.0} s", started.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// `cargo xtask bench browser`: build the release bundle and time one whole
+/// TAW-DI excavation run in headless Chromium beside the same run natively,
+/// with the test binary in the release profile so that the native figure is
+/// the optimised core's (docs/performance.md, Browser).
+pub fn browser_bench() -> Result<()> {
+    let root = workspace_root();
+    ensure_wasm_target()?;
+    ensure_wasm_bindgen(&root)?;
+    ensure_chromium()?;
+    ensure_trunk()?;
+    let binaryen = ensure_binaryen(&root)?;
+    build_bundle(&root, &binaryen)?;
+    bundle_size(&root.join("dist"))?;
+    step("one whole TAW-DI excavation run in headless Chromium, and natively beside it");
+    let mut e2e = cargo(&root);
+    e2e.args(["test", "--release", "-p", "tawdi-tests", "--test", "e2e_page", "--"])
+        .args(["--ignored", "--nocapture", "--exact", WHOLE_RUN_TEST])
+        .env("TAWDI_DIST", root.join("dist"))
+        .env("CHROMIUM", CHROMIUM)
+        .env("CHROMEDRIVER", CHROMEDRIVER);
+    run(&mut e2e, "the browser whole-run bench")
 }
 
 // ---------------------------------------------------------------------------
