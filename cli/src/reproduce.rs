@@ -168,10 +168,8 @@ pub fn main(args: Args) -> anyhow::Result<()> {
             threads
         );
     }
-    let started_marker = args.out.join("shard.started");
     if let Some(s) = args.shard {
-        let _ = std::fs::remove_file(args.out.join("shard.json"));
-        write_file(&started_marker, format!("shard {s} started; shard.json is written when it finishes\n"))?;
+        begin_shard(&args.out, &format!("shard {s}"))?;
     }
     let started = Instant::now();
     let done = AtomicUsize::new(0);
@@ -194,9 +192,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     });
     meter.finish();
     if let Some(s) = args.shard {
-        let file = ShardFile::new(protocol, s, outputs);
-        write_file(&args.out.join("shard.json"), file.to_json()?)?;
-        std::fs::remove_file(&started_marker).with_context(|| format!("removing {}", started_marker.display()))?;
+        finish_shard(&args.out, ShardFile::new(protocol, s, outputs).to_json()?)?;
         if !quiet {
             eprintln!("wrote shard {s} to {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
         }
@@ -207,6 +203,22 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         eprintln!("wrote {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
     }
     Ok(())
+}
+
+/// A shard starts in `out`: any old `shard.json` goes and the
+/// `shard.started` marker is written, so a shard that dies leaves the marker
+/// and no `shard.json` (what `merge` reports as unfinished).
+fn begin_shard(out: &std::path::Path, what: &str) -> anyhow::Result<()> {
+    let _ = std::fs::remove_file(out.join("shard.json"));
+    write_file(&out.join("shard.started"), format!("{what} started; shard.json is written when it finishes\n"))
+}
+
+/// A shard ends in `out`: its `shard.json` is written (atomically), then
+/// the `shard.started` marker is removed.
+fn finish_shard(out: &std::path::Path, json: String) -> anyhow::Result<()> {
+    write_file(&out.join("shard.json"), json)?;
+    let marker = out.join("shard.started");
+    std::fs::remove_file(&marker).with_context(|| format!("removing {}", marker.display()))
 }
 
 /// The worker threads: `--threads`, or the available cores.
@@ -236,10 +248,8 @@ fn run_sweep(args: &Args, sweep: Sweep) -> anyhow::Result<()> {
             sweep.spec.seeds,
         );
     }
-    let started_marker = args.out.join("shard.started");
     if let Some(s) = args.shard {
-        let _ = std::fs::remove_file(args.out.join("shard.json"));
-        write_file(&started_marker, format!("sweep shard {s} started; shard.json is written when it finishes\n"))?;
+        begin_shard(&args.out, &format!("sweep shard {s}"))?;
     }
     let started = Instant::now();
     let done = AtomicUsize::new(0);
@@ -264,9 +274,7 @@ fn run_sweep(args: &Args, sweep: Sweep) -> anyhow::Result<()> {
     });
     meter.finish();
     if let Some(s) = args.shard {
-        let file = SweepShardFile::new(sweep, s, outputs);
-        write_file(&args.out.join("shard.json"), file.to_json()?)?;
-        std::fs::remove_file(&started_marker).with_context(|| format!("removing {}", started_marker.display()))?;
+        finish_shard(&args.out, SweepShardFile::new(sweep, s, outputs).to_json()?)?;
         if !quiet {
             eprintln!("wrote sweep shard {s} to {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
         }
