@@ -188,13 +188,23 @@ fn sanity(iterations: usize, num_seeds: u64, methods: &[Method]) {
     let params = params_from_env();
     println!("params: {}", serde_json::to_string(&params).unwrap());
     let mut sc = excavation::scenario_with(params);
-    let seeds: Vec<u64> = (0..num_seeds).collect();
+    // SEEDS="3,4" runs those seeds only (to split a sanity run over cores).
+    let seeds: Vec<u64> = match std::env::var("SEEDS") {
+        Ok(list) => list.split(',').filter_map(|s| s.trim().parse().ok()).collect(),
+        Err(_) => (0..num_seeds).collect(),
+    };
     let levels = tawdi::experiment::demonstrator_levels(&mut sc, &seeds, 2);
     for (name, s) in &levels {
         println!("demonstrator {name}: {s:?}");
     }
-    let config = MethodConfig { iterations, ..MethodConfig::for_task(&sc.defaults) };
+    let mut config = MethodConfig { iterations, ..MethodConfig::for_task(&sc.defaults) };
+    // POLICY='{"learning_rate": 0.001}' overrides the learner (JSON, missing fields default).
+    if let Ok(json) = std::env::var("POLICY") {
+        config.policy = serde_json::from_str(&json).expect("POLICY is not valid PolicyConfig JSON");
+    }
+    println!("policy: {}", serde_json::to_string(&config.policy).unwrap());
     for &method in methods {
+        let (mut finals, mut last_three) = (Vec::new(), Vec::new());
         for &seed in &seeds {
             let t = Instant::now();
             let rec = run(&mut sc, method, &config, seed);
@@ -213,7 +223,22 @@ fn sanity(iterations: usize, num_seeds: u64, methods: &[Method]) {
                 traces.join(" "),
                 t.elapsed().as_secs_f64()
             );
+            let means: Vec<f64> = rec
+                .iterations
+                .iter()
+                .map(|it| it.test_achievements.iter().sum::<f64>() / it.test_achievements.len() as f64)
+                .collect();
+            finals.extend(means.last().copied());
+            let tail = &means[means.len().saturating_sub(3)..];
+            last_three.push(tail.iter().sum::<f64>() / tail.len().max(1) as f64);
         }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        println!(
+            "{:7} summary over seeds {seeds:?}: final {:.0} kg, last three {:.0} kg",
+            method.name(),
+            mean(&finals),
+            mean(&last_three)
+        );
     }
 }
 

@@ -434,10 +434,13 @@ fn defaults() -> TaskDefaults {
     TaskDefaults {
         // 500 kg (about 8 particles) less soil costs a factor e in weight.
         temperature: 500.0,
-        // Between the demonstrators' achievements (docs/excavation.md):
-        // optimal 2,450 ± 225 kg (lowest 2,144), sub-optimal 570 ± 263 (highest 919).
-        optimal_threshold: 1500.0,
-        max_disturbance_trace: Some(0.1),
+        // Between the demonstrators' achievements (docs/excavation.md, 10 seeds):
+        // optimal 3,518 ± 451 kg (lowest 2,491), sub-optimal 796 ± 496 (highest 1,641).
+        optimal_threshold: 2000.0,
+        // The largest trace at which disturbed optimal demonstrations keep
+        // ≥ 95 % of their clean achievement (docs/excavation.md: 99 % at 0.05,
+        // 93 % at 0.1).
+        max_disturbance_trace: Some(0.05),
         // Single tests vary by hundreds of kilograms: 10 per iteration.
         tests_per_iteration: 10,
     }

@@ -225,6 +225,35 @@ fn observation_layout_and_initial_profile() {
     assert_eq!(task.achievement(), 0.0);
 }
 
+/// R counts the soil in the bin up to `bin_count_height`; a heap that rose
+/// above it would be moved soil left uncounted. The first bin (1.6 m wide,
+/// 0.6 m walls, counted to 1.2 m) held ≈ 2.5 t, so the optimal
+/// demonstrator's three scoops (3.2–4.2 t) overflowed it and R was capped at
+/// the bin's size rather than measuring the moved soil.
+#[test]
+fn the_bin_holds_all_the_soil_the_optimal_demonstrator_moves() {
+    let mut sc = scenario();
+    for seed in 0..3 {
+        let tau = demonstration(&mut sc, 0, seed);
+        let ex = excavation(&sc);
+        let p = &ex.params;
+        let over_bin: Vec<[f64; 2]> = ex
+            .particle_positions()
+            .into_iter()
+            .filter(|c| c[0] >= p.bin_x[0] && c[0] <= p.bin_x[1] && c[1] > 0.0)
+            .collect();
+        let uncounted: Vec<&[f64; 2]> = over_bin.iter().filter(|c| c[1] >= p.bin_count_height).collect();
+        assert!(
+            uncounted.is_empty(),
+            "seed {seed}: {} particles heaped above the counted height: {uncounted:?}",
+            uncounted.len()
+        );
+        assert_eq!(tau.achievement(), over_bin.len() as f64 * ex.particle_mass(), "seed {seed}");
+        // Three scoops of about a tonne each reached the bin.
+        assert!(tau.achievement() > 2_800.0, "seed {seed}: R = {}", tau.achievement());
+    }
+}
+
 #[test]
 fn the_hard_floor_stops_the_bucket_and_depth_is_reported_not_scored() {
     // The same support-point controller told to dig 3 m deep: below the
