@@ -25,7 +25,7 @@
 mod bench;
 mod web;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
@@ -71,8 +71,16 @@ fn test_cluster() -> Result<()> {
     Ok(())
 }
 
+/// The workspace this xtask was started in. Read at run time (`cargo run`
+/// sets `CARGO_MANIFEST_DIR`), not baked in with `env!`: cargo reuses a
+/// built xtask from a target directory shared between checkouts (CI's cache
+/// outside the clone), and a compile-time path then names the checkout that
+/// built it, not this one.
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
+    let manifest = std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")));
+    manifest.parent().expect("xtask lives in the workspace").to_path_buf()
 }
 
 fn cargo() -> Command {

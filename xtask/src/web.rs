@@ -32,7 +32,7 @@ const WHOLE_RUN_TEST: &str = "whole_excavation_run_wall_time_and_fps";
 
 /// `cargo xtask demo`: build the release bundle and serve it on 127.0.0.1.
 pub fn demo() -> Result<()> {
-    let root = workspace_root();
+    let root = crate::root();
     ensure_wasm_target()?;
     ensure_wasm_bindgen(&root)?;
     ensure_trunk()?;
@@ -45,7 +45,7 @@ pub fn demo() -> Result<()> {
 
 /// The browser half of `cargo xtask test`.
 pub fn test() -> Result<()> {
-    let root = workspace_root();
+    let root = crate::root();
     let started = Instant::now();
     ensure_wasm_target()?;
     ensure_wasm_bindgen(&root)?;
@@ -92,7 +92,7 @@ pub fn test() -> Result<()> {
 /// with the test binary in the release profile so that the native figure is
 /// the optimised core's (docs/performance.md, Browser).
 pub fn browser_bench() -> Result<()> {
-    let root = workspace_root();
+    let root = crate::root();
     ensure_wasm_target()?;
     ensure_wasm_bindgen(&root)?;
     ensure_chromium()?;
@@ -117,10 +117,6 @@ pub fn browser_bench() -> Result<()> {
 fn step(what: &str) {
     println!("[web] {what}");
     let _ = std::io::stdout().flush();
-}
-
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
 }
 
 fn target_dir(root: &Path) -> PathBuf {
