@@ -25,6 +25,7 @@ use std::time::Instant;
 use tawdi::alg1::{EpisodeKind, EpisodeSeeds, Method, MethodConfig, run, run_episode};
 use tawdi::disturbance::Disturbance;
 use tawdi::excavation::{self, Excavation, ExcavationParams};
+use tawdi::stats::summarize;
 use tawdi::task::Task;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -190,9 +191,13 @@ fn sanity(iterations: usize, num_seeds: u64, methods: &[Method]) {
     let mut sc = excavation::scenario_with(params);
     // SEEDS="3,4" runs those seeds only (to split a sanity run over cores).
     let seeds: Vec<u64> = match std::env::var("SEEDS") {
-        Ok(list) => list.split(',').filter_map(|s| s.trim().parse().ok()).collect(),
+        Ok(list) => list
+            .split(',')
+            .map(|s| s.trim().parse().unwrap_or_else(|_| panic!("SEEDS: {s:?} is not a seed (e.g. SEEDS=0,1,2)")))
+            .collect(),
         Err(_) => (0..num_seeds).collect(),
     };
+    assert!(!seeds.is_empty(), "no seeds to run");
     let levels = tawdi::experiment::demonstrator_levels(&mut sc, &seeds, 2);
     for (name, s) in &levels {
         println!("demonstrator {name}: {s:?}");
@@ -208,13 +213,9 @@ fn sanity(iterations: usize, num_seeds: u64, methods: &[Method]) {
         for &seed in &seeds {
             let t = Instant::now();
             let rec = run(&mut sc, method, &config, seed);
-            let tests: Vec<String> = rec
-                .iterations
-                .iter()
-                .map(|it| {
-                    format!("{:.0}", it.test_achievements.iter().sum::<f64>() / it.test_achievements.len() as f64)
-                })
-                .collect();
+            // The mean test achievement of each iteration's policy.
+            let means: Vec<f64> = rec.iterations.iter().map(|it| summarize(&it.test_achievements).mean).collect();
+            let tests: Vec<String> = means.iter().map(|m| format!("{m:.0}")).collect();
             let traces: Vec<String> = rec.iterations.iter().map(|it| format!("{:.3}", it.next_sigma_trace)).collect();
             println!(
                 "{:7} seed {seed}: test R per iteration [{}]  tr(Σ) [{}]  ({:.0} s)",
@@ -223,21 +224,14 @@ fn sanity(iterations: usize, num_seeds: u64, methods: &[Method]) {
                 traces.join(" "),
                 t.elapsed().as_secs_f64()
             );
-            let means: Vec<f64> = rec
-                .iterations
-                .iter()
-                .map(|it| it.test_achievements.iter().sum::<f64>() / it.test_achievements.len() as f64)
-                .collect();
             finals.extend(means.last().copied());
-            let tail = &means[means.len().saturating_sub(3)..];
-            last_three.push(tail.iter().sum::<f64>() / tail.len().max(1) as f64);
+            last_three.push(summarize(&means[means.len().saturating_sub(3)..]).mean);
         }
-        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
         println!(
             "{:7} summary over seeds {seeds:?}: final {:.0} kg, last three {:.0} kg",
             method.name(),
-            mean(&finals),
-            mean(&last_three)
+            summarize(&finals).mean,
+            summarize(&last_three).mean
         );
     }
 }
