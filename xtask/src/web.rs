@@ -76,13 +76,7 @@ pub fn test() -> Result<()> {
     bundle_size(&root.join("dist"))?;
 
     step("end-to-end page test in headless Chromium");
-    let mut e2e = cargo(&root);
-    e2e.args(["test", "-p", "tawdi-tests", "--test", "e2e_page", "--", "--ignored", "--nocapture", "--test-threads=1"])
-        .args(["--skip", WHOLE_RUN_TEST])
-        .env("TAWDI_DIST", root.join("dist"))
-        .env("CHROMIUM", CHROMIUM)
-        .env("CHROMEDRIVER", CHROMEDRIVER);
-    run(&mut e2e, "end-to-end page test")?;
+    run(&mut page_tests(&root, &[], &["--test-threads=1", "--skip", WHOLE_RUN_TEST]), "end-to-end page test")?;
     println!("[web] all browser tests passed in {:.0} s", started.elapsed().as_secs_f64());
     Ok(())
 }
@@ -101,13 +95,22 @@ pub fn browser_bench() -> Result<()> {
     build_bundle(&root, &binaryen)?;
     bundle_size(&root.join("dist"))?;
     step("one whole TAW-DI excavation run in headless Chromium, and natively beside it");
-    let mut e2e = cargo(&root);
-    e2e.args(["test", "--release", "-p", "tawdi-tests", "--test", "e2e_page", "--"])
-        .args(["--ignored", "--nocapture", "--exact", WHOLE_RUN_TEST])
+    run(&mut page_tests(&root, &["--release"], &["--exact", WHOLE_RUN_TEST]), "the browser whole-run bench")
+}
+
+/// `cargo test <cargo_args> -p tawdi-tests --test e2e_page -- --ignored
+/// --nocapture <test_args>` against the bundle in `dist/`, with the
+/// browser and driver the page tests use.
+fn page_tests(root: &Path, cargo_args: &[&str], test_args: &[&str]) -> Command {
+    let mut e2e = cargo(root);
+    e2e.arg("test")
+        .args(cargo_args)
+        .args(["-p", "tawdi-tests", "--test", "e2e_page", "--", "--ignored", "--nocapture"])
+        .args(test_args)
         .env("TAWDI_DIST", root.join("dist"))
         .env("CHROMIUM", CHROMIUM)
         .env("CHROMEDRIVER", CHROMEDRIVER);
-    run(&mut e2e, "the browser whole-run bench")
+    e2e
 }
 
 // ---------------------------------------------------------------------------
