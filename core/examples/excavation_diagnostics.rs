@@ -4,6 +4,7 @@
 //! train, 2 held out).
 //!
 //! `cargo run --release -p tawdi --example excavation_diagnostics [seeds]`
+//! (`EXCAVATION_PARAMS`, JSON, changes the task)
 #![allow(
     clippy::disallowed_methods,
     clippy::disallowed_types,
@@ -19,7 +20,11 @@ use tawdi::linalg::Matrix;
 
 fn main() {
     let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(10);
-    let mut params = ExcavationParams::default();
+    // `EXCAVATION_PARAMS` (JSON, missing fields at their defaults) changes the task.
+    let mut params: ExcavationParams = match std::env::var("EXCAVATION_PARAMS") {
+        Ok(json) => serde_json::from_str(&json).expect("EXCAVATION_PARAMS is not valid ExcavationParams JSON"),
+        Err(_) => ExcavationParams::default(),
+    };
     if let Some(f) = std::env::args().nth(2).and_then(|a| a.parse().ok()) {
         params.digging_force_reference = f;
     }

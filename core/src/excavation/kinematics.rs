@@ -35,6 +35,9 @@ pub struct Kinematics {
     pub lengths: [f64; 3],
     pub joint_min: [f64; 3],
     pub joint_max: [f64; 3],
+    /// The bucket's outline in its own frame, in bucket lengths
+    /// ([`ExcavationParams::bucket_shell`]).
+    pub shell: [[f64; 2]; 4],
 }
 
 /// Poses of the three links: each link's pivot and absolute angle.
@@ -48,9 +51,10 @@ pub struct ChainPose {
     pub tip: DVec2,
 }
 
-/// Outline of the bucket in its own frame (pivot at the origin, `x` towards
-/// the tip, back of the bucket on `+y`): pivot, back corner, bottom corner,
-/// tip, as fractions of the bucket length. The open side is the chord from
+/// The default outline of the bucket in its own frame (pivot at the origin,
+/// `x` towards the tip, back of the bucket on `+y`): pivot, back corner,
+/// bottom corner, tip, as fractions of the bucket length
+/// ([`ExcavationParams::bucket_shell`]). The open side is the chord from
 /// the tip back to the pivot. Interior area ≈ 0.39 `L₃²` (0.87 m² for
 /// `L₃ = 1.5 m`).
 pub const BUCKET_SHELL: [[f64; 2]; 4] = [[0.0, 0.0], [0.17, 0.5], [0.6, 0.57], [1.0, 0.0]];
@@ -62,6 +66,7 @@ impl Kinematics {
             lengths: [p.boom_length, p.arm_length, p.bucket_length],
             joint_min: p.joint_min,
             joint_max: p.joint_max,
+            shell: p.bucket_shell,
         }
     }
 
@@ -117,14 +122,14 @@ impl Kinematics {
         if q.iter().all(|v| v.is_finite()) { self.clamp_joints(q) } else { self.clamp_joints([f64::NAN; 3]) }
     }
 
-    /// Bucket outline in the world frame (closed polyline, see [`BUCKET_SHELL`]).
+    /// Bucket outline in the world frame (closed polyline, see [`Kinematics::shell`]).
     pub fn bucket_outline(&self, pose: &ChainPose) -> Vec<DVec2> {
         let l3 = self.lengths[2];
         let u = unit(pose.angles[2]);
         // Rotation by φ₃: columns (cos, sin) and (−sin, cos).
         let rotation = DMat2::from_cols(u, u.perp());
         let p = pose.pivots[2];
-        BUCKET_SHELL.iter().map(|v| p + l3 * (rotation * DVec2::from_array(*v))).collect()
+        self.shell.iter().map(|v| p + l3 * (rotation * DVec2::from_array(*v))).collect()
     }
 }
 

@@ -5,6 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::excavation::kinematics::BUCKET_SHELL;
+
 /// Everything that defines the excavation task and its demonstrators.
 ///
 /// World frame: `x` horizontal, pointing from the cab towards the pit; `y`
@@ -21,6 +23,10 @@ pub struct ExcavationParams {
     pub arm_length: f64,
     /// Bucket length `L₃`, bucket pivot to tip (m).
     pub bucket_length: f64,
+    /// The bucket's outline in its own frame: pivot, back corner, bottom
+    /// corner, tip, in bucket lengths (`x` from the pivot towards the tip,
+    /// the back on `+y`; default [`BUCKET_SHELL`]).
+    pub bucket_shell: [[f64; 2]; 4],
     /// Lower joint limits `q_min` (rad): boom absolute, arm and bucket relative.
     pub joint_min: [f64; 3],
     /// Upper joint limits `q_max` (rad).
@@ -126,6 +132,7 @@ impl Default for ExcavationParams {
             boom_length: 5.2,
             arm_length: 3.0,
             bucket_length: 1.5,
+            bucket_shell: BUCKET_SHELL,
             joint_min: [-30.0 * deg, -170.0 * deg, -175.0 * deg],
             joint_max: [75.0 * deg, -15.0 * deg, 80.0 * deg],
             max_joint_speed: [0.45, 0.65, 1.2],
@@ -189,6 +196,9 @@ impl ExcavationParams {
         p.boom_length = pos(p.boom_length, d.boom_length);
         p.arm_length = pos(p.arm_length, d.arm_length);
         p.bucket_length = pos(p.bucket_length, d.bucket_length);
+        if !p.bucket_shell.iter().flatten().all(|v| v.is_finite() && v.abs() <= 2.0) {
+            p.bucket_shell = d.bucket_shell;
+        }
         for i in 0..2 {
             p.boom_pivot[i] = fin(p.boom_pivot[i], d.boom_pivot[i]);
             p.initial_tip[i] = fin(p.initial_tip[i], d.initial_tip[i]);

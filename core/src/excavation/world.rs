@@ -10,7 +10,7 @@
 //!   settled to rest before the first episode. A particle carries the bulk
 //!   mass of the pit area it fills: `m_p = ρ · W · H / N` for a slice 1 m thick.
 //! - **Links** (kinematic, position based): boom and arm are capsules, the
-//!   bucket is three capsules along its shell ([`BUCKET_SHELL`]). Their poses
+//!   bucket is three capsules along its shell ([`Kinematics::shell`]). Their poses
 //!   follow the joint angles the task integrates (hydraulic excavators are
 //!   velocity controlled; the soil's resistance slows the joints through
 //!   [`World::advance`]'s force, not through the contact solver),
@@ -25,7 +25,7 @@
 
 use rapier2d::prelude::*;
 
-use crate::excavation::kinematics::{BUCKET_SHELL, ChainPose, Kinematics};
+use crate::excavation::kinematics::{ChainPose, Kinematics};
 use crate::excavation::params::ExcavationParams;
 
 /// Radius of the boom, arm and bucket-wall capsules (m).
@@ -189,7 +189,7 @@ impl World {
                 );
             } else {
                 let l3 = kin.lengths[2];
-                for e in BUCKET_SHELL.windows(2) {
+                for e in kin.shell.windows(2) {
                     let (a, b) = (v(l3 * e[0][0], l3 * e[0][1]), v(l3 * e[1][0], l3 * e[1][1]));
                     bucket_colliders.push(colliders.insert_with_parent(
                         ColliderBuilder::capsule_from_endpoints(a, b, rad).friction(friction),
