@@ -103,7 +103,15 @@ fn timed<T>(f: impl FnOnce() -> T) -> (T, f64, Option<f64>) {
 }
 
 fn config(activation: Activation, epochs: usize) -> PolicyConfig {
-    PolicyConfig { hidden: HIDDEN.to_vec(), activation, epochs, batch_size: BATCH, ..Default::default() }
+    // A constant step, as bench/pytorch_mlp.py trains.
+    PolicyConfig {
+        hidden: HIDDEN.to_vec(),
+        activation,
+        epochs,
+        batch_size: BATCH,
+        final_learning_rate: None,
+        ..Default::default()
+    }
 }
 
 fn names(ks: &[Kernel]) -> String {

@@ -66,6 +66,11 @@ pub struct PolicyConfig {
     pub batch_size: usize,
     /// Adam step size. Default 0.01 (DART's reference).
     pub learning_rate: f32,
+    /// If set, the step size falls linearly from `learning_rate` at the
+    /// first Adam step to this value at the last one
+    /// ([`PolicyConfig::step_size`]); `None` keeps it constant (DART's
+    /// reference). Default 0.0005 (docs/decisions.md §16).
+    pub final_learning_rate: Option<f32>,
     /// Adam β₁, β₂, ε (Kingma & Ba defaults).
     pub adam_beta1: f32,
     pub adam_beta2: f32,
@@ -80,6 +85,7 @@ impl Default for PolicyConfig {
             epochs: 100,
             batch_size: 128,
             learning_rate: 0.01,
+            final_learning_rate: Some(0.0005),
             adam_beta1: 0.9,
             adam_beta2: 0.999,
             adam_eps: 1e-8,
@@ -99,12 +105,29 @@ impl PolicyConfig {
         }
     }
 
+    /// The Adam step size `η_t` of step `t` out of `n` (0-based):
+    /// `η_t = η₀ + (η_end − η₀) · t / (n − 1)`, with `η₀ = learning_rate`
+    /// and `η_end = final_learning_rate` (constant `η₀` without one), so
+    /// the first step takes `η₀` and the last `η_end`.
+    pub fn step_size(&self, t: usize, n: usize) -> f32 {
+        match self.final_learning_rate {
+            None => self.learning_rate,
+            Some(end) => {
+                let u = (t as f64 / n.saturating_sub(1).max(1) as f64).min(1.0);
+                (self.learning_rate as f64 + (end as f64 - self.learning_rate as f64) * u) as f32
+            }
+        }
+    }
+
     /// What [`PolicyConfig::validate`] refuses, if anything: the one check
     /// behind both the training error and the policy file error.
     fn invalid_reason(&self) -> Option<&'static str> {
         let lr = self.learning_rate;
         if self.batch_size == 0 || !lr.is_finite() || lr <= 0.0 {
             return Some("batch_size and learning_rate must be positive");
+        }
+        if self.final_learning_rate.is_some_and(|f| !f.is_finite() || f < 0.0) {
+            return Some("final_learning_rate must be finite and not negative");
         }
         let beta = |b: f32| b.is_finite() && (0.0..1.0).contains(&b);
         if !beta(self.adam_beta1) || !beta(self.adam_beta2) || !self.adam_eps.is_finite() || self.adam_eps <= 0.0 {

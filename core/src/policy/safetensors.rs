@@ -306,6 +306,7 @@ mod tests {
             PolicyConfig { batch_size: 0, ..policy.config.clone() },
             PolicyConfig { adam_beta1: 1.0, ..policy.config.clone() },
             PolicyConfig { adam_eps: 0.0, ..policy.config.clone() },
+            PolicyConfig { final_learning_rate: Some(-1.0), ..policy.config.clone() },
         ];
         for config in bad {
             let Err(TrainingError::InvalidConfig(why)) = config.validate() else { panic!("{config:?} is accepted") };

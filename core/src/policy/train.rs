@@ -103,6 +103,8 @@ pub struct Trainer {
     /// β₁ᵗ and β₂ᵗ, kept as running products (portable, unlike `powi`).
     beta1_t: f32,
     beta2_t: f32,
+    /// Adam steps taken so far (the `t` of the step-size schedule).
+    steps: usize,
     rng: TawdiRng,
     order: Vec<u32>,
     cursor: usize,
@@ -148,6 +150,7 @@ impl Trainer {
             adam,
             beta1_t: 1.0,
             beta2_t: 1.0,
+            steps: 0,
             rng: rng_from_seed(crate::rng::derive_seed(seed, "shuffle", &[])),
             order: (0..n as u32).collect(),
             cursor: 0,
@@ -325,7 +328,9 @@ impl Trainer {
 
     fn adam_step(&mut self) {
         let c = &self.policy.config;
-        let (b1, b2, eps, lr) = (c.adam_beta1, c.adam_beta2, c.adam_eps, c.learning_rate);
+        let (b1, b2, eps) = (c.adam_beta1, c.adam_beta2, c.adam_eps);
+        let lr = c.step_size(self.steps, c.epochs * self.data.len().div_ceil(c.batch_size));
+        self.steps += 1;
         self.beta1_t *= b1;
         self.beta2_t *= b2;
         let bc1 = 1.0 - self.beta1_t;
@@ -528,6 +533,36 @@ mod tests {
         let mut t = Trainer::new(&config, data, 3).unwrap();
         while !t.step_batches(3) {}
         assert_eq!(a, t.finish().0);
+    }
+
+    #[test]
+    fn the_step_size_falls_linearly_from_the_first_step_to_the_last() {
+        let c = PolicyConfig { learning_rate: 0.01, final_learning_rate: Some(0.002), ..Default::default() };
+        assert_eq!(c.step_size(0, 5), 0.01);
+        assert!((c.step_size(1, 5) - 0.008).abs() < 1e-9);
+        assert!((c.step_size(2, 5) - 0.006).abs() < 1e-9);
+        assert_eq!(c.step_size(4, 5), 0.002);
+        // Past the end (a resumed trainer cannot get there, but it is defined).
+        assert_eq!(c.step_size(9, 5), 0.002);
+        let constant = PolicyConfig { final_learning_rate: None, ..c.clone() };
+        assert!((0..5).all(|t| constant.step_size(t, 5) == 0.01));
+        // One step: the first step is also the last.
+        assert_eq!(c.step_size(0, 1), 0.01);
+    }
+
+    /// The schedule reaches the trainer: a final step size equal to the
+    /// first trains bit for bit like a constant one, a falling one does not.
+    #[test]
+    fn a_falling_step_size_changes_training_and_a_flat_one_does_not() {
+        let flat = PolicyConfig { epochs: 6, batch_size: 16, final_learning_rate: None, ..Default::default() };
+        let same = PolicyConfig { final_learning_rate: Some(flat.learning_rate), ..flat.clone() };
+        let falling = PolicyConfig { final_learning_rate: Some(0.0), ..flat.clone() };
+        let data = toy_data(100, false, 5);
+        let (a, _) = train(&flat, data.clone(), 1).unwrap();
+        let (b, _) = train(&same, data.clone(), 1).unwrap();
+        let (c, _) = train(&falling, data, 1).unwrap();
+        assert_eq!(a.layers, b.layers);
+        assert_ne!(a.layers, c.layers);
     }
 
     #[test]
