@@ -429,10 +429,21 @@ mod tests {
     }
 
     #[test]
-    fn a_missing_or_non_finite_number_is_refused() {
-        // JSON has no NaN: a `null` or a bare `NaN` where a number must be.
-        let null = edited(|v| v["methods"]["TAW-DI"]["achievement"]["mean"][0] = Value::Null);
-        assert!(matches!(err(&null), ResultsError::Malformed(m) if m.contains("null")), "{:?}", err(&null));
+    fn a_nan_the_cli_wrote_loads_and_a_number_that_is_not_one_is_refused() {
+        // `tawdi reproduce` writes a NaN (an iteration without a finite
+        // value) as "NaN"; older files wrote `null`. Both load, as NaN.
+        for nan in [Value::Null, Value::from("NaN")] {
+            let bytes = edited(|v| v["methods"]["TAW-DI"]["achievement"]["mean"][0] = nan.clone());
+            let view = ResultsView::from_json(&bytes).unwrap_or_else(|e| panic!("{nan}: {e}"));
+            assert!(view.results.methods["TAW-DI"].achievement.mean[0].is_nan());
+        }
+        let mut results: Results = serde_json::from_str(committed()[0].1).unwrap();
+        results.methods.get_mut("TAW-DI").unwrap().final_achievement.std = f64::NAN;
+        let written = serde_json::to_vec(&results).unwrap();
+        assert!(ResultsView::from_json(&written).unwrap().results.methods["TAW-DI"].final_achievement.std.is_nan());
+        // A word, a bare NaN token or an overflowing number is not a number.
+        let word = edited(|v| v["methods"]["TAW-DI"]["achievement"]["mean"][0] = "lots".into());
+        assert!(matches!(err(&word), ResultsError::Malformed(m) if m.contains("lots")), "{:?}", err(&word));
         let text = String::from_utf8(edited(|_| {})).unwrap();
         let nan = text.replacen("\"mean\":", "\"mean\":NaN,\"x\":", 1);
         assert!(matches!(err(nan.as_bytes()), ResultsError::NotJson(_)), "{:?}", err(nan.as_bytes()));

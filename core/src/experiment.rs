@@ -13,11 +13,16 @@ use crate::disturbance::Disturbance;
 use crate::stats::{Summary, summarize};
 use crate::task::Scenario;
 
-/// Per-iteration statistics over seeds.
+/// Per-iteration statistics over seeds. The floats are written losslessly
+/// ([`crate::lossless`]): an iteration with no finite value (NaN) reads back
+/// as it was written instead of refusing the file.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SeriesSummary {
+    #[serde(with = "crate::lossless")]
     pub mean: Vec<f64>,
+    #[serde(with = "crate::lossless")]
     pub std: Vec<f64>,
+    #[serde(with = "crate::lossless")]
     pub ci95: Vec<[f64; 2]>,
 }
 
@@ -51,6 +56,7 @@ pub struct MethodResults {
     /// Last epoch's training loss.
     pub final_train_loss: SeriesSummary,
     /// The last iteration's achievement per seed, in seed order.
+    #[serde(with = "crate::lossless")]
     pub final_achievement_per_seed: Vec<f64>,
     pub final_achievement: Summary,
     /// Mean test achievement over the last three iterations (fewer if the

@@ -5,11 +5,17 @@ use serde::{Deserialize, Serialize};
 
 /// Mean, spread and 95 % interval of a sample.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+///
+/// The floats are written losslessly ([`crate::lossless`]): the summary of
+/// an empty sample (NaN) reads back as it was written.
 pub struct Summary {
     pub n: usize,
+    #[serde(with = "crate::lossless")]
     pub mean: f64,
     /// Sample standard deviation (n − 1 in the denominator; 0 for n = 1).
+    #[serde(with = "crate::lossless")]
     pub std: f64,
+    #[serde(with = "crate::lossless")]
     pub ci95: [f64; 2],
 }
 
