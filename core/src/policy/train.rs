@@ -103,8 +103,6 @@ pub struct Trainer {
     /// β₁ᵗ and β₂ᵗ, kept as running products (portable, unlike `powi`).
     beta1_t: f32,
     beta2_t: f32,
-    /// Adam steps taken so far (the `t` of the step-size schedule).
-    steps: usize,
     rng: TawdiRng,
     order: Vec<u32>,
     cursor: usize,
@@ -150,7 +148,6 @@ impl Trainer {
             adam,
             beta1_t: 1.0,
             beta2_t: 1.0,
-            steps: 0,
             rng: rng_from_seed(crate::rng::derive_seed(seed, "shuffle", &[])),
             order: (0..n as u32).collect(),
             cursor: 0,
@@ -327,10 +324,13 @@ impl Trainer {
     }
 
     fn adam_step(&mut self) {
+        // This step's index: batches are taken in order, `batch_size` apart,
+        // and `cursor` still points at the batch being applied.
+        let per_epoch = self.batches_per_epoch();
+        let t = self.epoch * per_epoch + self.cursor / self.policy.config.batch_size;
         let c = &self.policy.config;
         let (b1, b2, eps) = (c.adam_beta1, c.adam_beta2, c.adam_eps);
-        let lr = c.step_size(self.steps, c.epochs * self.data.len().div_ceil(c.batch_size));
-        self.steps += 1;
+        let lr = c.step_size(t, c.epochs * per_epoch);
         self.beta1_t *= b1;
         self.beta2_t *= b2;
         let bc1 = 1.0 - self.beta1_t;
