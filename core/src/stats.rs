@@ -4,10 +4,10 @@
 use serde::{Deserialize, Serialize};
 
 /// Mean, spread and 95 % interval of a sample.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 ///
 /// The floats are written losslessly ([`crate::lossless`]): the summary of
 /// an empty sample (NaN) reads back as it was written.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub n: usize,
     #[serde(with = "crate::lossless")]

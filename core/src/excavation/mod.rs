@@ -435,7 +435,7 @@ fn defaults() -> TaskDefaults {
         // 500 kg (about 8 particles) less soil costs a factor e in weight.
         temperature: 500.0,
         // Between the demonstrators' achievements (docs/excavation.md, 10 seeds):
-        // optimal 3,518 ± 451 kg (lowest 2,491), sub-optimal 796 ± 496 (highest 1,641).
+        // optimal 3,554 ± 481 kg (lowest 2,491), sub-optimal 820 ± 485 (highest 1,641).
         optimal_threshold: 2000.0,
         // The largest trace at which disturbed optimal demonstrations keep
         // ≥ 95 % of their clean achievement (docs/excavation.md: 99 % at 0.05,

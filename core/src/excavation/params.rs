@@ -269,6 +269,7 @@ mod tests {
             digging_force_reference: f64::NAN,
             soil_beyond: f64::INFINITY,
             demonstrator_slew: -1.0,
+            bucket_shell: [[0.0, 0.0], [0.17, f64::NAN], [0.6, 0.57], [1.0, 0.0]],
             ..Default::default()
         };
         let p = bad.sanitised();
@@ -281,10 +282,20 @@ mod tests {
         assert_eq!(p.digging_force_reference, d.digging_force_reference);
         assert_eq!(p.soil_beyond, d.soil_beyond);
         assert_eq!(p.demonstrator_slew, d.demonstrator_slew);
-        let odd =
-            ExcavationParams { digging_force_reference: -5.0, soil_beyond: 40.0, ..Default::default() }.sanitised();
+        assert_eq!(p.bucket_shell, d.bucket_shell);
+        let odd = ExcavationParams {
+            digging_force_reference: -5.0,
+            soil_beyond: 40.0,
+            bucket_shell: [[0.0, 0.0], [0.17, 50.0], [0.6, 0.57], [1.0, 0.0]],
+            ..Default::default()
+        }
+        .sanitised();
         assert_eq!(odd.digging_force_reference, d.digging_force_reference);
         assert_eq!(odd.soil_beyond, 3.0);
+        assert_eq!(odd.bucket_shell, d.bucket_shell);
+        // A usable other shape is kept.
+        let deep = [[0.0, 0.0], [0.17, 0.65], [0.6, 0.74], [1.0, 0.0]];
+        assert_eq!(ExcavationParams { bucket_shell: deep, ..Default::default() }.sanitised().bucket_shell, deep);
         assert_eq!(d.sanitised(), d);
     }
 }
