@@ -127,10 +127,14 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
         assert_scene_drawn(&shot, &format!("{name} ready"));
 
         // 2. Start a run through the URL hash and see it progress.
-        // Watchable speed, with more control steps per frame (`spf`) for the
-        // long excavation episodes; the speed changes no result.
-        let spf = if *task == TaskKind::Excavation { 40 } else { 3 };
-        let hash = format!("task={name}&method=taw-di&K=3&E=2&epochs=20&seed=3&compare=0&run=1&ff=0&spf={spf}");
+        // Reaching at watchable speed. Excavation in fast-forward: at
+        // watchable speed the app computes only its ~8 ms frame budget per
+        // frame, and a software-rendered frame here takes ~250 ms, so two
+        // iterations of 12 episodes of 600 steps took 190–330 s of CI's page
+        // tests; fast-forward fills half of each frame's interval. The speed
+        // changes no result; `frame_rate_during_runs` measures both speeds.
+        let (ff, spf) = if *task == TaskKind::Excavation { (1, 40) } else { (0, 3) };
+        let hash = format!("task={name}&method=taw-di&K=3&E=2&epochs=20&seed=3&compare=0&run=1&ff={ff}&spf={spf}");
         session.execute(&format!("location.hash = '{hash}'; return null;")).unwrap();
         let running = wait_for(&session, "the run to start", Duration::from_secs(30), |s| {
             s["status"] == "running" || s["status"] == "finished"
@@ -156,7 +160,7 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
         assert!(later["ticks"].as_u64() > first["ticks"].as_u64(), "{later}");
         assert!(later["last_test_achievement"].is_number(), "{later}");
         println!(
-            "{name}: during the run ({spf} steps/frame) fps median {} (5th percentile {}) over {} frames, app work per frame {} ms (compute {} ms); iteration {} of {}; title {title:?}",
+            "{name}: during the run (ff={ff}, {spf} steps/frame) fps median {} (5th percentile {}) over {} frames, app work per frame {} ms (compute {} ms); iteration {} of {}; title {title:?}",
             later["fps_median"],
             later["fps_p5"],
             later["run_frames"],
