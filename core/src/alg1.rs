@@ -293,6 +293,13 @@ pub struct IterationRecord {
     /// tr(Σ_{k+1}), the estimate made after this iteration.
     #[serde(with = "crate::lossless")]
     pub next_sigma_trace: f64,
+    /// Whether Σ_{k+1} came from π^{k−1}'s residuals ([`SigmaEstimate::HeldOut`]
+    /// in effect) rather than π^k's: false at k = 0, before any policy
+    /// existed, for the in-sample estimate, and for the methods without a
+    /// disturbance. Written only when true; files from before the field read
+    /// false, which is what made them.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub next_sigma_held_out: bool,
 }
 
 impl IterationRecord {
@@ -311,6 +318,7 @@ impl IterationRecord {
             test_achievements: Vec::new(),
             test_metrics: BTreeMap::new(),
             next_sigma_trace: 0.0,
+            next_sigma_held_out: false,
         }
     }
 }
@@ -517,9 +525,10 @@ pub struct Learner {
     dataset: Dataset,
     /// π^k, once trained.
     policy: Option<Policy>,
-    /// `(k, π^{k−1})`: the policy in force before iteration `k`'s update
-    /// replaced it (`None` inside if there was none), for the held-out Σ
-    /// estimate ([`SigmaEstimate::HeldOut`]).
+    /// `(k, π^{k−1})` for the held-out Σ estimate of iteration `k`
+    /// ([`SigmaEstimate::HeldOut`]): the policy iteration `k`'s update
+    /// replaced, or the same policy trained again
+    /// ([`Learner::start_held_out_training`]); `None` inside if there was none.
     policy_before: Option<(usize, Option<Policy>)>,
     /// The iteration whose update put [`Learner::policy`] in force, when
     /// this learner made that update itself (not resumed, not installed).
@@ -588,7 +597,8 @@ impl Learner {
             });
         }
         self.policy = Some(policy);
-        self.policy_before = None;
+        // The next update must not take the installed policy for π^{k−1}; a
+        // π^{k−1} already held stays valid (it depends on the data only).
         self.policy_iteration = None;
         Ok(())
     }
@@ -797,8 +807,52 @@ impl Learner {
             }
             None => self.policy.clone(),
         };
-        self.policy_before = known.then_some((k, before));
+        if known {
+            self.policy_before = Some((k, before));
+        }
         self.policy_iteration = Some(k);
+    }
+
+    /// Whether iteration `k`'s held-out Σ estimate needs a π^{k−1} this
+    /// learner does not hold (it was resumed from logs, or a policy was
+    /// installed from a file, after iteration k − 1's update).
+    fn lacks_held_out_policy(&self) -> bool {
+        let k = self.iteration();
+        self.config.sigma_estimate == SigmaEstimate::HeldOut
+            && self.method.injects_disturbance()
+            && k > 0
+            && self.policy_iteration != Some(k - 1)
+            && !matches!(&self.policy_before, Some((tag, _)) if *tag == k)
+    }
+
+    /// The data and seed that train π^{k−1} again: the trajectories of
+    /// iterations `< k`, weighted as iteration k − 1's update weighed them,
+    /// with iteration k − 1's training seed. `None` when none has weight.
+    fn held_out_training_data(&self) -> Option<(TrainingData, u64)> {
+        let k = self.iteration();
+        let earlier: Vec<&Trajectory> = self.dataset.trajectories.iter().filter(|t| t.header.iteration < k).collect();
+        let (data, _, _) = self.training_data_of(&earlier);
+        (!data.is_empty()).then(|| (data, derive_seed(self.seed, "train", &[k as u64 - 1])))
+    }
+
+    /// A trainer for the π^{k−1} that iteration `k`'s held-out Σ estimate
+    /// needs when this learner does not hold it, so that a caller working
+    /// in slices (the app's frames) trains it in slices too instead of
+    /// inside [`Learner::update_disturbance`]; `None` when nothing needs
+    /// training. Hand it, finished, to [`Learner::finish_held_out_training`].
+    pub fn start_held_out_training(&self) -> Option<Trainer> {
+        if !self.lacks_held_out_policy() {
+            return None;
+        }
+        let (data, seed) = self.held_out_training_data()?;
+        Trainer::new(&self.config.policy, data, seed).ok()
+    }
+
+    /// Keep the π^{k−1} trained by [`Learner::start_held_out_training`]'s
+    /// trainer for this iteration's held-out Σ estimate.
+    pub fn finish_held_out_training(&mut self, trainer: Trainer) {
+        let (policy, _) = trainer.finish();
+        self.policy_before = Some((self.iteration(), Some(policy)));
     }
 
     /// `π^{k−1}` for the held-out Σ estimate of iteration `k`: the policy
@@ -806,7 +860,12 @@ impl Learner {
     /// see that update (a run resumed from its logs, a policy installed from
     /// a file), the same policy trained again from the trajectories of
     /// iterations `< k` with iteration `k − 1`'s seed, bit for bit what the
-    /// uninterrupted run had. `None` at `k = 0` or when no data was in scope.
+    /// uninterrupted run had (trained here unless
+    /// [`Learner::start_held_out_training`] did it already). `None` at
+    /// `k = 0`, when no data was in scope, or when that training fails
+    /// (which the training of π^k on a superset of the data would have done
+    /// first); the estimate is then in sample and the iteration's record
+    /// says so ([`IterationRecord::next_sigma_held_out`]).
     fn held_out_policy(&self) -> Option<std::borrow::Cow<'_, Policy>> {
         let k = self.iteration();
         if k == 0 {
@@ -817,12 +876,7 @@ impl Learner {
         {
             return before.as_ref().map(std::borrow::Cow::Borrowed);
         }
-        let earlier: Vec<&Trajectory> = self.dataset.trajectories.iter().filter(|t| t.header.iteration < k).collect();
-        let (data, _, _) = self.training_data_of(&earlier);
-        if data.is_empty() {
-            return None;
-        }
-        let seed = derive_seed(self.seed, "train", &[k as u64 - 1]);
+        let (data, seed) = self.held_out_training_data()?;
         let (policy, _) = crate::policy::train(&self.config.policy, data, seed).ok()?;
         Some(std::borrow::Cow::Owned(policy))
     }
@@ -862,7 +916,9 @@ impl Learner {
             (SigmaEstimate::HeldOut, true) => self.held_out_policy(),
             _ => None,
         };
+        let is_held_out = held_out.is_some();
         let estimator = held_out.as_deref().or(self.policy.as_ref());
+        let mut used_held_out = false;
         let next = match (estimator, injects) {
             (Some(policy), true) => {
                 let achievements: Vec<f64> = self.dataset.trajectories.iter().map(|t| t.achievement()).collect();
@@ -878,6 +934,7 @@ impl Learner {
                 if weights.iter().all(|w| *w <= 0.0) {
                     self.disturbance.clone()
                 } else {
+                    used_held_out = is_held_out;
                     let mut sigma = estimate_sigma(&residuals, &weights, w_bar, self.action_dim);
                     sigma.scale(self.config.disturbance_scale);
                     Disturbance::new(sigma).capped(self.config.max_disturbance_trace)
@@ -886,6 +943,7 @@ impl Learner {
             _ => Disturbance::zero(self.action_dim),
         };
         self.pending().next_sigma_trace = next.trace();
+        self.pending().next_sigma_held_out = used_held_out;
         self.disturbance = next;
     }
 
@@ -962,9 +1020,21 @@ pub fn run(scenario: &mut Scenario, method: Method, config: &MethodConfig, seed:
 /// Where a [`Session`] is in Alg. 1.
 #[derive(Clone, Debug)]
 pub enum Phase {
-    Collect { e: usize, episode: Episode },
-    Train { trainer: Option<Trainer> },
-    Test { j: usize, episode: Episode },
+    Collect {
+        e: usize,
+        episode: Episode,
+    },
+    /// Training π^k (`trainer`), after π^{k−1} (`held_out`) when the
+    /// held-out Σ estimate needs it trained again
+    /// ([`Learner::start_held_out_training`]).
+    Train {
+        held_out: Option<Box<Trainer>>,
+        trainer: Option<Trainer>,
+    },
+    Test {
+        j: usize,
+        episode: Episode,
+    },
     Done,
 }
 
@@ -1048,13 +1118,22 @@ impl Session {
                     if e + 1 < self.learner.config.episodes_per_iteration {
                         (Self::collect_phase(&mut self.scenario, &mut self.learner, e + 1), TickEvent::EpisodeCollected)
                     } else {
-                        (Phase::Train { trainer: self.learner.start_training() }, TickEvent::EpisodeCollected)
+                        let held_out = self.learner.start_held_out_training().map(Box::new);
+                        (Phase::Train { held_out, trainer: self.learner.start_training() }, TickEvent::EpisodeCollected)
                     }
                 } else {
                     (Phase::Collect { e, episode }, TickEvent::Progress)
                 }
             }
-            Phase::Train { mut trainer } => {
+            Phase::Train { held_out: Some(mut t), trainer } => {
+                if t.step_batches(self.batches_per_tick) {
+                    self.learner.finish_held_out_training(*t);
+                    (Phase::Train { held_out: None, trainer }, TickEvent::Progress)
+                } else {
+                    (Phase::Train { held_out: Some(t), trainer }, TickEvent::Progress)
+                }
+            }
+            Phase::Train { held_out: None, mut trainer } => {
                 let finished = trainer.as_mut().is_none_or(|t| t.step_batches(self.batches_per_tick));
                 if finished {
                     self.learner.finish_training(trainer);
@@ -1067,7 +1146,7 @@ impl Session {
                         (Phase::Test { j: 0, episode: self.learner.start_test(task, 0) }, TickEvent::PolicyUpdated)
                     }
                 } else {
-                    (Phase::Train { trainer }, TickEvent::Progress)
+                    (Phase::Train { held_out: None, trainer }, TickEvent::Progress)
                 }
             }
             Phase::Test { j, mut episode } => {
@@ -1226,6 +1305,36 @@ mod tests {
             // Σ_2 from π^0 (which never saw τ_1) against π^1 (trained on it).
             let (ha, hb) = (a.iterations[1].next_sigma_trace, b.iterations[1].next_sigma_trace);
             assert!(ha > 0.0 && hb > 0.0 && ha != hb, "{method}: {ha} vs {hb}");
+            // The records say which estimate each Σ_{k+1} is.
+            let held: Vec<bool> = a.iterations.iter().map(|it| it.next_sigma_held_out).collect();
+            assert_eq!(held, [false, true, true], "{method}");
+            assert!(b.iterations.iter().all(|it| !it.next_sigma_held_out), "{method}");
+        }
+        let bc = run(&mut TaskKind::Reaching.scenario(), Method::BcAll, &held, 3);
+        assert!(bc.iterations.iter().all(|it| !it.next_sigma_held_out));
+    }
+
+    #[test]
+    fn a_session_trains_a_missing_held_out_policy_in_slices_with_the_same_bits() {
+        for method in [Method::TawDi, Method::DartStar] {
+            let mut whole = Session::new(TaskKind::Reaching.scenario(), method, quick_config(), 6);
+            whole.batches_per_tick = 3;
+            whole.run_to_end();
+            // A policy loaded from a file after iteration 0: the session no
+            // longer holds π^0 for iteration 1's held-out estimate.
+            let mut s = Session::new(TaskKind::Reaching.scenario(), method, quick_config(), 6);
+            s.batches_per_tick = 3;
+            s.run_iteration();
+            let loaded = s.learner().policy().cloned().expect("π^0 exists");
+            s.install_policy(loaded).unwrap();
+            let mut held_out_ticks = 0;
+            while s.tick() != TickEvent::Finished {
+                if matches!(s.phase, Phase::Train { held_out: Some(_), .. }) {
+                    held_out_ticks += 1;
+                }
+            }
+            assert!(held_out_ticks > 1, "{method}: π^0 trained again in {held_out_ticks} ticks");
+            assert_eq!(whole.learner().history(), s.learner().history(), "{method}");
         }
     }
 
