@@ -167,6 +167,7 @@ impl ResultsView {
             ("tests per iteration", r.tests_per_iteration.to_string()),
             ("temperature β", format!("{}", r.config.temperature)),
             ("disturbance scale α", format!("{}", r.config.disturbance_scale)),
+            ("Σ estimated (decisions §17)", r.config.sigma_estimate.name().to_string()),
             ("epochs", r.config.policy.epochs.to_string()),
         ]
     }
@@ -354,6 +355,10 @@ mod tests {
         assert_eq!(get("disturbance scale α"), format!("{}", view.results.config.disturbance_scale));
         assert_eq!(get("seeds"), format!("{} (0 … {})", view.results.seeds.len(), view.results.seeds.len() - 1));
         assert_eq!(get("task"), "excavation");
+        assert_eq!(get("Σ estimated (decisions §17)"), "held-out");
+        let (_, json) = committed().into_iter().find(|(n, _)| n.contains("in-sample")).unwrap();
+        let p = ResultsView::from_json(json.as_bytes()).unwrap().protocol();
+        assert_eq!(p.iter().find(|(n, _)| n.starts_with("Σ estimated")).unwrap().1, "in-sample");
     }
 
     fn err(bytes: &[u8]) -> ResultsError {
