@@ -344,31 +344,49 @@ fn lesson_walks_its_steps_and_reports_the_cores_numbers() {
         // same); fast-forward so that the test does not wait for the
         // watchable speed.
         session.execute(&format!("location.hash = 'lesson={n}&run=1&ff=1'; return null;")).unwrap();
+        // The step's configuration is on the page as soon as the step is
+        // open: the native check runs on this machine's other core while the
+        // browser runs the step (serially it added 77 s to the walk).
+        let open = wait_for(&session, &format!("step {letter} to open"), Duration::from_secs(60), |s| {
+            s["lesson"]["step"] == n && s["lesson"]["config"].is_string()
+        });
+        let config = open["lesson"]["config"].as_str().expect("the step's configuration").to_string();
+        let missing: Vec<Method> = methods
+            .iter()
+            .copied()
+            .filter(|m| !cache.iter().any(|(k, _)| *k == format!("{}:{config}", m.name())))
+            .collect();
+        let native_task = *task;
+        let native_config = config.clone();
+        let native = std::thread::spawn(move || {
+            let t = Instant::now();
+            let numbers: Vec<(Method, Value)> =
+                missing.into_iter().map(|m| (m, native_numbers(native_task, m, &native_config))).collect();
+            (numbers, t.elapsed().as_secs_f64())
+        });
         let s = wait_for(&session, &format!("step {letter} to finish"), Duration::from_secs(1800), |s| {
             s["lesson"]["step"] == n && s["lesson"]["numbers"].is_array()
         });
         let browser_s = t.elapsed().as_secs_f64();
         assert_eq!(s["task"], task.name(), "{s}");
         assert_eq!(s["method"], methods.last().unwrap().name(), "{s}");
-        let config = s["lesson"]["config"].as_str().expect("the step's configuration").to_string();
+        assert_eq!(s["lesson"]["config"].as_str(), Some(config.as_str()), "{s}");
         let page = s["lesson"]["numbers"].as_array().unwrap();
         assert_eq!(page.len(), methods.len(), "{s}");
         let shot = session.screenshot().unwrap();
         std::fs::write(artefacts.join(format!("lesson-{letter}.png")), &shot).unwrap();
         assert_scene_drawn(&shot, &format!("lesson {letter}"));
 
-        let t_native = Instant::now();
+        let t_wait = Instant::now();
+        let (computed, native_s) = native.join().expect("the native check");
+        let waited_s = t_wait.elapsed().as_secs_f64();
+        for (m, v) in computed {
+            cache.push((format!("{}:{config}", m.name()), v));
+        }
         for (page_numbers, method) in page.iter().zip(methods.iter()) {
             let key = format!("{}:{config}", method.name());
-            let native = match cache.iter().find(|(k, _)| *k == key) {
-                Some((_, v)) => v.clone(),
-                None => {
-                    let v = native_numbers(*task, *method, &config);
-                    cache.push((key, v.clone()));
-                    v
-                }
-            };
-            assert_same_numbers(page_numbers, &native, &format!("step {letter} {}", method.name()));
+            let native = &cache.iter().find(|(k, _)| *k == key).expect("computed above").1;
+            assert_same_numbers(page_numbers, native, &format!("step {letter} {}", method.name()));
         }
         // The sentences quote the run's own numbers.
         let verdict: Vec<String> =
@@ -383,9 +401,10 @@ fn lesson_walks_its_steps_and_reports_the_cores_numbers() {
             if i == 2 { format!("{:.3} m from the goal", -me["final_achievement"].as_f64().unwrap()) } else { quoted };
         assert!(verdict.iter().any(|l| l.contains(&quoted)), "step {letter}: {verdict:?} should quote {quoted:?}");
         println!(
-            "lesson {letter}: {:.1} s in the browser, native check {:.1} s; {}\n  {}",
+            "lesson {letter}: {:.1} s in the browser, native check {:.1} s beside it (then waited {:.1} s for it); {}\n  {}",
             browser_s,
-            t_native.elapsed().as_secs_f64(),
+            native_s,
+            waited_s,
             config,
             verdict.join("\n  ")
         );
