@@ -111,6 +111,10 @@ fn test() -> Result<()> {
     step("layering: every crate's direct dependencies as ARCHITECTURE.md lists them, and none it must never have");
     check_layers()?;
 
+    // What the browser tests need is installed while the native checks run
+    // (a cold machine only; web::start_tool_installs).
+    let installs = web::start_tool_installs()?;
+
     // Before the tests: a check is faster than a test build, so a lint or a
     // broken doc link fails within minutes. Clippy's and rustdoc's check
     // builds of the dependencies are shared, so the docs cost little more.
@@ -127,7 +131,7 @@ fn test() -> Result<()> {
     step("fuzz: every parser of outside data, 30 s");
     fuzz("30", false)?;
 
-    web::test()?;
+    web::test(installs)?;
     println!("[xtask] all tests passed in {:.0} s", started.elapsed().as_secs_f64());
     Ok(())
 }
@@ -357,22 +361,28 @@ fn check_layers() -> Result<()> {
 // ---------------------------------------------------------------------------
 
 /// `cargo xtask lint`, and the clippy half of `cargo xtask test`: warnings
-/// denied, natively for every crate and target, for the core on wasm32, and
-/// with every feature on (the bridge's `gamepad`, which needs libudev).
+/// denied, natively for every crate and target with every feature on (the
+/// bridge's `gamepad`, which needs libudev), and for the core on wasm32.
+///
+/// One native pass with `--all-features` rather than a default pass and an
+/// all-features pass: the second checked every crate that depends on the
+/// bridge again (107 s of a cold run, docs/ci.md). The only code it no longer
+/// lints is the `not(feature = "gamepad")` arm of the CLI's teleop source, a
+/// one-line error the default-feature test build still compiles.
 fn lint() -> Result<()> {
-    step("clippy, warnings denied: the whole workspace, every target (the core's purity lint in core/clippy.toml)");
-    run(cargo().args(["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]), "clippy (native)")?;
+    step(
+        "clippy, warnings denied: the whole workspace, every target, every feature (the bridge's gamepad teleop; the core's purity lint in core/clippy.toml)",
+    );
+    ensure_libudev()?;
+    run(
+        cargo().args(["clippy", "--workspace", "--all-targets", "--all-features", "--", "-D", "warnings"]),
+        "clippy (native, every feature)",
+    )?;
     step("clippy, warnings denied: the core for wasm32-unknown-unknown");
     ensure_wasm_target()?;
     run(
         cargo().args(["clippy", "-p", "tawdi", "--target", "wasm32-unknown-unknown", "--", "-D", "warnings"]),
         "clippy (core, wasm32)",
-    )?;
-    step("clippy, warnings denied: every feature (the bridge's gamepad teleop)");
-    ensure_libudev()?;
-    run(
-        cargo().args(["clippy", "--workspace", "--all-targets", "--all-features", "--", "-D", "warnings"]),
-        "clippy (every feature)",
     )
 }
 

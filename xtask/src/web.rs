@@ -43,10 +43,12 @@ pub fn demo() -> Result<()> {
     serve(&dist)
 }
 
-/// The browser half of `cargo xtask test`.
-pub fn test() -> Result<()> {
+/// The browser half of `cargo xtask test`, after the tool installs that
+/// [`start_tool_installs`] began have finished.
+pub fn test(installs: ToolInstalls) -> Result<()> {
     let root = crate::root();
     let started = Instant::now();
+    installs.finish()?;
     ensure_wasm_target()?;
     ensure_wasm_bindgen(&root)?;
     ensure_chromium()?;
@@ -180,24 +182,28 @@ fn ensure_wasm_target() -> Result<()> {
     run(tool("rustup").args(["target", "add", WASM_TARGET]), "rustup target add")
 }
 
+fn trunk_present() -> Option<String> {
+    version_of("trunk").filter(|v| v.contains(TRUNK_VERSION))
+}
+
+/// `cargo install trunk`. trunk's own release profile is fat LTO with one
+/// codegen unit, most of a cold install's time; the tool only drives cargo,
+/// wasm-bindgen and wasm-opt, so it is built without them (README, Set up).
+fn install_trunk() -> Command {
+    let mut c = tool("cargo");
+    c.args(["install", "trunk", "--version", TRUNK_VERSION, "--locked"])
+        .env("CARGO_PROFILE_RELEASE_LTO", "false")
+        .env("CARGO_PROFILE_RELEASE_CODEGEN_UNITS", "16");
+    c
+}
+
 fn ensure_trunk() -> Result<()> {
-    if let Some(v) = version_of("trunk")
-        && v.contains(TRUNK_VERSION)
-    {
+    if let Some(v) = trunk_present() {
         step(&format!("trunk: {v}"));
         return Ok(());
     }
     step(&format!("installing trunk {TRUNK_VERSION} (cargo install, a few minutes)"));
-    // trunk's own release profile is fat LTO with one codegen unit, most of
-    // a cold CI run's install time; the tool only drives cargo, wasm-bindgen
-    // and wasm-opt, so it is built without them (README, Set up).
-    run(
-        tool("cargo")
-            .args(["install", "trunk", "--version", TRUNK_VERSION, "--locked"])
-            .env("CARGO_PROFILE_RELEASE_LTO", "false")
-            .env("CARGO_PROFILE_RELEASE_CODEGEN_UNITS", "16"),
-        "cargo install trunk",
-    )
+    run(&mut install_trunk(), "cargo install trunk")
 }
 
 /// The wasm-bindgen version in Cargo.lock: the CLI must be the same.
@@ -212,20 +218,169 @@ pub fn locked_wasm_bindgen_version(lock: &str) -> Option<String> {
     None
 }
 
-fn ensure_wasm_bindgen(root: &Path) -> Result<()> {
+/// The locked wasm-bindgen version, and whether the CLI and its test runner
+/// of that version are installed.
+fn wasm_bindgen_status(root: &Path) -> Result<(String, bool)> {
     let lock = std::fs::read_to_string(root.join("Cargo.lock")).context("reading Cargo.lock")?;
     let version = locked_wasm_bindgen_version(&lock).context("no wasm-bindgen in Cargo.lock")?;
-    let have = version_of("wasm-bindgen");
-    let runner = version_of("wasm-bindgen-test-runner");
-    if have.as_deref().is_some_and(|v| v.ends_with(&version)) && runner.is_some() {
+    let have = version_of("wasm-bindgen").is_some_and(|v| v.ends_with(&version));
+    Ok((version, have && version_of("wasm-bindgen-test-runner").is_some()))
+}
+
+fn install_wasm_bindgen(version: &str) -> Command {
+    let mut c = tool("cargo");
+    c.args(["install", "wasm-bindgen-cli", "--version", version, "--force"]);
+    c
+}
+
+fn ensure_wasm_bindgen(root: &Path) -> Result<()> {
+    let (version, present) = wasm_bindgen_status(root)?;
+    if present {
         step(&format!("wasm-bindgen-cli: {version}"));
         return Ok(());
     }
-    step(&format!("installing wasm-bindgen-cli {version} (found {have:?}; cargo install, a few minutes)"));
-    run(
-        tool("cargo").args(["install", "wasm-bindgen-cli", "--version", &version, "--force"]),
-        "cargo install wasm-bindgen-cli",
-    )
+    step(&format!("installing wasm-bindgen-cli {version} (cargo install, a few minutes)"));
+    run(&mut install_wasm_bindgen(&version), "cargo install wasm-bindgen-cli")
+}
+
+/// The `cargo install`s of the browser tests' tools (wasm-bindgen-cli,
+/// trunk), started by [`start_tool_installs`] in the background and waited
+/// for by [`test()`]. Dropped without [`ToolInstalls::finish`] (a native
+/// check failed first), it stops them: no install outlives the run.
+pub struct ToolInstalls {
+    running: Option<Background>,
+}
+
+struct Background {
+    thread: std::thread::JoinHandle<Result<()>>,
+    child: std::sync::Arc<std::sync::Mutex<Option<std::process::Child>>>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    log: PathBuf,
+    started: Instant,
+}
+
+/// Start the `cargo install`s the browser tests will need, if any tool is
+/// missing, in a background thread at the lowest CPU priority (`nice -n 19`),
+/// so that on a cold machine they use the cores the native checks leave idle
+/// (compiling one large crate, linking, single-threaded tests) instead of
+/// running after them (docs/ci.md). Each install builds in cargo's own
+/// temporary directory (not `CARGO_TARGET_DIR`, whose lock the native checks
+/// hold) and writes to `<target>/tmp/tool-installs.log`. apt-get (Chromium,
+/// libudev) stays in the foreground: two apt-gets at once would fight over
+/// dpkg's lock. A machine that has the tools starts nothing.
+pub fn start_tool_installs() -> Result<ToolInstalls> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{Arc, Mutex};
+
+    let root = crate::root();
+    let mut commands: Vec<(String, Command)> = Vec::new();
+    let (version, present) = wasm_bindgen_status(&root)?;
+    if !present {
+        commands.push((format!("cargo install wasm-bindgen-cli {version}"), install_wasm_bindgen(&version)));
+    }
+    if trunk_present().is_none() {
+        commands.push((format!("cargo install trunk {TRUNK_VERSION}"), install_trunk()));
+    }
+    if commands.is_empty() {
+        return Ok(ToolInstalls { running: None });
+    }
+    let log = target_dir(&root).join("tmp").join("tool-installs.log");
+    std::fs::create_dir_all(log.parent().expect("has a parent"))?;
+    let names: Vec<&str> = commands.iter().map(|(n, _)| n.as_str()).collect();
+    step(&format!("in the background at the lowest priority: {} (log: {})", names.join(", "), log.display()));
+    let file = std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
+    let niced = version_of("nice").is_some();
+    let child: Arc<Mutex<Option<std::process::Child>>> = Arc::new(Mutex::new(None));
+    let stop = Arc::new(AtomicBool::new(false));
+    let (thread_child, thread_stop) = (Arc::clone(&child), Arc::clone(&stop));
+    let thread = std::thread::spawn(move || -> Result<()> {
+        for (name, cmd) in commands {
+            if thread_stop.load(Ordering::SeqCst) {
+                bail!("stopped before {name}");
+            }
+            let mut c = Command::new(if niced { "nice".as_ref() } else { cmd.get_program() });
+            if niced {
+                c.args(["-n", "19"]).arg(cmd.get_program());
+            }
+            c.args(cmd.get_args());
+            for (k, v) in cmd.get_envs() {
+                match v {
+                    Some(v) => c.env(k, v),
+                    None => c.env_remove(k),
+                };
+            }
+            c.env_remove("CARGO_TARGET_DIR")
+                .stdin(std::process::Stdio::null())
+                .stdout(file.try_clone()?)
+                .stderr(file.try_clone()?);
+            let t0 = Instant::now();
+            *thread_child.lock().expect("not poisoned") = Some(c.spawn().with_context(|| format!("starting {name}"))?);
+            let status = loop {
+                let mut guard = thread_child.lock().expect("not poisoned");
+                let polled = guard.as_mut().map(std::process::Child::try_wait);
+                match polled {
+                    Some(Ok(Some(status))) => {
+                        *guard = None;
+                        break status;
+                    }
+                    Some(Ok(None)) => {}
+                    Some(Err(e)) => return Err(e).with_context(|| format!("waiting for {name}")),
+                    None => bail!("{name} was stopped"),
+                }
+                drop(guard);
+                std::thread::sleep(std::time::Duration::from_millis(500));
+            };
+            writeln!(&file, "[web] {name}: {status} after {:.0} s", t0.elapsed().as_secs_f64())?;
+            if !status.success() {
+                bail!("{name} failed ({status})");
+            }
+        }
+        Ok(())
+    });
+    Ok(ToolInstalls { running: Some(Background { thread, child, stop, log, started: Instant::now() }) })
+}
+
+impl ToolInstalls {
+    /// Wait for the background installs; on failure, the end of their log.
+    fn finish(mut self) -> Result<()> {
+        let Some(bg) = self.running.take() else { return Ok(()) };
+        step("waiting for the background tool installs");
+        let waited = Instant::now();
+        let result = bg.thread.join().unwrap_or_else(|_| Err(anyhow::anyhow!("the install thread panicked")));
+        let text = std::fs::read_to_string(&bg.log).unwrap_or_default();
+        for l in text.lines().filter(|l| l.starts_with("[web] ")) {
+            println!("{l}");
+        }
+        match result {
+            Ok(()) => {
+                step(&format!(
+                    "background tool installs: done {:.0} s after they started (waited {:.0} s for them)",
+                    bg.started.elapsed().as_secs_f64(),
+                    waited.elapsed().as_secs_f64()
+                ));
+                Ok(())
+            }
+            Err(e) => {
+                let tail: Vec<&str> = text.lines().rev().take(40).collect();
+                for l in tail.iter().rev() {
+                    eprintln!("  {l}");
+                }
+                Err(e.context(format!("a background tool install failed (whole log: {})", bg.log.display())))
+            }
+        }
+    }
+}
+
+impl Drop for ToolInstalls {
+    fn drop(&mut self) {
+        if let Some(bg) = self.running.take() {
+            bg.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+            if let Some(mut child) = bg.child.lock().ok().and_then(|mut g| g.take()) {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
 }
 
 /// The bin directory of binaryen `BINARYEN_VERSION`, installed from npm
