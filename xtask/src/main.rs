@@ -121,9 +121,18 @@ fn test() -> Result<()> {
     lint()?;
     doc()?;
 
-    step("the core builds for wasm32-unknown-unknown");
+    // The wasm32 build of the browser tests (the core, the protocol and the
+    // wasm-bindgen tests), as early as a check so that a wasm32-only error
+    // fails fast; the browser tests later run these binaries. Built with the
+    // browser tests' own package selection: `-p tawdi` alone resolved its
+    // dependencies' features differently, and the wasm-bindgen tests built
+    // rapier and the core for wasm32 a second time (docs/ci.md).
+    step("the core and the browser tests build for wasm32-unknown-unknown");
     ensure_wasm_target()?;
-    run(cargo().args(["build", "-p", "tawdi", "--target", "wasm32-unknown-unknown"]), "core wasm32 build")?;
+    run(
+        cargo().args(["test", "--no-run", "-p", "tawdi-tests", "--target", "wasm32-unknown-unknown"]),
+        "wasm32 build of the core and the browser tests",
+    )?;
 
     step("native tests of the whole workspace");
     run(cargo().args(["test", "--workspace"]), "native tests")?;

@@ -60,10 +60,12 @@ pub fn test(installs: ToolInstalls) -> Result<()> {
     std::fs::create_dir_all(native.parent().expect("has a parent"))?;
     step(&format!("native fingerprints for the native/browser parity test -> {}", native.display()));
     run(
-        cargo(&root).args(["test", "-p", "tawdi-tests", "--test", "parity"]).env("TAWDI_BLESS_TO", &native),
+        cargo(&root).args(["test", "--workspace", "--test", "parity"]).env("TAWDI_BLESS_TO", &native),
         "native parity run",
     )?;
 
+    // The wasm32 test binaries were built by `cargo xtask test`'s early
+    // wasm32 step, with this same package selection.
     step("wasm-bindgen tests in headless Chromium (the core trains and runs every task in the browser)");
     let mut wasm_tests = cargo(&root);
     wasm_tests
@@ -100,14 +102,18 @@ pub fn browser_bench() -> Result<()> {
     run(&mut page_tests(&root, &["--release"], &["--exact", WHOLE_RUN_TEST]), "the browser whole-run bench")
 }
 
-/// `cargo test <cargo_args> -p tawdi-tests --test e2e_page -- --ignored
+/// `cargo test <cargo_args> --workspace --test e2e_page -- --ignored
 /// --nocapture <test_args>` against the bundle in `dist/`, with the
-/// browser and driver the page tests use.
+/// browser and driver the page tests use. The whole workspace is selected
+/// (only the one test target is built) so that the dependencies' features
+/// are those of the native test build and its artifacts are reused: with
+/// `-p tawdi-tests` the native parity run rebuilt syn, rapier, the core and
+/// the crates above it (103 s of a cold run, docs/ci.md).
 fn page_tests(root: &Path, cargo_args: &[&str], test_args: &[&str]) -> Command {
     let mut e2e = cargo(root);
     e2e.arg("test")
         .args(cargo_args)
-        .args(["-p", "tawdi-tests", "--test", "e2e_page", "--", "--ignored", "--nocapture"])
+        .args(["--workspace", "--test", "e2e_page", "--", "--ignored", "--nocapture"])
         .args(test_args)
         .env("TAWDI_DIST", root.join("dist"))
         .env("CHROMIUM", CHROMIUM)
