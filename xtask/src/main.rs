@@ -5,7 +5,7 @@
 //! - `cargo xtask test`: every test, as CI runs it: formatting, the layering check
 //!   (ARCHITECTURE.md's dependency rules), clippy with warnings denied (as `lint`), the docs
 //!   with broken intra-doc links denied, the core's wasm32 build, the native tests of the
-//!   whole workspace, 30 s of fuzzing, then the browser tests in headless Chromium (installs
+//!   whole workspace (30 s of fuzzing among them), then the browser tests in headless Chromium (installs
 //!   the wasm target, libudev-dev, wasm-bindgen-cli, trunk and Chromium if missing).
 //! - `cargo xtask layers`, `cargo xtask doc`: the layering check, the docs check, alone.
 //! - `cargo xtask bench [quick]`: the performance benchmarks; writes `bench.json` and
@@ -13,7 +13,8 @@
 //!   Chromium beside the same run natively (the page test `whole_excavation_run_wall_time_and_fps`).
 //! - `cargo xtask fuzz [seconds]`: the mutation fuzzer (`fuzz/`, release build) over every
 //!   parser of outside data for `seconds` (default 600) in total; findings go to
-//!   `target/fuzz-findings/`. `test` runs a 30 s pass in the test profile.
+//!   `target/fuzz-findings/`. `test` runs a 30 s pass as one of the native tests
+//!   (`fuzz/tests/every_parser_for_thirty_seconds.rs`).
 //! - `cargo xtask test-cluster`: the Slurm sweep for real (not part of `test`: it installs
 //!   and starts daemons): a single-node cluster on 127.0.0.1, a small grid as an array job
 //!   of three shards and a dependent merge job, compared byte for byte with an unsharded
@@ -41,7 +42,7 @@ fn main() -> Result<()> {
         Some("doc") => doc(),
         Some("bench") if args.get(1).map(String::as_str) == Some("browser") => web::browser_bench(),
         Some("bench") => bench::bench(),
-        Some("fuzz") => fuzz(args.get(1).map(String::as_str).unwrap_or("600"), true),
+        Some("fuzz") => fuzz(args.get(1).map(String::as_str).unwrap_or("600")),
         Some("test-cluster") => test_cluster(),
         _ => {
             eprintln!(
@@ -134,24 +135,21 @@ fn test() -> Result<()> {
         "wasm32 build of the core and the browser tests",
     )?;
 
-    step("native tests of the whole workspace");
+    // Includes 30 s of fuzzing every parser of outside data
+    // (fuzz/tests/every_parser_for_thirty_seconds.rs).
+    step("native tests of the whole workspace (with 30 s of fuzzing every parser of outside data)");
     run(cargo().args(["test", "--workspace"]), "native tests")?;
-
-    step("fuzz: every parser of outside data, 30 s");
-    fuzz("30", false)?;
 
     web::test(installs)?;
     println!("[xtask] all tests passed in {:.0} s", started.elapsed().as_secs_f64());
     Ok(())
 }
 
-/// The fuzzer for `seconds` (a number of seconds; checked by the fuzzer).
-fn fuzz(seconds: &str, release: bool) -> Result<()> {
+/// `cargo xtask fuzz`: the fuzzer's release build for `seconds` (a number of
+/// seconds; checked by the fuzzer).
+fn fuzz(seconds: &str) -> Result<()> {
     let mut cmd = cargo();
-    cmd.args(["run", "-q", "-p", "tawdi-fuzz"]);
-    if release {
-        cmd.arg("--release");
-    }
+    cmd.args(["run", "-q", "--release", "-p", "tawdi-fuzz"]);
     let findings = root().join("target").join("fuzz-findings");
     cmd.arg("--").args(["--seconds", seconds, "--findings"]).arg(&findings);
     run(&mut cmd, "fuzzing (findings in target/fuzz-findings)")
