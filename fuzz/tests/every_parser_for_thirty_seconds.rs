@@ -27,6 +27,6 @@ fn thirty_seconds_of_fuzzing_every_parser_find_no_panic_hang_or_failure() {
     );
     // Every parser ran: one report line per target, each clean.
     let reports: Vec<&str> = stderr.lines().filter(|l| l.starts_with("[fuzz] ")).collect();
-    assert!(reports.len() >= 6, "{stderr}");
+    assert_eq!(reports.len(), tawdi_fuzz::targets::all().len(), "{stderr}");
     assert!(reports.iter().all(|l| l.contains(" 0 panics, 0 hangs, 0 failures")), "{stderr}");
 }

@@ -192,12 +192,26 @@ fn trunk_present() -> Option<String> {
     version_of("trunk").filter(|v| v.contains(TRUNK_VERSION))
 }
 
+/// `cargo install`, at the lowest CPU priority (`nice -n 19 cargo install`)
+/// when `niced`.
+fn cargo_install(niced: bool) -> Command {
+    let mut c = if niced {
+        let mut c = tool("nice");
+        c.args(["-n", "19", "cargo"]);
+        c
+    } else {
+        tool("cargo")
+    };
+    c.arg("install");
+    c
+}
+
 /// `cargo install trunk`. trunk's own release profile is fat LTO with one
 /// codegen unit, most of a cold install's time; the tool only drives cargo,
 /// wasm-bindgen and wasm-opt, so it is built without them (README, Set up).
-fn install_trunk() -> Command {
-    let mut c = tool("cargo");
-    c.args(["install", "trunk", "--version", TRUNK_VERSION, "--locked"])
+fn install_trunk(niced: bool) -> Command {
+    let mut c = cargo_install(niced);
+    c.args(["trunk", "--version", TRUNK_VERSION, "--locked"])
         .env("CARGO_PROFILE_RELEASE_LTO", "false")
         .env("CARGO_PROFILE_RELEASE_CODEGEN_UNITS", "16");
     c
@@ -209,7 +223,7 @@ fn ensure_trunk() -> Result<()> {
         return Ok(());
     }
     step(&format!("installing trunk {TRUNK_VERSION} (cargo install, a few minutes)"));
-    run(&mut install_trunk(), "cargo install trunk")
+    run(&mut install_trunk(false), "cargo install trunk")
 }
 
 /// The wasm-bindgen version in Cargo.lock: the CLI must be the same.
@@ -233,9 +247,9 @@ fn wasm_bindgen_status(root: &Path) -> Result<(String, bool)> {
     Ok((version, have && version_of("wasm-bindgen-test-runner").is_some()))
 }
 
-fn install_wasm_bindgen(version: &str) -> Command {
-    let mut c = tool("cargo");
-    c.args(["install", "wasm-bindgen-cli", "--version", version, "--force"]);
+fn install_wasm_bindgen(version: &str, niced: bool) -> Command {
+    let mut c = cargo_install(niced);
+    c.args(["wasm-bindgen-cli", "--version", version, "--force"]);
     c
 }
 
@@ -246,7 +260,7 @@ fn ensure_wasm_bindgen(root: &Path) -> Result<()> {
         return Ok(());
     }
     step(&format!("installing wasm-bindgen-cli {version} (cargo install, a few minutes)"));
-    run(&mut install_wasm_bindgen(&version), "cargo install wasm-bindgen-cli")
+    run(&mut install_wasm_bindgen(&version, false), "cargo install wasm-bindgen-cli")
 }
 
 /// The `cargo install`s of the browser tests' tools (wasm-bindgen-cli,
@@ -279,13 +293,14 @@ pub fn start_tool_installs() -> Result<ToolInstalls> {
     use std::sync::{Arc, Mutex};
 
     let root = crate::root();
+    let niced = version_of("nice").is_some();
     let mut commands: Vec<(String, Command)> = Vec::new();
     let (version, present) = wasm_bindgen_status(&root)?;
     if !present {
-        commands.push((format!("cargo install wasm-bindgen-cli {version}"), install_wasm_bindgen(&version)));
+        commands.push((format!("cargo install wasm-bindgen-cli {version}"), install_wasm_bindgen(&version, niced)));
     }
     if trunk_present().is_none() {
-        commands.push((format!("cargo install trunk {TRUNK_VERSION}"), install_trunk()));
+        commands.push((format!("cargo install trunk {TRUNK_VERSION}"), install_trunk(niced)));
     }
     if commands.is_empty() {
         return Ok(ToolInstalls { running: None });
@@ -295,25 +310,13 @@ pub fn start_tool_installs() -> Result<ToolInstalls> {
     let names: Vec<&str> = commands.iter().map(|(n, _)| n.as_str()).collect();
     step(&format!("in the background at the lowest priority: {} (log: {})", names.join(", "), log.display()));
     let file = std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
-    let niced = version_of("nice").is_some();
     let child: Arc<Mutex<Option<std::process::Child>>> = Arc::new(Mutex::new(None));
     let stop = Arc::new(AtomicBool::new(false));
     let (thread_child, thread_stop) = (Arc::clone(&child), Arc::clone(&stop));
     let thread = std::thread::spawn(move || -> Result<()> {
-        for (name, cmd) in commands {
+        for (name, mut c) in commands {
             if thread_stop.load(Ordering::SeqCst) {
                 bail!("stopped before {name}");
-            }
-            let mut c = Command::new(if niced { "nice".as_ref() } else { cmd.get_program() });
-            if niced {
-                c.args(["-n", "19"]).arg(cmd.get_program());
-            }
-            c.args(cmd.get_args());
-            for (k, v) in cmd.get_envs() {
-                match v {
-                    Some(v) => c.env(k, v),
-                    None => c.env_remove(k),
-                };
             }
             c.env_remove("CARGO_TARGET_DIR")
                 .stdin(std::process::Stdio::null())
