@@ -55,7 +55,8 @@ pub fn equation(method: Method) -> &'static str {
         Method::TawDi => {
             "w(τ) ∝ exp(R(τ)/β)        (distribution_optimality_variable)\n\
              θ = argmin_θ Σ_τ w(τ) Σ_t ‖π_θ(s_t) − a_t^D‖²        (rw_dart_policy)\n\
-             Σ_{k+1} = Σ_e w(τ_k^e)/T Σ_t (π(s_t) − a_t^D)(π(s_t) − a_t^D)ᵀ        (loss_dart)\n\
+             Σ̂ = Σ_e w(τ_k^e)/T Σ_t (π(s_t) − a_t^D)(π(s_t) − a_t^D)ᵀ / Σ_e w(τ_k^e)        (loss_dart)\n\
+             Σ_{k+1} = λ Σ̂ + (1 − λ) Σ_k,  λ = min(1, w̄_k / w̄): an iteration weighing less than the run's average moves Σ less\n\
              π = π^{k−1}: the policy before this iteration's data, so Σ is its error on states it has not seen"
         }
         Method::Dagger => "a_t = π_θ(s_t),  label a_t^D = π_D(s_t);  θ = argmin_θ Σ_τ Σ_t ‖π_θ(s_t) − a_t^D‖²",

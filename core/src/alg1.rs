@@ -22,7 +22,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::{Dataset, EpisodeHeader, Rollout, Trajectory};
-use crate::disturbance::{Disturbance, Residuals, estimate_sigma, mean_weight};
+use crate::disturbance::{Disturbance, Residuals, mean_weight, next_sigma};
 use crate::linalg::Matrix;
 use crate::policy::{Policy, PolicyConfig, Trainer, TrainingData};
 use crate::rng::{TawdiRng, derive_seed, rng_from_seed};
@@ -906,9 +906,10 @@ impl Learner {
     /// its weight among all data so far (the policy update's weights, one
     /// normalising constant: `docs/decisions.md`, "Σ weights"), with the
     /// residuals of `π^{k−1}` (held out, the default) or `π^k` (in sample)
-    /// as [`MethodConfig::sigma_estimate`] says. Methods without disturbance
-    /// keep Σ = 0; when no trajectory of this iteration has weight, Σ stays
-    /// as it is.
+    /// as [`MethodConfig::sigma_estimate`] says. An iteration that weighs
+    /// less than the run's average moves Σ in proportion and keeps `Σ_k` for
+    /// the rest ([`next_sigma`]). Methods without disturbance keep Σ = 0; when
+    /// no trajectory of this iteration has weight, Σ stays as it is.
     pub fn update_disturbance(&mut self) {
         let k = self.iteration();
         let injects = self.method.injects_disturbance();
@@ -935,8 +936,8 @@ impl Learner {
                     self.disturbance.clone()
                 } else {
                     used_held_out = is_held_out;
-                    let mut sigma = estimate_sigma(&residuals, &weights, w_bar, self.action_dim);
-                    sigma.scale(self.config.disturbance_scale);
+                    let sigma =
+                        next_sigma(&residuals, &weights, w_bar, self.config.disturbance_scale, &self.disturbance.sigma);
                     Disturbance::new(sigma).capped(self.config.max_disturbance_trace)
                 }
             }
