@@ -21,7 +21,7 @@ pub const EXAMPLES: [Example; 5] = [
     },
     Example {
         name: "excavation",
-        label: "Example: excavation (10 seeds)",
+        label: "Example: excavation (20 seeds)",
         json: include_str!("../../docs/results/excavation/results.json"),
     },
     Example {
