@@ -317,7 +317,7 @@ pub fn next_sigma(residuals: &[Residuals], weights: &[f64], mean_weight: f64, al
         }
         total_weight += w;
     }
-    if !(total_weight > 0.0) {
+    if total_weight.is_nan() || total_weight <= 0.0 {
         return current.clone();
     }
     sigma.scale(1.0 / total_weight);
