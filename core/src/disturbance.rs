@@ -463,6 +463,24 @@ mod tests {
         assert_eq!(next_sigma(&[], &[], 1.0, 1.0, &sigma_k), sigma_k);
     }
 
+    /// A NaN weight (an achievement that came out NaN) or a NaN or infinite
+    /// w̄ cannot carry NaN into Σ: the iteration's estimate is dropped and
+    /// Σ_k is kept, as for an iteration without weight.
+    #[test]
+    fn a_nan_weight_keeps_sigma_k() {
+        let a = res(&[[1.0, 0.0]]);
+        let b = res(&[[0.0, 2.0]]);
+        let sigma_k = Matrix::from_rows(&[vec![0.2, 0.0], vec![0.0, 0.4]]);
+        let both = [a.clone(), b.clone()];
+        assert_eq!(next_sigma(&both, &[1.0, f64::NAN], 1.0, 1.0, &sigma_k), sigma_k);
+        assert_eq!(next_sigma(&both, &[f64::NAN, f64::NAN], 1.0, 1.0, &sigma_k), sigma_k);
+        for w_bar in [f64::NAN, f64::INFINITY, 0.0, -1.0] {
+            assert_eq!(next_sigma(&both, &[1.0, 1.0], w_bar, 1.0, &sigma_k), sigma_k, "w̄ = {w_bar}");
+        }
+        // The same weights without the NaN do move Σ: the test can fail.
+        assert_ne!(next_sigma(&both, &[1.0, 1.0], 1.0, 1.0, &sigma_k), sigma_k);
+    }
+
     #[test]
     fn samples_have_the_covariance() {
         let sigma = Matrix::from_rows(&[vec![0.04, 0.01], vec![0.01, 0.09]]);
