@@ -81,6 +81,16 @@ pub struct MethodResults {
     pub sigma_jump: Option<Summary>,
     #[serde(default)]
     pub sigma_jump_max: Option<f64>,
+    /// Per seed (in seed order), each iteration's mean test achievement: the
+    /// data behind `achievement`, for the per-seed diagnostics of results.md.
+    /// Empty in files from before the field.
+    #[serde(default, with = "crate::lossless")]
+    pub achievement_by_seed: Vec<Vec<f64>>,
+    /// Per seed (in seed order), `tr Σ_k` of each iteration: the data behind
+    /// `disturbance_trace` and `sigma_jump`. Empty for a method that never
+    /// injected a disturbance, and in files from before the field.
+    #[serde(default, with = "crate::lossless")]
+    pub disturbance_trace_by_seed: Vec<Vec<f64>>,
 }
 
 fn nan_summary() -> Summary {
@@ -97,6 +107,22 @@ pub fn max_over_median(xs: &[f64]) -> f64 {
     let n = v.len();
     let median = if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) };
     v[n - 1] / median
+}
+
+/// The largest `x_k / max(x_{k−1}, x_{k+1})` over the `k` whose value and
+/// both neighbours are positive (NaN if there is none): how far one
+/// iteration's `tr Σ_k` stands above both of its neighbours. A single
+/// iteration out of line (what one failed demonstration makes) gives a large
+/// value; a level that rises or falls steadily gives at most its largest step.
+/// Reported beside [`max_over_median`], which also counts a steady fall from
+/// an early high level.
+pub fn max_over_neighbours(xs: &[f64]) -> f64 {
+    let ok = |x: f64| x > 0.0 && x.is_finite();
+    xs.windows(3)
+        .filter(|w| w.iter().all(|x| ok(*x)))
+        .map(|w| w[1] / w[0].max(w[2]))
+        .reduce(f64::max)
+        .unwrap_or(f64::NAN)
 }
 
 /// The final policy's mean squared residual per step on each demonstrator's
@@ -219,10 +245,10 @@ pub fn aggregate_summaries(
             continue;
         }
         mine.sort_by_key(|r| seeds.iter().position(|s| *s == r.seed));
-        let series = |f: &dyn Fn(&crate::alg1::IterationRecord) -> f64| -> SeriesSummary {
-            let per_seed: Vec<Vec<f64>> = mine.iter().map(|r| r.iterations.iter().map(f).collect()).collect();
-            SeriesSummary::over_seeds(&per_seed)
+        let by_seed = |f: &dyn Fn(&crate::alg1::IterationRecord) -> f64| -> Vec<Vec<f64>> {
+            mine.iter().map(|r| r.iterations.iter().map(f).collect()).collect()
         };
+        let series = |f: &dyn Fn(&crate::alg1::IterationRecord) -> f64| SeriesSummary::over_seeds(&by_seed(f));
         let mean_test = |it: &crate::alg1::IterationRecord| summarize(&it.test_achievements).mean;
         let final_per_seed: Vec<f64> =
             mine.iter().map(|r| r.iterations.last().map(mean_test).unwrap_or(f64::NAN)).collect();
@@ -256,10 +282,9 @@ pub fn aggregate_summaries(
                 (d, summarize(&xs))
             })
             .collect();
-        let jumps: Vec<f64> = mine
-            .iter()
-            .map(|r| max_over_median(&r.iterations.iter().map(|it| it.sigma_trace).collect::<Vec<_>>()))
-            .collect();
+        let traces = by_seed(&|it| it.sigma_trace);
+        let jumps: Vec<f64> = traces.iter().map(|tr| max_over_median(tr)).collect();
+        let disturbed = traces.iter().flatten().any(|t| *t != 0.0);
         methods.insert(
             method.name().to_string(),
             MethodResults {
@@ -275,6 +300,8 @@ pub fn aggregate_summaries(
                 final_train_loss: series(&|it| it.train_losses.last().copied().unwrap_or(f64::NAN)),
                 final_achievement: summarize(&final_per_seed),
                 final_achievement_per_seed: final_per_seed,
+                achievement_by_seed: by_seed(&mean_test),
+                disturbance_trace_by_seed: if disturbed { traces } else { Vec::new() },
             },
         );
     }
@@ -336,9 +363,60 @@ mod tests {
         // Residuals were measured on both demonstrators' trajectories.
         assert_eq!(taw.residual_by_demonstrator.len(), 2);
         assert!(taw.residual_by_demonstrator.values().all(|s| s.mean.is_finite() && s.mean >= 0.0));
+        // The per-seed series are each run's own numbers, in seed order, and
+        // the summaries are their means; BC° never disturbs, so it has none.
+        let taw_runs: Vec<&RunRecord> = runs.iter().filter(|run| run.method == Method::TawDi).collect();
+        let traces: Vec<Vec<f64>> =
+            taw_runs.iter().map(|run| run.iterations.iter().map(|it| it.sigma_trace).collect()).collect();
+        assert_eq!(taw.disturbance_trace_by_seed, traces);
+        assert!(traces.iter().flatten().any(|t| *t > 0.0), "TAW-DI disturbed");
+        assert_eq!(taw.achievement_by_seed.len(), 2);
+        for k in 0..2 {
+            let mean = 0.5 * (taw.achievement_by_seed[0][k] + taw.achievement_by_seed[1][k]);
+            assert!((taw.achievement.mean[k] - mean).abs() < 1e-12);
+        }
+        assert_eq!(taw.achievement_by_seed[1][1], summarize(&taw_runs[1].iterations[1].test_achievements).mean);
+        let bc = r.method(Method::BcAll).unwrap();
+        assert!(bc.disturbance_trace_by_seed.is_empty());
+        assert_eq!(bc.achievement_by_seed.len(), 2);
         let json = serde_json::to_string(&r).unwrap();
         let back: Results = serde_json::from_str(&json).unwrap();
-        assert_eq!(back.methods.len(), 2);
+        assert_eq!(back, r, "results.json reads back as written");
+    }
+
+    /// Files written before the per-seed series read with them empty.
+    #[test]
+    fn results_without_the_per_seed_series_still_read() {
+        let summary = serde_json::json!({"mean": [1.0], "std": [0.0], "ci95": [[1.0, 1.0]]});
+        let one = serde_json::json!({"n": 1, "mean": 1.0, "std": 0.0, "ci95": [1.0, 1.0]});
+        let method = serde_json::json!({
+            "achievement": summary, "disturbance_trace": summary, "samples": summary,
+            "effective_trajectories": summary, "final_train_loss": summary,
+            "final_achievement_per_seed": [1.0], "final_achievement": one,
+        });
+        let defaults = TaskKind::Reaching.scenario().defaults;
+        let json = serde_json::json!({
+            "task": "reaching", "seeds": [0], "iterations": 1, "episodes_per_iteration": 2,
+            "tests_per_iteration": 3, "config": MethodConfig::for_task(&defaults),
+            "demonstrators": {}, "methods": {"TAW-DI": method},
+        });
+        let r: Results = serde_json::from_value(json).expect("a results.json from before the per-seed series reads");
+        let taw = r.method(Method::TawDi).unwrap();
+        assert!(taw.achievement_by_seed.is_empty() && taw.disturbance_trace_by_seed.is_empty());
+        assert_eq!(taw.final_achievement_per_seed, [1.0]);
+    }
+
+    #[test]
+    fn max_over_neighbours_sees_one_iteration_out_of_line_not_a_steady_fall() {
+        // One iteration at 3× its neighbours.
+        assert_eq!(max_over_neighbours(&[0.0, 1.0, 3.0, 1.0, 1.5]), 3.0);
+        // A fall from an early high level: max / median is 4, no spike.
+        let falling = [0.0, 0.5, 4.0, 4.0, 2.0, 1.0, 1.0, 1.0];
+        assert_eq!(max_over_median(&falling), 4.0);
+        assert_eq!(max_over_neighbours(&falling), 1.0);
+        // The undisturbed first iteration is nobody's neighbour.
+        assert_eq!(max_over_neighbours(&[0.0, 5.0, 1.0, 1.0, 1.0]), 1.0);
+        assert!(max_over_neighbours(&[0.0, 1.0]).is_nan());
     }
 
     #[test]

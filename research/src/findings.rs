@@ -267,6 +267,8 @@ pub(crate) mod tests {
                     residual_by_demonstrator: BTreeMap::new(),
                     sigma_jump: None,
                     sigma_jump_max: None,
+                    achievement_by_seed: Vec::new(),
+                    disturbance_trace_by_seed: Vec::new(),
                 },
             );
         }

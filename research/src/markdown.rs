@@ -3,7 +3,7 @@
 //! results (never typed by hand).
 
 use tawdi::alg1::Method;
-use tawdi::experiment::{MethodResults, Results};
+use tawdi::experiment::{MethodResults, Results, max_over_median, max_over_neighbours};
 use tawdi::stats::Summary;
 
 use crate::findings::{Finding, findings};
@@ -99,6 +99,7 @@ pub fn diagnostics_markdown(results: &Results) -> String {
             md.push('\n');
         }
     }
+    md.push_str(&per_iteration_markdown(results));
     if let Some(opt) = results.demonstrators.get("optimal") {
         md.push_str("\nFinal achievement as a share of the optimal demonstrator's mean:");
         for m in Method::ALL {
@@ -116,6 +117,108 @@ pub fn diagnostics_markdown(results: &Results) -> String {
             r.final_achievement_per_seed.iter().map(|x| format!("{x:.0}")).collect::<Vec<_>>().join(", ")
         ));
     }
+    md
+}
+
+/// A row `| name | x_0 | x_1 | … |` of `cells`.
+fn row(name: &str, cells: impl IntoIterator<Item = String>) -> String {
+    let mut out = format!("| {name} |");
+    for c in cells {
+        out.push_str(&format!(" {c} |"));
+    }
+    out.push('\n');
+    out
+}
+
+/// The header of a table with one column per iteration `0..k`.
+fn iteration_header(first: &str, k: usize) -> String {
+    format!("{}|---|{}\n", row(first, (0..k).map(|i| i.to_string())), "---|".repeat(k))
+}
+
+/// The per-iteration evidence behind findings 2 and 3 and the Σ jump check:
+/// each method's mean test achievement by iteration, each disturbing
+/// method's `tr Σ_k` by iteration (with how many seeds sat at the task's cap),
+/// and the Σ jump and spike of every seed, with the worst seed's levels.
+/// Empty for files without the per-seed series.
+pub fn per_iteration_markdown(results: &Results) -> String {
+    let mut md = String::new();
+    let k = results.iterations;
+    let methods: Vec<(Method, &MethodResults)> =
+        Method::ALL.iter().filter_map(|&m| results.method(m).map(|r| (m, r))).collect();
+    let level = results.demonstrators.get("optimal").map(|o| 0.9 * o.mean);
+    md.push_str("\nMean test achievement per iteration (over seeds)");
+    if let Some(level) = level {
+        md.push_str(&format!(
+            "; **bold** where it is within 10 % of the optimal demonstrator (R ≥ {level:.0}), finding 3's level"
+        ));
+    }
+    md.push_str(":\n\n");
+    md.push_str(&iteration_header("method", k));
+    for (m, r) in &methods {
+        let cell = |x: &f64| match level {
+            Some(l) if *x >= l => format!("**{x:.0}**"),
+            _ => format!("{x:.0}"),
+        };
+        md.push_str(&row(m.name(), r.achievement.mean.iter().map(cell)));
+    }
+    let disturbing: Vec<&(Method, &MethodResults)> =
+        methods.iter().filter(|(_, r)| !r.disturbance_trace_by_seed.is_empty()).collect();
+    if disturbing.is_empty() {
+        return md;
+    }
+    let cap = results.config.max_disturbance_trace;
+    let at_cap = |t: f64| cap.is_some_and(|c| t >= c * (1.0 - 1e-9));
+    md.push_str("\ntr Σ_k per iteration (mean over seeds)");
+    if let Some(c) = cap {
+        md.push_str(&format!(", and in brackets the number of seeds at the task's cap tr Σ = {c}"));
+    }
+    md.push_str(" (finding 2):\n\n");
+    md.push_str(&iteration_header("method", k));
+    for (m, r) in &disturbing {
+        let cells = (0..k).map(|i| {
+            let mean = r.disturbance_trace.mean.get(i).copied().unwrap_or(f64::NAN);
+            let n = r.disturbance_trace_by_seed.iter().filter(|tr| tr.get(i).is_some_and(|t| at_cap(*t))).count();
+            if cap.is_some() { format!("{mean:.4} ({n})") } else { format!("{mean:.4}") }
+        });
+        md.push_str(&row(m.name(), cells));
+    }
+    md.push_str(
+        "\nΣ jump and Σ spike per seed, in seed order. Jump = `max_k tr Σ_k / median_k tr Σ_k` (the issue's check: \
+         at most 2); spike = `max_k tr Σ_k / max(tr Σ_{k−1}, tr Σ_{k+1})` over the iterations whose neighbours are \
+         disturbed too: one iteration above both of its neighbours, which is what one failed demonstration makes, \
+         while a steady fall from an early high level raises the jump and not the spike.\n\n\
+         | method | jump per seed | seeds above 2 | spike per seed | seeds above 2 |\n|---|---|---|---|---|\n",
+    );
+    let list = |xs: &[f64]| xs.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(", ");
+    let above = |xs: &[f64]| xs.iter().filter(|x| **x > 2.0).count();
+    let mut worst = String::new();
+    for (m, r) in &disturbing {
+        let jumps: Vec<f64> = r.disturbance_trace_by_seed.iter().map(|tr| max_over_median(tr)).collect();
+        let spikes: Vec<f64> = r.disturbance_trace_by_seed.iter().map(|tr| max_over_neighbours(tr)).collect();
+        md.push_str(&format!(
+            "| {} | {} | {} of {} | {} | {} of {} |\n",
+            m.name(),
+            list(&jumps),
+            above(&jumps),
+            jumps.len(),
+            list(&spikes),
+            above(&spikes),
+            spikes.len()
+        ));
+        let Some((i, j)) = jumps.iter().enumerate().filter(|(_, j)| j.is_finite()).max_by(|a, b| a.1.total_cmp(b.1))
+        else {
+            continue;
+        };
+        let seed = results.seeds.get(i).map_or("?".to_string(), |s| s.to_string());
+        let trace = &r.disturbance_trace_by_seed[i];
+        worst.push_str(&row(
+            &format!("{} (seed {seed}, jump {j:.2})", m.name()),
+            trace.iter().map(|t| format!("{t:.4}")),
+        ));
+    }
+    md.push_str("\ntr Σ_k of each method's seed with the largest jump:\n\n");
+    md.push_str(&iteration_header("method (seed)", k));
+    md.push_str(&worst);
     md
 }
 
@@ -258,6 +361,33 @@ mod tests {
         let mut inside = r.clone();
         inside.config.sigma_estimate = tawdi::alg1::SigmaEstimate::InSample;
         assert!(findings_markdown(&inside).contains("α = 1, Σ estimated in-sample (docs/decisions.md §17).\n"));
+    }
+
+    #[test]
+    fn per_iteration_tables_show_the_levels_the_cap_and_the_worst_seed() {
+        let (ach, tr) = ([1.0, 9.5, 10.0, 8.0], [0.0, 0.05, 0.02, 0.02]);
+        let mut r =
+            results(&[(Method::TawDi, 10.0, 0.5, &ach, &tr), (Method::BcAll, 5.0, 3.0, &ach, &[0.0; 4])], Some(10.0));
+        r.config.max_disturbance_trace = Some(0.05);
+        let taw = r.methods.get_mut("TAW-DI").unwrap();
+        taw.disturbance_trace_by_seed =
+            vec![vec![0.0, 0.05, 0.04, 0.05], vec![0.0, 0.05, 0.02, 0.02], vec![0.0, 0.01, 0.05, 0.01]];
+        taw.disturbance_trace.mean = vec![0.0, 0.11 / 3.0, 0.11 / 3.0, 0.08 / 3.0];
+        let md = per_iteration_markdown(&r);
+        // Finding 3's level is 9: iterations 1 and 2 are bold, 3 is not.
+        assert!(md.contains("(R ≥ 9), finding 3's level"), "{md}");
+        assert!(md.contains("| TAW-DI | 1 | **10** | **10** | 8 |\n"), "{md}");
+        assert!(md.contains("| BC° | 1 | **10** | **10** | 8 |\n"), "{md}");
+        // Seeds at the cap: 2 in iteration 1, 1 in each of the next; BC° never disturbs.
+        assert!(md.contains("| TAW-DI | 0.0000 (0) | 0.0367 (2) | 0.0367 (1) | 0.0267 (1) |\n"), "{md}");
+        assert!(!md.contains("| BC° | 0.0000"), "{md}");
+        // Jumps 0.05/0.05, 0.05/0.02 and 0.05/0.01; spikes 0.04/0.05, 0.02/0.05 and 0.05/0.01.
+        assert!(md.contains("| TAW-DI | 1.00, 2.50, 5.00 | 2 of 3 | 0.80, 0.40, 5.00 | 1 of 3 |\n"), "{md}");
+        assert!(md.contains("| TAW-DI (seed 2, jump 5.00) | 0.0000 | 0.0100 | 0.0500 | 0.0100 |\n"), "{md}");
+        // Without per-seed series (files from before them) only the achievement table is left.
+        r.methods.get_mut("TAW-DI").unwrap().disturbance_trace_by_seed.clear();
+        let md = per_iteration_markdown(&r);
+        assert!(md.contains("| TAW-DI | 1 |") && !md.contains("tr Σ_k per iteration"), "{md}");
     }
 
     #[test]
