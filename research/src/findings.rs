@@ -115,6 +115,12 @@ fn item(subject: &str, verdict: Option<Verdict>, text: String) -> Evidence {
 }
 
 /// The paper's findings checked against `results`, in the paper's order.
+/// The optimal demonstrator's level of findings 3 and 4: its mean less 10 %
+/// of its magnitude (`None` without an optimal demonstrator).
+pub fn optimal_level(results: &Results) -> Option<f64> {
+    results.demonstrators.get("optimal").map(|opt| opt.mean - 0.1 * opt.mean.abs())
+}
+
 pub fn findings(results: &Results) -> Vec<Finding> {
     let mut out = Vec::new();
     let fin = |m: Method| results.method(m).map(|r| r.final_achievement);
@@ -164,9 +170,10 @@ pub fn findings(results: &Results) -> Vec<Finding> {
     });
 
     // 3 and 4: relative to the optimal demonstrator.
-    let Some(opt) = results.demonstrators.get("optimal") else { return out };
+    let (Some(opt), Some(level)) = (results.demonstrators.get("optimal"), optimal_level(results)) else {
+        return out;
+    };
     let tol = 0.1 * opt.mean.abs();
-    let level = opt.mean - tol;
     let mut evidence = Vec::new();
     for m in [Method::TawDi, Method::DartStar, Method::TawBc, Method::BcStar] {
         let Some(r) = results.method(m) else { continue };

@@ -6,7 +6,7 @@ use tawdi::alg1::Method;
 use tawdi::experiment::{MethodResults, Results, max_over_median, max_over_neighbours};
 use tawdi::stats::Summary;
 
-use crate::findings::{Finding, findings};
+use crate::findings::{Finding, findings, optimal_level};
 
 /// `mean [low, high]` with four decimals.
 pub fn fmt_ci(s: &Summary) -> String {
@@ -135,6 +135,15 @@ fn iteration_header(first: &str, k: usize) -> String {
     format!("{}|---|{}\n", row(first, (0..k).map(|i| i.to_string())), "---|".repeat(k))
 }
 
+/// The decimals that show `scale` with four significant digits (none from
+/// 1 000 up, at most 8; 4 for a scale that is 0 or not finite).
+fn decimals_for(scale: f64) -> usize {
+    if !(scale.is_finite() && scale > 0.0) {
+        return 4;
+    }
+    (3.0 - scale.log10().floor()).clamp(0.0, 8.0) as usize
+}
+
 /// The per-iteration evidence behind findings 2 and 3 and the Σ jump check:
 /// each method's mean test achievement by iteration, each disturbing
 /// method's `tr Σ_k` by iteration (with how many seeds sat at the task's cap),
@@ -145,19 +154,24 @@ pub fn per_iteration_markdown(results: &Results) -> String {
     let k = results.iterations;
     let methods: Vec<(Method, &MethodResults)> =
         Method::ALL.iter().filter_map(|&m| results.method(m).map(|r| (m, r))).collect();
-    let level = results.demonstrators.get("optimal").map(|o| 0.9 * o.mean);
+    let level = optimal_level(results);
+    // Four significant digits of the optimal level (of the largest mean without one).
+    let scale = results.demonstrators.get("optimal").map(|o| o.mean.abs()).unwrap_or_else(|| {
+        methods.iter().flat_map(|(_, r)| r.achievement.mean.iter().map(|x| x.abs())).fold(0.0, f64::max)
+    });
+    let dp = decimals_for(scale);
     md.push_str("\nMean test achievement per iteration (over seeds)");
     if let Some(level) = level {
         md.push_str(&format!(
-            "; **bold** where it is within 10 % of the optimal demonstrator (R ≥ {level:.0}), finding 3's level"
+            "; **bold** where it is within 10 % of the optimal demonstrator (R ≥ {level:.dp$}), finding 3's level"
         ));
     }
     md.push_str(":\n\n");
     md.push_str(&iteration_header("method", k));
     for (m, r) in &methods {
         let cell = |x: &f64| match level {
-            Some(l) if *x >= l => format!("**{x:.0}**"),
-            _ => format!("{x:.0}"),
+            Some(l) if *x >= l => format!("**{x:.dp$}**"),
+            _ => format!("{x:.dp$}"),
         };
         md.push_str(&row(m.name(), r.achievement.mean.iter().map(cell)));
     }
@@ -375,9 +389,9 @@ mod tests {
         taw.disturbance_trace.mean = vec![0.0, 0.11 / 3.0, 0.11 / 3.0, 0.08 / 3.0];
         let md = per_iteration_markdown(&r);
         // Finding 3's level is 9: iterations 1 and 2 are bold, 3 is not.
-        assert!(md.contains("(R ≥ 9), finding 3's level"), "{md}");
-        assert!(md.contains("| TAW-DI | 1 | **10** | **10** | 8 |\n"), "{md}");
-        assert!(md.contains("| BC° | 1 | **10** | **10** | 8 |\n"), "{md}");
+        assert!(md.contains("(R ≥ 9.00), finding 3's level"), "{md}");
+        assert!(md.contains("| TAW-DI | 1.00 | **9.50** | **10.00** | 8.00 |\n"), "{md}");
+        assert!(md.contains("| BC° | 1.00 | **9.50** | **10.00** | 8.00 |\n"), "{md}");
         // Seeds at the cap: 2 in iteration 1, 1 in each of the next; BC° never disturbs.
         assert!(md.contains("| TAW-DI | 0.0000 (0) | 0.0367 (2) | 0.0367 (1) | 0.0267 (1) |\n"), "{md}");
         assert!(!md.contains("| BC° | 0.0000"), "{md}");
@@ -387,7 +401,18 @@ mod tests {
         // Without per-seed series (files from before them) only the achievement table is left.
         r.methods.get_mut("TAW-DI").unwrap().disturbance_trace_by_seed.clear();
         let md = per_iteration_markdown(&r);
-        assert!(md.contains("| TAW-DI | 1 |") && !md.contains("tr Σ_k per iteration"), "{md}");
+        assert!(md.contains("| TAW-DI | 1.00 |") && !md.contains("tr Σ_k per iteration"), "{md}");
+    }
+
+    #[test]
+    fn four_significant_digits_of_the_scale() {
+        assert_eq!(decimals_for(3516.0), 0);
+        assert_eq!(decimals_for(999.0), 1);
+        assert_eq!(decimals_for(10.0), 2);
+        assert_eq!(decimals_for(0.0161), 5);
+        assert_eq!(decimals_for(1e-12), 8);
+        assert_eq!(decimals_for(0.0), 4);
+        assert_eq!(decimals_for(f64::NAN), 4);
     }
 
     #[test]

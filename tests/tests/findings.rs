@@ -65,3 +65,29 @@ fn findings_of_the_committed_reproductions_match_the_golden_file() {
         );
     }
 }
+
+/// The committed `results.md` of each reproduction made by the current report
+/// code is what that code renders from its committed `results.json`: a
+/// report edited by hand, or report code changed without regenerating the
+/// runs, fails here. `excavation-in-sample/` is left out: it was made at
+/// 25322ff, by the report code of then (docs/results/README.md).
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn committed_reports_are_what_the_code_renders_from_their_results() {
+    const REPORTS: [(&str, &str); 4] = [
+        ("reaching", include_str!("../../docs/results/reaching/results.md")),
+        ("excavation", include_str!("../../docs/results/excavation/results.md")),
+        ("excavation-alpha2", include_str!("../../docs/results/excavation-alpha2/results.md")),
+        ("excavation-alpha4", include_str!("../../docs/results/excavation-alpha4/results.md")),
+    ];
+    for (name, committed) in REPORTS {
+        let json = REPRODUCTIONS.iter().find(|(n, _)| *n == name).map(|(_, j)| *j).expect("a committed results.json");
+        let results: Results = serde_json::from_str(json).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let rendered = tawdi_research::markdown::findings_markdown(&results);
+        assert!(
+            rendered == committed,
+            "{name}: docs/results/{name}/results.md is not what the report code renders from its results.json \
+             (regenerate the run with the command in docs/results/README.md)"
+        );
+    }
+}
