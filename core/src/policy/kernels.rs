@@ -52,10 +52,20 @@ impl Kernel {
         }
     }
 
-    /// The fastest variant this CPU runs (detected once).
+    /// The order [`Kernel::best`] tries the variants in: AVX2 before AVX-512F.
+    /// Measured side by side (`cargo bench -p tawdi --bench train`, tanh,
+    /// n = 12,000, median of 7), the AVX2 variant was the faster on every host
+    /// measured: 0.698 against 0.577 M samples/s on an Intel Xeon with AVX-512
+    /// (2026-12-20, idle), 0.797 against 0.788 on the host of 2026-12-15
+    /// (docs/performance.md); why the wider variant is slower was not
+    /// measured. It stays compiled, tested for the same bits and benchmarked.
+    pub const PREFERENCE: [Kernel; 3] = [Kernel::Avx2, Kernel::Avx512, Kernel::Portable];
+
+    /// The fastest variant this CPU runs: the first available one of
+    /// [`Kernel::PREFERENCE`] (detected once).
     pub fn best() -> Kernel {
         static BEST: std::sync::OnceLock<Kernel> = std::sync::OnceLock::new();
-        *BEST.get_or_init(|| Kernel::ALL.into_iter().rev().find(|k| k.available()).unwrap_or(Kernel::Portable))
+        *BEST.get_or_init(|| Kernel::PREFERENCE.into_iter().find(|k| k.available()).unwrap_or(Kernel::Portable))
     }
 
     /// The variant in use on this thread: [`Kernel::best`] unless
@@ -327,6 +337,19 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The variant chosen at run time is one this CPU runs, picked by the
+    /// measured preference rather than by width.
+    #[test]
+    fn the_chosen_kernel_runs_here_and_every_variant_is_in_the_preference_once() {
+        assert!(kernels::Kernel::best().available());
+        for k in kernels::Kernel::ALL {
+            assert_eq!(kernels::Kernel::PREFERENCE.iter().filter(|p| **p == k).count(), 1, "{k:?}");
+        }
+        // The first available variant of the preference, not the widest.
+        let first = kernels::Kernel::PREFERENCE.into_iter().find(|k| k.available());
+        assert_eq!(Some(kernels::Kernel::best()), first);
     }
 
     /// Every kernel variant this CPU has trains the same policy, bit for
