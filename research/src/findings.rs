@@ -114,13 +114,19 @@ fn item(subject: &str, verdict: Option<Verdict>, text: String) -> Evidence {
     Evidence { subject: Some(subject.to_string()), verdict, text }
 }
 
-/// The paper's findings checked against `results`, in the paper's order.
-/// The optimal demonstrator's level of findings 3 and 4: its mean less 10 %
-/// of its magnitude (`None` without an optimal demonstrator).
-pub fn optimal_level(results: &Results) -> Option<f64> {
-    results.demonstrators.get("optimal").map(|opt| opt.mean - 0.1 * opt.mean.abs())
+/// How far below the optimal demonstrator's mean `optimal_mean` findings 3
+/// and 4 still count as its level: 10 % of its magnitude.
+fn tolerance(optimal_mean: f64) -> f64 {
+    0.1 * optimal_mean.abs()
 }
 
+/// The optimal demonstrator's level of findings 3 and 4: its mean less the
+/// [`tolerance`] (`None` without an optimal demonstrator).
+pub fn optimal_level(results: &Results) -> Option<f64> {
+    results.demonstrators.get("optimal").map(|opt| opt.mean - tolerance(opt.mean))
+}
+
+/// The paper's findings checked against `results`, in the paper's order.
 pub fn findings(results: &Results) -> Vec<Finding> {
     let mut out = Vec::new();
     let fin = |m: Method| results.method(m).map(|r| r.final_achievement);
@@ -170,10 +176,9 @@ pub fn findings(results: &Results) -> Vec<Finding> {
     });
 
     // 3 and 4: relative to the optimal demonstrator.
-    let (Some(opt), Some(level)) = (results.demonstrators.get("optimal"), optimal_level(results)) else {
-        return out;
-    };
-    let tol = 0.1 * opt.mean.abs();
+    let Some(opt) = results.demonstrators.get("optimal") else { return out };
+    let tol = tolerance(opt.mean);
+    let level = opt.mean - tol;
     let mut evidence = Vec::new();
     for m in [Method::TawDi, Method::DartStar, Method::TawBc, Method::BcStar] {
         let Some(r) = results.method(m) else { continue };
