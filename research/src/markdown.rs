@@ -81,22 +81,12 @@ pub fn diagnostics_markdown(results: &Results) -> String {
         md.push('\n');
     }
     if has_depth {
-        md.push_str("\nViolation rate per iteration (fraction of test episodes deeper than 1.5 m):\n\n| method |");
-        let k = results.iterations;
-        for i in 0..k {
-            md.push_str(&format!(" {i} |"));
-        }
-        md.push_str("\n|---|");
-        md.push_str(&"---|".repeat(k));
-        md.push('\n');
+        md.push_str("\nViolation rate per iteration (fraction of test episodes deeper than 1.5 m):\n\n");
+        md.push_str(&iteration_header("method", results.iterations));
         for m in Method::ALL {
             let Some(r) = results.method(m) else { continue };
             let Some(v) = r.test_metrics.get("depth_violation") else { continue };
-            md.push_str(&format!("| {} |", m.name()));
-            for x in &v.mean {
-                md.push_str(&format!(" {x:.2} |"));
-            }
-            md.push('\n');
+            md.push_str(&row(m.name(), v.mean.iter().map(|x| format!("{x:.2}"))));
         }
     }
     md.push_str(&per_iteration_markdown(results));
