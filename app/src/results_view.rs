@@ -114,6 +114,22 @@ impl ResultsView {
             if per_seed != results.seeds.len() {
                 return Err(inconsistent(name, "final_achievement_per_seed", per_seed, results.seeds.len()));
             }
+            // The per-seed series: absent (files from before them, or a
+            // method without disturbance), or one row of k values per seed.
+            for (what, rows) in [
+                ("achievement_by_seed", &r.achievement_by_seed),
+                ("disturbance_trace_by_seed", &r.disturbance_trace_by_seed),
+            ] {
+                if rows.is_empty() {
+                    continue;
+                }
+                if rows.len() != results.seeds.len() {
+                    return Err(inconsistent(name, what, rows.len(), results.seeds.len()));
+                }
+                if let Some((s, row)) = rows.iter().enumerate().find(|(_, row)| row.len() != k) {
+                    return Err(inconsistent(name, &format!("{what}[{s}]"), row.len(), k));
+                }
+            }
         }
         // Every number is finite here: JSON has no NaN or infinity, and
         // serde_json refuses `NaN`, `1e999` and `null` for an f64.
@@ -431,6 +447,32 @@ mod tests {
             v["methods"]["BC°"]["final_achievement_per_seed"].as_array_mut().unwrap().push(1.0.into())
         }));
         assert!(matches!(e, ResultsError::Inconsistent { expected: 10, len: 11, .. }), "{e:?}");
+        // The per-seed series: a seed too many, or one seed's row short.
+        let e = err(&edited(|v| {
+            let rows = v["methods"]["TAW-DI"]["achievement_by_seed"].as_array_mut().unwrap();
+            let first = rows[0].clone();
+            rows.push(first);
+        }));
+        assert!(
+            matches!(&e, ResultsError::Inconsistent { series, len: 11, expected: 10, .. } if series == "achievement_by_seed"),
+            "{e:?}"
+        );
+        let e = err(&edited(|v| {
+            v["methods"]["TAW-DI"]["disturbance_trace_by_seed"][3].as_array_mut().unwrap().pop();
+        }));
+        assert!(
+            matches!(&e, ResultsError::Inconsistent { series, len: 9, expected: 10, .. } if series == "disturbance_trace_by_seed[3]"),
+            "{e:?}"
+        );
+        // Absent (files from before them) they are fine.
+        assert!(
+            ResultsView::from_json(&edited(|v| {
+                let m = v["methods"]["TAW-DI"].as_object_mut().unwrap();
+                m.remove("achievement_by_seed");
+                m.remove("disturbance_trace_by_seed");
+            }))
+            .is_ok()
+        );
     }
 
     #[test]
