@@ -18,8 +18,9 @@ use tawdi_research::{Finding, Verdict};
 
 use crate::plots::{Band, Curve, Reference};
 
-/// The largest `results.json` accepted (the committed excavation run is
-/// 83 KB; 100 seeds of 30 iterations of every method stay below 2 MiB).
+/// The largest `results.json` accepted (the committed excavation run, 20
+/// seeds with their per-seed series, is 146 KB; 100 seeds of 30 iterations
+/// of every method, about 1.2 MB by the same count, stay below 2 MiB).
 pub const MAX_BYTES: usize = 4 << 20;
 
 /// Why bytes are not a results file the view can show.
