@@ -60,7 +60,7 @@ pub fn expf(x: f32) -> f32 {
 /// `tanh` for the policy network: a rational approximation with only
 /// additions, multiplications and one division, so it is the same on every
 /// platform and vectorises. Max abs error < 2e-7 over ℝ (tested).
-#[inline]
+#[inline(always)]
 pub fn tanh_fast(x: f32) -> f32 {
     // Clamp where tanh is ±1 in f32, then a [7/6] Padé-like minimax fit
     // (the form used by Eigen's fast tanh).

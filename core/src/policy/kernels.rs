@@ -1,13 +1,14 @@
 //! The matrix products of the forward and backward passes.
 //!
-//! One kernel, `C += A·B`, serves all three products (`y = x·Wᵀ + b`, the
-//! weight gradients `xᵀ·δ` and the back-propagated errors `δ·W`). It is
+//! One kernel, `C = start + A·B`, serves all three products (`y = x·Wᵀ + b`
+//! starting from the bias row, the weight gradients `xᵀ·δ` starting from
+//! zero and the back-propagated errors `δ·W`, [`Start`]). It is
 //! register-blocked (tiles of `R` rows × [`NR`] columns kept in
 //! accumulators that the compiler maps to SIMD registers: SSE2 on the portable
 //! x86-64 target, simd128 on wasm32, and AVX2 or AVX-512F in the variants
 //! chosen at run time by CPU feature detection, [`Kernel`]) but every
 //! element `C[i][j]` is still the plain left-to-right sum
-//! `(…((C[i][j] + A[i][0]·B[0][j]) + A[i][1]·B[1][j]) + …)` over `p`
+//! `(…((S[i][j] + A[i][0]·B[0][j]) + A[i][1]·B[1][j]) + …)` over `p`
 //! ascending, with separate multiplications and additions (Rust never
 //! contracts them into FMA). The result is therefore bit for bit that of the
 //! naive triple loop, whatever the tile sizes and whatever SIMD width the
@@ -97,12 +98,65 @@ pub fn with_kernel<T>(kernel: Kernel, f: impl FnOnce() -> T) -> T {
     out
 }
 
-/// `c[i·ldc + j] += Σ_{p<k} a[i·ars + p·acs] · b[p·ldb + j]` for
-/// `i < m`, `j < n`, `p` ascending. `A` is read through strides so that
+/// Work that [`with_simd`] compiles for the SIMD width of the kernel in use.
+///
+/// The implementation of [`SimdWork::run`] must be `#[inline(always)]`, and
+/// so must its callees down to the loops: a call that is not inlined runs
+/// the portable code. (A closure or a function item passed as `impl FnOnce`
+/// was measured not to be inlined: rustc calls it through a shim.)
+pub trait SimdWork {
+    type Output;
+    fn run(self) -> Self::Output;
+}
+
+/// `work.run()` compiled for the SIMD width of [`Kernel::current`]: on
+/// x86-64 with AVX2 or AVX-512F, the work is inlined into a function
+/// compiled with that feature, so that its element-wise loops (activations,
+/// their derivatives, Adam) use the wider registers too, not only the
+/// matrix products. The bits do not change: the loops are the same separate
+/// IEEE operations (`+`, `·`, `/`, `√`, min/max) at any width, never FMA
+/// (checked by `every_kernel_variant_trains_the_portable_policy_bit_for_bit`).
+#[inline(always)]
+pub fn with_simd<W: SimdWork>(work: W) -> W::Output {
+    match Kernel::current() {
+        #[cfg(target_arch = "x86_64")]
+        Kernel::Avx512 if Kernel::Avx512.available() => x86::run_avx512(work),
+        #[cfg(target_arch = "x86_64")]
+        Kernel::Avx2 if Kernel::Avx2.available() => x86::run_avx2(work),
+        _ => work.run(),
+    }
+}
+
+/// What the accumulators of [`gemm`] start from: every element is then
+/// `start(i, j) + Σ_p A[i][p]·B[p][j]`, summed left to right from it.
+#[derive(Clone, Copy, Debug)]
+pub enum Start<'a> {
+    /// `C`'s own values (`C += A·B`).
+    C,
+    /// Zero (`C = A·B`): the weight gradients.
+    Zero,
+    /// The same row in every row of `C` (`C = 1·rowᵀ + A·B`, `row.len() ≥ n`):
+    /// a layer's bias, so that `y[r][o] = (…(b[o] + x[r][0]·W[o][0]) + …)`.
+    Row(&'a [f32]),
+}
+
+impl Start<'_> {
+    /// This start for the columns from `j0` on.
+    #[inline(always)]
+    fn at_column(self, j0: usize) -> Self {
+        match self {
+            Start::Row(row) => Start::Row(&row[j0..]),
+            other => other,
+        }
+    }
+}
+
+/// `c[i·ldc + j] = start(i, j) + Σ_{p<k} a[i·ars + p·acs] · b[p·ldb + j]`
+/// for `i < m`, `j < n`, `p` ascending ([`Start`]). `A` is read through strides so that
 /// both `x` and `xᵀ` are views of the same buffer. `pad` is scratch for
 /// a column panel narrower than a tile. Computed by [`Kernel::current`].
 #[allow(clippy::too_many_arguments)]
-pub fn gemm_acc(
+pub fn gemm(
     m: usize,
     n: usize,
     k: usize,
@@ -114,13 +168,14 @@ pub fn gemm_acc(
     c: &mut [f32],
     ldc: usize,
     pad: &mut Vec<f32>,
+    start: Start<'_>,
 ) {
     match Kernel::current() {
         #[cfg(target_arch = "x86_64")]
-        Kernel::Avx512 if Kernel::Avx512.available() => x86::avx512(m, n, k, a, ars, acs, b, ldb, c, ldc, pad),
+        Kernel::Avx512 if Kernel::Avx512.available() => x86::avx512(m, n, k, a, ars, acs, b, ldb, c, ldc, pad, start),
         #[cfg(target_arch = "x86_64")]
-        Kernel::Avx2 if Kernel::Avx2.available() => x86::avx2(m, n, k, a, ars, acs, b, ldb, c, ldc, pad),
-        _ => gemm_generic::<MR>(m, n, k, a, ars, acs, b, ldb, c, ldc, pad),
+        Kernel::Avx2 if Kernel::Avx2.available() => x86::avx2(m, n, k, a, ars, acs, b, ldb, c, ldc, pad, start),
+        _ => gemm_generic::<MR>(m, n, k, a, ars, acs, b, ldb, c, ldc, pad, start),
     }
 }
 
@@ -149,8 +204,9 @@ mod x86 {
                 c: &mut [f32],
                 ldc: usize,
                 pad: &mut Vec<f32>,
+                start: super::Start<'_>,
             ) {
-                super::gemm_generic::<$rows>(m, n, k, a, ars, acs, b, ldb, c, ldc, pad)
+                super::gemm_generic::<$rows>(m, n, k, a, ars, acs, b, ldb, c, ldc, pad, start)
             }
 
             #[allow(clippy::too_many_arguments)]
@@ -166,19 +222,43 @@ mod x86 {
                 c: &mut [f32],
                 ldc: usize,
                 pad: &mut Vec<f32>,
+                start: super::Start<'_>,
             ) {
                 assert!(std::arch::is_x86_feature_detected!($feature));
                 // SAFETY: the only precondition of calling a function
                 // compiled with `target_feature(enable = $feature)` is that
                 // the CPU has that feature, checked on the line above. The
                 // body is safe Rust.
-                unsafe { $imp(m, n, k, a, ars, acs, b, ldb, c, ldc, pad) }
+                unsafe { $imp(m, n, k, a, ars, acs, b, ldb, c, ldc, pad, start) }
             }
         };
     }
 
     variant!(avx2, avx2_impl, "avx2", 4);
     variant!(avx512, avx512_impl, "avx512f", 8);
+
+    /// `$name(work)`: `work.run()` inlined into a function compiled with `$feature`
+    /// ([`super::with_simd`]), called after checking the CPU has it.
+    macro_rules! runner {
+        ($name:ident, $imp:ident, $feature:tt) => {
+            #[target_feature(enable = $feature)]
+            #[inline]
+            fn $imp<W: super::SimdWork>(work: W) -> W::Output {
+                work.run()
+            }
+
+            #[inline(always)]
+            pub fn $name<W: super::SimdWork>(work: W) -> W::Output {
+                assert!(std::arch::is_x86_feature_detected!($feature));
+                // SAFETY: as for the kernel variants above: the CPU has
+                // `$feature` (checked on the line above), and `run` is safe Rust.
+                unsafe { $imp(work) }
+            }
+        };
+    }
+
+    runner!(run_avx2, run_avx2_impl, "avx2");
+    runner!(run_avx512, run_avx512_impl, "avx512f");
 }
 
 /// The kernel with tiles of `R` rows × [`NR`] columns.
@@ -196,15 +276,28 @@ fn gemm_generic<const R: usize>(
     c: &mut [f32],
     ldc: usize,
     pad: &mut Vec<f32>,
+    start: Start<'_>,
 ) {
-    if m == 0 || n == 0 || k == 0 {
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        // No products: C is its start.
+        for i in 0..m {
+            let ci = &mut c[i * ldc..i * ldc + n];
+            match start {
+                Start::C => {}
+                Start::Zero => ci.fill(0.0),
+                Start::Row(row) => ci.copy_from_slice(&row[..n]),
+            }
+        }
         return;
     }
     let mut j0 = 0;
     while j0 < n {
         let nb = (n - j0).min(NR);
         if nb == NR {
-            panel::<R, NR>(m, k, a, ars, acs, &b[j0..], ldb, &mut c[j0..], ldc, nb);
+            panel::<R, NR>(m, k, a, ars, acs, &b[j0..], ldb, &mut c[j0..], ldc, nb, start.at_column(j0));
         } else {
             // Copy the narrow panel into a zero-padded one of width 4 or
             // NR; the padding columns are computed and thrown away.
@@ -214,10 +307,12 @@ fn gemm_generic<const R: usize>(
             for p in 0..k {
                 pad[p * w..p * w + nb].copy_from_slice(&b[p * ldb + j0..p * ldb + j0 + nb]);
             }
-            if w == 4 {
-                panel::<R, 4>(m, k, a, ars, acs, pad, 4, &mut c[j0..], ldc, nb);
+            if w == 4 && R >= 4 {
+                pair_panel::<R>(m, k, a, ars, acs, pad, &mut c[j0..], ldc, nb, start.at_column(j0));
+            } else if w == 4 {
+                panel::<R, 4>(m, k, a, ars, acs, pad, 4, &mut c[j0..], ldc, nb, start.at_column(j0));
             } else {
-                panel::<R, NR>(m, k, a, ars, acs, pad, NR, &mut c[j0..], ldc, nb);
+                panel::<R, NR>(m, k, a, ars, acs, pad, NR, &mut c[j0..], ldc, nb, start.at_column(j0));
             }
         }
         j0 += nb;
@@ -239,17 +334,115 @@ fn panel<const R: usize, const W: usize>(
     c: &mut [f32],
     ldc: usize,
     nb: usize,
+    start: Start<'_>,
 ) {
     let mut i0 = 0;
     while i0 + R <= m {
-        tile::<R, W>(k, &a[i0 * ars..], ars, acs, b, ldb, &mut c[i0 * ldc..], ldc, nb);
+        tile::<R, W>(k, &a[i0 * ars..], ars, acs, b, ldb, &mut c[i0 * ldc..], ldc, nb, start);
         i0 += R;
     }
     while i0 < m {
-        tile::<1, W>(k, &a[i0 * ars..], ars, acs, b, ldb, &mut c[i0 * ldc..], ldc, nb);
+        tile::<1, W>(k, &a[i0 * ars..], ars, acs, b, ldb, &mut c[i0 * ldc..], ldc, nb, start);
         i0 += 1;
     }
 }
+/// All rows of a panel of width 4 (of which `nb` are real; `b` has rows of
+/// 4) in tiles of `2P` rows that pair rows in 8-lane accumulators
+/// ([`pair_tile`]), then single rows. For the variants with 256-bit or wider
+/// registers, where a 4-wide accumulator per row would leave half of each
+/// register empty and too few independent sums to keep the units busy (the
+/// last layer's 3 outputs ran at a quarter of the 64-wide products'
+/// GFLOP/s; the bench's table of the products of a training step,
+/// docs/bench.md and docs/performance.md).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_panel<const P: usize>(
+    m: usize,
+    k: usize,
+    a: &[f32],
+    ars: usize,
+    acs: usize,
+    b: &[f32],
+    c: &mut [f32],
+    ldc: usize,
+    nb: usize,
+    start: Start<'_>,
+) {
+    let mut i0 = 0;
+    while i0 + 2 * P <= m {
+        pair_tile::<P>(k, &a[i0 * ars..], ars, acs, b, &mut c[i0 * ldc..], ldc, nb, start);
+        i0 += 2 * P;
+    }
+    while i0 < m {
+        tile::<1, 4>(k, &a[i0 * ars..], ars, acs, b, 4, &mut c[i0 * ldc..], ldc, nb, start);
+        i0 += 1;
+    }
+}
+
+/// One tile of `2P` rows × 4 columns: rows `2q` and `2q + 1` share the
+/// accumulator `acc[q]` (lanes 0–3 and 4–7). Every element is still summed
+/// from its start over `p` ascending, as in [`tile`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_tile<const P: usize>(
+    k: usize,
+    a: &[f32],
+    ars: usize,
+    acs: usize,
+    b: &[f32],
+    c: &mut [f32],
+    ldc: usize,
+    nb: usize,
+    start: Start<'_>,
+) {
+    let mut acc = [[0.0f32; 8]; P];
+    for q in 0..P {
+        for half in 0..2 {
+            let r = 2 * q + half;
+            let lanes = &mut acc[q][4 * half..4 * half + 4];
+            match start {
+                Start::C => copy_narrow(lanes, &c[r * ldc..], nb),
+                Start::Zero => {}
+                Start::Row(row) => copy_narrow(lanes, row, nb),
+            }
+        }
+    }
+    // The last element any (r, p) reads; checked once (as in `tile`).
+    assert!((2 * P - 1) * ars + (k - 1) * acs < a.len() && k * 4 <= b.len());
+    for p in 0..k {
+        let b4: &[f32; 4] = b[p * 4..p * 4 + 4].try_into().expect("4 columns");
+        let bb = [b4[0], b4[1], b4[2], b4[3], b4[0], b4[1], b4[2], b4[3]];
+        for q in 0..P {
+            let x0 = a[2 * q * ars + p * acs];
+            let x1 = a[(2 * q + 1) * ars + p * acs];
+            let xx = [x0, x0, x0, x0, x1, x1, x1, x1];
+            for l in 0..8 {
+                acc[q][l] += xx[l] * bb[l];
+            }
+        }
+    }
+    for q in 0..P {
+        for half in 0..2 {
+            let r = 2 * q + half;
+            copy_narrow(&mut c[r * ldc..], &acc[q][4 * half..], nb);
+        }
+    }
+}
+
+/// `dst[..nb] = src[..nb]` for `nb ≤ 4`, as moves of a constant size: a
+/// copy of a variable size is a call to `memcpy`, which costs as much as the
+/// arithmetic of a narrow tile.
+#[inline(always)]
+fn copy_narrow(dst: &mut [f32], src: &[f32], nb: usize) {
+    match nb {
+        4 => dst[..4].copy_from_slice(&src[..4]),
+        3 => dst[..3].copy_from_slice(&src[..3]),
+        2 => dst[..2].copy_from_slice(&src[..2]),
+        1 => dst[0] = src[0],
+        _ => dst[..nb].copy_from_slice(&src[..nb]),
+    }
+}
+
 /// One `R × W` tile: accumulators loaded from `c`, `k` rank-1 updates,
 /// stored back (only the first `nb` columns).
 #[allow(clippy::too_many_arguments)]
@@ -264,10 +457,31 @@ fn tile<const R: usize, const W: usize>(
     c: &mut [f32],
     ldc: usize,
     nb: usize,
+    start: Start<'_>,
 ) {
+    // Full tiles copy whole rows of a constant width (registers); a
+    // variable-width copy would be a call to `memcpy` per row.
     let mut acc = [[0.0f32; W]; R];
-    for r in 0..R {
-        acc[r][..nb].copy_from_slice(&c[r * ldc..r * ldc + nb]);
+    match start {
+        Start::C => {
+            for r in 0..R {
+                if nb == W {
+                    acc[r] = c[r * ldc..r * ldc + W].try_into().expect("W columns");
+                } else {
+                    acc[r][..nb].copy_from_slice(&c[r * ldc..r * ldc + nb]);
+                }
+            }
+        }
+        Start::Zero => {}
+        Start::Row(row) => {
+            let mut first = [0.0f32; W];
+            if nb == W {
+                first = row[..W].try_into().expect("W columns");
+            } else {
+                first[..nb].copy_from_slice(&row[..nb]);
+            }
+            acc = [first; R];
+        }
     }
     // The last element any (r, p) reads; checked once so that the loop
     // below has no bounds checks the optimiser cannot remove.
@@ -282,7 +496,11 @@ fn tile<const R: usize, const W: usize>(
         }
     }
     for r in 0..R {
-        c[r * ldc..r * ldc + nb].copy_from_slice(&acc[r][..nb]);
+        if nb == W {
+            c[r * ldc..r * ldc + W].copy_from_slice(&acc[r]);
+        } else {
+            c[r * ldc..r * ldc + nb].copy_from_slice(&acc[r][..nb]);
+        }
     }
 }
 
@@ -295,7 +513,7 @@ mod tests {
 
     /// The register-blocked product is the naive triple loop bit for bit,
     /// for every shape (full tiles, row and column remainders, narrow
-    /// panels) and for strided (transposed) views of `A`.
+    /// panels), for strided (transposed) views of `A` and for every start.
     #[test]
     fn blocked_gemm_equals_naive_loops_bit_for_bit() {
         let mut rng = rng_from_seed(17);
@@ -310,6 +528,10 @@ mod tests {
             (3, 33, 2),
             (2, 16, 1),
             (9, 20, 4),
+            (19, 3, 37),
+            (35, 2, 7),
+            (16, 4, 9),
+            (4, 5, 0),
         ] {
             for transposed in [false, true] {
                 let a: Vec<f32> = (0..m * k).map(|_| rng.random_range(-3.0f32..3.0)).collect();
@@ -328,12 +550,39 @@ mod tests {
                     }
                 }
                 let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                // The other starts: the naive loops from zero and from a row
+                // (C's first row), and C's old values must not leak in.
+                let row: Vec<f32> = c0[..n].to_vec();
+                let from = |s: &dyn Fn(usize) -> f32| {
+                    let mut out = vec![0.0f32; m * n];
+                    for i in 0..m {
+                        for j in 0..n {
+                            let mut acc = s(j);
+                            for p in 0..k {
+                                acc += a[i * ars + p * acs] * b[p * n + j];
+                            }
+                            out[i * n + j] = acc;
+                        }
+                    }
+                    out
+                };
+                let cases = [
+                    (kernels::Start::C, naive.clone()),
+                    (kernels::Start::Zero, from(&|_| 0.0)),
+                    (kernels::Start::Row(&row), from(&|j| row[j])),
+                ];
                 for kernel in kernels::Kernel::ALL.into_iter().filter(|k| k.available()) {
-                    let mut fast = c0.clone();
-                    kernels::with_kernel(kernel, || {
-                        kernels::gemm_acc(m, n, k, &a, ars, acs, &b, n, &mut fast, n, &mut pad)
-                    });
-                    assert_eq!(bits(&naive), bits(&fast), "{kernel:?}: m {m} n {n} k {k} transposed {transposed}");
+                    for (start, want) in &cases {
+                        let mut fast = c0.clone();
+                        kernels::with_kernel(kernel, || {
+                            kernels::gemm(m, n, k, &a, ars, acs, &b, n, &mut fast, n, &mut pad, *start)
+                        });
+                        assert_eq!(
+                            bits(want),
+                            bits(&fast),
+                            "{kernel:?} {start:?}: m {m} n {n} k {k} transposed {transposed}"
+                        );
+                    }
                 }
             }
         }

@@ -162,14 +162,12 @@ impl Dense {
     /// `y = x · Wᵀ + b` for a batch `x` of shape `(n, in)`: for every output,
     /// `y[r][o] = (…((b[o] + x[r][0]·W[o][0]) + x[r][1]·W[o][1]) + …)`, the
     /// inputs summed in ascending order (see [`kernels`]).
+    #[inline(always)]
     fn forward(&self, x: &[f32], n: usize, y: &mut Vec<f32>, pad: &mut Vec<f32>) {
         let (i_dim, o_dim) = (self.in_dim, self.out_dim);
         y.clear();
-        y.reserve(n * o_dim);
-        for _ in 0..n {
-            y.extend_from_slice(&self.b);
-        }
-        kernels::gemm_acc(n, o_dim, i_dim, x, i_dim, 1, &self.w_t, o_dim, y, o_dim, pad);
+        y.resize(n * o_dim, 0.0);
+        kernels::gemm(n, o_dim, i_dim, x, i_dim, 1, &self.w_t, o_dim, y, o_dim, pad, kernels::Start::Row(&self.b));
     }
 }
 
@@ -206,6 +204,7 @@ impl Policy {
         self.layers.iter().map(|l| l.w_t.len() + l.b.len()).sum()
     }
 
+    #[inline(always)]
     fn whiten(&self, obs: &[f32], n: usize, out: &mut Vec<f32>) {
         let d = self.obs_dim();
         out.clear();
@@ -262,6 +261,7 @@ impl Policy {
     }
 }
 
+#[inline(always)]
 fn activate(act: Activation, x: &mut [f32]) {
     match act {
         Activation::Tanh => x.iter_mut().for_each(|v| *v = crate::math::tanh_fast(*v)),

@@ -94,10 +94,32 @@ pub struct Gradients {
     pub b: Vec<Vec<f32>>,
 }
 
+/// One Adam step on one batch of `rows` samples: [`Trainer::gradients`]
+/// then [`Trainer::adam_step`], as one [`kernels::SimdWork`].
+struct BatchStep<'a> {
+    trainer: &'a mut Trainer,
+    obs: &'a [f32],
+    labels: &'a [f32],
+    weights: Option<&'a [f32]>,
+    rows: usize,
+}
+
+impl kernels::SimdWork for BatchStep<'_> {
+    /// The batch loss.
+    type Output = f64;
+    #[inline(always)]
+    fn run(self) -> f64 {
+        let loss = self.trainer.gradients(self.obs, self.labels, self.weights, self.rows);
+        self.trainer.adam_step();
+        loss
+    }
+}
+
 /// Mini-batch Adam training of a [`Policy`], resumable between calls.
 #[derive(Clone, Debug)]
 pub struct Trainer {
     policy: Policy,
+    /// The training data, its observations whitened by `policy`'s statistics.
     data: TrainingData,
     adam: Vec<AdamState>,
     /// β₁ᵗ and β₂ᵗ, kept as running products (portable, unlike `powi`).
@@ -127,6 +149,13 @@ impl Trainer {
         let (mean, std) = whitening_stats(&data);
         policy.input_mean = mean;
         policy.input_std = std;
+        // The observations are whitened once here, not per batch (the same
+        // element-wise operation, so the same bits).
+        let mut data = data;
+        let n = data.len();
+        let mut whitened = Vec::new();
+        policy.whiten(&data.obs, n, &mut whitened);
+        data.obs = whitened;
         let adam = policy
             .layers
             .iter()
@@ -141,7 +170,6 @@ impl Trainer {
             w_t: policy.layers.iter().map(|l| vec![0.0; l.w_t.len()]).collect(),
             b: policy.layers.iter().map(|l| vec![0.0; l.b.len()]).collect(),
         };
-        let n = data.len();
         let mut trainer = Self {
             policy,
             data,
@@ -218,9 +246,10 @@ impl Trainer {
                 }
             }
             let weights = if self.data.weights.is_some() { Some(&batch_w[..]) } else { None };
-            let batch_loss = self.gradients(&batch_obs, &batch_lab, weights, end - self.cursor);
+            let rows = end - self.cursor;
+            let batch_loss =
+                kernels::with_simd(BatchStep { trainer: self, obs: &batch_obs, labels: &batch_lab, weights, rows });
             self.epoch_loss_sum += batch_loss * (end - self.cursor) as f64;
-            self.adam_step();
             self.cursor = end;
             done_batches += 1;
             if self.cursor >= n {
@@ -234,13 +263,17 @@ impl Trainer {
         self.is_done()
     }
 
-    /// Forward and backward pass on one batch; fills `self.grads`, returns
-    /// the batch loss `(1/B) Σ_i w_i ‖π(s_i) − a_i‖²`.
+    /// Forward and backward pass on one batch of whitened observations
+    /// `obs`; fills `self.grads`, returns
+    /// the batch loss `(1/B) Σ_i w_i ‖π(s_i) − a_i‖²`. Inlined into
+    /// [`kernels::with_simd`]'s wider code.
+    #[inline(always)]
     fn gradients(&mut self, obs: &[f32], labels: &[f32], weights: Option<&[f32]>, n: usize) -> f64 {
         let policy = &self.policy;
         let num_layers = policy.layers.len();
         self.acts.resize_with(num_layers + 1, Vec::new);
-        policy.whiten(obs, n, &mut self.acts[0]);
+        self.acts[0].clear();
+        self.acts[0].extend_from_slice(&obs[..n * policy.obs_dim()]);
         for l in 0..num_layers {
             let (before, after) = self.acts.split_at_mut(l + 1);
             policy.layers[l].forward(&before[l], n, &mut after[0], &mut self.pad);
@@ -275,7 +308,6 @@ impl Trainer {
             let x = &self.acts[l];
             let gw = &mut self.grads.w_t[l];
             let gb = &mut self.grads.b[l];
-            gw.iter_mut().for_each(|v| *v = 0.0);
             gb.iter_mut().for_each(|v| *v = 0.0);
             // gb[o] = Σ_r delta[r][o] and gw[i][o] = Σ_r x[r][i]·delta[r][o],
             // both over the samples in ascending order.
@@ -284,7 +316,20 @@ impl Trainer {
                     *b += d;
                 }
             }
-            kernels::gemm_acc(i_dim, o_dim, n, x, 1, i_dim, &self.delta, o_dim, gw, o_dim, &mut self.pad);
+            kernels::gemm(
+                i_dim,
+                o_dim,
+                n,
+                x,
+                1,
+                i_dim,
+                &self.delta,
+                o_dim,
+                gw,
+                o_dim,
+                &mut self.pad,
+                kernels::Start::Zero,
+            );
             if l == 0 {
                 break;
             }
@@ -299,7 +344,7 @@ impl Trainer {
             self.delta_prev.clear();
             self.delta_prev.resize(n * i_dim, 0.0);
             // delta_prev[r][i] = Σ_o delta[r][o]·W[o][i], outputs ascending.
-            kernels::gemm_acc(
+            kernels::gemm(
                 n,
                 i_dim,
                 o_dim,
@@ -311,6 +356,7 @@ impl Trainer {
                 &mut self.delta_prev,
                 i_dim,
                 &mut self.pad,
+                kernels::Start::Zero,
             );
             for (dp, xr) in self.delta_prev.chunks_exact_mut(i_dim).zip(x.chunks_exact(i_dim)) {
                 match policy.config.activation {
@@ -323,6 +369,7 @@ impl Trainer {
         loss
     }
 
+    #[inline(always)]
     fn adam_step(&mut self) {
         // This step's index: batches are taken in order, `batch_size` apart,
         // and `cursor` still points at the batch being applied.
@@ -356,6 +403,7 @@ impl Trainer {
     }
 }
 
+#[inline(always)]
 fn adam_update(
     theta: &mut [f32],
     g: &[f32],
