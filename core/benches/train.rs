@@ -171,6 +171,72 @@ fn bench_inference(repeats: usize) -> f64 {
     median(per_call) * 1e6
 }
 
+/// The eight products of one training step at batch [`BATCH`]: name, `m`,
+/// `n`, `k`, whether `A` is read transposed (a strided view) and the start.
+/// Forward `x·Wᵀ + b` per layer, then per layer from the last the weight
+/// gradient `xᵀ·δ` and (but for the first) the back-propagated `δ·W`.
+fn step_products() -> Vec<(String, usize, usize, usize, bool, bool)> {
+    let sizes = [OBS, HIDDEN[0], HIDDEN[1], ACT];
+    let mut out = Vec::new();
+    for l in 0..3 {
+        let (i, o) = (sizes[l], sizes[l + 1]);
+        out.push((format!("forward {}: x·Wᵀ + b ({BATCH}×{o}×{i})", l + 1), BATCH, o, i, false, true));
+    }
+    for l in (0..3).rev() {
+        let (i, o) = (sizes[l], sizes[l + 1]);
+        out.push((format!("weight gradient {}: xᵀ·δ ({i}×{o}×{BATCH})", l + 1), i, o, BATCH, true, false));
+        if l > 0 {
+            out.push((format!("error {}: δ·W ({BATCH}×{i}×{o})", l + 1), BATCH, i, o, false, false));
+        }
+    }
+    // Numbered, so that the report (a sorted map) keeps the step's order.
+    out.into_iter()
+        .enumerate()
+        .map(|(i, (name, m, n, k, t, b))| (format!("{}. {name}", i + 1), m, n, k, t, b))
+        .collect()
+}
+
+/// One product's median time (µs) and GFLOP/s, by product name.
+type ProductTimes = Vec<(String, f64, f64)>;
+
+/// GFLOP/s of each variant on each product of a training step
+/// ([`step_products`]): wall time of a loop of calls, median of `repeats`,
+/// variants interleaved. Returns `(variant, [(product, µs, GFLOP/s)])`.
+fn bench_products(repeats: usize) -> Vec<(Kernel, ProductTimes)> {
+    use tawdi::policy::kernels::{Start, gemm};
+    let variants: Vec<Kernel> = Kernel::ALL.into_iter().filter(|k| k.available()).collect();
+    let mut out: Vec<(Kernel, ProductTimes)> = variants.iter().map(|k| (*k, Vec::new())).collect();
+    let mut pad = Vec::new();
+    for (name, m, n, k, transposed, bias) in step_products() {
+        let a: Vec<f32> = (0..m * k).map(|i| ((i * 7919 % 1000) as f32) * 1e-3).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| ((i * 104_729 % 1000) as f32) * 1e-3).collect();
+        let row: Vec<f32> = (0..n).map(|j| j as f32 * 0.01).collect();
+        let mut c = vec![0.0f32; m * n];
+        let (ars, acs) = if transposed { (1, m) } else { (k, 1) };
+        let start = if bias { Start::Row(&row) } else { Start::Zero };
+        // About 20 ms per timed loop.
+        let calls = (2e7 / (m * n * k) as f64).ceil() as usize;
+        let mut per_variant = vec![Vec::new(); variants.len()];
+        for _ in 0..repeats {
+            for (v, kernel) in variants.iter().enumerate() {
+                let t = Instant::now();
+                with_kernel(*kernel, || {
+                    for _ in 0..calls {
+                        gemm(m, n, k, &a, ars, acs, &b, n, &mut c, n, &mut pad, start);
+                        std::hint::black_box(&mut c);
+                    }
+                });
+                per_variant[v].push(t.elapsed().as_secs_f64() / calls as f64);
+            }
+        }
+        for (v, times) in per_variant.into_iter().enumerate() {
+            let t = median(times);
+            out[v].1.push((name.clone(), t * 1e6, 2.0 * (m * n * k) as f64 / t * 1e-9));
+        }
+    }
+    out
+}
+
 /// One core's sgemm peak, GFLOP/s, with matrixmultiply at 256³.
 fn bench_sgemm(repeats: usize) -> f64 {
     let n = 256;
@@ -351,6 +417,18 @@ fn main() {
     }
     json.insert("kernel_variants".into(), variant_json.into());
 
+    let products = bench_products(repeats);
+    let mut products_json = serde_json::Map::new();
+    for (kernel, rows) in &products {
+        let mut per = serde_json::Map::new();
+        for (name, us, gflops) in rows {
+            println!("kernel {:8} {name:42}: {us:8.2} µs {gflops:6.1} GFLOP/s", kernel.name());
+            per.insert(name.clone(), serde_json::json!({"us": us, "gflops": gflops}));
+        }
+        products_json.insert(kernel.name().into(), per.into());
+    }
+    json.insert("kernel_products".into(), products_json.into());
+
     let head = headline.expect("tanh 12k measured");
     let train_sps = head.cpu_sps.unwrap_or(head.wall_sps);
     json.insert("train_samples_per_s".into(), train_sps.into());
@@ -500,6 +578,27 @@ fn bench_markdown(json: &serde_json::Map<String, serde_json::Value>) -> String {
             let sps = v.get("cpu_samples_per_s").and_then(|x| x.as_f64());
             let sum = v.get("policy_fnv1a").and_then(|x| x.as_str()).unwrap_or("?");
             md.push_str(&format!("| {name} | {} | `{sum}` |\n", msps(sps)));
+        }
+    }
+    if let Some(products) = json.get("kernel_products").and_then(|v| v.as_object()) {
+        let names: Vec<&String> = products.keys().collect();
+        md.push_str(&format!(
+            "\n## The products of one training step (GFLOP/s, wall, median of the repeats; batch {BATCH})\n\n| product (m×n×k) |"
+        ));
+        for n in &names {
+            md.push_str(&format!(" {n} |"));
+        }
+        md.push_str("\n|---|");
+        md.push_str(&"---|".repeat(names.len()));
+        md.push('\n');
+        let first = products.values().next().and_then(|v| v.as_object());
+        for product in first.map(|m| m.keys().cloned().collect::<Vec<_>>()).unwrap_or_default() {
+            md.push_str(&format!("| {product} |"));
+            for n in &names {
+                let g = products[*n].get(&product).and_then(|v| v.get("gflops")).and_then(|v| v.as_f64());
+                md.push_str(&g.map_or(" – |".into(), |g| format!(" {g:.1} |")));
+            }
+            md.push('\n');
         }
     }
     md.push_str("\n## Simulation and the whole loop\n\n| figure | value |\n|---|---|\n");
