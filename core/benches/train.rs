@@ -444,8 +444,22 @@ fn main() {
         Ok(v) => {
             let pt = v.get("train_samples_per_s").and_then(|x| x.as_f64());
             println!("pytorch: {v}");
+            // The same native figure again right after PyTorch: the machine's
+            // speed drifts over the minutes between the two (shared hosts),
+            // and the ratio is taken against the mean of the two brackets.
+            let after = bench_train(Activation::Tanh, 12_000, if quick { 10 } else { 20 }, repeats);
+            let after_sps = after.cpu_sps.unwrap_or(after.wall_sps);
+            println!(
+                "train tanh n =  12000 again, after pytorch: {:.3} M samples/s on-CPU (before: {:.3})",
+                after_sps * 1e-6,
+                train_sps * 1e-6
+            );
+            json.insert("train_samples_per_s_after_pytorch".into(), after_sps.into());
             if let Some(pt) = pt {
-                println!("tawdi / pytorch training: {:.2}x (tanh, n = 12,000)", train_sps / pt);
+                println!(
+                    "tawdi / pytorch training: {:.2}x (tanh, n = 12,000; native: mean of before and after)",
+                    0.5 * (train_sps + after_sps) / pt
+                );
             }
             json.insert("pytorch_samples_per_s".into(), pt.into());
             json.insert("pytorch".into(), v);
@@ -544,7 +558,21 @@ fn bench_markdown(json: &serde_json::Map<String, serde_json::Value>) -> String {
         (Some(a), Some(b)) if b > 0.0 => format!("{:.2}×", a / b),
         _ => "not measured".into(),
     };
-    md.push_str(&format!("| **native / PyTorch** | **{}** |\n", ratio(train, pt)));
+    let after = num("train_samples_per_s_after_pytorch");
+    if let Some(after) = after {
+        md.push_str(&format!("| native training again, right after PyTorch | {} |\n", msps(Some(after))));
+    }
+    // Against the mean of the native figures before and after PyTorch
+    // when both exist (the machine's speed drifts between them).
+    let bracket = match (train, after) {
+        (Some(a), Some(b)) => Some(0.5 * (a + b)),
+        (a, _) => a,
+    };
+    md.push_str(&format!(
+        "| **native / PyTorch**{} | **{}** |\n",
+        if after.is_some() { " (native: mean of before and after)" } else { "" },
+        ratio(bracket, pt)
+    ));
     md.push_str(&format!(
         "| wasm32 + simd128 under Node | {} ({} native, {} PyTorch) |\n",
         msps(wasm),
