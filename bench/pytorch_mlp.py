@@ -13,7 +13,11 @@ Prints a human-readable report and, as its last line, one JSON object:
                         figure; wall-clock figures are reported beside it)
   train_<act>_<n>       samples/s for tanh/relu and n = 12,000 / 120,000
   inference_us          one state, torch.no_grad()
-Run: python3 bench/pytorch_mlp.py [--quick]
+With --pair, only the headline (tanh, 12,000 samples, 20 epochs) once, and the
+JSON line holds train_samples_per_s alone: the Rust bench alternates this with
+its own run of the same figure, so that both sides of each ratio are measured
+within seconds of each other on a machine whose speed drifts.
+Run: python3 bench/pytorch_mlp.py [--quick | --pair]
 """
 
 import json
@@ -103,6 +107,12 @@ def inference_us(repeats):
 def main():
     quick = "--quick" in sys.argv
     torch.set_num_threads(1)
+    if "--pair" in sys.argv:
+        s, a, w = synthetic(12_000)
+        s = weighted_whitening(s, w)
+        _, cpu_rate, _ = train_speed("tanh", s, a, w, 20, 1)
+        print(json.dumps({"train_samples_per_s": cpu_rate}))
+        return
     repeats = 3 if quick else 5
     report = {"torch_version": torch.__version__, "threads": torch.get_num_threads()}
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread, network {OBS} -> 64 -> 64 -> {ACT}, batch {BATCH}")

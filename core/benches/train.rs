@@ -278,6 +278,11 @@ fn bench_sgemm(repeats: usize) -> f64 {
 
 /// PyTorch figures from `bench/pytorch_mlp.py`, or `None` with the reason.
 fn pytorch(quick: bool) -> Result<serde_json::Value, String> {
+    pytorch_with(if quick { &["--quick"] } else { &[] })
+}
+
+/// `bench/pytorch_mlp.py` with `args`: its JSON line.
+fn pytorch_with(args: &[&str]) -> Result<serde_json::Value, String> {
     let python = std::env::var("TAWDI_PYTHON").unwrap_or_else(|_| "python3".into());
     let ok = Command::new(&python).args(["-c", "import torch"]).output().map(|o| o.status.success()).unwrap_or(false);
     if !ok {
@@ -285,10 +290,7 @@ fn pytorch(quick: bool) -> Result<serde_json::Value, String> {
     }
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../bench/pytorch_mlp.py");
     let mut cmd = Command::new(&python);
-    cmd.arg(script);
-    if quick {
-        cmd.arg("--quick");
-    }
+    cmd.arg(script).args(args);
     let out = cmd.output().map_err(|e| format!("running {script}: {e}"))?;
     if !out.status.success() {
         return Err(format!("{script} failed: {}", String::from_utf8_lossy(&out.stderr)));
@@ -444,23 +446,30 @@ fn main() {
         Ok(v) => {
             let pt = v.get("train_samples_per_s").and_then(|x| x.as_f64());
             println!("pytorch: {v}");
-            // The same native figure again right after PyTorch: the machine's
-            // speed drifts over the minutes between the two (shared hosts),
-            // and the ratio is taken against the mean of the two brackets.
-            let after = bench_train(Activation::Tanh, 12_000, if quick { 10 } else { 20 }, repeats);
-            let after_sps = after.cpu_sps.unwrap_or(after.wall_sps);
-            println!(
-                "train tanh n =  12000 again, after pytorch: {:.3} M samples/s on-CPU (before: {:.3})",
-                after_sps * 1e-6,
-                train_sps * 1e-6
-            );
-            json.insert("train_samples_per_s_after_pytorch".into(), after_sps.into());
-            if let Some(pt) = pt {
-                println!(
-                    "tawdi / pytorch training: {:.2}x (tanh, n = 12,000; native: mean of before and after)",
-                    0.5 * (train_sps + after_sps) / pt
-                );
+            // The ratio, paired: native and PyTorch alternate on the same
+            // figure (tanh, n = 12,000, 20 epochs, once each), so that both
+            // sides of each ratio are measured seconds apart; the machine's
+            // speed drifted by 1.5-2x within minutes on a shared host.
+            let mut pairs = Vec::new();
+            for _ in 0..if quick { 3 } else { 7 } {
+                let r = bench_train(Activation::Tanh, 12_000, 20, 1);
+                let native = r.cpu_sps.unwrap_or(r.wall_sps);
+                let Some(torch) = pytorch_with(&["--pair"]).ok().and_then(|v| v["train_samples_per_s"].as_f64()) else {
+                    break;
+                };
+                pairs.push([native, torch]);
             }
+            let paired = median(pairs.iter().map(|[n, t]| n / t).collect());
+            println!(
+                "tawdi / pytorch training, paired: {paired:.2}x (median of {} alternations, tanh n = 12,000; pairs {})",
+                pairs.len(),
+                pairs.iter().map(|[n, t]| format!("{:.3}/{:.3}", n * 1e-6, t * 1e-6)).collect::<Vec<_>>().join(" ")
+            );
+            if let Some(pt) = pt {
+                println!("tawdi / pytorch training, headline figures: {:.2}x (measured minutes apart)", train_sps / pt);
+            }
+            json.insert("pytorch_pairs".into(), serde_json::json!(pairs));
+            json.insert("native_over_pytorch_paired".into(), (!pairs.is_empty()).then_some(paired).into());
             json.insert("pytorch_samples_per_s".into(), pt.into());
             json.insert("pytorch".into(), v);
         }
@@ -558,20 +567,14 @@ fn bench_markdown(json: &serde_json::Map<String, serde_json::Value>) -> String {
         (Some(a), Some(b)) if b > 0.0 => format!("{:.2}×", a / b),
         _ => "not measured".into(),
     };
-    let after = num("train_samples_per_s_after_pytorch");
-    if let Some(after) = after {
-        md.push_str(&format!("| native training again, right after PyTorch | {} |\n", msps(Some(after))));
-    }
-    // Against the mean of the native figures before and after PyTorch
-    // when both exist (the machine's speed drifts between them).
-    let bracket = match (train, after) {
-        (Some(a), Some(b)) => Some(0.5 * (a + b)),
-        (a, _) => a,
-    };
     md.push_str(&format!(
-        "| **native / PyTorch**{} | **{}** |\n",
-        if after.is_some() { " (native: mean of before and after)" } else { "" },
-        ratio(bracket, pt)
+        "| native / PyTorch, the two figures above (measured minutes apart) | {} |\n",
+        ratio(train, pt)
+    ));
+    let pairs = json.get("pytorch_pairs").and_then(|v| v.as_array()).map_or(0, |v| v.len());
+    md.push_str(&format!(
+        "| **native / PyTorch, paired** (median over {pairs} alternations of the two on the same figure) | **{}** |\n",
+        num("native_over_pytorch_paired").map_or("not measured".into(), |r| format!("{r:.2}×"))
     ));
     md.push_str(&format!(
         "| wasm32 + simd128 under Node | {} ({} native, {} PyTorch) |\n",
