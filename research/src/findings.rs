@@ -120,8 +120,8 @@ fn tolerance(optimal_mean: f64) -> f64 {
     0.1 * optimal_mean.abs()
 }
 
-/// The optimal demonstrator's level of findings 3 and 4: its mean less the
-/// [`tolerance`] (`None` without an optimal demonstrator).
+/// The optimal demonstrator's level of findings 3 and 4: its mean less 10 %
+/// of its magnitude (`tolerance`; `None` without an optimal demonstrator).
 pub fn optimal_level(results: &Results) -> Option<f64> {
     results.demonstrators.get("optimal").map(|opt| opt.mean - tolerance(opt.mean))
 }

@@ -4,7 +4,7 @@
 //!   127.0.0.1 (installs trunk and the wasm target if missing).
 //! - `cargo xtask test`: every test, as CI runs it: formatting, the layering check
 //!   (ARCHITECTURE.md's dependency rules), clippy with warnings denied (as `lint`), the docs
-//!   with broken intra-doc links denied, the core's wasm32 build, the native tests of the
+//!   with every rustdoc warning denied (broken and private intra-doc links among them), the core's wasm32 build, the native tests of the
 //!   whole workspace (30 s of fuzzing among them), then the browser tests in headless Chromium (installs
 //!   the wasm target, libudev-dev, wasm-bindgen-cli, trunk and Chromium if missing).
 //! - `cargo xtask layers`, `cargo xtask doc`: the layering check, the docs check, alone.
@@ -393,13 +393,12 @@ fn lint() -> Result<()> {
     )
 }
 
-/// The API docs of every crate of the workspace, broken intra-doc links denied.
+/// The API docs of every crate of the workspace, every rustdoc warning
+/// denied: a broken intra-doc link, and a public item's link to a private
+/// one (which renders as plain text in the published docs).
 fn doc() -> Result<()> {
-    step("cargo doc --workspace --no-deps, broken intra-doc links denied");
-    run(
-        cargo().args(["doc", "--workspace", "--no-deps"]).env("RUSTDOCFLAGS", "-D rustdoc::broken_intra_doc_links"),
-        "docs",
-    )
+    step("cargo doc --workspace --no-deps, rustdoc warnings denied");
+    run(cargo().args(["doc", "--workspace", "--no-deps"]).env("RUSTDOCFLAGS", "-D warnings"), "docs")
 }
 
 /// libudev's development files, which gilrs (the bridge's `gamepad` feature)
