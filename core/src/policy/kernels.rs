@@ -261,10 +261,47 @@ mod x86 {
     runner!(run_avx512, run_avx512_impl, "avx512f");
 }
 
-/// The kernel with tiles of `R` rows × [`NR`] columns.
+/// Depth of a block of the inner dimension ([`gemm_generic`]).
+const KC: usize = 64;
+
+/// The kernel with tiles of `R` rows × [`NR`] columns, over the inner
+/// dimension in blocks of [`KC`]: each block continues every element's sum
+/// from where the previous one stored it (`Start::C`), so the order of the
+/// additions, and the bits, are those of one pass; a tile's rows of `A` and
+/// `B` then stay in the L1 cache across the tiles of a block.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn gemm_generic<const R: usize>(
+    m: usize,
+    n: usize,
+    k: usize,
+    a: &[f32],
+    ars: usize,
+    acs: usize,
+    b: &[f32],
+    ldb: usize,
+    c: &mut [f32],
+    ldc: usize,
+    pad: &mut Vec<f32>,
+    start: Start<'_>,
+) {
+    if k <= KC || m == 0 || n == 0 {
+        return gemm_block::<R>(m, n, k, a, ars, acs, b, ldb, c, ldc, pad, start);
+    }
+    let mut p0 = 0;
+    let mut from = start;
+    while p0 < k {
+        let kb = (k - p0).min(KC);
+        gemm_block::<R>(m, n, kb, &a[p0 * acs..], ars, acs, &b[p0 * ldb..], ldb, c, ldc, pad, from);
+        from = Start::C;
+        p0 += kb;
+    }
+}
+
+/// One pass of the kernel over the whole inner dimension `k`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemm_block<const R: usize>(
     m: usize,
     n: usize,
     k: usize,
@@ -513,7 +550,8 @@ mod tests {
 
     /// The register-blocked product is the naive triple loop bit for bit,
     /// for every shape (full tiles, row and column remainders, narrow
-    /// panels), for strided (transposed) views of `A` and for every start.
+    /// panels, inner dimensions of several blocks), for strided (transposed)
+    /// views of `A` and for every start.
     #[test]
     fn blocked_gemm_equals_naive_loops_bit_for_bit() {
         let mut rng = rng_from_seed(17);
@@ -529,6 +567,8 @@ mod tests {
             (2, 16, 1),
             (9, 20, 4),
             (19, 3, 37),
+            (9, 20, 150),
+            (19, 3, 130),
             (35, 2, 7),
             (16, 4, 9),
             (4, 5, 0),
