@@ -438,9 +438,9 @@ fn pair_tile<const P: usize>(
             let r = 2 * q + half;
             let lanes = &mut acc[q][4 * half..4 * half + 4];
             match start {
-                Start::C => copy_narrow(lanes, &c[r * ldc..], nb),
+                Start::C => copy_prefix::<4>(lanes, &c[r * ldc..], nb),
                 Start::Zero => {}
-                Start::Row(row) => copy_narrow(lanes, row, nb),
+                Start::Row(row) => copy_prefix::<4>(lanes, row, nb),
             }
         }
     }
@@ -461,16 +461,20 @@ fn pair_tile<const P: usize>(
     for q in 0..P {
         for half in 0..2 {
             let r = 2 * q + half;
-            copy_narrow(&mut c[r * ldc..], &acc[q][4 * half..], nb);
+            copy_prefix::<4>(&mut c[r * ldc..], &acc[q][4 * half..], nb);
         }
     }
 }
 
-/// `dst[..nb] = src[..nb]` for `nb ≤ 4`, as moves of a constant size: a
-/// copy of a variable size is a call to `memcpy`, which costs as much as the
-/// arithmetic of a narrow tile.
+/// `dst[..nb] = src[..nb]`, as moves of a constant size when `nb` is a
+/// tile's width `W` or at most 4 (the 3 outputs): a copy of a variable size
+/// is a call to `memcpy`, which costs as much as the arithmetic of a narrow
+/// tile.
 #[inline(always)]
-fn copy_narrow(dst: &mut [f32], src: &[f32], nb: usize) {
+fn copy_prefix<const W: usize>(dst: &mut [f32], src: &[f32], nb: usize) {
+    if nb == W {
+        return dst[..W].copy_from_slice(&src[..W]);
+    }
     match nb {
         4 => dst[..4].copy_from_slice(&src[..4]),
         3 => dst[..3].copy_from_slice(&src[..3]),
@@ -496,27 +500,17 @@ fn tile<const R: usize, const W: usize>(
     nb: usize,
     start: Start<'_>,
 ) {
-    // Full tiles copy whole rows of a constant width (registers); a
-    // variable-width copy would be a call to `memcpy` per row.
     let mut acc = [[0.0f32; W]; R];
     match start {
         Start::C => {
             for r in 0..R {
-                if nb == W {
-                    acc[r] = c[r * ldc..r * ldc + W].try_into().expect("W columns");
-                } else {
-                    acc[r][..nb].copy_from_slice(&c[r * ldc..r * ldc + nb]);
-                }
+                copy_prefix::<W>(&mut acc[r], &c[r * ldc..], nb);
             }
         }
         Start::Zero => {}
         Start::Row(row) => {
             let mut first = [0.0f32; W];
-            if nb == W {
-                first = row[..W].try_into().expect("W columns");
-            } else {
-                first[..nb].copy_from_slice(&row[..nb]);
-            }
+            copy_prefix::<W>(&mut first, row, nb);
             acc = [first; R];
         }
     }
@@ -533,11 +527,7 @@ fn tile<const R: usize, const W: usize>(
         }
     }
     for r in 0..R {
-        if nb == W {
-            c[r * ldc..r * ldc + W].copy_from_slice(&acc[r]);
-        } else {
-            c[r * ldc..r * ldc + nb].copy_from_slice(&acc[r][..nb]);
-        }
+        copy_prefix::<W>(&mut c[r * ldc..], &acc[r], nb);
     }
 }
 
