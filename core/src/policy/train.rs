@@ -94,11 +94,11 @@ pub struct Gradients {
     pub b: Vec<Vec<f32>>,
 }
 
-/// One Adam step on one batch of `rows` samples: [`Trainer::gradients`]
-/// then [`Trainer::adam_step`], as one [`kernels::SimdWork`].
+/// One Adam step on one batch of `rows` samples (their observations in the
+/// trainer's first activations): [`Trainer::gradients`] then
+/// [`Trainer::adam_step`], as one [`kernels::SimdWork`].
 struct BatchStep<'a> {
     trainer: &'a mut Trainer,
-    obs: &'a [f32],
     labels: &'a [f32],
     weights: Option<&'a [f32]>,
     rows: usize,
@@ -109,7 +109,7 @@ impl kernels::SimdWork for BatchStep<'_> {
     type Output = f64;
     #[inline(always)]
     fn run(self) -> f64 {
-        let loss = self.trainer.gradients(self.obs, self.labels, self.weights, self.rows);
+        let loss = self.trainer.gradients(self.labels, self.weights, self.rows);
         self.trainer.adam_step();
         loss
     }
@@ -142,7 +142,7 @@ pub struct Trainer {
 
 impl Trainer {
     /// Whitening statistics from `data`, a fresh network from `seed`.
-    pub fn new(config: &PolicyConfig, data: TrainingData, seed: u64) -> Result<Self, TrainingError> {
+    pub fn new(config: &PolicyConfig, mut data: TrainingData, seed: u64) -> Result<Self, TrainingError> {
         config.validate()?;
         data.validate()?;
         let mut policy = Policy::new(data.obs_dim, data.action_dim, config, crate::rng::derive_seed(seed, "init", &[]));
@@ -151,7 +151,6 @@ impl Trainer {
         policy.input_std = std;
         // The observations are whitened once here, not per batch (the same
         // element-wise operation, so the same bits).
-        let mut data = data;
         let n = data.len();
         let mut whitened = Vec::new();
         policy.whiten(&data.obs, n, &mut whitened);
@@ -170,6 +169,8 @@ impl Trainer {
             w_t: policy.layers.iter().map(|l| vec![0.0; l.w_t.len()]).collect(),
             b: policy.layers.iter().map(|l| vec![0.0; l.b.len()]).collect(),
         };
+        // Activations per layer, the input first.
+        let acts = vec![Vec::new(); policy.layers.len() + 1];
         let mut trainer = Self {
             policy,
             data,
@@ -183,7 +184,7 @@ impl Trainer {
             epoch_loss_sum: 0.0,
             epoch_losses: Vec::new(),
             grads,
-            acts: Vec::new(),
+            acts,
             delta: Vec::new(),
             delta_prev: Vec::new(),
             w_scratch: Vec::new(),
@@ -228,18 +229,19 @@ impl Trainer {
         let n = self.data.len();
         let bs = self.policy.config.batch_size;
         let mut done_batches = 0;
-        let mut batch_obs = Vec::with_capacity(bs * self.data.obs_dim);
         let mut batch_lab = Vec::with_capacity(bs * self.data.action_dim);
         let mut batch_w = Vec::with_capacity(bs);
         while !self.is_done() && done_batches < max_batches {
             let end = (self.cursor + bs).min(n);
-            batch_obs.clear();
+            // The batch's observations go straight into the first activations.
+            let x0 = &mut self.acts[0];
+            x0.clear();
             batch_lab.clear();
             batch_w.clear();
             for &idx in &self.order[self.cursor..end] {
                 let i = idx as usize;
                 let (od, ad) = (self.data.obs_dim, self.data.action_dim);
-                batch_obs.extend_from_slice(&self.data.obs[i * od..(i + 1) * od]);
+                x0.extend_from_slice(&self.data.obs[i * od..(i + 1) * od]);
                 batch_lab.extend_from_slice(&self.data.labels[i * ad..(i + 1) * ad]);
                 if let Some(w) = &self.data.weights {
                     batch_w.push(w[i]);
@@ -247,9 +249,8 @@ impl Trainer {
             }
             let weights = if self.data.weights.is_some() { Some(&batch_w[..]) } else { None };
             let rows = end - self.cursor;
-            let batch_loss =
-                kernels::with_simd(BatchStep { trainer: self, obs: &batch_obs, labels: &batch_lab, weights, rows });
-            self.epoch_loss_sum += batch_loss * (end - self.cursor) as f64;
+            let batch_loss = kernels::with_simd(BatchStep { trainer: self, labels: &batch_lab, weights, rows });
+            self.epoch_loss_sum += batch_loss * rows as f64;
             self.cursor = end;
             done_batches += 1;
             if self.cursor >= n {
@@ -263,17 +264,14 @@ impl Trainer {
         self.is_done()
     }
 
-    /// Forward and backward pass on one batch of whitened observations
-    /// `obs`; fills `self.grads`, returns
+    /// Forward and backward pass on one batch of `n` whitened observations,
+    /// already in `self.acts[0]`; fills `self.grads`, returns
     /// the batch loss `(1/B) Σ_i w_i ‖π(s_i) − a_i‖²`. Inlined into
     /// [`kernels::with_simd`]'s wider code.
     #[inline(always)]
-    fn gradients(&mut self, obs: &[f32], labels: &[f32], weights: Option<&[f32]>, n: usize) -> f64 {
+    fn gradients(&mut self, labels: &[f32], weights: Option<&[f32]>, n: usize) -> f64 {
         let policy = &self.policy;
         let num_layers = policy.layers.len();
-        self.acts.resize_with(num_layers + 1, Vec::new);
-        self.acts[0].clear();
-        self.acts[0].extend_from_slice(&obs[..n * policy.obs_dim()]);
         for l in 0..num_layers {
             let (before, after) = self.acts.split_at_mut(l + 1);
             policy.layers[l].forward(&before[l], n, &mut after[0], &mut self.pad);
@@ -398,7 +396,8 @@ impl Trainer {
     /// (for tests and diagnostics).
     pub fn full_gradients(&mut self) -> (f64, Gradients) {
         let d = self.data.clone();
-        let loss = self.gradients(&d.obs, &d.labels, d.weights.as_deref(), d.len());
+        self.acts[0].clone_from(&d.obs);
+        let loss = self.gradients(&d.labels, d.weights.as_deref(), d.len());
         (loss, self.grads.clone())
     }
 }
