@@ -278,16 +278,22 @@ fn bench_sgemm(repeats: usize) -> f64 {
 
 /// PyTorch figures from `bench/pytorch_mlp.py`, or `None` with the reason.
 fn pytorch(quick: bool) -> Result<serde_json::Value, String> {
-    pytorch_with(if quick { &["--quick"] } else { &[] })
-}
-
-/// `bench/pytorch_mlp.py` with `args`: its JSON line.
-fn pytorch_with(args: &[&str]) -> Result<serde_json::Value, String> {
-    let python = std::env::var("TAWDI_PYTHON").unwrap_or_else(|_| "python3".into());
+    let python = python();
     let ok = Command::new(&python).args(["-c", "import torch"]).output().map(|o| o.status.success()).unwrap_or(false);
     if !ok {
         return Err(format!("`{python} -c \"import torch\"` failed (pip install torch to compare)"));
     }
+    pytorch_script(if quick { &["--quick"] } else { &[] })
+}
+
+/// The interpreter that runs `bench/pytorch_mlp.py`.
+fn python() -> String {
+    std::env::var("TAWDI_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+/// `bench/pytorch_mlp.py` with `args` (torch known to import): its JSON line.
+fn pytorch_script(args: &[&str]) -> Result<serde_json::Value, String> {
+    let python = python();
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../bench/pytorch_mlp.py");
     let mut cmd = Command::new(&python);
     cmd.arg(script).args(args);
@@ -454,10 +460,17 @@ fn main() {
             for _ in 0..if quick { 3 } else { 7 } {
                 let r = bench_train(Activation::Tanh, 12_000, 20, 1);
                 let native = r.cpu_sps.unwrap_or(r.wall_sps);
-                let Some(torch) = pytorch_with(&["--pair"]).ok().and_then(|v| v["train_samples_per_s"].as_f64()) else {
-                    break;
-                };
-                pairs.push([native, torch]);
+                match pytorch_script(&["--pair"]).map(|v| v["train_samples_per_s"].as_f64()) {
+                    Ok(Some(torch)) => pairs.push([native, torch]),
+                    Ok(None) => {
+                        println!("pytorch --pair: no train_samples_per_s; pairs stopped");
+                        break;
+                    }
+                    Err(why) => {
+                        println!("pytorch --pair: {why}; pairs stopped");
+                        break;
+                    }
+                }
             }
             let paired = median(pairs.iter().map(|[n, t]| n / t).collect());
             println!(
