@@ -5,6 +5,7 @@
 //! cargo bench -p tawdi --bench excavation -- sanity [K] [seeds] [TAW-DI,DARTo,...]
 //! EXCAVATION_PARAMS='{"particle_radius": 0.1}' cargo bench ... -- sanity
 //! cargo bench -p tawdi --bench excavation -- steps [repeats]   # on-CPU cost per control step only
+//! cargo bench -p tawdi --bench excavation -- awake [seeds]      # step cost by the number of awake particles
 //! ```
 //!
 //! Prints (medians of several repeats): control steps per second of a
@@ -271,6 +272,66 @@ fn trace(iterations: usize, seed: u64) {
     println!("R = {}", tau.achievement());
 }
 
+/// Where the simulation's time goes: the wall time of each control step of
+/// the optimal and the sub-optimal demonstrations on `seeds` seeds, binned by
+/// the number of soil particles awake after the step. rapier wakes a whole
+/// island (every particle touching another) at once, so the bins show whether
+/// skipping physics substeps while the soil sleeps could pay (issue 12): the
+/// all-asleep bin is the most such a scheme could save. Wall time, one
+/// `Instant` pair per step: run it pinned (`taskset -c 1`) on a quiet host.
+fn awake(seeds: u64) {
+    let mut sc = excavation::scenario_with(params_from_env());
+    let n = sc.task.as_any().downcast_ref::<Excavation>().map_or(0, Excavation::num_particles);
+    // Upper bounds of the bins, as shares of all particles: none, ≤ 5 %, ≤ 25 %, ≤ 60 %, all.
+    let bounds = [0.0, 0.05, 0.25, 0.6, 1.0];
+    let mut bins = [(0usize, 0.0f64); 5];
+    let (mut obs, mut a) = (vec![0.0f32; sc.task.obs_dim()], vec![0.0f32; sc.task.action_dim()]);
+    for which in 0..2 {
+        for seed in 0..seeds {
+            sc.task.reset(seed);
+            sc.task.observe(&mut obs);
+            let d = sc.demonstrators[which].as_mut();
+            d.reset(seed, &obs);
+            while !sc.task.done() {
+                d.act(&obs, &mut a);
+                let t = Instant::now();
+                sc.task.step(&a);
+                let dt = t.elapsed().as_secs_f64();
+                sc.task.observe(&mut obs);
+                let awake = sc.task.as_any().downcast_ref::<Excavation>().map_or(0, |ex| ex.world.num_awake());
+                let b =
+                    bounds.iter().position(|u| awake <= (u * n as f64).floor() as usize).unwrap_or(bounds.len() - 1);
+                bins[b].0 += 1;
+                bins[b].1 += dt;
+            }
+        }
+    }
+    let total: f64 = bins.iter().map(|b| b.1).sum();
+    let steps: usize = bins.iter().map(|b| b.0).sum();
+    println!(
+        "awake: {steps} control steps of optimal and sub-optimal demonstrations (seeds 0..{seeds}), {n} particles, {:.1} µs per step on average",
+        1e6 * total / steps.max(1) as f64
+    );
+    println!("| particles awake after the step | steps | share of steps | share of time | µs per control step |");
+    println!("|---|---|---|---|---|");
+    let mut below = 0usize;
+    for (i, (k, t)) in bins.iter().enumerate() {
+        let upper = (bounds[i] * n as f64).floor() as usize;
+        let label = if i == 0 {
+            "none".to_string()
+        } else {
+            format!("{} – {upper} (≤ {:.0} %)", below + 1, 100.0 * bounds[i])
+        };
+        println!(
+            "| {label} | {k} | {:.1} % | {:.1} % | {:.1} |",
+            100.0 * *k as f64 / steps.max(1) as f64,
+            100.0 * t / total.max(f64::MIN_POSITIVE),
+            1e6 * t / (*k).max(1) as f64
+        );
+        below = upper;
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
     if args.first().map(String::as_str) == Some("sanity") {
@@ -283,6 +344,8 @@ fn main() {
         sanity(k, n, &methods);
     } else if args.first().map(String::as_str) == Some("steps") {
         steps(args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5));
+    } else if args.first().map(String::as_str) == Some("awake") {
+        awake(args.get(1).and_then(|s| s.parse().ok()).unwrap_or(4));
     } else if args.first().map(String::as_str) == Some("trace") {
         let k = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
         let seed = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
