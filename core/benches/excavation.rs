@@ -282,9 +282,11 @@ fn trace(iterations: usize, seed: u64) {
 fn awake(seeds: u64) {
     let mut sc = excavation::scenario_with(params_from_env());
     let n = sc.task.as_any().downcast_ref::<Excavation>().map_or(0, Excavation::num_particles);
-    // Upper bounds of the bins, as shares of all particles: none, ≤ 5 %, ≤ 25 %, ≤ 60 %, all.
-    let bounds = [0.0, 0.05, 0.25, 0.6, 1.0];
-    let mut bins = [(0usize, 0.0f64); 5];
+    // Upper bounds of the bins, as shares of all particles (none, ≤ 5 %, ≤ 25 %, ≤ 60 %,
+    // all), and as particle counts.
+    let shares = [0.0, 0.05, 0.25, 0.6, 1.0];
+    let upper = shares.map(|u| (u * n as f64).floor() as usize);
+    let mut bins = shares.map(|_| (0usize, 0.0f64));
     let (mut obs, mut a) = (vec![0.0f32; sc.task.obs_dim()], vec![0.0f32; sc.task.action_dim()]);
     for which in 0..2 {
         for seed in 0..seeds {
@@ -299,8 +301,7 @@ fn awake(seeds: u64) {
                 let dt = t.elapsed().as_secs_f64();
                 sc.task.observe(&mut obs);
                 let awake = sc.task.as_any().downcast_ref::<Excavation>().map_or(0, |ex| ex.world.num_awake());
-                let b =
-                    bounds.iter().position(|u| awake <= (u * n as f64).floor() as usize).unwrap_or(bounds.len() - 1);
+                let b = upper.iter().position(|u| awake <= *u).unwrap_or(upper.len() - 1);
                 bins[b].0 += 1;
                 bins[b].1 += dt;
             }
@@ -314,13 +315,11 @@ fn awake(seeds: u64) {
     );
     println!("| particles awake after the step | steps | share of steps | share of time | µs per control step |");
     println!("|---|---|---|---|---|");
-    let mut below = 0usize;
     for (i, (k, t)) in bins.iter().enumerate() {
-        let upper = (bounds[i] * n as f64).floor() as usize;
         let label = if i == 0 {
             "none".to_string()
         } else {
-            format!("{} – {upper} (≤ {:.0} %)", below + 1, 100.0 * bounds[i])
+            format!("{} – {} (≤ {:.0} %)", upper[i - 1] + 1, upper[i], 100.0 * shares[i])
         };
         println!(
             "| {label} | {k} | {:.1} % | {:.1} % | {:.1} |",
@@ -328,7 +327,6 @@ fn awake(seeds: u64) {
             100.0 * t / total.max(f64::MIN_POSITIVE),
             1e6 * t / (*k).max(1) as f64
         );
-        below = upper;
     }
 }
 
