@@ -93,8 +93,9 @@ pub struct Args {
     #[arg(long, value_parser = args::disturbance_scale)]
     disturbance_scale: Option<f64>,
     /// Whose residuals estimate Σ: held-out (π^{k−1} on the iteration's new
-    /// trajectories, the default) or in-sample (π^k, which was trained on
-    /// them); docs/decisions.md §17.
+    /// trajectories, or two halves cross-fitted where no earlier policy
+    /// exists; the default) or in-sample (π^k, which was trained on them);
+    /// docs/decisions.md §5 and §17.
     #[arg(long, value_parser = args::sigma_estimate)]
     sigma_estimate: Option<SigmaEstimate>,
     /// Demonstration noise σ in m: the paper's U(−σ, σ) on the excavation's

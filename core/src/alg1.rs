@@ -167,8 +167,11 @@ pub enum SigmaEstimate {
     /// The residuals of `π^{k−1}`, the policy trained on every trajectory but
     /// this iteration's, on `τ_k^e`: an estimate of the learner's error on
     /// trajectories it has not seen, as DART's reference code holds states
-    /// out of training to estimate its noise. At `k = 0`, where no earlier
-    /// policy exists, `π^0` on its own data (as [`SigmaEstimate::InSample`]).
+    /// out of training to estimate its noise. Where no earlier policy exists
+    /// (`k = 0`, and DART* while no earlier trajectory passed), the estimate
+    /// is cross-fitted: two policies, each trained on one half of the
+    /// iteration's states ([`cross_fit_fold`]), and every state's residual
+    /// from the one that did not see it (`docs/decisions.md` §5).
     #[default]
     HeldOut,
     /// The residuals of `π^k` on `τ_k^e`, which it was trained on: the
@@ -293,8 +296,9 @@ pub struct IterationRecord {
     /// tr(Σ_{k+1}), the estimate made after this iteration.
     #[serde(with = "crate::lossless")]
     pub next_sigma_trace: f64,
-    /// Whether Σ_{k+1} came from π^{k−1}'s residuals ([`SigmaEstimate::HeldOut`]
-    /// in effect) rather than π^k's: false at k = 0, before any policy
+    /// Whether Σ_{k+1} came from residuals of policies that did not see the
+    /// states ([`SigmaEstimate::HeldOut`] in effect: π^{k−1}'s, or at k = 0
+    /// the cross-fitted halves') rather than π^k's: false before any policy
     /// existed, for the in-sample estimate, and for the methods without a
     /// disturbance. Written only when true; files from before the field read
     /// false, which is what made them.
@@ -530,6 +534,11 @@ pub struct Learner {
     /// replaced, or the same policy trained again
     /// ([`Learner::start_held_out_training`]); `None` inside if there was none.
     policy_before: Option<(usize, Option<Policy>)>,
+    /// The two cross-fitted policies of the held-out estimate of an
+    /// iteration without an earlier policy ([`Learner::cross_fits`],
+    /// [`cross_fit_fold`]), in fold order, as far as trained; `None` for a
+    /// fold without data. Cleared at the end of every iteration.
+    cross_fit: Vec<Option<Policy>>,
     /// The iteration whose update put [`Learner::policy`] in force, when
     /// this learner made that update itself (not resumed, not installed).
     policy_iteration: Option<usize>,
@@ -561,6 +570,7 @@ impl Learner {
             dataset: Dataset::default(),
             policy: None,
             policy_before: None,
+            cross_fit: Vec::new(),
             policy_iteration: None,
             // Σ_0 = 0: the first iteration is plain demonstration (DART's
             // reference starts the same way).
@@ -582,6 +592,7 @@ impl Learner {
         self.pending = None;
         // π^{k−1} is not in the logs: the held-out Σ estimate trains it again.
         self.policy_before = None;
+        self.cross_fit.clear();
         self.policy_iteration = None;
         self
     }
@@ -818,11 +829,39 @@ impl Learner {
     /// installed from a file, after iteration k − 1's update).
     fn lacks_held_out_policy(&self) -> bool {
         let k = self.iteration();
-        self.config.sigma_estimate == SigmaEstimate::HeldOut
-            && self.method.injects_disturbance()
-            && k > 0
-            && self.policy_iteration != Some(k - 1)
-            && !matches!(&self.policy_before, Some((tag, _)) if *tag == k)
+        if self.config.sigma_estimate != SigmaEstimate::HeldOut || !self.method.injects_disturbance() {
+            return false;
+        }
+        if self.cross_fits() {
+            return self.cross_fit.len() < 2;
+        }
+        self.policy_iteration != Some(k - 1) && !matches!(&self.policy_before, Some((tag, _)) if *tag == k)
+    }
+
+    /// Whether this iteration's held-out Σ estimate is cross-fitted on its
+    /// own trajectories ([`cross_fit_fold`]) because no earlier policy
+    /// exists: at `k = 0`, and for DART* while no earlier trajectory passed.
+    fn cross_fits(&self) -> bool {
+        let k = self.iteration();
+        let earlier: Vec<&Trajectory> = self.dataset.trajectories.iter().filter(|t| t.header.iteration < k).collect();
+        let achievements: Vec<f64> = earlier.iter().map(|t| t.achievement()).collect();
+        let weights = self.weights(&achievements);
+        !earlier.iter().zip(&weights).any(|(t, w)| *w > 0.0 && !t.is_empty())
+    }
+
+    /// The data and seed that train the cross-fitted policy of fold `f` for
+    /// the held-out estimate of an iteration without an earlier policy
+    /// ([`Learner::cross_fits`]): this iteration's trajectories cut to their
+    /// steps in fold `f` ([`cross_fit_fold`]), weighted as they are among
+    /// themselves (as π^k's training weighs them when they are all its data),
+    /// with a seed of its own. `None` when none has weight.
+    fn cross_fit_training_data(&self, f: usize) -> Option<(TrainingData, u64)> {
+        let k = self.iteration();
+        let parts: Vec<Trajectory> =
+            self.dataset.trajectories.iter().filter(|t| t.header.iteration == k).map(|t| fold_part(t, f)).collect();
+        let parts: Vec<&Trajectory> = parts.iter().collect();
+        let (data, _, _) = self.training_data_of(&parts);
+        (!data.is_empty()).then(|| (data, derive_seed(self.seed, "cross-fit", &[k as u64, f as u64])))
     }
 
     /// The data and seed that train π^{k−1} again: the trajectories of
@@ -840,19 +879,62 @@ impl Learner {
     /// in slices (the app's frames) trains it in slices too instead of
     /// inside [`Learner::update_disturbance`]; `None` when nothing needs
     /// training. Hand it, finished, to [`Learner::finish_held_out_training`].
-    pub fn start_held_out_training(&self) -> Option<Trainer> {
+    ///
+    /// Without an earlier policy ([`Learner::cross_fits`]: at `k = 0`, and for
+    /// DART* while nothing passed) the estimate needs the two cross-fitted
+    /// policies instead:
+    /// each call returns the trainer of the next fold not yet trained, so a
+    /// caller asks again after finishing one. A fold without data is filed
+    /// as `None` here and the next fold's trainer returned.
+    pub fn start_held_out_training(&mut self) -> Option<Trainer> {
         if !self.lacks_held_out_policy() {
+            return None;
+        }
+        if self.cross_fits() {
+            while self.cross_fit.len() < 2 {
+                let trainer = self
+                    .cross_fit_training_data(self.cross_fit.len())
+                    .and_then(|(data, seed)| Trainer::new(&self.config.policy, data, seed).ok());
+                if trainer.is_some() {
+                    return trainer;
+                }
+                self.cross_fit.push(None);
+            }
             return None;
         }
         let (data, seed) = self.held_out_training_data()?;
         Trainer::new(&self.config.policy, data, seed).ok()
     }
 
-    /// Keep the π^{k−1} trained by [`Learner::start_held_out_training`]'s
-    /// trainer for this iteration's held-out Σ estimate.
+    /// Keep the policy trained by [`Learner::start_held_out_training`]'s
+    /// trainer for this iteration's held-out Σ estimate: π^{k−1}, or the
+    /// next cross-fitted fold's ([`Learner::cross_fits`]).
     pub fn finish_held_out_training(&mut self, trainer: Trainer) {
         let (policy, _) = trainer.finish();
-        self.policy_before = Some((self.iteration(), Some(policy)));
+        if self.cross_fits() {
+            self.cross_fit.push(Some(policy));
+        } else {
+            self.policy_before = Some((self.iteration(), Some(policy)));
+        }
+    }
+
+    /// The two cross-fitted policies of the held-out estimate of an
+    /// iteration without an earlier policy ([`Learner::cross_fits`]), trained
+    /// here for the folds [`Learner::start_held_out_training`] did not
+    /// train; `None` when a fold has no data or its training fails (the
+    /// estimate is then in sample, as the record says).
+    fn cross_fit_policies(&self) -> Option<[std::borrow::Cow<'_, Policy>; 2]> {
+        let fold = |f: usize| -> Option<std::borrow::Cow<'_, Policy>> {
+            match self.cross_fit.get(f) {
+                Some(held) => held.as_ref().map(std::borrow::Cow::Borrowed),
+                None => {
+                    let (data, seed) = self.cross_fit_training_data(f)?;
+                    let (policy, _) = crate::policy::train(&self.config.policy, data, seed).ok()?;
+                    Some(std::borrow::Cow::Owned(policy))
+                }
+            }
+        };
+        Some([fold(0)?, fold(1)?])
     }
 
     /// `π^{k−1}` for the held-out Σ estimate of iteration `k`: the policy
@@ -914,21 +996,23 @@ impl Learner {
         let k = self.iteration();
         let injects = self.method.injects_disturbance();
         let held_out = match (self.config.sigma_estimate, injects) {
-            (SigmaEstimate::HeldOut, true) => self.held_out_policy(),
+            (SigmaEstimate::HeldOut, true) if self.cross_fits() => self.cross_fit_policies().map(Estimator::CrossFit),
+            (SigmaEstimate::HeldOut, true) => self.held_out_policy().map(Estimator::Previous),
             _ => None,
         };
         let is_held_out = held_out.is_some();
-        let estimator = held_out.as_deref().or(self.policy.as_ref());
+        let estimator =
+            held_out.or_else(|| self.policy.as_ref().map(|p| Estimator::Previous(std::borrow::Cow::Borrowed(p))));
         let mut used_held_out = false;
         let next = match (estimator, injects) {
-            (Some(policy), true) => {
+            (Some(estimator), true) => {
                 let achievements: Vec<f64> = self.dataset.trajectories.iter().map(|t| t.achievement()).collect();
                 let all_weights = self.weights(&achievements);
                 let w_bar = mean_weight(&all_weights);
                 let (mut residuals, mut weights) = (Vec::new(), Vec::new());
                 for (t, w) in self.dataset.trajectories.iter().zip(&all_weights) {
                     if t.header.iteration == k {
-                        residuals.push(self::residuals(policy, t));
+                        residuals.push(estimator.residuals(t));
                         weights.push(*w);
                     }
                 }
@@ -984,6 +1068,76 @@ impl Learner {
         let rec = self.pending().clone();
         self.pending = None;
         self.history.push(rec);
+        self.cross_fit.clear();
+    }
+}
+
+/// Iteration 0's trajectories are cut into this many contiguous blocks of
+/// (nearly) equal length, alternately in fold 0 and fold 1, for the
+/// cross-fitted held-out Σ_1 estimate (`docs/decisions.md` §5): each fold
+/// holds a share of every phase of an episode, and a held-out state is
+/// more than one step from a trained one except at the block ends.
+pub const CROSS_FIT_BLOCKS: usize = 6;
+
+/// The fold (0 or 1) of step `t` of a trajectory of `len` steps: block
+/// `⌊t · B / len⌋` of the `B` = [`CROSS_FIT_BLOCKS`] (or of `len` blocks of
+/// one step, for a trajectory shorter than that), taken modulo 2.
+pub fn cross_fit_fold(t: usize, len: usize) -> usize {
+    let len = len.max(1);
+    (t * CROSS_FIT_BLOCKS.min(len) / len) % 2
+}
+
+/// `tau` cut to its steps in fold `f` ([`cross_fit_fold`]); header and
+/// footer (hence the achievement and the weight) unchanged.
+fn fold_part(tau: &Trajectory, f: usize) -> Trajectory {
+    let n = tau.len();
+    let (od, ad) = (tau.header.obs_dim, tau.header.action_dim);
+    let mut part = Trajectory {
+        header: tau.header.clone(),
+        obs: Vec::new(),
+        labels: Vec::new(),
+        executed: Vec::new(),
+        flags: Vec::new(),
+        footer: tau.footer.clone(),
+    };
+    for t in (0..n).filter(|&t| cross_fit_fold(t, n) == f) {
+        part.push(
+            &tau.obs[t * od..(t + 1) * od],
+            &tau.labels[t * ad..(t + 1) * ad],
+            &tau.executed[t * ad..(t + 1) * ad],
+            tau.flags[t],
+        );
+    }
+    part
+}
+
+/// The policies whose residuals estimate Σ_{k+1}.
+enum Estimator<'a> {
+    /// One policy for every state: π^{k−1} (held out) or π^k (in sample).
+    Previous(std::borrow::Cow<'a, Policy>),
+    /// Held out without an earlier policy ([`Learner::cross_fits`]): the
+    /// policies trained on fold 0 and on fold 1 of the iteration's states;
+    /// each state's residual is that of the policy trained on the other fold.
+    CrossFit([std::borrow::Cow<'a, Policy>; 2]),
+}
+
+impl Estimator<'_> {
+    /// The residuals `π(s_t) − a_t^D` of Eq. (loss_dart) along `tau`.
+    fn residuals(&self, tau: &Trajectory) -> Residuals {
+        match self {
+            Estimator::Previous(policy) => residuals(policy, tau),
+            Estimator::CrossFit(folds) => {
+                let [r0, r1] = [residuals(&folds[0], tau), residuals(&folds[1], tau)];
+                let (n, d) = (tau.len(), r0.dim);
+                let mut values = Vec::with_capacity(n * d);
+                for t in 0..n {
+                    // A state of fold 0 is held out from the policy of fold 1.
+                    let from = if cross_fit_fold(t, n) == 0 { &r1 } else { &r0 };
+                    values.extend_from_slice(&from.values[t * d..(t + 1) * d]);
+                }
+                Residuals { values, dim: d }
+            }
+        }
     }
 }
 
@@ -1129,7 +1283,9 @@ impl Session {
             Phase::Train { held_out: Some(mut t), trainer } => {
                 if t.step_batches(self.batches_per_tick) {
                     self.learner.finish_held_out_training(*t);
-                    (Phase::Train { held_out: None, trainer }, TickEvent::Progress)
+                    // Iteration 0's estimate trains two cross-fitted folds.
+                    let held_out = self.learner.start_held_out_training().map(Box::new);
+                    (Phase::Train { held_out, trainer }, TickEvent::Progress)
                 } else {
                     (Phase::Train { held_out: Some(t), trainer }, TickEvent::Progress)
                 }
@@ -1294,25 +1450,118 @@ mod tests {
     }
 
     #[test]
-    fn held_out_and_in_sample_estimates_agree_at_the_first_iteration_only() {
+    fn held_out_and_in_sample_estimates_differ_from_the_first_iteration_on() {
         let held = quick_config();
         let inside = MethodConfig { sigma_estimate: SigmaEstimate::InSample, ..quick_config() };
         for method in [Method::TawDi, Method::DartAll, Method::DartStar] {
             let a = run(&mut TaskKind::Reaching.scenario(), method, &held, 3);
             let b = run(&mut TaskKind::Reaching.scenario(), method, &inside, 3);
-            // Σ_1: no policy precedes π^0, so both use π^0 on its own data.
-            assert_eq!(a.iterations[0].next_sigma_trace, b.iterations[0].next_sigma_trace, "{method}");
-            assert!(a.iterations[0].next_sigma_trace > 0.0);
-            // Σ_2 from π^0 (which never saw τ_1) against π^1 (trained on it).
-            let (ha, hb) = (a.iterations[1].next_sigma_trace, b.iterations[1].next_sigma_trace);
-            assert!(ha > 0.0 && hb > 0.0 && ha != hb, "{method}: {ha} vs {hb}");
+            // Σ_1: the cross-fitted halves against π^0 on its own data;
+            // Σ_2: π^0 (which never saw τ_1) against π^1 (trained on it).
+            for k in 0..2 {
+                let (ha, hb) = (a.iterations[k].next_sigma_trace, b.iterations[k].next_sigma_trace);
+                assert!(ha > 0.0 && hb > 0.0 && ha != hb, "{method}, k = {k}: {ha} vs {hb}");
+            }
             // The records say which estimate each Σ_{k+1} is.
             let held: Vec<bool> = a.iterations.iter().map(|it| it.next_sigma_held_out).collect();
-            assert_eq!(held, [false, true, true], "{method}");
+            assert_eq!(held, [true, true, true], "{method}");
             assert!(b.iterations.iter().all(|it| !it.next_sigma_held_out), "{method}");
         }
         let bc = run(&mut TaskKind::Reaching.scenario(), Method::BcAll, &held, 3);
         assert!(bc.iterations.iter().all(|it| !it.next_sigma_held_out));
+    }
+
+    #[test]
+    fn cross_fit_folds_are_alternate_contiguous_blocks_of_half_the_steps() {
+        for len in [6, 7, 100, 600, 601] {
+            let folds: Vec<usize> = (0..len).map(|t| cross_fit_fold(t, len)).collect();
+            let switches = folds.windows(2).filter(|w| w[0] != w[1]).count();
+            assert_eq!(switches, CROSS_FIT_BLOCKS - 1, "len {len}");
+            assert_eq!(folds[0], 0);
+            let in_0 = folds.iter().filter(|f| **f == 0).count();
+            assert!(in_0.abs_diff(len - in_0) <= 2, "len {len}: {in_0} of {len} in fold 0");
+        }
+        // Too short for six blocks: still two folds, never a panic.
+        assert_eq!((0..3).map(|t| cross_fit_fold(t, 3)).collect::<Vec<_>>(), [0, 1, 0]);
+        assert_eq!(cross_fit_fold(0, 0), 0);
+    }
+
+    #[test]
+    fn sigma_1_takes_each_states_residual_from_the_fold_policy_that_did_not_see_it() {
+        let cfg = quick_config();
+        let seed = 4;
+        let r = run(&mut TaskKind::Reaching.scenario(), Method::DartAll, &cfg, seed);
+        let first: Vec<&Trajectory> = r.dataset.trajectories.iter().filter(|t| t.header.iteration == 0).collect();
+        // By hand: train on each fold's steps, predict the other fold's.
+        let fold_policy = |f: usize| {
+            let mut data = TrainingData::new(first[0].header.obs_dim, first[0].header.action_dim);
+            for tau in &first {
+                let n = tau.len();
+                for t in (0..n).filter(|&t| cross_fit_fold(t, n) == f) {
+                    data.obs.extend_from_slice(&tau.obs[t * data.obs_dim..(t + 1) * data.obs_dim]);
+                    data.labels.extend_from_slice(&tau.labels[t * data.action_dim..(t + 1) * data.action_dim]);
+                }
+            }
+            crate::policy::train(&cfg.policy, data, derive_seed(seed, "cross-fit", &[0, f as u64])).unwrap().0
+        };
+        let folds = [fold_policy(0), fold_policy(1)];
+        let mut sigma = Matrix::zeros(first[0].header.action_dim);
+        for tau in &first {
+            let n = tau.len();
+            let mut s_e = Matrix::zeros(sigma.dim);
+            for t in 0..n {
+                let other = &folds[1 - cross_fit_fold(t, n)];
+                let pred = other.forward_batch(&tau.obs[t * other.obs_dim()..(t + 1) * other.obs_dim()], 1);
+                let d: Vec<f64> = pred
+                    .iter()
+                    .zip(&tau.labels[t * sigma.dim..(t + 1) * sigma.dim])
+                    .map(|(p, a)| (*p - *a) as f64)
+                    .collect();
+                s_e.add_outer(&d, 1.0 / n as f64);
+            }
+            for (s, v) in sigma.data.iter_mut().zip(&s_e.data) {
+                *s += v / first.len() as f64;
+            }
+        }
+        sigma.scale(cfg.disturbance_scale);
+        let by_hand = Disturbance::new(sigma).capped(cfg.max_disturbance_trace).trace();
+        let got = r.iterations[0].next_sigma_trace;
+        assert!((got - by_hand).abs() <= 1e-9 * by_hand.max(1e-12), "{got} vs {by_hand}");
+        // Not the cap (which any estimate would meet), and not π^0 on the
+        // states it was trained on.
+        assert!(cfg.max_disturbance_trace.is_none_or(|cap| by_hand < cap), "{by_hand} is at the cap");
+        let inside = run(
+            &mut TaskKind::Reaching.scenario(),
+            Method::DartAll,
+            &MethodConfig { sigma_estimate: SigmaEstimate::InSample, ..cfg.clone() },
+            seed,
+        );
+        assert!(inside.iterations[0].next_sigma_trace < got, "{} vs {got}", inside.iterations[0].next_sigma_trace);
+    }
+
+    #[test]
+    fn dart_star_cross_fits_the_first_iteration_anything_passed_in() {
+        let cfg = MethodConfig { optimal_threshold: 0.0, ..quick_config() };
+        let r = run(&mut TaskKind::Reaching.scenario(), Method::BcAll, &cfg, 8);
+        let (od, ad) = (r.dataset.trajectories[0].header.obs_dim, r.dataset.trajectories[0].header.action_dim);
+        let mut learner = Learner::new(Method::DartStar, cfg, 8, od, ad);
+        for k in 0..2 {
+            for (e, tau) in r.dataset.trajectories.iter().filter(|t| t.header.iteration == k).enumerate() {
+                let mut tau = tau.clone();
+                // Nothing passes the threshold in iteration 0; both do in 1.
+                tau.footer.achievement = if k == 0 { -1.0 } else { 1.0 };
+                learner.add_trajectory(tau, e);
+            }
+            assert!(learner.cross_fits(), "k = {k}");
+            learner.update_policy();
+            learner.update_disturbance();
+            learner.end_iteration();
+        }
+        let [first, second] = [&learner.history()[0], &learner.history()[1]];
+        assert!(first.next_sigma_trace == 0.0 && !first.next_sigma_held_out, "nothing had weight: Σ kept");
+        assert!(second.next_sigma_trace > 0.0 && second.next_sigma_held_out, "cross-fitted on iteration 1");
+        // With passing trajectories behind it, iteration 2 uses π^1.
+        assert!(!learner.cross_fits());
     }
 
     #[test]
