@@ -944,10 +944,11 @@ impl Learner {
     /// iterations `< k` with iteration `k − 1`'s seed, bit for bit what the
     /// uninterrupted run had (trained here unless
     /// [`Learner::start_held_out_training`] did it already). `None` at
-    /// `k = 0`, when no data was in scope, or when that training fails
-    /// (which the training of π^k on a superset of the data would have done
-    /// first); the estimate is then in sample and the iteration's record
-    /// says so ([`IterationRecord::next_sigma_held_out`]).
+    /// `k = 0` and when no data was in scope (such an iteration is
+    /// cross-fitted instead, [`Learner::cross_fits`]), or when that training
+    /// fails (which the training of π^k on a superset of the data would have
+    /// done first; the estimate is then in sample and the iteration's record
+    /// says so, [`IterationRecord::next_sigma_held_out`]).
     fn held_out_policy(&self) -> Option<std::borrow::Cow<'_, Policy>> {
         let k = self.iteration();
         if k == 0 {
