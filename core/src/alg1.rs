@@ -841,7 +841,7 @@ impl Learner {
     /// Whether this iteration's held-out Σ estimate is cross-fitted on its
     /// own trajectories ([`cross_fit_fold`]) because no earlier policy
     /// exists: at `k = 0`, and for DART* while no earlier trajectory passed.
-    fn cross_fits(&self) -> bool {
+    pub fn cross_fits(&self) -> bool {
         let k = self.iteration();
         let earlier: Vec<&Trajectory> = self.dataset.trajectories.iter().filter(|t| t.header.iteration < k).collect();
         let achievements: Vec<f64> = earlier.iter().map(|t| t.achievement()).collect();
