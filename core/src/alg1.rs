@@ -297,10 +297,10 @@ pub struct IterationRecord {
     #[serde(with = "crate::lossless")]
     pub next_sigma_trace: f64,
     /// Whether Σ_{k+1} came from residuals of policies that did not see the
-    /// states ([`SigmaEstimate::HeldOut`] in effect: π^{k−1}'s, or at k = 0
-    /// the cross-fitted halves') rather than π^k's: false before any policy
-    /// existed, for the in-sample estimate, and for the methods without a
-    /// disturbance. Written only when true; files from before the field read
+    /// states ([`SigmaEstimate::HeldOut`] in effect: π^{k−1}'s, or where no
+    /// earlier policy exists the cross-fitted halves') rather than π^k's:
+    /// false while no trajectory had weight, for the in-sample estimate, and
+    /// for the methods without a disturbance. Written only when true; files from before the field read
     /// false, which is what made them.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub next_sigma_held_out: bool,
@@ -1073,9 +1073,11 @@ impl Learner {
     }
 }
 
-/// Iteration 0's trajectories are cut into this many contiguous blocks of
-/// (nearly) equal length, alternately in fold 0 and fold 1, for the
-/// cross-fitted held-out Σ_1 estimate (`docs/decisions.md` §5): each fold
+/// The trajectories of an iteration without an earlier policy (k = 0, and
+/// DART* while nothing passed; [`Learner::cross_fits`]) are cut into this
+/// many contiguous blocks of (nearly) equal length, alternately in fold 0
+/// and fold 1, for the cross-fitted held-out estimate (`docs/decisions.md`
+/// §5): each fold
 /// holds a share of every phase of an episode, and a held-out state is
 /// more than one step from a trained one except at the block ends.
 pub const CROSS_FIT_BLOCKS: usize = 6;
@@ -1284,7 +1286,8 @@ impl Session {
             Phase::Train { held_out: Some(mut t), trainer } => {
                 if t.step_batches(self.batches_per_tick) {
                     self.learner.finish_held_out_training(*t);
-                    // Iteration 0's estimate trains two cross-fitted folds.
+                    // Without an earlier policy the estimate trains two
+                    // cross-fitted folds, one after the other.
                     let held_out = self.learner.start_held_out_training().map(Box::new);
                     (Phase::Train { held_out, trainer }, TickEvent::Progress)
                 } else {
