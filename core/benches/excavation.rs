@@ -6,6 +6,7 @@
 //! EXCAVATION_PARAMS='{"particle_radius": 0.1}' cargo bench ... -- sanity
 //! cargo bench -p tawdi --bench excavation -- steps [repeats]   # on-CPU cost per control step only
 //! cargo bench -p tawdi --bench excavation -- awake [seeds]      # step cost by the number of awake particles
+//! cargo bench -p tawdi --bench excavation -- repeat [runs] [seed] # one TAW-DI run repeated: the host's noise
 //! ```
 //!
 //! Prints (medians of several repeats): control steps per second of a
@@ -177,6 +178,51 @@ fn steps(repeats: usize) {
     println!("steps: checksum {checksum:016x}");
 }
 
+/// The host's noise on identical work: `repeats` whole TAW-DI runs of seed
+/// `seed` with the task's protocol, each after a probe of fixed work (one
+/// optimal demonstration of seed 0). Prints each run's on-CPU time and the
+/// probe's cost just before it, then medians and ranges, and whether every
+/// repeat ended with the first one's test achievements: the same bits, so
+/// the spread of the times is the host's, not the run's.
+fn repeat(repeats: usize, seed: u64) {
+    let params = params_from_env();
+    let mut sc = excavation::scenario_with(params.clone());
+    let mut probe = excavation::scenario_with(params);
+    let config = MethodConfig::for_task(&sc.defaults);
+    let (mut runs, mut probes) = (Vec::new(), Vec::new());
+    let mut first: Option<Vec<f64>> = None;
+    for i in 0..repeats {
+        let c0 = cpu_time().unwrap_or(f64::NAN);
+        let tau = run_episode(
+            EpisodeKind::Demonstration,
+            probe.task.as_mut(),
+            Some(probe.demonstrators[0].as_mut()),
+            None,
+            &Disturbance::zero(3),
+            EpisodeSeeds::collection(0, 0, 0),
+        );
+        let per_step = (cpu_time().unwrap_or(f64::NAN) - c0) / tau.len() as f64;
+        let (c1, t1) = (cpu_time().unwrap_or(f64::NAN), Instant::now());
+        let rec = run(&mut sc, Method::TawDi, &config, seed);
+        let (on_cpu, wall) = (cpu_time().unwrap_or(f64::NAN) - c1, t1.elapsed().as_secs_f64());
+        let finals = rec.iterations.last().map(|it| it.test_achievements.clone()).unwrap_or_default();
+        let same = *first.get_or_insert_with(|| finals.clone()) == finals;
+        println!(
+            "repeat {i}: probe {:.4} ms/control step on-CPU, then the run {on_cpu:.1} s on-CPU ({wall:.1} s wall), final tests {}",
+            per_step * 1e3,
+            if same { "as in repeat 0" } else { "DIFFERENT from repeat 0" }
+        );
+        runs.push(on_cpu);
+        probes.push(per_step * 1e3);
+    }
+    let range = |v: &[f64]| {
+        let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| (l.min(*x), h.max(*x)));
+        format!("median {:.4}, min {lo:.4}, max {hi:.4}", median(v.to_vec()))
+    };
+    println!("repeat: TAW-DI seed {seed}, {repeats} runs: on-CPU s {}", range(&runs));
+    println!("repeat: probe (optimal demonstration, seed 0): ms per control step {}", range(&probes));
+}
+
 /// Print `message` and exit with status 2 (a bad variable or argument).
 fn exit_with(message: &str) -> ! {
     eprintln!("{message}");
@@ -344,6 +390,9 @@ fn main() {
         steps(args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5));
     } else if args.first().map(String::as_str) == Some("awake") {
         awake(args.get(1).and_then(|s| s.parse().ok()).unwrap_or(4));
+    } else if args.first().map(String::as_str) == Some("repeat") {
+        let n = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
+        repeat(n.clamp(1, 100), args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0));
     } else if args.first().map(String::as_str) == Some("trace") {
         let k = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
         let seed = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);

@@ -1,7 +1,7 @@
 //! The excavation task's properties, measured: demonstrator levels and
-//! depths, step cost, disturbed demonstrations at the Σ cap, and how well
-//! the 64-64 policy imitates the optimal demonstrator (8 demonstrations to
-//! train, 2 held out).
+//! depths, step cost, disturbed demonstrations at a quarter, half, once and
+//! twice the Σ cap, and how well the 64-64 policy imitates the optimal
+//! demonstrator (8 demonstrations to train, 2 held out).
 //!
 //! `cargo run --release -p tawdi --example excavation_diagnostics [seeds]`
 //! (`EXCAVATION_PARAMS`, JSON, changes the task)
@@ -57,7 +57,9 @@ fn main() {
         println!("{name:12} deepest cut {:.2} ± {:.2} m  [{}]", d.mean, d.std, ds.join(" "));
     }
     let clean_mean = summarize_outcomes(&clean[0].iter().map(|(_, o)| o.clone()).collect::<Vec<_>>()).0.mean;
-    for level in [cap / 4.0, cap / 2.0, cap] {
+    // Twice the cap too: the cap is the largest trace that keeps ≥ 95 %
+    // (docs/excavation.md), so the level above it should not.
+    for level in [cap / 4.0, cap / 2.0, cap, 2.0 * cap] {
         let disturbed = demonstrations(&params, 0, &seeds, &isotropic_sigma(level));
         let outcomes: Vec<_> = disturbed.iter().map(|(_, o)| o.clone()).collect();
         let (r, d) = summarize_outcomes(&outcomes);
