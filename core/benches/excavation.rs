@@ -391,8 +391,17 @@ fn main() {
     } else if args.first().map(String::as_str) == Some("awake") {
         awake(args.get(1).and_then(|s| s.parse().ok()).unwrap_or(4));
     } else if args.first().map(String::as_str) == Some("repeat") {
-        let n = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
-        repeat(n.clamp(1, 100), args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0));
+        let runs = match args.get(1).map(|s| s.parse::<usize>()) {
+            None => 5,
+            Some(Ok(n)) if (1..=100).contains(&n) => n,
+            Some(_) => exit_with(&format!("repeat: runs must be 1 to 100, not {:?}", args[1])),
+        };
+        let seed = match args.get(2).map(|s| s.parse::<u64>()) {
+            None => 0,
+            Some(Ok(s)) => s,
+            Some(Err(_)) => exit_with(&format!("repeat: {:?} is not a seed", args[2])),
+        };
+        repeat(runs, seed);
     } else if args.first().map(String::as_str) == Some("trace") {
         let k = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
         let seed = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
