@@ -1094,22 +1094,10 @@ pub fn cross_fit_fold(t: usize, len: usize) -> usize {
 /// footer (hence the achievement and the weight) unchanged.
 fn fold_part(tau: &Trajectory, f: usize) -> Trajectory {
     let n = tau.len();
-    let (od, ad) = (tau.header.obs_dim, tau.header.action_dim);
-    let mut part = Trajectory {
-        header: tau.header.clone(),
-        obs: Vec::new(),
-        labels: Vec::new(),
-        executed: Vec::new(),
-        flags: Vec::new(),
-        footer: tau.footer.clone(),
-    };
+    // `push` keeps the footer's step count that of the part.
+    let mut part = Trajectory { footer: tau.footer.clone(), ..Trajectory::new(tau.header.clone()) };
     for t in (0..n).filter(|&t| cross_fit_fold(t, n) == f) {
-        part.push(
-            &tau.obs[t * od..(t + 1) * od],
-            &tau.labels[t * ad..(t + 1) * ad],
-            &tau.executed[t * ad..(t + 1) * ad],
-            tau.flags[t],
-        );
+        part.push(tau.obs_at(t), tau.label_at(t), tau.executed_at(t), tau.flags[t]);
     }
     part
 }
