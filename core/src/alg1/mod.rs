@@ -1,0 +1,129 @@
+//! The iterative loop of Alg. 1 and the methods compared in the paper.
+//!
+//! ```text
+//! for k = 0..K:
+//!     for e = 0..E:   collect τ_k^e ~ p(τ, o=1 | π_{θ^D}, ψ_k)      [collect_episode]
+//!     π_{θ^R}^k  ← Eq. (rw_dart_policy)                             [update_policy]
+//!     ψ_{k+1}    ← Eq. (rw_dart_disturbance)                        [update_disturbance]
+//!     test π^k n times                                              [evaluate]
+//! ```
+//!
+//! Every method is this loop with two switches: which trajectories count and
+//! with what weight ([`Method::selection`]), and whether the demonstrator's
+//! actions are disturbed ([`Method::injects_disturbance`]). DAgger, an extra
+//! baseline, rolls out the learner and has the demonstrator label its states.
+//!
+//! [`run`] is the loop as one readable function; [`Session`] is the same loop
+//! cut into small ticks for callers with a frame budget (the browser demo).
+//! Both call the same [`Learner`] steps and give identical results (tested).
+
+mod config;
+mod episode;
+mod learner;
+mod method;
+mod record;
+mod session;
+mod sigma;
+
+pub use config::MethodConfig;
+pub use episode::{Episode, EpisodeKind, EpisodeSeeds, run_episode};
+pub use learner::{Learner, PolicyMismatch};
+pub use method::{Method, Selection, UnknownMethod};
+pub use record::{IterationRecord, RunRecord};
+pub use session::{Phase, Session, TickEvent};
+pub use sigma::{CROSS_FIT_BLOCKS, SigmaEstimate, cross_fit_fold, residuals};
+
+use crate::task::Scenario;
+
+/// Alg. 1 for one method and one seed, top to bottom.
+pub fn run(scenario: &mut Scenario, method: Method, config: &MethodConfig, seed: u64) -> RunRecord {
+    let task = scenario.task.as_mut();
+    let mut learner = Learner::new(method, config.clone(), seed, task.obs_dim(), task.action_dim());
+    let mut last_tests = Vec::new();
+    for _k in 0..config.iterations {
+        for e in 0..config.episodes_per_iteration {
+            let num_demos = scenario.demonstrators.len();
+            let demonstrator = scenario.demonstrators[e % num_demos].as_mut();
+            learner.collect_episode(task, demonstrator, e);
+        }
+        learner.update_policy();
+        learner.update_disturbance();
+        last_tests = learner.evaluate(task);
+        learner.end_iteration();
+    }
+    learner.into_record(last_tests)
+}
+
+/// A short protocol on the reaching task for the tests of this module.
+#[cfg(test)]
+pub(crate) fn quick_config() -> MethodConfig {
+    let defaults = crate::registry::TaskKind::Reaching.scenario().defaults;
+    MethodConfig {
+        iterations: 3,
+        tests_per_iteration: 2,
+        policy: crate::policy::PolicyConfig { epochs: 8, ..Default::default() },
+        ..MethodConfig::for_task(&defaults)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::registry::TaskKind;
+
+    #[test]
+    fn same_seed_same_run() {
+        for method in [Method::TawDi, Method::Dagger] {
+            let a = run(&mut TaskKind::Reaching.scenario(), method, &quick_config(), 9);
+            let b = run(&mut TaskKind::Reaching.scenario(), method, &quick_config(), 9);
+            assert_eq!(a.iterations, b.iterations);
+            assert_eq!(a.dataset, b.dataset);
+            assert_eq!(a.policy, b.policy);
+            let c = run(&mut TaskKind::Reaching.scenario(), method, &quick_config(), 10);
+            assert_ne!(a.dataset, c.dataset);
+        }
+    }
+
+    #[test]
+    fn records_are_complete_and_disturbance_follows_the_method() {
+        let cfg = quick_config();
+        for method in Method::ALL {
+            let r = run(&mut TaskKind::Reaching.scenario(), method, &cfg, 1);
+            assert_eq!(r.iterations.len(), cfg.iterations);
+            for (k, it) in r.iterations.iter().enumerate() {
+                assert_eq!(it.iteration, k);
+                assert_eq!(it.collected_achievements.len(), cfg.episodes_per_iteration);
+                assert_eq!(it.test_achievements.len(), cfg.tests_per_iteration);
+                assert_eq!(it.policy_weights.len(), (k + 1) * cfg.episodes_per_iteration);
+                if !method.injects_disturbance() {
+                    assert_eq!(it.sigma_trace, 0.0);
+                }
+            }
+            // Σ_0 = 0 for everyone; disturbance methods then estimate a Σ > 0.
+            assert_eq!(r.iterations[0].sigma_trace, 0.0);
+            if method.injects_disturbance() {
+                assert!(r.iterations[1].sigma_trace > 0.0, "{}", method.name());
+                // Executed − label is exactly the injected noise.
+                let tau = r.dataset.trajectories.iter().find(|t| t.header.iteration == 1).unwrap();
+                assert!(tau.executed.iter().zip(&tau.labels).any(|(x, l)| x != l));
+            }
+        }
+    }
+
+    #[test]
+    fn weighting_follows_the_method() {
+        let cfg = quick_config();
+        let taw = run(&mut TaskKind::Reaching.scenario(), Method::TawBc, &cfg, 2);
+        let bc = run(&mut TaskKind::Reaching.scenario(), Method::BcAll, &cfg, 2);
+        let star = run(&mut TaskKind::Reaching.scenario(), Method::BcStar, &cfg, 2);
+        let last = |r: &RunRecord| r.iterations.last().unwrap().policy_weights.clone();
+        assert!(last(&bc).iter().all(|w| *w == 1.0));
+        // Episode 0 is the optimal demonstrator, episode 1 the sub-optimal one.
+        let w = last(&taw);
+        assert!(w[0] > 10.0 * w[1], "{w:?}");
+        let s = last(&star);
+        assert!(s.iter().all(|w| *w == 0.0 || *w == 1.0));
+        assert_eq!(s[0], 1.0);
+        assert_eq!(s[1], 0.0);
+    }
+}
