@@ -53,13 +53,11 @@ impl Kernel {
         }
     }
 
-    /// The order [`Kernel::best`] tries the variants in: AVX2 before AVX-512F.
-    /// Measured side by side (`cargo bench -p tawdi --bench train`, tanh,
-    /// n = 12,000, median of 7), the AVX2 variant was the faster on every host
-    /// measured: 0.698 against 0.577 M samples/s on an Intel Xeon with AVX-512
-    /// (2026-12-20, idle), 0.797 against 0.788 on the host of 2026-12-15
-    /// (docs/performance.md); why the wider variant is slower was not
-    /// measured. It stays compiled, tested for the same bits and benchmarked.
+    /// The order [`Kernel::best`] tries the variants in: AVX2 before AVX-512F,
+    /// the faster of the two side by side on every host measured (the
+    /// figures and their dates: docs/performance.md, "Kernel variants chosen
+    /// at run time").
+    /// AVX-512F stays compiled, tested for the same bits and benchmarked.
     pub const PREFERENCE: [Kernel; 3] = [Kernel::Avx2, Kernel::Avx512, Kernel::Portable];
 
     /// The fastest variant this CPU runs: the first available one of
