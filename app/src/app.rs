@@ -337,8 +337,8 @@ impl TawdiApp {
             .history()
             .last()
             .map(|r| r.test_achievements.iter().sum::<f64>() / r.test_achievements.len().max(1) as f64);
-        let last_violation_rate =
-            s.learner().history().last().and_then(|r| crate::plots::metric_rate(r, "depth_violation"));
+        let last_violation_rate = crate::plots::task_limit(s)
+            .and_then(|(key, _)| s.learner().history().last().and_then(|r| crate::plots::metric_rate(r, key)));
         serde_json::json!({
             "app": "tawdi",
             "frames": self.frames.count,

@@ -11,6 +11,9 @@ use tawdi::task::{Demonstrator, Scenario};
 
 use crate::tasks::{Actor, HumanInput, Scene};
 
+/// The name a human's demonstrations are recorded under.
+pub const NAME: &str = "human";
+
 /// The human as a [`Demonstrator`]: it returns whatever the sticks say.
 #[derive(Clone, Debug, Default)]
 pub struct HumanDemonstrator {
@@ -19,7 +22,7 @@ pub struct HumanDemonstrator {
 
 impl Demonstrator for HumanDemonstrator {
     fn name(&self) -> &str {
-        "human"
+        NAME
     }
     fn reset(&mut self, _seed: u64, _obs: &[f32]) {}
     fn act(&mut self, _obs: &[f32], action: &mut [f32]) {

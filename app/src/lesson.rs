@@ -13,7 +13,7 @@
 
 use serde::Serialize;
 use tawdi::alg1::IterationRecord;
-use tawdi::{Dataset, Method, TaskKind, Trajectory};
+use tawdi::{Dataset, DemonstratorRole, Method, TaskKind, Trajectory};
 
 use crate::settings::RunConfig;
 
@@ -145,10 +145,12 @@ pub struct Numbers {
     /// last one.
     pub sigma_first: f64,
     pub sigma_last: f64,
-    /// Reaching: mean final |y| of the final tests (m, sideways offset);
-    /// excavation: mean deepest cut of the final tests (m).
+    /// The task's headline measurement ([`tawdi::task::Headline`]) of the
+    /// final tests, mean: reaching the sideways offset |y| (m), excavation
+    /// the deepest cut (m).
     pub final_offset: f64,
-    /// Excavation: share of the final tests deeper than the dangerous depth.
+    /// Share of the final tests past the task's limit
+    /// ([`tawdi::TaskInfo::limit`]: the excavation's dangerous depth).
     pub violation_rate: Option<f64>,
     /// Share of the final policy update's weight on sub-optimal demonstrations.
     pub sub_optimal_weight: f64,
@@ -182,24 +184,22 @@ pub fn numbers(
     let demo = |name: &str| {
         mean(dataset.trajectories.iter().filter(|t| t.header.demonstrator == name).map(Trajectory::achievement))
     };
-    let final_offset = match task {
-        TaskKind::Reaching => mean(last_tests.iter().filter_map(|t| {
-            let d = t.header.obs_dim;
-            t.obs.chunks(d).last().map(|o| f64::from(o[1]).abs())
-        })),
-        TaskKind::Excavation => last.test_metrics.get("deepest_cut_m").map_or(f64::NAN, |v| mean(v.iter().copied())),
-    };
+    let info = task.info();
     Some(Numbers {
         method: method.name().to_string(),
         final_achievement: mean(last.test_achievements.iter().copied()),
         worst_achievement: last.test_achievements.iter().copied().fold(f64::INFINITY, f64::min),
-        optimal_demo: demo("optimal"),
-        sub_optimal_demo: demo("sub_optimal"),
+        optimal_demo: demo(DemonstratorRole::Optimal.name()),
+        sub_optimal_demo: demo(DemonstratorRole::SubOptimal.name()),
         sigma_first: history.get(1).map_or(0.0, |r| r.sigma_trace),
         sigma_last: last.sigma_trace,
-        final_offset,
-        violation_rate: crate::plots::metric_rate(last, "depth_violation"),
-        sub_optimal_weight: tawdi::weighting::weight_share(&dataset.trajectories, &last.policy_weights, "sub_optimal"),
+        final_offset: mean(last_tests.iter().filter_map(info.headline.of)),
+        violation_rate: info.limit().and_then(|(indicator, _)| crate::plots::metric_rate(last, indicator.key)),
+        sub_optimal_weight: tawdi::weighting::weight_share(
+            &dataset.trajectories,
+            &last.policy_weights,
+            DemonstratorRole::SubOptimal.name(),
+        ),
     })
 }
 

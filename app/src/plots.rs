@@ -222,6 +222,16 @@ pub fn achievement_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, hei
     achievement_plot(ui, "achievement", &session_achievement_curves(sessions), focused, &[], height);
 }
 
+/// The task's limit of `session` ([`tawdi::TaskInfo::limit`]: the
+/// excavation's dangerous depth): its indicator's key and the limit in
+/// prose ("deeper than 1.5 m"), if the task has one.
+pub fn task_limit(session: &Session) -> Option<(&'static str, String)> {
+    let info = session.scenario.task.name().parse::<tawdi::TaskKind>().ok()?.info();
+    let (indicator, limit) = info.limit()?;
+    let unit = info.metric(limit.quantity).map_or("", |q| q.unit);
+    Some((indicator.key, format!("{} {} {unit}", limit.past, limit.value)))
+}
+
 /// The share of an iteration's tests whose episode metric `name` is 1 (e.g.
 /// the excavation's `depth_violation`), or `None` if its tests have no such metric.
 pub fn metric_rate(rec: &tawdi::alg1::IterationRecord, name: &str) -> Option<f64> {
@@ -235,11 +245,12 @@ pub fn metric_rate(rec: &tawdi::alg1::IterationRecord, name: &str) -> Option<f64
 pub fn violation_text(sessions: &[Session]) -> Option<String> {
     let mut lines = Vec::new();
     for s in sessions {
+        let Some((key, _)) = task_limit(s) else { continue };
         let rates: Vec<String> = s
             .learner()
             .history()
             .iter()
-            .filter_map(|rec| metric_rate(rec, "depth_violation"))
+            .filter_map(|rec| metric_rate(rec, key))
             .map(|r| format!("{:.0}", 100.0 * r))
             .collect();
         if !rates.is_empty() {

@@ -279,6 +279,18 @@ mod tests {
     }
 
     #[test]
+    fn every_registered_task_round_trips_through_the_hash_with_its_own_defaults() {
+        for &task in TaskKind::ALL {
+            let c = RunConfig { seed: 3, ..RunConfig::for_task(task) };
+            let (back, _, problems) = RunConfig::from_hash(&c.to_hash(false), &RunConfig::default());
+            assert!(problems.is_empty(), "{task}: {problems:?}");
+            assert_eq!(back, c, "{task}");
+            assert_eq!(back.support_noise, task.demonstration_noise(), "{task}");
+            assert_eq!(back.temperature, task.info().defaults.temperature, "{task}");
+        }
+    }
+
+    #[test]
     fn tasks_parse_by_their_exact_names_and_others_are_reported() {
         let base = RunConfig { seed: 7, ..RunConfig::default() };
         let (c, _, problems) = RunConfig::from_hash("task=excavation", &base);

@@ -59,8 +59,8 @@ pub struct Args {
     /// instead of one protocol: one folder per configuration in --out.
     #[arg(long, value_name = "FILE", conflicts_with_all = PROTOCOL_FLAGS)]
     sweep: Option<PathBuf>,
-    /// Task: reaching or excavation.
-    #[arg(long, default_value = "reaching")]
+    /// Task, by its registry name.
+    #[arg(long, default_value = "reaching", value_parser = task_parser())]
     task: TaskKind,
     /// Number of seeds (0..N).
     #[arg(long, default_value_t = 10, value_parser = args::seeds)]
@@ -115,6 +115,13 @@ pub struct Args {
     /// No progress lines.
     #[arg(long)]
     quiet: bool,
+}
+
+/// `--task`: one of the core's registry ([`TaskKind::ALL`]), listed in the help.
+fn task_parser() -> impl clap::builder::TypedValueParser<Value = TaskKind> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(TaskKind::ALL.iter().map(|k| k.name()))
+        .try_map(|name| name.parse::<TaskKind>())
 }
 
 /// `tawdi merge`: the shards' `shard.json` files into one report.

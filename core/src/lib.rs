@@ -42,6 +42,8 @@ pub mod registry;
 pub mod rng;
 pub mod stats;
 pub mod task;
+#[cfg(feature = "toy-task")]
+pub mod toy;
 pub mod weighting;
 
 pub use alg1::{Method, MethodConfig};
@@ -49,4 +51,4 @@ pub use dataset::{Dataset, Trajectory};
 pub use disturbance::Disturbance;
 pub use policy::{Policy, PolicyConfig};
 pub use registry::TaskKind;
-pub use task::{Demonstrator, Task, TaskInfo};
+pub use task::{Demonstrator, DemonstratorRole, Task, TaskInfo};

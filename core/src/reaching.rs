@@ -22,7 +22,10 @@
 //! Each episode draws its start from `U(−σ_s, σ_s)²` around the origin and each
 //! demonstrator draws its aim point from `U(−σ_g, σ_g)²` around its nominal one.
 
-use crate::task::{ActuatorLimits, Demonstrator, Plane, Scenario, Task, TaskDefaults, TaskInfo};
+use crate::dataset::Trajectory;
+use crate::task::{
+    ActuatorLimits, Demonstrator, DemonstratorRole, Headline, Plane, Scenario, Task, TaskDefaults, TaskInfo,
+};
 
 /// The task's stable name ([`Task::name`], `TaskInfo::name`, the registry's).
 pub const NAME: &str = "reaching";
@@ -164,11 +167,16 @@ pub const SUB_OPTIMAL_AIM_NOISE: f64 = 0.1;
 
 impl ReachingDemonstrator {
     pub fn optimal(params: &ReachingParams) -> Self {
-        Self::new("optimal", params.goal, OPTIMAL_AIM_NOISE, params)
+        Self::new(DemonstratorRole::Optimal.name(), params.goal, OPTIMAL_AIM_NOISE, params)
     }
 
     pub fn sub_optimal(params: &ReachingParams) -> Self {
-        Self::new("sub_optimal", [params.goal[0] - 0.15, params.goal[1] + 0.25], SUB_OPTIMAL_AIM_NOISE, params)
+        Self::new(
+            DemonstratorRole::SubOptimal.name(),
+            [params.goal[0] - 0.15, params.goal[1] + 0.25],
+            SUB_OPTIMAL_AIM_NOISE,
+            params,
+        )
     }
 
     pub fn new(name: &str, aim: [f64; 2], aim_noise: f64, params: &ReachingParams) -> Self {
@@ -225,6 +233,15 @@ pub fn scenario_with_noise(sigma: f64) -> Scenario {
     scenario
 }
 
+/// The registry's entry of the reaching task ([`crate::registry::TaskEntry`]).
+pub const ENTRY: crate::registry::TaskEntry = crate::registry::TaskEntry {
+    name: NAME,
+    info,
+    scenario,
+    scenario_with_noise,
+    demonstration_noise: || SUB_OPTIMAL_AIM_NOISE,
+};
+
 /// The reaching task with custom parameters.
 pub fn scenario_with(params: ReachingParams) -> Scenario {
     Scenario {
@@ -279,7 +296,16 @@ pub fn info() -> TaskInfo {
             project: position_from_obs,
             marks: vec![(p.goal, "goal"), (p.start, "start")],
         },
+        metrics: Vec::new(),
+        headline: Headline { label: "sideways offset", unit: "m", of: final_sideways_offset },
     }
+}
+
+/// `|y|` (m) of a finished episode's last observation: how far to the side
+/// of the axis the point ended (the optimal demonstrator aims on it).
+pub fn final_sideways_offset(tau: &Trajectory) -> Option<f64> {
+    let d = tau.header.obs_dim;
+    tau.obs.chunks(d.max(1)).last().and_then(|o| o.get(1)).map(|y| f64::from(*y).abs())
 }
 
 /// The point's position `[x, y]` (m) from an observation; `[NaN, NaN]` for

@@ -9,22 +9,48 @@
 //!
 //! Adding a task: a module implementing [`Task`](crate::task::Task) and
 //! [`Demonstrator`](crate::task::Demonstrator) with an `info()`, a
-//! `scenario()` and a `scenario_with_noise(σ)`, one variant here with its
-//! match arms, and a view in the app (`app/src/tasks/`).
+//! `scenario()`, a `scenario_with_noise(σ)` and an `ENTRY` ([`TaskEntry`])
+//! naming them, and here one variant with its line in [`TaskKind::ALL`] and
+//! in [`TaskKind::entry`]. The app draws a task without a view of its own
+//! in its plane ([`crate::task::Plane`]); `toy` (the `toy-task` feature) is
+//! such a task, run through reproduce, the reports and the app's settings
+//! by its own test run.
 
 use std::fmt;
 use std::str::FromStr;
 
 use crate::task::{Scenario, TaskInfo};
 
-/// The tasks this crate provides.
+/// The tasks this crate provides. Non-exhaustive: code outside the core
+/// that matches on a kind keeps an arm for tasks it has nothing special for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum TaskKind {
     /// The 2-D reaching task of the paper's Fig. 1 ([`crate::reaching`]).
     Reaching,
     /// The paper's soil-stripping experiment ([`crate::excavation`]).
     Excavation,
+    /// A toy third task that proves a task is its module and one registry
+    /// entry (the `toy-task` feature, on only in its own test run).
+    #[cfg(feature = "toy-task")]
+    Toy,
+}
+
+/// What the registry knows of a task: its module's functions. Each task
+/// module provides one as `ENTRY`; [`TaskKind::entry`] maps the kind to it.
+#[derive(Clone, Copy, Debug)]
+pub struct TaskEntry {
+    /// The stable name ([`TaskKind::name`]).
+    pub name: &'static str,
+    /// [`TaskKind::info`].
+    pub info: fn() -> TaskInfo,
+    /// [`TaskKind::scenario`].
+    pub scenario: fn() -> Scenario,
+    /// [`TaskKind::scenario_with_noise`] for a given σ.
+    pub scenario_with_noise: fn(f64) -> Scenario,
+    /// [`TaskKind::demonstration_noise`].
+    pub demonstration_noise: fn() -> f64,
 }
 
 /// A name that is not one of [`TaskKind::ALL`].
@@ -39,32 +65,38 @@ pub struct UnknownTask {
 
 impl TaskKind {
     /// Every task, in the order menus list them.
-    pub const ALL: &'static [TaskKind] = &[TaskKind::Reaching, TaskKind::Excavation];
+    pub const ALL: &'static [TaskKind] = &[
+        TaskKind::Reaching,
+        TaskKind::Excavation,
+        #[cfg(feature = "toy-task")]
+        TaskKind::Toy,
+    ];
+
+    /// The task's entry: the one place that maps a kind to its module.
+    pub const fn entry(self) -> &'static TaskEntry {
+        match self {
+            TaskKind::Reaching => &crate::reaching::ENTRY,
+            TaskKind::Excavation => &crate::excavation::ENTRY,
+            #[cfg(feature = "toy-task")]
+            TaskKind::Toy => &crate::toy::ENTRY,
+        }
+    }
 
     /// The stable name (`"reaching"`, `"excavation"`): the serde, CLI, URL
     /// and trajectory-header spelling.
     pub const fn name(self) -> &'static str {
-        match self {
-            TaskKind::Reaching => crate::reaching::NAME,
-            TaskKind::Excavation => crate::excavation::NAME,
-        }
+        self.entry().name
     }
 
     /// Sizes, timing, limits, defaults and plot projection, without
     /// building the task (no physics world is made).
     pub fn info(self) -> TaskInfo {
-        match self {
-            TaskKind::Reaching => crate::reaching::info(),
-            TaskKind::Excavation => crate::excavation::info(),
-        }
+        (self.entry().info)()
     }
 
     /// The task with its optimal and sub-optimal demonstrators.
     pub fn scenario(self) -> Scenario {
-        match self {
-            TaskKind::Reaching => crate::reaching::scenario(),
-            TaskKind::Excavation => crate::excavation::scenario(),
-        }
+        (self.entry().scenario)()
     }
 
     /// The demonstration noise σ of [`TaskKind::scenario`] (m): the
@@ -72,10 +104,7 @@ impl TaskKind {
     /// Excavation: the support-point noise (the paper's 0.3 m); reaching:
     /// the sub-optimal demonstrator's aim noise σ_g (docs/decisions.md §14).
     pub fn demonstration_noise(self) -> f64 {
-        match self {
-            TaskKind::Reaching => crate::reaching::SUB_OPTIMAL_AIM_NOISE,
-            TaskKind::Excavation => crate::excavation::ExcavationParams::default().support_point_noise,
-        }
+        (self.entry().demonstration_noise)()
     }
 
     /// The task with demonstration noise σ (m; see
@@ -83,10 +112,9 @@ impl TaskKind {
     /// is [`TaskKind::scenario`]. The one home of this mapping: the app's σ
     /// slider and `tawdi reproduce --demonstration-noise` both use it.
     pub fn scenario_with_noise(self, sigma: Option<f64>) -> Scenario {
-        let Some(sigma) = sigma else { return self.scenario() };
-        match self {
-            TaskKind::Reaching => crate::reaching::scenario_with_noise(sigma),
-            TaskKind::Excavation => crate::excavation::scenario_with_noise(sigma),
+        match sigma {
+            Some(sigma) => (self.entry().scenario_with_noise)(sigma),
+            None => self.scenario(),
         }
     }
 }
@@ -112,6 +140,7 @@ impl FromStr for TaskKind {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::task::DemonstratorRole;
 
     #[test]
     fn names_parse_back_and_unknown_names_list_the_known_ones() {
@@ -121,6 +150,10 @@ mod tests {
             assert_eq!(serde_json::to_string(&k).unwrap(), format!("\"{}\"", k.name()));
         }
         let err = "digging".parse::<TaskKind>().unwrap_err();
+        let known: Vec<&str> = TaskKind::ALL.iter().map(|k| k.name()).collect();
+        assert_eq!(err.to_string(), format!("unknown task \"digging\" (known: {})", known.join(", ")));
+        assert!(known.starts_with(&["reaching", "excavation"]), "{known:?}");
+        #[cfg(not(feature = "toy-task"))]
         assert_eq!(err.to_string(), "unknown task \"digging\" (known: reaching, excavation)");
         assert!("Reaching".parse::<TaskKind>().is_err(), "names are exact");
     }
@@ -143,6 +176,19 @@ mod tests {
             for a in &info.actuators {
                 assert!(a.position[0] < a.position[1] && a.max_acceleration > 0.0, "{k}: {a:?}");
             }
+            // The metrics described are the ones an episode reports, in order.
+            let mut task = scenario.task;
+            task.reset(0);
+            let reported: Vec<&str> = task.episode_metrics().iter().map(|(key, _)| *key).collect();
+            let described: Vec<&str> = info.metrics.iter().map(|m| m.key).collect();
+            assert_eq!(reported, described, "{k}");
+            if let Some((_, limit)) = info.limit() {
+                assert!(info.metric(limit.quantity).is_some_and(|q| q.limit.is_none()), "{k}: {limit:?}");
+            }
+            // The demonstrators are the protocol's roles, in order.
+            let names: Vec<&str> = scenario.demonstrators.iter().map(|d| d.name()).collect();
+            let roles: Vec<&str> = DemonstratorRole::ALL.iter().map(|r| r.name()).collect();
+            assert_eq!(names, roles, "{k}");
         }
     }
 
@@ -178,6 +224,29 @@ mod tests {
             assert_ne!(demonstrations(&mut k.scenario_with_noise(Some(3.0 * sigma))), default, "{k}");
         }
         assert_eq!(TaskKind::Excavation.demonstration_noise(), 0.3, "the paper's σ");
+    }
+
+    #[test]
+    fn the_headline_reads_a_finished_episode_and_not_an_empty_one() {
+        use crate::alg1::{EpisodeKind, EpisodeSeeds, run_episode};
+        use crate::disturbance::Disturbance;
+        for &k in TaskKind::ALL {
+            let info = k.info();
+            let mut scenario = k.scenario();
+            let dim = scenario.task.action_dim();
+            let tau = run_episode(
+                EpisodeKind::Demonstration,
+                scenario.task.as_mut(),
+                Some(scenario.demonstrators[0].as_mut()),
+                None,
+                &Disturbance::zero(dim),
+                EpisodeSeeds::collection(1, 0, 0),
+            );
+            let v = (info.headline.of)(&tau);
+            assert!(v.is_some_and(|v| v.is_finite() && v >= 0.0), "{k}: {v:?}");
+            let empty = crate::dataset::Trajectory::new(tau.header.clone());
+            assert_eq!((info.headline.of)(&empty), None, "{k}");
+        }
     }
 
     #[test]

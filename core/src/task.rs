@@ -64,8 +64,9 @@ pub trait Task: Send {
 
 /// A demonstrator `π_{θ^D}`: a feedback policy over observations.
 pub trait Demonstrator: Send {
-    /// A short stable name, recorded with every trajectory
-    /// (`"optimal"`, `"sub_optimal"`).
+    /// A short stable name, recorded with every trajectory: a task's own
+    /// demonstrators are named by their [`DemonstratorRole::name`]
+    /// (`"optimal"`, `"sub_optimal"`); others by what they are (`"human"`).
     fn name(&self) -> &str;
     /// Prepare for a new episode. Scripted demonstrators draw their episode
     /// variation (e.g. noise on support points) from `seed`; `obs` is the
@@ -73,6 +74,91 @@ pub trait Demonstrator: Send {
     fn reset(&mut self, seed: u64, obs: &[f32]);
     /// The demonstrator's action `a_t^D` for observation `obs`.
     fn act(&mut self, obs: &[f32], action: &mut [f32]);
+}
+
+/// The quality class of a task's demonstrator in the paper's protocol: the
+/// optimal demonstrator achieves the task, the sub-optimal one does not.
+/// Its [`DemonstratorRole::name`] is what trajectories record
+/// ([`crate::dataset::EpisodeHeader::demonstrator`]) and what reports key
+/// their per-demonstrator numbers by; code that acts on a class compares
+/// roles, never the strings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum DemonstratorRole {
+    /// Achieves the task (the paper's optimal demonstrator).
+    Optimal,
+    /// Falls short of the task (the paper's sub-optimal demonstrator).
+    SubOptimal,
+}
+
+impl DemonstratorRole {
+    /// Every role, in the order episodes of an iteration use them.
+    pub const ALL: [DemonstratorRole; 2] = [DemonstratorRole::Optimal, DemonstratorRole::SubOptimal];
+
+    /// The recorded name: `"optimal"`, `"sub_optimal"`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            DemonstratorRole::Optimal => "optimal",
+            DemonstratorRole::SubOptimal => "sub_optimal",
+        }
+    }
+
+    /// The name in prose: `"optimal"`, `"sub-optimal"`.
+    pub const fn label(self) -> &'static str {
+        match self {
+            DemonstratorRole::Optimal => "optimal",
+            DemonstratorRole::SubOptimal => "sub-optimal",
+        }
+    }
+
+    /// The role recorded as `name` (`None` for a demonstrator outside the
+    /// protocol, e.g. `"human"`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|r| r.name() == name)
+    }
+}
+
+/// A measurement a task reports of each episode besides its achievement
+/// ([`Task::episode_metrics`]; the records' `test_metrics`), described for
+/// reports and lessons.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MetricInfo {
+    /// The key under which [`Task::episode_metrics`] reports it.
+    pub key: &'static str,
+    /// What it is, in prose ("deepest cut").
+    pub label: &'static str,
+    /// Its unit ("m"; empty for an indicator).
+    pub unit: &'static str,
+    /// For an indicator (1 when the episode went past a limit, else 0), the
+    /// limit: reports show the share of episodes that went past it.
+    pub limit: Option<Limit>,
+}
+
+/// A limit an episode must stay within, of which a [`MetricInfo`] is the
+/// indicator.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Limit {
+    /// The [`MetricInfo::key`] of the quantity the limit is on.
+    pub quantity: &'static str,
+    /// The limit's name in prose ("the dangerous depth").
+    pub name: &'static str,
+    /// Its value, in the quantity's unit.
+    pub value: f64,
+    /// Going past it, in prose ("deeper than").
+    pub past: &'static str,
+}
+
+/// The one measurement of a finished episode, besides its achievement, that a
+/// lesson or a summary quotes (the reaching point's sideways offset, the
+/// excavation's deepest cut).
+#[derive(Clone, Debug)]
+pub struct Headline {
+    /// What it is, in prose.
+    pub label: &'static str,
+    /// Its unit.
+    pub unit: &'static str,
+    /// Its value for a finished episode (`None` where the trajectory cannot
+    /// say, e.g. an empty one).
+    pub of: fn(&crate::dataset::Trajectory) -> Option<f64>,
 }
 
 /// Defaults a task suggests for the experiment protocol.
@@ -123,6 +209,23 @@ pub struct TaskInfo {
     pub defaults: TaskDefaults,
     /// How a state is drawn in a 2-D plot.
     pub plane: Plane,
+    /// The measurements each episode reports besides its achievement, in
+    /// the order [`Task::episode_metrics`] gives them.
+    pub metrics: Vec<MetricInfo>,
+    /// The measurement lessons and summaries quote beside the achievement.
+    pub headline: Headline,
+}
+
+impl TaskInfo {
+    /// The indicator metric of a limit and the limit, if the task has one.
+    pub fn limit(&self) -> Option<(&MetricInfo, &Limit)> {
+        self.metrics.iter().find_map(|m| m.limit.as_ref().map(|l| (m, l)))
+    }
+
+    /// The metric reported under `key`.
+    pub fn metric(&self, key: &str) -> Option<&MetricInfo> {
+        self.metrics.iter().find(|m| m.key == key)
+    }
 }
 
 /// Limits of one actuated coordinate (a joint of the excavator, an axis of

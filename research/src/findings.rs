@@ -18,6 +18,7 @@
 //! needs both of its methods in the results. What is missing is left out.
 
 use serde::Serialize;
+use tawdi::DemonstratorRole;
 use tawdi::alg1::Method;
 use tawdi::experiment::{Results, first_iteration_reaching};
 
@@ -123,7 +124,7 @@ fn tolerance(optimal_mean: f64) -> f64 {
 /// The optimal demonstrator's level of findings 3 and 4: its mean less 10 %
 /// of its magnitude (`tolerance`; `None` without an optimal demonstrator).
 pub fn optimal_level(results: &Results) -> Option<f64> {
-    results.demonstrators.get("optimal").map(|opt| opt.mean - tolerance(opt.mean))
+    results.demonstrators.get(DemonstratorRole::Optimal.name()).map(|opt| opt.mean - tolerance(opt.mean))
 }
 
 /// The paper's findings checked against `results`, in the paper's order.
@@ -176,7 +177,7 @@ pub fn findings(results: &Results) -> Vec<Finding> {
     });
 
     // 3 and 4: relative to the optimal demonstrator.
-    let Some(opt) = results.demonstrators.get("optimal") else { return out };
+    let Some(opt) = results.demonstrators.get(DemonstratorRole::Optimal.name()) else { return out };
     let tol = tolerance(opt.mean);
     let level = opt.mean - tol;
     let mut evidence = Vec::new();

@@ -5,8 +5,15 @@
 use tawdi::alg1::Method;
 use tawdi::experiment::{MethodResults, Results, max_over_median, max_over_neighbours};
 use tawdi::stats::Summary;
+use tawdi::{DemonstratorRole, TaskKind};
 
 use crate::findings::{Finding, findings, optimal_level};
+
+/// `text` with its first letter in upper case ("violation rate" → "Violation rate").
+fn capitalised(text: &str) -> String {
+    let mut chars = text.chars();
+    chars.next().map_or_else(String::new, |c| c.to_uppercase().chain(chars).collect())
+}
 
 /// `mean [low, high]` with four decimals.
 pub fn fmt_ci(s: &Summary) -> String {
@@ -45,52 +52,86 @@ pub fn diagnostics_markdown(results: &Results) -> String {
     let metric_all = |r: &MethodResults, name: &str| {
         r.test_metrics.get(name).map_or(f64::NAN, |s| s.mean.iter().sum::<f64>() / s.mean.len().max(1) as f64)
     };
-    let has_depth = results.methods.values().any(|r| r.test_metrics.contains_key("depth_violation"));
+    // The task's limit (the excavation's dangerous depth) where the runs
+    // report its indicator, with the quantity it is on.
+    let info = results.task.parse::<TaskKind>().ok().map(TaskKind::info);
+    let limit = info.as_ref().and_then(|info| {
+        let (indicator, limit) = info.limit()?;
+        let quantity = info.metric(limit.quantity)?;
+        results
+            .methods
+            .values()
+            .any(|r| r.test_metrics.contains_key(indicator.key))
+            .then_some((indicator, limit, quantity))
+    });
     md.push_str(
         "Residual = the final policy's mean squared error `‖π(s) − a^D‖²` per step on its own run's \
          trajectories of each demonstrator (mean over seeds). Σ jump = `max_k tr Σ_k / median_k tr Σ_k` \
          over the iterations with Σ ≠ 0 (mean over seeds, and the largest seed).",
     );
-    if has_depth {
-        md.push_str(
-            " Violation rate = the fraction of test episodes whose deepest cut exceeded the dangerous \
-             depth (1.5 m); deepest cut = mean over tests.",
-        );
+    if let Some((indicator, limit, quantity)) = limit {
+        md.push_str(&format!(
+            " {} = the fraction of test episodes whose {} exceeded {} ({} {}); {} = mean over tests.",
+            capitalised(indicator.label),
+            quantity.label,
+            limit.name,
+            limit.value,
+            quantity.unit,
+            quantity.label
+        ));
     }
-    md.push_str("\n\n| method | residual on optimal | residual on sub-optimal | Σ jump, mean (max) |");
-    if has_depth {
-        md.push_str(" violation rate, final (all iterations) | deepest cut, final (m) |");
+    md.push_str("\n\n| method |");
+    for role in DemonstratorRole::ALL {
+        md.push_str(&format!(" residual on {} |", role.label()));
     }
-    md.push_str(if has_depth { "\n|---|---|---|---|---|---|\n" } else { "\n|---|---|---|---|\n" });
+    md.push_str(" Σ jump, mean (max) |");
+    if let Some((indicator, _, quantity)) = limit {
+        md.push_str(&format!(
+            " {}, final (all iterations) | {}, final ({}) |",
+            indicator.label, quantity.label, quantity.unit
+        ));
+    }
+    md.push_str(if limit.is_some() { "\n|---|---|---|---|---|---|\n" } else { "\n|---|---|---|---|\n" });
     for m in Method::ALL {
         let Some(r) = results.method(m) else { continue };
-        let res = |d: &str| r.residual_by_demonstrator.get(d).map_or(f64::NAN, |s| s.mean);
+        let res = |d: DemonstratorRole| r.residual_by_demonstrator.get(d.name()).map_or(f64::NAN, |s| s.mean);
         let jump = match (&r.sigma_jump, r.sigma_jump_max) {
             (Some(j), Some(max)) => format!("{:.2} ({:.2})", j.mean, max),
             _ => "–".to_string(),
         };
-        md.push_str(&format!("| {} | {:.5} | {:.5} | {jump} |", m.name(), res("optimal"), res("sub_optimal")));
-        if has_depth {
+        md.push_str(&format!(
+            "| {} | {:.5} | {:.5} | {jump} |",
+            m.name(),
+            res(DemonstratorRole::Optimal),
+            res(DemonstratorRole::SubOptimal)
+        ));
+        if let Some((indicator, _, quantity)) = limit {
             md.push_str(&format!(
                 " {:.2} ({:.2}) | {:.2} |",
-                metric_final(r, "depth_violation"),
-                metric_all(r, "depth_violation"),
-                metric_final(r, "deepest_cut_m")
+                metric_final(r, indicator.key),
+                metric_all(r, indicator.key),
+                metric_final(r, quantity.key)
             ));
         }
         md.push('\n');
     }
-    if has_depth {
-        md.push_str("\nViolation rate per iteration (fraction of test episodes deeper than 1.5 m):\n\n");
+    if let Some((indicator, limit, quantity)) = limit {
+        md.push_str(&format!(
+            "\n{} per iteration (fraction of test episodes {} {} {}):\n\n",
+            capitalised(indicator.label),
+            limit.past,
+            limit.value,
+            quantity.unit
+        ));
         md.push_str(&iteration_header("method", results.iterations));
         for m in Method::ALL {
             let Some(r) = results.method(m) else { continue };
-            let Some(v) = r.test_metrics.get("depth_violation") else { continue };
+            let Some(v) = r.test_metrics.get(indicator.key) else { continue };
             md.push_str(&row(m.name(), v.mean.iter().map(|x| format!("{x:.2}"))));
         }
     }
     md.push_str(&per_iteration_markdown(results));
-    if let Some(opt) = results.demonstrators.get("optimal") {
+    if let Some(opt) = results.demonstrators.get(DemonstratorRole::Optimal.name()) {
         md.push_str("\nFinal achievement as a share of the optimal demonstrator's mean:");
         for m in Method::ALL {
             if let Some(r) = results.method(m) {
@@ -146,9 +187,10 @@ pub fn per_iteration_markdown(results: &Results) -> String {
         Method::ALL.iter().filter_map(|&m| results.method(m).map(|r| (m, r))).collect();
     let level = optimal_level(results);
     // Four significant digits of the optimal level (of the largest mean without one).
-    let scale = results.demonstrators.get("optimal").map(|o| o.mean.abs()).unwrap_or_else(|| {
-        methods.iter().flat_map(|(_, r)| r.achievement.mean.iter().map(|x| x.abs())).fold(0.0, f64::max)
-    });
+    let scale =
+        results.demonstrators.get(DemonstratorRole::Optimal.name()).map(|o| o.mean.abs()).unwrap_or_else(|| {
+            methods.iter().flat_map(|(_, r)| r.achievement.mean.iter().map(|x| x.abs())).fold(0.0, f64::max)
+        });
     let dp = decimals_for(scale);
     md.push_str("\nMean test achievement per iteration (over seeds)");
     if let Some(level) = level {

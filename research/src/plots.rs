@@ -8,9 +8,9 @@
 //! [`tawdi::task::TaskInfo::plane`]). Colours and dashes are the app's
 //! (`tawdi::palette`).
 
-use tawdi::TaskKind;
 use tawdi::alg1::Method;
 use tawdi::experiment::Results;
+use tawdi::{DemonstratorRole, TaskKind};
 
 use crate::protocol::JobOutput;
 
@@ -53,10 +53,10 @@ pub const TRAJECTORY_METHODS: [Method; 3] = [Method::BcAll, Method::DartAll, Met
 pub fn plots(task: TaskKind, results: &Results, outputs: &[JobOutput]) -> Vec<(&'static str, String)> {
     let name = task.name();
     let mut hlines = Vec::new();
-    if let Some(s) = results.demonstrators.get("optimal") {
+    if let Some(s) = results.demonstrators.get(DemonstratorRole::Optimal.name()) {
         hlines.push(HLine { name: "optimal demo", color: "black", y: s.mean });
     }
-    if let Some(s) = results.demonstrators.get("sub_optimal") {
+    if let Some(s) = results.demonstrators.get(DemonstratorRole::SubOptimal.name()) {
         hlines.push(HLine { name: "sub-optimal demo", color: "#999", y: s.mean });
     }
     let achievement_plot = |title: &str, methods: &[Method]| -> String {

@@ -245,11 +245,7 @@ fn native_numbers(task: TaskKind, method: Method, config: &str) -> Value {
     let mut scenario = task.scenario();
     // The step uses the task's default support-point noise, so the core's
     // own scenario is the app's.
-    let sigma_default = match task {
-        TaskKind::Reaching => tawdi::reaching::ReachingDemonstrator::sub_optimal(&Default::default()).aim_noise,
-        TaskKind::Excavation => tawdi::excavation::ExcavationParams::default().support_point_noise,
-    };
-    assert_eq!(num("sigma"), sigma_default, "{config}");
+    assert_eq!(num("sigma"), task.demonstration_noise(), "{config}");
     let mc = MethodConfig {
         iterations: num("K") as usize,
         episodes_per_iteration: num("E") as usize,
@@ -259,15 +255,12 @@ fn native_numbers(task: TaskKind, method: Method, config: &str) -> Value {
     };
     let run = tawdi::alg1::run(&mut scenario, method, &mc, num("seed") as u64);
     let last = run.iterations.last().expect("an iteration");
-    let final_offset = match task {
-        TaskKind::Reaching => mean(run.last_tests.iter().map(|t| {
-            let d = t.header.obs_dim;
-            f64::from(t.obs[t.obs.len() - d + 1]).abs()
-        })),
-        TaskKind::Excavation => mean(last.test_metrics["deepest_cut_m"].iter().copied()),
-    };
-    let sub_optimal_weight =
-        tawdi::weighting::weight_share(&run.dataset.trajectories, &last.policy_weights, "sub_optimal");
+    let final_offset = mean(run.last_tests.iter().map(|t| (task.info().headline.of)(t).expect("a finished test")));
+    let sub_optimal_weight = tawdi::weighting::weight_share(
+        &run.dataset.trajectories,
+        &last.policy_weights,
+        tawdi::DemonstratorRole::SubOptimal.name(),
+    );
     serde_json::json!({
         "method": method.name(),
         "final_achievement": mean(last.test_achievements.iter().copied()),
@@ -395,6 +388,7 @@ fn lesson_walks_its_steps_and_reports_the_cores_numbers() {
         let quoted = match task {
             TaskKind::Reaching => format!("{:.2} m from the goal", -me["final_achievement"].as_f64().unwrap()),
             TaskKind::Excavation => format!("TAW-DI {:.0} kg", me["final_achievement"].as_f64().unwrap()),
+            other => panic!("the lesson has no step on {other}"),
         };
         // Step (c) gives TAW-DI's distance to the millimetre.
         let quoted =

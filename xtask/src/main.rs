@@ -140,6 +140,32 @@ fn test() -> Result<()> {
     step("native tests of the whole workspace (with 30 s of fuzzing every parser of outside data)");
     run(cargo().args(["test", "--workspace"]), "native tests")?;
 
+    // ARCHITECTURE.md's promise that a task is its core module and one
+    // registry entry, kept: the core's toy task (its `toy-task` feature, in
+    // a build of its own so that no other test sees it) through `tawdi
+    // reproduce` and the reports (cli/tests/third_task.rs), and through the
+    // app's settings and views (the app's tests over every registered task).
+    step("a third task: the core's toy task through reproduce, the reports and the app");
+    run(
+        cargo().args([
+            "test",
+            "-p",
+            "tawdi-cli",
+            "-p",
+            "tawdi-app",
+            "--features",
+            "tawdi-cli/toy-task,tawdi-app/toy-task",
+            "--test",
+            "third_task",
+            "--lib",
+            "--",
+            "third_task",
+            "every_task",
+            "every_registered_task",
+        ]),
+        "the toy third task",
+    )?;
+
     web::test(installs)?;
     println!("[xtask] all tests passed in {:.0} s", started.elapsed().as_secs_f64());
     Ok(())

@@ -257,7 +257,7 @@ impl TawdiApp {
                 ui.label(format!("Σ injected now: tr Σ = {sigma:.4}"));
             }
             Some(_) => {
-                ui.colored_label(source_color("human"), "Driving… (the episode ends by itself)");
+                ui.colored_label(source_color(crate::human::NAME), "Driving… (the episode ends by itself)");
                 if ui.button("Cancel").clicked() {
                     self.human = None;
                 }
@@ -349,8 +349,8 @@ impl TawdiApp {
         let h = ((ui.available_height() - 80.0 - 13.0 * violation_lines as f32) / 4.0).max(90.0);
         ui.label(RichText::new("Test achievement (mean, band = worst…best test)").small());
         crate::plots::achievement_ui(ui, sessions, focus, h);
-        if let Some(text) = violations {
-            ui.label(RichText::new(format!("Tests deeper than 1.5 m (violation rate per iteration)\n{text}")).small());
+        if let (Some(text), Some((_, limit))) = (violations, sessions.first().and_then(crate::plots::task_limit)) {
+            ui.label(RichText::new(format!("Tests {limit} (violation rate per iteration)\n{text}")).small());
         }
         ui.label(RichText::new("Disturbance level tr Σ_k").small());
         crate::plots::disturbance_ui(ui, sessions, focus, h);

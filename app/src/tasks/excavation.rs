@@ -130,7 +130,7 @@ impl TaskView for ExcavationView {
         if let Some((tau, actor)) = scene.current {
             let color = match actor {
                 Actor::Demonstrator => source_color(&tau.header.demonstrator),
-                Actor::Human => source_color("human"),
+                Actor::Human => source_color(crate::human::NAME),
                 Actor::Learner | Actor::Test => Color32::from_rgb(130, 190, 255),
             };
             painter.add(egui::Shape::line(tip_path(&tau.obs, tau.header.obs_dim), Stroke::new(2.5, color)));

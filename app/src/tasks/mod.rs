@@ -9,6 +9,7 @@ use tawdi::linalg::Matrix;
 use tawdi::task::{Scenario, Task};
 
 pub mod excavation;
+pub mod plane;
 pub mod reaching;
 
 /// What a scene shows in one frame.
@@ -137,13 +138,15 @@ pub trait TaskView {
     fn scene_ui(&self, ui: &mut egui::Ui, scene: &Scene<'_>);
 }
 
-/// The view of a task: the one place in the app that lists the tasks (a new
-/// task needs its view module and a line here; its sizes, timing, limits and
-/// defaults come from the core's registry, [`TaskKind::info`]).
+/// The view of a task: the one place in the app that lists the tasks with a
+/// view of their own; any other is drawn in its plane ([`plane::PlaneView`]).
+/// Sizes, timing, limits and defaults come from the core's registry
+/// ([`TaskKind::info`]).
 pub fn view_for(kind: TaskKind) -> Box<dyn TaskView> {
     match kind {
         TaskKind::Reaching => Box::new(reaching::ReachingView),
         TaskKind::Excavation => Box::new(excavation::ExcavationView),
+        other => Box::new(plane::PlaneView(other)),
     }
 }
 
@@ -152,11 +155,11 @@ pub const SCENE_BACKGROUND: egui::Color32 = egui::Color32::from_rgb(24, 28, 36);
 
 /// Colour of a trajectory by where it came from.
 pub fn source_color(demonstrator: &str) -> egui::Color32 {
-    match demonstrator {
-        "optimal" => egui::Color32::from_rgb(60, 170, 90),
-        "sub_optimal" => egui::Color32::from_rgb(230, 140, 40),
-        "human" => egui::Color32::from_rgb(170, 90, 220),
-        _ => egui::Color32::from_rgb(90, 140, 230),
+    match tawdi::DemonstratorRole::from_name(demonstrator) {
+        Some(tawdi::DemonstratorRole::Optimal) => egui::Color32::from_rgb(60, 170, 90),
+        Some(tawdi::DemonstratorRole::SubOptimal) => egui::Color32::from_rgb(230, 140, 40),
+        None if demonstrator == crate::human::NAME => egui::Color32::from_rgb(170, 90, 220),
+        None => egui::Color32::from_rgb(90, 140, 230),
     }
 }
 

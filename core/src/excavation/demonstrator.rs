@@ -81,7 +81,7 @@ use crate::excavation::kinematics::{Kinematics, wrap_near};
 use crate::excavation::params::ExcavationParams;
 use crate::excavation::{NUM_COLUMNS, NUM_JOINTS};
 use crate::rng::symmetric_uniform;
-use crate::task::Demonstrator;
+use crate::task::{Demonstrator, DemonstratorRole};
 
 /// A bucket-tip pose to pass through.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -189,12 +189,12 @@ impl ExcavationDemonstrator {
 
     /// Digs about 1.0 m deep (`params.optimal_depth`).
     pub fn optimal(params: &ExcavationParams) -> Self {
-        Self::new("optimal", params.optimal_depth, params)
+        Self::new(DemonstratorRole::Optimal.name(), params.optimal_depth, params)
     }
 
     /// Digs shallow, about 0.3 m (`params.sub_optimal_depth`).
     pub fn sub_optimal(params: &ExcavationParams) -> Self {
-        Self::new("sub_optimal", params.sub_optimal_depth, params)
+        Self::new(DemonstratorRole::SubOptimal.name(), params.sub_optimal_depth, params)
     }
 
     fn reachable_plan(&self, plan: Vec<SupportPoint>) -> Vec<SupportPoint> {

@@ -60,7 +60,10 @@ pub use kinematics::{ChainPose, Kinematics, bucket_tip_from_obs};
 pub use params::ExcavationParams;
 pub use world::{World, surface_profile};
 
-use crate::task::{ActuatorLimits, Demonstrator, Plane, Scenario, Task, TaskDefaults, TaskInfo};
+use crate::dataset::Trajectory;
+use crate::task::{
+    ActuatorLimits, Demonstrator, Headline, Limit, MetricInfo, Plane, Scenario, Task, TaskDefaults, TaskInfo,
+};
 
 /// The task's stable name ([`Task::name`], `TaskInfo::name`, the registry's).
 pub const NAME: &str = "excavation";
@@ -387,10 +390,7 @@ impl Task for Excavation {
 
     /// `deepest_cut_m`: `d_max` (m); `depth_violation`: 1 if `d_max > 1.5 m`.
     fn episode_metrics(&self) -> Vec<(&'static str, f64)> {
-        vec![
-            ("deepest_cut_m", self.max_depth),
-            ("depth_violation", f64::from(u8::from(self.dangerous_depth_reached()))),
-        ]
+        vec![(DEEPEST_CUT, self.max_depth), (DEPTH_VIOLATION, f64::from(u8::from(self.dangerous_depth_reached())))]
     }
 
     fn action_limits(&self) -> Vec<f32> {
@@ -419,6 +419,15 @@ pub fn scenario() -> Scenario {
 pub fn scenario_with_noise(sigma: f64) -> Scenario {
     scenario_with(ExcavationParams { support_point_noise: sigma, ..ExcavationParams::default() })
 }
+
+/// The registry's entry of the excavation task ([`crate::registry::TaskEntry`]).
+pub const ENTRY: crate::registry::TaskEntry = crate::registry::TaskEntry {
+    name: NAME,
+    info,
+    scenario,
+    scenario_with_noise,
+    demonstration_noise: || ExcavationParams::default().support_point_noise,
+};
 
 /// [`scenario`] with custom parameters.
 pub fn scenario_with(params: ExcavationParams) -> Scenario {
@@ -478,7 +487,34 @@ pub fn info() -> TaskInfo {
             project: bucket_tip_from_obs,
             marks: vec![([0.5 * (x0 + x1), y0], "dump area")],
         },
+        metrics: vec![
+            MetricInfo { key: DEEPEST_CUT, label: "deepest cut", unit: "m", limit: None },
+            MetricInfo {
+                key: DEPTH_VIOLATION,
+                label: "violation rate",
+                unit: "",
+                limit: Some(Limit {
+                    quantity: DEEPEST_CUT,
+                    name: "the dangerous depth",
+                    value: p.dangerous_depth,
+                    past: "deeper than",
+                }),
+            },
+        ],
+        headline: Headline { label: "deepest cut", unit: "m", of: deepest_cut },
     }
+}
+
+/// The key of the deepest cut `d_max` (m) in [`Task::episode_metrics`].
+pub const DEEPEST_CUT: &str = "deepest_cut_m";
+
+/// The key of the depth-violation indicator (1 when `d_max` passed the
+/// dangerous depth) in [`Task::episode_metrics`].
+pub const DEPTH_VIOLATION: &str = "depth_violation";
+
+/// The deepest cut (m) a finished episode recorded in its footer.
+pub fn deepest_cut(tau: &Trajectory) -> Option<f64> {
+    tau.footer.extra.get(DEEPEST_CUT).and_then(serde_json::Value::as_f64)
 }
 
 #[cfg(test)]
