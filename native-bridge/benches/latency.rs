@@ -26,6 +26,7 @@ fn emulator(task: TaskKind) -> emulator::EmulatorHandle {
         task,
         clock: ClockMode::Lockstep,
         command_timeout_ms: 10_000.0,
+        session_timeout_ms: 10_000.0,
         rate_hz: None,
         fault_seed: 0,
         faults: Faults::default(),

@@ -15,11 +15,14 @@
 //! In both, a command watchdog: no command for `command_timeout` → the robot
 //! applies zero velocity (and reports `timed_out`) until commands resume.
 //!
-//! **Pinned peer.** A `reset` makes its sender the peer; while an episode is
-//! in progress (started, not done, and the peer heard from within the command
-//! time-out) a `reset` or a command from any other address is refused and
-//! counted (`foreign_peer`): a second peer cannot take the machine over
-//! mid-episode. **Authentication** ([`spawn_with_key`]): with a key only
+//! **Pinned peer, for the whole session.** A `reset` makes its sender the
+//! peer when the robot has none; from then on a `reset`, a command or a
+//! `release` from any other address is refused and counted (`foreign_peer`),
+//! between episodes too, until the peer ends the session with a `release`
+//! (kind 6) or has been silent for `session_timeout_ms` (a bridge that died
+//! without a word; its watchdog stopped the machine long before). A second
+//! peer cannot take the machine over, mid-episode or between episodes
+//! (`docs/protocol.md`, "The robot's peer"). **Authentication** ([`spawn_with_key`]): with a key only
 //! datagrams whose HMAC verifies are accepted, and per sender and kind only a
 //! `seq` newer than the last accepted (replays refused).
 //!
@@ -119,6 +122,9 @@ pub struct EmulatorConfig {
     pub clock: ClockMode,
     /// Command watchdog (ms).
     pub command_timeout_ms: f64,
+    /// The pin on the peer lapses after this long without a datagram from
+    /// it (ms); a `release` ends it at once. At least the command time-out.
+    pub session_timeout_ms: f64,
     /// Realtime step rate; default 1/dt of the task.
     pub rate_hz: Option<f64>,
     /// Seed of the fault injector.
@@ -137,6 +143,7 @@ impl Default for EmulatorConfig {
             task: DEFAULT_TASK,
             clock: ClockMode::Lockstep,
             command_timeout_ms: 200.0,
+            session_timeout_ms: DEFAULT_SESSION_TIMEOUT_MS,
             rate_hz: None,
             fault_seed: 0,
             faults: Faults::default(),
@@ -144,6 +151,11 @@ impl Default for EmulatorConfig {
         }
     }
 }
+
+/// The emulator's default `session_timeout_ms`: long enough for a bridge's
+/// pause between two episodes (closing a log, `fsync`), short enough that a
+/// bridge restarted after a crash gets in within its reset retries (5 s).
+pub const DEFAULT_SESSION_TIMEOUT_MS: f64 = 2000.0;
 
 /// The task the emulator (and the bridge) serves by default.
 pub const DEFAULT_TASK: TaskKind = TaskKind::Excavation;
@@ -162,9 +174,11 @@ pub struct EmulatorStats {
     /// Applied commands that asked for a stop (`stop: true`).
     pub stop_commands: AtomicU64,
     pub malformed: AtomicU64,
-    /// Resets and commands from an address other than the pinned peer while
-    /// an episode is in progress (refused).
+    /// Resets, commands and releases from an address other than the pinned
+    /// peer while the session is pinned (refused).
     pub foreign_peer: AtomicU64,
+    /// Sessions ended by the peer's `release`.
+    pub releases: AtomicU64,
     /// With a key: untagged datagrams and tags that do not verify (refused).
     pub unauthenticated: AtomicU64,
     /// With a key: datagrams whose `seq` is not newer than the last one of the
@@ -397,19 +411,30 @@ impl Emulator {
         }
         let is_peer = Some(from) == self.peer;
         let refused = match msg {
-            Message::Command(_) => !is_peer,
-            Message::Reset(_) => !is_peer && self.episode_in_progress(),
+            Message::Command(_) | Message::Release(_) => !is_peer,
+            Message::Reset(_) => !is_peer && self.pinned(),
             _ => false,
         };
         if refused {
             let n = self.stats.foreign_peer.fetch_add(1, Ordering::Relaxed) + 1;
-            log_refused(n, "not the peer of the episode in progress", from);
+            log_refused(n, "not the peer of the session in progress", from);
             return;
         }
         if is_peer || matches!(msg, Message::Reset(_)) {
             self.peer_heard = Some(Instant::now());
         }
         match msg {
+            Message::Release(_) => {
+                // The session is over: hold still, forget the peer.
+                self.stats.releases.fetch_add(1, Ordering::Relaxed);
+                self.command.iter_mut().for_each(|c| *c = 0.0);
+                self.applied.iter_mut().for_each(|c| *c = 0.0);
+                *self.stats.applied.lock().expect("applied lock") = self.applied.clone();
+                self.started = false;
+                self.peer = None;
+                self.peer_heard = None;
+                self.queue.clear();
+            }
             Message::Reset(r) => {
                 self.peer = Some(from);
                 self.stats.resets.fetch_add(1, Ordering::Relaxed);
@@ -458,13 +483,14 @@ impl Emulator {
         }
     }
 
-    /// An episode is in progress: started, not done, and the peer was heard
-    /// from within the command time-out. Only then is the peer pinned against
-    /// a `reset` from another address (a bridge that died releases the robot
-    /// once its watchdog has tripped).
-    fn episode_in_progress(&self) -> bool {
-        let timeout = millis(self.config.command_timeout_ms);
-        self.started && !self.task.done() && self.peer_heard.is_some_and(|t| t.elapsed() <= timeout)
+    /// The session is pinned to the peer: it has one, and heard from it
+    /// within the session time-out (never shorter than the command
+    /// time-out). Episodes ending do not release it; only the peer's
+    /// `release` or its silence does (a bridge that died releases the robot
+    /// once its watchdog has stopped the machine).
+    fn pinned(&self) -> bool {
+        let timeout = millis(self.config.session_timeout_ms.max(self.config.command_timeout_ms));
+        self.peer.is_some() && self.peer_heard.is_some_and(|t| t.elapsed() <= timeout)
     }
 
     fn set_command(&mut self, c: &Command) {

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use crate::protocol::{Command, Mass, Message, Reset, ResetAck, State};
+use crate::protocol::{Command, Mass, Message, Release, Reset, ResetAck, State};
 use crate::transport::{StatsSnapshot, Transport, TransportError};
 
 /// Link statistics.
@@ -125,6 +125,11 @@ pub struct RobotLink {
     sent_at: Vec<(u32, Instant)>,
     /// Command → state latencies (µs) of answered commands, when enabled.
     pub latencies_us: Option<Vec<u64>>,
+    /// Sequence number of the next `release` (its own stream).
+    release_seq: u32,
+    /// The session was ended ([`RobotLink::release`]); a drop does not send
+    /// it again.
+    released: bool,
     /// Joint state from motion capture, overriding the robot's own.
     mocap: Option<crate::natnet::MocapReceiver>,
     mocap_frame: Option<i32>,
@@ -148,6 +153,8 @@ impl RobotLink {
             stats: LinkStats::default(),
             sent_at: Vec::new(),
             latencies_us: None,
+            release_seq: 0,
+            released: false,
             mocap: None,
             mocap_frame: None,
             prev_mocap_obs: None,
@@ -292,11 +299,36 @@ impl RobotLink {
             "tawdi: no reset_ack after {attempts} attempts (refused meanwhile: {} malformed, {} unauthenticated, \
              {} replayed, {} from other addresses, {} acks for another seed). Is the robot running at that \
              address, with the same key setting? A robot with a key ignores unauthenticated resets; a bridge \
-             without one counts the robot's authenticated answers as malformed. A robot busy with another \
-             peer's episode refuses the reset until that episode ends.",
+             without one counts the robot's authenticated answers as malformed. A robot pinned to another \
+             bridge refuses the reset until that bridge releases it or falls silent.",
             t.malformed, t.unauthenticated, t.replayed, t.foreign_peer, self.stats.ack_seed_mismatch
         );
         Err(LinkError::NoResetAck(attempts))
+    }
+
+    /// End the session with the robot: send `release` [`STOP_REPEATS`]
+    /// times (each a new `seq`, [`STOP_SPACING`] apart), after which the
+    /// robot holds still and accepts another peer (`docs/protocol.md`, "The
+    /// robot's peer"). Returns how many went out. Sent once per link: by the
+    /// commands when they end, else when the link is dropped. A robot that
+    /// misses all of them keeps the pin until its session time-out.
+    pub fn release(&mut self) -> u32 {
+        if self.released {
+            return 0;
+        }
+        self.released = true;
+        let mut ok = 0;
+        for i in 0..STOP_REPEATS {
+            if i > 0 {
+                std::thread::sleep(STOP_SPACING);
+            }
+            let seq = self.release_seq;
+            self.release_seq = self.release_seq.wrapping_add(1);
+            if self.transport.send(seq, &Message::Release(Release {})).is_ok() {
+                ok += 1;
+            }
+        }
+        ok
     }
 
     /// Send a (safe) command; returns its sequence number.
@@ -407,5 +439,13 @@ impl RobotLink {
             self.last_frame = s.frame;
         }
         Ok(result)
+    }
+}
+
+impl Drop for RobotLink {
+    /// A link dropped without [`RobotLink::release`] (an error, a panic)
+    /// still ends its session.
+    fn drop(&mut self) {
+        self.release();
     }
 }

@@ -9,7 +9,7 @@
 //! offset size field
 //!  0      4   magic        b"TWDI"
 //!  4      1   version      1
-//!  5      1   kind         1 command, 2 state, 3 reset, 4 reset_ack, 5 mass
+//!  5      1   kind         1 command, 2 state, 3 reset, 4 reset_ack, 5 mass, 6 release
 //!  6      2   body_len     u16, bytes of body that follow the header
 //!  8      4   seq          u32, per sender and kind stream, +1 per message
 //! 12      8   stamp_us     u64, sender's monotonic clock in microseconds
@@ -50,6 +50,7 @@ pub enum Kind {
     Reset = 3,
     ResetAck = 4,
     Mass = 5,
+    Release = 6,
 }
 
 impl Kind {
@@ -60,6 +61,7 @@ impl Kind {
             3 => Kind::Reset,
             4 => Kind::ResetAck,
             5 => Kind::Mass,
+            6 => Kind::Release,
             _ => return None,
         })
     }
@@ -94,7 +96,10 @@ pub struct State {
     /// sensor keeps sending packets with the same frame.
     pub frame: u64,
     /// Observation `s_t` (excavation: 3 joint angles, 3 joint velocities,
-    /// 25 surface heights).
+    /// 25 surface heights). Read by [`observation`]: an entry beyond f32's
+    /// range or `null` reads as non-finite (the bridge then aborts the
+    /// episode), instead of failing the whole datagram.
+    #[serde(deserialize_with = "observation::deserialize")]
     pub obs: Vec<f32>,
     /// Velocity the robot applied during the last step (zero after its
     /// command time-out).
@@ -139,6 +144,8 @@ pub struct ResetAck {
     pub horizon: u32,
     /// Control period (s).
     pub dt: f64,
+    /// The observation `s_0` after the reset, read like [`State::obs`].
+    #[serde(deserialize_with = "observation::deserialize")]
     pub obs: Vec<f32>,
     pub frame: u64,
     /// Sequence number the next `State` will carry, so that the bridge counts
@@ -147,12 +154,42 @@ pub struct ResetAck {
     pub next_state_seq: u32,
 }
 
+/// Bridge → robot: the session is over — stop, and forget the peer (the
+/// robot's pin, `docs/protocol.md`, "The robot's peer"). The body is `{}`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Release {}
+
 /// Mass sensor: the soil moved so far in this episode (kg).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Mass {
     pub kg: f64,
     #[serde(default)]
     pub step: u32,
+}
+
+/// The one rule for an observation's entries on the wire (`docs/protocol.md`,
+/// "Observations"): a JSON number is read as a double and rounded to f32, so
+/// a number beyond f32's range (`1e39`) reads as ±∞; `null` (what
+/// JavaScript's `JSON.stringify` writes for NaN and ∞) reads as NaN. The
+/// datagram itself stays valid: the bridge sees the non-finite entry and ends
+/// the episode as aborted, with the stop sent (`episode::run_episode`). What
+/// is not JSON at all (`NaN`, `Infinity` tokens, a number beyond a double such
+/// as `1e400`) does not parse: the datagram is malformed, like any other.
+pub mod observation {
+    use serde::{Deserialize, Deserializer};
+
+    /// One entry as f32: out of range → ±∞, `null` → NaN.
+    pub fn entry(v: Option<f64>) -> f32 {
+        match v {
+            Some(x) => x as f32,
+            None => f32::NAN,
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f32>, D::Error> {
+        let raw = Vec::<Option<f64>>::deserialize(d)?;
+        Ok(raw.into_iter().map(entry).collect())
+    }
 }
 
 /// A u64 as a decimal string on the wire; a string or a JSON integer is read.
@@ -267,6 +304,7 @@ pub enum Message {
     Reset(Reset),
     ResetAck(ResetAck),
     Mass(Mass),
+    Release(Release),
 }
 
 impl Message {
@@ -277,6 +315,7 @@ impl Message {
             Message::Reset(_) => Kind::Reset,
             Message::ResetAck(_) => Kind::ResetAck,
             Message::Mass(_) => Kind::Mass,
+            Message::Release(_) => Kind::Release,
         }
     }
 }
@@ -330,6 +369,7 @@ pub fn encode_with(seq: u32, stamp_us: u64, msg: &Message, key: Option<&AuthKey>
         Message::Reset(m) => serde_json::to_vec(m),
         Message::ResetAck(m) => serde_json::to_vec(m),
         Message::Mass(m) => serde_json::to_vec(m),
+        Message::Release(m) => serde_json::to_vec(m),
     }
     .map_err(|_| EncodeError::NonFinite)?;
     // serde_json writes NaN/∞ as `null`, which would not decode: refuse.
@@ -405,6 +445,7 @@ pub fn decode_with(bytes: &[u8], key: Option<&AuthKey>) -> Result<(Header, Messa
         Kind::Reset => Message::Reset(serde_json::from_slice(body).map_err(err)?),
         Kind::ResetAck => Message::ResetAck(serde_json::from_slice(body).map_err(err)?),
         Kind::Mass => Message::Mass(serde_json::from_slice(body).map_err(err)?),
+        Kind::Release => Message::Release(serde_json::from_slice(body).map_err(err)?),
     };
     Ok((Header { kind, seq, stamp_us }, msg))
 }
@@ -444,6 +485,7 @@ mod tests {
                 next_state_seq: 17,
             }),
             Message::Mass(Mass { kg: 1.25, step: 9 }),
+            Message::Release(Release {}),
         ];
         for (i, m) in msgs.iter().enumerate() {
             let bytes = encode(i as u32 + 10, 123_456, m).unwrap();
@@ -561,6 +603,52 @@ mod tests {
         let cmd = Message::Command(Command { velocity: vec![0.1, -0.2, 0.3], stop: false });
         assert_eq!(m, cmd);
         assert_eq!(encode(7, 1_234_567, &cmd).unwrap(), bytes);
+    }
+
+    /// The observation rule (docs/protocol.md, "Observations"): an entry
+    /// beyond f32's range or `null` decodes, as a non-finite entry (which the
+    /// bridge then aborts on); what is not JSON, or beyond a double, is a
+    /// malformed datagram. `applied` keeps the strict reading.
+    #[test]
+    fn out_of_range_and_null_observation_entries_decode_as_non_finite() {
+        let with_obs = |kind: Kind, body: &str| {
+            let mut d = encode(0, 0, &Message::Reset(Reset { seed: 0 })).unwrap();
+            d.truncate(HEADER_LEN);
+            d[5] = kind as u8;
+            d[6..8].copy_from_slice(&(body.len() as u16).to_le_bytes());
+            d.extend_from_slice(body.as_bytes());
+            decode(&d).map(|(_, m)| m)
+        };
+        let state = |obs: &str| {
+            with_obs(Kind::State, &format!(r#"{{"step":1,"frame":2,"obs":[0.5,{obs}],"applied":[0],"command_seq":1}}"#))
+        };
+        for (token, want) in [("1e39", f32::INFINITY), ("-1e39", f32::NEG_INFINITY), ("3.5e38", f32::INFINITY)] {
+            match state(token) {
+                Ok(Message::State(s)) => assert_eq!(s.obs, vec![0.5, want], "{token}"),
+                other => panic!("{token}: {other:?}"),
+            }
+        }
+        match state("null") {
+            Ok(Message::State(s)) => assert!(s.obs[1].is_nan()),
+            other => panic!("null: {other:?}"),
+        }
+        match state("3.4e38") {
+            Ok(Message::State(s)) => assert!(s.obs[1].is_finite(), "f32::MAX is in range"),
+            other => panic!("{other:?}"),
+        }
+        for not_json in ["NaN", "Infinity", "1e400", "\"1\""] {
+            assert!(matches!(state(not_json), Err(DecodeError::Body(_))), "{not_json}");
+        }
+        let ack = with_obs(
+            Kind::ResetAck,
+            r#"{"seed":"1","task":"excavation","obs_dim":2,"action_dim":3,"horizon":1,"dt":0.1,"obs":[1e39,null],"frame":0}"#,
+        );
+        match ack {
+            Ok(Message::ResetAck(a)) => assert!(a.obs.iter().all(|x| !x.is_finite())),
+            other => panic!("{other:?}"),
+        }
+        let applied = with_obs(Kind::State, r#"{"step":1,"frame":2,"obs":[0.5],"applied":[1e39],"command_seq":1}"#);
+        assert!(matches!(applied, Err(DecodeError::Body(_))));
     }
 
     #[test]

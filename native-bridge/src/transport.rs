@@ -91,13 +91,14 @@ pub fn monotonic_us() -> u64 {
 /// replay (or a duplicate): refused.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct ReplayWindow {
-    last: [Option<u32>; 6],
+    /// Indexed by the kind byte (1 ..= 6).
+    last: [Option<u32>; 7],
 }
 
 impl ReplayWindow {
     /// Accept `seq` for `kind` if it is newer than the last accepted; record it.
     pub fn accept(&mut self, kind: Kind, seq: u32) -> bool {
-        let slot = &mut self.last[kind as usize % 6];
+        let slot = &mut self.last[kind as usize % 7];
         if slot.is_some_and(|last| seq <= last) {
             return false;
         }

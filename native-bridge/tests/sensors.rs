@@ -209,6 +209,7 @@ fn episode_on_motion_capture_joint_state() {
         task: TaskKind::Excavation,
         clock: ClockMode::Lockstep,
         command_timeout_ms: 1000.0,
+        session_timeout_ms: emulator::DEFAULT_SESSION_TIMEOUT_MS,
         rate_hz: None,
         fault_seed: 0,
         faults: Faults::default(),

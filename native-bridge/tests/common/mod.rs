@@ -17,6 +17,7 @@ pub fn emulator_with(task: TaskKind, clock: ClockMode, faults: Faults, timeout_m
         task,
         clock,
         command_timeout_ms: timeout_ms,
+        session_timeout_ms: timeout_ms.max(emulator::DEFAULT_SESSION_TIMEOUT_MS),
         rate_hz: None,
         fault_seed: 7,
         faults,
