@@ -65,7 +65,8 @@ fn kill_9_mid_episode_keeps_every_flushed_step_and_replay_reproduces_it() {
 
     // Replay with the same seed reproduces the trajectory exactly.
     let mut link = common::link(&emu);
-    let r = replay_on_robot(&mut link, &tau, default_safety(TaskKind::Excavation), 500.0).unwrap();
+    let r =
+        replay_on_robot(&mut link, &tau, TaskKind::Excavation, default_safety(TaskKind::Excavation), 500.0).unwrap();
     assert_eq!(r.steps_replayed, tau.len());
     assert_eq!(r.max_obs_error, 0.0, "{r:?}");
 

@@ -39,6 +39,7 @@ use tawdi::{Disturbance, Policy, TaskKind};
 
 use crate::clock::{LoopStats, Ticker};
 use crate::link::{LinkError, LinkStats, RobotLink, StopGuard};
+use crate::protocol::ResetAck;
 use crate::recorder::{EpisodeRecorder, RecordError};
 use crate::safety::{SafetyCounters, SafetyLayer, StopReason, TickInputs, flags};
 use crate::teleop::{Teleop, TeleopInput};
@@ -98,9 +99,10 @@ pub struct EpisodeSpec {
     /// lockstep with an emulator (deterministic under CPU load; a slow answer
     /// costs an overrun instead of a stale observation).
     pub answer_timeout: Option<Duration>,
-    /// Refuse to run unless the robot serves this task (a scripted
-    /// demonstrator only understands its own task's observation).
-    pub expected_task: Option<TaskKind>,
+    /// The task the robot must serve: its reset acknowledgement is checked
+    /// against it on every reset ([`check_robot`]; default
+    /// [`crate::emulator::DEFAULT_TASK`]).
+    pub task: TaskKind,
     /// Set by a signal handler ([`install_signal_flag`]): the episode ends
     /// (aborted, the stop sent) at the next tick.
     pub interrupt: Option<Arc<AtomicBool>>,
@@ -136,7 +138,7 @@ impl EpisodeSpec {
             max_steps: None,
             abort_after_silence: Duration::from_secs(3),
             answer_timeout: None,
-            expected_task: None,
+            task: crate::emulator::DEFAULT_TASK,
             interrupt: None,
         }
     }
@@ -183,6 +185,50 @@ pub enum EpisodeError {
         "the robot's task has obs_dim {obs_dim}, action_dim {action_dim}; the actor needs {expected_obs}/{expected_action}"
     )]
     Dimension { obs_dim: usize, action_dim: usize, expected_obs: usize, expected_action: usize },
+    /// The reset acknowledgement does not describe a robot of the task's
+    /// shape ([`check_robot`]): `field` is the acknowledgement's field.
+    #[error(
+        "the robot's reset_ack (seed {seed}) says {field} = {got}; task \"{task}\" has {expected}: not this machine"
+    )]
+    Shape { seed: u64, task: TaskKind, field: &'static str, got: String, expected: String },
+}
+
+/// The one check of the robot's shape, made on every reset by
+/// [`run_episode`] (so by every command that talks to a robot: record,
+/// teleop, deploy, replay): the acknowledgement's task is `task`, its
+/// `obs_dim` and `action_dim` are the task's, its observation has `obs_dim`
+/// entries, its horizon is at least 1 and at most ten times the task's, and
+/// its `dt` is a positive control period of at most a second. (A non-finite
+/// entry of the observation is not a shape error: it ends the episode as
+/// aborted, the rule of `docs/protocol.md`, "Observations".)
+pub fn check_robot(ack: &ResetAck, task: TaskKind) -> Result<(), EpisodeError> {
+    // The acknowledgement's task is wire text: parsed here, at the edge.
+    if ack.task.parse::<TaskKind>().ok() != Some(task) {
+        return Err(EpisodeError::Task { got: ack.task.clone(), expected: task });
+    }
+    let info = task.info();
+    let shape =
+        |field, got: String, expected: String| Err(EpisodeError::Shape { seed: ack.seed, task, field, got, expected });
+    if ack.obs_dim as usize != info.obs_dim {
+        return shape("obs_dim", ack.obs_dim.to_string(), info.obs_dim.to_string());
+    }
+    if ack.action_dim as usize != info.action_dim {
+        return shape("action_dim", ack.action_dim.to_string(), info.action_dim.to_string());
+    }
+    if ack.obs.len() != info.obs_dim {
+        return shape("obs (entries)", ack.obs.len().to_string(), info.obs_dim.to_string());
+    }
+    if ack.horizon == 0 || ack.horizon as usize > 10 * info.horizon {
+        return shape(
+            "horizon",
+            ack.horizon.to_string(),
+            format!("1 ..= {} steps (ten times its {})", 10 * info.horizon, info.horizon),
+        );
+    }
+    if !(ack.dt.is_finite() && ack.dt > 0.0 && ack.dt <= 1.0) {
+        return shape("dt", ack.dt.to_string(), "a control period in (0, 1] s".into());
+    }
+    Ok(())
 }
 
 /// Run one episode on the robot behind `link`.
@@ -206,21 +252,8 @@ pub fn run_episode(
         link.set_interrupt(f.clone());
     }
     let ack = link.reset(spec.seeds.task, 20, Duration::from_millis(250))?;
+    check_robot(&ack, spec.task)?;
     let (od, ad, horizon) = (ack.obs_dim as usize, ack.action_dim as usize, ack.horizon as usize);
-    // The acknowledgement's task is wire text: parsed here, at the edge.
-    if let Some(expected) = spec.expected_task
-        && ack.task.parse::<TaskKind>().ok() != Some(expected)
-    {
-        return Err(EpisodeError::Task { got: ack.task.clone(), expected });
-    }
-    if ack.obs.len() != od {
-        return Err(EpisodeError::Dimension {
-            obs_dim: ack.obs.len(),
-            action_dim: ad,
-            expected_obs: od,
-            expected_action: ad,
-        });
-    }
     if let Actor::Policy(p) = actor
         && (p.obs_dim() != od || p.action_dim() != ad)
     {
@@ -309,9 +342,16 @@ pub fn run_episode(
                 break;
             }
             if let Some(s) = link.latest() {
-                if s.obs.len() == od {
-                    obs.clone_from(&s.obs);
+                // The robot's shape was checked at the reset; a state of
+                // another size is another machine (or a broken one).
+                if s.obs.len() != od {
+                    aborted = Some(format!(
+                        "the robot's state has {} observation entries, its reset_ack {od} (at step {t})",
+                        s.obs.len()
+                    ));
+                    break;
                 }
+                obs.clone_from(&s.obs);
                 if s.done && s.obs.iter().all(|x| x.is_finite()) {
                     break;
                 }
@@ -413,6 +453,9 @@ pub fn run_episode(
     if aborted.is_none() && safety.silent_ticks() >= 2 {
         aborted = Some(format!("no state from the robot in the last {} ticks of the episode", safety.silent_ticks()));
     }
+    if aborted.is_none() && trajectory.is_empty() {
+        aborted = Some("no step was taken".into());
+    }
     let link_stats = link.stats();
     let duration_s = started.elapsed().as_secs_f64();
     let mut footer = EpisodeFooter { steps: trajectory.len(), achievement, extra: Default::default() };
@@ -441,7 +484,14 @@ pub fn run_episode(
         footer.extra.insert("abort_reason".into(), a.clone().into());
     }
     trajectory.footer = footer.clone();
+    // An episode without a single step (the operator quit at once, the
+    // first observation was non-finite) holds no demonstration: its file is
+    // removed rather than saved as complete.
     let path = match recorder {
+        Some(r) if trajectory.is_empty() => {
+            r.discard_empty()?;
+            None
+        }
         Some(r) => Some(r.finish(&footer)?),
         None => None,
     };

@@ -136,6 +136,20 @@ impl EpisodeRecorder {
         &self.partial
     }
 
+    /// Remove the `.partial` of an episode that recorded no step (only its
+    /// header): there is nothing to keep, and an empty episode must not be
+    /// saved as complete. Refused (the file kept) once a step is written.
+    pub fn discard_empty(self) -> Result<(), RecordError> {
+        if self.steps > 0 {
+            return Err(RecordError::Io {
+                path: self.partial.clone(),
+                source: std::io::Error::other(format!("{} steps recorded: not discarded", self.steps)),
+            });
+        }
+        drop(self.file);
+        std::fs::remove_file(&self.partial).map_err(io(&self.partial))
+    }
+
     /// Write the end line, fsync, rename to `.jsonl`, fsync the directory.
     pub fn finish(mut self, footer: &EpisodeFooter) -> Result<PathBuf, RecordError> {
         let mut f = footer.clone();

@@ -41,10 +41,12 @@ fn compare(recorded: &Trajectory, replayed_obs: &[Vec<f32>]) -> f64 {
     err
 }
 
-/// Replay `recorded` on the robot behind `link`.
+/// Replay `recorded` on the robot behind `link`, which must serve `task`
+/// (checked at the reset, [`crate::episode::check_robot`]).
 pub fn replay_on_robot(
     link: &mut RobotLink,
     recorded: &Trajectory,
+    task: TaskKind,
     safety: SafetyConfig,
     rate_hz: f64,
 ) -> Result<ReplayReport, EpisodeError> {
@@ -53,6 +55,7 @@ pub fn replay_on_robot(
     let mut layer = SafetyLayer::new(SafetyConfig { require_deadman: false, ..safety });
     let seeds = EpisodeSeeds { task: recorded.header.seed, demonstrator: 0, noise: 0 };
     let mut spec = EpisodeSpec::new(seeds, rate_hz);
+    spec.task = task;
     spec.max_steps = Some(recorded.len());
     // Strict lockstep: the replay must see every answer to compare it.
     spec.answer_timeout = Some(std::time::Duration::from_secs(1));

@@ -18,6 +18,13 @@ pub enum TeleopError {
     /// The keyboard's reader thread could not be started.
     #[error(transparent)]
     Keyboard(std::io::Error),
+    /// Standard input is not a terminal (a pipe, a file, `/dev/null`): no
+    /// operator can press a key, so no deadman can be held.
+    #[error(
+        "standard input is not a terminal: the keyboard teleop (and its deadman) needs one; run it in a terminal, \
+         or use --source gamepad"
+    )]
+    NoTerminal,
     /// gilrs found no usable gamepad backend (feature `gamepad`). Its error
     /// is kept as text: gilrs's error type may hold the backend itself.
     #[error("{0}")]
@@ -86,7 +93,14 @@ pub struct KeyboardTeleop {
 
 impl KeyboardTeleop {
     /// Put the terminal in raw mode (restored on drop) and read keys.
+    /// Without a terminal on standard input: [`TeleopError::NoTerminal`]
+    /// (before, a `/dev/null` stdin read as "quit" at once and an empty
+    /// episode was saved).
     pub fn start(speed: f32) -> Result<Self, TeleopError> {
+        use std::io::IsTerminal;
+        if !std::io::stdin().is_terminal() {
+            return Err(TeleopError::NoTerminal);
+        }
         let saved = std::process::Command::new("stty")
             .arg("-g")
             .stdin(std::process::Stdio::inherit())

@@ -265,18 +265,17 @@ fn wrong_task_on_the_robot_is_an_error() {
     let mut link = common::link(&emu);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(8, 0, 0), 200.0);
-    spec.expected_task = Some(TaskKind::Excavation);
+    spec.task = TaskKind::Excavation;
     let err = run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("reaching"), "{err}");
-    // Without the task check, the dimensions still do not match the safety layer.
-    spec.expected_task = None;
-    let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
-    let mut safety2 = SafetyLayer::new(tawdi_bridge::safety::SafetyConfig {
+    // The robot's own task with a safety layer of another machine's joints:
+    // still refused (the layer does not fit the robot).
+    spec.task = TaskKind::Reaching;
+    let mut safety3 = SafetyLayer::new(tawdi_bridge::safety::SafetyConfig {
         joints: vec![Default::default(); 3],
         ..Default::default()
     });
-    assert!(run_episode(&mut link, &mut demonstrator(), &mut safety, None, &spec, &mut |_| {}).is_err());
-    assert!(run_episode(&mut link, &mut demonstrator(), &mut safety2, None, &spec, &mut |_| {}).is_err());
+    assert!(run_episode(&mut link, &mut demonstrator(), &mut safety3, None, &spec, &mut |_| {}).is_err());
 }
 
 /// A free-running (realtime) robot: the simulator steps at its own clock
