@@ -275,6 +275,14 @@ pub fn check_rate_hz(r: f64) -> Result<f64, String> {
 pub fn check_emulator(c: &EmulatorConfig) -> Result<(), String> {
     let named = |name: &str, r: &Range, v: f64| r.check(v).map(|_| ()).map_err(|e| format!("{name}: {e}"));
     named("command_timeout_ms", &TIMEOUT_MS, c.command_timeout_ms)?;
+    named("session_timeout_ms", &TIMEOUT_MS, c.session_timeout_ms)?;
+    if c.session_timeout_ms < c.command_timeout_ms {
+        return Err(format!(
+            "session_timeout_ms: {} is shorter than command_timeout_ms {}: the pin would lapse while the machine \
+             still moves on the last command",
+            c.session_timeout_ms, c.command_timeout_ms
+        ));
+    }
     if let Some(r) = c.rate_hz {
         named("rate_hz", &RATE_HZ, r)?;
     }
@@ -305,6 +313,17 @@ pub fn check_training(c: &MethodConfig) -> Result<(), String> {
         };
         named("max_disturbance_trace", &r, cap)?;
     }
+    let top = |name: &str, v: usize, max: u64, why: &str| {
+        parse_count(&v.to_string(), 1, max, why).map(|_| ()).map_err(|e| format!("training.{name}: {e}"))
+    };
+    top("iterations", c.iterations, MAX_ITERATIONS, "a hundred times the paper's 10")?;
+    top(
+        "episodes_per_iteration",
+        c.episodes_per_iteration,
+        MAX_EPISODES_PER_ITERATION,
+        "hundreds of times the paper's 2",
+    )?;
+    top("tests_per_iteration", c.tests_per_iteration, MAX_EPISODES_PER_ITERATION, "hundreds of times the paper's 3")?;
     let p = &c.policy;
     let count = |name: &str, v: usize, max: u64, why: &str| {
         parse_count(&v.to_string(), 1, max, why).map(|_| ()).map_err(|e| format!("training.policy.{name}: {e}"))
@@ -435,5 +454,9 @@ mod tests {
         c = EmulatorConfig::default();
         c.faults.delay_ms = 1e30;
         assert!(check_emulator(&c).is_err());
+        for bad in [f64::NAN, -1.0, 1e308, 100.0] {
+            c = EmulatorConfig { session_timeout_ms: bad, ..EmulatorConfig::default() };
+            assert!(check_emulator(&c).unwrap_err().contains("session_timeout_ms"), "{bad}");
+        }
     }
 }

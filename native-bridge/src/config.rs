@@ -146,8 +146,13 @@ pub enum ConfigError {
     Io(String, std::io::Error),
     #[error("{0}: {1}")]
     Toml(String, toml::de::Error),
-    #[error("[{0}]: {1}")]
+    #[error("[{0}] {1}")]
     Table(String, String),
+    /// A value of the right syntax that does not fit its field (a negative
+    /// count, a string for a number): `path` is where it is, e.g.
+    /// `[safety] link_loss_ticks` or `[emulator.faults] drop_rate`.
+    #[error("{path} = {value}: {message}")]
+    Field { path: String, value: String, message: String },
     #[error("unknown field `{0}`")]
     UnknownField(String),
     #[error("key {0}: {1}")]
@@ -217,6 +222,143 @@ fn non_finite(v: &toml::Value, path: String) -> Option<(String, f64)> {
     }
 }
 
+/// One step of a key path: a key, or an entry of an array of tables.
+#[derive(Clone, Debug)]
+enum Seg {
+    Key(String),
+    Index(usize),
+}
+
+/// How a key path is written in messages, as the TOML file writes it: the
+/// table, then the key within it — `[safety] link_loss_ticks`,
+/// `[safety] joints[3].max_velocity`, `[emulator.faults] drop_rate`, and a
+/// bare `seed` at the top level.
+fn field_path(path: &[Seg]) -> String {
+    let split = match path.iter().position(|s| matches!(s, Seg::Index(_))) {
+        Some(p) => p.saturating_sub(1),
+        None => path.len().saturating_sub(1),
+    };
+    let table: Vec<&str> =
+        path[..split].iter().filter_map(|s| if let Seg::Key(k) = s { Some(k.as_str()) } else { None }).collect();
+    let mut rest = String::new();
+    for s in &path[split..] {
+        match s {
+            Seg::Key(k) if rest.is_empty() => rest.push_str(k),
+            Seg::Key(k) => {
+                rest.push('.');
+                rest.push_str(k);
+            }
+            Seg::Index(i) => rest.push_str(&format!("[{i}]")),
+        }
+    }
+    if table.is_empty() { rest } else { format!("[{}] {rest}", table.join(".")) }
+}
+
+/// A number as messages write it: plain (`0.45`, `-1`), or with an exponent
+/// when plain would be a wall of digits (`1e308`, `5e-7`).
+pub fn number_text(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-5..1e16).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
+}
+
+/// A TOML value as the file would write it (the toml crate is built
+/// parse-only, without its writer).
+fn toml_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => format!("{s:?}"),
+        toml::Value::Integer(i) => i.to_string(),
+        toml::Value::Float(f) => number_text(*f),
+        toml::Value::Boolean(b) => b.to_string(),
+        toml::Value::Datetime(d) => format!("{d:?}"),
+        toml::Value::Array(a) => format!("[{}]", a.iter().map(toml_text).collect::<Vec<_>>().join(", ")),
+        toml::Value::Table(t) => {
+            format!("{{ {} }}", t.iter().map(|(k, v)| format!("{k} = {}", toml_text(v))).collect::<Vec<_>>().join(", "))
+        }
+    }
+}
+
+/// The first leaf of `user` that on its own, laid over `base`, makes `read`
+/// fail, with its path (written by [`field_path`]), its value and the
+/// reader's message: how a type error is named, since serde's errors from a
+/// `toml::Value` carry no position. Only run on the error path.
+fn failing_leaf(
+    base: &toml::Value,
+    user: &toml::Value,
+    read: impl Fn(toml::Value) -> Result<(), String>,
+) -> Option<(String, String, String)> {
+    fn leaves(v: &toml::Value, path: &mut Vec<Seg>, out: &mut Vec<(Vec<Seg>, toml::Value)>) {
+        match v {
+            toml::Value::Table(t) if !t.is_empty() => {
+                for (k, v) in t {
+                    path.push(Seg::Key(k.clone()));
+                    leaves(v, path, out);
+                    path.pop();
+                }
+            }
+            toml::Value::Array(a) if !a.is_empty() && a.iter().all(|e| e.is_table()) => {
+                for (i, e) in a.iter().enumerate() {
+                    path.push(Seg::Index(i));
+                    leaves(e, path, out);
+                    path.pop();
+                }
+            }
+            _ => out.push((path.clone(), v.clone())),
+        }
+    }
+    /// The overlay holding only `v` at `path`.
+    fn single(path: &[Seg], v: &toml::Value) -> toml::Value {
+        match path.split_first() {
+            None => v.clone(),
+            Some((Seg::Key(k), rest)) => {
+                let mut t = toml::Table::new();
+                t.insert(k.clone(), single(rest, v));
+                toml::Value::Table(t)
+            }
+            Some((Seg::Index(i), rest)) => {
+                let mut entries = vec![toml::Value::Table(toml::Table::new()); *i];
+                entries.push(single(rest, v));
+                toml::Value::Array(entries)
+            }
+        }
+    }
+    /// `v` without the leaf at `path`.
+    fn without(v: &mut toml::Value, path: &[Seg]) {
+        match (v, path) {
+            (toml::Value::Table(t), [Seg::Key(k)]) => {
+                t.remove(k);
+            }
+            (toml::Value::Table(t), [Seg::Key(k), rest @ ..]) => {
+                if let Some(inner) = t.get_mut(k) {
+                    without(inner, rest);
+                }
+            }
+            (toml::Value::Array(a), [Seg::Index(i), rest @ ..]) => {
+                if let Some(inner) = a.get_mut(*i) {
+                    without(inner, rest);
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut all = Vec::new();
+    leaves(user, &mut Vec::new(), &mut all);
+    let read_over = |overlay: &toml::Value| {
+        let mut probe = base.clone();
+        merge(&mut probe, overlay);
+        read(probe)
+    };
+    // The leaf whose removal makes the rest read (one wrong value among
+    // right ones); else the first leaf that alone fails over the defaults.
+    let culprit = all.iter().find(|(path, _)| {
+        let mut rest = user.clone();
+        without(&mut rest, path);
+        read_over(&rest).is_ok()
+    });
+    let culprit = culprit.or_else(|| all.iter().find(|(path, value)| read_over(&single(path, value)).is_err()))?;
+    let (path, value) = culprit;
+    let message = read_over(&single(path, value)).err().or_else(|| read_over(user).err())?;
+    Some((field_path(path), toml_text(value), message))
+}
+
 /// `base` with the fields of `user` laid over it; unknown fields are errors.
 pub fn overlay<T: Serialize + DeserializeOwned>(base: &T, user: &toml::Table, table: &str) -> Result<T, ConfigError> {
     let err = |e: String| ConfigError::Table(table.to_string(), e);
@@ -228,8 +370,17 @@ pub fn overlay<T: Serialize + DeserializeOwned>(base: &T, user: &toml::Table, ta
         Err(e) => {
             // Name the path of an unknown field when the defaults lack it.
             let base = toml::Value::try_from(base).map_err(|e| err(e.to_string()))?;
-            return Err(match unknown_key(&user, &base, table) {
-                Some(path) => ConfigError::UnknownField(path),
+            if let Some(path) = unknown_key(&user, &base, table) {
+                return Err(ConfigError::UnknownField(path));
+            }
+            // Name the field whose value does not fit (`[safety] link_loss_ticks`).
+            let nest = |v: toml::Value| toml::Value::Table(std::iter::once((table.to_string(), v)).collect());
+            let read = |v: toml::Value| {
+                let inner = v.get(table).cloned().unwrap_or(toml::Value::Table(toml::Table::new()));
+                inner.try_into::<T>().map(|_| ()).map_err(|e| e.message().to_string())
+            };
+            return Err(match failing_leaf(&nest(base), &nest(user.clone()), read) {
+                Some((path, value, message)) => ConfigError::Field { path, value, message },
                 None => err(e.message().to_string()),
             });
         }
@@ -247,15 +398,12 @@ impl BridgeConfig {
             None => Ok(Self::default()),
             Some(p) => {
                 // A configuration is a few hundred bytes; a huge file is a mistake
-                // (and the TOML parser's memory grows with it).
-                let len = std::fs::metadata(p).map_err(|e| ConfigError::Io(p.display().to_string(), e))?.len();
-                if len > MAX_CONFIG_BYTES {
-                    return Err(ConfigError::Value(format!(
-                        "{} is {len} bytes; a configuration file may have at most {MAX_CONFIG_BYTES}",
-                        p.display()
-                    )));
-                }
-                let text = std::fs::read_to_string(p).map_err(|e| ConfigError::Io(p.display().to_string(), e))?;
+                // (and the TOML parser's memory grows with it); a FIFO or a
+                // device is not a configuration (it would hang or never end).
+                let bytes = crate::fsio::read_regular_bounded(p, MAX_CONFIG_BYTES, "configuration file")
+                    .map_err(|e| ConfigError::Value(e.to_string()))?;
+                let text = String::from_utf8(bytes)
+                    .map_err(|_| ConfigError::Value(format!("{}: not UTF-8 text", p.display())))?;
                 Self::parse(&text).map_err(|e| match e {
                     ConfigError::Toml(_, e) => ConfigError::Toml(p.display().to_string(), e),
                     e => e,
@@ -274,10 +422,22 @@ impl BridgeConfig {
                 "{path} = {v}: numbers in the configuration must be finite (a limit of inf is no limit)"
             )));
         }
-        let c: Self = toml::from_str(text).map_err(|e| ConfigError::Toml("config".into(), e))?;
+        let c: Self = match toml::from_str(text) {
+            Ok(c) => c,
+            Err(e) => {
+                // Name the field (`[emulator] command_timeout_ms`, `seed`), not only the line.
+                let base = toml::Value::try_from(Self::default()).map_err(|e| ConfigError::Value(e.to_string()))?;
+                let read = |v: toml::Value| v.try_into::<Self>().map(|_| ()).map_err(|e| e.message().to_string());
+                return Err(match failing_leaf(&base, &toml::Value::Table(raw), read) {
+                    Some((path, value, message)) => ConfigError::Field { path, value, message },
+                    None => ConfigError::Toml("config".into(), e),
+                });
+            }
+        };
         c.safety()?;
         c.training()?;
         c.rate_hz()?;
+        crate::args::check_emulator(&c.emulator).map_err(|e| ConfigError::Value(format!("[emulator] {e}")))?;
         if let Some(m) = &c.mocap {
             m.validate()?;
         }
@@ -292,7 +452,10 @@ impl BridgeConfig {
         }
         let env_file = std::env::var_os("TAWDI_KEY_FILE").map(PathBuf::from);
         let key = if let Some(p) = self.auth.key_file.as_ref().or(env_file.as_ref()) {
-            let text = std::fs::read_to_string(p).map_err(|e| ConfigError::Io(p.display().to_string(), e))?;
+            // A key is at most 128 hex digits: a FIFO, a device or a huge file is not one.
+            let bytes = crate::fsio::read_regular_bounded(p, 4096, "key file")
+                .map_err(|e| ConfigError::Value(e.to_string()))?;
+            let text = String::from_utf8_lossy(&bytes);
             Some(AuthKey::from_hex(&text).map_err(|e| ConfigError::Key(p.display().to_string(), e))?)
         } else if let Ok(hex) = std::env::var("TAWDI_KEY") {
             Some(AuthKey::from_hex(&hex).map_err(|e| ConfigError::Key("TAWDI_KEY".into(), e))?)
@@ -323,6 +486,7 @@ impl BridgeConfig {
             None => base,
         };
         cfg.validate().map_err(|e| ConfigError::Table("safety".into(), e.to_string()))?;
+        cfg.check_machine(self.task).map_err(|e| ConfigError::Table("safety".into(), e.to_string()))?;
         Ok(cfg)
     }
 
@@ -330,10 +494,13 @@ impl BridgeConfig {
     /// `[training]` overlay.
     pub fn training(&self) -> Result<MethodConfig, ConfigError> {
         let base = MethodConfig::for_task(&self.task.info().defaults);
-        match &self.training {
-            Some(t) => overlay(&base, t, "training"),
-            None => Ok(base),
-        }
+        let cfg = match &self.training {
+            Some(t) => overlay(&base, t, "training")?,
+            None => base,
+        };
+        // The bounds of the flags (`train --epochs` …), named `training.…`.
+        crate::args::check_training(&cfg).map_err(ConfigError::Value)?;
+        Ok(cfg)
     }
 }
 
@@ -468,6 +635,95 @@ drop_rate = 0.2
         ] {
             let err = BridgeConfig::parse(text).expect_err(text).to_string();
             assert!(err.contains(field), "{text:?}: {err}");
+        }
+    }
+
+    /// Issue 34, item 4: limits that would switch the safety layer off, or
+    /// describe another machine, are refused, naming the field and the
+    /// bound (before, `max_velocity = 1e308`, `max_acceleration = 1e300`,
+    /// `max_sigma_trace = 1e300` and a fourth joint all reached the robot).
+    #[test]
+    fn limits_beyond_the_machine_are_refused_naming_the_field_and_the_bound() {
+        let four = "[[safety.joints]]\n".repeat(4);
+        for (text, field, bound) in [
+            ("[[safety.joints]]\nmax_velocity = 1e308\n", "[safety] joints[0].max_velocity = 1e308", "0.45"),
+            ("[[safety.joints]]\n[[safety.joints]]\nmax_velocity = 0.7\n", "joints[1].max_velocity = 0.7", "0.65"),
+            ("[[safety.joints]]\nmax_acceleration = 1e300\n", "[safety] joints[0].max_acceleration", "4"),
+            ("[safety]\nmax_sigma_trace = 1e300\n", "[safety] max_sigma_trace = 1e300", "2.0650"),
+            ("[safety]\nmax_sigma_trace = 2.1\n", "max_sigma_trace = 2.1", "max_speed_i²"),
+            (four.as_str(), "[safety] joints = 4 entries", "3 joints (boom, arm, bucket)"),
+            (
+                "[[safety.joints]]\nhas_velocity_limits = false\n",
+                "joints[0].has_velocity_limits = false",
+                "switched off",
+            ),
+            ("[[safety.joints]]\nhas_position_limits = false\n", "joints[0].has_position_limits", "switched off"),
+            ("[[safety.joints]]\nmin_position = -10.0\n", "joints[0].min_position = -10", "starts at -0.52"),
+            ("[[safety.joints]]\nmax_position = 1e300\n", "joints[0].max_position", "ends at 1.30"),
+            (
+                "[[safety.joints]]\nhas_deceleration_limits = true\n",
+                "joints[0].max_deceleration = inf",
+                "acceleration, 4",
+            ),
+            ("[safety]\ndt = 1e300\n", "[safety] dt = 1e300", "[0.001, 0.1]"),
+            ("[safety]\nmax_stale_ticks = 4000000000\n", "[safety] max_stale_ticks", "at most 100"),
+            ("[safety]\nlink_loss_ticks = 101\n", "[safety] link_loss_ticks = 101", "at most 100"),
+            ("[safety]\nmax_sequence_gap = 1000\n", "max_sequence_gap = 1000", "at most 100"),
+            ("[safety]\nposition_offset = 3\n", "[safety] position_offset = Some(3)", "Some(0)"),
+            ("task = \"reaching\"\n[[safety.joints]]\nmax_velocity = 2.0\n", "joints[0].max_velocity = 2", "limit, 1"),
+            (
+                "task = \"reaching\"\n[[safety.joints]]\n[[safety.joints]]\n[[safety.joints]]\n",
+                "3 entries",
+                "2 joints (x, y)",
+            ),
+            ("task = \"reaching\"\n[safety]\nmax_stale_ticks = 201\n", "max_stale_ticks = 201", "at most 200"),
+        ] {
+            let err = BridgeConfig::parse(text).expect_err(text).to_string();
+            assert!(err.contains(field) && err.contains(bound), "{text:?}: {err}");
+        }
+        // At the bounds: accepted (tightening is always allowed).
+        for ok in [
+            "[[safety.joints]]\nmax_velocity = 0.45\nmax_acceleration = 4.0\n",
+            "[safety]\nmax_sigma_trace = 2.065\nmax_stale_ticks = 100\nlink_loss_ticks = 0\ndt = 0.05\n",
+            "[[safety.joints]]\nmin_position = 0.0\nmax_position = 0.5\nhas_deceleration_limits = true\nmax_deceleration = 2.0\n",
+            "[[safety.joints]]\nmax_velocity = 0.0\n",
+        ] {
+            BridgeConfig::parse(ok).unwrap_or_else(|e| panic!("{ok:?}: {e}"));
+        }
+        // The defaults of every task pass their own machine's check.
+        for kind in TaskKind::ALL.iter().copied() {
+            crate::tasks::default_safety(kind).check_machine(kind).unwrap();
+        }
+    }
+
+    /// Issue 34, item 5: a value that does not fit its field names the
+    /// field's path, as the file writes it (before: "[safety]: invalid
+    /// value: integer `-1`, expected u32", no field).
+    #[test]
+    fn every_config_error_names_its_path() {
+        for (text, path) in [
+            ("[safety]\nlink_loss_ticks = -1\n", "[safety] link_loss_ticks = -1: invalid value"),
+            ("[safety]\nmax_stale_ticks = 9223372036854775807\n", "[safety] max_stale_ticks = 9223372036854775807"),
+            ("[safety]\nmax_sequence_gap = 1.5\n", "[safety] max_sequence_gap = 1.5"),
+            ("[training]\niterations = -1\n", "[training] iterations = -1"),
+            ("[training]\niterations = 1000000\n", "training.iterations: 1000000 is out of range"),
+            ("[training]\nepisodes_per_iteration = 0\n", "training.episodes_per_iteration"),
+            ("[training.policy]\nepochs = \"many\"\n", "[training.policy] epochs = \"many\""),
+            ("[training.policy]\nhidden = [64, -1]\n", "[training.policy] hidden = [64, -1]"),
+            ("[[safety.joints]]\n[[safety.joints]]\nmax_velocity = \"fast\"\n", "[safety] joints[1].max_velocity"),
+            ("seed = -1\n", "seed = -1: invalid value"),
+            ("seed = \"x\"\n", "seed = \"x\""),
+            ("robot = \"nowhere\"\n", "robot = \"nowhere\""),
+            ("[emulator]\ncommand_timeout_ms = \"x\"\n", "[emulator] command_timeout_ms = \"x\""),
+            ("[emulator.faults]\ndrop_rate = true\n", "[emulator.faults] drop_rate = true"),
+            ("[emulator]\ncommand_timeout_ms = 1e30\n", "[emulator] command_timeout_ms"),
+            ("[emulator.faults]\ndrop_rate = 2.0\n", "[emulator] drop_rate"),
+            ("[auth]\nenabled = 1\n", "[auth] enabled = 1"),
+            ("[mocap]\nframe_rate_hz = 0.0\n", "mocap.frame_rate_hz"),
+            ("safety = 5\n", "safety = 5"),
+        ] {
+            let err = BridgeConfig::parse(text).expect_err(text).to_string();
+            assert!(err.contains(path), "{text:?}: {err}");
         }
     }
 

@@ -163,7 +163,16 @@ pub enum SafetyConfigError {
     /// `max_sigma_trace` is set but not a non-negative finite number.
     #[error("max_sigma_trace must be a non-negative number, not {0}")]
     SigmaTrace(f64),
+    /// A value beyond what the machine it describes allows
+    /// ([`SafetyConfig::check_machine`]): `field` is its path in `[safety]`.
+    #[error("{field} = {value}: {bound}")]
+    Machine { field: String, value: String, bound: String },
 }
+
+/// The longest a count of ticks in `[safety]` may stand for (s): a stale
+/// sensor, a gap or a silence longer than this is not a tolerance but the
+/// check switched off (the episode itself is aborted after 3 s of silence).
+pub const MAX_TICKS_S: f64 = 10.0;
 
 impl SafetyConfig {
     /// Velocity limits from the task's actuator limits, nothing else.
@@ -223,6 +232,120 @@ impl SafetyConfig {
             && !(t.is_finite() && t >= 0.0)
         {
             return Err(SafetyConfigError::SigmaTrace(t));
+        }
+        Ok(())
+    }
+
+    /// Check the configuration against the machine it describes, the task's
+    /// actuators ([`tawdi::task::ActuatorLimits`]): one joint entry per
+    /// actuator; each joint's velocity, position and acceleration limits on
+    /// and no looser than the actuator's (`max_velocity ≤ max_speed`, the
+    /// position range inside the actuator's, `max_acceleration` and, when on,
+    /// `max_deceleration` ≤ its `max_acceleration`); `dt` in
+    /// [1 ms, the task's dt] (a longer one loosens the per-tick acceleration
+    /// bound); `position_offset` the task's own; `max_stale_ticks`,
+    /// `max_sequence_gap` and `link_loss_ticks` at most [`MAX_TICKS_S`] of the
+    /// task's ticks; `max_sigma_trace` at most `Σ_i max_speed_i²` (a
+    /// disturbance whose standard deviation exceeds every actuator's speed
+    /// is no demonstration). Each error names the field and the bound.
+    pub fn check_machine(&self, kind: tawdi::TaskKind) -> Result<(), SafetyConfigError> {
+        let info = kind.info();
+        let defaults = crate::tasks::default_safety(kind);
+        let err = |field: String, value: String, bound: String| Err(SafetyConfigError::Machine { field, value, bound });
+        let num = crate::config::number_text;
+        let names: Vec<&str> = info.actuators.iter().map(|a| a.name).collect();
+        if self.joints.len() != info.actuators.len() {
+            return err(
+                "joints".into(),
+                format!("{} entries", self.joints.len()),
+                format!("the {} machine has {} joints ({})", kind.name(), names.len(), names.join(", ")),
+            );
+        }
+        for (i, (j, a)) in self.joints.iter().zip(&info.actuators).enumerate() {
+            let f = |name: &str| format!("joints[{i}].{name}");
+            // The defaults pass the limits through f32 (as the task's action limits do).
+            let speed = a.max_speed.max(a.max_speed as f32 as f64);
+            for (name, on) in [
+                ("has_velocity_limits", j.has_velocity_limits),
+                ("has_position_limits", j.has_position_limits),
+                ("has_acceleration_limits", j.has_acceleration_limits),
+            ] {
+                if !on {
+                    return err(f(name), "false".into(), format!("the {}'s limit cannot be switched off", a.name));
+                }
+            }
+            if j.max_velocity > speed {
+                return err(
+                    f("max_velocity"),
+                    num(j.max_velocity),
+                    format!("above the {}'s actuator limit, {}", a.name, num(speed)),
+                );
+            }
+            if j.min_position < a.position[0] {
+                return err(
+                    f("min_position"),
+                    num(j.min_position),
+                    format!("below the {}'s range, which starts at {}", a.name, a.position[0]),
+                );
+            }
+            if j.max_position > a.position[1] {
+                return err(
+                    f("max_position"),
+                    num(j.max_position),
+                    format!("above the {}'s range, which ends at {}", a.name, a.position[1]),
+                );
+            }
+            if j.max_acceleration > a.max_acceleration {
+                return err(
+                    f("max_acceleration"),
+                    num(j.max_acceleration),
+                    format!("above the {}'s largest safe acceleration, {}", a.name, a.max_acceleration),
+                );
+            }
+            if j.has_deceleration_limits && !(j.max_deceleration <= a.max_acceleration) {
+                return err(
+                    f("max_deceleration"),
+                    num(j.max_deceleration),
+                    format!("above the {}'s largest safe acceleration, {}", a.name, a.max_acceleration),
+                );
+            }
+        }
+        if !(self.dt >= 1e-3 && self.dt <= info.dt) {
+            return err("dt".into(), num(self.dt), format!("must be in [0.001, {}] s (the task's period)", info.dt));
+        }
+        if self.position_offset != defaults.position_offset {
+            return err(
+                "position_offset".into(),
+                format!("{:?}", self.position_offset),
+                format!("the joint positions of the {} observation are at {:?}", kind.name(), defaults.position_offset),
+            );
+        }
+        let max_ticks = (MAX_TICKS_S / info.dt).ceil() as u32;
+        for (name, v) in [
+            ("max_stale_ticks", self.max_stale_ticks),
+            ("max_sequence_gap", self.max_sequence_gap),
+            ("link_loss_ticks", self.link_loss_ticks),
+        ] {
+            if v > max_ticks {
+                return err(
+                    name.into(),
+                    v.to_string(),
+                    format!(
+                        "at most {max_ticks} ({MAX_TICKS_S} s of {} s ticks): more switches the check off",
+                        info.dt
+                    ),
+                );
+            }
+        }
+        let variance: f64 = info.actuators.iter().map(|a| a.max_speed * a.max_speed).sum();
+        if let Some(t) = self.max_sigma_trace
+            && t > variance
+        {
+            return err(
+                "max_sigma_trace".into(),
+                num(t),
+                format!("at most {variance:.4}, the sum of the squared actuator speeds (Σ_i max_speed_i²)"),
+            );
         }
         Ok(())
     }
