@@ -10,6 +10,7 @@
 //!   `deploy`, `replay`, `export`) link the same core to a robot ([`robot`],
 //!   over `tawdi_bridge`).
 
+mod files;
 mod progress;
 mod reproduce;
 mod robot;

@@ -131,9 +131,6 @@ pub struct MergeArgs {
     quiet: bool,
 }
 
-/// A shard file is at most this large (a 20-seed excavation shard is a few MB).
-const MAX_SHARD_BYTES: u64 = 1 << 30;
-
 pub fn main(args: Args) -> anyhow::Result<()> {
     if let Some(path) = &args.sweep {
         let sweep = crate::sweep::load(path)?;
@@ -368,11 +365,7 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<()> {
             }
             anyhow::bail!("{name}: no shard.json (not a shard's output directory?)");
         }
-        let size = std::fs::metadata(&path).with_context(|| format!("reading {}", path.display()))?.len();
-        if size > MAX_SHARD_BYTES {
-            anyhow::bail!("{}: {size} bytes, more than a shard file can be ({MAX_SHARD_BYTES})", path.display());
-        }
-        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let text = crate::files::read_shard(&path)?;
         let file = AnyShardFile::from_json(&text).with_context(|| format!("reading {}", path.display()))?;
         files.push((name, file));
         meter.set(files.len() as u64);

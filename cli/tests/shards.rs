@@ -109,3 +109,69 @@ fn absurd_shards_are_refused_at_the_command_line() {
         assert!(stderr(&o).contains("I/N"), "{bad}: {}", stderr(&o));
     }
 }
+
+/// Issue 34, items 6 and 7: `merge` reads regular files only, within a size
+/// bound — a `shard.json` that is a symlink to /dev/zero (which grew to
+/// 10.8 GB in 20 s) or a FIFO (which hung for ever) is refused at once, a
+/// file over the bound too — and checks what a shard claims against what it
+/// holds (E = tests = 10⁹ over jobs of 2 episodes merged with exit 0 and
+/// printed "E = 1000000000 episodes").
+#[test]
+fn merge_reads_regular_files_within_the_bound_and_checks_what_shards_claim() {
+    let root = scratch("claims");
+    let good = root.join("good");
+    let o = reproduce(&["--shard", "0/1"], &good);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(good.join("shard.json")).unwrap();
+    let refused = |name: &str, make: &dyn Fn(&Path), want: &str| {
+        let dir = root.join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        make(&dir.join("shard.json"));
+        let out = root.join(format!("{name}-out"));
+        let o = tawdi(&["merge", "--quiet", "--out", out.to_str().unwrap()], &[&dir]);
+        assert!(!o.status.success(), "{name} merged");
+        assert!(stderr(&o).contains(want), "{name}: {}", stderr(&o));
+        assert!(!out.join("results.md").exists(), "{name}: nothing written");
+    };
+    #[cfg(unix)]
+    {
+        refused("zero", &|p| std::os::unix::fs::symlink("/dev/zero", p).unwrap(), "not a regular file (a device)");
+        let mkfifo = |p: &Path| {
+            assert!(Command::new("mkfifo").arg(p).status().unwrap().success());
+        };
+        if Command::new("mkfifo").arg("--version").output().is_ok() {
+            refused("fifo", &mkfifo, "not a regular file (a FIFO)");
+        }
+    }
+    refused(
+        "huge",
+        &|p| std::fs::File::create(p).unwrap().set_len((256 << 20) + 1).unwrap(), // sparse: no disk used
+        "larger than 268435456 bytes",
+    );
+    let claims = |from: &'static str, to: &'static str| {
+        let t = text.replacen(from, to, 1);
+        move |p: &Path| std::fs::write(p, &t).unwrap()
+    };
+    assert!(text.contains("\"episodes_per_iteration\":2") && text.contains("\"tests_per_iteration\":3"));
+    refused(
+        "claims-e",
+        &claims("\"episodes_per_iteration\":2", "\"episodes_per_iteration\":1000000000"),
+        "2 collected episodes under E = 1000000000",
+    );
+    refused(
+        "claims-tests",
+        &claims("\"tests_per_iteration\":3", "\"tests_per_iteration\":1000000000"),
+        "3 test episodes under tests = 1000000000",
+    );
+    refused("claims-k", &claims("\"iterations\":2", "\"iterations\":4"), "2 iteration records under K = 4");
+    // Through a symlink to a regular file, the good shard merges.
+    let linked = root.join("linked");
+    std::fs::create_dir_all(&linked).unwrap();
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(good.join("shard.json"), linked.join("shard.json")).unwrap();
+    #[cfg(not(unix))]
+    std::fs::copy(good.join("shard.json"), linked.join("shard.json")).unwrap();
+    let o = tawdi(&["merge", "--quiet", "--out", root.join("merged").to_str().unwrap()], &[&linked]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&root);
+}

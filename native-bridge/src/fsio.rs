@@ -8,6 +8,11 @@
 //! - [`read_lines_bounded`]: JSON Lines files are read line by line with a
 //!   limit on one line's length ([`tawdi::dataset::MAX_LINE_BYTES`], 16 MiB),
 //!   so a hostile file (one 1 GiB line) fails fast with bounded memory.
+//! - [`read_regular_bounded`]: a whole file read only if it is a regular
+//!   file (through a symlink, the file it names) no larger than a limit: a
+//!   FIFO is refused before it is opened (opening one blocks until a writer
+//!   comes), a device such as `/dev/zero` is refused, and the read itself
+//!   stops at the limit whatever the size reported.
 //! - [`same_file`]: whether two paths name one file (through symlinks, `..`
 //!   or hard links), so that no command writes over its own input.
 
@@ -115,6 +120,63 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
+/// Why [`read_regular_bounded`] refused a path.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    /// A directory, FIFO, socket or device: only regular files are read.
+    #[error("{path}: not a regular file ({kind}); only regular files are read")]
+    NotRegular { path: String, kind: &'static str },
+    #[error("{path}: larger than {limit} bytes; a {what} has at most {limit}")]
+    TooLarge { path: String, limit: u64, what: &'static str },
+}
+
+fn file_kind(t: std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_char_device() || t.is_block_device() {
+            return "a device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if t.is_dir() { "a directory" } else { "not a file" }
+}
+
+/// The whole of `path`, if it is a regular file (a symlink is followed) of at
+/// most `limit` bytes; `what` names it in the error ("shard file"). The type
+/// is checked before the file is opened (a FIFO would block the open) and
+/// again on the open file, and the read stops after `limit + 1` bytes, so a
+/// file that grows, or lies about its size, costs at most that much.
+pub fn read_regular_bounded(path: &Path, limit: u64, what: &'static str) -> Result<Vec<u8>, ReadError> {
+    let name = || path.display().to_string();
+    let io = |source| ReadError::Io { path: name(), source };
+    let check = |m: &std::fs::Metadata| {
+        if !m.is_file() {
+            return Err(ReadError::NotRegular { path: name(), kind: file_kind(m.file_type()) });
+        }
+        if m.len() > limit {
+            return Err(ReadError::TooLarge { path: name(), limit, what });
+        }
+        Ok(())
+    };
+    check(&std::fs::metadata(path).map_err(io)?)?;
+    let f = File::open(path).map_err(io)?;
+    check(&f.metadata().map_err(io)?)?;
+    let mut bytes = Vec::new();
+    f.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > limit {
+        return Err(ReadError::TooLarge { path: name(), limit, what });
+    }
+    Ok(bytes)
+}
+
 /// A file read up to its end or up to its first line longer than the limit.
 #[derive(Debug, Default)]
 pub struct BoundedRead {
@@ -127,6 +189,14 @@ pub struct BoundedRead {
 /// Read `path` line by line, never holding more than `limit` bytes of one
 /// line (plus the line ending): a longer line stops the reading.
 pub fn read_lines_bounded(path: &Path, limit: usize) -> std::io::Result<BoundedRead> {
+    // A FIFO would block the open, a device never end: regular files only.
+    let m = std::fs::metadata(path)?;
+    if !m.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("not a regular file ({}); only regular files are read", file_kind(m.file_type())),
+        ));
+    }
     let mut reader = BufReader::new(File::open(path)?);
     let mut out = BoundedRead::default();
     let mut line_no = 0usize;
@@ -209,6 +279,40 @@ mod tests {
             assert!(same_file(&p, &d.join("hard.jsonl")));
         }
         assert!(!same_file(&p, &d.join("other.mcap")));
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    /// Issue 34, item 6: only regular files, and only up to the limit: a
+    /// symlink to /dev/zero (which reports size 0 and never ends) and a
+    /// FIFO (whose open blocks until a writer comes) are refused at once, a
+    /// file over the limit too; a symlink to a regular file is read.
+    #[test]
+    fn only_regular_files_within_the_limit_are_read() {
+        let d = scratch("regular");
+        let p = d.join("shard.json");
+        std::fs::write(&p, b"{}").unwrap();
+        assert_eq!(read_regular_bounded(&p, 2, "shard file").unwrap(), b"{}");
+        assert!(matches!(read_regular_bounded(&p, 1, "shard file"), Err(ReadError::TooLarge { limit: 1, .. })));
+        assert!(matches!(read_regular_bounded(&d, 100, "x"), Err(ReadError::NotRegular { kind: "a directory", .. })));
+        assert!(matches!(read_regular_bounded(&d.join("none"), 100, "x"), Err(ReadError::Io { .. })));
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink(&p, d.join("link.json")).unwrap();
+            assert_eq!(read_regular_bounded(&d.join("link.json"), 10, "x").unwrap(), b"{}");
+            std::os::unix::fs::symlink("/dev/zero", d.join("zero.json")).unwrap();
+            let e = read_regular_bounded(&d.join("zero.json"), 1 << 20, "shard file").unwrap_err();
+            assert!(e.to_string().contains("not a regular file (a device)"), "{e}");
+            assert!(read_lines_bounded(&d.join("zero.json"), 1024).is_err());
+            let fifo = d.join("fifo.json");
+            let made = std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success());
+            if made {
+                let e = read_regular_bounded(&fifo, 1 << 20, "shard file").unwrap_err();
+                assert!(e.to_string().contains("a FIFO"), "{e}");
+                assert!(read_lines_bounded(&fifo, 1024).is_err());
+            } else {
+                eprintln!("mkfifo not available: FIFO case not run");
+            }
+        }
         let _ = std::fs::remove_dir_all(&d);
     }
 

@@ -5,7 +5,9 @@
 //! method). A shard writes a [`ShardFile`] (`shard.json`): the protocol, its
 //! place in the split, and the outputs of its jobs. [`merge`] checks that
 //! the files belong together — one protocol, one code version, every shard
-//! of the split exactly once, each with exactly its own jobs — and returns
+//! of the split exactly once, each with exactly its own jobs, and every
+//! output of the shape its protocol produces ([`output_problem`]: K
+//! iteration records of E episodes and `tests` tests …) — and returns
 //! the protocol and every output in grid order, from which
 //! [`crate::report`] writes the same bytes as one unsharded run.
 
@@ -264,6 +266,101 @@ pub enum MergeError {
     BadShard { source_name: String, shard: Shard },
     #[error("{source_name} (shard {shard}) does not hold exactly its jobs: {detail}")]
     WrongJobs { source_name: String, shard: Shard, detail: String },
+    /// A shard's protocol whose parameters no run could have had (β ≤ 0,
+    /// K = 0, no seeds …).
+    #[error("{source_name} claims a protocol no run has: {detail}")]
+    BadProtocol { source_name: String, detail: String },
+    /// An output that is not what its protocol produces: its records do not
+    /// match the K, E, tests, epochs or action dimension the shard claims.
+    #[error("{source_name} (shard {shard}) holds an output its protocol cannot produce: {detail}")]
+    WrongContent { source_name: String, shard: Shard, detail: String },
+}
+
+/// Why `p` is no protocol a run could have had, if it is not: the checks of
+/// [`crate::protocol::Overrides::config`] and of the command line's counts
+/// (K, E, tests, epochs at least 1; some methods and seeds), applied to what
+/// a file claims.
+pub fn protocol_problem(p: &Protocol) -> Option<String> {
+    let c = &p.config;
+    if p.methods.is_empty() || p.seeds.is_empty() {
+        return Some(format!("{} methods × {} seeds", p.methods.len(), p.seeds.len()));
+    }
+    for (name, v) in [
+        ("K (iterations)", c.iterations),
+        ("E (episodes per iteration)", c.episodes_per_iteration),
+        ("tests per iteration", c.tests_per_iteration),
+        ("epochs", c.policy.epochs),
+    ] {
+        if v == 0 {
+            return Some(format!("{name} = 0"));
+        }
+    }
+    if !(c.temperature > 0.0 && c.temperature.is_finite()) {
+        return Some(format!("temperature β = {}", c.temperature));
+    }
+    if !(c.disturbance_scale >= 0.0 && c.disturbance_scale.is_finite()) {
+        return Some(format!("disturbance scale α = {}", c.disturbance_scale));
+    }
+    if let Some(s) = p.demonstration_noise
+        && !(s >= 0.0 && s.is_finite())
+    {
+        return Some(format!("demonstration noise σ = {s}"));
+    }
+    None
+}
+
+/// Why `o` is not an output of `p`, if it is not: another run's (method,
+/// seed), or records of another shape than the protocol claims — per run K
+/// iteration records numbered 0..K, each with E collected achievements,
+/// `tests` test achievements (and as many values of each test metric),
+/// `(k + 1)·E` trajectory weights, at most `epochs` losses and a
+/// `action_dim × action_dim` Σ_k; at most E plotted demonstrations of at
+/// most `horizon + 1` points each.
+pub fn output_problem(p: &Protocol, o: &JobOutput) -> Option<String> {
+    let (s, c) = (&o.summary, &p.config);
+    let who = format!("{} seed {}", o.job.method, o.job.seed);
+    if s.method != o.job.method || s.seed != o.job.seed {
+        return Some(format!("the output of {who} is another run's"));
+    }
+    if s.iterations.len() != c.iterations {
+        return Some(format!("{who}: {} iteration records under K = {}", s.iterations.len(), c.iterations));
+    }
+    let info = p.task.info();
+    let (e, tests) = (c.episodes_per_iteration, c.tests_per_iteration);
+    for (k, it) in s.iterations.iter().enumerate() {
+        let bad = |what: String| Some(format!("{who}, iteration {k}: {what}"));
+        if it.iteration != k {
+            return bad(format!("numbered {}", it.iteration));
+        }
+        if it.collected_achievements.len() != e {
+            return bad(format!("{} collected episodes under E = {e}", it.collected_achievements.len()));
+        }
+        if it.test_achievements.len() != tests {
+            return bad(format!("{} test episodes under tests = {tests}", it.test_achievements.len()));
+        }
+        if let Some((name, v)) = it.test_metrics.iter().find(|(_, v)| v.len() != tests) {
+            return bad(format!("{} values of test metric {name} under tests = {tests}", v.len()));
+        }
+        let weights = (k + 1).checked_mul(e);
+        if Some(it.policy_weights.len()) != weights || it.num_trajectories > it.policy_weights.len() {
+            return bad(format!(
+                "{} trajectory weights ({} in scope) for (k + 1)·E = {} trajectories",
+                it.policy_weights.len(),
+                it.num_trajectories,
+                weights.map_or("?".into(), |w| w.to_string())
+            ));
+        }
+        if it.train_losses.len() > c.policy.epochs {
+            return bad(format!("{} losses under {} epochs", it.train_losses.len(), c.policy.epochs));
+        }
+        if it.sigma.len() != info.action_dim || it.sigma.iter().any(|r| r.len() != info.action_dim) {
+            return bad(format!("a Σ_k that is not {0} × {0}", info.action_dim));
+        }
+    }
+    if o.paths.len() > e || o.paths.iter().any(|d| d.points.len() > info.horizon + 1) {
+        return Some(format!("{who}: {} plotted demonstrations, longer or more than E = {e} episodes", o.paths.len()));
+    }
+    None
 }
 
 /// Which part of two protocols differs, for [`MergeError::MixedProtocols`].
@@ -311,13 +408,18 @@ struct Part<G, O> {
 /// an output is another run's, `mixed` makes the error of two grids.
 fn merge_parts<G: PartialEq + Clone, J: PartialEq, O>(
     parts: Vec<Part<G, O>>,
+    grid_problem: impl Fn(&G) -> Option<String>,
+    job_count: impl Fn(&G) -> Option<usize>,
     jobs: impl Fn(&G) -> Vec<J>,
     job_of: impl Fn(&O) -> J,
-    foreign: impl Fn(&O) -> Option<String>,
+    content: impl Fn(&G, &[O]) -> Option<String>,
     mixed: impl Fn(String, String, &G, &G) -> MergeError,
 ) -> Result<(G, Vec<O>), MergeError> {
     let Some(first) = parts.first() else { return Err(MergeError::Empty) };
     let (first_name, grid, count) = (first.name.clone(), first.grid.clone(), first.shard.count);
+    if let Some(detail) = grid_problem(&grid) {
+        return Err(MergeError::BadProtocol { source_name: first_name, detail });
+    }
     // A file's counts are outside data: bounded before anything is sized by them.
     if let Some(p) =
         parts.iter().find(|p| p.shard.count == 0 || p.shard.count > Shard::MAX_COUNT || p.shard.index >= p.shard.count)
@@ -355,8 +457,22 @@ fn merge_parts<G: PartialEq + Clone, J: PartialEq, O>(
     if !missing.is_empty() {
         return Err(MergeError::Missing { missing, count });
     }
+    // What a file claims sizes nothing before its outputs agree with it: the
+    // grid's job count (methods × seeds, without listing the jobs), shard by
+    // shard against the outputs each one holds.
+    let total = job_count(&grid).ok_or_else(|| MergeError::BadProtocol {
+        source_name: first_name.clone(),
+        detail: "more jobs than this machine can count".into(),
+    })?;
+    for part in by_index.iter().flatten() {
+        let i = part.shard.index;
+        let want = total / count + usize::from(i < total % count);
+        if part.outputs.len() != want {
+            let detail = format!("{} outputs for {want} jobs of {total}", part.outputs.len());
+            return Err(MergeError::WrongJobs { source_name: part.name.clone(), shard: part.shard, detail });
+        }
+    }
     let all = jobs(&grid);
-    let total = all.len();
     let mut want_by_shard: Vec<Vec<J>> = (0..count).map(|_| Vec::new()).collect();
     for (j, job) in all.into_iter().enumerate() {
         want_by_shard[j % count].push(job);
@@ -369,8 +485,8 @@ fn merge_parts<G: PartialEq + Clone, J: PartialEq, O>(
             let detail = format!("{} outputs for {} jobs, or in another order", got.len(), want.len());
             return Err(MergeError::WrongJobs { source_name: part.name, shard: part.shard, detail });
         }
-        if let Some(detail) = part.outputs.iter().find_map(&foreign) {
-            return Err(MergeError::WrongJobs { source_name: part.name, shard: part.shard, detail });
+        if let Some(detail) = content(&grid, &part.outputs) {
+            return Err(MergeError::WrongContent { source_name: part.name, shard: part.shard, detail });
         }
         let positions = (0..total).filter(|j| part.shard.owns(*j));
         for (j, output) in positions.zip(part.outputs) {
@@ -378,12 +494,6 @@ fn merge_parts<G: PartialEq + Clone, J: PartialEq, O>(
         }
     }
     Ok((grid, outputs.into_iter().flatten().collect()))
-}
-
-/// Why `o` is another run's than its job's, if it is.
-fn foreign_output(o: &JobOutput) -> Option<String> {
-    (o.summary.method != o.job.method || o.summary.seed != o.job.seed)
-        .then(|| format!("the output of {} seed {} is another run's", o.job.method, o.job.seed))
 }
 
 /// Merge named sweep shard files (`(name, file)`): the sweep and every
@@ -402,13 +512,28 @@ pub fn merge_sweep(files: Vec<(String, SweepShardFile)>) -> Result<(Sweep, Vec<S
     merge_parts(
         parts,
         |s: &Sweep| {
+            s.configurations.iter().find_map(|c| protocol_problem(&c.protocol).map(|d| format!("{}: {d}", c.key)))
+        },
+        |s: &Sweep| {
+            s.configurations.iter().try_fold(0usize, |n, c| {
+                c.protocol.methods.len().checked_mul(c.protocol.seeds.len()).and_then(|m| n.checked_add(m))
+            })
+        },
+        |s: &Sweep| {
             s.jobs()
                 .into_iter()
                 .map(|j| (s.configurations[j.configuration].key.clone(), j.job))
                 .collect::<Vec<(String, Job)>>()
         },
         |o: &SweepOutput| (o.configuration.clone(), o.output.job),
-        |o: &SweepOutput| foreign_output(&o.output),
+        |s: &Sweep, outputs: &[SweepOutput]| {
+            let by_key: std::collections::BTreeMap<&str, &Protocol> =
+                s.configurations.iter().map(|c| (c.key.as_str(), &c.protocol)).collect();
+            outputs.iter().find_map(|o| match by_key.get(o.configuration.as_str()) {
+                Some(p) => output_problem(p, &o.output).map(|d| format!("{}: {d}", o.configuration)),
+                None => Some(format!("configuration {:?} is not the sweep's", o.configuration)),
+            })
+        },
         |source_name, first, a, b| MergeError::MixedSweeps { source_name, first, what: sweep_difference(a, b) },
     )
 }
@@ -428,9 +553,11 @@ pub fn merge(files: Vec<(String, ShardFile)>) -> Result<(Protocol, Vec<JobOutput
         .collect();
     merge_parts(
         parts,
+        protocol_problem,
+        |p: &Protocol| p.methods.len().checked_mul(p.seeds.len()),
         Protocol::jobs,
         |o: &JobOutput| o.job,
-        foreign_output,
+        |p: &Protocol, outputs: &[JobOutput]| outputs.iter().find_map(|o| output_problem(p, o)),
         |source_name, first, a, b| MergeError::MixedProtocols { source_name, first, what: difference(a, b) },
     )
 }
@@ -543,6 +670,67 @@ mod tests {
         version[1].1.code_version = "0.0.0-other".into();
         assert!(matches!(merge(version).unwrap_err(), MergeError::CodeVersion { .. }));
         assert_eq!(merge(Vec::new()).unwrap_err(), MergeError::Empty);
+    }
+
+    /// Issue 34, item 7: a shard's content is checked against the protocol
+    /// it claims. Shards claiming E = tests = 10⁹ while each job holds 2
+    /// episodes and 1 test, a job with 10⁵ iteration records under K = 2,
+    /// a protocol of 10¹⁸ seeds (no job list is allocated for it) and a
+    /// protocol no run has (β = NaN) are refused, naming the shard.
+    #[test]
+    fn a_shard_whose_records_do_not_match_its_protocol_is_refused() {
+        let p = protocol(vec![0, 1]);
+        let files = split(&p, 2);
+        assert!(merge(files.clone()).is_ok());
+        let claim = |f: &mut ShardFile| {
+            f.protocol.config.episodes_per_iteration = 1_000_000_000;
+            f.protocol.config.tests_per_iteration = 1_000_000_000;
+        };
+        let mut big = files.clone();
+        big.iter_mut().for_each(|(_, f)| claim(f));
+        let err = merge(big).unwrap_err();
+        assert!(matches!(err, MergeError::WrongContent { .. }), "{err}");
+        assert!(err.to_string().contains("2 collected episodes under E = 1000000000"), "{err}");
+
+        let mut tests = files.clone();
+        tests.iter_mut().for_each(|(_, f)| f.protocol.config.tests_per_iteration = 5);
+        assert!(merge(tests).unwrap_err().to_string().contains("1 test episodes under tests = 5"));
+
+        let mut long = files.clone();
+        let it = long[1].1.outputs[0].summary.iterations[0].clone();
+        long[1].1.outputs[0].summary.iterations = vec![it; 100_000];
+        let err = merge(long).unwrap_err();
+        assert!(err.to_string().contains("100000 iteration records under K = 2"), "{err}");
+        assert!(err.to_string().contains("s1"), "names the shard: {err}");
+
+        let mut renumbered = files.clone();
+        renumbered[0].1.outputs[1].summary.iterations[1].iteration = 7;
+        assert!(merge(renumbered).unwrap_err().to_string().contains("numbered 7"));
+
+        let mut weights = files.clone();
+        weights[0].1.outputs[0].summary.iterations[1].policy_weights.push(1.0);
+        assert!(matches!(merge(weights).unwrap_err(), MergeError::WrongContent { .. }));
+
+        let mut sigma = files.clone();
+        sigma[1].1.outputs[0].summary.iterations[0].sigma = vec![vec![0.0; 3]; 3];
+        assert!(merge(sigma).unwrap_err().to_string().contains("not 2 × 2"));
+
+        let mut seeds = files.clone();
+        seeds.iter_mut().for_each(|(_, f)| f.protocol.seeds = (0..1_000_000).collect());
+        let err = merge(seeds).unwrap_err();
+        assert!(matches!(err, MergeError::WrongJobs { .. }), "{err}");
+        assert!(err.to_string().contains("for 1500000 jobs of 3000000"), "{err}");
+
+        let mut beta = files.clone();
+        beta.iter_mut().for_each(|(_, f)| f.protocol.config.temperature = f64::NAN);
+        assert!(matches!(merge(beta).unwrap_err(), MergeError::BadProtocol { .. }));
+        let mut none = files.clone();
+        none.iter_mut().for_each(|(_, f)| f.protocol.config.iterations = 0);
+        assert!(merge(none).unwrap_err().to_string().contains("K (iterations) = 0"));
+
+        let mut stolen = files;
+        stolen[0].1.outputs[0].summary.seed = 99;
+        assert!(merge(stolen).unwrap_err().to_string().contains("another run's"));
     }
 
     #[test]
