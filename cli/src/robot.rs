@@ -58,6 +58,13 @@ pub struct RobotArgs {
     /// No progress bars (or progress lines when stderr is not a terminal).
     #[arg(long)]
     pub quiet: bool,
+    /// Talk to a robot on a non-loopback address WITHOUT a key (refused
+    /// otherwise). RISK: anyone on that network can forge the robot's
+    /// address and feed the bridge false states, and can spoof the bridge's
+    /// address to the robot and drive the machine; the robot's pin on its
+    /// peer is by address only. Use it only on a cable between two machines.
+    #[arg(long)]
+    pub allow_unauthenticated: bool,
 }
 
 impl RobotArgs {
@@ -85,13 +92,30 @@ impl RobotArgs {
         if let Some(r) = c.rate_hz {
             args::check_rate_hz(r).map_err(anyhow::Error::msg)?;
         }
+        // Before anything else is read or sent: no unauthenticated link off loopback.
+        check_unauthenticated(c.robot, c.auth_key()?.is_some(), self.allow_unauthenticated, "the robot's address")?;
         Ok(c)
     }
 }
 
-fn connect(c: &BridgeConfig) -> Result<RobotLink> {
+/// Refuse an unauthenticated link off loopback unless the operator took the
+/// risk (`--allow-unauthenticated`): an address is not an identity.
+fn check_unauthenticated(addr: SocketAddr, keyed: bool, allowed: bool, what: &str) -> Result<()> {
+    if !keyed && !addr.ip().is_loopback() && !allowed {
+        bail!(
+            "{what} {addr} is not a loopback address and no key is configured: refusing an unauthenticated link \
+             that anyone on the network can take over (forged addresses). Configure a key (--key-file, [auth] \
+             key_file, TAWDI_KEY_FILE or TAWDI_KEY; docs/protocol.md, Authentication), or pass \
+             --allow-unauthenticated to take that risk (a cable between two machines)"
+        );
+    }
+    Ok(())
+}
+
+fn connect(c: &BridgeConfig, allow_unauthenticated: bool) -> Result<RobotLink> {
     let bind = if c.robot.ip().is_loopback() { "127.0.0.1:0".parse()? } else { c.bind };
     let key = c.auth_key()?;
+    check_unauthenticated(c.robot, key.is_some(), allow_unauthenticated, "the robot's address")?;
     eprintln!(
         "robot link to {} only: {}",
         c.robot,
@@ -122,10 +146,16 @@ fn progress_bar(label: String, quiet: bool) -> impl FnMut(Progress) {
 
 fn summary(o: &EpisodeOutcome) -> String {
     let mass = o.moved_mass_kg.map(|m| format!("{m:.3} kg")).unwrap_or_else(|| "n/a".into());
+    // No score (the robot sent none, no mass reading): said, not "NaN".
+    let achievement = if o.achievement.is_finite() {
+        format!("{:.4}", o.achievement)
+    } else {
+        "n/a (no score from the robot)".into()
+    };
     format!(
-        "{} steps, achievement {:.4}, moved mass {}, lost {} late {} malformed {}, safety stops {}, overruns {}{}{}",
+        "{} steps, achievement {}, moved mass {}, lost {} late {} malformed {}, safety stops {}, overruns {}{}{}",
         o.trajectory.len(),
-        o.achievement,
+        achievement,
         mass,
         o.link.states_lost,
         o.link.states_late,
@@ -172,15 +202,20 @@ fn run_episodes(
     let interrupt = tawdi_bridge::episode::install_signal_flag()?;
     let handle = tawdi_bridge::clock::spawn_control_thread("tawdi-control", move || -> Result<()> {
         let mut safety = SafetyLayer::new(safety);
-        for e in episodes {
-            let (o, line) = episode(e, &mut link, &mut safety, &interrupt)?;
-            println!("{line}");
-            stop_if_interrupted(&o, e)?;
-            if after(&o, &mut safety) == Next::Stop {
-                break;
+        let result = (|| {
+            for e in episodes {
+                let (o, line) = episode(e, &mut link, &mut safety, &interrupt)?;
+                println!("{line}");
+                stop_if_interrupted(&o, e)?;
+                if after(&o, &mut safety) == Next::Stop {
+                    break;
+                }
             }
-        }
-        Ok(())
+            Ok(())
+        })();
+        // The session is over, however it ended: the robot may take another peer.
+        link.release();
+        result
     })?;
     handle.join().map_err(|_| anyhow::anyhow!("control thread panicked"))?
 }
@@ -232,6 +267,15 @@ pub struct EmulateArgs {
     /// Stop after this many seconds (default: run until killed).
     #[arg(long, value_parser = args::duration_s)]
     pub duration_s: Option<f64>,
+    /// The pin on the bridge lapses after this long without a datagram
+    /// from it (ms; default 2000); its `release` ends it at once.
+    #[arg(long, value_parser = args::timeout_ms)]
+    pub session_timeout_ms: Option<f64>,
+    /// Serve on a non-loopback address WITHOUT a key (refused otherwise).
+    /// RISK: anyone on that network can spoof the bridge's address and
+    /// drive the (emulated) machine, or feed its bridge false states.
+    #[arg(long)]
+    pub allow_unauthenticated: bool,
 }
 
 /// `--clock`: one of [`ClockMode::NAMES`] (listed in the usage error),
@@ -258,6 +302,7 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
     set!(c.task, a.task);
     set!(c.clock, a.clock);
     set!(c.command_timeout_ms, a.command_timeout_ms);
+    set!(c.session_timeout_ms, a.session_timeout_ms);
     set!(c.fault_seed, a.fault_seed);
     set!(c.faults.drop_rate, a.drop_rate);
     set!(c.faults.delay_ms, a.delay_ms);
@@ -273,6 +318,7 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
     c.faults.frozen_sensor |= a.frozen_sensor;
     c.faults.dead_link |= a.dead_link;
     args::check_emulator(&c).map_err(anyhow::Error::msg)?;
+    check_unauthenticated(c.bind, key.is_some(), a.allow_unauthenticated, "the emulator's address")?;
     let task = c.task;
     let auth = if key.is_some() { "authenticated" } else { "unauthenticated" };
     let h = emulator::spawn_with_key(c, key)?;
@@ -342,27 +388,13 @@ pub struct RecordArgs {
     pub overwrite: bool,
 }
 
-/// The largest `sigma.json` read (a Σ of a handful of actions is < 1 KiB).
-const MAX_SIGMA_FILE_BYTES: u64 = 1 << 20;
-
 /// Σ_k from a `sigma.json`, checked (square, `dim × dim`, finite,
 /// symmetric, PSD, within the safety layer's `max_sigma_trace`).
 fn load_sigma(path: Option<&Path>, iteration: usize, dim: usize, max_trace: Option<f64>) -> Result<Disturbance> {
     let Some(p) = path else {
         return Ok(Disturbance::zero(dim));
     };
-    let mut bytes = Vec::new();
-    std::io::Read::read_to_end(
-        &mut std::io::Read::take(
-            std::fs::File::open(p).with_context(|| p.display().to_string())?,
-            MAX_SIGMA_FILE_BYTES + 1,
-        ),
-        &mut bytes,
-    )
-    .with_context(|| p.display().to_string())?;
-    if bytes.len() as u64 > MAX_SIGMA_FILE_BYTES {
-        bail!("{}: larger than {MAX_SIGMA_FILE_BYTES} bytes, not a sigma file", p.display());
-    }
+    let bytes = crate::files::read_bounded(p, crate::files::MAX_SIGMA_BYTES, "sigma file")?;
     let (f, d) = SigmaFile::parse(&bytes, Some(dim), max_trace)
         .map_err(|e| anyhow::anyhow!("{}: {e} (max_sigma_trace = {max_trace:?})", p.display()))?;
     if f.iteration != iteration {
@@ -417,7 +449,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
         }
         eprintln!("--overwrite: replacing {}", names.join(", "));
     }
-    let link = connect(&c)?;
+    let link = connect(&c, a.robot.allow_unauthenticated)?;
     let (k, out, overwrite) = (a.iteration, a.out.clone(), a.overwrite);
     let answer_timeout = a.answer_timeout_ms.map(|ms| Duration::from_secs_f64(ms / 1e3));
     let mut actors: Vec<Actor> = demos.into_iter().map(Actor::Demonstrator).collect();
@@ -435,7 +467,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
             spec.record = Some((out.clone(), format!("k{k:02}_e{e:03}_{}", actor.name())));
             spec.replace_recording = overwrite;
             spec.answer_timeout = answer_timeout;
-            spec.expected_task = Some(kind);
+            spec.task = kind;
             spec.interrupt = Some(interrupt.clone());
             let o = run_episode(link, actor, safety, None, &spec, &mut progress_bar(format!("episode {e}"), quiet))?;
             let line = format!(
@@ -519,10 +551,10 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
     let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
     safety_cfg.require_deadman = true;
     let rate = c.rate_hz()?;
-    let link = connect(&c)?;
+    let link = connect(&c, a.robot.allow_unauthenticated)?;
     let source = teleop_source(a.source, a.speed)?;
     eprintln!("teleop: q/a w/s e/d move joints 1-3 (hold = deadman), space e-stop, r reset, x quit");
-    let (k, out, seed) = (a.iteration, a.record.clone(), c.seed);
+    let (k, out, seed, task) = (a.iteration, a.record.clone(), c.seed, c.task);
     let mut actor = Actor::Teleop(source);
     run_episodes(
         link,
@@ -535,6 +567,7 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
             spec.disturbance = sigma.clone();
             spec.abort_after_silence = Duration::from_secs(3600);
             spec.record = out.as_ref().map(|d| (d.clone(), format!("k{k:02}_e{e:03}_teleop")));
+            spec.task = task;
             spec.interrupt = Some(interrupt.clone());
             let o =
                 run_episode(link, &mut actor, safety, None, &spec, &mut progress_bar(format!("teleop {e}"), quiet))?;
@@ -668,7 +701,7 @@ pub struct DeployArgs {
 pub fn deploy(a: DeployArgs) -> Result<()> {
     let quiet = a.robot.quiet;
     let c = a.robot.load()?;
-    let bytes = std::fs::read(&a.policy).with_context(|| a.policy.display().to_string())?;
+    let bytes = crate::files::read_bounded(&a.policy, crate::files::MAX_POLICY_BYTES, "policy file")?;
     let policy = Policy::from_safetensors(&bytes).with_context(|| format!("{}: not a policy", a.policy.display()))?;
     let mut safety_cfg = c.safety()?;
     safety_cfg.require_deadman = true;
@@ -682,8 +715,8 @@ pub fn deploy(a: DeployArgs) -> Result<()> {
             Box::new(ScriptedTeleop::deadman_held())
         }
     };
-    let link = connect(&c)?;
-    let (out, seed) = (a.record.clone(), a.seed.unwrap_or(c.seed));
+    let link = connect(&c, a.robot.allow_unauthenticated)?;
+    let (out, seed, task) = (a.record.clone(), a.seed.unwrap_or(c.seed), c.task);
     let mut operator = operator;
     let mut actor = Actor::Policy(policy);
     run_episodes(
@@ -694,6 +727,7 @@ pub fn deploy(a: DeployArgs) -> Result<()> {
             let mut spec = EpisodeSpec::new(EpisodeSeeds::test(seed, 0, j), rate);
             spec.episode = j;
             spec.record = out.as_ref().map(|d| (d.clone(), format!("deploy_e{j:03}")));
+            spec.task = task;
             spec.interrupt = Some(interrupt.clone());
             let o = run_episode(
                 link,
@@ -752,9 +786,9 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
     let report = if a.dry_run {
         tawdi_bridge::replay::dry_run(&tau, recorded?, safety)?
     } else {
-        let mut link = connect(&c)?;
+        let mut link = connect(&c, a.robot.allow_unauthenticated)?;
         let rate = c.rate_hz()?;
-        tawdi_bridge::replay::replay_on_robot(&mut link, &tau, safety, rate)?
+        tawdi_bridge::replay::replay_on_robot(&mut link, &tau, c.task, safety, rate)?
     };
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())

@@ -104,10 +104,11 @@ fn foreign_peer_datagram_never_moves_the_emulated_machine() {
     let mut buf = [0u8; 2048];
     stranger.set_nonblocking(true).unwrap();
     assert!(stranger.recv_from(&mut buf).is_err(), "nothing was sent to the stranger");
-    // Once the episode is over (and the bridge silent past the watchdog),
-    // another bridge may start the next one.
-    wait_until("the watchdog", || emu.stats.watchdog_trips.load(Relaxed) >= 1);
+    // The episode is over, but the session is not (issue 34): another
+    // bridge is refused until this one releases the robot.
     let mut other = common::link(&emu);
+    assert!(matches!(other.reset(5, 2, Duration::from_millis(100)), Err(LinkError::NoResetAck(2))));
+    link.release();
     other.reset(5, 20, Duration::from_millis(250)).unwrap();
 }
 
@@ -209,8 +210,8 @@ fn with_a_key_unauthenticated_wrong_key_or_replayed_datagrams_never_move_the_emu
 struct Script {
     /// Answer only the first `answer` commands, then stay silent.
     answer: Option<u32>,
-    /// From this step on, `obs[0]` is `1e39` (∞ as f32).
-    non_finite_from: Option<u32>,
+    /// At this step only, `obs[0]` is `1e39` (∞ as f32).
+    non_finite_at: Option<u32>,
     /// At this step, the step counter restarts from 1 (another episode).
     restart_at: Option<u32>,
 }
@@ -293,7 +294,7 @@ fn scripted_robot(script: Script) -> ScriptedRobot {
                         timed_out: false,
                     };
                     let mut bytes = encode(state_seq, 0, &Message::State(state)).unwrap();
-                    if script.non_finite_from.is_some_and(|s| step >= s) {
+                    if script.non_finite_at == Some(step) {
                         // obs[0] = 1e39: valid JSON, ∞ as f32 (encode refuses ∞ itself).
                         let body = String::from_utf8(bytes[20..].to_vec()).unwrap();
                         let body = body.replacen("0.1", "1e39", 1);
@@ -361,34 +362,33 @@ fn link_loss_stops_the_machine_within_two_control_periods() {
     assert_eq!(o.trajectory.flags.iter().position(|f| f & flags::LINK_LOST != 0), Some(31));
 }
 
-/// An observation beyond f32's range (`1e39`, which once parsed to ∞) is a
-/// malformed datagram: refused and counted at decoding, so the bridge never
-/// acts on it; the robot has then gone silent, and the machine is stopped by
-/// the link-loss rule and the episode saved as aborted (the control loop's
-/// own non-finite check stays, for transports that do not go through JSON).
+/// An observation beyond f32's range (`1e39`) in one state, the states
+/// before and after it valid: the episode ends at that state, aborted, with
+/// the stop sent (docs/protocol.md, "Observations"). Before issue 34 the
+/// datagram was dropped as malformed and the episode went on, trainable.
 #[test]
-fn out_of_range_observation_is_refused_and_the_machine_stopped() {
-    let robot = scripted_robot(Script { non_finite_from: Some(12), ..Script::default() });
+fn out_of_range_observation_aborts_the_episode_and_stops_the_machine() {
+    let robot = scripted_robot(Script { non_finite_at: Some(12), ..Script::default() });
     let mut link = link_to(robot.addr);
     let mut safety = SafetyLayer::new(default_safety(TaskKind::Excavation));
     let dir = common::scratch("nonfinite");
     let rate = 20.0;
     let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(1, 0, 0), rate);
+    spec.max_steps = Some(40);
     spec.abort_after_silence = Duration::from_millis(400);
     spec.record = Some((dir.clone(), "nonfinite".into()));
     let o =
         run_episode(&mut link, &mut Actor::Teleop(Box::new(Steady)), &mut safety, None, &spec, &mut |_| {}).unwrap();
-    assert!(o.aborted.is_some(), "{:?}", o.aborted);
-    assert!(o.link.transport.malformed >= 1, "{:?}", o.link);
-    // Every observation the bridge used was finite; the steps after the
-    // 12th are the link-loss ticks until the silence abort.
+    let why = o.aborted.clone().unwrap_or_default();
+    assert!(why.contains("non-finite observation from the robot (obs[0] at step 12)"), "{why:?}");
+    assert_eq!(o.link.transport.malformed, 0, "{:?}", o.link);
+    // Every observation the bridge recorded was finite; it stopped at step 12.
     assert!(o.trajectory.obs.iter().all(|v| v.is_finite()));
-    let lost = o.trajectory.flags.iter().filter(|f| *f & flags::LINK_LOST != 0).count();
-    assert!(lost >= 1 && lost + 13 >= o.trajectory.len(), "{lost} of {}", o.trajectory.len());
+    assert_eq!(o.trajectory.len(), 12);
     wait_until("the stops", || robot.commands.lock().unwrap().iter().filter(|c| c.stop).count() >= 3);
     let cmds = robot.commands.lock().unwrap().clone();
     let first_stop = cmds.iter().position(|c| c.stop).unwrap();
-    assert!(first_stop <= 14, "stopped at command {first_stop}");
+    assert_eq!(first_stop, 12, "the command after the 12th state is the stop");
     assert!(cmds[first_stop..].iter().all(|c| c.stop && !c.moving));
     // The log is complete but marked aborted: never trained on.
     let d = tawdi_bridge::recorder::read_dir(&dir).unwrap();
