@@ -394,6 +394,8 @@ fn load_sigma(path: Option<&Path>, iteration: usize, dim: usize, max_trace: Opti
     let Some(p) = path else {
         return Ok(Disturbance::zero(dim));
     };
+    // train's sigma.json only as part of a whole unit of its outputs.
+    tawdi_bridge::train::check_output_file(p)?;
     let bytes = crate::files::read_bounded(p, crate::files::MAX_SIGMA_BYTES, "sigma file")?;
     let (f, d) = SigmaFile::parse(&bytes, Some(dim), max_trace)
         .map_err(|e| anyhow::anyhow!("{}: {e} (max_sigma_trace = {max_trace:?})", p.display()))?;
@@ -587,7 +589,7 @@ pub struct TrainArgs {
     /// Directory of recorded episodes (all iterations so far).
     #[arg(long, default_value = "episodes")]
     pub episodes: PathBuf,
-    /// Output directory: policy.safetensors, sigma.json, train.json.
+    /// Output directory: policy.safetensors, sigma.json, train.json and outputs.json (their manifest).
     #[arg(long, default_value = "model")]
     pub out: PathBuf,
     #[arg(long)]
@@ -701,6 +703,8 @@ pub struct DeployArgs {
 pub fn deploy(a: DeployArgs) -> Result<()> {
     let quiet = a.robot.quiet;
     let c = a.robot.load()?;
+    // train's policy.safetensors only as part of a whole unit of its outputs.
+    tawdi_bridge::train::check_output_file(&a.policy)?;
     let bytes = crate::files::read_bounded(&a.policy, crate::files::MAX_POLICY_BYTES, "policy file")?;
     let policy = Policy::from_safetensors(&bytes).with_context(|| format!("{}: not a policy", a.policy.display()))?;
     let mut safety_cfg = c.safety()?;

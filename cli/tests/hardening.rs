@@ -516,3 +516,36 @@ fn an_episode_without_a_step_is_never_saved_as_complete() {
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "no .jsonl, no .partial");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `train`'s outputs are read as one unit: a `sigma.json` or
+/// `policy.safetensors` without the `outputs.json` that names it (what a
+/// `train` killed between its renames leaves) is refused by `record
+/// --sigma` and `deploy --policy` before anything connects.
+#[test]
+fn outputs_of_an_interrupted_train_are_refused_by_their_readers() {
+    let dir = common::scratch("tornmodel");
+    let sigma = tawdi_bridge::train::SigmaFile::new(1, &tawdi::Disturbance::zero(3));
+    std::fs::write(dir.join("sigma.json"), serde_json::to_vec(&sigma).unwrap()).unwrap();
+    std::fs::write(dir.join("policy.safetensors"), b"not read").unwrap();
+    for args in [
+        vec!["record", "--sigma", "SIGMA", "--episodes", "1", "--out", "OUT"],
+        vec!["deploy", "--policy", "POLICY", "--deadman", "held-on-loopback"],
+    ] {
+        let args: Vec<String> = args
+            .iter()
+            .map(|a| match *a {
+                "SIGMA" => dir.join("sigma.json").display().to_string(),
+                "POLICY" => dir.join("policy.safetensors").display().to_string(),
+                "OUT" => dir.join("episodes").display().to_string(),
+                a => a.to_string(),
+            })
+            .collect();
+        let out =
+            Process::new(TAWDI).args(&args).env_remove("TAWDI_KEY").env_remove("TAWDI_KEY_FILE").output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?}");
+        assert!(err.contains("no outputs.json beside it") && err.contains("run `tawdi train` again"), "{err}");
+    }
+    assert!(!dir.join("episodes").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

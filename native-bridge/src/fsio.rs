@@ -72,8 +72,19 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 /// place (then the folders are `fsync`ed). If any write fails (a full disk),
 /// no target is touched.
 pub fn write_all_atomic(files: &[(PathBuf, Vec<u8>)]) -> std::io::Result<()> {
+    write_all_atomic_with(files, &mut |_| {})
+}
+
+/// [`write_all_atomic`], renaming the files in their order and calling
+/// `step("temporary NAME")` before each temporary file is written,
+/// `step(NAME)` before each rename and `step("done")` after the folders are
+/// synced: the seam where a test stops the sequence as a
+/// kill would (a hook that panics leaves what a kill leaves; no clean-up
+/// runs on the way out).
+pub fn write_all_atomic_with(files: &[(PathBuf, Vec<u8>)], step: &mut dyn FnMut(&str)) -> std::io::Result<()> {
     let mut temps: Vec<(PathBuf, &Path)> = Vec::new();
     for (path, bytes) in files {
+        step(&format!("temporary {}", path.file_name().map(|n| n.to_string_lossy()).unwrap_or_default()));
         match write_temp(path, bytes) {
             Ok(tmp) => temps.push((tmp, path)),
             Err(e) => {
@@ -86,6 +97,7 @@ pub fn write_all_atomic(files: &[(PathBuf, Vec<u8>)]) -> std::io::Result<()> {
     }
     let mut dirs: Vec<PathBuf> = Vec::new();
     for (i, (tmp, path)) in temps.iter().enumerate() {
+        step(&path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
         if let Err(e) = std::fs::rename(tmp, path) {
             for (t, _) in &temps[i..] {
                 let _ = std::fs::remove_file(t);
@@ -100,6 +112,7 @@ pub fn write_all_atomic(files: &[(PathBuf, Vec<u8>)]) -> std::io::Result<()> {
     for d in &dirs {
         sync_dir(d);
     }
+    step("done");
     Ok(())
 }
 

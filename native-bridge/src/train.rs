@@ -178,22 +178,145 @@ pub fn train_iteration_with_progress(
     Ok(TrainOutcome { iteration: k, policy, next_sigma, num_trajectories: dataset.len(), record })
 }
 
-/// Write `policy.safetensors`, `sigma.json` and `train.json` into `out`,
-/// all or none ([`crate::fsio::write_all_atomic`]): each to a temporary file
-/// first, renamed only when all three are on disk. Without a policy nothing
-/// is written (an older policy must not stand beside a new Σ).
+/// The names of `train`'s outputs in its output directory.
+pub const POLICY_FILE: &str = "policy.safetensors";
+pub const SIGMA_FILE: &str = "sigma.json";
+pub const RECORD_FILE: &str = "train.json";
+/// The manifest that makes the three one unit: written last, checked on read.
+pub const MANIFEST_FILE: &str = "outputs.json";
+
+/// `outputs.json`: the iteration and the SHA-256 of each output file. It is
+/// renamed into place after the three files, so a manifest that matches all
+/// three says they are one training's outputs; a reader
+/// ([`check_output_file`]) takes none of them otherwise.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OutputsManifest {
+    pub format: String,
+    /// The iteration k of π^k (`sigma.json` is Σ_{k+1}).
+    pub iteration: usize,
+    /// File name → SHA-256 of its bytes (lower-case hex).
+    pub files: std::collections::BTreeMap<String, String>,
+}
+
+impl OutputsManifest {
+    pub const FORMAT: &'static str = "tawdi-train-outputs";
+    /// A manifest is a few hundred bytes.
+    pub const MAX_BYTES: u64 = 64 << 10;
+    /// The largest output file checked against it.
+    pub const MAX_FILE_BYTES: u64 = 256 << 20;
+}
+
+/// Why an output of `train` is not used.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputsError {
+    #[error(
+        "{dir}: {name} is one of `tawdi train`'s outputs but there is no {MANIFEST_FILE} beside it: a train was \
+         interrupted before its outputs were complete (or the file was copied without it); run `tawdi train` again"
+    )]
+    NoManifest { dir: String, name: String },
+    #[error(
+        "{dir}: {name} is not the one {MANIFEST_FILE} names ({why}): a `tawdi train` was interrupted between its \
+         renames, so these files are not one training's outputs; run `tawdi train` again"
+    )]
+    Torn { dir: String, name: String, why: String },
+    #[error("{dir}/{MANIFEST_FILE}: {0}", dir = .dir)]
+    BadManifest {
+        dir: String,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// A step of [`write_outputs_with`], for tests that stop it there (as a
+/// kill would): before renaming the file of that name into place, and
+/// `"done"` after the last rename.
+pub type StepHook<'a> = &'a mut dyn FnMut(&str);
+
+/// Write `policy.safetensors`, `sigma.json` and `train.json` into `out` as
+/// one unit: all three and `outputs.json` (their SHA-256s) to temporary
+/// files first, `fsync`ed; then the three renamed into place, and the
+/// manifest last ([`crate::fsio::write_all_atomic`] in that order). A crash
+/// at any point leaves either the previous unit, or files that no longer
+/// match the manifest (or no manifest at all), which the readers refuse
+/// ([`check_output_file`]): never an older policy used beside a newer Σ.
+/// Without a policy nothing is written.
 pub fn write_outputs(out: &Path, outcome: &TrainOutcome) -> std::io::Result<()> {
+    write_outputs_with(out, outcome, &mut |_| {})
+}
+
+/// [`write_outputs`] with a hook called at every step.
+pub fn write_outputs_with(out: &Path, outcome: &TrainOutcome, step: StepHook<'_>) -> std::io::Result<()> {
     let Some(p) = &outcome.policy else {
         return Err(std::io::Error::other("no policy to write (nothing written)"));
     };
     let sigma = SigmaFile::new(outcome.iteration + 1, &outcome.next_sigma);
-    let files = vec![
-        (out.join("policy.safetensors"), p.to_safetensors()),
-        (out.join("sigma.json"), pretty_json(&sigma)?),
-        (out.join("train.json"), pretty_json(&outcome.record)?),
+    let mut files = vec![
+        (out.join(POLICY_FILE), p.to_safetensors()),
+        (out.join(SIGMA_FILE), pretty_json(&sigma)?),
+        (out.join(RECORD_FILE), pretty_json(&outcome.record)?),
     ];
+    let manifest = OutputsManifest {
+        format: OutputsManifest::FORMAT.into(),
+        iteration: outcome.iteration,
+        files: files
+            .iter()
+            .map(|(path, bytes)| {
+                let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                (name, sha256_hex(bytes))
+            })
+            .collect(),
+    };
+    files.push((out.join(MANIFEST_FILE), pretty_json(&manifest)?));
     std::fs::create_dir_all(out)?;
-    crate::fsio::write_all_atomic(&files)
+    crate::fsio::write_all_atomic_with(&files, step)
+}
+
+/// Whether `path` may be used as an output of `train`: a file named
+/// `policy.safetensors`, `sigma.json` or `train.json` is taken only if the
+/// `outputs.json` beside it lists it with its SHA-256 and every other file
+/// it lists matches too (the unit is whole); any other name is not train's
+/// and is not checked. Used by `record --sigma` and `deploy --policy`.
+pub fn check_output_file(path: &Path) -> Result<(), OutputsError> {
+    let Some(name) = path.file_name().and_then(|n| n.to_str()) else { return Ok(()) };
+    if ![POLICY_FILE, SIGMA_FILE, RECORD_FILE].contains(&name) {
+        return Ok(());
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let shown = dir.display().to_string();
+    let manifest_path = dir.join(MANIFEST_FILE);
+    if !manifest_path.exists() {
+        return Err(OutputsError::NoManifest { dir: shown, name: name.into() });
+    }
+    let bad = |e: Box<dyn std::error::Error + Send + Sync>| OutputsError::BadManifest { dir: shown.clone(), source: e };
+    let bytes = crate::fsio::read_regular_bounded(&manifest_path, OutputsManifest::MAX_BYTES, "train manifest")
+        .map_err(|e| bad(Box::new(e)))?;
+    let m: OutputsManifest = serde_json::from_slice(&bytes).map_err(|e| bad(Box::new(e)))?;
+    if m.format != OutputsManifest::FORMAT {
+        return Err(bad(format!("format {:?} is not {:?}", m.format, OutputsManifest::FORMAT).into()));
+    }
+    if !m.files.contains_key(name) {
+        return Err(OutputsError::Torn { dir: shown, name: name.into(), why: "it does not list it".into() });
+    }
+    for (file, want) in &m.files {
+        let torn = |why: String| OutputsError::Torn { dir: shown.clone(), name: file.clone(), why };
+        if file.contains('/') || file.contains('\\') || file == ".." {
+            return Err(bad(format!("{file:?} is not a file name").into()));
+        }
+        let got = crate::fsio::read_regular_bounded(&dir.join(file), OutputsManifest::MAX_FILE_BYTES, "train output")
+            .map_err(|e| torn(e.to_string()))?;
+        if &sha256_hex(&got) != want {
+            return Err(torn("its SHA-256 differs".into()));
+        }
+    }
+    Ok(())
 }
 
 /// Pretty JSON with a trailing newline.
@@ -291,11 +414,101 @@ mod tests {
         let mut names: Vec<_> =
             std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
         names.sort();
-        assert_eq!(names, ["policy.safetensors", "sigma.json", "train.json"]);
+        assert_eq!(names, ["outputs.json", "policy.safetensors", "sigma.json", "train.json"]);
+        for name in [POLICY_FILE, SIGMA_FILE, RECORD_FILE] {
+            check_output_file(&dir.join(name)).unwrap();
+        }
         let (f, d) = SigmaFile::parse(&std::fs::read(dir.join("sigma.json")).unwrap(), Some(2), Some(0.5)).unwrap();
         assert_eq!(f.iteration, 1);
         assert_eq!(d, o.next_sigma);
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Issue 34: `train`'s outputs are one unit. The writing is stopped (a
+    /// panic from the step hook, which runs no clean-up: what a kill leaves)
+    /// at every step — before each temporary file, before each rename,
+    /// after the last — over an earlier training's outputs and over an
+    /// empty folder. After each stop the readers' check takes either the
+    /// old unit whole, or the new one whole, or none; never a mix (before,
+    /// a kill between the renames left a new policy.safetensors beside an
+    /// old sigma.json, and both were used).
+    #[test]
+    fn outputs_are_all_or_none_when_train_is_killed_at_every_step() {
+        let ds = dataset(6, vec![vec![0.01, 0.0], vec![0.0, 0.02]], 0.5);
+        let old = train_iteration(&ds, Method::TawDi, &config(2), 1, Some(0.5)).unwrap();
+        let new = train_iteration(&ds, Method::TawDi, &config(3), 2, Some(0.5)).unwrap();
+        let root = std::env::temp_dir().join(format!("tawdi-train-kill-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let bytes_of = |dir: &Path| -> Vec<Option<Vec<u8>>> {
+            [POLICY_FILE, SIGMA_FILE, RECORD_FILE].iter().map(|n| std::fs::read(dir.join(n)).ok()).collect()
+        };
+        let reference = |o: &TrainOutcome, name: &str| {
+            let d = root.join(name);
+            write_outputs(&d, o).unwrap();
+            bytes_of(&d)
+        };
+        let (old_bytes, new_bytes) = (reference(&old, "ref-old"), reference(&new, "ref-new"));
+        assert_ne!(old_bytes, new_bytes);
+        // Every step the writer passes through.
+        let mut steps = Vec::new();
+        write_outputs_with(&root.join("steps"), &new, &mut |s| steps.push(s.to_string())).unwrap();
+        assert_eq!(steps.len(), 4 + 4 + 1, "{steps:?}");
+        let mut outcomes = std::collections::BTreeMap::new();
+        for start_with_old in [true, false] {
+            for (i, stop_at) in steps.iter().enumerate() {
+                let dir = root.join(format!("{start_with_old}-{i}"));
+                if start_with_old {
+                    write_outputs(&dir, &old).unwrap();
+                }
+                let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    let mut n = 0;
+                    write_outputs_with(&dir, &new, &mut |_| {
+                        if n == i {
+                            panic!("killed at step {i} ({stop_at})");
+                        }
+                        n += 1;
+                    })
+                }));
+                assert!(killed.is_err(), "stopped at step {i}");
+                let verdicts: Vec<bool> = [POLICY_FILE, SIGMA_FILE, RECORD_FILE]
+                    .iter()
+                    .map(|n| check_output_file(&dir.join(n)).is_ok())
+                    .collect();
+                let seen = bytes_of(&dir);
+                let what = if verdicts.iter().all(|v| !v) {
+                    "none"
+                } else {
+                    assert!(verdicts.iter().all(|v| *v), "{stop_at}: some files taken, not all: {verdicts:?}");
+                    if seen == old_bytes {
+                        "old"
+                    } else {
+                        assert_eq!(seen, new_bytes, "{stop_at}: the files taken are neither unit");
+                        "new"
+                    }
+                };
+                outcomes.insert((start_with_old, i), what);
+            }
+        }
+        println!("{outcomes:?}");
+        // The sequence's ends: the old unit until the first rename, the
+        // new one once the manifest is in place; from an empty folder,
+        // nothing until then.
+        assert_eq!(outcomes[&(true, 0)], "old");
+        assert_eq!(outcomes[&(true, steps.len() - 1)], "new");
+        assert_eq!(outcomes[&(false, 0)], "none");
+        assert!(outcomes.iter().filter(|((old, _), _)| !old).all(|(_, w)| *w != "old"));
+        // A later train over any of those states writes a whole unit.
+        let dir = root.join("true-5");
+        write_outputs(&dir, &old).unwrap();
+        assert!(check_output_file(&dir.join(SIGMA_FILE)).is_ok());
+        // A lone file named like an output, without a manifest, is refused;
+        // a file of another name is not train's and not checked.
+        let lone = root.join("lone");
+        std::fs::create_dir_all(&lone).unwrap();
+        std::fs::write(lone.join(SIGMA_FILE), b"{}").unwrap();
+        assert!(matches!(check_output_file(&lone.join(SIGMA_FILE)), Err(OutputsError::NoManifest { .. })));
+        assert!(check_output_file(&lone.join("my-sigma.json")).is_ok());
+        let _ = std::fs::remove_dir_all(&root);
     }
 
     #[test]
