@@ -7,6 +7,7 @@ use tawdi_bridge::config::BridgeConfig;
 use tawdi_bridge::natnet::{self, Frame, RigidBody, Version};
 use tawdi_bridge::protocol::{self, Command, Mass, Message, Reset, ResetAck, State};
 use tawdi_bridge::train::SigmaFile;
+use tawdi_research::shard::{AnyShardFile, Merged, Shard, ShardFile};
 
 use crate::{Target, Verdict};
 
@@ -19,6 +20,7 @@ pub fn all() -> Vec<Target> {
         Target { name: "natnet", seeds: natnet_seeds(), check: natnet },
         Target { name: "sigma", seeds: sigma_seeds(), check: sigma },
         Target { name: "config", seeds: config_seeds(), check: config },
+        Target { name: "shard", seeds: shard_seeds(), check: shard },
     ]
 }
 
@@ -127,6 +129,20 @@ fn datagram_seeds() -> Vec<Vec<u8>> {
 
 fn datagram(bytes: &[u8]) -> Verdict {
     let Ok((header, message)) = protocol::decode(bytes) else { return Verdict::Refused };
+    // The observation rule (docs/protocol.md, "Observations"): an entry beyond
+    // f32's range or null decodes as non-finite — the bridge aborts the
+    // episode on it — and such a message cannot be sent again.
+    let obs = match &message {
+        Message::State(s) => Some(&s.obs),
+        Message::ResetAck(a) => Some(&a.obs),
+        _ => None,
+    };
+    if obs.is_some_and(|o| o.iter().any(|x| !x.is_finite())) {
+        return match protocol::encode(header.seq, header.stamp_us, &message) {
+            Err(protocol::EncodeError::NonFinite) => Verdict::Accepted,
+            other => Verdict::Broken(format!("a non-finite observation was encoded: {other:?}")),
+        };
+    }
     let Ok(saved) = protocol::encode(header.seq, header.stamp_us, &message) else {
         return Verdict::Broken("a decoded datagram does not encode".into());
     };
@@ -217,6 +233,15 @@ fn config_seeds() -> Vec<Vec<u8>> {
         b"task = \"reaching\"\nrate_hz = 20.0\n".to_vec(),
         b"[safety]\nmax_sigma_trace = 0.3\n[[safety.joints]]\nmax_velocity = 0.2\n[training]\ntemperature = 300.0\n"
             .to_vec(),
+        // At the machine's limits (issue 34): a mutation away is beyond them.
+        b"[safety]\nmax_sigma_trace = 2.065\nmax_stale_ticks = 100\nmax_sequence_gap = 100\nlink_loss_ticks = 100\n\
+          dt = 0.1\n[[safety.joints]]\nmax_velocity = 0.45\nmax_acceleration = 4.0\n\
+          [[safety.joints]]\nmax_velocity = 0.65\nhas_deceleration_limits = true\nmax_deceleration = 4.0\n\
+          [[safety.joints]]\nmax_velocity = 1.2\n[training]\niterations = 1000\n[training.policy]\nepochs = 100000\n"
+            .to_vec(),
+        b"task = \"reaching\"\n[safety]\nmax_sigma_trace = 2.0\n[[safety.joints]]\nmax_velocity = 1.0\nmin_position = -4.5\n\
+          max_position = 4.5\nmax_acceleration = 40.0\n[emulator]\ncommand_timeout_ms = 60000\nsession_timeout_ms = 60000\n"
+            .to_vec(),
     ];
     if let Some(section) = BRIDGE_DOC.find("## Configuration").map(|i| &BRIDGE_DOC[i..])
         && let Some(start) = section.find("```toml\n").map(|i| i + "```toml\n".len())
@@ -237,8 +262,18 @@ fn config(bytes: &[u8]) -> Verdict {
     {
         return Verdict::Broken(format!("accepted a control rate of {rate} Hz"));
     }
-    let _ = c.safety();
-    let _ = c.training();
+    // Limits it accepts are within the machine they describe (issue 34):
+    // checked here from the task's actuators, independently of the checker.
+    if let Ok(safety) = c.safety()
+        && let Some(why) = beyond_the_machine(c.task, &safety)
+    {
+        return Verdict::Broken(format!("accepted safety limits beyond the machine: {why}"));
+    }
+    if let Ok(t) = c.training()
+        && let Err(e) = tawdi_bridge::args::check_training(&t)
+    {
+        return Verdict::Broken(format!("accepted training values the flags refuse: {e}"));
+    }
     // The parsed value saves (as JSON: the toml crate is built parse-only)
     // and loads again to the same value.
     let Ok(saved) = serde_json::to_vec(&c) else { return Verdict::Broken("a parsed config does not save".into()) };
@@ -248,5 +283,102 @@ fn config(bytes: &[u8]) -> Verdict {
             Err(e) => Verdict::Broken(format!("re-read config does not save: {e}")),
         },
         Err(e) => Verdict::Broken(format!("a saved config does not load: {e}")),
+    }
+}
+
+/// What in `s` is beyond the task's actuators, if anything.
+fn beyond_the_machine(task: tawdi::TaskKind, s: &tawdi_bridge::safety::SafetyConfig) -> Option<String> {
+    let info = task.info();
+    if s.joints.len() != info.actuators.len() {
+        return Some(format!("{} joints for {}", s.joints.len(), info.actuators.len()));
+    }
+    for (i, (j, a)) in s.joints.iter().zip(&info.actuators).enumerate() {
+        let speed = a.max_speed.max(a.max_speed as f32 as f64);
+        let ok = j.has_velocity_limits
+            && j.has_position_limits
+            && j.has_acceleration_limits
+            && j.max_velocity.is_finite()
+            && (0.0..=speed).contains(&j.max_velocity)
+            && j.min_position >= a.position[0]
+            && j.max_position <= a.position[1]
+            && j.min_position <= j.max_position
+            && (0.0..=a.max_acceleration).contains(&j.max_acceleration)
+            && (!j.has_deceleration_limits || (0.0..=a.max_acceleration).contains(&j.max_deceleration));
+        if !ok {
+            return Some(format!("joint {i}: {j:?}"));
+        }
+    }
+    let ticks = (tawdi_bridge::safety::MAX_TICKS_S / info.dt).ceil() as u32;
+    let variance: f64 = info.actuators.iter().map(|a| a.max_speed * a.max_speed).sum();
+    if s.max_stale_ticks > ticks || s.max_sequence_gap > ticks || s.link_loss_ticks > ticks {
+        return Some(format!("tick counts {} {} {}", s.max_stale_ticks, s.max_sequence_gap, s.link_loss_ticks));
+    }
+    if s.max_sigma_trace.is_some_and(|t| !(0.0..=variance).contains(&t)) || !(s.dt > 0.0 && s.dt <= info.dt) {
+        return Some(format!("max_sigma_trace {:?}, dt {}", s.max_sigma_trace, s.dt));
+    }
+    None
+}
+
+// --- shard.json of `tawdi merge` (tawdi_research::shard) ---
+
+/// Small real shards (each the whole split, so that it merges alone): the
+/// reaching task, one epoch, one test, run by the protocol itself (a few
+/// milliseconds).
+fn shard_seeds() -> Vec<Vec<u8>> {
+    use tawdi::alg1::Method;
+    use tawdi_research::protocol::{Overrides, Protocol};
+    let overrides = |k: usize, e: usize| Overrides {
+        iterations: Some(k),
+        epochs: Some(1),
+        tests_per_iteration: Some(1),
+        episodes_per_iteration: Some(e),
+        ..Overrides::default()
+    };
+    let protocols = [
+        Protocol::new(tawdi::TaskKind::Reaching, &overrides(1, 2), vec![Method::TawDi, Method::BcAll], vec![0, 1]),
+        Protocol::new(tawdi::TaskKind::Reaching, &overrides(2, 1), vec![Method::DartAll], vec![5]),
+    ];
+    let mut seeds = Vec::new();
+    for p in protocols.into_iter().flatten() {
+        let outputs = Shard::WHOLE.jobs(&p).into_iter().map(|j| p.run_output(j)).collect();
+        if let Ok(text) = ShardFile::new(p, Shard::WHOLE, outputs).to_json() {
+            seeds.push(text.into_bytes());
+        }
+    }
+    seeds
+}
+
+fn shard(bytes: &[u8]) -> Verdict {
+    let Ok(text) = std::str::from_utf8(bytes) else { return Verdict::Refused };
+    let Ok(file) = AnyShardFile::from_json(text) else { return Verdict::Refused };
+    // Saved and read again, it saves to the same bytes.
+    let saved = match &file {
+        AnyShardFile::Protocol(f) => f.to_json(),
+        AnyShardFile::Sweep(f) => f.to_json(),
+    };
+    let Ok(saved) = saved else { return Verdict::Broken("a parsed shard does not save".into()) };
+    match AnyShardFile::from_json(&saved) {
+        Ok(again) if again == file => {}
+        Ok(_) => return Verdict::Broken("a saved shard reads back as another".into()),
+        Err(e) => return Verdict::Broken(format!("a saved shard does not read: {e}")),
+    }
+    // A merge of it alone is an answer or an error; what it accepts holds
+    // exactly its protocol's jobs, each of its protocol's shape.
+    let merged = tawdi_research::shard::merge_any(vec![("fuzz".into(), file)]);
+    match merged {
+        Ok(Merged::Protocol(p, outputs)) => {
+            if outputs.len() != p.jobs().len() {
+                return Verdict::Broken(format!("merged {} outputs for {} jobs", outputs.len(), p.jobs().len()));
+            }
+            if let Some(why) = outputs.iter().find_map(|o| tawdi_research::shard::output_problem(&p, o)) {
+                return Verdict::Broken(format!("merged an output its protocol cannot produce: {why}"));
+            }
+            if let Some(why) = tawdi_research::shard::protocol_problem(&p) {
+                return Verdict::Broken(format!("merged a protocol no run has: {why}"));
+            }
+            Verdict::Accepted
+        }
+        Ok(Merged::Sweep(..)) => Verdict::Accepted,
+        Err(_) => Verdict::Refused,
     }
 }

@@ -219,7 +219,7 @@ pub enum OutputsError {
          renames, so these files are not one training's outputs; run `tawdi train` again"
     )]
     Torn { dir: String, name: String, why: String },
-    #[error("{dir}/{MANIFEST_FILE}: {0}", dir = .dir)]
+    #[error("{dir}/{MANIFEST_FILE}: {source}")]
     BadManifest {
         dir: String,
         #[source]

@@ -258,7 +258,7 @@ const LAYERS: &[Layer] = &[
     Layer { dir: "native-bridge", krate: "tawdi-bridge", targets: Targets::Host, deps: &["tawdi", "thiserror", "serde", "serde_json", "toml", "rand", "hmac", "sha2", "signal-hook", "mcap", "gilrs"], never: NOT_IN_BRIDGE },
     Layer { dir: "cli", krate: "tawdi-cli", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "tawdi-bridge", "anyhow", "serde_json", "toml", "clap", "indicatif"], never: NOT_IN_NATIVE },
     Layer { dir: "tests", krate: "tawdi-tests", targets: Targets::All, deps: &["tawdi", "tawdi-research", "serde_json", "tawdi-static-server"], never: &["tawdi-app", "tawdi-bridge"] },
-    Layer { dir: "fuzz", krate: "tawdi-fuzz", targets: Targets::Host, deps: &["tawdi", "tawdi-bridge", "anyhow", "rand", "rand_pcg", "serde_json"], never: NOT_IN_NATIVE },
+    Layer { dir: "fuzz", krate: "tawdi-fuzz", targets: Targets::Host, deps: &["tawdi", "tawdi-bridge", "tawdi-research", "anyhow", "rand", "rand_pcg", "serde_json"], never: NOT_IN_NATIVE },
     Layer { dir: "static-server", krate: "tawdi-static-server", targets: Targets::Host, deps: &[], never: UI_AND_BROWSER },
     Layer { dir: "xtask", krate: "xtask", targets: Targets::Host, deps: &["anyhow", "tawdi-static-server"], never: UI_AND_BROWSER },
 ];
