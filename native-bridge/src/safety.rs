@@ -302,7 +302,7 @@ impl SafetyConfig {
                     format!("above the {}'s largest safe acceleration, {}", a.name, a.max_acceleration),
                 );
             }
-            if j.has_deceleration_limits && !(j.max_deceleration <= a.max_acceleration) {
+            if j.has_deceleration_limits && !(0.0..=a.max_acceleration).contains(&j.max_deceleration) {
                 return err(
                     f("max_deceleration"),
                     num(j.max_deceleration),
