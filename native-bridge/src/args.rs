@@ -25,21 +25,28 @@ pub struct Range {
     pub unit: &'static str,
 }
 
+/// A number as messages write it: plain (`0.45`, `-1`), or with an exponent
+/// when plain would be a wall of digits (`1e308`, `5e-7`).
+pub fn number_text(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-5..1e16).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
+}
+
 impl Range {
     pub fn check(&self, v: f64) -> Result<f64, String> {
         let open = if self.min_exclusive { "(" } else { "[" };
         let u = if self.unit.is_empty() { String::new() } else { format!(" {}", self.unit) };
         let range = format!("{open}{}, {}]{u}", self.min, self.max);
+        let shown = number_text(v);
         if !v.is_finite() {
             return Err(format!("{v} is not a finite number; expected one in {range}"));
         }
         let low = if self.min_exclusive { v <= self.min } else { v < self.min };
         if low {
             let what = if self.min_exclusive { "greater than" } else { "at least" };
-            return Err(format!("{v} is out of range: must be {what} {}{u} (range {range})", self.min));
+            return Err(format!("{shown} is out of range: must be {what} {}{u} (range {range})", self.min));
         }
         if v > self.max {
-            return Err(format!("{v} is out of range: at most {}{u}, {} (range {range})", self.max, self.why));
+            return Err(format!("{shown} is out of range: at most {}{u}, {} (range {range})", self.max, self.why));
         }
         Ok(v)
     }

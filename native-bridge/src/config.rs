@@ -210,14 +210,23 @@ fn unknown_key(user: &toml::Value, known: &toml::Value, path: &str) -> Option<St
 /// Largest configuration file read (bytes): 1 MiB.
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
 
-/// The first non-finite float (`inf`, `nan`) in `v`, with its path.
-fn non_finite(v: &toml::Value, path: String) -> Option<(String, f64)> {
+/// The first non-finite float (`inf`, `nan`) in `v`, with its path
+/// (written by [`field_path`]: `[safety] joints[0].max_velocity`).
+fn non_finite(v: &toml::Value, path: &mut Vec<Seg>) -> Option<(String, f64)> {
     match v {
-        toml::Value::Float(f) if !f.is_finite() => Some((path, *f)),
-        toml::Value::Table(t) => {
-            t.iter().find_map(|(k, v)| non_finite(v, if path.is_empty() { k.clone() } else { format!("{path}.{k}") }))
-        }
-        toml::Value::Array(a) => a.iter().enumerate().find_map(|(i, v)| non_finite(v, format!("{path}[{i}]"))),
+        toml::Value::Float(f) if !f.is_finite() => Some((field_path(path), *f)),
+        toml::Value::Table(t) => t.iter().find_map(|(k, v)| {
+            path.push(Seg::Key(k.clone()));
+            let found = non_finite(v, path);
+            path.pop();
+            found
+        }),
+        toml::Value::Array(a) => a.iter().enumerate().find_map(|(i, v)| {
+            path.push(Seg::Index(i));
+            let found = non_finite(v, path);
+            path.pop();
+            found
+        }),
         _ => None,
     }
 }
@@ -254,11 +263,7 @@ fn field_path(path: &[Seg]) -> String {
     if table.is_empty() { rest } else { format!("[{}] {rest}", table.join(".")) }
 }
 
-/// A number as messages write it: plain (`0.45`, `-1`), or with an exponent
-/// when plain would be a wall of digits (`1e308`, `5e-7`).
-pub fn number_text(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && !(1e-5..1e16).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
-}
+pub use crate::args::number_text;
 
 /// A TOML value as the file would write it (the toml crate is built
 /// parse-only, without its writer).
@@ -417,7 +422,7 @@ impl BridgeConfig {
     /// fields, wrong types).
     pub fn parse(text: &str) -> Result<Self, ConfigError> {
         let raw: toml::Table = toml::from_str(text).map_err(|e| ConfigError::Toml("config".into(), e))?;
-        if let Some((path, v)) = non_finite(&toml::Value::Table(raw.clone()), String::new()) {
+        if let Some((path, v)) = non_finite(&toml::Value::Table(raw.clone()), &mut Vec::new()) {
             return Err(ConfigError::Value(format!(
                 "{path} = {v}: numbers in the configuration must be finite (a limit of inf is no limit)"
             )));
