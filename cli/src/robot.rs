@@ -116,6 +116,13 @@ fn connect(c: &BridgeConfig, allow_unauthenticated: bool) -> Result<RobotLink> {
     let bind = if c.robot.ip().is_loopback() { "127.0.0.1:0".parse()? } else { c.bind };
     let key = c.auth_key()?;
     check_unauthenticated(c.robot, key.is_some(), allow_unauthenticated, "the robot's address")?;
+    if key.is_none() && !c.robot.ip().is_loopback() {
+        eprintln!(
+            "WARNING (--allow-unauthenticated): anyone on the network of {} can forge this link's addresses, feed \
+             the bridge false states and drive the machine",
+            c.robot
+        );
+    }
     eprintln!(
         "robot link to {} only: {}",
         c.robot,
