@@ -207,8 +207,14 @@ mod gamepad {
     }
 
     impl GamepadTeleop {
+        /// Refused without a connected gamepad: no device, no deadman.
         pub fn start(speed: f32) -> Result<Self, TeleopError> {
             let gilrs = Gilrs::new().map_err(|e| TeleopError::Gamepad(e.to_string()))?;
+            if gilrs.gamepads().next().is_none() {
+                return Err(TeleopError::Gamepad(
+                    "no gamepad is connected: connect one, or use --source keyboard".into(),
+                ));
+            }
             Ok(Self { gilrs, speed })
         }
     }
