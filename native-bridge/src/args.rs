@@ -25,21 +25,28 @@ pub struct Range {
     pub unit: &'static str,
 }
 
+/// A number as messages write it: plain (`0.45`, `-1`), or with an exponent
+/// when plain would be a wall of digits (`1e308`, `5e-7`).
+pub fn number_text(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-5..1e16).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
+}
+
 impl Range {
     pub fn check(&self, v: f64) -> Result<f64, String> {
         let open = if self.min_exclusive { "(" } else { "[" };
         let u = if self.unit.is_empty() { String::new() } else { format!(" {}", self.unit) };
         let range = format!("{open}{}, {}]{u}", self.min, self.max);
+        let shown = number_text(v);
         if !v.is_finite() {
             return Err(format!("{v} is not a finite number; expected one in {range}"));
         }
         let low = if self.min_exclusive { v <= self.min } else { v < self.min };
         if low {
             let what = if self.min_exclusive { "greater than" } else { "at least" };
-            return Err(format!("{v} is out of range: must be {what} {}{u} (range {range})", self.min));
+            return Err(format!("{shown} is out of range: must be {what} {}{u} (range {range})", self.min));
         }
         if v > self.max {
-            return Err(format!("{v} is out of range: at most {}{u}, {} (range {range})", self.max, self.why));
+            return Err(format!("{shown} is out of range: at most {}{u}, {} (range {range})", self.max, self.why));
         }
         Ok(v)
     }
@@ -275,6 +282,14 @@ pub fn check_rate_hz(r: f64) -> Result<f64, String> {
 pub fn check_emulator(c: &EmulatorConfig) -> Result<(), String> {
     let named = |name: &str, r: &Range, v: f64| r.check(v).map(|_| ()).map_err(|e| format!("{name}: {e}"));
     named("command_timeout_ms", &TIMEOUT_MS, c.command_timeout_ms)?;
+    named("session_timeout_ms", &TIMEOUT_MS, c.session_timeout_ms)?;
+    if c.session_timeout_ms < c.command_timeout_ms {
+        return Err(format!(
+            "session_timeout_ms: {} is shorter than command_timeout_ms {}: the pin would lapse while the machine \
+             still moves on the last command",
+            c.session_timeout_ms, c.command_timeout_ms
+        ));
+    }
     if let Some(r) = c.rate_hz {
         named("rate_hz", &RATE_HZ, r)?;
     }
@@ -305,6 +320,17 @@ pub fn check_training(c: &MethodConfig) -> Result<(), String> {
         };
         named("max_disturbance_trace", &r, cap)?;
     }
+    let top = |name: &str, v: usize, max: u64, why: &str| {
+        parse_count(&v.to_string(), 1, max, why).map(|_| ()).map_err(|e| format!("training.{name}: {e}"))
+    };
+    top("iterations", c.iterations, MAX_ITERATIONS, "a hundred times the paper's 10")?;
+    top(
+        "episodes_per_iteration",
+        c.episodes_per_iteration,
+        MAX_EPISODES_PER_ITERATION,
+        "hundreds of times the paper's 2",
+    )?;
+    top("tests_per_iteration", c.tests_per_iteration, MAX_EPISODES_PER_ITERATION, "hundreds of times the paper's 3")?;
     let p = &c.policy;
     let count = |name: &str, v: usize, max: u64, why: &str| {
         parse_count(&v.to_string(), 1, max, why).map(|_| ()).map_err(|e| format!("training.policy.{name}: {e}"))
@@ -435,5 +461,9 @@ mod tests {
         c = EmulatorConfig::default();
         c.faults.delay_ms = 1e30;
         assert!(check_emulator(&c).is_err());
+        for bad in [f64::NAN, -1.0, 1e308, 100.0] {
+            c = EmulatorConfig { session_timeout_ms: bad, ..EmulatorConfig::default() };
+            assert!(check_emulator(&c).unwrap_err().contains("session_timeout_ms"), "{bad}");
+        }
     }
 }
