@@ -222,6 +222,11 @@ const NOT_IN_BRIDGE: &[&str] =
 /// The native tools: no UI or browser crate and not the app.
 const NOT_IN_NATIVE: &[&str] = &["egui", "eframe", "winit", "web-sys", "tawdi-app"];
 
+/// The Python package: a library over the core and the protocol, like the
+/// research library a user's program, so no UI, no command line, no robot.
+const NOT_IN_PYTHON: &[&str] =
+    &["egui", "eframe", "winit", "web-sys", "clap", "anyhow", "tawdi-app", "tawdi-bridge", "tawdi-cli"];
+
 /// For which targets a crate's dependency tree is read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Targets {
@@ -259,6 +264,7 @@ const LAYERS: &[Layer] = &[
     Layer { dir: "cli", krate: "tawdi-cli", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "tawdi-bridge", "anyhow", "serde_json", "toml", "clap", "indicatif"], never: NOT_IN_NATIVE },
     Layer { dir: "tests", krate: "tawdi-tests", targets: Targets::All, deps: &["tawdi", "tawdi-research", "serde_json", "tawdi-static-server"], never: &["tawdi-app", "tawdi-bridge"] },
     Layer { dir: "fuzz", krate: "tawdi-fuzz", targets: Targets::Host, deps: &["tawdi", "tawdi-bridge", "anyhow", "rand", "rand_pcg", "serde_json"], never: NOT_IN_NATIVE },
+    Layer { dir: "python", krate: "tawdi-python", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "serde_json", "thiserror", "pyo3", "numpy"], never: NOT_IN_PYTHON },
     Layer { dir: "static-server", krate: "tawdi-static-server", targets: Targets::Host, deps: &[], never: UI_AND_BROWSER },
     Layer { dir: "xtask", krate: "xtask", targets: Targets::Host, deps: &["anyhow", "tawdi-static-server"], never: UI_AND_BROWSER },
 ];
