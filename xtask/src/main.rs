@@ -7,6 +7,8 @@
 //!   with every rustdoc warning denied (broken and private intra-doc links among them), the core's wasm32 build, the native tests of the
 //!   whole workspace (30 s of fuzzing among them), then the browser tests in headless Chromium (installs
 //!   the wasm target, libudev-dev, wasm-bindgen-cli, trunk and Chromium if missing).
+//!   Between the two, the Python package's wheel and pytest suite (in a virtual environment
+//!   under the target directory; `cargo xtask python` alone).
 //! - `cargo xtask layers`, `cargo xtask doc`: the layering check, the docs check, alone.
 //! - `cargo xtask bench [quick]`: the performance benchmarks; writes `bench.json` and
 //!   `docs/bench.md`. `cargo xtask bench browser`: one whole excavation run in headless
@@ -40,13 +42,14 @@ fn main() -> Result<()> {
         Some("lint") => lint(),
         Some("layers") => check_layers(),
         Some("doc") => doc(),
+        Some("python") => python_tests(),
         Some("bench") if args.get(1).map(String::as_str) == Some("browser") => web::browser_bench(),
         Some("bench") => bench::bench(),
         Some("fuzz") => fuzz(args.get(1).map(String::as_str).unwrap_or("600")),
         Some("test-cluster") => test_cluster(),
         _ => {
             eprintln!(
-                "usage: cargo xtask <demo|test|test-cluster|lint|layers|doc|bench [quick|browser]|fuzz [seconds]>"
+                "usage: cargo xtask <demo|test|test-cluster|lint|layers|doc|python|bench [quick|browser]|fuzz [seconds]>"
             );
             bail!("unknown or missing command");
         }
@@ -140,9 +143,70 @@ fn test() -> Result<()> {
     step("native tests of the whole workspace (with 30 s of fuzzing every parser of outside data)");
     run(cargo().args(["test", "--workspace"]), "native tests")?;
 
+    python_tests()?;
+
     web::test(installs)?;
     println!("[xtask] all tests passed in {:.0} s", started.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// The Python package's pins: what the virtual environment of the pytest
+/// step installs (`python/pyproject.toml` builds with maturin 1.16).
+const PYTHON_PINS: &[&str] = &["maturin==1.16.0", "gymnasium==1.4.0", "numpy==2.4.6", "pytest==9.2.0"];
+
+/// The pytest suite of `python/` (the `tawdi` package: Gymnasium
+/// environments, `tawdi.run`, the formats). In a virtual environment under
+/// the target directory (`<target>/python-venv`, made with `python3` if
+/// missing; the pins installed only when `pip freeze` lacks one), the wheel
+/// built by maturin with the dev profile (it reuses the test build's core
+/// and dependencies) and installed, then `pytest python/tests`. The suite
+/// runs the `task_resets` example and the `tawdi` CLI through cargo for the
+/// values it compares with.
+fn python_tests() -> Result<()> {
+    step("the Python package: wheel (maturin) and its pytest suite in <target>/python-venv");
+    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root().join("target"));
+    let venv = target.join("python-venv");
+    let bin = venv.join("bin");
+    if !bin.join("python").is_file() {
+        let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+        run(Command::new(&python).args(["-m", "venv"]).arg(&venv), "python3 -m venv")?;
+    }
+    let frozen = Command::new(bin.join("pip")).args(["freeze", "--all"]).output().context("running pip freeze")?;
+    let frozen = String::from_utf8_lossy(&frozen.stdout).to_lowercase();
+    let missing: Vec<&str> =
+        PYTHON_PINS.iter().copied().filter(|p| !frozen.lines().any(|l| l.trim() == p.to_lowercase())).collect();
+    if !missing.is_empty() {
+        run(Command::new(bin.join("pip")).args(["install", "-q"]).args(&missing), "pip install (the pins)")?;
+    }
+    let wheels = target.join("python-wheels");
+    let _ = std::fs::remove_dir_all(&wheels);
+    run(
+        Command::new(bin.join("maturin"))
+            .args(["build", "--quiet", "--profile", "dev", "--manifest-path", "python/Cargo.toml", "--interpreter"])
+            .arg(bin.join("python"))
+            .arg("--out")
+            .arg(&wheels)
+            .current_dir(root()),
+        "the wheel (maturin build)",
+    )?;
+    let wheel = std::fs::read_dir(&wheels)
+        .context("reading the wheel folder")?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| p.extension().is_some_and(|x| x == "whl"))
+        .context("maturin wrote no wheel")?;
+    run(
+        Command::new(bin.join("pip")).args(["install", "-q", "--force-reinstall", "--no-deps"]).arg(&wheel),
+        "pip install the wheel",
+    )?;
+    // From the workspace root, so that `python/tawdi` (the sources without
+    // the extension module) does not shadow the installed package.
+    run(
+        Command::new(bin.join("pytest"))
+            .args(["-q", "-p", "no:cacheprovider", "python/tests"])
+            .env("CARGO_TARGET_DIR", &target)
+            .current_dir(root()),
+        "pytest python/tests",
+    )
 }
 
 /// `cargo xtask fuzz`: the fuzzer's release build for `seconds` (a number of
