@@ -71,18 +71,35 @@ def test_the_return_is_the_task_achievement_and_info_has_the_metrics():
     assert env.observation_space.contains(obs)
 
 
-def test_the_expert_is_the_demonstrator_of_the_rollouts():
-    # The rollout helper runs Alg. 1's episode in Rust; the same expert stepped
-    # from Python through the environment gives the same achievement when reset
-    # the same way (the task with the episode's seed, the demonstrator with its own).
-    tau = tawdi.rollout("reaching", "sub_optimal", seed=9, episodes=1)[0]
+def expert_episode(env, name, seed):
+    obs, _ = env.reset(seed=seed)
+    expert = env.demonstrator(name)
+    path, done = [obs], False
+    while not done:
+        action = expert.act(obs)
+        assert np.all(np.abs(action) <= env.action_space.high), action
+        obs, reward, terminated, truncated, info = env.step(action)
+        path.append(obs)
+        done = terminated or truncated
+    return np.array(path), reward
+
+
+def test_the_experts_act_through_the_environment_as_the_demonstrators_do():
     env = ReachingEnv()
-    expert = env.demonstrator("sub_optimal")
-    obs, _ = env.reset(seed=tau.seed)
-    np.testing.assert_array_equal(obs, tau.obs[0])
-    labels = [expert.act(obs)]
-    assert labels[0].shape == (2,)
-    assert np.all(np.abs(labels[0]) <= env.action_space.high)
+    a, r_opt = expert_episode(env, "optimal", 5)
+    b, again = expert_episode(env, "optimal", 5)
+    np.testing.assert_array_equal(a, b)
+    assert r_opt == again
+    # The optimal demonstrator ends within its threshold of the goal, the
+    # sub-optimal one short of it (reaching: R = −distance to the goal).
+    threshold = tawdi.task_info("reaching")["optimal_threshold"]
+    for seed in range(5):
+        _, r_opt = expert_episode(env, "optimal", seed)
+        _, r_sub = expert_episode(env, "sub_optimal", seed)
+        assert r_opt > threshold > r_sub, (seed, r_opt, r_sub)
+    # Its demonstrations in the rollout helper's arrays score the same way.
+    taus = tawdi.rollout("reaching", "sub_optimal", seed=9, episodes=3)
+    assert all(t.achievement < threshold for t in taus)
 
 
 def test_render_draws_the_scene_and_follows_the_state():
