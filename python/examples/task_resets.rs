@@ -28,7 +28,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         };
         scenario.task.reset(seed);
-        let mut obs = vec![0.0f32; scenario.task.obs_dim()];
+        let mut obs = vec![0.0f32; kind.info().obs_dim];
         scenario.task.observe(&mut obs);
         let bits: Vec<String> = obs.iter().map(|v| format!("{:08x}", v.to_bits())).collect();
         println!("{seed} {}", bits.join(" "));
