@@ -162,7 +162,7 @@ fn test() -> Result<()> {
             "third_task",
             "--lib",
             "--",
-            "third_task",
+            "the_toy_task",
             "every_task",
             "every_registered_task",
         ]),
