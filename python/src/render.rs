@@ -225,6 +225,9 @@ pub fn render(env: &EnvTask, width: usize, height: usize) -> Canvas {
                 excavation(&mut canvas, task, &path, px);
             }
         }
+        // A task without a scene here (the core's registry is open to more):
+        // the background alone.
+        _ => {}
     }
     canvas
 }

@@ -76,6 +76,8 @@ pub fn observation_bounds(kind: TaskKind) -> Bounds {
                 std::iter::repeat_n((p.pit_floor(), p.world[3] + p.particle_radius), tawdi::excavation::NUM_COLUMNS);
             Bounds::outward(angles.chain(speeds).chain(heights).collect::<Vec<_>>())
         }
+        // A task that states no bounds: the whole line, per entry.
+        _ => Bounds::outward(vec![(f64::NEG_INFINITY, f64::INFINITY); kind.info().obs_dim]),
     }
 }
 
