@@ -262,48 +262,33 @@ impl Residuals {
     }
 }
 
-/// The next disturbance from the iteration's weighted residual covariance:
+/// The iteration's weighted residual second moment, Eq. (loss_dart):
 ///
 /// ```text
-/// Σ_{k+1} = λ_k · α Σ̂_k + (1 − λ_k) · Σ_k,   λ_k = min(1, w̄_k / w̄),
 /// Σ̂_k = Σ_e w_e S_e / Σ_e w_e,   S_e = (1/T_e) Σ_t d_t d_tᵀ,   d_t = π(s_t) − a_t^D,
-/// w̄_k = (1/E) Σ_e w_e,
 /// ```
 ///
-/// over the `E` trajectories `e` of the latest iteration, where `w_e` is the
-/// trajectory's weight from [`crate::weighting`] and `w̄` (`mean_weight`) the
-/// mean of the weights over every trajectory that shares their normalising
-/// constant: all data so far, the same weights the policy update uses
-/// (`docs/decisions.md` §3, "Σ weights"). `Σ̂_k` is the iteration's
-/// weighted mean residual covariance; `λ_k` is how much of the run's
-/// average optimality the iteration holds. An iteration that weighs as much
-/// as the run's average or more (`λ_k = 1`) sets `Σ_{k+1} = α Σ̂_k`, the
-/// plain estimate, never inflated above the iteration's own weighted mean.
-/// One that weighs less (its optimal demonstration failed or scored low)
-/// moves Σ only in proportion to its weight and keeps `Σ_k` for the rest: a
-/// failed demonstration can neither hand its weight to the other one (Σ
-/// would jump to the sub-optimal demonstrator's residual) nor pull Σ down
-/// (the estimate would dip, then jump back). An iteration without weight
-/// keeps `Σ_k`.
+/// over the trajectories `e` of the latest iteration (each with at least one
+/// residual), where `w_e = p(o=1|τ_k^e)` is the trajectory's weight from
+/// [`crate::weighting`]. Implements Eq. (loss_dart), the Monte-Carlo solution
+/// of Eq. (rw_dart_disturbance). Symbols → code: `π_{θ^NN}(s_t) − a_t^D` is
+/// `residuals[e].values[t]`, `c(τ_k^e)` of the paper (the weight,
+/// `docs/decisions.md` §1) is `weights[e]`, `T_e` is `residuals[e].len()`.
+/// The paper's `1/E` is read as the self-normalised `1/Σ_e w_e`
+/// (`docs/decisions.md` §20): the expectation is under `p(τ | o=1)`. With
+/// uniform weights (all 1) this is DART's estimate `(1/E) Σ_e S_e` exactly.
 ///
-/// Implements Eq. (loss_dart), the Monte-Carlo solution of
-/// Eq. (rw_dart_disturbance), with DART's α. Symbols → code:
-/// `π_{θ^NN}(s_t) − a_t^D` is `residuals[e].values[t]`, `c(τ_k^e)` of the
-/// paper (the weight, see `docs/decisions.md` §1) is `weights[e]`, `E` and
-/// `T_e` are `residuals.len()` and `residuals[e].len()`, `α` is `alpha`,
-/// `Σ_k` is `current`, `w̄` is `mean_weight`. With uniform weights (all 1,
-/// `w̄ = 1`, so `λ_k = 1`) this is DART's estimate `α (1/E) Σ_e S_e`
-/// exactly, bit for bit the same arithmetic as without the blend.
-pub fn next_sigma(residuals: &[Residuals], weights: &[f64], mean_weight: f64, alpha: f64, current: &Matrix) -> Matrix {
+/// `None` when no trajectory has a positive, finite weight and a residual
+/// (the caller keeps `Σ_k`); a NaN weight makes the whole estimate `None`.
+pub fn weighted_residual_moment(residuals: &[Residuals], weights: &[f64], dim: usize) -> Option<Matrix> {
     assert_eq!(residuals.len(), weights.len(), "one weight per trajectory");
-    let dim = current.dim;
-    if !(mean_weight > 0.0 && mean_weight.is_finite()) || residuals.is_empty() {
-        return current.clone();
-    }
     let mut sigma = Matrix::zeros(dim);
     let mut total_weight = 0.0;
     for (res, &w) in residuals.iter().zip(weights) {
         assert_eq!(res.dim, dim, "residual dimension");
+        if w.is_nan() {
+            return None;
+        }
         if w <= 0.0 || res.is_empty() {
             continue;
         }
@@ -317,23 +302,11 @@ pub fn next_sigma(residuals: &[Residuals], weights: &[f64], mean_weight: f64, al
         }
         total_weight += w;
     }
-    if total_weight.is_nan() || total_weight <= 0.0 {
-        return current.clone();
+    if !(total_weight > 0.0 && total_weight.is_finite()) {
+        return None;
     }
     sigma.scale(1.0 / total_weight);
-    sigma.scale(alpha);
-    let lambda = (total_weight / residuals.len() as f64 / mean_weight).min(1.0);
-    if lambda < 1.0 {
-        for (s, c) in sigma.data.iter_mut().zip(&current.data) {
-            *s = lambda * *s + (1.0 - lambda) * c;
-        }
-    }
-    sigma
-}
-
-/// The mean of `weights` (0 for none): `w̄` of [`next_sigma`].
-pub fn mean_weight(weights: &[f64]) -> f64 {
-    if weights.is_empty() { 0.0 } else { weights.iter().sum::<f64>() / weights.len() as f64 }
+    Some(sigma)
 }
 
 #[cfg(test)]
@@ -346,68 +319,19 @@ mod tests {
         Residuals { values: rows.iter().flatten().copied().collect(), dim: 2 }
     }
 
-    /// `next_sigma` with α = 1 from Σ_k = 0.
-    fn estimate(r: &[Residuals], w: &[f64], w_bar: f64) -> Matrix {
-        next_sigma(r, w, w_bar, 1.0, &Matrix::zeros(2))
-    }
-
     /// A hand-computed example.
     ///
     /// Trajectory 1, residuals (1, 0), (0, 2): mean outer product
     /// [[0.5, 0], [0, 2]]. Trajectory 2, residual (1, 1): [[1, 1], [1, 1]].
-    /// Weights 3 and 1 with w̄ = 2 (their own mean):
-    /// Σ̂ = (3·[[0.5,0],[0,2]] + [[1,1],[1,1]]) / (2·2) = [[0.625, 0.25], [0.25, 1.75]].
-    /// With w̄ = 4 (earlier trajectories weighed more) λ = 1/2: half of α Σ̂
-    /// and half of Σ_k.
+    /// Weights 3 and 1: Σ̂ = (3·[[0.5,0],[0,2]] + [[1,1],[1,1]]) / 4
+    /// = [[0.625, 0.25], [0.25, 1.75]], whatever the scale of the weights.
     #[test]
     fn hand_computed_example() {
         let r = vec![res(&[[1.0, 0.0], [0.0, 2.0]]), res(&[[1.0, 1.0]])];
-        let s = estimate(&r, &[3.0, 1.0], mean_weight(&[3.0, 1.0]));
+        let s = weighted_residual_moment(&r, &[3.0, 1.0], 2).unwrap();
         assert_eq!(s, Matrix::from_rows(&[vec![0.625, 0.25], vec![0.25, 1.75]]));
-        // α = 2 doubles it.
-        let s = next_sigma(&r, &[3.0, 1.0], 2.0, 2.0, &Matrix::zeros(2));
-        assert_eq!(s, Matrix::from_rows(&[vec![1.25, 0.5], vec![0.5, 3.5]]));
-        // λ = 1/2 from Σ_k = 0: half of the estimate.
-        let s = estimate(&r, &[3.0, 1.0], 4.0);
-        assert_eq!(s, Matrix::from_rows(&[vec![0.3125, 0.125], vec![0.125, 0.875]]));
-        // λ = 1/2 from Σ_k = I: half of the estimate plus half of I.
-        let s = next_sigma(&r, &[3.0, 1.0], 4.0, 1.0, &Matrix::from_rows(&[vec![1.0, 0.0], vec![0.0, 1.0]]));
-        assert_eq!(s, Matrix::from_rows(&[vec![0.8125, 0.125], vec![0.125, 1.375]]));
-        // With w̄ = 1 (this iteration weighs more than the run's average) the
-        // estimate stays the iteration's weighted mean: not inflated, and Σ_k
-        // has no say.
-        let s = next_sigma(&r, &[3.0, 1.0], 1.0, 1.0, &Matrix::from_rows(&[vec![9.0, 0.0], vec![0.0, 9.0]]));
+        let s = weighted_residual_moment(&r, &[0.75, 0.25], 2).unwrap();
         assert_eq!(s, Matrix::from_rows(&[vec![0.625, 0.25], vec![0.25, 1.75]]));
-    }
-
-    /// The Σ jump of a self-normalised estimate: when the good trajectory of
-    /// an iteration fails (weight near 0), the other one must not inherit
-    /// its weight, and Σ must not dip either: it stays near Σ_k.
-    #[test]
-    fn a_failed_trajectory_cannot_hand_its_weight_to_another() {
-        // The policy imitates the good demonstrator (small residual) and not
-        // the low-achievement one (3× the residual variance, as measured on
-        // the excavation task).
-        let good = || res(&[[0.1, 0.0]]);
-        let bad = || res(&[[0.15, 0.1]]);
-        // Weights over all data (mean 1): good trajectories ≈ 1.9, bad ≈ 0.05;
-        // in the latest iteration the good one failed (weight 0.001).
-        let (w_fail, w_bad) = (1e-3, 0.05);
-        let all = [1.9, 0.05, 1.9, 0.05, w_fail, w_bad];
-        let w_bar = mean_weight(&all);
-        let sigma_k = estimate(&[good(), bad()], &[1.9, 0.05], w_bar);
-        let normal = next_sigma(&[good(), bad()], &[1.9, 0.05], w_bar, 1.0, &sigma_k);
-        let failed = next_sigma(&[good(), bad()], &[w_fail, w_bad], w_bar, 1.0, &sigma_k);
-        let ratio = failed.trace() / normal.trace();
-        assert!((0.9..=1.2).contains(&ratio), "failed {} vs normal {}", failed.trace(), normal.trace());
-        // Normalised over the iteration alone, the estimate jumps to the bad
-        // trajectory's residual, about 3× the normal level.
-        let self_norm = next_sigma(&[good(), bad()], &[w_fail, w_bad], mean_weight(&[w_fail, w_bad]), 1.0, &sigma_k);
-        assert!(self_norm.trace() > 2.5 * normal.trace(), "{} vs {}", self_norm.trace(), normal.trace());
-        // Scaled down instead of blended (the rule before, which is the blend
-        // with Σ_k = 0), it dips to about an eighth of the normal level.
-        let from_zero = estimate(&[good(), bad()], &[w_fail, w_bad], w_bar);
-        assert!(from_zero.trace() < 0.2 * normal.trace(), "{} vs {}", from_zero.trace(), normal.trace());
     }
 
     /// DART's reference estimate, written independently: the mean over
@@ -435,7 +359,7 @@ mod tests {
             })
             .collect();
         let w = crate::weighting::achievement_weights(&[0.1, 5.0, -2.0, 0.0], f64::INFINITY);
-        let ours = next_sigma(&rs, &w, mean_weight(&w), 1.0, &Matrix::zeros(3));
+        let ours = weighted_residual_moment(&rs, &w, 3).unwrap();
         let dart = dart_reference(&rs, 3);
         for (a, b) in ours.data.iter().zip(&dart.data) {
             assert!((a - b).abs() < 1e-12, "{a} vs {b}");
@@ -446,39 +370,23 @@ mod tests {
     fn zero_weight_excludes_a_trajectory() {
         let a = res(&[[1.0, 0.0]]);
         let b = res(&[[10.0, 10.0]]);
-        let sigma_k = Matrix::from_rows(&[vec![0.2, 0.0], vec![0.0, 0.4]]);
-        // Zero weight: only the other trajectory's residuals count; as the
-        // iteration weighs half the run's average (w̄ = 1), λ = 1/2 and the
-        // other half is Σ_k.
-        let mut expected = estimate(std::slice::from_ref(&a), &[1.0], 1.0);
-        expected.scale(0.5);
-        for (e, c) in expected.data.iter_mut().zip(&sigma_k.data) {
-            *e += 0.5 * c;
-        }
-        assert_eq!(next_sigma(&[a.clone(), b.clone()], &[1.0, 0.0], 1.0, 1.0, &sigma_k), expected);
-        // Against its own mean weight it is the other trajectory's alone.
-        assert_eq!(next_sigma(&[a.clone(), b.clone()], &[1.0, 0.0], 0.5, 1.0, &sigma_k), estimate(&[a], &[1.0], 1.0));
-        // Nothing with weight, or nothing at all: Σ_k is kept.
-        assert_eq!(next_sigma(&[b], &[0.0], 1.0, 1.0, &sigma_k), sigma_k);
-        assert_eq!(next_sigma(&[], &[], 1.0, 1.0, &sigma_k), sigma_k);
+        let alone = weighted_residual_moment(std::slice::from_ref(&a), &[1.0], 2).unwrap();
+        assert_eq!(weighted_residual_moment(&[a.clone(), b.clone()], &[1.0, 0.0], 2), Some(alone.clone()));
+        // The other weight counts when it is positive: the test can fail.
+        assert_ne!(weighted_residual_moment(&[a.clone(), b.clone()], &[1.0, 1e-3], 2), Some(alone));
+        // Nothing with weight, or nothing at all: no estimate (Σ_k is kept).
+        assert_eq!(weighted_residual_moment(&[b], &[0.0], 2), None);
+        assert_eq!(weighted_residual_moment(&[], &[], 2), None);
     }
 
-    /// A NaN weight (an achievement that came out NaN) or a NaN or infinite
-    /// w̄ cannot carry NaN into Σ: the iteration's estimate is dropped and
-    /// Σ_k is kept, as for an iteration without weight.
+    /// A NaN weight (an achievement that came out NaN) cannot carry NaN
+    /// into Σ: the iteration has no estimate and Σ_k is kept.
     #[test]
-    fn a_nan_weight_keeps_sigma_k() {
-        let a = res(&[[1.0, 0.0]]);
-        let b = res(&[[0.0, 2.0]]);
-        let sigma_k = Matrix::from_rows(&[vec![0.2, 0.0], vec![0.0, 0.4]]);
-        let both = [a.clone(), b.clone()];
-        assert_eq!(next_sigma(&both, &[1.0, f64::NAN], 1.0, 1.0, &sigma_k), sigma_k);
-        assert_eq!(next_sigma(&both, &[f64::NAN, f64::NAN], 1.0, 1.0, &sigma_k), sigma_k);
-        for w_bar in [f64::NAN, f64::INFINITY, 0.0, -1.0] {
-            assert_eq!(next_sigma(&both, &[1.0, 1.0], w_bar, 1.0, &sigma_k), sigma_k, "w̄ = {w_bar}");
-        }
-        // The same weights without the NaN do move Σ: the test can fail.
-        assert_ne!(next_sigma(&both, &[1.0, 1.0], 1.0, 1.0, &sigma_k), sigma_k);
+    fn a_nan_weight_gives_no_estimate() {
+        let both = [res(&[[1.0, 0.0]]), res(&[[0.0, 2.0]])];
+        assert_eq!(weighted_residual_moment(&both, &[1.0, f64::NAN], 2), None);
+        assert_eq!(weighted_residual_moment(&both, &[f64::INFINITY, 1.0], 2), None);
+        assert!(weighted_residual_moment(&both, &[1.0, 1.0], 2).is_some());
     }
 
     #[test]
@@ -592,14 +500,11 @@ mod tests {
     }
 
     proptest! {
-        /// Σ_{k+1} is symmetric positive semi-definite for any residuals,
-        /// weights, run average w̄ and positive semi-definite Σ_k.
+        /// Σ̂ is symmetric positive semi-definite for any residuals and weights.
         #[test]
         fn estimate_is_symmetric_psd(
             dim in 1usize..5,
             trajs in proptest::collection::vec((proptest::collection::vec(-100.0f64..100.0, 1..60), 0.0f64..10.0), 1..6),
-            run_factor in 0.1f64..10.0,
-            prior in 0.0f64..5.0,
         ) {
             let mut rs = Vec::new();
             let mut ws = Vec::new();
@@ -609,8 +514,7 @@ mod tests {
                 rs.push(Residuals { values: vals[..t * dim].to_vec(), dim });
                 ws.push(w);
             }
-            let sigma_k = Matrix::diagonal(&vec![prior; dim]);
-            let s = next_sigma(&rs, &ws, mean_weight(&ws).max(1e-3) * run_factor, 1.0, &sigma_k);
+            let Some(s) = weighted_residual_moment(&rs, &ws, dim) else { return Ok(()) };
             prop_assert!(s.asymmetry() == 0.0);
             let ev = s.symmetric_eigenvalues();
             let scale = s.trace().abs().max(1.0);

@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::alg1::{EpisodeKind, EpisodeSeeds, Method, MethodConfig, RunRecord, run_episode};
+use crate::alg1::{EpisodeKind, EpisodeSeeds, IterationRecord, Method, MethodConfig, RunRecord, run_episode};
 use crate::disturbance::Disturbance;
 use crate::stats::{Summary, summarize};
 use crate::task::Scenario;
@@ -91,6 +91,107 @@ pub struct MethodResults {
     /// injected a disturbance, and in files from before the field.
     #[serde(default, with = "crate::lossless")]
     pub disturbance_trace_by_seed: Vec<Vec<f64>>,
+    /// Per seed (in seed order), every iteration's record as the run made
+    /// it ([`IterationRecord`]: Σ_k, the raw estimate α Σ̂ before any cap,
+    /// each collected episode's R, measurements and weight, β, the weights'
+    /// effective sample size and each demonstrator's share, the optimiser's
+    /// steps, the residuals in sample and held out), without the per-epoch
+    /// training losses (the last one is in `final_train_loss`). Empty in
+    /// files from before the field.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub iterations_by_seed: Vec<Vec<IterationRecord>>,
+    /// The final policy's residual on each demonstrator's training states
+    /// where the other demonstrator's trajectories pass and elsewhere
+    /// ([`SharedStates`]), summarised over seeds. Empty in older files.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub shared_states: BTreeMap<String, SharedStatesSummary>,
+}
+
+/// [`SharedStates`] over seeds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SharedStatesSummary {
+    pub shared: Summary,
+    pub elsewhere: Summary,
+    pub shared_fraction: Summary,
+}
+
+/// Where two demonstrators' behaviour can conflict: the final policy's
+/// mean squared residual per action component on one demonstrator's
+/// training states whose nearest state of another demonstrator is at least
+/// as close as its nearest state on another trajectory of its own
+/// (`shared`: states "both pass"), and on its other states (`elsewhere`),
+/// in the policy's whitened observation space, on every
+/// [`SHARED_STATE_STRIDE`]-th step. A policy that averages two
+/// demonstrators who act differently in the same states misses both there:
+/// its residual on shared states stands above its residual elsewhere.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SharedStates {
+    #[serde(with = "crate::lossless")]
+    pub shared: f64,
+    #[serde(with = "crate::lossless")]
+    pub elsewhere: f64,
+    /// The share of the demonstrator's (sampled) states that are shared.
+    #[serde(with = "crate::lossless")]
+    pub shared_fraction: f64,
+}
+
+/// Every this many steps of a trajectory enter [`SharedStates`].
+pub const SHARED_STATE_STRIDE: usize = 4;
+
+/// [`SharedStates`] of the final policy of `run`, by demonstrator.
+pub fn shared_states(run: &RunRecord) -> BTreeMap<String, SharedStates> {
+    let Some(policy) = &run.policy else { return BTreeMap::new() };
+    let od = policy.obs_dim();
+    // (trajectory index, demonstrator, whitened state, squared residual per component)
+    let mut points: Vec<(usize, &str, Vec<f32>, f64)> = Vec::new();
+    for (i, tau) in run.dataset.trajectories.iter().enumerate() {
+        if tau.is_empty() {
+            continue;
+        }
+        let r = crate::alg1::residuals(policy, tau);
+        let d = r.dim;
+        for t in (0..tau.len()).step_by(SHARED_STATE_STRIDE).filter(|&t| !crate::alg1::is_held_out(tau, t)) {
+            let s: Vec<f32> = tau
+                .obs_at(t)
+                .iter()
+                .enumerate()
+                .map(|(j, x)| {
+                    let sd = policy.input_std[j];
+                    if sd > 0.0 && sd.is_finite() { (x - policy.input_mean[j]) / sd } else { 0.0 }
+                })
+                .collect();
+            let sq = r.values[t * d..(t + 1) * d].iter().map(|v| v * v).sum::<f64>() / d as f64;
+            points.push((i, tau.header.demonstrator.as_str(), s, sq));
+        }
+    }
+    let dist = |a: &[f32], b: &[f32]| -> f32 { (0..od).map(|j| (a[j] - b[j]) * (a[j] - b[j])).sum() };
+    // (shared sum, shared n, elsewhere sum, elsewhere n)
+    let mut acc: BTreeMap<&str, [f64; 4]> = BTreeMap::new();
+    for (i, name, s, sq) in &points {
+        let (mut own, mut other) = (f32::INFINITY, f32::INFINITY);
+        for (j, n2, s2, _) in &points {
+            if j == i {
+                continue;
+            }
+            let d2 = dist(s, s2);
+            if n2 == name { own = own.min(d2) } else { other = other.min(d2) }
+        }
+        let a = acc.entry(name).or_insert([0.0; 4]);
+        let slot = if other <= own { 0 } else { 2 };
+        a[slot] += sq;
+        a[slot + 1] += 1.0;
+    }
+    let mean = |s: f64, n: f64| if n > 0.0 { s / n } else { f64::NAN };
+    acc.into_iter()
+        .map(|(name, a)| {
+            let shared = SharedStates {
+                shared: mean(a[0], a[1]),
+                elsewhere: mean(a[2], a[3]),
+                shared_fraction: a[1] / (a[1] + a[3]),
+            };
+            (name.to_string(), shared)
+        })
+        .collect()
 }
 
 fn nan_summary() -> Summary {
@@ -204,6 +305,9 @@ pub struct RunSummary {
     /// final policy on each demonstrator's trajectories (by demonstrator name).
     #[serde(with = "crate::lossless")]
     pub residual_by_demonstrator: BTreeMap<String, f64>,
+    /// The final policy's [`SharedStates`] (absent from older shard files).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub shared_states: BTreeMap<String, SharedStates>,
 }
 
 impl RunSummary {
@@ -214,6 +318,7 @@ impl RunSummary {
             seed: run.seed,
             iterations: run.iterations.clone(),
             residual_by_demonstrator: residuals_by_demonstrator(run),
+            shared_states: shared_states(run),
         }
     }
 }
@@ -282,6 +387,27 @@ pub fn aggregate_summaries(
                 (d, summarize(&xs))
             })
             .collect();
+        let mut shared_names: Vec<&String> = mine.iter().flat_map(|r| r.shared_states.keys()).collect();
+        shared_names.sort();
+        shared_names.dedup();
+        let shared_states = shared_names
+            .into_iter()
+            .map(|d| {
+                let of = |f: &dyn Fn(&SharedStates) -> f64| {
+                    summarize(&mine.iter().map(|r| r.shared_states.get(d).map_or(f64::NAN, f)).collect::<Vec<_>>())
+                };
+                let summary = SharedStatesSummary {
+                    shared: of(&|s| s.shared),
+                    elsewhere: of(&|s| s.elsewhere),
+                    shared_fraction: of(&|s| s.shared_fraction),
+                };
+                (d.clone(), summary)
+            })
+            .collect();
+        let iterations_by_seed = mine
+            .iter()
+            .map(|r| r.iterations.iter().map(|it| IterationRecord { train_losses: Vec::new(), ..it.clone() }).collect())
+            .collect();
         let traces = by_seed(&|it| it.sigma_trace);
         let jumps: Vec<f64> = traces.iter().map(|tr| max_over_median(tr)).collect();
         let disturbed = traces.iter().flatten().any(|t| *t != 0.0);
@@ -302,6 +428,8 @@ pub fn aggregate_summaries(
                 final_achievement_per_seed: final_per_seed,
                 achievement_by_seed: by_seed(&mean_test),
                 disturbance_trace_by_seed: if disturbed { traces } else { Vec::new() },
+                iterations_by_seed,
+                shared_states,
             },
         );
     }
@@ -326,6 +454,10 @@ pub fn first_iteration_reaching(series: &SeriesSummary, level: f64) -> Option<us
 mod tests {
     use super::*;
     use crate::registry::TaskKind;
+
+    fn taw_runs_records(runs: &[RunRecord]) -> Vec<&RunRecord> {
+        runs.iter().filter(|run| run.method == Method::TawDi).collect()
+    }
 
     #[test]
     fn aggregate_has_every_method_and_iteration() {
@@ -362,6 +494,14 @@ mod tests {
         assert!((taw.last_three_achievement.mean - summarize(&both).mean).abs() < 1e-12);
         // Residuals were measured on both demonstrators' trajectories.
         assert_eq!(taw.residual_by_demonstrator.len(), 2);
+        assert_eq!(taw.shared_states.len(), 2);
+        // Every iteration's record, per seed, without the epoch losses.
+        assert_eq!(taw.iterations_by_seed.len(), 2);
+        let rec = &taw.iterations_by_seed[1][1];
+        assert!(rec.train_losses.is_empty());
+        assert_eq!(rec.test_achievements, taw_runs_records(&runs)[1].iterations[1].test_achievements);
+        assert_eq!(rec.collected.len(), 2);
+        assert!(rec.optimizer_steps > 0 && rec.next_sigma_raw_trace().is_some());
         assert!(taw.residual_by_demonstrator.values().all(|s| s.mean.is_finite() && s.mean >= 0.0));
         // The per-seed series are each run's own numbers, in seed order, and
         // the summaries are their means; BC° never disturbs, so it has none.
@@ -404,6 +544,51 @@ mod tests {
         let taw = r.method(Method::TawDi).unwrap();
         assert!(taw.achievement_by_seed.is_empty() && taw.disturbance_trace_by_seed.is_empty());
         assert_eq!(taw.final_achievement_per_seed, [1.0]);
+    }
+
+    /// Two demonstrators on a line who act oppositely where their paths
+    /// overlap: the averaging policy misses both there, and the measure
+    /// finds the overlap and the conflict in it.
+    #[test]
+    fn shared_states_find_where_two_demonstrators_pass_and_conflict() {
+        use crate::dataset::{Dataset, EpisodeHeader, Rollout, Trajectory};
+        let mut trajectories = Vec::new();
+        for (e, (name, from, label)) in
+            [("a", 0.0f32, 1.0f32), ("b", 0.5, -1.0), ("a", 0.01, 1.0), ("b", 0.51, -1.0)].into_iter().enumerate()
+        {
+            let mut h = EpisodeHeader::new("line", name, Rollout::Demonstrator, 1, 1);
+            h.episode = e;
+            h.seed = e as u64;
+            let mut tau = Trajectory::new(h);
+            for t in 0..200 {
+                // a on [0, 1): +1 everywhere; b on [0.5, 1.5): −1 everywhere.
+                let x = from + t as f32 / 200.0;
+                tau.push(&[x], &[label], &[label], 0);
+            }
+            trajectories.push(tau);
+        }
+        let dataset = Dataset { trajectories };
+        let mut data = crate::policy::TrainingData::new(1, 1);
+        for tau in &dataset.trajectories {
+            data.obs.extend_from_slice(&tau.obs);
+            data.labels.extend_from_slice(&tau.labels);
+        }
+        let config = crate::PolicyConfig { epochs: 60, ..Default::default() };
+        let (policy, _) = crate::policy::train(&config, data, 1).unwrap();
+        let run = RunRecord {
+            method: Method::BcAll,
+            seed: 0,
+            iterations: Vec::new(),
+            dataset,
+            policy: Some(policy),
+            last_tests: Vec::new(),
+        };
+        let s = shared_states(&run);
+        for name in ["a", "b"] {
+            let m = s[name];
+            assert!((0.3..0.7).contains(&m.shared_fraction), "{name}: {m:?}");
+            assert!(m.shared > 0.3 && m.shared > 5.0 * m.elsewhere, "{name}: {m:?}");
+        }
     }
 
     #[test]

@@ -96,6 +96,16 @@ impl<T: Lossless> Lossless for BTreeMap<String, T> {
     }
 }
 
+impl<T: Lossless> Lossless for Option<T> {
+    type Repr = Option<T::Repr>;
+    fn to_repr(&self) -> Self::Repr {
+        self.as_ref().map(Lossless::to_repr)
+    }
+    fn from_repr(repr: Self::Repr) -> Self {
+        repr.map(T::from_repr)
+    }
+}
+
 impl<T: Lossless> Lossless for [T; 2]
 where
     [T::Repr; 2]: Serialize + DeserializeOwned,

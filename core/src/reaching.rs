@@ -257,11 +257,14 @@ pub fn scenario_with(params: ReachingParams) -> Scenario {
 /// The protocol defaults of the reaching task.
 fn defaults() -> TaskDefaults {
     TaskDefaults {
-        // 5 cm of final error costs a factor e in weight.
-        temperature: 0.05,
+        // β = sd(R) of the trajectories in scope, the rule every task uses
+        // (docs/decisions.md §20).
+        temperature: 1.0,
+        temperature_rule: crate::weighting::TemperatureRule::AchievementSd,
         // Within 10 cm of the goal counts as optimal for BC*/DART*.
         optimal_threshold: -0.1,
-        max_disturbance_trace: Some(2.0),
+        // No cap on tr Σ (docs/decisions.md §20).
+        max_disturbance_trace: None,
         tests_per_iteration: 3,
     }
 }

@@ -164,8 +164,11 @@ pub struct Headline {
 /// Defaults a task suggests for the experiment protocol.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TaskDefaults {
-    /// Temperature β of the weights, in units of the task achievement.
+    /// The temperature value of the weights (with
+    /// [`TaskDefaults::temperature_rule`]).
     pub temperature: f64,
+    /// How β follows from `temperature` (every task: a multiple of sd(R)).
+    pub temperature_rule: crate::weighting::TemperatureRule,
     /// Achievement at or above which a demonstration counts as optimal for
     /// the starred baselines (BC*, DART*).
     pub optimal_threshold: f64,

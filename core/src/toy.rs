@@ -124,7 +124,13 @@ pub fn scenario_with_noise(sigma: f64) -> Scenario {
 }
 
 fn defaults() -> TaskDefaults {
-    TaskDefaults { temperature: 0.05, optimal_threshold: -0.1, max_disturbance_trace: None, tests_per_iteration: 2 }
+    TaskDefaults {
+        temperature: 1.0,
+        temperature_rule: crate::weighting::TemperatureRule::AchievementSd,
+        optimal_threshold: -0.1,
+        max_disturbance_trace: None,
+        tests_per_iteration: 2,
+    }
 }
 
 /// The toy task's facts.

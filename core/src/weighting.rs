@@ -4,49 +4,93 @@
 //! `p(o=1|τ) = α exp(−c(τ))`.
 //!
 //! Symbols → code: the cost `c(τ)` is written through the task achievement
-//! `R(τ)` (`achievements[e]`) and a temperature `β` (`temperature`) as
-//! `c(τ) = −R(τ)/β`; the normalising constant `α` is chosen so that the
-//! weights have mean 1 over the trajectories in scope:
+//! `R(τ)` (`achievements[e]`) and a temperature `β` as
+//! `c(τ) = (max_j R_j − R(τ)) / β`, and the normalising constant `α` is 1:
+//! the best trajectory in scope has `p(o=1|τ) = 1`, every other less, so a
+//! weight is the probability itself (`docs/decisions.md` §20):
 //!
 //! ```text
-//! w_e = exp((R_e − max_j R_j) / β) / mean_j exp((R_j − max_j R_j) / β)
+//! w_e = exp((R_e − max_j R_j) / β)
 //! ```
 //!
-//! Subtracting `max R` changes nothing after normalisation but keeps `exp`
-//! from overflowing. `β → ∞` gives uniform weights (exactly 1.0 each), which
-//! turns TAW-BC into BC° and TAW-DI into DART°. See `docs/decisions.md`.
+//! `β` follows a [`TemperatureRule`]: by default it is a multiple of the
+//! standard deviation of the achievements in scope (scale-free: the same
+//! rule on every task, fixed before any run, `docs/decisions.md` §20).
+//! `β → ∞` gives uniform weights (exactly 1.0 each), which turns TAW-BC into
+//! BC° and TAW-DI into DART°.
 //!
 //! ```
 //! let w = tawdi::weighting::achievement_weights(&[1.0, 0.0], 1.0);
-//! assert!((w[0] + w[1] - 2.0).abs() < 1e-12);
+//! assert_eq!(w[0], 1.0);
 //! assert!((w[0] / w[1] - std::f64::consts::E).abs() < 1e-12);
 //! ```
 
-/// Mean-1 weights `w_e ∝ exp(R_e / β)` for the achievements in scope.
+use serde::{Deserialize, Serialize};
+
+/// How the temperature `β` of Eq. (distribution_optimality_variable) is
+/// set from a configuration's `temperature` value (`docs/decisions.md` §20).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TemperatureRule {
+    /// `β = temperature × sd(R)`, the population standard deviation of the
+    /// finite achievements in scope: a trajectory one standard deviation
+    /// below the best weighs `e^{−1/temperature}` of it, on any task and in
+    /// any unit. No spread (fewer than two distinct achievements) gives
+    /// `β = ∞`: uniform weights.
+    #[default]
+    AchievementSd,
+    /// `β = temperature`, in the task's achievement units (the rule of
+    /// files written before the field existed).
+    Absolute,
+}
+
+impl TemperatureRule {
+    /// The rule of a configuration written before the field existed.
+    pub fn of_older_files() -> Self {
+        TemperatureRule::Absolute
+    }
+
+    /// `β` for the achievements in scope.
+    pub fn beta(self, temperature: f64, achievements: &[f64]) -> f64 {
+        match self {
+            TemperatureRule::Absolute => temperature,
+            TemperatureRule::AchievementSd => {
+                let sd = achievement_sd(achievements);
+                if sd > 0.0 && sd.is_finite() { temperature * sd } else { f64::INFINITY }
+            }
+        }
+    }
+}
+
+/// Population standard deviation of the finite achievements (0 for fewer
+/// than two).
+pub fn achievement_sd(achievements: &[f64]) -> f64 {
+    let finite: Vec<f64> = achievements.iter().copied().filter(|r| r.is_finite()).collect();
+    if finite.len() < 2 {
+        return 0.0;
+    }
+    let n = finite.len() as f64;
+    let mean = finite.iter().sum::<f64>() / n;
+    (finite.iter().map(|r| (r - mean) * (r - mean)).sum::<f64>() / n).sqrt()
+}
+
+/// `p(o=1|τ_e) = exp((R_e − max_j R_j) / β)` for the achievements in scope.
 ///
 /// Non-finite achievements get weight 0 (a failed or corrupt episode teaches
 /// nothing); if no achievement is finite, all weights are 0. A temperature of
-/// `f64::INFINITY` gives uniform weights of exactly 1.0.
+/// `f64::INFINITY` gives uniform weights of exactly 1.0; the best trajectory
+/// always has exactly 1.0.
 ///
-/// Implements Eq. (distribution_optimality_variable) with `c(τ) = −R(τ)/β`.
+/// Implements Eq. (distribution_optimality_variable) with
+/// `c(τ) = (max R − R(τ))/β` and `α = 1`.
 pub fn achievement_weights(achievements: &[f64], temperature: f64) -> Vec<f64> {
     assert!(temperature > 0.0, "temperature β must be positive, got {temperature}");
     let finite: Vec<bool> = achievements.iter().map(|r| r.is_finite()).collect();
-    let num_finite = finite.iter().filter(|f| **f).count();
-    if num_finite == 0 {
-        return vec![0.0; achievements.len()];
-    }
     if temperature.is_infinite() {
         return finite.iter().map(|&f| if f { 1.0 } else { 0.0 }).collect();
     }
     let r_max = achievements.iter().copied().filter(|r| r.is_finite()).fold(f64::NEG_INFINITY, f64::max);
-    let unnormalised: Vec<f64> = achievements
-        .iter()
-        .map(|&r| if r.is_finite() { crate::math::exp((r - r_max) / temperature) } else { 0.0 })
-        .collect();
-    // The best trajectory has weight exp(0) = 1, so the sum is ≥ 1: no 0/0.
-    let mean = unnormalised.iter().sum::<f64>() / achievements.len() as f64;
-    unnormalised.iter().map(|w| w / mean).collect()
+    achievements.iter().map(|&r| if r.is_finite() { crate::math::exp((r - r_max) / temperature) } else { 0.0 }).collect()
 }
 
 /// The threshold filter of the starred baselines (BC*, DART*): weight 1 for a
@@ -107,20 +151,53 @@ mod tests {
     }
 
     #[test]
+    fn the_sd_rule_sets_beta_from_the_spread_and_no_spread_is_uniform() {
+        let rule = TemperatureRule::AchievementSd;
+        // Two classes 2 apart: sd = 1, so the lower weighs e^{−2/m}.
+        let rs = [3.0, 1.0, 3.0, 1.0];
+        assert_eq!(rule.beta(1.0, &rs), 1.0);
+        assert_eq!(rule.beta(0.5, &rs), 0.5);
+        let w = achievement_weights(&rs, rule.beta(1.0, &rs));
+        assert!((w[1] - libm::exp(-2.0)).abs() < 1e-15, "{w:?}");
+        assert_eq!(rule.beta(1.0, &[2.0, 2.0]), f64::INFINITY);
+        assert_eq!(rule.beta(1.0, &[2.0, f64::NAN]), f64::INFINITY);
+        assert_eq!(TemperatureRule::Absolute.beta(7.0, &rs), 7.0);
+    }
+
+    #[test]
     fn threshold_filter() {
         assert_eq!(threshold_weights(&[0.9, 0.2, 0.5], 0.5), vec![1.0, 0.0, 1.0]);
     }
 
     proptest! {
         #[test]
-        fn weights_are_non_negative_with_mean_one(
+        fn weights_are_probabilities_with_the_best_at_one(
             rs in proptest::collection::vec(-1e6f64..1e6, 1..30),
             beta in 1e-3f64..1e3,
         ) {
             let w = achievement_weights(&rs, beta);
-            prop_assert!(w.iter().all(|x| *x >= 0.0 && x.is_finite()));
-            let mean = w.iter().sum::<f64>() / w.len() as f64;
-            prop_assert!((mean - 1.0).abs() < 1e-9, "mean {}", mean);
+            prop_assert!(w.iter().all(|x| (0.0..=1.0).contains(x)));
+            let best = rs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            for (r, w) in rs.iter().zip(&w) {
+                if *r == best { prop_assert_eq!(*w, 1.0); }
+            }
+        }
+
+        /// The sd rule is scale-free: achievements in other units (× c, + b)
+        /// give the same weights.
+        #[test]
+        fn the_sd_rule_gives_the_same_weights_in_any_unit(
+            rs in proptest::collection::vec(-1e3f64..1e3, 2..20),
+            scale in 1e-2f64..1e2,
+            shift in -1e3f64..1e3,
+        ) {
+            let rule = TemperatureRule::AchievementSd;
+            let w = achievement_weights(&rs, rule.beta(1.0, &rs));
+            let moved: Vec<f64> = rs.iter().map(|r| r * scale + shift).collect();
+            let v = achievement_weights(&moved, rule.beta(1.0, &moved));
+            for (a, b) in w.iter().zip(&v) {
+                prop_assert!((a - b).abs() < 1e-6, "{} vs {}", a, b);
+            }
         }
     }
 

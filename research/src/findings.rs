@@ -282,6 +282,8 @@ pub(crate) mod tests {
                     sigma_jump_max: None,
                     achievement_by_seed: Vec::new(),
                     disturbance_trace_by_seed: Vec::new(),
+                    iterations_by_seed: Vec::new(),
+                    shared_states: BTreeMap::new(),
                 },
             );
         }

@@ -1,8 +1,11 @@
 //! The learner: the state one method's run carries across the iterations of
 //! Alg. 1, and the steps that change it.
 
+use std::collections::BTreeMap;
+
 use super::episode::{Episode, EpisodeKind, EpisodeSeeds};
-use super::sigma::{self, SigmaEstimator};
+use super::record::{CollectedEpisode, SplitResidual};
+use super::sigma::{self, is_held_out, residuals};
 use super::{IterationRecord, Method, MethodConfig, RunRecord, Selection};
 use crate::dataset::{Dataset, Trajectory};
 use crate::disturbance::Disturbance;
@@ -10,7 +13,7 @@ use crate::linalg::Matrix;
 use crate::policy::{Policy, Trainer, TrainingData};
 use crate::rng::derive_seed;
 use crate::task::{Demonstrator, Task};
-use crate::weighting::{achievement_weights, effective_sample_size, threshold_weights};
+use crate::weighting::{achievement_weights, effective_sample_size, threshold_weights, weight_share};
 
 /// State of one method's run between the steps of Alg. 1.
 ///
@@ -29,8 +32,6 @@ pub struct Learner {
     dataset: Dataset,
     /// π^k, once trained.
     policy: Option<Policy>,
-    /// What the Σ estimate keeps between the steps of an iteration.
-    estimator: SigmaEstimator,
     /// Σ_k, the disturbance in force for the next collection.
     disturbance: Disturbance,
     history: Vec<IterationRecord>,
@@ -58,7 +59,6 @@ impl Learner {
             action_dim,
             dataset: Dataset::default(),
             policy: None,
-            estimator: SigmaEstimator::default(),
             // Σ_0 = 0: the first iteration is plain demonstration (DART's
             // reference starts the same way).
             disturbance: Disturbance::zero(action_dim),
@@ -77,8 +77,6 @@ impl Learner {
         self.dataset = dataset;
         self.disturbance = disturbance;
         self.pending = None;
-        // π^{k−1} is not in the logs: the held-out Σ estimate trains it again.
-        self.estimator = SigmaEstimator::default();
         self
     }
 
@@ -93,7 +91,6 @@ impl Learner {
             });
         }
         self.policy = Some(policy);
-        self.estimator.policy_installed();
         Ok(())
     }
 
@@ -215,24 +212,57 @@ impl Learner {
         self.context().weights(achievements)
     }
 
-    /// The training set of Eq. (rw_dart_policy): every step of every
-    /// trajectory so far, with its trajectory's weight. Uniform methods train
-    /// without weights (plain BC); zero-weight trajectories are left out.
-    /// Also returns the weights of all trajectories and how many are in scope.
+    /// The training set of Eq. (rw_dart_policy): every training state (not
+    /// held out, `alg1/sigma.rs`) of every trajectory so far, with its
+    /// trajectory's weight. A trajectory of weight 0 (one a threshold
+    /// method filters out, or one whose weight underflows) stays in the
+    /// batches, so that every method's optimiser takes the same steps on the
+    /// same data (`docs/decisions.md` §20); uniform methods train without
+    /// weights (plain BC). When no trajectory has weight the set is empty.
+    /// Also returns the weights of all trajectories and how many have weight.
     pub fn training_data(&self) -> (TrainingData, Vec<f64>, usize) {
         let all: Vec<&Trajectory> = self.dataset.trajectories.iter().collect();
         self.context().training_data_of(&all)
     }
 
-    /// [`Learner::training_data`], with the weights and the data's size
-    /// written into this iteration's record.
+    /// [`Learner::training_data`], with the weights, the data's size and
+    /// this iteration's collected episodes written into its record.
     fn record_training_data(&mut self) -> TrainingData {
         let (data, weights, num_trajectories) = self.training_data();
+        let achievements: Vec<f64> = self.dataset.trajectories.iter().map(|t| t.achievement()).collect();
+        let beta = match self.method.selection() {
+            Selection::Uniform => Some(f64::INFINITY),
+            Selection::Threshold => None,
+            Selection::AchievementWeighted => Some(self.config.beta(&achievements)),
+        };
+        let k = self.iteration();
+        let mut shares = BTreeMap::new();
+        let mut collected = Vec::new();
+        for (tau, w) in self.dataset.trajectories.iter().zip(&weights) {
+            let name = &tau.header.demonstrator;
+            if !shares.contains_key(name) {
+                shares.insert(name.clone(), weight_share(&self.dataset.trajectories, &weights, name));
+            }
+            if tau.header.iteration == k {
+                let metrics =
+                    tau.footer.extra.iter().filter_map(|(n, v)| v.as_f64().map(|v| (n.clone(), v))).collect();
+                collected.push(CollectedEpisode {
+                    demonstrator: name.clone(),
+                    achievement: tau.achievement(),
+                    weight: *w,
+                    metrics,
+                });
+            }
+        }
+        let samples = data.weights.as_ref().map_or(data.len(), |w| w.iter().filter(|w| **w > 0.0).count());
         let rec = self.pending();
         rec.effective_trajectories = effective_sample_size(&weights);
         rec.policy_weights = weights;
-        rec.num_samples = data.len();
+        rec.num_samples = samples;
         rec.num_trajectories = num_trajectories;
+        rec.beta = beta;
+        rec.weight_shares = shares;
+        rec.collected = collected;
         data
     }
 
@@ -260,50 +290,17 @@ impl Learner {
         Trainer::new(&self.config.policy, data, self.training_seed()).map(Some)
     }
 
-    /// Install π^k from a finished trainer (π^{k−1} is kept for the
-    /// held-out Σ estimate).
+    /// Install π^k from a finished trainer, and record the Adam steps it
+    /// took.
     pub fn finish_training(&mut self, trainer: Option<Trainer>) {
-        let k = self.iteration();
-        let before = match trainer {
-            Some(t) => {
-                let (policy, losses) = t.finish();
-                self.pending().train_losses = losses;
-                self.policy.replace(policy)
-            }
-            None => self.policy.clone(),
-        };
-        self.estimator.policy_updated(k, before);
-    }
-
-    /// Whether this iteration's held-out Σ estimate is cross-fitted on its
-    /// own trajectories ([`cross_fit_fold`](super::cross_fit_fold)) because
-    /// no earlier policy exists: at `k = 0`, and for DART* while no earlier
-    /// trajectory passed.
-    pub fn cross_fits(&self) -> bool {
-        sigma::cross_fits(&self.context())
-    }
-
-    /// A trainer for the π^{k−1} that iteration `k`'s held-out Σ estimate
-    /// needs when this learner does not hold it, so that a caller working
-    /// in slices (the app's frames) trains it in slices too instead of
-    /// inside [`Learner::update_disturbance`]; `None` when nothing needs
-    /// training. Hand it, finished, to [`Learner::finish_held_out_training`].
-    ///
-    /// Without an earlier policy ([`Learner::cross_fits`]: at `k = 0`, and for
-    /// DART* while nothing passed) the estimate needs the two cross-fitted
-    /// policies instead:
-    /// each call returns the trainer of the next fold not yet trained, so a
-    /// caller asks again after finishing one. A fold without data is filed
-    /// as `None` here and the next fold's trainer returned.
-    pub fn start_held_out_training(&mut self) -> Option<Trainer> {
-        self.with_estimator(|estimator, cx| estimator.next_trainer(cx))
-    }
-
-    /// Keep the policy trained by [`Learner::start_held_out_training`]'s
-    /// trainer for this iteration's held-out Σ estimate: π^{k−1}, or the
-    /// next cross-fitted fold's ([`Learner::cross_fits`]).
-    pub fn finish_held_out_training(&mut self, trainer: Trainer) {
-        self.with_estimator(|estimator, cx| estimator.file_trained(cx, trainer));
+        if let Some(t) = trainer {
+            let steps = t.steps_taken();
+            let (policy, losses) = t.finish();
+            let rec = self.pending();
+            rec.train_losses = losses;
+            rec.optimizer_steps = steps;
+            self.policy = Some(policy);
+        }
     }
 
     /// Alg. 1 line 5: `π^k` by Eq. (rw_dart_policy), in one call.
@@ -328,15 +325,44 @@ impl Learner {
 
     /// Alg. 1 line 6: `Σ_{k+1}` by Eq. (rw_dart_disturbance), solved as
     /// Eq. (loss_dart) over this iteration's trajectories
-    /// ([`SigmaEstimate`](super::SigmaEstimate) says whose residuals; the
+    /// ([`SigmaEstimate`](super::SigmaEstimate) says on which states; the
     /// estimate, its weights and its special cases are documented where it
-    /// is made, `SigmaEstimator::estimate` in `alg1/sigma.rs`).
+    /// is made, `estimate` in `alg1/sigma.rs`). Also records π^k's residual
+    /// on each demonstrator's training and held-out states.
     pub fn update_disturbance(&mut self) {
-        let update = self.estimator.estimate(&self.context());
+        let update = sigma::estimate(&self.context());
+        let held_out = update.raw.is_some() && self.config.sigma_estimate == super::SigmaEstimate::HeldOut;
+        let split = self.split_residuals();
         let rec = self.pending();
         rec.next_sigma_trace = update.disturbance.trace();
-        rec.next_sigma_held_out = update.held_out;
+        rec.next_sigma_held_out = held_out;
+        rec.next_sigma_raw = update.raw.map(|m| m.rows()).unwrap_or_default();
+        rec.residuals = split;
         self.disturbance = update.disturbance;
+    }
+
+    /// π^k's mean squared residual per action component on each
+    /// demonstrator's training states and held-out states of every
+    /// trajectory so far (empty without a policy).
+    fn split_residuals(&self) -> BTreeMap<String, SplitResidual> {
+        let Some(policy) = &self.policy else { return BTreeMap::new() };
+        // (sum in sample, count in sample, sum held out, count held out)
+        let mut acc: BTreeMap<&str, [f64; 4]> = BTreeMap::new();
+        for tau in &self.dataset.trajectories {
+            let r = residuals(policy, tau);
+            let d = r.dim;
+            let a = acc.entry(&tau.header.demonstrator).or_insert([0.0; 4]);
+            for t in 0..tau.len() {
+                let sq: f64 = r.values[t * d..(t + 1) * d].iter().map(|v| v * v).sum();
+                let i = if is_held_out(tau, t) { 2 } else { 0 };
+                a[i] += sq;
+                a[i + 1] += d as f64;
+            }
+        }
+        let mean = |s: f64, n: f64| if n > 0.0 { s / n } else { f64::NAN };
+        acc.into_iter()
+            .map(|(name, a)| (name.to_string(), SplitResidual { in_sample: mean(a[0], a[1]), held_out: mean(a[2], a[3]) }))
+            .collect()
     }
 
     /// Start test episode `j` of π^k.
@@ -375,7 +401,6 @@ impl Learner {
         Context {
             method: self.method,
             config: &self.config,
-            seed: self.seed,
             obs_dim: self.obs_dim,
             action_dim: self.action_dim,
             k: self.history.len(),
@@ -385,22 +410,11 @@ impl Learner {
         }
     }
 
-    /// Run `f` on the Σ estimator, which may change, and this learner's
-    /// [`Learner::context`] (the estimator is taken out meanwhile: a move,
-    /// no copy).
-    fn with_estimator<T>(&mut self, f: impl FnOnce(&mut SigmaEstimator, &Context<'_>) -> T) -> T {
-        let mut estimator = std::mem::take(&mut self.estimator);
-        let out = f(&mut estimator, &self.context());
-        self.estimator = estimator;
-        out
-    }
-
     /// Close the iteration.
     pub fn end_iteration(&mut self) {
         let rec = self.pending().clone();
         self.pending = None;
         self.history.push(rec);
-        self.estimator.end_iteration();
     }
 }
 
@@ -409,7 +423,6 @@ impl Learner {
 pub(super) struct Context<'a> {
     pub method: Method,
     pub config: &'a MethodConfig,
-    pub seed: u64,
     pub obs_dim: usize,
     pub action_dim: usize,
     /// The iteration in progress.
@@ -428,26 +441,35 @@ impl Context<'_> {
         match self.method.selection() {
             Selection::Uniform => achievement_weights(achievements, f64::INFINITY),
             Selection::Threshold => threshold_weights(achievements, self.config.optimal_threshold),
-            Selection::AchievementWeighted => achievement_weights(achievements, self.config.temperature),
+            Selection::AchievementWeighted => achievement_weights(achievements, self.config.beta(achievements)),
         }
     }
 
-    /// [`Learner::training_data`] of `trajectories` alone (weights among them).
+    /// [`Learner::training_data`] of `trajectories` alone (weights among
+    /// them): the training states of every trajectory with a finite
+    /// achievement, zero weights included, unless no trajectory has weight.
     pub fn training_data_of(&self, trajectories: &[&Trajectory]) -> (TrainingData, Vec<f64>, usize) {
         let achievements: Vec<f64> = trajectories.iter().map(|t| t.achievement()).collect();
         let weights = self.weights(&achievements);
         let uniform = self.method.selection() == Selection::Uniform;
         let mut data = TrainingData::new(self.obs_dim, self.action_dim);
         let mut w = Vec::new();
-        let mut num_trajectories = 0;
+        let num_trajectories = trajectories.iter().zip(&weights).filter(|(t, wt)| **wt > 0.0 && !t.is_empty()).count();
+        if num_trajectories == 0 {
+            return (data, weights, 0);
+        }
         for (tau, &wt) in trajectories.iter().zip(&weights) {
-            if wt <= 0.0 || tau.is_empty() {
+            // Uniform methods have no weights to carry a zero: a trajectory
+            // they give none (a non-finite achievement) is left out, as is
+            // one with a non-finite achievement for every method.
+            if !tau.achievement().is_finite() || (uniform && wt <= 0.0) {
                 continue;
             }
-            num_trajectories += 1;
-            data.obs.extend_from_slice(&tau.obs);
-            data.labels.extend_from_slice(&tau.labels);
-            w.extend(std::iter::repeat_n(wt as f32, tau.len()));
+            for t in (0..tau.len()).filter(|&t| !is_held_out(tau, t)) {
+                data.obs.extend_from_slice(tau.obs_at(t));
+                data.labels.extend_from_slice(tau.label_at(t));
+                w.push(wt as f32);
+            }
         }
         if !uniform {
             data.weights = Some(w);

@@ -29,9 +29,9 @@ pub use config::MethodConfig;
 pub use episode::{Episode, EpisodeKind, EpisodeSeeds, run_episode};
 pub use learner::{Learner, PolicyMismatch};
 pub use method::{Method, Selection, UnknownMethod};
-pub use record::{IterationRecord, RunRecord};
+pub use record::{CollectedEpisode, IterationRecord, RunRecord, SplitResidual};
 pub use session::{Phase, Session, TickEvent};
-pub use sigma::{CROSS_FIT_BLOCKS, SigmaEstimate, cross_fit_fold, residuals};
+pub use sigma::{HELD_OUT_STRIDE, SigmaEstimate, held_out_offset, is_held_out, residuals, residuals_where};
 
 use crate::task::Scenario;
 
@@ -118,12 +118,75 @@ mod tests {
         let star = run(&mut TaskKind::Reaching.scenario(), Method::BcStar, &cfg, 2);
         let last = |r: &RunRecord| r.iterations.last().unwrap().policy_weights.clone();
         assert!(last(&bc).iter().all(|w| *w == 1.0));
-        // Episode 0 is the optimal demonstrator, episode 1 the sub-optimal one.
+        // Episode 0 is the optimal demonstrator, episode 1 the sub-optimal
+        // one; weights are p(o=1|τ), the best exactly 1.
         let w = last(&taw);
-        assert!(w[0] > 10.0 * w[1], "{w:?}");
+        assert!(w[0] > 3.0 * w[1] && w[1] > 0.0, "{w:?}");
+        assert!(w.iter().all(|w| *w <= 1.0) && w.contains(&1.0), "{w:?}");
         let s = last(&star);
         assert!(s.iter().all(|w| *w == 0.0 || *w == 1.0));
         assert_eq!(s[0], 1.0);
         assert_eq!(s[1], 0.0);
+    }
+
+    /// A trajectory a threshold method filters out and one whose weight is
+    /// exactly 0 are the same thing to the optimiser: TAW-BC (TAW-DI) with
+    /// every sub-optimal weight 0 trains the policy, and estimates the Σ,
+    /// of BC* (DART*) on the same data, bit for bit, in the same number of
+    /// Adam steps.
+    #[test]
+    fn taw_with_every_sub_optimal_weight_zero_is_the_starred_method_bit_for_bit() {
+        let seed = 11;
+        let base = run(&mut TaskKind::Reaching.scenario(), Method::DartAll, &quick_config(), seed);
+        let (od, ad) = (base.dataset.trajectories[0].header.obs_dim, base.dataset.trajectories[0].header.action_dim);
+        // Two achievement classes 2 apart (sd 1): with β = 10⁻³ · sd the lower
+        // weighs exp(−2000) = 0 exactly and the upper exp(0) = 1.
+        let cfg = MethodConfig { temperature: 1e-3, optimal_threshold: 0.0, ..quick_config() };
+        for (taw, star) in [(Method::TawBc, Method::BcStar), (Method::TawDi, Method::DartStar)] {
+            let mut a = Learner::new(taw, cfg.clone(), seed, od, ad);
+            let mut b = Learner::new(star, cfg.clone(), seed, od, ad);
+            for k in 0..cfg.iterations {
+                for (e, tau) in base.dataset.trajectories.iter().filter(|t| t.header.iteration == k).enumerate() {
+                    let mut tau = tau.clone();
+                    tau.footer.achievement = if e == 0 { 1.0 } else { -1.0 };
+                    a.add_trajectory(tau.clone(), e);
+                    b.add_trajectory(tau, e);
+                }
+                for l in [&mut a, &mut b] {
+                    l.update_policy();
+                    l.update_disturbance();
+                    l.end_iteration();
+                }
+                let (ra, rb) = (&a.history()[k], &b.history()[k]);
+                assert_eq!(ra.policy_weights, rb.policy_weights, "{taw} k = {k}: the weights are 1 and 0");
+                assert_eq!(a.policy(), b.policy(), "{taw} vs {star}, k = {k}");
+                assert_eq!(a.disturbance(), b.disturbance(), "{taw} vs {star}, k = {k}");
+                assert_eq!(ra.optimizer_steps, rb.optimizer_steps);
+                assert!(ra.optimizer_steps > 0);
+            }
+            // The uniform method on the same data takes the same steps too.
+            let mut c = Learner::new(Method::BcAll, cfg.clone(), seed, od, ad);
+            for (e, tau) in base.dataset.trajectories.iter().filter(|t| t.header.iteration == 0).enumerate() {
+                c.add_trajectory(tau.clone(), e);
+            }
+            c.update_policy();
+            c.update_disturbance();
+            c.end_iteration();
+            assert_eq!(c.history()[0].optimizer_steps, a.history()[0].optimizer_steps);
+            assert_ne!(c.policy(), Learner::new(star, cfg.clone(), seed, od, ad).policy(), "the test can fail");
+        }
+        // With a finite β the sub-optimal data counts, and the policies differ.
+        let warm = MethodConfig { temperature: 1.0, ..cfg };
+        let mut a = Learner::new(Method::TawBc, warm.clone(), seed, od, ad);
+        let mut b = Learner::new(Method::BcStar, warm, seed, od, ad);
+        for (e, tau) in base.dataset.trajectories.iter().filter(|t| t.header.iteration == 0).enumerate() {
+            let mut tau = tau.clone();
+            tau.footer.achievement = if e == 0 { 1.0 } else { -1.0 };
+            a.add_trajectory(tau.clone(), e);
+            b.add_trajectory(tau, e);
+        }
+        a.update_policy();
+        b.update_policy();
+        assert_ne!(a.policy(), b.policy());
     }
 }

@@ -48,14 +48,69 @@ pub struct IterationRecord {
     /// tr(Σ_{k+1}), the estimate made after this iteration.
     #[serde(with = "crate::lossless")]
     pub next_sigma_trace: f64,
-    /// Whether Σ_{k+1} came from residuals of policies that did not see the
-    /// states ([`SigmaEstimate::HeldOut`](super::SigmaEstimate::HeldOut) in effect: π^{k−1}'s, or where no
-    /// earlier policy exists the cross-fitted halves') rather than π^k's:
-    /// false while no trajectory had weight, for the in-sample estimate, and
-    /// for the methods without a disturbance. Written only when true; files from before the field read
-    /// false, which is what made them.
+    /// Whether Σ_{k+1} came from residuals on states no policy was trained
+    /// on ([`SigmaEstimate::HeldOut`](super::SigmaEstimate::HeldOut)):
+    /// false when there was no estimate, for the in-sample estimate, and
+    /// for the methods without a disturbance. Written only when true; files
+    /// from before the field read false.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub next_sigma_held_out: bool,
+    /// `α Σ̂`, the estimate made after this iteration before any cap (the
+    /// full matrix; `Σ_{k+1}` is it, capped if the configuration has a cap).
+    /// Empty when there was no estimate (no disturbance, no policy, or no
+    /// weight in the iteration: `Σ_k` was kept) and in older files.
+    #[serde(default, skip_serializing_if = "Vec::is_empty", with = "crate::lossless")]
+    pub next_sigma_raw: Vec<Vec<f64>>,
+    /// The β of Eq. (distribution_optimality_variable) behind this
+    /// iteration's weights (∞ for uniform weights; `None` for the threshold
+    /// methods, which have none, and in older files).
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "crate::lossless")]
+    pub beta: Option<f64>,
+    /// This iteration's collected episodes, in collection order: who, `R`,
+    /// the task's other measurements and the weight in this iteration's
+    /// policy update.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub collected: Vec<CollectedEpisode>,
+    /// The share of the policy update's total weight held by each
+    /// demonstrator's trajectories (by name; NaN when nothing had weight).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty", with = "crate::lossless")]
+    pub weight_shares: BTreeMap<String, f64>,
+    /// Adam steps of this iteration's policy update (epochs × batches).
+    #[serde(default)]
+    pub optimizer_steps: usize,
+    /// π^k's mean squared residual per action component on each
+    /// demonstrator's states of every trajectory so far, on its training
+    /// states and on its held-out states (`alg1/sigma.rs`).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub residuals: BTreeMap<String, SplitResidual>,
+}
+
+/// One collected episode as an iteration's record keeps it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CollectedEpisode {
+    /// The demonstrator's name.
+    pub demonstrator: String,
+    /// `R(τ)`.
+    #[serde(with = "crate::lossless")]
+    pub achievement: f64,
+    /// `p(o=1|τ)` in this iteration's policy update (1/0 for the threshold
+    /// methods, 1 for the uniform ones).
+    #[serde(with = "crate::lossless")]
+    pub weight: f64,
+    /// The task's other measurements of the episode, by name (the
+    /// excavation's deepest cut).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty", with = "crate::lossless")]
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// A mean squared residual on the states a policy was trained on and on
+/// those held out of every training.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SplitResidual {
+    #[serde(with = "crate::lossless")]
+    pub in_sample: f64,
+    #[serde(with = "crate::lossless")]
+    pub held_out: f64,
 }
 
 impl IterationRecord {
@@ -75,7 +130,18 @@ impl IterationRecord {
             test_metrics: BTreeMap::new(),
             next_sigma_trace: 0.0,
             next_sigma_held_out: false,
+            next_sigma_raw: Vec::new(),
+            beta: None,
+            collected: Vec::new(),
+            weight_shares: BTreeMap::new(),
+            optimizer_steps: 0,
+            residuals: BTreeMap::new(),
         }
+    }
+
+    /// `tr(α Σ̂)`, the raw estimate's trace, when there was one.
+    pub fn next_sigma_raw_trace(&self) -> Option<f64> {
+        (!self.next_sigma_raw.is_empty()).then(|| (0..self.next_sigma_raw.len()).map(|i| self.next_sigma_raw[i][i]).sum())
     }
 }
 

@@ -15,11 +15,8 @@ pub enum Phase {
         e: usize,
         episode: Episode,
     },
-    /// Training π^k (`trainer`), after π^{k−1} (`held_out`) when the
-    /// held-out Σ estimate needs it trained again
-    /// ([`Learner::start_held_out_training`]).
+    /// Training π^k (`None` when no data is in scope).
     Train {
-        held_out: Option<Box<Trainer>>,
         trainer: Option<Trainer>,
     },
     Test {
@@ -109,25 +106,13 @@ impl Session {
                     if e + 1 < self.learner.config().episodes_per_iteration {
                         (Self::collect_phase(&mut self.scenario, &mut self.learner, e + 1), TickEvent::EpisodeCollected)
                     } else {
-                        let held_out = self.learner.start_held_out_training().map(Box::new);
-                        (Phase::Train { held_out, trainer: self.learner.start_training() }, TickEvent::EpisodeCollected)
+                        (Phase::Train { trainer: self.learner.start_training() }, TickEvent::EpisodeCollected)
                     }
                 } else {
                     (Phase::Collect { e, episode }, TickEvent::Progress)
                 }
             }
-            Phase::Train { held_out: Some(mut t), trainer } => {
-                if t.step_batches(self.batches_per_tick) {
-                    self.learner.finish_held_out_training(*t);
-                    // Without an earlier policy the estimate trains two
-                    // cross-fitted folds, one after the other.
-                    let held_out = self.learner.start_held_out_training().map(Box::new);
-                    (Phase::Train { held_out, trainer }, TickEvent::Progress)
-                } else {
-                    (Phase::Train { held_out: Some(t), trainer }, TickEvent::Progress)
-                }
-            }
-            Phase::Train { held_out: None, mut trainer } => {
+            Phase::Train { mut trainer } => {
                 let finished = trainer.as_mut().is_none_or(|t| t.step_batches(self.batches_per_tick));
                 if finished {
                     self.learner.finish_training(trainer);
@@ -140,7 +125,7 @@ impl Session {
                         (Phase::Test { j: 0, episode: self.learner.start_test(task, 0) }, TickEvent::PolicyUpdated)
                     }
                 } else {
-                    (Phase::Train { held_out: None, trainer }, TickEvent::Progress)
+                    (Phase::Train { trainer }, TickEvent::Progress)
                 }
             }
             Phase::Test { j, mut episode } => {
@@ -216,25 +201,20 @@ mod tests {
     }
 
     #[test]
-    fn a_session_trains_a_missing_held_out_policy_in_slices_with_the_same_bits() {
+    fn a_policy_loaded_between_iterations_changes_nothing_the_next_update_makes() {
         for method in [Method::TawDi, Method::DartStar] {
             let mut whole = Session::new(TaskKind::Reaching.scenario(), method, quick_config(), 6);
             whole.batches_per_tick = 3;
             whole.run_to_end();
-            // A policy loaded from a file after iteration 0: the session no
-            // longer holds π^0 for iteration 1's held-out estimate.
+            // The held-out states are fixed by the data, not by which policy
+            // the learner held: a policy loaded from a file after iteration 0
+            // (the same one) leaves every later number as it was.
             let mut s = Session::new(TaskKind::Reaching.scenario(), method, quick_config(), 6);
             s.batches_per_tick = 3;
             s.run_iteration();
             let loaded = s.learner().policy().cloned().expect("π^0 exists");
             s.install_policy(loaded).unwrap();
-            let mut held_out_ticks = 0;
-            while s.tick() != TickEvent::Finished {
-                if matches!(s.phase, Phase::Train { held_out: Some(_), .. }) {
-                    held_out_ticks += 1;
-                }
-            }
-            assert!(held_out_ticks > 1, "{method}: π^0 trained again in {held_out_ticks} ticks");
+            s.run_to_end();
             assert_eq!(whole.learner().history(), s.learner().history(), "{method}");
         }
     }

@@ -441,15 +441,16 @@ pub fn scenario_with(params: ExcavationParams) -> Scenario {
 /// The protocol defaults of the excavation task.
 fn defaults() -> TaskDefaults {
     TaskDefaults {
-        // 500 kg (about 8 particles) less soil costs a factor e in weight.
-        temperature: 500.0,
+        // β = sd(R) of the trajectories in scope, the rule every task uses
+        // (docs/decisions.md §20).
+        temperature: 1.0,
+        temperature_rule: crate::weighting::TemperatureRule::AchievementSd,
         // Between the demonstrators' achievements (docs/excavation.md, 10 seeds):
         // optimal 3,554 ± 481 kg (lowest 2,491), sub-optimal 820 ± 485 (highest 1,641).
         optimal_threshold: 2000.0,
-        // The largest trace at which disturbed optimal demonstrations keep
-        // ≥ 95 % of their clean achievement (docs/excavation.md: 99 % at 0.05,
-        // 93 % at 0.1).
-        max_disturbance_trace: Some(0.05),
+        // No cap on tr Σ: neither the paper nor DART's reference has one
+        // (docs/decisions.md §20).
+        max_disturbance_trace: None,
         // Single tests vary by hundreds of kilograms: 10 per iteration.
         tests_per_iteration: 10,
     }

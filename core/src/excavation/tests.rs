@@ -425,9 +425,11 @@ fn the_policy_imitates_the_optimal_demonstrator_from_the_observation() {
 #[test]
 fn disturbed_optimal_demonstrations_keep_their_achievement() {
     // DART's premise: the demonstrator still performs under the injected
-    // disturbance, here at the Σ cap of the protocol (isotropic), on 10 seeds.
+    // disturbance, here at tr Σ = 0.05 (isotropic), about the level the
+    // held-out estimate reaches after the first iterations
+    // (docs/excavation.md), on 10 seeds.
     let params = ExcavationParams::default();
-    let cap = scenario_with(params.clone()).defaults.max_disturbance_trace.expect("a cap");
+    let cap = 0.05;
     let seeds: Vec<u64> = (0..10).collect();
     let mean = |v: &[(Trajectory, diagnostics::DemoOutcome)]| {
         v.iter().map(|(_, o)| o.achievement).sum::<f64>() / v.len() as f64

@@ -219,6 +219,11 @@ impl Trainer {
         &self.epoch_losses
     }
 
+    /// Adam steps taken so far: one per mini-batch.
+    pub fn steps_taken(&self) -> usize {
+        self.epoch * self.batches_per_epoch() + self.cursor.div_ceil(self.policy.config.batch_size)
+    }
+
     /// Number of mini-batches per epoch.
     pub fn batches_per_epoch(&self) -> usize {
         self.data.len().div_ceil(self.policy.config.batch_size)
