@@ -5,12 +5,16 @@
 //! Every collected trajectory's states are split once, by the trajectory
 //! alone, into training states and held-out states, as DART's reference
 //! implementation does (BerkeleyAutomation/DART, `experiments/test_dart.py`
-//! with `--partition` and `tools/utils.py::filter_data`): every
-//! [`HELD_OUT_STRIDE`]-th state, from an offset drawn from the episode's
-//! seed, is held out. Every method's policy trains on the training states
-//! only (the BC methods too, so that every method sees the same data); the
-//! held-out states estimate Σ with the residuals of the policy just trained,
-//! `π^k`, at every iteration alike, the first included.
+//! with `--partition` and `tools/utils.py::filter_data`). DART trains on
+//! every `T/50`-th state and holds out the `T/50 − 1` between; here runs of
+//! [`held_out_block`] `= T/50` consecutive states are held out, one run in
+//! every [`HELD_OUT_STRIDE`] (20 % of the states), from an offset drawn from
+//! the episode's seed, so that a held-out state is as far from a trained
+//! one as in DART (at most `T/100` steps) while 80 % of the data still
+//! trains. Every method's policy trains on the training states only (the BC
+//! methods too, so that every method sees the same data); the held-out
+//! states estimate Σ with the residuals of the policy just trained, `π^k`,
+//! at every iteration alike, the first included.
 
 use serde::{Deserialize, Serialize};
 
@@ -70,21 +74,28 @@ impl SigmaEstimate {
     }
 }
 
-/// One state in this many of every trajectory is held out of training
-/// (20 %), for the Σ estimate (`docs/decisions.md` §20).
+/// One block of states in this many of every trajectory is held out of
+/// training (20 %), for the Σ estimate (`docs/decisions.md` §20).
 pub const HELD_OUT_STRIDE: usize = 5;
 
-/// The offset of a trajectory's held-out states: drawn from its episode's
+/// The length of a held-out block of a trajectory of `len` steps: DART's
+/// gap between two trained states, `len / 50` (at least 1).
+pub fn held_out_block(len: usize) -> usize {
+    (len / 50).max(1)
+}
+
+/// The offset of a trajectory's held-out blocks: drawn from its episode's
 /// seed, so that the split depends on the trajectory alone (the same when a
 /// run is resumed from its logs or a trajectory comes from a file).
 pub fn held_out_offset(tau: &Trajectory) -> usize {
     (derive_seed(tau.header.seed, "held-out", &[]) % HELD_OUT_STRIDE as u64) as usize
 }
 
-/// Whether step `t` of `tau` is held out of every policy's training
-/// (`t ≡ offset mod` [`HELD_OUT_STRIDE`]).
+/// Whether step `t` of `tau` is held out of every policy's training: block
+/// `⌊t / L⌋` of length `L` = [`held_out_block`], held out when its index
+/// plus the trajectory's offset is a multiple of [`HELD_OUT_STRIDE`].
 pub fn is_held_out(tau: &Trajectory, t: usize) -> bool {
-    t % HELD_OUT_STRIDE == held_out_offset(tau)
+    (t / held_out_block(tau.len()) + held_out_offset(tau)) % HELD_OUT_STRIDE == 0
 }
 
 /// What the disturbance update of one iteration made.
@@ -167,17 +178,28 @@ mod tests {
     }
 
     #[test]
-    fn one_state_in_five_is_held_out_from_an_offset_of_the_trajectorys_own() {
+    fn a_fifth_of_the_states_is_held_out_in_blocks_of_dart_s_gap_from_an_offset_of_the_trajectorys_own() {
         let r = run(&mut TaskKind::Reaching.scenario(), Method::DartAll, &quick_config(), 2);
         let mut offsets = std::collections::BTreeSet::new();
         for tau in &r.dataset.trajectories {
             let n = tau.len();
             let held: Vec<usize> = (0..n).filter(|&t| is_held_out(tau, t)).collect();
             assert!(held.len().abs_diff(n / HELD_OUT_STRIDE) <= 1, "{} of {n}", held.len());
-            assert!(held.windows(2).all(|w| w[1] - w[0] == HELD_OUT_STRIDE));
             offsets.insert(held_out_offset(tau));
         }
         assert!(offsets.len() > 1, "every trajectory has the same offset: {offsets:?}");
+        // A 600-step excavation episode: blocks of 12, one in five held out.
+        use crate::dataset::{EpisodeHeader, Rollout};
+        let mut tau = Trajectory::new(EpisodeHeader::new("x", "d", Rollout::Demonstrator, 1, 1));
+        for _ in 0..600 {
+            tau.push(&[0.0], &[0.0], &[0.0], 0);
+        }
+        assert_eq!(held_out_block(600), 12);
+        let held: Vec<usize> = (0..600).filter(|&t| is_held_out(&tau, t)).collect();
+        assert_eq!(held.len(), 120);
+        let runs = 1 + held.windows(2).filter(|w| w[1] != w[0] + 1).count();
+        assert_eq!(runs, 10, "ten runs of twelve");
+        assert_eq!(held_out_block(60), 1);
     }
 
     /// Σ_1 is made like every later Σ: π^0's residuals on the held-out
