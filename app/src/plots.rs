@@ -140,6 +140,17 @@ pub fn trace_plot(ui: &mut egui::Ui, id: &str, curves: &[Curve], focus: Option<M
         .show(ui, |plot_ui| draw_curves(plot_ui, curves, focus, false));
 }
 
+/// A share (0 to 1) per iteration, one curve per method.
+pub fn share_plot(ui: &mut egui::Ui, id: &str, curves: &[Curve], height: f32) {
+    Plot::new(id)
+        .height(height)
+        .x_axis_label("iteration k")
+        .y_axis_label("share")
+        .label_formatter(hover_label("k", "share"))
+        .allow_scroll(false)
+        .show(ui, |plot_ui| draw_curves(plot_ui, curves, None, false));
+}
+
 /// One legend for all the plots: a sample of each method's line and its
 /// name (the focused one in bold), wrapped over as many rows as it needs.
 pub fn legend_ui(ui: &mut egui::Ui, methods: &[Method], focus: Option<Method>) {

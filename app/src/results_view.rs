@@ -164,6 +164,56 @@ impl ResultsView {
         out
     }
 
+    /// The raw estimate tr(α Σ̂) made after iteration k, before any cap,
+    /// drawn at k + 1 beside the Σ_{k+1} it became (mean over seeds, no
+    /// band), for the methods whose runs recorded it (issue 30).
+    pub fn raw_estimate_curves(&self) -> Vec<Curve> {
+        self.logged_curves(|m| m.injects_disturbance(), 1.0, |it| it.next_sigma_raw_trace().unwrap_or(f64::NAN))
+    }
+
+    /// The sub-optimal demonstrator's share of the policy update's weight
+    /// per iteration (mean over seeds), for the methods that weigh.
+    pub fn sub_optimal_share_curves(&self) -> Vec<Curve> {
+        let sub = tawdi::DemonstratorRole::SubOptimal.name();
+        self.logged_curves(
+            |m| m.selection() != tawdi::alg1::Selection::Uniform,
+            0.0,
+            |it| it.weight_shares.get(sub).copied().unwrap_or(f64::NAN),
+        )
+    }
+
+    /// Mean over seeds of `f` of each iteration's log, at `k + shift`.
+    fn logged_curves(
+        &self,
+        which: impl Fn(Method) -> bool,
+        shift: f64,
+        f: impl Fn(&tawdi::experiment::IterationLog) -> f64,
+    ) -> Vec<Curve> {
+        let mut out = Vec::new();
+        for &m in self.methods.iter().filter(|m| which(**m)) {
+            let Some(r) = self.results.method(m) else { continue };
+            if r.iterations_by_seed.is_empty() {
+                continue;
+            }
+            let points: Vec<[f64; 2]> = (0..self.results.iterations)
+                .filter_map(|k| {
+                    let xs: Vec<f64> = r
+                        .iterations_by_seed
+                        .iter()
+                        .filter_map(|s| s.get(k))
+                        .map(&f)
+                        .filter(|x| x.is_finite())
+                        .collect();
+                    (!xs.is_empty()).then(|| [k as f64 + shift, xs.iter().sum::<f64>() / xs.len() as f64])
+                })
+                .collect();
+            if !points.is_empty() {
+                out.push(Curve { method: m, points, band: None });
+            }
+        }
+        out
+    }
+
     /// The demonstrators' levels without disturbance.
     pub fn references(&self) -> Vec<Reference> {
         self.results.demonstrators.iter().map(|(name, s)| Reference { name: name.clone(), level: s.mean }).collect()
@@ -182,9 +232,16 @@ impl ResultsView {
             ("iterations K", r.iterations.to_string()),
             ("episodes per iteration E", r.episodes_per_iteration.to_string()),
             ("tests per iteration", r.tests_per_iteration.to_string()),
-            ("temperature β", format!("{}", r.config.temperature)),
+            (
+                "temperature β",
+                match r.config.temperature_rule {
+                    tawdi::weighting::TemperatureRule::AchievementSd => format!("{} × sd(R)", r.config.temperature),
+                    tawdi::weighting::TemperatureRule::Absolute => format!("{}", r.config.temperature),
+                },
+            ),
             ("disturbance scale α", format!("{}", r.config.disturbance_scale)),
-            ("Σ estimated (decisions §17)", r.config.sigma_estimate.name().to_string()),
+            ("cap on tr Σ", r.config.max_disturbance_trace.map_or("none".to_string(), |c| c.to_string())),
+            ("Σ estimated (decisions §20)", r.config.sigma_estimate.name().to_string()),
             ("epochs", r.config.policy.epochs.to_string()),
         ]
     }
@@ -197,16 +254,24 @@ impl ResultsView {
                 .collect()
         };
         let references: Vec<&str> = self.results.demonstrators.keys().map(String::as_str).collect();
+        let mut plots = vec![
+            json!({ "id": "achievement", "curves": curves(self.achievement_curves()), "references": references }),
+            json!({ "id": "disturbance", "curves": curves(self.disturbance_curves()), "references": [] }),
+        ];
+        for (id, cs) in
+            [("raw-estimate", self.raw_estimate_curves()), ("sub-optimal-share", self.sub_optimal_share_curves())]
+        {
+            if !cs.is_empty() {
+                plots.push(json!({ "id": id, "curves": curves(cs), "references": [] }));
+            }
+        }
         json!({
             "task": self.task.name(),
             "methods": self.methods.iter().map(|m| m.name()).collect::<Vec<_>>(),
             "seeds": self.results.seeds.len(),
             "iterations": self.results.iterations,
             "findings": self.findings,
-            "plots": [
-                { "id": "achievement", "curves": curves(self.achievement_curves()), "references": references },
-                { "id": "disturbance", "curves": curves(self.disturbance_curves()), "references": [] },
-            ],
+            "plots": plots,
         })
     }
 }
@@ -372,7 +437,11 @@ mod tests {
         assert_eq!(get("disturbance scale α"), format!("{}", view.results.config.disturbance_scale));
         assert_eq!(get("seeds"), format!("{} (0 … {})", view.results.seeds.len(), view.results.seeds.len() - 1));
         assert_eq!(get("task"), "excavation");
-        assert_eq!(get("Σ estimated (decisions §17)"), "held-out");
+        assert_eq!(get("Σ estimated (decisions §20)"), "held-out");
+        let cap = view.results.config.max_disturbance_trace;
+        assert_eq!(get("cap on tr Σ"), cap.map_or("none".to_string(), |c| c.to_string()));
+        let beta = get("temperature β");
+        assert!(beta.starts_with(&view.results.config.temperature.to_string()), "{beta}");
         let (_, json) = committed().into_iter().find(|(n, _)| n.contains("in-sample")).unwrap();
         let p = ResultsView::from_json(json.as_bytes()).unwrap().protocol();
         assert_eq!(p.iter().find(|(n, _)| n.starts_with("Σ estimated")).unwrap().1, "in-sample");

@@ -86,7 +86,8 @@ pub struct Args {
     /// Training epochs per iteration (default 100).
     #[arg(long, value_parser = args::epochs)]
     epochs: Option<usize>,
-    /// Temperature β of the weights (task units; default: the task's).
+    /// Temperature of the weights: β as a multiple of sd(R), the spread of
+    /// the achievements in scope (default 1, docs/decisions.md §20).
     #[arg(long, value_parser = args::temperature)]
     temperature: Option<f64>,
     /// Multiplier α on the estimated Σ (DART's α; default 1).

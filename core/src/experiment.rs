@@ -91,20 +91,72 @@ pub struct MethodResults {
     /// injected a disturbance, and in files from before the field.
     #[serde(default, with = "crate::lossless")]
     pub disturbance_trace_by_seed: Vec<Vec<f64>>,
-    /// Per seed (in seed order), every iteration's record as the run made
-    /// it ([`IterationRecord`]: Σ_k, the raw estimate α Σ̂ before any cap,
-    /// each collected episode's R, measurements and weight, β, the weights'
-    /// effective sample size and each demonstrator's share, the optimiser's
-    /// steps, the residuals in sample and held out), without the per-epoch
-    /// training losses (the last one is in `final_train_loss`). Empty in
-    /// files from before the field.
+    /// Per seed (in seed order), what each iteration did ([`IterationLog`]:
+    /// tr Σ_k, the raw estimate α Σ̂ before any cap, β, each collected
+    /// episode's R, measurements and weight, the weights' effective sample
+    /// size and each demonstrator's share, the optimiser's steps, the
+    /// residuals in sample and held out). Empty in files from before the
+    /// field.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub iterations_by_seed: Vec<Vec<IterationRecord>>,
+    pub iterations_by_seed: Vec<Vec<IterationLog>>,
     /// The final policy's residual on each demonstrator's training states
     /// where the other demonstrator's trajectories pass and elsewhere
     /// ([`SharedStates`]), summarised over seeds. Empty in older files.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub shared_states: BTreeMap<String, SharedStatesSummary>,
+}
+
+/// What one iteration of one run did, as `results.json` keeps it: the
+/// parts of its [`IterationRecord`] that say how the experiment was run
+/// (the test episodes are in the method's series; the per-epoch losses and
+/// the weights of every earlier trajectory are left out for size).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IterationLog {
+    pub iteration: usize,
+    /// tr Σ_k, in force while this iteration's demonstrations were collected.
+    #[serde(with = "crate::lossless")]
+    pub sigma_trace: f64,
+    /// α Σ̂ made after this iteration, before any cap (empty: none made).
+    #[serde(default, skip_serializing_if = "Vec::is_empty", with = "crate::lossless")]
+    pub next_sigma_raw: Vec<Vec<f64>>,
+    /// tr Σ_{k+1} as it will be injected.
+    #[serde(with = "crate::lossless")]
+    pub next_sigma_trace: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "crate::lossless")]
+    pub beta: Option<f64>,
+    pub collected: Vec<crate::alg1::CollectedEpisode>,
+    #[serde(with = "crate::lossless")]
+    pub effective_trajectories: f64,
+    #[serde(with = "crate::lossless")]
+    pub weight_shares: BTreeMap<String, f64>,
+    pub num_samples: usize,
+    pub optimizer_steps: usize,
+    pub residuals: BTreeMap<String, crate::alg1::SplitResidual>,
+}
+
+impl IterationLog {
+    /// The log of `it`.
+    pub fn of(it: &IterationRecord) -> Self {
+        Self {
+            iteration: it.iteration,
+            sigma_trace: it.sigma_trace,
+            next_sigma_raw: it.next_sigma_raw.clone(),
+            next_sigma_trace: it.next_sigma_trace,
+            beta: it.beta,
+            collected: it.collected.clone(),
+            effective_trajectories: it.effective_trajectories,
+            weight_shares: it.weight_shares.clone(),
+            num_samples: it.num_samples,
+            optimizer_steps: it.optimizer_steps,
+            residuals: it.residuals.clone(),
+        }
+    }
+
+    /// `tr(α Σ̂)` when an estimate was made.
+    pub fn next_sigma_raw_trace(&self) -> Option<f64> {
+        (!self.next_sigma_raw.is_empty())
+            .then(|| (0..self.next_sigma_raw.len()).map(|i| self.next_sigma_raw[i][i]).sum())
+    }
 }
 
 /// [`SharedStates`] over seeds.
@@ -404,10 +456,7 @@ pub fn aggregate_summaries(
                 (d.clone(), summary)
             })
             .collect();
-        let iterations_by_seed = mine
-            .iter()
-            .map(|r| r.iterations.iter().map(|it| IterationRecord { train_losses: Vec::new(), ..it.clone() }).collect())
-            .collect();
+        let iterations_by_seed = mine.iter().map(|r| r.iterations.iter().map(IterationLog::of).collect()).collect();
         let traces = by_seed(&|it| it.sigma_trace);
         let jumps: Vec<f64> = traces.iter().map(|tr| max_over_median(tr)).collect();
         let disturbed = traces.iter().flatten().any(|t| *t != 0.0);
@@ -498,8 +547,7 @@ mod tests {
         // Every iteration's record, per seed, without the epoch losses.
         assert_eq!(taw.iterations_by_seed.len(), 2);
         let rec = &taw.iterations_by_seed[1][1];
-        assert!(rec.train_losses.is_empty());
-        assert_eq!(rec.test_achievements, taw_runs_records(&runs)[1].iterations[1].test_achievements);
+        assert_eq!(rec, &IterationLog::of(&taw_runs_records(&runs)[1].iterations[1]));
         assert_eq!(rec.collected.len(), 2);
         assert!(rec.optimizer_steps > 0 && rec.next_sigma_raw_trace().is_some());
         assert!(taw.residual_by_demonstrator.values().all(|s| s.mean.is_finite() && s.mean >= 0.0));

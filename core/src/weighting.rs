@@ -90,7 +90,10 @@ pub fn achievement_weights(achievements: &[f64], temperature: f64) -> Vec<f64> {
         return finite.iter().map(|&f| if f { 1.0 } else { 0.0 }).collect();
     }
     let r_max = achievements.iter().copied().filter(|r| r.is_finite()).fold(f64::NEG_INFINITY, f64::max);
-    achievements.iter().map(|&r| if r.is_finite() { crate::math::exp((r - r_max) / temperature) } else { 0.0 }).collect()
+    achievements
+        .iter()
+        .map(|&r| if r.is_finite() { crate::math::exp((r - r_max) / temperature) } else { 0.0 })
+        .collect()
 }
 
 /// The threshold filter of the starred baselines (BC*, DART*): weight 1 for a

@@ -357,8 +357,14 @@ fn shard(bytes: &[u8]) -> Verdict {
         AnyShardFile::Sweep(f) => f.to_json(),
     };
     let Ok(saved) = saved else { return Verdict::Broken("a parsed shard does not save".into()) };
+    // Compared as saved bytes: a record may hold NaN (an iteration without
+    // weight), which no `==` finds equal to itself.
+    let resaved = |f: &AnyShardFile| match f {
+        AnyShardFile::Protocol(f) => f.to_json().ok(),
+        AnyShardFile::Sweep(f) => f.to_json().ok(),
+    };
     match AnyShardFile::from_json(&saved) {
-        Ok(again) if again == file => {}
+        Ok(again) if resaved(&again).as_deref() == Some(saved.as_str()) => {}
         Ok(_) => return Verdict::Broken("a saved shard reads back as another".into()),
         Err(e) => return Verdict::Broken(format!("a saved shard does not read: {e}")),
     }

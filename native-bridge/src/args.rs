@@ -125,7 +125,7 @@ pub const DT_S: Range =
 pub const SPEED: Range =
     Range { min: 0.0, min_exclusive: false, max: 10.0, why: "faster than any excavator joint", unit: "rad/s" };
 
-/// The weights' temperature β (task units).
+/// The weights' temperature: β as a multiple of sd(R) (docs/decisions.md §20).
 pub const TEMPERATURE: Range =
     Range { min: 0.0, min_exclusive: true, max: 1e12, why: "beyond it every weight is the same", unit: "" };
 

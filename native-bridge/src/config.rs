@@ -598,14 +598,14 @@ drop_rate = 0.2
         assert_eq!(s.joints[1..], defaults.joints[1..]);
     }
 
-    /// A partial `[training]` keeps β = 500 and the threshold of the task.
+    /// A partial `[training]` keeps the task's β rule (1 × sd(R)) and threshold.
     #[test]
     fn partial_training_table_keeps_the_task_defaults() {
         let c = BridgeConfig::parse("[training]\niterations = 3\n[training.policy]\nepochs = 7\n").unwrap();
         let base = MethodConfig::for_task(&TaskKind::Excavation.scenario().defaults);
         let t = c.training().unwrap();
         assert_eq!((t.iterations, t.policy.epochs), (3, 7));
-        assert_eq!(t.temperature, 500.0);
+        assert_eq!((t.temperature, t.temperature_rule), (base.temperature, base.temperature_rule));
         assert_eq!(t.optimal_threshold, base.optimal_threshold);
         assert!(t.optimal_threshold > 1000.0);
         let mut expected = base.clone();
@@ -786,7 +786,7 @@ drop_rate = 0.2
         assert_eq!(s.joints.len(), defaults.joints.len());
         assert_eq!(s.link_loss_ticks, 1);
         assert!(s.joints.iter().all(|j| j.has_position_limits));
-        assert_eq!(c.training().unwrap().temperature, 500.0);
+        assert_eq!(c.training().unwrap().temperature, 1.0);
         assert_eq!(c.auth.key_file.as_deref(), Some(Path::new("/etc/tawdi/lab.key")));
     }
 

@@ -47,7 +47,8 @@ fn whole_tawdi_cycle_over_the_wire() {
     let out = tawdi_bridge::train::train_iteration(&ds, Method::TawDi, &cfg, SEED, Some(0.5)).unwrap();
     let w = &out.record.policy_weights;
     assert_eq!(w.len(), 2);
-    assert!((w.iter().sum::<f64>() - 2.0).abs() < 1e-9, "mean-1 weights");
+    // p(o=1|τ): the best demonstration has probability 1.
+    assert_eq!(w.iter().copied().fold(0.0, f64::max), 1.0, "weights {w:?}");
     // The better demonstration weighs more (Eq. (distribution_optimality_variable)).
     let best = if achievements[0] > achievements[1] { 0 } else { 1 };
     assert!(w[best] >= w[1 - best], "weights {w:?} achievements {achievements:?}");

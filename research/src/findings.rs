@@ -5,24 +5,31 @@
 //! each with its own verdict where it is a comparison. [`findings`] computes
 //! them from [`Results`]; [`crate::markdown`] renders them.
 //!
-//! 1. Final achievement TAW-DI > DART° > BC°, and TAW-DI > TAW-BC (one
-//!    comparison of the means and 95 % intervals per pair).
+//! 1. Final achievement TAW-DI > DART° > BC°, and TAW-DI > TAW-BC (per pair:
+//!    the paired per-seed difference with its 95 % interval, the IQMs with
+//!    stratified-bootstrap intervals and the probability of improvement,
+//!    [`crate::paired`]).
 //! 2. DART°'s disturbance level keeps growing while TAW-DI's converges (the
-//!    traces and their least-squares slope over the second half; numbers
-//!    only).
+//!    raw estimates α Σ̂ and each seed's least-squares slope over the second
+//!    half, paired DART° − TAW-DI).
 //! 3. TAW-DI reaches the optimal demonstrator's level (within 10 %) in fewer
-//!    iterations than DART*.
-//! 4. TAW-DI ends within 10 % of the optimal demonstrator.
+//!    iterations than DART* (each seed's first iteration at the level,
+//!    paired).
+//! 4. TAW-DI ends within 10 % of the optimal demonstrator (each seed's final
+//!    achievement less the level).
 //!
-//! Findings 3 and 4 need the optimal demonstrator's level; a comparison
-//! needs both of its methods in the results. What is missing is left out.
+//! Files without per-seed data (made before it was kept) get the same
+//! findings on the means and their intervals. Findings 3 and 4 need the
+//! optimal demonstrator's level; a comparison needs both of its methods in
+//! the results. What is missing is left out.
 
 use serde::Serialize;
 use tawdi::DemonstratorRole;
 use tawdi::alg1::Method;
-use tawdi::experiment::{Results, first_iteration_reaching};
+use tawdi::experiment::{MethodResults, Results, first_iteration_reaching};
 
 use crate::markdown::fmt_ci;
+use crate::paired::{PairedDifference, iqm_interval, paired_difference, probability_of_improvement_interval};
 
 /// How a claim fared against the numbers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
@@ -36,6 +43,10 @@ pub enum Verdict {
     HoldsOnTheMeans,
     /// The claim does not hold.
     DoesNotHold,
+    /// The paired 95 % interval over seeds lies above 0.
+    HoldsPaired,
+    /// Above 0 on the paired mean, but the paired interval includes 0.
+    HoldsOnThePairedMean,
 }
 
 impl Verdict {
@@ -54,6 +65,17 @@ impl Verdict {
         }
     }
 
+    /// The verdict of a paired difference that the claim says is positive.
+    pub fn of_paired(d: &PairedDifference) -> Self {
+        if d.above_zero() {
+            Verdict::HoldsPaired
+        } else if d.mean > 0.0 {
+            Verdict::HoldsOnThePairedMean
+        } else {
+            Verdict::DoesNotHold
+        }
+    }
+
     /// [`Verdict::Holds`] or [`Verdict::DoesNotHold`].
     pub fn of(holds: bool) -> Self {
         if holds { Verdict::Holds } else { Verdict::DoesNotHold }
@@ -66,6 +88,8 @@ impl Verdict {
             Verdict::HoldsIntervalsSeparate => "**holds** (intervals separate)",
             Verdict::HoldsOnTheMeans => "**holds on the means** (intervals overlap)",
             Verdict::DoesNotHold => "**does not hold**",
+            Verdict::HoldsPaired => "**holds** (paired 95 % interval above 0)",
+            Verdict::HoldsOnThePairedMean => "**holds on the mean** (paired 95 % interval includes 0)",
         }
     }
 }
@@ -133,6 +157,7 @@ pub fn findings(results: &Results) -> Vec<Finding> {
     let fin = |m: Method| results.method(m).map(|r| r.final_achievement);
 
     // 1. The order of the final achievements.
+    let dp = decimals(results);
     let mut evidence = Vec::new();
     for (a, b) in [
         (Method::TawDi, Method::DartAll),
@@ -140,10 +165,16 @@ pub fn findings(results: &Results) -> Vec<Finding> {
         (Method::TawDi, Method::BcAll),
         (Method::TawDi, Method::TawBc),
     ] {
-        let (Some(x), Some(y)) = (fin(a), fin(b)) else { continue };
+        let (Some(ra), Some(rb)) = (results.method(a), results.method(b)) else { continue };
+        let subject = format!("{} > {}", a.name(), b.name());
+        if let Some((d, text)) = paired_comparison(a, ra, b, rb, dp) {
+            evidence.push(item(&subject, Some(Verdict::of_paired(&d)), text));
+            continue;
+        }
+        let (x, y) = (ra.final_achievement, rb.final_achievement);
         let verdict = Verdict::of_comparison(x.mean > y.mean, x.ci95[0] > y.ci95[1]);
         let text = format!("{} {} vs {} {}", a.name(), fmt_ci(&x), b.name(), fmt_ci(&y));
-        evidence.push(item(&format!("{} > {}", a.name(), b.name()), Some(verdict), text));
+        evidence.push(item(&subject, Some(verdict), text));
     }
     out.push(Finding {
         claim: "Final achievement TAW-DI > DART° > BC°, and TAW-DI > TAW-BC".into(),
@@ -151,10 +182,33 @@ pub fn findings(results: &Results) -> Vec<Finding> {
         evidence,
     });
 
-    // 2. Disturbance growth.
+    // 2. Disturbance growth, on the raw estimates where they were recorded.
     let mut evidence = Vec::new();
+    let mut slopes: Vec<(Method, Vec<f64>)> = Vec::new();
     for m in [Method::DartAll, Method::TawDi, Method::DartStar] {
         let Some(r) = results.method(m) else { continue };
+        if let Some(raw) = raw_traces_by_seed(r) {
+            let k = raw.first().map_or(0, Vec::len);
+            let half = k / 2;
+            let mean_at = |i: usize| {
+                let xs: Vec<f64> = raw.iter().filter_map(|s| s.get(i).copied()).filter(|x| x.is_finite()).collect();
+                xs.iter().sum::<f64>() / xs.len().max(1) as f64
+            };
+            let per_seed: Vec<f64> = raw.iter().map(|s| slope(s.get(half..).unwrap_or(&[]))).collect();
+            let d = paired_difference(&per_seed, &vec![0.0; per_seed.len()]);
+            let text = format!(
+                "raw tr α Σ̂ made after k = 0, {half}, {}: {:.4}, {:.4}, {:.4} (mean over seeds); each seed's slope over the second half {} per iteration ({} seeds)",
+                k.saturating_sub(1),
+                mean_at(0),
+                mean_at(half),
+                mean_at(k.saturating_sub(1)),
+                d.fmt(5),
+                d.n,
+            );
+            evidence.push(item(m.name(), None, text));
+            slopes.push((m, per_seed));
+            continue;
+        }
         let tr = &r.disturbance_trace.mean;
         let half = tr.len() / 2;
         let s = slope(tr.get(half.max(1)..).unwrap_or(&[]));
@@ -170,9 +224,22 @@ pub fn findings(results: &Results) -> Vec<Finding> {
         );
         evidence.push(item(m.name(), None, text));
     }
+    let slope_of = |m: Method| slopes.iter().find(|(x, _)| *x == m).map(|(_, s)| s);
+    let mut verdict = None;
+    if let (Some(dart), Some(taw)) = (slope_of(Method::DartAll), slope_of(Method::TawDi)) {
+        let d = paired_difference(dart, taw);
+        let grows = paired_difference(dart, &vec![0.0; dart.len()]);
+        evidence.push(item(
+            "DART° − TAW-DI",
+            None,
+            format!("paired difference of the slopes {} per iteration ({} seeds)", d.fmt(5), d.n),
+        ));
+        // DART° must grow and grow faster than TAW-DI.
+        verdict = Some(if grows.mean > 0.0 { Verdict::of_paired(&d) } else { Verdict::DoesNotHold });
+    }
     out.push(Finding {
         claim: "DART°'s disturbance level keeps growing while TAW-DI's converges".into(),
-        verdict: None,
+        verdict,
         evidence,
     });
 
@@ -187,7 +254,7 @@ pub fn findings(results: &Results) -> Vec<Finding> {
         let text = k.map_or("never within the run".to_string(), |k| format!("first at iteration {k}"));
         evidence.push(item(m.name(), None, text));
     }
-    let verdict = match (results.method(Method::TawDi), results.method(Method::DartStar)) {
+    let mut verdict = match (results.method(Method::TawDi), results.method(Method::DartStar)) {
         (Some(taw), Some(dart)) => {
             let a = first_iteration_reaching(&taw.achievement, level);
             let b = first_iteration_reaching(&dart.achievement, level);
@@ -199,6 +266,28 @@ pub fn findings(results: &Results) -> Vec<Finding> {
         }
         _ => None,
     };
+    if let (Some(taw), Some(dart)) = (results.method(Method::TawDi), results.method(Method::DartStar))
+        && !taw.achievement_by_seed.is_empty()
+        && taw.achievement_by_seed.len() == dart.achievement_by_seed.len()
+    {
+        let (a, b) = (iterations_to(taw, level), iterations_to(dart, level));
+        let d = paired_difference(&b, &a);
+        let never = |v: &[f64]| v.iter().filter(|x| **x >= results.iterations as f64).count();
+        evidence.push(item(
+            "DART* − TAW-DI",
+            None,
+            format!(
+                "each seed's first iteration at the level (K = {} where never: TAW-DI {} of {} seeds, DART* {}), paired difference {} iterations ({} seeds)",
+                results.iterations,
+                never(&a),
+                a.len(),
+                never(&b),
+                d.fmt(2),
+                d.n
+            ),
+        ));
+        verdict = Some(Verdict::of_paired(&d));
+    }
     out.push(Finding {
         claim: format!(
             "TAW-DI reaches the optimal demonstrator's level (taken as within 10 %: R ≥ {level:.4}) in fewer iterations than DART*"
@@ -208,17 +297,101 @@ pub fn findings(results: &Results) -> Vec<Finding> {
     });
     if let Some(taw) = fin(Method::TawDi) {
         let gap = (taw.mean - opt.mean).abs();
+        let per_seed = &results.method(Method::TawDi).map_or(&[][..], |r| &r.final_achievement_per_seed[..]);
+        let (verdict, paired) = if per_seed.len() >= 2 {
+            let d = paired_difference(per_seed, &vec![level; per_seed.len()]);
+            let iqm = iqm_interval(per_seed);
+            let text = format!(
+                "; each seed's final achievement less the level {} ({} seeds), IQM {}",
+                d.fmt(dp),
+                d.n,
+                iqm.fmt(dp)
+            );
+            (if d.mean >= 0.0 { Verdict::of_paired(&d) } else { Verdict::DoesNotHold }, text)
+        } else {
+            (Verdict::of(taw.mean >= level), String::new())
+        };
         out.push(Finding {
             claim: "TAW-DI ends within 10 % of the optimal demonstrator".into(),
-            verdict: Some(Verdict::of(taw.mean >= level)),
+            verdict: Some(verdict),
             evidence: vec![Evidence {
                 subject: None,
                 verdict: None,
-                text: format!("({}): TAW-DI {} — gap {gap:.4} vs tolerance {tol:.4}", fmt_ci(opt), fmt_ci(&taw)),
+                text: format!(
+                    "({}): TAW-DI {} — gap {gap:.4} vs tolerance {tol:.4}{paired}",
+                    fmt_ci(opt),
+                    fmt_ci(&taw)
+                ),
             }],
         });
     }
     out
+}
+
+/// Decimals for the achievements of `results`: four significant digits of
+/// the optimal demonstrator's level (of the largest final mean without one).
+fn decimals(results: &Results) -> usize {
+    let scale =
+        results.demonstrators.get(DemonstratorRole::Optimal.name()).map(|o| o.mean.abs()).unwrap_or_else(|| {
+            results
+                .methods
+                .values()
+                .map(|r| r.final_achievement.mean.abs())
+                .filter(|x| x.is_finite())
+                .fold(0.0, f64::max)
+        });
+    crate::markdown::decimals_for(scale)
+}
+
+/// The paired comparison of `a` over `b` on the final achievement per seed
+/// (`None` without per-seed values for both on the same seeds): the
+/// difference, and its text with the IQMs and the probability of
+/// improvement.
+pub fn paired_comparison(
+    a: Method,
+    ra: &MethodResults,
+    b: Method,
+    rb: &MethodResults,
+    dp: usize,
+) -> Option<(PairedDifference, String)> {
+    let (x, y) = (&ra.final_achievement_per_seed, &rb.final_achievement_per_seed);
+    if x.len() < 2 || x.len() != y.len() {
+        return None;
+    }
+    let d = paired_difference(x, y);
+    let needed = d.seeds_needed.map_or("no number of".to_string(), |n| format!("about {n}"));
+    let (ia, ib) = (iqm_interval(x), iqm_interval(y));
+    let p = probability_of_improvement_interval(x, y);
+    let text = format!(
+        "paired difference {} over {} seeds (a difference of this size needs {needed} seeds for 80 % power); IQM {} {} vs {} {}; P({} > {}) = {}",
+        d.fmt(dp),
+        d.n,
+        a.name(),
+        ia.fmt(dp),
+        b.name(),
+        ib.fmt(dp),
+        a.name(),
+        b.name(),
+        p.fmt(2),
+    );
+    Some((d, text))
+}
+
+/// Each seed's raw estimates `tr(α Σ̂)` by iteration (NaN where none was
+/// made), or `None` for a file that did not record them.
+pub fn raw_traces_by_seed(r: &MethodResults) -> Option<Vec<Vec<f64>>> {
+    let raw: Vec<Vec<f64>> = r
+        .iterations_by_seed
+        .iter()
+        .map(|s| s.iter().map(|it| it.next_sigma_raw_trace().unwrap_or(f64::NAN)).collect())
+        .collect();
+    raw.iter().flatten().any(|x| x.is_finite()).then_some(raw)
+}
+
+/// Each seed's first iteration whose mean test achievement is at least
+/// `level` (K, the number of iterations, where it never is).
+pub fn iterations_to(r: &MethodResults, level: f64) -> Vec<f64> {
+    r.achievement_by_seed.iter().map(|s| s.iter().position(|x| *x >= level).unwrap_or(s.len()) as f64).collect()
 }
 
 #[cfg(test)]
@@ -275,7 +448,9 @@ pub(crate) mod tests {
                     final_train_loss: series(&vec![0.01; ach.len()]),
                     final_achievement: summary(fin, hw),
                     last_three_achievement: summary(fin, hw),
-                    final_achievement_per_seed: vec![fin; 3],
+                    // No per-seed values: the findings on the means (files
+                    // from before them); `with_seeds` adds them.
+                    final_achievement_per_seed: Vec::new(),
                     test_metrics: BTreeMap::new(),
                     residual_by_demonstrator: BTreeMap::new(),
                     sigma_jump: None,
@@ -325,6 +500,82 @@ pub(crate) mod tests {
         assert_eq!(f[0].evidence[0].text, "TAW-DI 10.0000 [9.5000, 10.5000] vs DART° 5.0000 [2.0000, 8.0000]");
     }
 
+    /// `r` with each method's per-seed values: final achievements and
+    /// achievement series per seed (`per_seed[method]`), raw Σ̂ traces.
+    fn with_seeds(mut r: Results, per_seed: &[(Method, &[f64], &[&[f64]])]) -> Results {
+        for (m, fin, series) in per_seed {
+            let mr = r.methods.get_mut(m.name()).unwrap();
+            mr.final_achievement_per_seed = fin.to_vec();
+            mr.achievement_by_seed = series.iter().map(|s| s.to_vec()).collect();
+        }
+        r
+    }
+
+    #[test]
+    fn paired_verdicts_come_from_the_per_seed_differences_not_the_overlapping_intervals() {
+        let k = [0.0, 1.0];
+        // Seeds spread widely (the unpaired intervals overlap), but TAW-DI
+        // is 1 above DART° on every seed, and TAW-BC's difference to TAW-DI
+        // changes sign.
+        let r = results(
+            &[
+                (Method::TawDi, 11.0, 5.0, &k, &k),
+                (Method::DartAll, 10.0, 5.0, &k, &k),
+                (Method::TawBc, 11.0, 5.0, &k, &k),
+            ],
+            None,
+        );
+        let r = with_seeds(
+            r,
+            &[
+                (Method::TawDi, &[1.0, 11.0, 21.0], &[&[0.0, 1.0][..]; 3]),
+                (Method::DartAll, &[0.0, 10.0, 20.0], &[&[0.0, 1.0][..]; 3]),
+                (Method::TawBc, &[0.0, 13.0, 20.5], &[&[0.0, 1.0][..]; 3]),
+            ],
+        );
+        let f = findings(&r);
+        let verdicts: Vec<(Option<&str>, Option<Verdict>)> =
+            f[0].evidence.iter().map(|e| (e.subject.as_deref(), e.verdict)).collect();
+        assert_eq!(
+            verdicts,
+            [
+                (Some("TAW-DI > DART°"), Some(Verdict::HoldsPaired)),
+                (Some("TAW-DI > TAW-BC"), Some(Verdict::DoesNotHold))
+            ]
+        );
+        let text = &f[0].evidence[0].text;
+        assert!(text.starts_with("paired difference +1.00 [+1.00, +1.00] over 3 seeds"), "{text}");
+        assert!(text.contains("P(TAW-DI > DART°) = 0.67"), "{text}");
+        // A positive mean whose interval includes 0.
+        let r = with_seeds(r, &[(Method::TawBc, &[0.0, 12.0, 20.5], &[&[0.0, 1.0][..]; 3])]);
+        let f = findings(&r);
+        assert_eq!(f[0].evidence[1].verdict, Some(Verdict::HoldsOnThePairedMean));
+    }
+
+    #[test]
+    fn finding_three_pairs_each_seeds_first_iteration_at_the_level() {
+        let tr = [0.0, 1.0, 1.0];
+        let r = results(
+            &[(Method::TawDi, 9.5, 0.1, &[0.0, 9.5, 10.0], &tr), (Method::DartStar, 9.5, 0.1, &[0.0, 5.0, 9.5], &tr)],
+            Some(10.0),
+        );
+        // TAW-DI at the level from iteration 1 on every seed, DART* from 2
+        // on two seeds and never (counted as K = 3) on the third.
+        let r = with_seeds(
+            r,
+            &[
+                (Method::TawDi, &[10.0; 3], &[&[0.0, 9.5, 10.0][..]; 3]),
+                (Method::DartStar, &[9.5, 9.5, 0.0], &[&[0.0, 5.0, 9.5][..], &[0.0, 5.0, 9.5], &[0.0, 0.0, 0.0]]),
+            ],
+        );
+        let f = findings(&r);
+        assert_eq!(f[2].verdict, Some(Verdict::HoldsOnThePairedMean), "{:?}", f[2].evidence);
+        let text = &f[2].evidence.last().unwrap().text;
+        assert!(text.contains("TAW-DI 0 of 3 seeds, DART* 1"), "{text}");
+        assert!(text.contains("paired difference +1.33"), "{text}");
+        assert_eq!(iterations_to(r.method(Method::DartStar).unwrap(), 9.0), [2.0, 2.0, 3.0]);
+    }
+
     #[test]
     fn a_comparison_needs_both_methods() {
         let k = [0.0];
@@ -367,6 +618,7 @@ pub(crate) mod tests {
     #[test]
     fn verdicts_say_whether_the_claim_holds() {
         assert!(Verdict::Holds.holds() && Verdict::HoldsIntervalsSeparate.holds() && Verdict::HoldsOnTheMeans.holds());
+        assert!(Verdict::HoldsPaired.holds() && Verdict::HoldsOnThePairedMean.holds());
         assert!(!Verdict::DoesNotHold.holds());
         assert_eq!(Verdict::of_comparison(false, true), Verdict::DoesNotHold);
         assert_eq!(serde_json::to_string(&Verdict::HoldsOnTheMeans).unwrap(), "\"holds_on_the_means\"");

@@ -10,6 +10,8 @@
 //! - [`findings`](mod@findings): each of the paper's findings checked against the numbers,
 //!   as data ([`Finding`]: claim, [`Verdict`], evidence).
 //! - [`markdown`]: `results.md` (protocol, table, findings, diagnostics).
+//! - [`paired`]: paired differences over seeds, the interquartile mean
+//!   with stratified-bootstrap intervals and the probability of improvement.
 //! - [`plots`]: the report's four SVG plots; [`svg`]: the plot primitives.
 //! - [`shard`]: a slice of the job grid run elsewhere ([`Shard`], the
 //!   `shard.json` format) and the merge of all slices back into one report.
@@ -24,6 +26,7 @@
 
 pub mod findings;
 pub mod markdown;
+pub mod paired;
 pub mod plots;
 pub mod protocol;
 pub mod shard;

@@ -5,9 +5,11 @@
 use tawdi::alg1::Method;
 use tawdi::experiment::{MethodResults, Results, max_over_median, max_over_neighbours};
 use tawdi::stats::Summary;
+use tawdi::weighting::TemperatureRule;
 use tawdi::{DemonstratorRole, TaskKind};
 
-use crate::findings::{Finding, findings, optimal_level};
+use crate::findings::{Finding, findings, optimal_level, paired_comparison, raw_traces_by_seed};
+use crate::paired::paired_difference;
 
 /// `text` with its first letter in upper case ("violation rate" → "Violation rate").
 fn capitalised(text: &str) -> String {
@@ -168,7 +170,7 @@ fn iteration_header(first: &str, k: usize) -> String {
 
 /// The decimals that show `scale` with four significant digits (none from
 /// 1 000 up, at most 8; 4 for a scale that is 0 or not finite).
-fn decimals_for(scale: f64) -> usize {
+pub fn decimals_for(scale: f64) -> usize {
     if !(scale.is_finite() && scale > 0.0) {
         return 4;
     }
@@ -268,6 +270,264 @@ pub fn per_iteration_markdown(results: &Results) -> String {
     md
 }
 
+/// TAW-DI against each baseline on the paired per-seed differences of the
+/// final achievement, and the paired differences per iteration of the
+/// pairs the findings compare (empty without per-seed data).
+pub fn paired_markdown(results: &Results) -> String {
+    let Some(taw) = results.method(Method::TawDi) else { return String::new() };
+    let dp = decimals_for(
+        results
+            .demonstrators
+            .get(DemonstratorRole::Optimal.name())
+            .map_or(taw.final_achievement.mean.abs(), |o| o.mean.abs()),
+    );
+    let mut rows = String::new();
+    for b in Method::ALL.into_iter().filter(|m| *m != Method::TawDi) {
+        let Some(rb) = results.method(b) else { continue };
+        let Some((d, _)) = paired_comparison(Method::TawDi, taw, b, rb, dp) else { continue };
+        let (ia, ib) = (
+            crate::paired::iqm_interval(&taw.final_achievement_per_seed),
+            crate::paired::iqm_interval(&rb.final_achievement_per_seed),
+        );
+        let p = crate::paired::probability_of_improvement_interval(
+            &taw.final_achievement_per_seed,
+            &rb.final_achievement_per_seed,
+        );
+        rows.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} |\n",
+            b.name(),
+            d.fmt(dp),
+            d.seeds_needed.map_or("–".to_string(), |n| n.to_string()),
+            ia.fmt(dp),
+            ib.fmt(dp),
+            p.fmt(2)
+        ));
+    }
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from(
+        "\n## Paired comparisons\n\nEvery method ran on the same seeds. Final achievement of TAW-DI against each baseline: \
+         the mean of the per-seed differences with its 95 % t-interval; the seeds a two-sided paired t-test at the 5 % level \
+         needs to detect a difference of this size and spread with 80 % power; the interquartile means (IQM) with 95 % \
+         stratified-bootstrap intervals and the probability of improvement P(TAW-DI > baseline) with its bootstrap interval \
+         (Agarwal et al. 2021; 2,000 replicates, one task, so the strata are the seeds).\n\n\
+         | baseline | TAW-DI − baseline | seeds needed | IQM TAW-DI | IQM baseline | P(TAW-DI > baseline) |\n|---|---|---|---|---|---|\n",
+    );
+    md.push_str(&rows);
+    let k = results.iterations;
+    let mut table = String::new();
+    for (a, b) in [
+        (Method::TawDi, Method::DartStar),
+        (Method::TawDi, Method::DartAll),
+        (Method::TawDi, Method::TawBc),
+        (Method::TawBc, Method::BcStar),
+        (Method::TawBc, Method::BcAll),
+    ] {
+        let (Some(ra), Some(rb)) = (results.method(a), results.method(b)) else { continue };
+        if ra.achievement_by_seed.is_empty() || ra.achievement_by_seed.len() != rb.achievement_by_seed.len() {
+            continue;
+        }
+        let cells = (0..k).map(|i| {
+            let col = |r: &MethodResults| {
+                r.achievement_by_seed.iter().map(|s| s.get(i).copied().unwrap_or(f64::NAN)).collect::<Vec<_>>()
+            };
+            let d = paired_difference(&col(ra), &col(rb));
+            let mark = if d.above_zero() || d.ci95[1] < 0.0 { "**" } else { "" };
+            format!("{mark}{}{mark}", d.fmt(dp.min(1)))
+        });
+        table.push_str(&row(&format!("{} − {}", a.name(), b.name()), cells));
+    }
+    if !table.is_empty() {
+        md.push_str(
+            "\nPaired difference of the mean test achievement per iteration, mean [95 % t-interval] over seeds; **bold** where \
+             the interval excludes 0:\n\n",
+        );
+        md.push_str(&iteration_header("pair", k));
+        md.push_str(&table);
+    }
+    md
+}
+
+/// What the experiment did, per iteration, as the runs recorded it (means
+/// over seeds; empty for files without the records): the raw estimate
+/// α Σ̂, β, the weights' effective sample size and the sub-optimal share,
+/// the optimiser's steps, the collected demonstrations and the residuals.
+pub fn experiment_markdown(results: &Results) -> String {
+    let methods: Vec<(Method, &MethodResults)> = Method::ALL
+        .iter()
+        .filter_map(|&m| results.method(m).map(|r| (m, r)))
+        .filter(|(_, r)| !r.iterations_by_seed.is_empty())
+        .collect();
+    if methods.is_empty() {
+        return String::new();
+    }
+    let k = results.iterations;
+    let sub = DemonstratorRole::SubOptimal.name();
+    let opt = DemonstratorRole::Optimal.name();
+    // Mean over seeds of `f` at iteration i (NaN values left out).
+    let mean_at = |r: &MethodResults, i: usize, f: &dyn Fn(&tawdi::experiment::IterationLog) -> f64| {
+        let xs: Vec<f64> =
+            r.iterations_by_seed.iter().filter_map(|s| s.get(i)).map(f).filter(|x| x.is_finite()).collect();
+        if xs.is_empty() { f64::NAN } else { xs.iter().sum::<f64>() / xs.len() as f64 }
+    };
+    let table = |title: &str,
+                 which: &dyn Fn(Method) -> bool,
+                 f: &dyn Fn(&tawdi::experiment::IterationLog) -> f64,
+                 fmt: &dyn Fn(f64) -> String| {
+        let mut t = format!("\n{title}:\n\n{}", iteration_header("method", k));
+        let mut any = false;
+        for (m, r) in methods.iter().filter(|(m, _)| which(*m)) {
+            t.push_str(&row(m.name(), (0..k).map(|i| fmt(mean_at(r, i, f)))));
+            any = true;
+        }
+        if any { t } else { String::new() }
+    };
+    let all = |_: Method| true;
+    let disturbing = |m: Method| m.injects_disturbance();
+    let weighted = |m: Method| m.selection() != tawdi::alg1::Selection::Uniform;
+    let f4 = |x: f64| format!("{x:.4}");
+    let f2 = |x: f64| format!("{x:.2}");
+    let f0 = |x: f64| format!("{x:.0}");
+    let mut md = String::from(
+        "\n## What the experiment did\n\nPer iteration k, means over seeds of what each run recorded (`results.json`, \
+         `iterations_by_seed`, has every seed's numbers).\n",
+    );
+    md.push_str(&table(
+        "Raw estimate tr(α Σ̂) made after iteration k, before any cap (Σ_{k+1} is it, capped if the protocol has a cap)",
+        &disturbing,
+        &|it| it.next_sigma_raw_trace().unwrap_or(f64::NAN),
+        &f4,
+    ));
+    let seeds_at_cap = results.config.max_disturbance_trace.map(|cap| {
+        methods
+            .iter()
+            .filter(|(m, _)| m.injects_disturbance())
+            .map(|(m, r)| {
+                let n = r
+                    .iterations_by_seed
+                    .iter()
+                    .flatten()
+                    .filter(|it| it.next_sigma_raw_trace().is_some_and(|t| t > cap))
+                    .count();
+                let of = r.iterations_by_seed.iter().flatten().filter(|it| it.next_sigma_raw_trace().is_some()).count();
+                format!("{} {n} of {of}", m.name())
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    });
+    if let Some(s) = seeds_at_cap {
+        md.push_str(&format!("\nEstimates above the cap (bound by it): {s}.\n"));
+    }
+    md.push_str(&table(
+        "β of the weights (the achievement-weighted methods; ∞ is uniform)",
+        &|m| m.selection() == tawdi::alg1::Selection::AchievementWeighted,
+        &|it| it.beta.unwrap_or(f64::NAN),
+        &f0,
+    ));
+    md.push_str(&table(
+        "Effective sample size of the weights (trajectories)",
+        &weighted,
+        &|it| it.effective_trajectories,
+        &f2,
+    ));
+    md.push_str(&table(
+        "Sub-optimal demonstrator's share of the policy update's total weight",
+        &weighted,
+        &|it| it.weight_shares.get(sub).copied().unwrap_or(f64::NAN),
+        &f4,
+    ));
+    md.push_str(&table("Adam steps of the policy update", &all, &|it| it.optimizer_steps as f64, &f0));
+    let dp = decimals_for(results.demonstrators.get(opt).map_or(1.0, |o| o.mean.abs()));
+    let collected = |role: &'static str, value: &'static str| {
+        move |it: &tawdi::experiment::IterationLog| {
+            let xs: Vec<f64> = it
+                .collected
+                .iter()
+                .filter(|c| c.demonstrator == role)
+                .map(|c| match value {
+                    "R" => c.achievement,
+                    "w" => c.weight,
+                    metric => c.metrics.get(metric).copied().unwrap_or(f64::NAN),
+                })
+                .collect();
+            if xs.is_empty() { f64::NAN } else { xs.iter().sum::<f64>() / xs.len() as f64 }
+        }
+    };
+    let fdp = move |x: f64| format!("{x:.dp$}");
+    let roles = [(opt, DemonstratorRole::Optimal.label()), (sub, DemonstratorRole::SubOptimal.label())];
+    for (role, label) in roles {
+        md.push_str(&table(
+            &format!("Achievement R of the collected {label} demonstrations"),
+            &disturbing,
+            &collected(role, "R"),
+            &fdp,
+        ));
+        md.push_str(&table(
+            &format!("Weight p(o=1|τ) of the collected {label} demonstrations in their iteration"),
+            &weighted,
+            &collected(role, "w"),
+            &f4,
+        ));
+    }
+    // The task's measured quantities (not its limit indicators), e.g. the deepest cut.
+    let info = results.task.parse::<TaskKind>().ok().map(|t| t.info());
+    for metric in info.iter().flat_map(|i| i.metrics.iter()).filter(|m| m.limit.is_none()) {
+        for (role, label) in roles {
+            let key: &'static str = metric.key;
+            md.push_str(&table(
+                &format!("{} ({}) of the collected {label} demonstrations", capitalised(metric.label), metric.unit),
+                &disturbing,
+                &collected(role, key),
+                &f2,
+            ));
+        }
+    }
+    // The residuals: at the last iteration, and where both demonstrators pass.
+    md.push_str(
+        "\nThe final policy's mean squared residual per action component on each demonstrator's states of every trajectory \
+         so far: on its training states (in sample), on the states held out of every training (held out), and on the \
+         training states where the other demonstrator's trajectories pass (shared: the other demonstrator's nearest state is \
+         at least as close as the nearest state on another of the demonstrator's own trajectories; `experiment::shared_states`) \
+         against the rest, with the share of shared states:\n\n\
+         | method | optimal in sample | optimal held out | sub-optimal in sample | sub-optimal held out | optimal shared / elsewhere (share) | sub-optimal shared / elsewhere (share) |\n|---|---|---|---|---|---|---|\n",
+    );
+    for (m, r) in &methods {
+        let last = |role: &str, held: bool| {
+            mean_at(r, k.saturating_sub(1), &|it| {
+                it.residuals.get(role).map_or(f64::NAN, |s| if held { s.held_out } else { s.in_sample })
+            })
+        };
+        let shared = |role: &str| {
+            r.shared_states.get(role).map_or("–".to_string(), |s| {
+                format!("{:.4} / {:.4} ({:.2})", s.shared.mean, s.elsewhere.mean, s.shared_fraction.mean)
+            })
+        };
+        md.push_str(&format!(
+            "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {} | {} |\n",
+            m.name(),
+            last(opt, false),
+            last(opt, true),
+            last(sub, false),
+            last(sub, true),
+            shared(opt),
+            shared(sub)
+        ));
+    }
+    if let Some(raw) = methods.iter().find_map(|(m, r)| (*m == Method::TawDi).then(|| raw_traces_by_seed(r)).flatten())
+    {
+        let first: Vec<f64> = raw.iter().filter_map(|s| s.first().copied()).collect();
+        let second: Vec<f64> = raw.iter().filter_map(|s| s.get(1).copied()).collect();
+        let d = paired_difference(&first, &second);
+        md.push_str(&format!(
+            "\nΣ_1 is estimated like every later Σ (π^0 on iteration 0's held-out states): TAW-DI's tr Σ_1 − tr Σ_2 over seeds {} ({} seeds).\n",
+            d.fmt(4),
+            d.n
+        ));
+    }
+    md
+}
+
 /// The numbered list of `findings` as markdown: finding `n` is either one
 /// line (`n. claim evidence: verdict`, for a single piece of evidence
 /// without a subject) or the claim with one item per piece of evidence
@@ -318,8 +578,8 @@ pub fn findings_markdown_with_noise(results: &Results, demonstration_noise: Opti
     md.push_str(&format!(
         "# Reproduction: {} task\n\nGenerated by `tawdi reproduce` from `results.json`; do not edit by hand.\n\n\
          Protocol: K = {} iterations of E = {} episodes, {} test episodes per iteration, {} seeds ({}), \
-         {} epochs per policy update, temperature β = {}, optimal threshold {}, disturbance scale α = {}{}, \
-         Σ estimated {} (docs/decisions.md §17).\n\n",
+         {} epochs per policy update, {}, optimal threshold {}, disturbance scale α = {}{}, \
+         Σ estimated {}, {} (docs/decisions.md §20).\n\n",
         results.task,
         results.iterations,
         results.episodes_per_iteration,
@@ -327,16 +587,22 @@ pub fn findings_markdown_with_noise(results: &Results, demonstration_noise: Opti
         results.seeds.len(),
         results.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", "),
         results.config.policy.epochs,
-        results.config.temperature,
+        match results.config.temperature_rule {
+            TemperatureRule::AchievementSd => format!("temperature β = {} × sd(R)", results.config.temperature),
+            TemperatureRule::Absolute => format!("temperature β = {}", results.config.temperature),
+        },
         results.config.optimal_threshold,
         results.config.disturbance_scale,
         demonstration_noise.map(|s| format!(", demonstration noise σ = {s} m")).unwrap_or_default(),
         results.config.sigma_estimate.name(),
+        results.config.max_disturbance_trace.map_or("no cap on tr Σ".to_string(), |c| format!("tr Σ capped at {c}")),
     ));
     md.push_str("## Final test task achievement\n\n");
     md.push_str(&summary_table(results));
     md.push_str("\nIntervals are 95 % t-intervals of the mean over seeds; each seed's value is the mean of its test episodes.\n\n## Findings\n\n");
     md.push_str(&findings_list(&findings(results)));
+    md.push_str(&paired_markdown(results));
+    md.push_str(&experiment_markdown(results));
     md.push_str(&diagnostics_markdown(results));
     md.push_str("\nPlots: `achievement.svg`, `convergence.svg`, `disturbance.svg`, `trajectories.svg`.\n");
     md
@@ -393,7 +659,10 @@ mod tests {
         assert!(at("## Final test task achievement") < at("## Findings") && at("## Findings") < at("## Diagnostics"));
         assert!(at("\n1. Final achievement") < at("\n2. DART°'s") && at("\n2. DART°'s") < at("\n3. TAW-DI reaches"));
         assert!(at("\n3. TAW-DI reaches") < at("\n4. TAW-DI ends"));
-        assert!(md.contains("   - TAW-DI > DART°: **holds** (intervals separate) — TAW-DI 10.0000 [9.5000, 10.5000]"));
+        assert!(
+            md.contains("   - TAW-DI > DART°: **holds** (intervals separate) — TAW-DI 10.0000 [9.5000, 10.5000]"),
+            "{md}"
+        );
         assert!(md.contains("   - DART*: first at iteration 2\n   - verdict: **holds**\n"), "{md}");
         assert!(md.contains("| demonstrator: optimal | 10.0000 [9.9900, 10.0100] | – | – | – |"));
         assert!(md.ends_with("`trajectories.svg`.\n"));
@@ -401,12 +670,18 @@ mod tests {
         assert!(!md.contains("demonstration noise"), "the default σ is not named");
         let noisy = findings_markdown_with_noise(&r, Some(0.15));
         assert!(
-            noisy.contains("disturbance scale α = 1, demonstration noise σ = 0.15 m, Σ estimated held-out"),
+            noisy.contains(
+                "disturbance scale α = 1, demonstration noise σ = 0.15 m, Σ estimated held-out, no cap on tr Σ"
+            ),
             "{noisy}"
         );
         let mut inside = r.clone();
         inside.config.sigma_estimate = tawdi::alg1::SigmaEstimate::InSample;
-        assert!(findings_markdown(&inside).contains("α = 1, Σ estimated in-sample (docs/decisions.md §17).\n"));
+        assert!(
+            findings_markdown(&inside)
+                .contains("α = 1, Σ estimated in-sample, no cap on tr Σ (docs/decisions.md §20).\n")
+        );
+        assert!(md.contains("temperature β = 1 × sd(R)"), "{md}");
     }
 
     #[test]

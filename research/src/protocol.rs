@@ -28,7 +28,8 @@ pub struct Overrides {
     pub tests_per_iteration: Option<usize>,
     /// Training epochs per policy update.
     pub epochs: Option<usize>,
-    /// Temperature β of the weights (Eq. 6), task units.
+    /// The temperature value of the weights (Eq. 6): β as a multiple of
+    /// sd(R) under the default rule (docs/decisions.md §20).
     pub temperature: Option<f64>,
     /// Multiplier α on the estimated Σ (DART's α).
     pub disturbance_scale: Option<f64>,

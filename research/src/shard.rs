@@ -597,7 +597,10 @@ mod tests {
             files.reverse();
             let (merged_protocol, outputs) = merge(files).unwrap();
             assert_eq!(merged_protocol, p);
-            assert_eq!(outputs, whole, "{count} shards");
+            // As JSON: a record may hold NaN (no weight in an iteration),
+            // which is equal to itself only as bytes.
+            let json = |o: &[JobOutput]| serde_json::to_string(o).unwrap();
+            assert_eq!(json(&outputs), json(&whole), "{count} shards");
             assert_eq!(crate::report(&merged_protocol, &outputs).unwrap().files, want, "{count} shards");
         }
     }

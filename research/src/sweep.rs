@@ -80,7 +80,8 @@ fn methods<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<Method>>, D::Er
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Grid {
-    /// Temperature β of the weights (task units).
+    /// The temperature value of the weights (β as a multiple of sd(R) under
+    /// the default rule, docs/decisions.md §20).
     #[serde(default, alias = "beta", skip_serializing_if = "Option::is_none")]
     pub temperature: Option<Vec<f64>>,
     /// Demonstration noise σ (m; [`TaskKind::scenario_with_noise`]).
@@ -160,10 +161,12 @@ impl Parameter {
         }
     }
 
-    /// The paper's symbol (`β`, `σ`, `α`, `K`, `E`) or the name.
+    /// The paper's symbol (`σ`, `α`, `K`, `E`; the temperature is written
+    /// `β/sd(R)`, the multiple of the achievements' spread the default rule
+    /// takes, docs/decisions.md §20) or the name.
     pub fn symbol(self) -> &'static str {
         match self {
-            Parameter::Temperature => "β",
+            Parameter::Temperature => "β/sd(R)",
             Parameter::DemonstrationNoise => "σ",
             Parameter::DisturbanceScale => "α",
             Parameter::Iterations => "K",
@@ -175,14 +178,14 @@ impl Parameter {
 }
 
 impl Parameter {
-    /// ` m` for σ, nothing for the others (β is in task units).
+    /// ` m` for σ, nothing for the others.
     pub fn unit(self) -> &'static str {
         if self == Parameter::DemonstrationNoise { " m" } else { "" }
     }
 }
 
 impl fmt::Display for Parameter {
-    /// `grid.temperature (β)`.
+    /// `grid.temperature (β/sd(R))`.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if self.symbol() == self.key() {
             write!(f, "grid.{}", self.key())
@@ -731,9 +734,7 @@ pub fn sweep_markdown(sweep: &Sweep, summary: &SweepSummary, results: &[&Results
     md.push_str("\nThe findings (each configuration's `results.md` states them with its own numbers):\n\n");
     for (i, claim) in FINDING_CLAIMS.iter().enumerate() {
         let n = i + 1;
-        let note = if n == 2 {
-            " — numbers only, no verdict: see each configuration's `results.md`"
-        } else if columns.iter().any(|c| c.0 == n) {
+        let note = if columns.iter().any(|c| c.0 == n) {
             ""
         } else {
             " — not checked: a method it needs did not run (or no optimal demonstrator level)"
@@ -741,9 +742,12 @@ pub fn sweep_markdown(sweep: &Sweep, summary: &SweepSummary, results: &[&Results
         md.push_str(&format!("{n}. {claim}{note}\n"));
     }
     md.push_str(
-        "\n“–”: not checked in that configuration. Verdicts of comparisons: the means ordered and the 95 % \
-         intervals separate, or the means ordered only.\n\n## Configurations\n",
+        "\n“–”: not checked in that configuration. Verdicts of comparisons: on the paired per-seed differences \
+         (their 95 % interval above 0, or their mean only), or for files without per-seed data the means ordered \
+         and the 95 % intervals separate, or the means ordered only.\n",
     );
+    md.push_str(&trade_off_markdown(sweep, results));
+    md.push_str("\n## Configurations\n");
     for (c, r) in sweep.configurations.iter().zip(results) {
         let params: Vec<String> = Parameter::ALL.into_iter().map(|q| assignment(q, &c.parameters)).collect();
         md.push_str(&format!("\n### [`{0}`]({0}/results.md)\n\n{1}.\n\n", c.key, params.join(", ")));
@@ -751,6 +755,70 @@ pub fn sweep_markdown(sweep: &Sweep, summary: &SweepSummary, results: &[&Results
     }
     md.push_str("\nIntervals are 95 % t-intervals of the mean over seeds; each seed's value is the mean of its test episodes.\n");
     md
+}
+
+/// The weighting trade-off across configurations, per iteration: TAW-DI's
+/// sub-optimal share of the weight and its effective sample size, and the
+/// paired difference of its achievement against DART*'s (empty when either
+/// did not run or the runs have no records).
+pub fn trade_off_markdown(sweep: &Sweep, results: &[&Results]) -> String {
+    use tawdi::DemonstratorRole;
+    let mut shares = String::new();
+    let mut ess = String::new();
+    let mut diffs = String::new();
+    let mut k = 0;
+    for (c, r) in sweep.configurations.iter().zip(results) {
+        let (Some(taw), Some(dart)) = (r.method(Method::TawDi), r.method(Method::DartStar)) else { continue };
+        if taw.iterations_by_seed.is_empty() || taw.achievement_by_seed.len() != dart.achievement_by_seed.len() {
+            continue;
+        }
+        k = r.iterations;
+        let mean_at = |i: usize, f: &dyn Fn(&tawdi::experiment::IterationLog) -> f64| {
+            let xs: Vec<f64> =
+                taw.iterations_by_seed.iter().filter_map(|s| s.get(i)).map(f).filter(|x| x.is_finite()).collect();
+            if xs.is_empty() { f64::NAN } else { xs.iter().sum::<f64>() / xs.len() as f64 }
+        };
+        let name = format!("[`{0}`]({0}/results.md)", c.key);
+        let sub = DemonstratorRole::SubOptimal.name();
+        let cells = |f: &dyn Fn(&tawdi::experiment::IterationLog) -> f64, dp: usize| {
+            (0..k).map(|i| format!("{:.dp$}", mean_at(i, f))).collect::<Vec<_>>()
+        };
+        shares.push_str(&table_row(&name, cells(&|it| it.weight_shares.get(sub).copied().unwrap_or(f64::NAN), 4)));
+        ess.push_str(&table_row(&name, cells(&|it| it.effective_trajectories, 2)));
+        let d = (0..k).map(|i| {
+            let col = |m: &tawdi::experiment::MethodResults| {
+                m.achievement_by_seed.iter().map(|s| s.get(i).copied().unwrap_or(f64::NAN)).collect::<Vec<f64>>()
+            };
+            let d = crate::paired::paired_difference(&col(taw), &col(dart));
+            let mark = if d.above_zero() || d.ci95[1] < 0.0 { "**" } else { "" };
+            format!("{mark}{}{mark}", d.fmt(0))
+        });
+        diffs.push_str(&table_row(&name, d.collect::<Vec<_>>()));
+    }
+    if shares.is_empty() {
+        return String::new();
+    }
+    let header = {
+        let mut h = String::from("| configuration |");
+        for i in 0..k {
+            h.push_str(&format!(" {i} |"));
+        }
+        h.push_str("\n|---|");
+        h.push_str(&"---|".repeat(k));
+        h.push('\n');
+        h
+    };
+    format!(
+        "\n## The weighting trade-off\n\nPer iteration k, means over seeds. The sub-optimal demonstrator's share of \
+         TAW-DI's policy weight:\n\n{header}{shares}\nThe effective sample size of TAW-DI's weights (trajectories):\n\n\
+         {header}{ess}\nTAW-DI − DART*, the paired difference of the mean test achievement, mean [95 % t-interval] over \
+         seeds (DART* does not depend on β: its runs are the same in every configuration); **bold** where the interval \
+         excludes 0:\n\n{header}{diffs}"
+    )
+}
+
+fn table_row(name: &str, cells: Vec<String>) -> String {
+    format!("| {name} | {} |\n", cells.join(" | "))
 }
 
 /// `β = 0.5`, `σ = 0.3 m`: a parameter's value as the tables write it.
@@ -897,7 +965,7 @@ mod tests {
         refused(r#"{"task": "reaching", "grid": {"K": [2, 3, 2]}}"#, "`grid.iterations (K)` lists 2 more than once");
         refused(
             r#"{"task": "reaching", "grid": {"beta": [1, 0]}}"#,
-            "`grid.temperature (β)` value 0 is out of its domain",
+            "`grid.temperature (β/sd(R))` value 0 is out of its domain",
         );
         refused(r#"{"task": "reaching", "grid": {"alpha": [-1]}}"#, "disturbance scale α = -1");
         refused(r#"{"task": "reaching", "grid": {"sigma": [0.3, -0.1]}}"#, "demonstration noise σ = -0.1");
@@ -966,7 +1034,9 @@ mod tests {
         let parts: Vec<(String, SweepShardFile)> =
             (0..3).rev().map(|index| (format!("s{index}"), sweep_shard(&s, Shard { index, count: 3 }))).collect();
         let (merged, outputs) = merge_sweep(parts.clone()).unwrap();
-        assert_eq!((&merged, &outputs), (&s, &whole));
+        // The outputs as JSON: a record may hold NaN, equal to itself only as bytes.
+        let json = |o: &[SweepOutput]| serde_json::to_string(o).unwrap();
+        assert_eq!((&merged, json(&outputs)), (&s, json(&whole)));
         let got = sweep_report(&merged, &outputs).unwrap();
         assert_eq!(got.files, want.files);
         for ((k, a), (l, b)) in got.configurations.iter().zip(&want.configurations) {
@@ -1046,13 +1116,13 @@ mod tests {
 
         assert!(md.starts_with("# Sweep: reaching task, 2 configuration(s)\n\nGenerated by `tawdi reproduce --sweep`"));
         assert!(md.contains("Swept: α ∈ {1, 2}."), "{md}");
-        assert!(md.contains("Fixed: β = 0.05, σ = 0.05 m, K = 1, E = 2, epochs = 1, tests = 1"), "{md}");
+        assert!(md.contains("Fixed: β/sd(R) = 1, σ = 0.05 m, K = 1, E = 2, epochs = 1, tests = 1"), "{md}");
         // No DART*: finding 3 has no verdict, so no column, and says why.
-        assert!(md.contains("| configuration | α | 1: TAW-DI > DART° | 4 |\n|---|---|---|---|\n"), "{md}");
+        assert!(md.contains("| configuration | α | 1: TAW-DI > DART° | 2 | 4 |\n|---|---|---|---|---|\n"), "{md}");
         assert!(md.contains("than DART* — not checked: a method it needs did not run"), "{md}");
         let row = format!("| [`alpha=2`](alpha=2/results.md) | 2 | {} |", verdict.markdown());
         assert!(md.contains(&row), "{row} in\n{md}");
-        assert!(md.contains("\n### [`alpha=1`](alpha=1/results.md)\n\nβ = 0.05, σ = 0.05 m, α = 1, K = 1"), "{md}");
+        assert!(md.contains("\n### [`alpha=1`](alpha=1/results.md)\n\nβ/sd(R) = 1, σ = 0.05 m, α = 1, K = 1"), "{md}");
         assert!(md.contains(&summary_table(&r.configurations[0].1.results)), "each configuration's table");
         let at = |s: &str| md.find(s).unwrap();
         assert!(

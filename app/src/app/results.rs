@@ -11,15 +11,15 @@ use tawdi_research::markdown::fmt_ci;
 use super::TawdiApp;
 use crate::examples::EXAMPLES;
 use crate::platform;
-use crate::plots::{achievement_plot, legend_ui, method_color, trace_plot};
+use crate::plots::{achievement_plot, legend_ui, method_color, share_plot, trace_plot};
 use crate::results_view::verdict_text;
 use crate::tasks::source_color;
 
 /// Green when a claim holds, yellow on the means only, red when it does not.
 fn verdict_color(v: Verdict) -> Color32 {
     match v {
-        Verdict::Holds | Verdict::HoldsIntervalsSeparate => Color32::from_rgb(120, 210, 120),
-        Verdict::HoldsOnTheMeans => Color32::from_rgb(230, 200, 90),
+        Verdict::Holds | Verdict::HoldsIntervalsSeparate | Verdict::HoldsPaired => Color32::from_rgb(120, 210, 120),
+        Verdict::HoldsOnTheMeans | Verdict::HoldsOnThePairedMean => Color32::from_rgb(230, 200, 90),
         Verdict::DoesNotHold => Color32::from_rgb(255, 120, 100),
     }
 }
@@ -146,12 +146,29 @@ impl TawdiApp {
             }
         });
         ui.separator();
-        let h = ((ui.available_height() - 60.0) / 2.0).max(120.0);
-        ui.label(RichText::new("Test achievement per iteration (mean over seeds, band = 95 % interval)").small());
-        achievement_plot(ui, "results-achievement", &view.achievement_curves(), None, &view.references(), h);
-        ui.label(
-            RichText::new("Disturbance level tr Σ_k of the methods that inject one (mean, 95 % interval)").small(),
-        );
-        trace_plot(ui, "results-disturbance", &view.disturbance_curves(), None, h);
+        let (raw, share) = (view.raw_estimate_curves(), view.sub_optimal_share_curves());
+        let rows = if raw.is_empty() && share.is_empty() { 2.0 } else { 4.0 };
+        let h = ((ui.available_height() - 30.0 * rows) / rows).max(90.0);
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            ui.label(RichText::new("Test achievement per iteration (mean over seeds, band = 95 % interval)").small());
+            achievement_plot(ui, "results-achievement", &view.achievement_curves(), None, &view.references(), h);
+            ui.label(
+                RichText::new("Disturbance level tr Σ_k of the methods that inject one (mean, 95 % interval)").small(),
+            );
+            trace_plot(ui, "results-disturbance", &view.disturbance_curves(), None, h);
+            if !raw.is_empty() {
+                ui.label(
+                    RichText::new("Raw estimate tr(α Σ̂) made after iteration k − 1, before any cap (mean over seeds)")
+                        .small(),
+                );
+                trace_plot(ui, "results-raw-estimate", &raw, None, h);
+            }
+            if !share.is_empty() {
+                ui.label(
+                    RichText::new("Sub-optimal demonstrator's share of the policy weight (mean over seeds)").small(),
+                );
+                share_plot(ui, "results-sub-share", &share, h);
+            }
+        });
     }
 }

@@ -244,8 +244,7 @@ impl Learner {
                 shares.insert(name.clone(), weight_share(&self.dataset.trajectories, &weights, name));
             }
             if tau.header.iteration == k {
-                let metrics =
-                    tau.footer.extra.iter().filter_map(|(n, v)| v.as_f64().map(|v| (n.clone(), v))).collect();
+                let metrics = tau.footer.extra.iter().filter_map(|(n, v)| v.as_f64().map(|v| (n.clone(), v))).collect();
                 collected.push(CollectedEpisode {
                     demonstrator: name.clone(),
                     achievement: tau.achievement(),
@@ -361,7 +360,9 @@ impl Learner {
         }
         let mean = |s: f64, n: f64| if n > 0.0 { s / n } else { f64::NAN };
         acc.into_iter()
-            .map(|(name, a)| (name.to_string(), SplitResidual { in_sample: mean(a[0], a[1]), held_out: mean(a[2], a[3]) }))
+            .map(|(name, a)| {
+                (name.to_string(), SplitResidual { in_sample: mean(a[0], a[1]), held_out: mean(a[2], a[3]) })
+            })
             .collect()
     }
 

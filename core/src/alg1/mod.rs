@@ -31,7 +31,9 @@ pub use learner::{Learner, PolicyMismatch};
 pub use method::{Method, Selection, UnknownMethod};
 pub use record::{CollectedEpisode, IterationRecord, RunRecord, SplitResidual};
 pub use session::{Phase, Session, TickEvent};
-pub use sigma::{HELD_OUT_STRIDE, SigmaEstimate, held_out_block, held_out_offset, is_held_out, residuals, residuals_where};
+pub use sigma::{
+    HELD_OUT_STRIDE, SigmaEstimate, held_out_block, held_out_offset, is_held_out, residuals, residuals_where,
+};
 
 use crate::task::Scenario;
 

@@ -141,7 +141,8 @@ impl IterationRecord {
 
     /// `tr(α Σ̂)`, the raw estimate's trace, when there was one.
     pub fn next_sigma_raw_trace(&self) -> Option<f64> {
-        (!self.next_sigma_raw.is_empty()).then(|| (0..self.next_sigma_raw.len()).map(|i| self.next_sigma_raw[i][i]).sum())
+        (!self.next_sigma_raw.is_empty())
+            .then(|| (0..self.next_sigma_raw.len()).map(|i| self.next_sigma_raw[i][i]).sum())
     }
 }
 

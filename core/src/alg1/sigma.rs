@@ -138,7 +138,10 @@ pub(super) fn estimate(cx: &Context<'_>) -> SigmaUpdate {
     }
     let Some(mut sigma) = weighted_residual_moment(&residuals, &weights, cx.action_dim) else { return keep() };
     sigma.scale(cx.config.disturbance_scale);
-    SigmaUpdate { disturbance: Disturbance::new(sigma.clone()).capped(cx.config.max_disturbance_trace), raw: Some(sigma) }
+    SigmaUpdate {
+        disturbance: Disturbance::new(sigma.clone()).capped(cx.config.max_disturbance_trace),
+        raw: Some(sigma),
+    }
 }
 
 /// `π_θ(s_t) − a_t^D` along a trajectory: the residuals of Eq. (loss_dart).
@@ -153,7 +156,8 @@ pub fn residuals(policy: &Policy, tau: &Trajectory) -> Residuals {
 pub fn residuals_where(policy: &Policy, tau: &Trajectory, keep: impl Fn(usize) -> bool) -> Residuals {
     let all = residuals(policy, tau);
     let d = all.dim;
-    let values = (0..tau.len()).filter(|&t| keep(t)).flat_map(|t| all.values[t * d..(t + 1) * d].iter().copied()).collect();
+    let values =
+        (0..tau.len()).filter(|&t| keep(t)).flat_map(|t| all.values[t * d..(t + 1) * d].iter().copied()).collect();
     Residuals { values, dim: d }
 }
 
