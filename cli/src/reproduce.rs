@@ -93,10 +93,9 @@ pub struct Args {
     /// Multiplier α on the estimated Σ (DART's α; default 1).
     #[arg(long, value_parser = args::disturbance_scale)]
     disturbance_scale: Option<f64>,
-    /// Whose residuals estimate Σ: held-out (π^{k−1} on the iteration's new
-    /// trajectories, or two halves cross-fitted where no earlier policy
-    /// exists; the default) or in-sample (π^k, which was trained on them);
-    /// docs/decisions.md §5 and §17.
+    /// Which states' residuals estimate Σ: held-out (π^k on the states held
+    /// out of every training, DART's partition; the default) or in-sample
+    /// (π^k on the states it was trained on); docs/decisions.md §20.
     #[arg(long, value_parser = args::sigma_estimate)]
     sigma_estimate: Option<SigmaEstimate>,
     /// Demonstration noise σ in m: the paper's U(−σ, σ) on the excavation's

@@ -502,7 +502,10 @@ pub(crate) mod tests {
 
     /// `r` with each method's per-seed values: final achievements and
     /// achievement series per seed (`per_seed[method]`), raw Σ̂ traces.
-    fn with_seeds(mut r: Results, per_seed: &[(Method, &[f64], &[&[f64]])]) -> Results {
+    /// (method, final achievement per seed, achievement series per seed).
+    type PerSeed<'a> = (Method, &'a [f64], &'a [&'a [f64]]);
+
+    fn with_seeds(mut r: Results, per_seed: &[PerSeed<'_>]) -> Results {
         for (m, fin, series) in per_seed {
             let mr = r.methods.get_mut(m.name()).unwrap();
             mr.final_achievement_per_seed = fin.to_vec();

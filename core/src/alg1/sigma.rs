@@ -95,7 +95,7 @@ pub fn held_out_offset(tau: &Trajectory) -> usize {
 /// `⌊t / L⌋` of length `L` = [`held_out_block`], held out when its index
 /// plus the trajectory's offset is a multiple of [`HELD_OUT_STRIDE`].
 pub fn is_held_out(tau: &Trajectory, t: usize) -> bool {
-    (t / held_out_block(tau.len()) + held_out_offset(tau)) % HELD_OUT_STRIDE == 0
+    (t / held_out_block(tau.len()) + held_out_offset(tau)).is_multiple_of(HELD_OUT_STRIDE)
 }
 
 /// What the disturbance update of one iteration made.
