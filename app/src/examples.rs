@@ -1,7 +1,8 @@
 //! The committed reproductions of `docs/results/`, bundled into the app so
 //! that a student opens each with one click, on the web and natively alike
-//! (one code path: no fetch, no file system). They add about 300 KB to the
-//! wasm module (about 70 KB gzip-compressed).
+//! (one code path: no fetch, no file system). Since they record every
+//! iteration of every seed (issue 30) they add about 5.2 MB to the wasm
+//! module (about 0.6 MB gzip-compressed).
 
 /// A bundled `results.json`.
 #[derive(Clone, Copy, Debug)]

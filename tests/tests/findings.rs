@@ -69,19 +69,33 @@ fn findings_of_the_committed_reproductions_match_the_golden_file() {
 /// The committed `results.md` of each reproduction made by the current report
 /// code is what that code renders from its committed `results.json`: a
 /// report edited by hand, or report code changed without regenerating the
-/// runs, fails here. `excavation-in-sample/` is left out: it was made at
-/// 25322ff, by the report code of then (docs/results/README.md).
+/// runs, fails here. Each configuration of the β sweep
+/// (`excavation-beta/`) is such a report too.
 #[cfg(not(target_arch = "wasm32"))]
 #[test]
 fn committed_reports_are_what_the_code_renders_from_their_results() {
-    const REPORTS: [(&str, &str); 4] = [
+    const REPORTS: [(&str, &str); 5] = [
         ("reaching", include_str!("../../docs/results/reaching/results.md")),
         ("excavation", include_str!("../../docs/results/excavation/results.md")),
+        ("excavation-in-sample", include_str!("../../docs/results/excavation-in-sample/results.md")),
         ("excavation-alpha2", include_str!("../../docs/results/excavation-alpha2/results.md")),
         ("excavation-alpha4", include_str!("../../docs/results/excavation-alpha4/results.md")),
     ];
-    for (name, committed) in REPORTS {
-        let json = REPRODUCTIONS.iter().find(|(n, _)| *n == name).map(|(_, j)| *j).expect("a committed results.json");
+    macro_rules! beta {
+        ($($m:literal),*) => {
+            [$((
+                concat!("excavation-beta/beta=", $m),
+                include_str!(concat!("../../docs/results/excavation-beta/beta=", $m, "/results.json")),
+                include_str!(concat!("../../docs/results/excavation-beta/beta=", $m, "/results.md")),
+            )),*]
+        };
+    }
+    let sweep = beta!("0.1", "0.3", "1", "3", "1000000");
+    let reports = REPORTS.iter().map(|(name, md)| {
+        let json = REPRODUCTIONS.iter().find(|(n, _)| n == name).map(|(_, j)| *j).expect("a committed results.json");
+        (*name, json, *md)
+    });
+    for (name, json, committed) in reports.chain(sweep) {
         let results: Results = serde_json::from_str(json).unwrap_or_else(|e| panic!("{name}: {e}"));
         let rendered = tawdi_research::markdown::findings_markdown(&results);
         assert!(
