@@ -514,8 +514,24 @@ fn a_committed_reproduction_opens_by_link_with_its_findings_and_plots() {
         (plots[1]["id"].as_str(), curve_methods(&plots[1])),
         (Some("disturbance"), disturbed.iter().map(|n| n.to_string()).collect())
     );
-    for c in plots.iter().flat_map(|p| p["curves"].as_array().unwrap()) {
+    for c in plots[..2].iter().flat_map(|p| p["curves"].as_array().unwrap()) {
         assert_eq!((c["points"].as_u64(), c["band"].as_bool()), (Some(results.iterations as u64), Some(true)), "{c}");
+    }
+    // What the runs recorded (issue 30): the raw estimate of the disturbed
+    // methods and the sub-optimal share of the weighing ones, means without a band.
+    let weighing: Vec<&str> =
+        methods.iter().filter(|m| m.selection() != tawdi::alg1::Selection::Uniform).map(|m| m.name()).collect();
+    assert_eq!(
+        (plots[2]["id"].as_str(), curve_methods(&plots[2])),
+        (Some("raw-estimate"), disturbed.iter().map(|n| n.to_string()).collect())
+    );
+    assert_eq!(
+        (plots[3]["id"].as_str(), curve_methods(&plots[3])),
+        (Some("sub-optimal-share"), weighing.iter().map(|n| n.to_string()).collect())
+    );
+    for c in plots[2..].iter().flat_map(|p| p["curves"].as_array().unwrap()) {
+        let points = c["points"].as_u64().unwrap_or(0);
+        assert!(points > 0 && points <= results.iterations as u64 && c["band"] == false, "{c}");
     }
     let references: Vec<&str> = results.demonstrators.keys().map(String::as_str).collect();
     assert_eq!(plots[0]["references"], serde_json::json!(references));
