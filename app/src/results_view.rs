@@ -196,16 +196,8 @@ impl ResultsView {
                 continue;
             }
             let points: Vec<[f64; 2]> = (0..self.results.iterations)
-                .filter_map(|k| {
-                    let xs: Vec<f64> = r
-                        .iterations_by_seed
-                        .iter()
-                        .filter_map(|s| s.get(k))
-                        .map(&f)
-                        .filter(|x| x.is_finite())
-                        .collect();
-                    (!xs.is_empty()).then(|| [k as f64 + shift, xs.iter().sum::<f64>() / xs.len() as f64])
-                })
+                .map(|k| [k as f64 + shift, r.logged_mean(k, &f)])
+                .filter(|p| p[1].is_finite())
                 .collect();
             if !points.is_empty() {
                 out.push(Curve { method: m, points, band: None });

@@ -154,8 +154,18 @@ impl IterationLog {
 
     /// `tr(α Σ̂)` when an estimate was made.
     pub fn next_sigma_raw_trace(&self) -> Option<f64> {
-        (!self.next_sigma_raw.is_empty())
-            .then(|| (0..self.next_sigma_raw.len()).map(|i| self.next_sigma_raw[i][i]).sum())
+        crate::alg1::trace_of_rows(&self.next_sigma_raw)
+    }
+}
+
+impl MethodResults {
+    /// The mean over seeds of `f` of iteration `k`'s [`IterationLog`]
+    /// (non-finite values left out; NaN when none is left, or for a file
+    /// without the logs).
+    pub fn logged_mean(&self, k: usize, f: impl Fn(&IterationLog) -> f64) -> f64 {
+        let xs: Vec<f64> =
+            self.iterations_by_seed.iter().filter_map(|s| s.get(k)).map(f).filter(|x| x.is_finite()).collect();
+        if xs.is_empty() { f64::NAN } else { xs.iter().sum::<f64>() / xs.len() as f64 }
     }
 }
 

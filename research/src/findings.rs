@@ -29,7 +29,7 @@ use tawdi::alg1::Method;
 use tawdi::experiment::{MethodResults, Results, first_iteration_reaching};
 
 use crate::markdown::fmt_ci;
-use crate::paired::{PairedDifference, iqm_interval, paired_difference, probability_of_improvement_interval};
+use crate::paired::{Interval, PairedDifference, iqm_interval, paired_difference, probability_of_improvement_interval};
 
 /// How a claim fared against the numbers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
@@ -167,8 +167,8 @@ pub fn findings(results: &Results) -> Vec<Finding> {
     ] {
         let (Some(ra), Some(rb)) = (results.method(a), results.method(b)) else { continue };
         let subject = format!("{} > {}", a.name(), b.name());
-        if let Some((d, text)) = paired_comparison(a, ra, b, rb, dp) {
-            evidence.push(item(&subject, Some(Verdict::of_paired(&d)), text));
+        if let Some(c) = PairedComparison::of(ra, rb) {
+            evidence.push(item(&subject, Some(Verdict::of_paired(&c.difference)), c.text(a, b, dp)));
             continue;
         }
         let (x, y) = (ra.final_achievement, rb.final_achievement);
@@ -343,38 +343,50 @@ fn decimals(results: &Results) -> usize {
     crate::markdown::decimals_for(scale)
 }
 
-/// The paired comparison of `a` over `b` on the final achievement per seed
-/// (`None` without per-seed values for both on the same seeds): the
-/// difference, and its text with the IQMs and the probability of
-/// improvement.
-pub fn paired_comparison(
-    a: Method,
-    ra: &MethodResults,
-    b: Method,
-    rb: &MethodResults,
-    dp: usize,
-) -> Option<(PairedDifference, String)> {
-    let (x, y) = (&ra.final_achievement_per_seed, &rb.final_achievement_per_seed);
-    if x.len() < 2 || x.len() != y.len() {
-        return None;
+/// The paired comparison of two methods on the final achievement per seed:
+/// the paired difference, both IQMs and the probability of improvement.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairedComparison {
+    pub difference: PairedDifference,
+    pub iqm_a: Interval,
+    pub iqm_b: Interval,
+    /// `P(a > b)`.
+    pub improvement: Interval,
+}
+
+impl PairedComparison {
+    /// The comparison of `ra` over `rb` (`None` without per-seed values for
+    /// both on the same seeds).
+    pub fn of(ra: &MethodResults, rb: &MethodResults) -> Option<Self> {
+        let (x, y) = (&ra.final_achievement_per_seed, &rb.final_achievement_per_seed);
+        if x.len() < 2 || x.len() != y.len() {
+            return None;
+        }
+        Some(Self {
+            difference: paired_difference(x, y),
+            iqm_a: iqm_interval(x),
+            iqm_b: iqm_interval(y),
+            improvement: probability_of_improvement_interval(x, y),
+        })
     }
-    let d = paired_difference(x, y);
-    let needed = d.seeds_needed.map_or("no number of".to_string(), |n| format!("about {n}"));
-    let (ia, ib) = (iqm_interval(x), iqm_interval(y));
-    let p = probability_of_improvement_interval(x, y);
-    let text = format!(
-        "paired difference {} over {} seeds (a difference of this size needs {needed} seeds for 80 % power); IQM {} {} vs {} {}; P({} > {}) = {}",
-        d.fmt(dp),
-        d.n,
-        a.name(),
-        ia.fmt(dp),
-        b.name(),
-        ib.fmt(dp),
-        a.name(),
-        b.name(),
-        p.fmt(2),
-    );
-    Some((d, text))
+
+    /// The comparison as finding 1's evidence writes it, `a` over `b`.
+    pub fn text(&self, a: Method, b: Method, dp: usize) -> String {
+        let d = &self.difference;
+        let needed = d.seeds_needed.map_or("no number of".to_string(), |n| format!("about {n}"));
+        format!(
+            "paired difference {} over {} seeds (a difference of this size needs {needed} seeds for 80 % power); IQM {} {} vs {} {}; P({} > {}) = {}",
+            d.fmt(dp),
+            d.n,
+            a.name(),
+            self.iqm_a.fmt(dp),
+            b.name(),
+            self.iqm_b.fmt(dp),
+            a.name(),
+            b.name(),
+            self.improvement.fmt(2),
+        )
+    }
 }
 
 /// Each seed's raw estimates `tr(α Σ̂)` by iteration (NaN where none was

@@ -8,7 +8,7 @@ use tawdi::stats::Summary;
 use tawdi::weighting::TemperatureRule;
 use tawdi::{DemonstratorRole, TaskKind};
 
-use crate::findings::{Finding, findings, optimal_level, paired_comparison, raw_traces_by_seed};
+use crate::findings::{Finding, PairedComparison, findings, optimal_level, raw_traces_by_seed};
 use crate::paired::paired_difference;
 
 /// `text` with its first letter in upper case ("violation rate" → "Violation rate").
@@ -154,7 +154,7 @@ pub fn diagnostics_markdown(results: &Results) -> String {
 }
 
 /// A row `| name | x_0 | x_1 | … |` of `cells`.
-fn row(name: &str, cells: impl IntoIterator<Item = String>) -> String {
+pub(crate) fn row(name: &str, cells: impl IntoIterator<Item = String>) -> String {
     let mut out = format!("| {name} |");
     for c in cells {
         out.push_str(&format!(" {c} |"));
@@ -164,7 +164,7 @@ fn row(name: &str, cells: impl IntoIterator<Item = String>) -> String {
 }
 
 /// The header of a table with one column per iteration `0..k`.
-fn iteration_header(first: &str, k: usize) -> String {
+pub(crate) fn iteration_header(first: &str, k: usize) -> String {
     format!("{}|---|{}\n", row(first, (0..k).map(|i| i.to_string())), "---|".repeat(k))
 }
 
@@ -284,15 +284,8 @@ pub fn paired_markdown(results: &Results) -> String {
     let mut rows = String::new();
     for b in Method::ALL.into_iter().filter(|m| *m != Method::TawDi) {
         let Some(rb) = results.method(b) else { continue };
-        let Some((d, _)) = paired_comparison(Method::TawDi, taw, b, rb, dp) else { continue };
-        let (ia, ib) = (
-            crate::paired::iqm_interval(&taw.final_achievement_per_seed),
-            crate::paired::iqm_interval(&rb.final_achievement_per_seed),
-        );
-        let p = crate::paired::probability_of_improvement_interval(
-            &taw.final_achievement_per_seed,
-            &rb.final_achievement_per_seed,
-        );
+        let Some(c) = PairedComparison::of(taw, rb) else { continue };
+        let (d, ia, ib, p) = (c.difference, c.iqm_a, c.iqm_b, c.improvement);
         rows.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} |\n",
             b.name(),
@@ -366,11 +359,6 @@ pub fn experiment_markdown(results: &Results) -> String {
     let sub = DemonstratorRole::SubOptimal.name();
     let opt = DemonstratorRole::Optimal.name();
     // Mean over seeds of `f` at iteration i (NaN values left out).
-    let mean_at = |r: &MethodResults, i: usize, f: &dyn Fn(&tawdi::experiment::IterationLog) -> f64| {
-        let xs: Vec<f64> =
-            r.iterations_by_seed.iter().filter_map(|s| s.get(i)).map(f).filter(|x| x.is_finite()).collect();
-        if xs.is_empty() { f64::NAN } else { xs.iter().sum::<f64>() / xs.len() as f64 }
-    };
     let table = |title: &str,
                  which: &dyn Fn(Method) -> bool,
                  f: &dyn Fn(&tawdi::experiment::IterationLog) -> f64,
@@ -378,7 +366,7 @@ pub fn experiment_markdown(results: &Results) -> String {
         let mut t = format!("\n{title}:\n\n{}", iteration_header("method", k));
         let mut any = false;
         for (m, r) in methods.iter().filter(|(m, _)| which(*m)) {
-            t.push_str(&row(m.name(), (0..k).map(|i| fmt(mean_at(r, i, f)))));
+            t.push_str(&row(m.name(), (0..k).map(|i| fmt(r.logged_mean(i, f)))));
             any = true;
         }
         if any { t } else { String::new() }
@@ -494,7 +482,7 @@ pub fn experiment_markdown(results: &Results) -> String {
     );
     for (m, r) in &methods {
         let last = |role: &str, held: bool| {
-            mean_at(r, k.saturating_sub(1), &|it| {
+            r.logged_mean(k.saturating_sub(1), |it| {
                 it.residuals.get(role).map_or(f64::NAN, |s| if held { s.held_out } else { s.in_sample })
             })
         };

@@ -28,7 +28,7 @@ use tawdi::experiment::Results;
 use tawdi::stats::Summary;
 
 use crate::findings::{Verdict, findings};
-use crate::markdown::summary_table;
+use crate::markdown::{iteration_header, row, summary_table};
 use crate::protocol::{Job, JobOutput, Overrides, Protocol, ProtocolError};
 use crate::{Report, report};
 
@@ -773,18 +773,13 @@ pub fn trade_off_markdown(sweep: &Sweep, results: &[&Results]) -> String {
             continue;
         }
         k = r.iterations;
-        let mean_at = |i: usize, f: &dyn Fn(&tawdi::experiment::IterationLog) -> f64| {
-            let xs: Vec<f64> =
-                taw.iterations_by_seed.iter().filter_map(|s| s.get(i)).map(f).filter(|x| x.is_finite()).collect();
-            if xs.is_empty() { f64::NAN } else { xs.iter().sum::<f64>() / xs.len() as f64 }
-        };
         let name = format!("[`{0}`]({0}/results.md)", c.key);
         let sub = DemonstratorRole::SubOptimal.name();
         let cells = |f: &dyn Fn(&tawdi::experiment::IterationLog) -> f64, dp: usize| {
-            (0..k).map(|i| format!("{:.dp$}", mean_at(i, f))).collect::<Vec<_>>()
+            (0..k).map(|i| format!("{:.dp$}", taw.logged_mean(i, f))).collect::<Vec<_>>()
         };
-        shares.push_str(&table_row(&name, cells(&|it| it.weight_shares.get(sub).copied().unwrap_or(f64::NAN), 4)));
-        ess.push_str(&table_row(&name, cells(&|it| it.effective_trajectories, 2)));
+        shares.push_str(&row(&name, cells(&|it| it.weight_shares.get(sub).copied().unwrap_or(f64::NAN), 4)));
+        ess.push_str(&row(&name, cells(&|it| it.effective_trajectories, 2)));
         let d = (0..k).map(|i| {
             let col = |m: &tawdi::experiment::MethodResults| {
                 m.achievement_by_seed.iter().map(|s| s.get(i).copied().unwrap_or(f64::NAN)).collect::<Vec<f64>>()
@@ -793,21 +788,12 @@ pub fn trade_off_markdown(sweep: &Sweep, results: &[&Results]) -> String {
             let mark = if d.above_zero() || d.ci95[1] < 0.0 { "**" } else { "" };
             format!("{mark}{}{mark}", d.fmt(0))
         });
-        diffs.push_str(&table_row(&name, d.collect::<Vec<_>>()));
+        diffs.push_str(&row(&name, d.collect::<Vec<_>>()));
     }
     if shares.is_empty() {
         return String::new();
     }
-    let header = {
-        let mut h = String::from("| configuration |");
-        for i in 0..k {
-            h.push_str(&format!(" {i} |"));
-        }
-        h.push_str("\n|---|");
-        h.push_str(&"---|".repeat(k));
-        h.push('\n');
-        h
-    };
+    let header = iteration_header("configuration", k);
     format!(
         "\n## The weighting trade-off\n\nPer iteration k, means over seeds. The sub-optimal demonstrator's share of \
          TAW-DI's policy weight:\n\n{header}{shares}\nThe effective sample size of TAW-DI's weights (trajectories):\n\n\
@@ -815,10 +801,6 @@ pub fn trade_off_markdown(sweep: &Sweep, results: &[&Results]) -> String {
          seeds (DART* does not depend on β: its runs are the same in every configuration); **bold** where the interval \
          excludes 0:\n\n{header}{diffs}"
     )
-}
-
-fn table_row(name: &str, cells: Vec<String>) -> String {
-    format!("| {name} | {} |\n", cells.join(" | "))
 }
 
 /// `β = 0.5`, `σ = 0.3 m`: a parameter's value as the tables write it.

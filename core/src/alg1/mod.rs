@@ -29,6 +29,7 @@ pub use config::MethodConfig;
 pub use episode::{Episode, EpisodeKind, EpisodeSeeds, run_episode};
 pub use learner::{Learner, PolicyMismatch};
 pub use method::{Method, Selection, UnknownMethod};
+pub(crate) use record::trace_of_rows;
 pub use record::{CollectedEpisode, IterationRecord, RunRecord, SplitResidual};
 pub use session::{Phase, Session, TickEvent};
 pub use sigma::{

@@ -141,9 +141,13 @@ impl IterationRecord {
 
     /// `tr(α Σ̂)`, the raw estimate's trace, when there was one.
     pub fn next_sigma_raw_trace(&self) -> Option<f64> {
-        (!self.next_sigma_raw.is_empty())
-            .then(|| (0..self.next_sigma_raw.len()).map(|i| self.next_sigma_raw[i][i]).sum())
+        trace_of_rows(&self.next_sigma_raw)
     }
+}
+
+/// The trace of a matrix stored as rows (`None` for no rows: no estimate).
+pub(crate) fn trace_of_rows(rows: &[Vec<f64>]) -> Option<f64> {
+    (!rows.is_empty()).then(|| rows.iter().enumerate().map(|(i, r)| r[i]).sum())
 }
 
 /// A whole run of one method on one seed.
