@@ -509,7 +509,10 @@ mod tests {
     use tawdi::{Method, TaskKind};
 
     fn small_app(task: TaskKind, compare: bool) -> TawdiApp {
-        let run = RunConfig { iterations: 2, epochs: 3, compare, ..RunConfig::for_task(task) };
+        let run = RunConfig {
+            compare,
+            ..RunConfig::for_task(task).with(&tawdi::parameter::ITERATIONS, 2).with(&tawdi::parameter::EPOCHS, 3)
+        };
         TawdiApp::with_settings(Settings { run, fast_forward: true, ..Default::default() })
     }
 
@@ -618,7 +621,9 @@ mod tests {
     fn the_results_view_shows_a_reproduction_and_closing_it_returns_to_the_live_run_as_it_was() {
         let ctx = egui::Context::default();
         // Watchable speed, so that the run is still going after a frame.
-        let run = RunConfig { iterations: 3, epochs: 50, ..RunConfig::for_task(TaskKind::Reaching) };
+        let run = RunConfig::for_task(TaskKind::Reaching)
+            .with(&tawdi::parameter::ITERATIONS, 3)
+            .with(&tawdi::parameter::EPOCHS, 50);
         let mut app = TawdiApp::with_settings(Settings { run, steps_per_frame: 1, ..Default::default() });
         app.runner.run();
         frame(&ctx, &mut app);

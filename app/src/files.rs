@@ -136,7 +136,10 @@ mod tests {
     use crate::settings::RunConfig;
 
     fn runner() -> Runner {
-        Runner::new(RunConfig { iterations: 1, epochs: 2, seed: 4, ..RunConfig::default() })
+        Runner::new(RunConfig {
+            seed: 4,
+            ..RunConfig::default().with(&tawdi::parameter::ITERATIONS, 1).with(&tawdi::parameter::EPOCHS, 2)
+        })
     }
 
     #[test]

@@ -101,7 +101,7 @@ mod tests {
         let config = crate::settings::RunConfig::default();
         let runner = crate::runner::Runner::new(config.clone());
         let mut session = runner.sessions.into_iter().next().unwrap();
-        let mut demo = HumanDemo::start(config.task, config.support_noise, &session, 0);
+        let mut demo = HumanDemo::start(config.task, config.support_noise(), &session, 0);
         // Push right: the dot moves towards the goal.
         let input = HumanInput { axes: [1.0, 0.0, 0.0, 0.0] };
         let mut tau = None;

@@ -48,12 +48,12 @@ impl StepRun {
         let focus = *self.methods.last().expect("a step runs at least one method");
         RunConfig {
             method: focus,
-            iterations: self.iterations,
-            epochs: self.epochs,
             seed: self.seed,
             compare: self.methods.len() > 1,
             compare_methods: if self.methods.len() > 1 { self.methods.to_vec() } else { Vec::new() },
             ..RunConfig::for_task(self.task)
+                .with(&tawdi::parameter::ITERATIONS, self.iterations)
+                .with(&tawdi::parameter::EPOCHS, self.epochs)
         }
     }
 }
@@ -380,7 +380,11 @@ mod tests {
             assert_eq!(c.methods(), step.methods.to_vec(), "the run trains exactly the step's methods");
             // The task's defaults, so that the step is the paper's setting.
             let d = RunConfig::for_task(step.task);
-            assert_eq!((c.episodes, c.temperature, c.support_noise), (d.episodes, d.temperature, d.support_noise));
+            for p in
+                [&tawdi::parameter::EPISODES, &tawdi::parameter::TEMPERATURE, &tawdi::parameter::DEMONSTRATION_NOISE]
+            {
+                assert_eq!(c.get(p), d.get(p), "{p}");
+            }
         }
     }
 
@@ -446,8 +450,8 @@ mod tests {
 
         let config = step.config();
         let view = crate::tasks::view_for(config.task);
-        let mut scenario = view.scenario(Some(config.support_noise));
-        let mc = config.method_config(&scenario.defaults);
+        let mut scenario = view.scenario(Some(config.support_noise()));
+        let mc = config.method_config();
         let core = tawdi::alg1::run(&mut scenario, Method::BcAll, &mc, config.seed);
         let expected = super::numbers(config.task, Method::BcAll, &core.iterations, &core.dataset, &core.last_tests);
         assert_eq!(numbers, vec![expected.clone().unwrap()]);

@@ -47,8 +47,8 @@ impl Runner {
             .methods()
             .into_iter()
             .map(|method| {
-                let scenario = view.scenario(Some(config.support_noise));
-                let method_config = config.method_config(&scenario.defaults);
+                let scenario = view.scenario(Some(config.support_noise()));
+                let method_config = config.method_config();
                 Session::new(scenario, method, method_config, config.seed)
             })
             .collect();
@@ -61,7 +61,7 @@ impl Runner {
     }
 
     pub fn iterations(&self) -> usize {
-        self.config.iterations.max(1)
+        self.config.count(&tawdi::parameter::ITERATIONS).max(1)
     }
 
     /// Finished iterations of the slowest session.
@@ -153,7 +153,7 @@ mod tests {
     use super::*;
 
     fn small() -> RunConfig {
-        RunConfig { iterations: 2, epochs: 3, ..RunConfig::default() }
+        RunConfig::default().with(&tawdi::parameter::ITERATIONS, 2).with(&tawdi::parameter::EPOCHS, 3)
     }
 
     #[test]
@@ -166,8 +166,8 @@ mod tests {
         }
         assert_eq!(runner.status, Status::Finished);
         let view = crate::tasks::view_for(config.task);
-        let mut scenario = view.scenario(Some(config.support_noise));
-        let method_config = config.method_config(&scenario.defaults);
+        let mut scenario = view.scenario(Some(config.support_noise()));
+        let method_config = config.method_config();
         let reference = tawdi::alg1::run(&mut scenario, config.method, &method_config, config.seed);
         assert_eq!(runner.focused().learner().history(), reference.iterations);
     }
@@ -191,7 +191,7 @@ mod tests {
         let view = crate::tasks::view_for(config.task);
         let mut ours = view.scenario(Some(view.default_support_noise()));
         let mut core = tawdi::TaskKind::Reaching.scenario();
-        let mc = config.method_config(&core.defaults);
+        let mc = config.method_config();
         let a = tawdi::alg1::run(&mut ours, Method::TawDi, &mc, 3);
         let b = tawdi::alg1::run(&mut core, Method::TawDi, &mc, 3);
         assert_eq!(a.iterations, b.iterations);

@@ -2,8 +2,11 @@
 //! hash) and the persisted UI settings (eframe storage, localStorage on the
 //! web).
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
-use tawdi::{Method, MethodConfig, PolicyConfig, TaskKind};
+use tawdi::parameter::{PARAMETERS, Parameter, Setup, Value, find};
+use tawdi::{Method, MethodConfig, TaskKind};
 
 use crate::hash::pairs;
 
@@ -14,18 +17,11 @@ pub struct RunConfig {
     pub task: TaskKind,
     #[serde(with = "method_name")]
     pub method: Method,
-    /// Iterations K of Alg. 1.
-    pub iterations: usize,
-    /// Episodes per iteration E (they alternate between the optimal and the
-    /// sub-optimal demonstrator).
-    pub episodes: usize,
-    /// Temperature β of the trajectory weights, in units of task achievement.
-    pub temperature: f64,
-    /// Half-width σ of the uniform noise on the demonstrators' support points
-    /// (the reaching aim point / the excavation support points), metres.
-    pub support_noise: f64,
-    /// Training epochs per iteration.
-    pub epochs: usize,
+    /// The protocol parameters of the core's registry
+    /// ([`tawdi::parameter::PARAMETERS`]: β, σ, α, K, E, epochs, tests) by
+    /// key; one missing (a save from before it existed) takes the task's
+    /// default ([`RunConfig::get`]).
+    pub parameters: BTreeMap<String, f64>,
     pub seed: u64,
     /// Run several methods on the same seed side by side.
     pub compare: bool,
@@ -41,32 +37,61 @@ impl Default for RunConfig {
 }
 
 impl RunConfig {
-    /// The paper's protocol with the task's suggested β and σ.
+    /// The paper's protocol with the task's defaults (β, σ, tests, …),
+    /// every registry parameter set.
     pub fn for_task(task: TaskKind) -> Self {
-        let defaults = task.info().defaults;
-        Self {
-            task,
-            method: Method::TawDi,
-            iterations: 10,
-            episodes: 2,
-            temperature: defaults.temperature,
-            support_noise: crate::tasks::view_for(task).default_support_noise(),
-            epochs: 100,
-            seed: 1,
-            compare: false,
-            compare_methods: Vec::new(),
+        let setup = Setup::for_task(task);
+        let parameters = PARAMETERS.iter().map(|p| (p.key.to_string(), (p.get)(&setup).real())).collect();
+        Self { task, method: Method::TawDi, parameters, seed: 1, compare: false, compare_methods: Vec::new() }
+    }
+
+    /// This configuration with `p` set to `v`.
+    pub fn with(mut self, p: &Parameter, v: impl Into<Value>) -> Self {
+        self.set(p, v.into());
+        self
+    }
+
+    /// Set `p` to `v`.
+    pub fn set(&mut self, p: &Parameter, v: Value) {
+        self.parameters.insert(p.key.to_string(), v.real());
+    }
+
+    /// The value of `p`: the one set if it is in `p`'s domain, else the
+    /// task's default.
+    pub fn get(&self, p: &Parameter) -> Value {
+        match self.parameters.get(p.key).map(|x| p.value(*x)) {
+            Some(Ok(v)) => v,
+            _ => (p.get)(&Setup::for_task(self.task)),
         }
     }
 
-    /// The core's configuration for this run.
-    pub fn method_config(&self, defaults: &tawdi::task::TaskDefaults) -> MethodConfig {
-        MethodConfig {
-            iterations: self.iterations.max(1),
-            episodes_per_iteration: self.episodes.max(1),
-            temperature: self.temperature.max(1e-6),
-            policy: PolicyConfig { epochs: self.epochs.max(1), ..Default::default() },
-            ..MethodConfig::for_task(defaults)
+    /// A count parameter's value (K, E, epochs).
+    pub fn count(&self, p: &Parameter) -> usize {
+        self.get(p).count()
+    }
+
+    /// A real parameter's value (β, σ, α).
+    pub fn real(&self, p: &Parameter) -> f64 {
+        self.get(p).real()
+    }
+
+    /// The task's defaults with every registry parameter of this run set.
+    pub fn setup(&self) -> Setup {
+        let mut setup = Setup::for_task(self.task);
+        for p in PARAMETERS {
+            (p.set)(&mut setup, self.get(p));
         }
+        setup
+    }
+
+    /// The core's configuration for this run.
+    pub fn method_config(&self) -> MethodConfig {
+        self.setup().config
+    }
+
+    /// The demonstration noise σ (m) of this run's scenario.
+    pub fn support_noise(&self) -> f64 {
+        self.real(&tawdi::parameter::DEMONSTRATION_NOISE)
     }
 
     /// The methods this run trains: one, or in compare mode the chosen ones
@@ -85,25 +110,27 @@ impl RunConfig {
         methods
     }
 
-    /// `task=reaching&method=taw-di&K=10&E=2&beta=0.05&sigma=0.1&epochs=100&seed=1&compare=0`,
+    /// `task=reaching&method=taw-di&beta=1&sigma=0.1&alpha=1&K=10&E=2&epochs=100&tests=3&seed=1&compare=0`
+    /// (every registry parameter by its short name, [`Parameter::short`]),
     /// plus `&methods=bco,darto` when only some methods are compared and
     /// `&run=1` when the link should start the run on load.
     pub fn to_hash(&self, run: bool) -> String {
+        self.to_hash_with(&PARAMETERS, run)
+    }
+
+    /// [`RunConfig::to_hash`] with the parameters of `registry`.
+    pub fn to_hash_with(&self, registry: &[&Parameter], run: bool) -> String {
         let methods = if self.compare && !self.compare_methods.is_empty() {
             let names: Vec<String> = self.compare_methods.iter().map(|m| ascii_method_name(*m)).collect();
             format!("&methods={}", names.join(","))
         } else {
             String::new()
         };
+        let parameters: String = registry.iter().map(|p| format!("&{}={}", p.short, self.get(p))).collect();
         format!(
-            "task={}&method={}&K={}&E={}&beta={}&sigma={}&epochs={}&seed={}&compare={}{methods}{}",
+            "task={}&method={}{parameters}&seed={}&compare={}{methods}{}",
             self.task.name(),
             ascii_method_name(self.method),
-            self.iterations,
-            self.episodes,
-            self.temperature,
-            self.support_noise,
-            self.epochs,
             self.seed,
             u8::from(self.compare),
             if run { "&run=1" } else { "" }
@@ -114,6 +141,12 @@ impl RunConfig {
     /// Unknown keys are ignored; a bad value is reported and leaves the base
     /// value. Returns the config, whether `run=1` was given, and the problems.
     pub fn from_hash(hash: &str, base: &RunConfig) -> (RunConfig, bool, Vec<String>) {
+        Self::from_hash_with(hash, base, &PARAMETERS)
+    }
+
+    /// [`RunConfig::from_hash`] with the parameters of `registry` (each by
+    /// any of its names, its value checked against its domain).
+    pub fn from_hash_with(hash: &str, base: &RunConfig, registry: &[&Parameter]) -> (RunConfig, bool, Vec<String>) {
         let hash = hash.trim_start_matches('#');
         let mut c = base.clone();
         let mut run = false;
@@ -130,25 +163,19 @@ impl RunConfig {
         }
         for (k, v) in pairs(hash) {
             let bad = |problems: &mut Vec<String>| problems.push(format!("bad value {v:?} for {k}"));
+            if let Some(p) = find(registry, &k) {
+                match p.parse(&v) {
+                    Ok(x) => c.set(p, x),
+                    Err(_) => bad(&mut problems),
+                }
+                continue;
+            }
             match k.as_str() {
                 "task" => {}
                 "method" => match Method::from_name(&v) {
                     Some(m) => c.method = m,
                     None => bad(&mut problems),
                 },
-                "K" | "k" => {
-                    parse_into(&v, &mut c.iterations, |x| (1..=100).contains(x)).unwrap_or_else(|| bad(&mut problems))
-                }
-                "E" | "e" => {
-                    parse_into(&v, &mut c.episodes, |x| (1..=20).contains(x)).unwrap_or_else(|| bad(&mut problems))
-                }
-                "beta" => parse_into(&v, &mut c.temperature, |x: &f64| *x > 0.0 && x.is_finite())
-                    .unwrap_or_else(|| bad(&mut problems)),
-                "sigma" => parse_into(&v, &mut c.support_noise, |x: &f64| *x >= 0.0 && *x <= 2.0)
-                    .unwrap_or_else(|| bad(&mut problems)),
-                "epochs" => {
-                    parse_into(&v, &mut c.epochs, |x| (1..=1000).contains(x)).unwrap_or_else(|| bad(&mut problems))
-                }
                 "seed" => parse_into(&v, &mut c.seed, |_| true).unwrap_or_else(|| bad(&mut problems)),
                 "compare" => c.compare = v == "1" || v == "true",
                 "methods" => match v.split(',').filter(|n| !n.is_empty()).map(Method::from_name).collect() {
@@ -250,17 +277,60 @@ impl Default for Settings {
 mod tests {
     use super::*;
     use crate::hash::{hash_flag, hash_number};
+    use tawdi::parameter::{ITERATIONS, Kind, Range, TEMPERATURE};
+
+    /// A parameter the registry does not have, shaped like its entries: the
+    /// policy's batch size.
+    const BATCH_SIZE: Parameter = Parameter {
+        key: "batch_size",
+        flag: "batch-size",
+        short: "B",
+        aliases: &[],
+        symbol: "B",
+        help: "Minibatch size of the policy update.",
+        kind: Kind::Count,
+        range: Range::count(1, 4096, "larger than any demonstration set here"),
+        field: Some("policy.batch_size"),
+        get: |s| Value::Count(s.config.policy.batch_size as u64),
+        set: |s, v| s.config.policy.batch_size = v.count(),
+    };
+
+    #[test]
+    fn a_parameter_added_to_the_registry_is_in_the_link_and_read_back_from_it() {
+        let registry: Vec<&Parameter> = PARAMETERS.iter().copied().chain([&BATCH_SIZE]).collect();
+        let c = RunConfig::default().with(&BATCH_SIZE, 64);
+        let hash = c.to_hash_with(&registry, false);
+        assert!(hash.contains("&B=64&"), "{hash}");
+        let (back, _, problems) = RunConfig::from_hash_with(&hash, &RunConfig::default(), &registry);
+        assert!(problems.is_empty(), "{problems:?}");
+        assert_eq!(back.count(&BATCH_SIZE), 64);
+        let mut setup = back.setup();
+        (BATCH_SIZE.set)(&mut setup, back.get(&BATCH_SIZE));
+        assert_eq!(setup.config.policy.batch_size, 64);
+        let (_, _, problems) = RunConfig::from_hash_with("B=0", &RunConfig::default(), &registry);
+        assert_eq!(problems, ["bad value \"0\" for B"], "its domain is checked");
+    }
+
+    #[test]
+    fn every_registry_parameter_is_in_the_link_by_its_short_name() {
+        let hash = RunConfig::for_task(TaskKind::Excavation).to_hash(false);
+        for p in PARAMETERS {
+            assert!(hash.contains(&format!("&{}=", p.short)), "{p}: {hash}");
+        }
+        let (c, _, problems) = RunConfig::from_hash("alpha=2&tests=5&k=4", &RunConfig::default());
+        assert!(problems.is_empty(), "{problems:?}");
+        let mc = c.method_config();
+        assert_eq!((mc.disturbance_scale, mc.tests_per_iteration, mc.iterations), (2.0, 5, 4));
+    }
 
     #[test]
     fn hash_round_trips_every_method() {
         for m in Method::ALL {
             let c = RunConfig {
                 method: m,
-                iterations: 7,
                 seed: 99,
-                temperature: 0.125,
                 compare: true,
-                ..Default::default()
+                ..RunConfig::default().with(&ITERATIONS, 7).with(&TEMPERATURE, 0.125)
             };
             let (back, run, problems) = RunConfig::from_hash(&format!("#{}", c.to_hash(true)), &RunConfig::default());
             assert_eq!(back, c);
@@ -285,8 +355,8 @@ mod tests {
             let (back, _, problems) = RunConfig::from_hash(&c.to_hash(false), &RunConfig::default());
             assert!(problems.is_empty(), "{task}: {problems:?}");
             assert_eq!(back, c, "{task}");
-            assert_eq!(back.support_noise, task.demonstration_noise(), "{task}");
-            assert_eq!(back.temperature, task.info().defaults.temperature, "{task}");
+            assert_eq!(back.support_noise(), task.demonstration_noise(), "{task}");
+            assert_eq!(back.real(&TEMPERATURE), task.info().defaults.temperature, "{task}");
         }
     }
 
@@ -299,7 +369,7 @@ mod tests {
         for bad in ["digging", "Reaching", ""] {
             let (c, _, problems) = RunConfig::from_hash(&format!("task={bad}&K=3"), &base);
             assert_eq!(problems, vec![format!("unknown task {bad:?}")]);
-            assert_eq!(c, RunConfig { iterations: 3, ..base.clone() });
+            assert_eq!(c, base.clone().with(&ITERATIONS, 3));
         }
     }
 

@@ -11,6 +11,7 @@
 //!   over `tawdi_bridge`).
 
 mod files;
+mod parameters;
 mod progress;
 mod reproduce;
 mod robot;

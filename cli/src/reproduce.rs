@@ -29,28 +29,17 @@ use tawdi::alg1::{Method, SigmaEstimate};
 use tawdi::stats::summarize;
 use tawdi_bridge::args;
 use tawdi_research::{
-    AnyShardFile, JobOutput, Merged, Overrides, Protocol, Shard, ShardFile, Sweep, SweepOutput, SweepShardFile,
-    markdown,
+    AnyShardFile, Job, JobOutput, Merged, Overrides, Protocol, Shard, ShardFile, Sweep, SweepJob, SweepOutput,
+    SweepShardFile, markdown,
 };
 
+use crate::parameters::ProtocolFlags;
 use crate::progress::Meter;
 
-/// The flags a sweep file replaces.
-const PROTOCOL_FLAGS: [&str; 13] = [
-    "task",
-    "seeds",
-    "first_seed",
-    "methods",
-    "iterations",
-    "episodes",
-    "tests",
-    "epochs",
-    "temperature",
-    "disturbance_scale",
-    "demonstration_noise",
-    "sigma_estimate",
-    "quick",
-];
+/// The flags besides the parameter registry's that a sweep file replaces
+/// (the registry's flags conflict with `--sweep` on their own:
+/// [`crate::parameters::augment`]).
+const PROTOCOL_FLAGS: [&str; 6] = ["task", "seeds", "first_seed", "methods", "sigma_estimate", "quick"];
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -74,34 +63,15 @@ pub struct Args {
     /// Methods to run (comma-separated paper names; ASCII spellings BCo, DARTo accepted). Default: all.
     #[arg(long, value_delimiter = ',')]
     methods: Vec<Method>,
-    /// Iterations K (paper: 10).
-    #[arg(long, value_parser = args::iterations)]
-    iterations: Option<usize>,
-    /// Episodes per iteration E (paper: 2).
-    #[arg(long, value_parser = args::per_iteration)]
-    episodes: Option<usize>,
-    /// Test episodes per iteration (paper: 3).
-    #[arg(long, value_parser = args::per_iteration)]
-    tests: Option<usize>,
-    /// Training epochs per iteration (default 100).
-    #[arg(long, value_parser = args::epochs)]
-    epochs: Option<usize>,
-    /// Temperature of the weights: β as a multiple of sd(R), the spread of
-    /// the achievements in scope (default 1, docs/decisions.md §20).
-    #[arg(long, value_parser = args::temperature)]
-    temperature: Option<f64>,
-    /// Multiplier α on the estimated Σ (DART's α; default 1).
-    #[arg(long, value_parser = args::disturbance_scale)]
-    disturbance_scale: Option<f64>,
+    /// The protocol parameters (β, σ, α, K, E, epochs, tests): one flag
+    /// each, from the core's parameter registry.
+    #[command(flatten)]
+    protocol: ProtocolFlags,
     /// Which states' residuals estimate Σ: held-out (π^k on the states held
     /// out of every training, DART's partition; the default) or in-sample
     /// (π^k on the states it was trained on); docs/decisions.md §20.
     #[arg(long, value_parser = args::sigma_estimate)]
     sigma_estimate: Option<SigmaEstimate>,
-    /// Demonstration noise σ in m: the paper's U(−σ, σ) on the excavation's
-    /// support points, the reaching's aim (default: the task's, 0.3 and 0.1).
-    #[arg(long, value_parser = args::demonstration_noise)]
-    demonstration_noise: Option<f64>,
     /// Quick mode: K = 4, 30 epochs (a smoke run, not the paper's protocol).
     #[arg(long)]
     quick: bool,
@@ -139,63 +109,119 @@ pub struct MergeArgs {
 }
 
 pub fn main(args: Args) -> anyhow::Result<()> {
+    let threads = threads(args.threads);
+    let quiet = args.quiet;
     if let Some(path) = &args.sweep {
         let sweep = crate::sweep::load(path)?;
-        return run_sweep(&args, sweep);
-    }
-    let kind = args.task;
-    let overrides = Overrides {
-        quick: args.quick,
-        iterations: args.iterations,
-        episodes_per_iteration: args.episodes,
-        tests_per_iteration: args.tests,
-        epochs: args.epochs,
-        temperature: args.temperature,
-        disturbance_scale: args.disturbance_scale,
-        demonstration_noise: args.demonstration_noise,
-        sigma_estimate: args.sigma_estimate,
-    };
-    let seeds: Vec<u64> = args::seed_range(args.first_seed, args.seeds).map_err(anyhow::Error::msg)?.collect();
-    let protocol = Protocol::new(kind, &overrides, args.methods, seeds)?;
-    let config = &protocol.config;
-    let threads = threads(args.threads);
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-
-    let shard = args.shard.unwrap_or(Shard::WHOLE);
-    let jobs = shard.jobs(&protocol);
-    let quiet = args.quiet;
-    if !quiet {
-        let part = args.shard.map(|s| format!(" | shard {s}: {} of them", jobs.len())).unwrap_or_default();
-        eprintln!(
-            "reproduce: task {} | {} methods × {} seeds = {} runs{part} | K={} E={} tests={} epochs={} β={} | {} threads",
-            kind.name(),
-            protocol.methods.len(),
-            protocol.seeds.len(),
-            protocol.jobs().len(),
-            config.iterations,
-            config.episodes_per_iteration,
-            config.tests_per_iteration,
-            config.policy.epochs,
-            config.temperature,
-            threads
+        let swept: Vec<&str> = sweep.swept().into_iter().map(|p| p.symbol).collect();
+        let header = format!(
+            "task {} | {} configurations (swept: {}) × {} methods × {} seeds",
+            sweep.spec.task,
+            sweep.configurations.len(),
+            if swept.is_empty() { "nothing".to_string() } else { swept.join(", ") },
+            sweep.configurations.first().map_or(0, |c| c.protocol.methods.len()),
+            sweep.spec.seeds,
+        );
+        return pipeline(
+            &args,
+            Pipeline {
+                name: "reproduce --sweep",
+                header,
+                jobs: sweep.jobs(),
+                run: |job: SweepJob| {
+                    let output = sweep.run_output(job);
+                    let line = format!("{} {:7} seed {:>3}", output.configuration, job.job.method.name(), job.job.seed);
+                    let fin = output.output.summary.iterations.last().map(|it| summarize(&it.test_achievements).mean);
+                    (output, line, fin)
+                },
+                shard_json: |s, outputs| Ok(SweepShardFile::new(sweep.clone(), s, outputs).to_json()?),
+                report: |outputs: Vec<SweepOutput>| write_sweep_report(&sweep, &outputs, &args.out, threads, quiet),
+            },
         );
     }
+    let overrides =
+        Overrides { quick: args.quick, values: args.protocol.values.clone(), sigma_estimate: args.sigma_estimate };
+    let seeds: Vec<u64> = args::seed_range(args.first_seed, args.seeds)
+        .with_context(|| format!("--first-seed {} --seeds {}", args.first_seed, args.seeds))?
+        .collect();
+    let protocol = Protocol::new(args.task, &overrides, args.methods.clone(), seeds)?;
+    let c = &protocol.config;
+    let header = format!(
+        "task {} | {} methods × {} seeds | K={} E={} tests={} epochs={} β={}",
+        args.task.name(),
+        protocol.methods.len(),
+        protocol.seeds.len(),
+        c.iterations,
+        c.episodes_per_iteration,
+        c.tests_per_iteration,
+        c.policy.epochs,
+        c.temperature,
+    );
+    pipeline(
+        &args,
+        Pipeline {
+            name: "reproduce",
+            header,
+            jobs: protocol.jobs(),
+            run: |job: Job| {
+                let output = protocol.run_output(job);
+                let fin = output.summary.iterations.last().map(|it| summarize(&it.test_achievements).mean);
+                (output, format!("{:7} seed {:>3}", job.method.name(), job.seed), fin)
+            },
+            shard_json: |s, outputs| Ok(ShardFile::new(protocol.clone(), s, outputs).to_json()?),
+            report: |outputs: Vec<JobOutput>| write_report(&protocol, &outputs, &args.out),
+        },
+    )
+}
+
+/// One `reproduce`: a grid of jobs (a protocol's or a sweep's), how to run
+/// one (its output, a name for the progress line, its final achievement),
+/// and what to write when all ran (a shard's `shard.json`, or the report).
+struct Pipeline<J, R, S, W> {
+    name: &'static str,
+    header: String,
+    jobs: Vec<J>,
+    run: R,
+    shard_json: S,
+    report: W,
+}
+
+/// Run `p`'s jobs (`--shard`'s slice of them) on `--threads` threads with
+/// progress, then write `shard.json` or the report: the one pipeline of a
+/// single protocol and a sweep.
+fn pipeline<J, O, R, S, W>(args: &Args, p: Pipeline<J, R, S, W>) -> anyhow::Result<()>
+where
+    J: Copy + Sync,
+    O: Send,
+    R: Fn(J) -> (O, String, Option<f64>) + Sync,
+    S: FnOnce(Shard, Vec<O>) -> anyhow::Result<String>,
+    W: FnOnce(Vec<O>) -> anyhow::Result<()>,
+{
+    let threads = threads(args.threads);
+    let quiet = args.quiet;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let total = p.jobs.len();
+    let jobs = args.shard.unwrap_or(Shard::WHOLE).slice(p.jobs);
+    if !quiet {
+        let part = args.shard.map(|s| format!(" | shard {s}: {} of them", jobs.len())).unwrap_or_default();
+        eprintln!("{}: {} = {total} runs{part} | {threads} threads", p.name, p.header);
+    }
+    let what = if p.name.ends_with("--sweep") { "sweep shard" } else { "shard" };
     if let Some(s) = args.shard {
-        begin_shard(&args.out, &format!("shard {s}"))?;
+        begin_shard(&args.out, &format!("{what} {s}"))?;
     }
     let started = Instant::now();
     let done = AtomicUsize::new(0);
-    let meter = Meter::new("reproduce", jobs.len() as u64, "runs", quiet);
+    let meter = Meter::new(p.name, jobs.len() as u64, "runs", quiet);
+    let run = &p.run;
     let outputs = run_jobs(&jobs, threads, |job| {
         let t0 = Instant::now();
-        let output = protocol.run_output(job);
-        let fin = output.summary.iterations.last().map(|it| summarize(&it.test_achievements).mean).unwrap_or(f64::NAN);
+        let (output, name, fin) = run(job);
         let n = done.fetch_add(1, Ordering::Relaxed) + 1;
         meter.note(&format!(
-            "[{n:>3}/{}] {:7} seed {:>3}: final achievement {fin:>9.4} ({:.1} s, {:.0} s elapsed)",
+            "[{n:>4}/{}] {name}: final achievement {:>9.4} ({:.1} s, {:.0} s elapsed)",
             jobs.len(),
-            job.method.name(),
-            job.seed,
+            fin.unwrap_or(f64::NAN),
             t0.elapsed().as_secs_f64(),
             started.elapsed().as_secs_f64()
         ));
@@ -204,13 +230,13 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     });
     meter.finish();
     if let Some(s) = args.shard {
-        finish_shard(&args.out, ShardFile::new(protocol, s, outputs).to_json()?)?;
+        finish_shard(&args.out, (p.shard_json)(s, outputs)?)?;
         if !quiet {
-            eprintln!("wrote shard {s} to {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
+            eprintln!("wrote {what} {s} to {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
         }
         return Ok(());
     }
-    write_report(&protocol, &outputs, &args.out)?;
+    (p.report)(outputs)?;
     if !quiet {
         eprintln!("wrote {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
     }
@@ -236,67 +262,6 @@ fn finish_shard(out: &std::path::Path, json: String) -> anyhow::Result<()> {
 /// The worker threads: `--threads`, or the available cores.
 fn threads(flag: Option<usize>) -> usize {
     flag.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1)
-}
-
-/// `reproduce --sweep`: every configuration's jobs (or `--shard`'s slice of
-/// them) on one pool of threads, then the sweep's report or `shard.json`.
-fn run_sweep(args: &Args, sweep: Sweep) -> anyhow::Result<()> {
-    let threads = threads(args.threads);
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let shard = args.shard.unwrap_or(Shard::WHOLE);
-    let all = sweep.jobs();
-    let total = all.len();
-    let jobs = shard.slice(all);
-    let quiet = args.quiet;
-    if !quiet {
-        let part = args.shard.map(|s| format!(" | shard {s}: {} of them", jobs.len())).unwrap_or_default();
-        let swept: Vec<&str> = sweep.swept().into_iter().map(|p| p.symbol()).collect();
-        eprintln!(
-            "reproduce --sweep: task {} | {} configurations (swept: {}) × {} methods × {} seeds = {total} runs{part} | {threads} threads",
-            sweep.spec.task,
-            sweep.configurations.len(),
-            if swept.is_empty() { "nothing".to_string() } else { swept.join(", ") },
-            sweep.configurations.first().map_or(0, |c| c.protocol.methods.len()),
-            sweep.spec.seeds,
-        );
-    }
-    if let Some(s) = args.shard {
-        begin_shard(&args.out, &format!("sweep shard {s}"))?;
-    }
-    let started = Instant::now();
-    let done = AtomicUsize::new(0);
-    let meter = Meter::new("reproduce --sweep", jobs.len() as u64, "runs", quiet);
-    let outputs = run_jobs(&jobs, threads, |job| {
-        let t0 = Instant::now();
-        let output = sweep.run_output(job);
-        let fin = output.output.summary.iterations.last().map(|it| summarize(&it.test_achievements).mean);
-        let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-        meter.note(&format!(
-            "[{n:>4}/{}] {} {:7} seed {:>3}: final achievement {:>9.4} ({:.1} s, {:.0} s elapsed)",
-            jobs.len(),
-            output.configuration,
-            job.job.method.name(),
-            job.job.seed,
-            fin.unwrap_or(f64::NAN),
-            t0.elapsed().as_secs_f64(),
-            started.elapsed().as_secs_f64()
-        ));
-        meter.set(n as u64);
-        output
-    });
-    meter.finish();
-    if let Some(s) = args.shard {
-        finish_shard(&args.out, SweepShardFile::new(sweep, s, outputs).to_json()?)?;
-        if !quiet {
-            eprintln!("wrote sweep shard {s} to {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
-        }
-        return Ok(());
-    }
-    write_sweep_report(&sweep, &outputs, &args.out, threads, quiet)?;
-    if !quiet {
-        eprintln!("wrote {} in {:.0} s", args.out.display(), started.elapsed().as_secs_f64());
-    }
-    Ok(())
 }
 
 /// Write a sweep's report into `out`: each configuration's report in its
@@ -433,8 +398,8 @@ mod tests {
 
     #[test]
     fn jobs_come_back_in_grid_order_whatever_the_thread_count() {
-        let o =
-            Overrides { iterations: Some(1), epochs: Some(1), tests_per_iteration: Some(1), ..Overrides::default() };
+        use tawdi::parameter::{EPOCHS, ITERATIONS, TESTS};
+        let o = Overrides::new().with(&ITERATIONS, 1).with(&EPOCHS, 1).with(&TESTS, 1);
         let p = Protocol::new(TaskKind::Reaching, &o, vec![Method::BcAll, Method::BcStar], vec![0, 1]).unwrap();
         let jobs = p.jobs();
         for threads in [1, 3, 8] {

@@ -3,14 +3,13 @@
 //! The format, its expansion into configurations and the report across
 //! them are `tawdi_research::sweep`'s; here the file is read (bounded in
 //! size), parsed from TOML into [`SweepSpec`] (unknown keys refused) and
-//! checked with the same bounds the command line's flags have
-//! (`tawdi_bridge::args`), so a value `--epochs` refuses a sweep refuses too.
+//! checked against the parameter registry's domains, the ones the command
+//! line's flags have, so a value `--epochs` refuses a sweep refuses too.
 
 use std::path::Path;
 
 use anyhow::Context;
 use tawdi_bridge::args;
-use tawdi_research::sweep::{Parameter, Value};
 use tawdi_research::{Sweep, SweepSpec};
 
 /// A sweep file is at most this large (a grid of thousands of values is a
@@ -27,26 +26,13 @@ pub fn load(path: &Path) -> anyhow::Result<Sweep> {
     parse(&text).with_context(|| format!("sweep file {}", path.display()))
 }
 
-/// Parse and check a sweep file's text.
+/// Parse and check a sweep file's text: each grid value within its
+/// parameter's domain, the registry's that the command line's flags check
+/// too ([`tawdi::parameter`]).
 pub fn parse(text: &str) -> anyhow::Result<Sweep> {
     let spec: SweepSpec = toml::from_str(text).map_err(|e| anyhow::anyhow!("not a sweep file: {e}"))?;
     args::seeds(&spec.seeds.to_string()).map_err(|e| anyhow::anyhow!("seeds: {e}"))?;
-    Ok(Sweep::with_bounds(spec, &bounds)?)
-}
-
-/// The command line's bound on each parameter (`--temperature`,
-/// `--demonstration-noise`, `--disturbance-scale`, `--iterations`,
-/// `--episodes`, `--epochs`, `--tests`).
-fn bounds(p: Parameter, v: Value) -> Result<(), String> {
-    match (p, v) {
-        (Parameter::Temperature, Value::Real(x)) => args::TEMPERATURE.check(x).map(drop),
-        (Parameter::DemonstrationNoise, Value::Real(x)) => args::DEMONSTRATION_NOISE.check(x).map(drop),
-        (Parameter::DisturbanceScale, Value::Real(x)) => args::DISTURBANCE_SCALE.check(x).map(drop),
-        (Parameter::Iterations, Value::Count(n)) => args::iterations(&n.to_string()).map(drop),
-        (Parameter::Episodes | Parameter::Tests, Value::Count(n)) => args::per_iteration(&n.to_string()).map(drop),
-        (Parameter::Epochs, Value::Count(n)) => args::epochs(&n.to_string()).map(drop),
-        (p, v) => Err(format!("{v} is not a value of {p}")),
-    }
+    Ok(Sweep::new(spec)?)
 }
 
 #[cfg(test)]
@@ -98,7 +84,10 @@ mod tests {
         assert!(refused("seeds = 3\n").contains("missing field `task`"));
         assert!(refused("task = \"reaching\"\n[grid]\nepochs = 10\n").contains("expected a sequence"));
         assert!(refused("task = \"reaching\"\n[grid\n").contains("not a sweep file"));
-        assert!(refused("task = \"reaching\"\n[grid]\nbeta = [1]\ntemperature = [2]\n").contains("duplicate field"));
+        assert!(
+            refused("task = \"reaching\"\n[grid]\nbeta = [1]\ntemperature = [2]\n")
+                .contains("is given under two names")
+        );
     }
 
     #[test]
@@ -119,7 +108,7 @@ mod tests {
             ("task = \"reaching\"\n[grid]\nK = [0]\n", "at least 1"),
             ("task = \"reaching\"\n[grid]\nepochs = [100001]\n", "at most 100000"),
             ("task = \"reaching\"\n[grid]\nE = [1001]\n", "at most 1000"),
-            ("task = \"reaching\"\n[grid]\nK = [-1]\n", "invalid value: integer `-1`"),
+            ("task = \"reaching\"\n[grid]\nK = [-1]\n", "\"-1\" is not a whole number ≥ 0"),
             ("task = \"reaching\"\nseeds = 0\n", "seeds: 0 is out of range: at least 1"),
             ("task = \"reaching\"\nseeds = 10001\n", "seeds: 10001 is out of range"),
             ("task = \"reaching\"\nseeds = 2000\n", "= 14000 runs, more than the 10000 one sweep may hold"),

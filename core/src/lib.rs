@@ -36,6 +36,7 @@ pub mod linalg;
 pub mod lossless;
 pub mod math;
 pub mod palette;
+pub mod parameter;
 pub mod policy;
 pub mod reaching;
 pub mod registry;

@@ -326,14 +326,10 @@ fn beyond_the_machine(task: tawdi::TaskKind, s: &tawdi_bridge::safety::SafetyCon
 /// milliseconds).
 fn shard_seeds() -> Vec<Vec<u8>> {
     use tawdi::alg1::Method;
+    use tawdi::parameter::{EPISODES, EPOCHS, ITERATIONS, TESTS};
     use tawdi_research::protocol::{Overrides, Protocol};
-    let overrides = |k: usize, e: usize| Overrides {
-        iterations: Some(k),
-        epochs: Some(1),
-        tests_per_iteration: Some(1),
-        episodes_per_iteration: Some(e),
-        ..Overrides::default()
-    };
+    let overrides =
+        |k: usize, e: usize| Overrides::new().with(&ITERATIONS, k).with(&EPOCHS, 1).with(&TESTS, 1).with(&EPISODES, e);
     let protocols = [
         Protocol::new(tawdi::TaskKind::Reaching, &overrides(1, 2), vec![Method::TawDi, Method::BcAll], vec![0, 1]),
         Protocol::new(tawdi::TaskKind::Reaching, &overrides(2, 1), vec![Method::DartAll], vec![5]),

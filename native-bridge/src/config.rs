@@ -504,7 +504,7 @@ impl BridgeConfig {
             None => base,
         };
         // The bounds of the flags (`train --epochs` …), named `training.…`.
-        crate::args::check_training(&cfg).map_err(ConfigError::Value)?;
+        crate::args::check_training(&cfg).map_err(|e| ConfigError::Value(e.to_string()))?;
         Ok(cfg)
     }
 }

@@ -9,6 +9,7 @@ use tawdi::TaskKind;
 use tawdi::alg1::{EpisodeKind, EpisodeSeeds, Method, RunRecord, SigmaEstimate, run_episode};
 use tawdi::dataset::{Dataset, EpisodeHeader, Rollout, Trajectory};
 use tawdi::disturbance::Disturbance;
+use tawdi::parameter::{self, Kind, PARAMETERS, Parameter};
 use tawdi_research::protocol::{Job, Overrides, Protocol};
 
 use crate::error::{Error, Result, check_finite};
@@ -30,48 +31,35 @@ pub enum Value {
     Other(String),
 }
 
-/// The protocol keywords of `tawdi.run`, the flags of `tawdi reproduce`.
-pub const PROTOCOL_KEYS: &[&str] = &[
-    "quick",
-    "iterations",
-    "episodes_per_iteration",
-    "tests_per_iteration",
-    "epochs",
-    "temperature",
-    "disturbance_scale",
-    "demonstration_noise",
-    "sigma_estimate",
-];
+/// The protocol keywords of `tawdi.run` besides the parameter registry's
+/// ([`PARAMETERS`]: their keys, e.g. `temperature`, `episodes`, and their
+/// other names, e.g. `episodes_per_iteration`).
+pub const OTHER_KEYS: &[&str] = &["quick", "sigma_estimate"];
 
-/// The largest iterations K (the CLI's `--iterations` limit).
-pub const MAX_ITERATIONS: i128 = 1000;
-/// The largest episodes or tests per iteration (the CLI's limit).
-pub const MAX_PER_ITERATION: i128 = 1000;
-/// The largest number of epochs (the CLI's `--epochs` limit).
-pub const MAX_EPOCHS: i128 = 100_000;
-
-fn count(name: &str, v: &Value, max: i128) -> Result<Option<usize>> {
-    match v {
-        Value::None => Ok(None),
-        Value::Int(n) if (1..=max).contains(n) => Ok(Some(*n as usize)),
-        Value::Int(n) => Err(Error::Option(format!("{name} = {n} must be an integer in 1..={max}"))),
-        other => Err(Error::Option(format!("{name} must be an integer in 1..={max}, not {other:?}"))),
+/// A registry parameter's value as Python gave it, of its kind and checked
+/// against its domain (`None`: the task's default).
+fn parameter_value(p: &Parameter, name: &str, v: &Value) -> Result<Option<parameter::Value>> {
+    let domain = |e: parameter::RangeError| Error::Option(format!("{name}: {e}"));
+    match (p.kind, v) {
+        (_, Value::None) => Ok(None),
+        (Kind::Count, Value::Int(n)) if *n >= 0 => {
+            let n = u64::try_from(*n).unwrap_or(u64::MAX);
+            p.check(parameter::Value::Count(n)).map(Some).map_err(domain)
+        }
+        (Kind::Real, Value::Int(n)) => p.value(*n as f64).map(Some).map_err(domain),
+        (Kind::Real, Value::Float(x)) => p.value(*x).map(Some).map_err(domain),
+        (Kind::Count, other) => {
+            Err(Error::Option(format!("{name} must be an integer in {}, not {other:?}", p.range.text())))
+        }
+        (Kind::Real, other) => Err(Error::Option(format!("{name} must be a number, not {other:?}"))),
     }
 }
 
-fn number(name: &str, v: &Value) -> Result<Option<f64>> {
-    match v {
-        Value::None => Ok(None),
-        Value::Float(x) => Ok(Some(*x)),
-        Value::Int(n) => Ok(Some(*n as f64)),
-        other => Err(Error::Option(format!("{name} must be a number, not {other:?}"))),
-    }
-}
-
-/// The [`Overrides`] named by `tawdi.run`'s keywords: the same names and
-/// domains as the flags of `tawdi reproduce` (`episodes_per_iteration` is
-/// `--episodes`, `tests_per_iteration` `--tests`). An unknown keyword, a value
-/// of the wrong kind or out of range is an [`Error::Option`] naming it.
+/// The [`Overrides`] named by `tawdi.run`'s keywords: the registry's
+/// parameters by any of their names (the flags of `tawdi reproduce` with `_`
+/// for `-`), with the same domains, plus [`OTHER_KEYS`]. An unknown keyword,
+/// a value of the wrong kind or out of range is an [`Error::Option`]
+/// naming it.
 pub fn overrides(options: &[(String, Value)]) -> Result<Overrides> {
     let mut o = Overrides::default();
     for (name, v) in options {
@@ -81,13 +69,6 @@ pub fn overrides(options: &[(String, Value)]) -> Result<Overrides> {
                 Value::None => {}
                 other => return Err(Error::Option(format!("quick must be True or False, not {other:?}"))),
             },
-            "iterations" => o.iterations = count(name, v, MAX_ITERATIONS)?,
-            "episodes_per_iteration" => o.episodes_per_iteration = count(name, v, MAX_PER_ITERATION)?,
-            "tests_per_iteration" => o.tests_per_iteration = count(name, v, MAX_PER_ITERATION)?,
-            "epochs" => o.epochs = count(name, v, MAX_EPOCHS)?,
-            "temperature" => o.temperature = number(name, v)?,
-            "disturbance_scale" => o.disturbance_scale = number(name, v)?,
-            "demonstration_noise" => o.demonstration_noise = number(name, v)?,
             "sigma_estimate" => {
                 o.sigma_estimate = match v {
                     Value::None => None,
@@ -98,19 +79,27 @@ pub fn overrides(options: &[(String, Value)]) -> Result<Overrides> {
                     other => return Err(Error::Option(format!("sigma_estimate must be a string, not {other:?}"))),
                 }
             }
-            _ => {
-                return Err(Error::Option(format!(
-                    "unknown protocol keyword {name:?} (known: {})",
-                    PROTOCOL_KEYS.join(", ")
-                )));
-            }
+            _ => match parameter::find(&PARAMETERS, name) {
+                Some(p) => {
+                    if let Some(x) = parameter_value(p, name, v)? {
+                        o.values.set(p, x);
+                    }
+                }
+                None => {
+                    let known: Vec<&str> = OTHER_KEYS.iter().copied().chain(PARAMETERS.iter().map(|p| p.key)).collect();
+                    return Err(Error::Option(format!(
+                        "unknown protocol keyword {name:?} (known: {})",
+                        known.join(", ")
+                    )));
+                }
+            },
         }
     }
     Ok(o)
 }
 
 /// The protocol of one method on one seed: the task's defaults with
-/// `overrides`, checked (β > 0, α ≥ 0, σ ≥ 0).
+/// `overrides`, checked against each parameter's domain.
 pub fn protocol(kind: TaskKind, method: Method, seed: u64, overrides: &Overrides) -> Result<Protocol> {
     Ok(Protocol::new(kind, overrides, vec![method], vec![seed])?)
 }
@@ -259,6 +248,8 @@ pub fn from_jsonl(bytes: &[u8]) -> Result<Vec<Trajectory>> {
 mod tests {
     use super::*;
 
+    use tawdi::parameter::{EPISODES, EPOCHS, ITERATIONS, TEMPERATURE, TESTS};
+
     fn opts(pairs: &[(&str, Value)]) -> Vec<(String, Value)> {
         pairs.iter().map(|(k, v)| (k.to_string(), v.clone())).collect()
     }
@@ -274,11 +265,8 @@ mod tests {
         ]))
         .unwrap();
         let expected = Overrides {
-            iterations: Some(2),
-            epochs: Some(5),
-            temperature: Some(2.0),
             sigma_estimate: Some(SigmaEstimate::InSample),
-            ..Overrides::default()
+            ..Overrides::new().with(&ITERATIONS, 2).with(&EPOCHS, 5).with(&TEMPERATURE, 2.0)
         };
         assert_eq!(o, expected);
     }
@@ -289,12 +277,18 @@ mod tests {
         assert!(
             e(&[("iteration", Value::Int(2))]).starts_with("unknown protocol keyword \"iteration\" (known: quick,")
         );
-        assert_eq!(e(&[("iterations", Value::Int(0))]), "iterations = 0 must be an integer in 1..=1000");
-        assert_eq!(e(&[("epochs", Value::Float(2.5))]), "epochs must be an integer in 1..=100000, not Float(2.5)");
+        assert_eq!(e(&[("iterations", Value::Int(0))]), "iterations: 0 is out of range: at least 1 (range [1, 1000])");
+        assert_eq!(e(&[("epochs", Value::Float(2.5))]), "epochs must be an integer in [1, 100000], not Float(2.5)");
+        assert!(
+            e(&[("episodes_per_iteration", Value::Int(-1))]).starts_with("episodes_per_iteration must be an integer")
+        );
         assert!(e(&[("sigma_estimate", Value::Str("median".into()))]).contains("not a Σ estimate"));
-        let o = overrides(&opts(&[("temperature", Value::Float(f64::NAN))])).unwrap();
-        let err = protocol(TaskKind::Reaching, Method::TawDi, 0, &o).unwrap_err().to_string();
-        assert_eq!(err, "temperature β = NaN must be positive");
+        assert_eq!(
+            e(&[("temperature", Value::Float(f64::NAN))]),
+            "temperature: NaN is not a finite number; expected one in (0, 1000000000000]"
+        );
+        let o = overrides(&opts(&[("tests_per_iteration", Value::Int(2)), ("E", Value::Int(3))])).unwrap();
+        assert_eq!(o, Overrides::new().with(&TESTS, 2).with(&EPISODES, 3), "the registry's other names");
     }
 
     #[test]

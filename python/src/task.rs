@@ -89,11 +89,14 @@ pub fn demonstrator_seed(seed: u64) -> u64 {
 }
 
 /// The task `kind` with its demonstrators and demonstration noise σ (m;
-/// `None`: the task's default), σ checked like `tawdi reproduce
-/// --demonstration-noise` (finite, ≥ 0).
+/// `None`: the task's default), σ checked against its domain like `tawdi reproduce
+/// --demonstration-noise` ([`tawdi::parameter::DEMONSTRATION_NOISE`]).
 pub fn scenario(kind: TaskKind, demonstration_noise: Option<f64>) -> Result<Scenario> {
-    let overrides = tawdi_research::protocol::Overrides { demonstration_noise, ..Default::default() };
-    Ok(kind.scenario_with_noise(overrides.demonstration_noise()?))
+    let mut overrides = tawdi_research::protocol::Overrides::new();
+    if let Some(s) = demonstration_noise {
+        overrides = overrides.with(&tawdi::parameter::DEMONSTRATION_NOISE, s);
+    }
+    Ok(kind.scenario_with_noise(overrides.setup(kind)?.demonstration_noise))
 }
 
 /// The index of the demonstrator called `name` among `demonstrators` of `kind`.

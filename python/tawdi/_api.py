@@ -46,9 +46,10 @@ def run(task: str, method: str, seed: int = 0, **protocol: Any) -> Dict[str, Any
 
     ``task`` is ``"reaching"`` or ``"excavation"``; ``method`` one of
     :func:`tawdi.method_names` (``"TAW-DI"``, ``"DART*"``, ``"BC°"``/``"BCo"``, …).
-    The protocol keywords are the flags of ``tawdi reproduce``:
-    ``quick`` (K = 4, 30 epochs), ``iterations`` (K), ``episodes_per_iteration``
-    (E, ``--episodes``), ``tests_per_iteration`` (``--tests``), ``epochs``,
+    The protocol keywords are the flags of ``tawdi reproduce`` (the parameter
+    registry's keys, with the same domains):
+    ``quick`` (K = 4, 30 epochs), ``iterations`` (K), ``episodes`` (E; also
+    ``episodes_per_iteration``), ``tests`` (also ``tests_per_iteration``), ``epochs``,
     ``temperature`` (β of ``w ∝ exp(R/β)``), ``disturbance_scale`` (α on Σ̂),
     ``demonstration_noise`` (σ, m) and ``sigma_estimate`` (``"held-out"`` or
     ``"in-sample"``); the task's defaults otherwise. The GIL is released

@@ -45,12 +45,12 @@ def test_unknown_names_list_the_known_ones():
 @pytest.mark.parametrize(
     "kw,message",
     [
-        (dict(iterations=0), r"iterations = 0 must be an integer in 1\.\.=1000"),
-        (dict(epochs=2.5), r"epochs must be an integer"),
-        (dict(temperature=float("nan")), r"temperature β = NaN must be positive"),
-        (dict(temperature=-1), r"temperature β = -1 must be positive"),
-        (dict(disturbance_scale=float("inf")), r"disturbance scale α = inf must be"),
-        (dict(demonstration_noise=-0.1), r"demonstration noise σ = -0.1 m"),
+        (dict(iterations=0), r"iterations: 0 is out of range: at least 1 \(range \[1, 1000\]\)"),
+        (dict(epochs=2.5), r"epochs must be an integer in \[1, 100000\]"),
+        (dict(temperature=float("nan")), r"temperature: NaN is not a finite number"),
+        (dict(temperature=-1), r"temperature: -1 is out of range: must be greater than 0"),
+        (dict(disturbance_scale=float("inf")), r"disturbance_scale: inf is not a finite number"),
+        (dict(demonstration_noise=-0.1), r"demonstration_noise: -0.1 is out of range: must be at least 0 m"),
         (dict(sigma_estimate="median"), r'"median" is not a Σ estimate'),
     ],
 )

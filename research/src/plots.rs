@@ -103,11 +103,11 @@ pub fn plots(task: TaskKind, results: &Results, outputs: &[JobOutput]) -> Vec<(&
 mod tests {
     use super::*;
     use crate::protocol::{Overrides, Protocol};
+    use tawdi::parameter::{EPOCHS, ITERATIONS, TESTS};
 
     #[test]
     fn four_plots_with_the_tasks_plane_and_the_methods_present() {
-        let o =
-            Overrides { iterations: Some(2), epochs: Some(1), tests_per_iteration: Some(1), ..Overrides::default() };
+        let o = Overrides::new().with(&ITERATIONS, 2).with(&EPOCHS, 1).with(&TESTS, 1);
         let p = Protocol::new(TaskKind::Reaching, &o, vec![Method::TawDi, Method::BcStar], vec![0]).unwrap();
         let runs: Vec<JobOutput> = p.jobs().into_iter().map(|j| p.run_output(j)).collect();
         let results = p.results(&runs);

@@ -9,32 +9,23 @@ use serde::{Deserialize, Serialize};
 use tawdi::TaskKind;
 use tawdi::alg1::{Method, MethodConfig, RunRecord, SigmaEstimate, run};
 use tawdi::experiment::{Results, RunSummary, aggregate_summaries, demonstrator_levels};
+use tawdi::parameter::{Parameter, ParameterError, Setup, Value, Values};
 
 /// Episodes per seed and demonstrator for the demonstrators' reference levels.
 pub const DEMONSTRATOR_EPISODES: usize = 3;
 
 /// Changes to a task's protocol defaults ([`MethodConfig::for_task`]).
 ///
-/// Applied in this order: `quick` (K = 4, 30 epochs), then each value given.
+/// Applied in this order: `quick` (K = 4, 30 epochs), then each value of
+/// the parameter registry given ([`tawdi::parameter::PARAMETERS`]: β, σ,
+/// α, K, E, epochs, tests, each checked against its domain), then the Σ
+/// estimate.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Overrides {
     /// Quick mode: K = 4 iterations, 30 epochs (a smoke run, not the paper's protocol).
     pub quick: bool,
-    /// Iterations K (paper: 10).
-    pub iterations: Option<usize>,
-    /// Episodes per iteration E (paper: 2).
-    pub episodes_per_iteration: Option<usize>,
-    /// Test episodes per iteration (paper: 3).
-    pub tests_per_iteration: Option<usize>,
-    /// Training epochs per policy update.
-    pub epochs: Option<usize>,
-    /// The temperature value of the weights (Eq. 6): β as a multiple of
-    /// sd(R) under the default rule (docs/decisions.md §20).
-    pub temperature: Option<f64>,
-    /// Multiplier α on the estimated Σ (DART's α).
-    pub disturbance_scale: Option<f64>,
-    /// The demonstration noise σ (m; [`TaskKind::scenario_with_noise`]).
-    pub demonstration_noise: Option<f64>,
+    /// The registry parameters given.
+    pub values: Values,
     /// Whose residuals estimate Σ (default held out, docs/decisions.md §17).
     pub sigma_estimate: Option<SigmaEstimate>,
 }
@@ -42,63 +33,42 @@ pub struct Overrides {
 /// A protocol parameter outside its domain.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ProtocolError {
-    /// β ≤ 0 or NaN: the weights of Eq. 6 are undefined.
-    #[error("temperature β = {0} must be positive")]
-    Temperature(f64),
-    /// α < 0, NaN or infinite.
-    #[error("disturbance scale α = {0} must be a finite non-negative number")]
-    DisturbanceScale(f64),
-    /// σ < 0, NaN or infinite.
-    #[error("demonstration noise σ = {0} m must be a finite non-negative number")]
-    DemonstrationNoise(f64),
+    /// A registry parameter's value outside its domain (e.g. β ≤ 0: the
+    /// weights of Eq. (distribution_optimality_variable) are undefined).
+    #[error(transparent)]
+    Parameter(#[from] ParameterError),
 }
 
 impl Overrides {
-    /// The demonstration noise σ given, checked (−0 is 0).
-    pub fn demonstration_noise(&self) -> Result<Option<f64>, ProtocolError> {
-        match self.demonstration_noise {
-            Some(s) if !(s >= 0.0 && s.is_finite()) => Err(ProtocolError::DemonstrationNoise(s)),
-            Some(s) => Ok(Some(s + 0.0)),
-            None => Ok(None),
-        }
+    /// No change: the task's defaults.
+    pub fn new() -> Self {
+        Self::default()
     }
 
-    /// The task's defaults with these overrides applied (all but σ, which
-    /// is the scenario's: [`Overrides::demonstration_noise`]).
-    pub fn config(&self, task: TaskKind) -> Result<MethodConfig, ProtocolError> {
-        let mut config = MethodConfig::for_task(&task.info().defaults);
+    /// These overrides with parameter `p` set to `v`.
+    pub fn with(mut self, p: &'static Parameter, v: impl Into<Value>) -> Self {
+        self.values.set(p, v.into());
+        self
+    }
+
+    /// The task's defaults with these overrides applied, checked.
+    pub fn setup(&self, task: TaskKind) -> Result<Setup, ProtocolError> {
+        let mut setup = Setup::for_task(task);
         if self.quick {
-            config.iterations = 4;
-            config.policy.epochs = 30;
+            setup.config.iterations = 4;
+            setup.config.policy.epochs = 30;
         }
-        if let Some(k) = self.iterations {
-            config.iterations = k;
-        }
-        if let Some(e) = self.episodes_per_iteration {
-            config.episodes_per_iteration = e;
-        }
-        if let Some(t) = self.tests_per_iteration {
-            config.tests_per_iteration = t;
-        }
-        if let Some(e) = self.epochs {
-            config.policy.epochs = e;
-        }
-        if let Some(b) = self.temperature {
-            if b.is_nan() || b <= 0.0 {
-                return Err(ProtocolError::Temperature(b));
-            }
-            config.temperature = b;
-        }
-        if let Some(a) = self.disturbance_scale {
-            if !(a >= 0.0 && a.is_finite()) {
-                return Err(ProtocolError::DisturbanceScale(a));
-            }
-            config.disturbance_scale = a;
-        }
+        self.values.apply(&mut setup)?;
         if let Some(e) = self.sigma_estimate {
-            config.sigma_estimate = e;
+            setup.config.sigma_estimate = e;
         }
-        Ok(config)
+        Ok(setup)
+    }
+
+    /// The task's configuration with these overrides applied (σ is the
+    /// scenario's: [`Overrides::setup`]).
+    pub fn config(&self, task: TaskKind) -> Result<MethodConfig, ProtocolError> {
+        self.setup(task).map(|s| s.config)
     }
 }
 
@@ -147,8 +117,8 @@ impl Protocol {
         seeds: Vec<u64>,
     ) -> Result<Self, ProtocolError> {
         let methods = if methods.is_empty() { Method::ALL.to_vec() } else { methods };
-        let demonstration_noise = overrides.demonstration_noise()?;
-        Ok(Self { task, config: overrides.config(task)?, methods, seeds, demonstration_noise })
+        let Setup { config, demonstration_noise, .. } = overrides.setup(task)?;
+        Ok(Self { task, config, methods, seeds, demonstration_noise })
     }
 
     /// A fresh scenario of the task with this protocol's demonstration noise.
@@ -226,6 +196,12 @@ pub struct DemoPath {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tawdi::parameter::{DEMONSTRATION_NOISE, DISTURBANCE_SCALE, EPISODES, EPOCHS, ITERATIONS, TEMPERATURE, TESTS};
+
+    /// One iteration of one epoch and one test: a quick run.
+    fn tiny() -> Overrides {
+        Overrides::new().with(&ITERATIONS, 1).with(&EPOCHS, 1).with(&TESTS, 1)
+    }
 
     #[test]
     fn the_grid_lists_every_method_on_every_seed_method_by_method() {
@@ -263,17 +239,15 @@ mod tests {
     fn overrides_apply_quick_first_then_each_value() {
         let base = MethodConfig::for_task(&TaskKind::Excavation.scenario().defaults);
         assert_eq!(Overrides::default().config(TaskKind::Excavation).unwrap(), base);
-        let o = Overrides { quick: true, epochs: Some(7), ..Overrides::default() };
+        let o = Overrides { quick: true, ..Overrides::new().with(&EPOCHS, 7) };
         let c = o.config(TaskKind::Excavation).unwrap();
         assert_eq!((c.iterations, c.policy.epochs), (4, 7));
-        let o = Overrides {
-            iterations: Some(2),
-            episodes_per_iteration: Some(3),
-            tests_per_iteration: Some(1),
-            temperature: Some(0.5),
-            disturbance_scale: Some(0.0),
-            ..Overrides::default()
-        };
+        let o = Overrides::new()
+            .with(&ITERATIONS, 2)
+            .with(&EPISODES, 3)
+            .with(&TESTS, 1)
+            .with(&TEMPERATURE, 0.5)
+            .with(&DISTURBANCE_SCALE, 0.0);
         let c = o.config(TaskKind::Reaching).unwrap();
         assert_eq!((c.iterations, c.episodes_per_iteration, c.tests_per_iteration), (2, 3, 1));
         assert_eq!((c.temperature, c.disturbance_scale), (0.5, 0.0));
@@ -282,23 +256,25 @@ mod tests {
     #[test]
     fn a_temperature_or_scale_outside_its_domain_is_an_error() {
         for b in [0.0, -1.0, f64::NAN] {
-            let o = Overrides { temperature: Some(b), ..Overrides::default() };
-            assert!(matches!(o.config(TaskKind::Reaching), Err(ProtocolError::Temperature(_))), "{b}");
+            let o = Overrides::new().with(&TEMPERATURE, b);
+            let e = o.config(TaskKind::Reaching).unwrap_err();
+            assert!(e.to_string().starts_with("temperature: "), "{b}: {e}");
         }
         for a in [-1.0, f64::NAN, f64::INFINITY] {
-            let o = Overrides { disturbance_scale: Some(a), ..Overrides::default() };
-            assert!(matches!(o.config(TaskKind::Reaching), Err(ProtocolError::DisturbanceScale(_))), "{a}");
+            let o = Overrides::new().with(&DISTURBANCE_SCALE, a);
+            let e = o.config(TaskKind::Reaching).unwrap_err();
+            assert!(e.to_string().starts_with("disturbance_scale: "), "{a}: {e}");
         }
     }
 
     #[test]
     fn demonstration_noise_outside_its_domain_is_an_error_and_the_default_is_left_out_of_the_json() {
         for s in [-0.1, f64::NAN, f64::INFINITY] {
-            let o = Overrides { demonstration_noise: Some(s), ..Overrides::default() };
+            let o = Overrides::new().with(&DEMONSTRATION_NOISE, s);
             let err = Protocol::new(TaskKind::Reaching, &o, vec![], vec![0]).unwrap_err();
-            assert!(matches!(err, ProtocolError::DemonstrationNoise(_)), "{s}: {err}");
+            assert!(err.to_string().starts_with("demonstration_noise: "), "{s}: {err}");
         }
-        let o = Overrides { demonstration_noise: Some(-0.0), ..Overrides::default() };
+        let o = Overrides::new().with(&DEMONSTRATION_NOISE, -0.0);
         let p = Protocol::new(TaskKind::Reaching, &o, vec![], vec![0]).unwrap();
         assert!(p.demonstration_noise.unwrap().is_sign_positive(), "−0 is 0");
         let plain = Protocol::new(TaskKind::Reaching, &Overrides::default(), vec![], vec![0]).unwrap();
@@ -311,10 +287,11 @@ mod tests {
 
     #[test]
     fn demonstration_noise_reaches_the_demonstrators() {
-        let o =
-            Overrides { iterations: Some(1), epochs: Some(1), tests_per_iteration: Some(1), ..Overrides::default() };
         let levels = |sigma: Option<f64>| {
-            let o = Overrides { demonstration_noise: sigma, ..o.clone() };
+            let o = match sigma {
+                Some(s) => tiny().with(&DEMONSTRATION_NOISE, s),
+                None => tiny(),
+            };
             let p = Protocol::new(TaskKind::Reaching, &o, vec![Method::BcAll], vec![0, 1]).unwrap();
             demonstrator_levels(&mut p.scenario(), &p.seeds, 1)
         };
@@ -325,9 +302,7 @@ mod tests {
 
     #[test]
     fn results_do_not_depend_on_the_order_of_the_runs() {
-        let o =
-            Overrides { iterations: Some(1), epochs: Some(1), tests_per_iteration: Some(1), ..Overrides::default() };
-        let p = Protocol::new(TaskKind::Reaching, &o, vec![Method::BcAll], vec![0, 1]).unwrap();
+        let p = Protocol::new(TaskKind::Reaching, &tiny(), vec![Method::BcAll], vec![0, 1]).unwrap();
         let mut runs: Vec<JobOutput> = p.jobs().into_iter().map(|j| p.run_output(j)).collect();
         let a = crate::results_json(&p.results(&runs)).unwrap();
         runs.reverse();

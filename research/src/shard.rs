@@ -569,10 +569,10 @@ mod tests {
 
     use super::*;
     use crate::protocol::Overrides;
+    use tawdi::parameter::{EPOCHS, ITERATIONS, TESTS};
 
     fn protocol(seeds: Vec<u64>) -> Protocol {
-        let o =
-            Overrides { iterations: Some(2), epochs: Some(2), tests_per_iteration: Some(1), ..Overrides::default() };
+        let o = Overrides::new().with(&ITERATIONS, 2).with(&EPOCHS, 2).with(&TESTS, 1);
         Protocol::new(TaskKind::Reaching, &o, vec![Method::TawDi, Method::DartAll, Method::BcAll], seeds).unwrap()
     }
 

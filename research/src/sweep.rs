@@ -5,7 +5,8 @@
 //! this crate only sees the serde structs): the task, methods, seeds and a
 //! [`Grid`] of values per parameter. [`Sweep::new`] checks it and expands
 //! the grid into [`Configuration`]s — the Cartesian product of the lists, in
-//! [`Parameter::ALL`] order with the last parameter varying fastest and each
+//! the parameter registry's order ([`tawdi::parameter::PARAMETERS`]) with
+//! the last parameter varying fastest and each
 //! list in the file's order — each one [`Protocol`] with a stable key
 //! ([`Configuration::key`]: the swept parameters only, e.g.
 //! `alpha=2_sigma=0.15`). The job grid of a sweep is configuration ×
@@ -31,6 +32,7 @@ use crate::findings::{Verdict, findings};
 use crate::markdown::{iteration_header, row, summary_table};
 use crate::protocol::{Job, JobOutput, Overrides, Protocol, ProtocolError};
 use crate::{Report, report};
+use tawdi::parameter::{PARAMETERS, Parameter, Setup, Value, find};
 
 /// The most jobs (configurations × methods × seeds) one sweep may hold.
 pub const MAX_JOBS: usize = 10_000;
@@ -74,148 +76,52 @@ fn methods<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<Method>>, D::Er
     names.iter().map(|n| n.parse::<Method>().map_err(serde::de::Error::custom)).collect::<Result<Vec<_>, _>>().map(Some)
 }
 
-/// The values of each parameter; a parameter left out takes the task's
-/// default. The paper's symbols are accepted as keys too (`beta`, `sigma`,
-/// `alpha`, `K`, `E`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Grid {
-    /// The temperature value of the weights (β as a multiple of sd(R) under
-    /// the default rule, docs/decisions.md §20).
-    #[serde(default, alias = "beta", skip_serializing_if = "Option::is_none")]
-    pub temperature: Option<Vec<f64>>,
-    /// Demonstration noise σ (m; [`TaskKind::scenario_with_noise`]).
-    #[serde(default, alias = "sigma", skip_serializing_if = "Option::is_none")]
-    pub demonstration_noise: Option<Vec<f64>>,
-    /// Multiplier α on the estimated Σ.
-    #[serde(default, alias = "alpha", skip_serializing_if = "Option::is_none")]
-    pub disturbance_scale: Option<Vec<f64>>,
-    /// Iterations K.
-    #[serde(default, alias = "K", skip_serializing_if = "Option::is_none")]
-    pub iterations: Option<Vec<u64>>,
-    /// Episodes per iteration E.
-    #[serde(default, alias = "E", skip_serializing_if = "Option::is_none")]
-    pub episodes: Option<Vec<u64>>,
-    /// Training epochs per policy update.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub epochs: Option<Vec<u64>>,
-    /// Test episodes per iteration.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tests: Option<Vec<u64>>,
-}
+/// The values of each parameter, as the file lists them: a key (a
+/// parameter's key, flag, short name or alias: `beta`, `sigma`, `alpha`,
+/// `K`, `E` are the paper's symbols) and its list of values; a parameter
+/// left out takes the task's default. [`Sweep::new`] checks each key
+/// against the parameter registry ([`tawdi::parameter::PARAMETERS`]) and
+/// keeps the grid in registry order under each parameter's key, each
+/// value of its parameter's kind.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Grid(pub Vec<(String, Vec<Value>)>);
 
-/// A parameter a sweep can vary.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Parameter {
-    /// β, `temperature` (`beta`).
-    Temperature,
-    /// σ, `demonstration_noise` (`sigma`).
-    DemonstrationNoise,
-    /// α, `disturbance_scale` (`alpha`).
-    DisturbanceScale,
-    /// K, `iterations` (`K`).
-    Iterations,
-    /// E, `episodes` (`E`).
-    Episodes,
-    /// `epochs`.
-    Epochs,
-    /// `tests`.
-    Tests,
-}
-
-impl Parameter {
-    /// Every parameter, in expansion and key order.
-    pub const ALL: [Parameter; 7] = [
-        Parameter::Temperature,
-        Parameter::DemonstrationNoise,
-        Parameter::DisturbanceScale,
-        Parameter::Iterations,
-        Parameter::Episodes,
-        Parameter::Epochs,
-        Parameter::Tests,
-    ];
-
-    /// Its key in the `[grid]` table.
-    pub fn key(self) -> &'static str {
-        match self {
-            Parameter::Temperature => "temperature",
-            Parameter::DemonstrationNoise => "demonstration_noise",
-            Parameter::DisturbanceScale => "disturbance_scale",
-            Parameter::Iterations => "iterations",
-            Parameter::Episodes => "episodes",
-            Parameter::Epochs => "epochs",
-            Parameter::Tests => "tests",
+impl Serialize for Grid {
+    /// A map of key → values, in the grid's order.
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (k, v) in &self.0 {
+            map.serialize_entry(k, v)?;
         }
-    }
-
-    /// Its name in a configuration key (ASCII, filesystem-safe).
-    pub fn short(self) -> &'static str {
-        match self {
-            Parameter::Temperature => "beta",
-            Parameter::DemonstrationNoise => "sigma",
-            Parameter::DisturbanceScale => "alpha",
-            Parameter::Iterations => "K",
-            Parameter::Episodes => "E",
-            Parameter::Epochs => "epochs",
-            Parameter::Tests => "tests",
-        }
-    }
-
-    /// The paper's symbol (`σ`, `α`, `K`, `E`; the temperature is written
-    /// `β/sd(R)`, the multiple of the achievements' spread the default rule
-    /// takes, docs/decisions.md §20) or the name.
-    pub fn symbol(self) -> &'static str {
-        match self {
-            Parameter::Temperature => "β/sd(R)",
-            Parameter::DemonstrationNoise => "σ",
-            Parameter::DisturbanceScale => "α",
-            Parameter::Iterations => "K",
-            Parameter::Episodes => "E",
-            Parameter::Epochs => "epochs",
-            Parameter::Tests => "tests",
-        }
+        map.end()
     }
 }
 
-impl Parameter {
-    /// ` m` for σ, nothing for the others.
-    pub fn unit(self) -> &'static str {
-        if self == Parameter::DemonstrationNoise { " m" } else { "" }
-    }
-}
-
-impl fmt::Display for Parameter {
-    /// `grid.temperature (β/sd(R))`.
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.symbol() == self.key() {
-            write!(f, "grid.{}", self.key())
-        } else {
-            write!(f, "grid.{} ({})", self.key(), self.symbol())
-        }
-    }
-}
-
-/// One value of a parameter.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Value {
-    /// β, σ, α.
-    Real(f64),
-    /// K, E, epochs, tests.
-    Count(u64),
-}
-
-impl fmt::Display for Value {
-    /// The shortest text that reads back to the value (`1`, `0.15`,
-    /// `1e-5`): what configuration keys and tables show.
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match *self {
-            Value::Real(v) => {
-                let s = format!("{v:?}");
-                f.write_str(s.strip_suffix(".0").unwrap_or(&s))
+impl<'de> Deserialize<'de> for Grid {
+    /// A map of key → list of numbers, in the file's order.
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = Grid;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a table of parameter keys, each with a list of values")
             }
-            Value::Count(n) => write!(f, "{n}"),
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Grid, A::Error> {
+                let mut entries = Vec::new();
+                while let Some((k, v)) = map.next_entry::<String, Vec<Value>>()? {
+                    entries.push((k, v));
+                }
+                Ok(Grid(entries))
+            }
         }
+        d.deserialize_map(Visitor)
     }
+}
+
+/// A parameter as sweep messages name it: `grid.temperature (β/sd(R))`.
+fn grid_name(p: &Parameter) -> String {
+    format!("grid.{p}")
 }
 
 /// Why a sweep file is not a sweep.
@@ -227,6 +133,12 @@ pub enum SweepError {
     /// A value listed twice (two configurations would be the same).
     #[error("`{key}` lists {value} more than once")]
     Duplicate { key: String, value: String },
+    /// A grid key that names no parameter.
+    #[error("unknown field `{key}` in the grid (known: {known}; the paper's symbols beta, sigma, alpha, K, E too)")]
+    UnknownKey { key: String, known: String },
+    /// Two keys of the grid name the same parameter (`beta` and `temperature`).
+    #[error("`{key}` is given under two names")]
+    TwoKeys { key: String },
     /// A value outside its parameter's domain.
     #[error("`{key}` value {value} is out of its domain: {reason}")]
     OutOfDomain { key: String, value: String, reason: String },
@@ -242,52 +154,82 @@ pub enum SweepError {
     TooLarge { configurations: String, methods: usize, seeds: u64, jobs: String },
 }
 
-/// Every parameter's value in one configuration (the defaults included).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Parameters {
-    /// β.
-    pub temperature: f64,
-    /// σ (m).
-    pub demonstration_noise: f64,
-    /// α.
-    pub disturbance_scale: f64,
-    /// K.
-    pub iterations: usize,
-    /// E.
-    pub episodes: usize,
-    /// Training epochs per policy update.
-    pub epochs: usize,
-    /// Test episodes per iteration.
-    pub tests: usize,
-}
+/// Every registry parameter's value in one configuration (the defaults
+/// included), in registry order; in JSON a map of key → value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Parameters(Vec<(&'static Parameter, Value)>);
 
 impl Parameters {
-    /// The parameters `protocol` runs with.
-    pub fn of(protocol: &Protocol) -> Self {
-        let c = &protocol.config;
-        Self {
-            temperature: c.temperature,
-            demonstration_noise: protocol.demonstration_noise.unwrap_or_else(|| protocol.task.demonstration_noise()),
-            disturbance_scale: c.disturbance_scale,
-            iterations: c.iterations,
-            episodes: c.episodes_per_iteration,
-            epochs: c.policy.epochs,
-            tests: c.tests_per_iteration,
-        }
+    /// The values of `registry`'s parameters `protocol` runs with.
+    pub fn of(protocol: &Protocol, registry: &[&'static Parameter]) -> Self {
+        let setup = Setup {
+            task: protocol.task,
+            config: protocol.config.clone(),
+            demonstration_noise: protocol.demonstration_noise,
+        };
+        Self(registry.iter().map(|p| (*p, (p.get)(&setup))).collect())
     }
 
-    /// The value of `p`.
-    pub fn get(&self, p: Parameter) -> Value {
-        let count = |n: usize| Value::Count(n as u64);
-        match p {
-            Parameter::Temperature => Value::Real(self.temperature),
-            Parameter::DemonstrationNoise => Value::Real(self.demonstration_noise),
-            Parameter::DisturbanceScale => Value::Real(self.disturbance_scale),
-            Parameter::Iterations => count(self.iterations),
-            Parameter::Episodes => count(self.episodes),
-            Parameter::Epochs => count(self.epochs),
-            Parameter::Tests => count(self.tests),
+    /// The value of `p` (`None`: not a parameter of this sweep's registry).
+    pub fn get(&self, p: &Parameter) -> Option<Value> {
+        self.0.iter().find(|(q, _)| *q == p).map(|(_, v)| *v)
+    }
+
+    /// The parameters, in registry order.
+    pub fn parameters(&self) -> impl Iterator<Item = &'static Parameter> + '_ {
+        self.0.iter().map(|(p, _)| *p)
+    }
+
+    /// `β/sd(R) = 0.5`, `σ = 0.3 m`: a parameter's value as the tables write it.
+    fn assignment(&self, p: &Parameter) -> String {
+        let v = self.get(p).map_or_else(|| "–".to_string(), |v| v.to_string());
+        format!("{} = {v}{}", p.symbol, p.unit())
+    }
+}
+
+impl Serialize for Parameters {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (p, v) in &self.0 {
+            map.serialize_entry(p.key, v)?;
         }
+        map.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Parameters {
+    /// Keys of [`PARAMETERS`], each value of its parameter's kind.
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let map: Vec<(String, Value)> = Grid::deserialize_pairs(d)?;
+        let mut out = Vec::with_capacity(map.len());
+        for (k, v) in map {
+            let p =
+                find(&PARAMETERS, &k).ok_or_else(|| serde::de::Error::custom(format!("unknown parameter `{k}`")))?;
+            out.push((p, p.check(v).map_err(serde::de::Error::custom)?));
+        }
+        Ok(Parameters(out))
+    }
+}
+
+impl Grid {
+    /// A map of key → one value, in order.
+    fn deserialize_pairs<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(String, Value)>, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = Vec<(String, Value)>;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a map of parameter keys to values")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+                let mut entries = Vec::new();
+                while let Some(e) = map.next_entry::<String, Value>()? {
+                    entries.push(e);
+                }
+                Ok(entries)
+            }
+        }
+        d.deserialize_map(Visitor)
     }
 }
 
@@ -295,7 +237,7 @@ impl Parameters {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Configuration {
     /// `name=value` of each swept parameter (more than one value in the
-    /// grid), `_`-separated in [`Parameter::ALL`] order, e.g.
+    /// grid), `_`-separated in the registry's order ([`tawdi::parameter::PARAMETERS`]), e.g.
     /// `beta=0.5_alpha=2`; [`SINGLE_KEY`] when nothing is swept. ASCII
     /// letters, digits, `=`, `_`, `.`, `-` (exponents, `1e-5`) only.
     pub key: String,
@@ -333,80 +275,44 @@ pub struct SweepOutput {
 }
 
 impl Grid {
-    /// The values listed for `p` (`None`: not in the file).
-    pub fn values(&self, p: Parameter) -> Option<Vec<Value>> {
-        let reals = |v: &Option<Vec<f64>>| v.as_ref().map(|v| v.iter().map(|x| Value::Real(*x)).collect());
-        let counts = |v: &Option<Vec<u64>>| v.as_ref().map(|v| v.iter().map(|x| Value::Count(*x)).collect());
-        match p {
-            Parameter::Temperature => reals(&self.temperature),
-            Parameter::DemonstrationNoise => reals(&self.demonstration_noise),
-            Parameter::DisturbanceScale => reals(&self.disturbance_scale),
-            Parameter::Iterations => counts(&self.iterations),
-            Parameter::Episodes => counts(&self.episodes),
-            Parameter::Epochs => counts(&self.epochs),
-            Parameter::Tests => counts(&self.tests),
-        }
-    }
-
-    /// How many values `p` has (1 when not listed: the default).
-    fn len(&self, p: Parameter) -> usize {
-        match p {
-            Parameter::Temperature => self.temperature.as_ref().map_or(1, Vec::len),
-            Parameter::DemonstrationNoise => self.demonstration_noise.as_ref().map_or(1, Vec::len),
-            Parameter::DisturbanceScale => self.disturbance_scale.as_ref().map_or(1, Vec::len),
-            Parameter::Iterations => self.iterations.as_ref().map_or(1, Vec::len),
-            Parameter::Episodes => self.episodes.as_ref().map_or(1, Vec::len),
-            Parameter::Epochs => self.epochs.as_ref().map_or(1, Vec::len),
-            Parameter::Tests => self.tests.as_ref().map_or(1, Vec::len),
-        }
+    /// The values listed for `p` under any of its names (`None`: not in the file).
+    pub fn values(&self, p: &Parameter) -> Option<&[Value]> {
+        self.0.iter().find(|(k, _)| p.is_named(k)).map(|(_, v)| v.as_slice())
     }
 }
-
-/// `overrides` with `p` set to `v`.
-fn set(overrides: &mut Overrides, p: Parameter, v: Value) {
-    let count = |v: Value| match v {
-        Value::Count(n) => usize::try_from(n).unwrap_or(usize::MAX),
-        Value::Real(x) => x as usize,
-    };
-    let real = |v: Value| match v {
-        Value::Real(x) => x,
-        Value::Count(n) => n as f64,
-    };
-    match p {
-        Parameter::Temperature => overrides.temperature = Some(real(v)),
-        Parameter::DemonstrationNoise => overrides.demonstration_noise = Some(real(v)),
-        Parameter::DisturbanceScale => overrides.disturbance_scale = Some(real(v)),
-        Parameter::Iterations => overrides.iterations = Some(count(v)),
-        Parameter::Episodes => overrides.episodes_per_iteration = Some(count(v)),
-        Parameter::Epochs => overrides.epochs = Some(count(v)),
-        Parameter::Tests => overrides.tests_per_iteration = Some(count(v)),
-    }
-}
-
-/// A check of one value beyond the domain (e.g. the command line's upper
-/// bounds): `Err(reason)` refuses it.
-pub type Bounds<'a> = &'a dyn Fn(Parameter, Value) -> Result<(), String>;
 
 impl Sweep {
-    /// Check `spec` and expand its grid ([`Sweep::with_bounds`] without
-    /// further bounds).
+    /// Check `spec` and expand its grid over the parameter registry
+    /// ([`Sweep::with_registry`] of [`PARAMETERS`]).
     pub fn new(spec: SweepSpec) -> Result<Self, SweepError> {
-        Self::with_bounds(spec, &|_, _| Ok(()))
+        Self::with_registry(spec, &PARAMETERS)
     }
 
-    /// Check `spec` and expand its grid. In this order, so that nothing is
-    /// sized by an unchecked number: empty lists, the seeds, the number of
-    /// runs (≤ [`MAX_JOBS`]), duplicates, each value's domain (`bounds`,
-    /// then [`Overrides::config`]'s and the counts' `≥ 1`).
-    pub fn with_bounds(spec: SweepSpec, bounds: Bounds<'_>) -> Result<Self, SweepError> {
+    /// Check `spec` and expand its grid over the parameters of `registry`.
+    /// In this order, so that nothing is sized by an unchecked number: each
+    /// grid key names one parameter, empty lists, the seeds, the number of
+    /// runs (≤ [`MAX_JOBS`]), duplicates, each value's domain (the
+    /// parameter's [`tawdi::parameter::Range`]). The grid is kept in
+    /// registry order under each parameter's key.
+    pub fn with_registry(mut spec: SweepSpec, registry: &[&'static Parameter]) -> Result<Self, SweepError> {
         if spec.methods.as_ref().is_some_and(Vec::is_empty) {
             return Err(SweepError::EmptyList("methods".into()));
         }
-        for p in Parameter::ALL {
-            if spec.grid.len(p) == 0 {
-                return Err(SweepError::EmptyList(p.to_string()));
+        let mut lists: Vec<(&'static Parameter, Vec<Value>)> = Vec::new();
+        for (key, values) in &spec.grid.0 {
+            let Some(p) = find(registry, key) else {
+                let known: Vec<&str> = registry.iter().map(|p| p.key).collect();
+                return Err(SweepError::UnknownKey { key: key.clone(), known: known.join(", ") });
+            };
+            if lists.iter().any(|(q, _)| *q == p) {
+                return Err(SweepError::TwoKeys { key: grid_name(p) });
             }
+            if values.is_empty() {
+                return Err(SweepError::EmptyList(grid_name(p)));
+            }
+            lists.push((p, values.clone()));
         }
+        lists.sort_by_key(|(p, _)| registry.iter().position(|q| q == p));
         let seeds_error = |reason: &str| SweepError::Seeds {
             seeds: spec.seeds,
             first_seed: spec.first_seed,
@@ -419,7 +325,7 @@ impl Sweep {
             return Err(seeds_error("the last seed would be beyond 2^64 − 1"));
         }
         let methods = spec.methods.clone().unwrap_or_else(|| Method::ALL.to_vec());
-        let configurations = Parameter::ALL.iter().try_fold(1usize, |n, p| n.checked_mul(spec.grid.len(*p)));
+        let configurations = lists.iter().try_fold(1usize, |n, (_, v)| n.checked_mul(v.len()));
         let jobs = configurations
             .and_then(|c| c.checked_mul(methods.len()))
             .and_then(|j| usize::try_from(spec.seeds).ok().and_then(|s| j.checked_mul(s)));
@@ -437,36 +343,24 @@ impl Sweep {
                 return Err(SweepError::Duplicate { key: "methods".into(), value: m.name().into() });
             }
         }
-        let mut lists: Vec<(Parameter, Vec<Value>)> = Vec::new();
-        for p in Parameter::ALL {
-            let Some(values) = spec.grid.values(p) else { continue };
-            // −0 is 0 (the same protocol, and the key "0", not "-0").
-            let values: Vec<Value> = values
-                .into_iter()
-                .map(|v| match v {
-                    Value::Real(x) => Value::Real(x + 0.0),
-                    c => c,
-                })
-                .collect();
-            for (i, v) in values.iter().enumerate() {
-                if values[..i].contains(v) {
-                    return Err(SweepError::Duplicate { key: p.to_string(), value: v.to_string() });
+        for (p, values) in &mut lists {
+            for i in 0..values.len() {
+                let v = values[i];
+                // Of the parameter's kind, in its domain; −0 is 0 (the same
+                // protocol, and the key "0", not "-0").
+                values[i] = p.check(v).map_err(|e| SweepError::OutOfDomain {
+                    key: grid_name(p),
+                    value: v.to_string(),
+                    reason: e.to_string(),
+                })?;
+                if values[..i].contains(&values[i]) {
+                    return Err(SweepError::Duplicate { key: grid_name(p), value: values[i].to_string() });
                 }
-                let refuse =
-                    |reason: String| SweepError::OutOfDomain { key: p.to_string(), value: v.to_string(), reason };
-                bounds(p, *v).map_err(refuse)?;
-                if matches!(v, Value::Count(0)) {
-                    return Err(refuse("at least 1".into()));
-                }
-                let mut o = Overrides::default();
-                set(&mut o, p, *v);
-                Protocol::new(spec.task, &o, methods.clone(), Vec::new()).map_err(|e| refuse(e.to_string()))?;
             }
-            lists.push((p, values));
         }
         let seeds: Vec<u64> = (spec.first_seed..=spec.first_seed + (spec.seeds - 1)).collect();
-        let swept: Vec<Parameter> = lists.iter().filter(|(_, v)| v.len() > 1).map(|(p, _)| *p).collect();
-        let mut points: Vec<Vec<(Parameter, Value)>> = vec![Vec::new()];
+        let swept: Vec<&Parameter> = lists.iter().filter(|(_, v)| v.len() > 1).map(|(p, _)| *p).collect();
+        let mut points: Vec<Vec<(&'static Parameter, Value)>> = vec![Vec::new()];
         for (p, values) in &lists {
             points = points
                 .into_iter()
@@ -483,7 +377,7 @@ impl Sweep {
         for point in points {
             let mut o = Overrides::default();
             for &(p, v) in &point {
-                set(&mut o, p, v);
+                o.values.set(p, v);
             }
             let protocol =
                 Protocol::new(spec.task, &o, methods.clone(), seeds.clone()).map_err(|e: ProtocolError| {
@@ -492,18 +386,25 @@ impl Sweep {
             let key = point
                 .iter()
                 .filter(|(p, _)| swept.contains(p))
-                .map(|(p, v)| format!("{}={v}", p.short()))
+                .map(|(p, v)| format!("{}={v}", p.short))
                 .collect::<Vec<_>>()
                 .join("_");
             let key = if key.is_empty() { SINGLE_KEY.to_string() } else { key };
-            out.push(Configuration { key, parameters: Parameters::of(&protocol), protocol });
+            out.push(Configuration { key, parameters: Parameters::of(&protocol, registry), protocol });
         }
+        spec.grid = Grid(lists.into_iter().map(|(p, v)| (p.key.to_string(), v)).collect());
         Ok(Sweep { spec, configurations: out })
     }
 
-    /// The parameters with more than one value, in [`Parameter::ALL`] order.
-    pub fn swept(&self) -> Vec<Parameter> {
-        Parameter::ALL.into_iter().filter(|p| self.spec.grid.len(*p) > 1).collect()
+    /// The parameters with more than one value, in registry order.
+    pub fn swept(&self) -> Vec<&'static Parameter> {
+        let Some(first) = self.configurations.first() else { return Vec::new() };
+        first.parameters.parameters().filter(|p| self.spec.grid.values(p).is_some_and(|v| v.len() > 1)).collect()
+    }
+
+    /// The parameters of the sweep's registry, in order.
+    pub fn parameters(&self) -> Vec<&'static Parameter> {
+        self.configurations.first().map(|c| c.parameters.parameters().collect()).unwrap_or_default()
     }
 
     /// Every run: configuration by configuration, each configuration's
@@ -629,7 +530,7 @@ impl SweepSummary {
             format: FORMAT,
             version: VERSION,
             sweep: sweep.spec.clone(),
-            swept: sweep.swept().into_iter().map(Parameter::key).collect(),
+            swept: sweep.swept().into_iter().map(|p| p.key).collect(),
             configurations,
         }
     }
@@ -668,7 +569,7 @@ pub fn sweep_markdown(sweep: &Sweep, summary: &SweepSummary, results: &[&Results
             p.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", "),
         ));
         let fixed: Vec<String> =
-            Parameter::ALL.into_iter().filter(|q| !swept.contains(q)).map(|q| assignment(q, &c.parameters)).collect();
+            sweep.parameters().into_iter().filter(|q| !swept.contains(q)).map(|q| c.parameters.assignment(q)).collect();
         md.push_str(&format!("Fixed: {} (optimal threshold {}). ", fixed.join(", "), p.config.optimal_threshold));
     }
     if swept.is_empty() {
@@ -677,9 +578,9 @@ pub fn sweep_markdown(sweep: &Sweep, summary: &SweepSummary, results: &[&Results
         let lists: Vec<String> = swept
             .iter()
             .map(|q| {
-                let values = spec.grid.values(*q).unwrap_or_default();
+                let values = spec.grid.values(q).unwrap_or_default();
                 let values = values.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", ");
-                format!("{} ∈ {{{values}}}{}", q.symbol(), q.unit())
+                format!("{} ∈ {{{values}}}{}", q.symbol, q.unit())
             })
             .collect();
         md.push_str(&format!("Swept: {}.\n\n", lists.join(", ")));
@@ -705,7 +606,7 @@ pub fn sweep_markdown(sweep: &Sweep, summary: &SweepSummary, results: &[&Results
     columns.sort_by_key(|c| c.0);
     md.push_str("## Findings across configurations\n\n| configuration |");
     for q in &swept {
-        md.push_str(&format!(" {} |", q.symbol()));
+        md.push_str(&format!(" {} |", q.symbol));
     }
     for (n, subject) in &columns {
         match subject {
@@ -719,7 +620,7 @@ pub fn sweep_markdown(sweep: &Sweep, summary: &SweepSummary, results: &[&Results
     for c in &summary.configurations {
         md.push_str(&format!("| [`{0}`]({0}/results.md) |", c.key));
         for q in &swept {
-            md.push_str(&format!(" {} |", c.parameters.get(*q)));
+            md.push_str(&format!(" {} |", c.parameters.get(q).map_or_else(|| "–".to_string(), |v| v.to_string())));
         }
         for (n, subject) in &columns {
             let f = c.findings.iter().find(|f| f.finding == *n);
@@ -749,7 +650,7 @@ pub fn sweep_markdown(sweep: &Sweep, summary: &SweepSummary, results: &[&Results
     md.push_str(&trade_off_markdown(sweep, results));
     md.push_str("\n## Configurations\n");
     for (c, r) in sweep.configurations.iter().zip(results) {
-        let params: Vec<String> = Parameter::ALL.into_iter().map(|q| assignment(q, &c.parameters)).collect();
+        let params: Vec<String> = c.parameters.parameters().map(|q| c.parameters.assignment(q)).collect();
         md.push_str(&format!("\n### [`{0}`]({0}/results.md)\n\n{1}.\n\n", c.key, params.join(", ")));
         md.push_str(&summary_table(r));
     }
@@ -803,11 +704,6 @@ pub fn trade_off_markdown(sweep: &Sweep, results: &[&Results]) -> String {
     )
 }
 
-/// `β = 0.5`, `σ = 0.3 m`: a parameter's value as the tables write it.
-fn assignment(q: Parameter, p: &Parameters) -> String {
-    format!("{} = {}{}", q.symbol(), p.get(q), q.unit())
-}
-
 /// `sweep.json` and the top `results.md` from each configuration's
 /// results (grid order), in the order a writer should write them.
 pub fn summary_files(sweep: &Sweep, results: &[&Results]) -> Result<Vec<(&'static str, String)>, serde_json::Error> {
@@ -843,6 +739,7 @@ pub fn sweep_report(sweep: &Sweep, outputs: &[SweepOutput]) -> Result<SweepRepor
 mod tests {
     use super::*;
     use crate::shard::{AnyShardFile, MergeError, Shard, ShardFile, SweepShardFile, merge_any, merge_sweep};
+    use tawdi::parameter::{DEMONSTRATION_NOISE, DISTURBANCE_SCALE, EPOCHS, ITERATIONS, TEMPERATURE, TESTS};
 
     fn spec(json: &str) -> SweepSpec {
         serde_json::from_str(json).unwrap()
@@ -886,9 +783,9 @@ mod tests {
         assert_eq!(c.methods, Method::ALL, "no methods: all of them");
         let defaults = Overrides::default().config(TaskKind::Excavation).unwrap();
         assert_eq!(c.config.policy.epochs, defaults.policy.epochs, "a parameter not listed takes the default");
-        assert_eq!(s.configurations[2].parameters.demonstration_noise, 0.3);
+        assert_eq!(s.configurations[2].parameters.get(&DEMONSTRATION_NOISE), Some(Value::Real(0.3)));
         assert_eq!(c.demonstration_noise, None, "σ not listed: the task's own scenario");
-        assert_eq!(s.swept(), [Parameter::Temperature, Parameter::DisturbanceScale]);
+        assert_eq!(s.swept(), [&TEMPERATURE, &DISTURBANCE_SCALE]);
         // Stable: the same file expands to the same configurations.
         assert_eq!(sweep(&serde_json::to_string(&s.spec).unwrap()).unwrap(), s);
     }
@@ -912,7 +809,7 @@ mod tests {
         let one = sweep(r#"{"task": "reaching", "seeds": 1, "grid": {"alpha": [2]}}"#).unwrap();
         assert_eq!(one.configurations.len(), 1);
         assert_eq!(one.configurations[0].key, SINGLE_KEY);
-        let o = Overrides { disturbance_scale: Some(2.0), ..Overrides::default() };
+        let o = Overrides::new().with(&DISTURBANCE_SCALE, 2.0);
         assert_eq!(one.configurations[0].protocol, Protocol::new(TaskKind::Reaching, &o, vec![], vec![0]).unwrap());
     }
 
@@ -920,19 +817,31 @@ mod tests {
     fn unknown_keys_are_refused_and_the_papers_symbols_accepted() {
         for bad in [
             r#"{"task": "reaching", "seeds": 1, "gird": {}}"#,
-            r#"{"task": "reaching", "seeds": 1, "grid": {"temprature": [1]}}"#,
-            r#"{"task": "reaching", "seeds": 1, "grid": {"beta": [1], "temperature": [2]}}"#,
             r#"{"task": "reaching", "methods": ["TAW-DI", "NOPE"]}"#,
             r#"{"task": "digging"}"#,
-            r#"{"task": "reaching", "grid": {"K": [-1]}}"#,
-            r#"{"task": "reaching", "grid": {"K": [1.5]}}"#,
+            r#"{"task": "reaching", "grid": {"K": ["three"]}}"#,
         ] {
             assert!(serde_json::from_str::<SweepSpec>(bad).is_err(), "{bad}");
         }
-        let s = spec(r#"{"task": "reaching", "methods": ["DARTo", "DART*"], "grid": {"alpha": [1], "E": [3]}}"#);
+        for (bad, why) in [
+            (r#"{"task": "reaching", "seeds": 1, "grid": {"temprature": [1]}}"#, "unknown field `temprature`"),
+            (r#"{"task": "reaching", "seeds": 1, "grid": {"beta": [1], "temperature": [2]}}"#, "two names"),
+            (r#"{"task": "reaching", "grid": {"K": [-1]}}"#, "\"-1\" is not a whole number"),
+            (r#"{"task": "reaching", "grid": {"K": [1.5]}}"#, "\"1.5\" is not a whole number"),
+        ] {
+            let e = sweep(bad).unwrap_err().to_string();
+            assert!(e.contains(why), "{bad}: {e}");
+        }
+        let s = sweep(r#"{"task": "reaching", "methods": ["DARTo", "DART*"], "grid": {"E": [3], "alpha": [1]}}"#)
+            .unwrap()
+            .spec;
         assert_eq!(s.methods, Some(vec![Method::DartAll, Method::DartStar]));
         assert_eq!((s.seeds, s.first_seed), (DEFAULT_SEEDS, 0));
-        assert_eq!((s.grid.disturbance_scale, s.grid.episodes), (Some(vec![1.0]), Some(vec![3])));
+        let grid = vec![
+            ("disturbance_scale".to_string(), vec![Value::Real(1.0)]),
+            ("episodes".to_string(), vec![Value::Count(3)]),
+        ];
+        assert_eq!(s.grid, Grid(grid), "registry order, each parameter's key and kind");
     }
 
     #[test]
@@ -949,18 +858,22 @@ mod tests {
             r#"{"task": "reaching", "grid": {"beta": [1, 0]}}"#,
             "`grid.temperature (β/sd(R))` value 0 is out of its domain",
         );
-        refused(r#"{"task": "reaching", "grid": {"alpha": [-1]}}"#, "disturbance scale α = -1");
-        refused(r#"{"task": "reaching", "grid": {"sigma": [0.3, -0.1]}}"#, "demonstration noise σ = -0.1");
+        refused(
+            r#"{"task": "reaching", "grid": {"alpha": [-1]}}"#,
+            "value -1 is out of its domain: -1 is out of range",
+        );
+        refused(r#"{"task": "reaching", "grid": {"sigma": [0.3, -0.1]}}"#, "(σ)` value -0.1 is out of its domain");
         refused(
             r#"{"task": "reaching", "grid": {"tests": [0]}}"#,
-            "`grid.tests` value 0 is out of its domain: at least 1",
+            "`grid.tests` value 0 is out of its domain: 0 is out of range: at least 1",
         );
         refused(r#"{"task": "reaching", "seeds": 0}"#, "at least one seed");
         refused(r#"{"task": "reaching", "seeds": 2, "first_seed": 18446744073709551615}"#, "beyond 2^64");
-        let bounded = Sweep::with_bounds(spec(r#"{"task": "reaching", "grid": {"epochs": [10, 200]}}"#), &|p, v| {
-            if p == Parameter::Epochs && v == Value::Count(200) { Err("too many".into()) } else { Ok(()) }
-        });
-        assert_eq!(bounded.unwrap_err().to_string(), "`grid.epochs` value 200 is out of its domain: too many");
+        refused(
+            r#"{"task": "reaching", "grid": {"epochs": [10, 200000]}}"#,
+            "`grid.epochs` value 200000 is out of its domain: 200000 is out of range: at most 100000, a thousand \
+             times the default of 100 (training would not end)",
+        );
     }
 
     #[test]
@@ -1064,14 +977,12 @@ mod tests {
         let outputs: Vec<SweepOutput> = s.jobs().into_iter().map(|j| s.run_output(j)).collect();
         let r = sweep_report(&s, &outputs).unwrap();
         assert_eq!(r.configurations.iter().map(|(k, _)| k.as_str()).collect::<Vec<_>>(), ["alpha=1", "alpha=2"]);
-        let o = Overrides {
-            iterations: Some(1),
-            epochs: Some(1),
-            tests_per_iteration: Some(1),
-            disturbance_scale: Some(2.0),
-            demonstration_noise: Some(0.05),
-            ..Overrides::default()
-        };
+        let o = Overrides::new()
+            .with(&ITERATIONS, 1)
+            .with(&EPOCHS, 1)
+            .with(&TESTS, 1)
+            .with(&DISTURBANCE_SCALE, 2.0)
+            .with(&DEMONSTRATION_NOISE, 0.05);
         let p = Protocol::new(TaskKind::Reaching, &o, vec![Method::TawDi, Method::DartAll], vec![0, 1]).unwrap();
         let alone: Vec<JobOutput> = p.jobs().into_iter().map(|j| p.run_output(j)).collect();
         assert_eq!(r.configurations[1].1.files, report(&p, &alone).unwrap().files, "a configuration is its protocol");

@@ -3,6 +3,7 @@
 //! files), the plots and the scene.
 
 use eframe::egui::{self, RichText};
+use tawdi::parameter::{self, Kind, Parameter, Value};
 use tawdi::{Method, TaskKind};
 
 use super::TawdiApp;
@@ -198,26 +199,31 @@ impl TawdiApp {
     }
 
     fn settings_ui(&mut self, ui: &mut egui::Ui) {
-        // β is in units of task achievement: metres for reaching, kg for excavation.
-        let beta = self.settings.run.task.info().defaults.temperature;
         let run = &mut self.settings.run;
         ui.label(RichText::new("Experiment").strong());
         egui::Grid::new("settings").num_columns(2).show(ui, |ui| {
-            ui.label("iterations K");
-            ui.add(egui::Slider::new(&mut run.iterations, 1..=30));
-            ui.end_row();
-            ui.label("episodes per iteration E");
-            ui.add(egui::Slider::new(&mut run.episodes, 1..=8));
-            ui.end_row();
-            ui.label("temperature β");
-            ui.add(egui::Slider::new(&mut run.temperature, beta / 100.0..=beta * 100.0).logarithmic(true));
-            ui.end_row();
-            ui.label("support-point noise σ (m)");
-            ui.add(egui::Slider::new(&mut run.support_noise, 0.0..=0.6));
-            ui.end_row();
-            ui.label("epochs");
-            ui.add(egui::Slider::new(&mut run.epochs, 1..=300));
-            ui.end_row();
+            for slider in &SLIDERS {
+                ui.label(slider.label);
+                let p = slider.parameter;
+                let [lo, hi] = slider.range;
+                let changed = match p.kind {
+                    Kind::Count => {
+                        let mut n = run.count(p);
+                        let changed = ui.add(egui::Slider::new(&mut n, lo as usize..=hi as usize)).changed();
+                        changed.then_some(Value::Count(n as u64))
+                    }
+                    Kind::Real => {
+                        let mut x = run.real(p);
+                        let changed =
+                            ui.add(egui::Slider::new(&mut x, lo..=hi).logarithmic(slider.logarithmic)).changed();
+                        changed.then_some(Value::Real(x))
+                    }
+                };
+                if let Some(v) = changed.and_then(|v| p.check(v).ok()) {
+                    run.set(p, v);
+                }
+                ui.end_row();
+            }
             ui.label("seed");
             ui.add(egui::DragValue::new(&mut run.seed));
             ui.end_row();
@@ -249,7 +255,7 @@ impl TawdiApp {
                     let focused = self.runner.focused();
                     self.human = Some(HumanDemo::start(
                         self.runner.config.task,
-                        self.runner.config.support_noise,
+                        self.runner.config.support_noise(),
                         focused,
                         self.num_human_demos,
                     ));
@@ -378,3 +384,34 @@ impl TawdiApp {
 fn names(methods: &[Method]) -> String {
     methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(", ")
 }
+
+/// A registry parameter the settings panel offers, with its label and the
+/// slider's range: a teaching range inside the parameter's domain (a link
+/// may set any value of the domain, [`crate::settings::RunConfig::from_hash`]).
+struct Slider {
+    parameter: &'static Parameter,
+    label: &'static str,
+    range: [f64; 2],
+    logarithmic: bool,
+}
+
+/// The panel's sliders, in order (α and the tests stay at the task's
+/// defaults unless a link sets them).
+const SLIDERS: [Slider; 5] = [
+    Slider { parameter: &parameter::ITERATIONS, label: "iterations K", range: [1.0, 30.0], logarithmic: false },
+    Slider {
+        parameter: &parameter::EPISODES,
+        label: "episodes per iteration E",
+        range: [1.0, 8.0],
+        logarithmic: false,
+    },
+    // β as a multiple of sd(R), the spread of the achievements (default 1).
+    Slider { parameter: &parameter::TEMPERATURE, label: "temperature β", range: [0.01, 100.0], logarithmic: true },
+    Slider {
+        parameter: &parameter::DEMONSTRATION_NOISE,
+        label: "support-point noise σ (m)",
+        range: [0.0, 0.6],
+        logarithmic: false,
+    },
+    Slider { parameter: &parameter::EPOCHS, label: "epochs", range: [1.0, 300.0], logarithmic: false },
+];

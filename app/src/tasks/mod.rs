@@ -192,7 +192,9 @@ mod tests {
 
     #[test]
     fn only_the_latest_iterations_demonstrations_are_drawn_strongly() {
-        let config = crate::settings::RunConfig { iterations: 3, epochs: 2, ..Default::default() };
+        let config = crate::settings::RunConfig::default()
+            .with(&tawdi::parameter::ITERATIONS, 3)
+            .with(&tawdi::parameter::EPOCHS, 2);
         let mut runner = crate::runner::Runner::new(config);
         runner.run();
         while runner.status == crate::runner::Status::Running {
@@ -219,7 +221,7 @@ mod tests {
         for &kind in TaskKind::ALL {
             assert_eq!(view_for(kind).kind(), kind);
             let run = crate::settings::RunConfig::for_task(kind);
-            assert_eq!(run.temperature, kind.info().defaults.temperature, "{kind}");
+            assert_eq!(run.real(&tawdi::parameter::TEMPERATURE), kind.info().defaults.temperature, "{kind}");
         }
     }
 
