@@ -24,6 +24,7 @@ use tawdi_bridge::config::BridgeConfig;
 use tawdi_bridge::emulator::{self, ClockMode};
 use tawdi_bridge::episode::{Actor, EpisodeOutcome, EpisodeSpec, Progress, run_episode};
 use tawdi_bridge::link::RobotLink;
+use tawdi_bridge::recorder::EpisodeName;
 use tawdi_bridge::safety::{SafetyConfig, SafetyLayer};
 use tawdi_bridge::teleop::{KeyboardTeleop, ScriptedTeleop, Teleop};
 use tawdi_bridge::train::SigmaFile;
@@ -453,7 +454,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
                 range.start,
                 range.end,
                 names.join(", "),
-                range.end.max(next_free_episode(&a.out, a.iteration))
+                range.end.max(tawdi_bridge::recorder::next_free_episode(&a.out, a.iteration))
             );
         }
         eprintln!("--overwrite: replacing {}", names.join(", "));
@@ -473,7 +474,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
             spec.iteration = k;
             spec.episode = e;
             spec.disturbance = sigma.clone();
-            spec.record = Some((out.clone(), format!("k{k:02}_e{e:03}_{}", actor.name())));
+            spec.record = Some((out.clone(), EpisodeName::collection(k, e, &actor.name())?.to_string()));
             spec.replace_recording = overwrite;
             spec.answer_timeout = answer_timeout;
             spec.task = kind;
@@ -494,21 +495,6 @@ pub fn record(a: RecordArgs) -> Result<()> {
             Next::Continue
         },
     )
-}
-
-/// The first episode index after every recorded episode of iteration `k`.
-fn next_free_episode(dir: &Path, k: usize) -> usize {
-    let prefix = format!("k{k:02}_e");
-    tawdi_bridge::recorder::episode_files(dir)
-        .unwrap_or_default()
-        .iter()
-        .filter_map(|p| {
-            let name = p.file_name()?.to_str()?;
-            let rest = name.strip_prefix(&prefix)?;
-            rest.split('_').next()?.parse::<usize>().ok()
-        })
-        .max()
-        .map_or(0, |e| e + 1)
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -575,7 +561,8 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
             spec.episode = e;
             spec.disturbance = sigma.clone();
             spec.abort_after_silence = Duration::from_secs(3600);
-            spec.record = out.as_ref().map(|d| (d.clone(), format!("k{k:02}_e{e:03}_teleop")));
+            let name = EpisodeName::collection(k, e, "teleop")?;
+            spec.record = out.as_ref().map(|d| (d.clone(), name.to_string()));
             spec.task = task;
             spec.interrupt = Some(interrupt.clone());
             let o =
@@ -737,7 +724,7 @@ pub fn deploy(a: DeployArgs) -> Result<()> {
         move |j, link, safety, interrupt| {
             let mut spec = EpisodeSpec::new(EpisodeSeeds::test(seed, 0, j), rate);
             spec.episode = j;
-            spec.record = out.as_ref().map(|d| (d.clone(), format!("deploy_e{j:03}")));
+            spec.record = out.as_ref().map(|d| (d.clone(), EpisodeName::deploy(j).to_string()));
             spec.task = task;
             spec.interrupt = Some(interrupt.clone());
             let o = run_episode(

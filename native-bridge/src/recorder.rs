@@ -80,6 +80,125 @@ pub enum EpisodeFileError {
     Empty { path: PathBuf },
 }
 
+/// The name of an episode file (without `.jsonl`), the one scheme of the
+/// bridge's recordings: `k<iteration>_e<episode>_<actor>` for the
+/// demonstrations of Alg. 1's iteration k (`record`, `teleop --record`), and
+/// `deploy_e<episode>` for a deployed policy's episodes (`deploy --record`).
+/// The iteration has at least two digits and the episode at least three
+/// (`k00_e007_optimal`, `deploy_e012`), so the files sort by iteration,
+/// then episode. [`Display`](std::fmt::Display) writes it and
+/// [`FromStr`](std::str::FromStr) reads it back, refusing any other spelling
+/// (no sign, no extra leading zero, an actor of letters, digits, `_` and
+/// `-` only: a file name, never a path).
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub enum EpisodeName {
+    /// A demonstration of iteration `iteration` by `actor` (a demonstrator's
+    /// name, or `teleop`).
+    Collection { iteration: usize, episode: usize, actor: String },
+    /// An episode of a deployed policy.
+    Deploy { episode: usize },
+}
+
+/// Why a text is not an [`EpisodeName`].
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum EpisodeNameError {
+    /// Neither `k<iteration>_e<episode>_<actor>` nor `deploy_e<episode>`.
+    #[error("{0:?} is not an episode name (k<iteration>_e<episode>_<actor> or deploy_e<episode>)")]
+    Scheme(String),
+    /// A number that is not written as the scheme writes it (a sign, a
+    /// missing digit, an extra leading zero, a value beyond `usize`).
+    #[error("{name:?}: {field} {text:?} is not written as {width} or more digits without extra leading zeros")]
+    Number { name: String, field: &'static str, text: String, width: usize },
+    /// An empty actor, or one with a character other than an ASCII letter,
+    /// a digit, `_` or `-`.
+    #[error("{name:?}: the actor {actor:?} must be letters, digits, `_` or `-` (a file name)")]
+    Actor { name: String, actor: String },
+}
+
+impl EpisodeName {
+    /// The name of demonstration `episode` of iteration `iteration` by
+    /// `actor`; an actor that cannot be part of a file name is an error.
+    pub fn collection(iteration: usize, episode: usize, actor: &str) -> Result<Self, EpisodeNameError> {
+        let name = Self::Collection { iteration, episode, actor: actor.to_string() };
+        if !valid_actor(actor) {
+            return Err(EpisodeNameError::Actor { name: name.to_string(), actor: actor.to_string() });
+        }
+        Ok(name)
+    }
+
+    /// The name of a deployed policy's episode `episode`.
+    pub fn deploy(episode: usize) -> Self {
+        Self::Deploy { episode }
+    }
+
+    /// The iteration of a demonstration (`None` for a deployment).
+    pub fn iteration(&self) -> Option<usize> {
+        match self {
+            Self::Collection { iteration, .. } => Some(*iteration),
+            Self::Deploy { .. } => None,
+        }
+    }
+
+    /// The episode index.
+    pub fn episode(&self) -> usize {
+        match self {
+            Self::Collection { episode, .. } | Self::Deploy { episode } => *episode,
+        }
+    }
+
+    /// The name of an episode file (`<name>.jsonl` or
+    /// `<name>.jsonl.partial`), if it follows the scheme.
+    pub fn of_file(path: &Path) -> Option<Self> {
+        let file = path.file_name()?.to_str()?;
+        let stem = file.strip_suffix(".jsonl.partial").or_else(|| file.strip_suffix(".jsonl"))?;
+        stem.parse().ok()
+    }
+}
+
+fn valid_actor(actor: &str) -> bool {
+    !actor.is_empty() && actor.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+}
+
+impl std::fmt::Display for EpisodeName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Collection { iteration, episode, actor } => write!(f, "k{iteration:02}_e{episode:03}_{actor}"),
+            Self::Deploy { episode } => write!(f, "deploy_e{episode:03}"),
+        }
+    }
+}
+
+impl std::str::FromStr for EpisodeName {
+    type Err = EpisodeNameError;
+
+    fn from_str(name: &str) -> Result<Self, Self::Err> {
+        let scheme = || EpisodeNameError::Scheme(name.to_string());
+        // A number as `{:0width$}` writes it: all digits, at least `width`
+        // of them, a leading zero only to reach `width`.
+        let number = |field: &'static str, text: &str, width: usize| {
+            let bad = || EpisodeNameError::Number { name: name.to_string(), field, text: text.to_string(), width };
+            let canonical = text.len() >= width
+                && text.bytes().all(|b| b.is_ascii_digit())
+                && (text.len() == width || !text.starts_with('0'));
+            if !canonical {
+                return Err(bad());
+            }
+            text.parse::<usize>().map_err(|_| bad())
+        };
+        if let Some(rest) = name.strip_prefix("deploy_e") {
+            return Ok(Self::Deploy { episode: number("episode", rest, 3)? });
+        }
+        let rest = name.strip_prefix('k').ok_or_else(scheme)?;
+        let (k, rest) = rest.split_once("_e").ok_or_else(scheme)?;
+        let (e, actor) = rest.split_once('_').ok_or_else(scheme)?;
+        let (iteration, episode) = (number("iteration", k, 2)?, number("episode", e, 3)?);
+        if !valid_actor(actor) {
+            return Err(EpisodeNameError::Actor { name: name.to_string(), actor: actor.to_string() });
+        }
+        Ok(Self::Collection { iteration, episode, actor: actor.to_string() })
+    }
+}
+
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RecordError + '_ {
     move |source| RecordError::Io { path: path.to_path_buf(), source }
 }
@@ -317,18 +436,31 @@ pub fn existing_episodes(dir: &Path, k: usize, episodes: std::ops::Range<usize>)
     let mut out = Collisions::default();
     let Ok(files) = episode_files(dir) else { return out };
     for p in files {
-        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_string();
-        let hit = episodes.clone().any(|e| name.starts_with(&format!("k{k:02}_e{e:03}_")));
+        let hit = EpisodeName::of_file(&p).is_some_and(|n| n.iteration() == Some(k) && episodes.contains(&n.episode()));
         if !hit {
             continue;
         }
-        if name.ends_with(".partial") {
+        if p.to_string_lossy().ends_with(".partial") {
             out.partial.push(p);
         } else {
             out.complete.push(p);
         }
     }
     out
+}
+
+/// The first episode index after every episode of iteration `k` recorded in
+/// `dir` (complete or `.partial`), 0 when there is none: where a further
+/// `record` of iteration `k` starts without a collision.
+pub fn next_free_episode(dir: &Path, k: usize) -> usize {
+    episode_files(dir)
+        .unwrap_or_default()
+        .iter()
+        .filter_map(|p| EpisodeName::of_file(p))
+        .filter(|n| n.iteration() == Some(k))
+        .map(|n| n.episode() + 1)
+        .max()
+        .unwrap_or(0)
 }
 
 #[cfg(test)]
@@ -418,6 +550,77 @@ mod tests {
         assert_eq!((c.complete.len(), c.partial.len()), (1, 0));
         assert!(existing_episodes(&dir, 1, 0..2).complete.is_empty(), "another iteration");
         assert!(existing_episodes(&dir, 0, 1..3).complete.is_empty(), "other episodes");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn episode_names_round_trip_through_their_text() {
+        let names = [
+            (EpisodeName::collection(0, 0, "optimal").unwrap(), "k00_e000_optimal"),
+            (EpisodeName::collection(3, 17, "sub_optimal").unwrap(), "k03_e017_sub_optimal"),
+            (EpisodeName::collection(12, 1234, "teleop").unwrap(), "k12_e1234_teleop"),
+            (EpisodeName::collection(100, 5, "a-b_9").unwrap(), "k100_e005_a-b_9"),
+            (EpisodeName::deploy(0), "deploy_e000"),
+            (EpisodeName::deploy(4321), "deploy_e4321"),
+        ];
+        for (name, text) in names {
+            assert_eq!(name.to_string(), text);
+            assert_eq!(text.parse::<EpisodeName>().unwrap(), name, "{text}");
+            for file in [format!("eps/{text}.jsonl"), format!("eps/{text}.jsonl.partial")] {
+                assert_eq!(EpisodeName::of_file(Path::new(&file)), Some(name.clone()), "{file}");
+            }
+        }
+        let n = EpisodeName::collection(2, 9, "optimal").unwrap();
+        assert_eq!((n.iteration(), n.episode()), (Some(2), 9));
+        assert_eq!((EpisodeName::deploy(7).iteration(), EpisodeName::deploy(7).episode()), (None, 7));
+    }
+
+    #[test]
+    fn malformed_episode_names_are_refused_with_the_reason() {
+        for text in ["", "ep", "k00", "k00_e000", "x00_e000_optimal", "deploy", "k00e000_optimal"] {
+            let e = text.parse::<EpisodeName>().unwrap_err();
+            assert!(matches!(e, EpisodeNameError::Scheme(_)), "{text}: {e}");
+        }
+        for (text, field) in [
+            ("k0_e000_optimal", "iteration"),
+            ("k000_e000_optimal", "iteration"),
+            ("k-1_e000_optimal", "iteration"),
+            ("k+01_e000_optimal", "iteration"),
+            ("k00_e00_optimal", "episode"),
+            ("k00_e0001_optimal", "episode"),
+            ("k00_e 01_optimal", "episode"),
+            ("k99999999999999999999999_e000_optimal", "iteration"),
+            ("deploy_e01", "episode"),
+            ("deploy_e0001", "episode"),
+            ("deploy_e000_x", "episode"),
+        ] {
+            let e = text.parse::<EpisodeName>().unwrap_err();
+            assert!(matches!(&e, EpisodeNameError::Number { field: f, .. } if *f == field), "{text}: {e}");
+        }
+        for text in ["k00_e000_", "k00_e000_a/b", "k00_e000_..", "k00_e000_teleop:keyboard", "k00_e000_é"] {
+            let e = text.parse::<EpisodeName>().unwrap_err();
+            assert!(matches!(e, EpisodeNameError::Actor { .. }), "{text}: {e}");
+        }
+        assert!(matches!(EpisodeName::collection(0, 0, "../x"), Err(EpisodeNameError::Actor { .. })));
+        assert_eq!(EpisodeName::of_file(Path::new("eps/k00_e000_optimal.json")), None);
+        assert_eq!(EpisodeName::of_file(Path::new("eps/notes.jsonl")), None);
+    }
+
+    #[test]
+    fn the_next_free_episode_follows_every_file_of_the_iteration() {
+        let dir = scratch("next-free");
+        assert_eq!(next_free_episode(&dir, 0), 0, "an empty folder");
+        for name in ["k00_e000_optimal.jsonl", "k00_e004_sub_optimal.jsonl.partial", "k01_e009_optimal.jsonl"] {
+            std::fs::write(dir.join(name), "").unwrap();
+        }
+        std::fs::write(dir.join("deploy_e020.jsonl"), "").unwrap();
+        std::fs::write(dir.join("k00_e0100_bad.jsonl"), "").unwrap();
+        assert_eq!(next_free_episode(&dir, 0), 5);
+        assert_eq!(next_free_episode(&dir, 1), 10);
+        assert_eq!(next_free_episode(&dir, 2), 0);
+        let c = existing_episodes(&dir, 0, 3..5);
+        assert_eq!((c.complete.len(), c.partial.len()), (0, 1));
+        assert_eq!(existing_episodes(&dir, 0, 0..1).complete, vec![dir.join("k00_e000_optimal.jsonl")]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
