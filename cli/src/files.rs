@@ -17,9 +17,6 @@ pub const MAX_SHARD_BYTES: u64 = 256 << 20;
 /// tens of KB).
 pub const MAX_POLICY_BYTES: u64 = 256 << 20;
 
-/// The largest `sigma.json` read (a Σ of a handful of actions is < 1 KiB).
-pub const MAX_SIGMA_BYTES: u64 = 1 << 20;
-
 /// A shard's `shard.json` as text.
 pub fn read_shard(path: &Path) -> Result<String> {
     let bytes = tawdi_bridge::fsio::read_regular_bounded(path, MAX_SHARD_BYTES, "shard file")?;

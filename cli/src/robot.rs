@@ -7,7 +7,7 @@
 //! ([`run_episodes`]).
 
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 use std::ops::Range;
@@ -18,7 +18,7 @@ use anyhow::{Context, Result, bail};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, ValueEnum};
 use tawdi::alg1::{EpisodeSeeds, Method};
-use tawdi::{Disturbance, Policy, TaskKind};
+use tawdi::{Policy, TaskKind};
 use tawdi_bridge::args;
 use tawdi_bridge::config::BridgeConfig;
 use tawdi_bridge::emulator::{self, ClockMode};
@@ -27,7 +27,7 @@ use tawdi_bridge::link::RobotLink;
 use tawdi_bridge::recorder::EpisodeName;
 use tawdi_bridge::safety::{SafetyConfig, SafetyLayer};
 use tawdi_bridge::teleop::{KeyboardTeleop, ScriptedTeleop, Teleop};
-use tawdi_bridge::train::SigmaFile;
+use tawdi_bridge::train::{InjectedSigma, SigmaFile};
 use tawdi_bridge::transport::UdpTransport;
 
 /// Options shared by the commands that talk to a robot.
@@ -396,21 +396,11 @@ pub struct RecordArgs {
     pub overwrite: bool,
 }
 
-/// Σ_k from a `sigma.json`, checked (square, `dim × dim`, finite,
-/// symmetric, PSD, within the safety layer's `max_sigma_trace`).
-fn load_sigma(path: Option<&Path>, iteration: usize, dim: usize, max_trace: Option<f64>) -> Result<Disturbance> {
-    let Some(p) = path else {
-        return Ok(Disturbance::zero(dim));
-    };
-    // train's sigma.json only as part of a whole unit of its outputs.
-    tawdi_bridge::train::check_output_file(p)?;
-    let bytes = crate::files::read_bounded(p, crate::files::MAX_SIGMA_BYTES, "sigma file")?;
-    let (f, d) = SigmaFile::parse(&bytes, Some(dim), max_trace)
-        .map_err(|e| anyhow::anyhow!("{}: {e} (max_sigma_trace = {max_trace:?})", p.display()))?;
-    if f.iteration != iteration {
-        eprintln!("warning: {} is Σ for iteration {}, recording iteration {iteration}", p.display(), f.iteration);
+/// The warning of a `--sigma` file made for another iteration.
+fn warn_mismatch(s: &InjectedSigma) {
+    if let Some(m) = &s.mismatch {
+        eprintln!("warning: {m}");
     }
-    Ok(d)
 }
 
 pub fn record(a: RecordArgs) -> Result<()> {
@@ -418,9 +408,10 @@ pub fn record(a: RecordArgs) -> Result<()> {
     let c = a.robot.load()?;
     let kind = c.task;
     let scenario = kind.scenario();
-    let ad = scenario.task.action_dim();
+    let ad = kind.info().action_dim;
     let safety_cfg = c.safety()?;
-    let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
+    let sigma = SigmaFile::injected(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
+    warn_mismatch(&sigma);
     let rate = c.rate_hz()?;
     let seed = a.seed.unwrap_or(c.seed);
     let mut demos = scenario.demonstrators;
@@ -473,7 +464,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
             let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(seed, k, e), rate);
             spec.iteration = k;
             spec.episode = e;
-            spec.disturbance = sigma.clone();
+            spec.disturbance = sigma.disturbance.clone();
             spec.record = Some((out.clone(), EpisodeName::collection(k, e, &actor.name())?.to_string()));
             spec.replace_recording = overwrite;
             spec.answer_timeout = answer_timeout;
@@ -543,7 +534,8 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
     let c = a.robot.load()?;
     let ad = c.task.info().action_dim;
     let mut safety_cfg = c.safety()?;
-    let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
+    let sigma = SigmaFile::injected(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
+    warn_mismatch(&sigma);
     safety_cfg.require_deadman = true;
     let rate = c.rate_hz()?;
     let link = connect(&c, a.robot.allow_unauthenticated)?;
@@ -559,7 +551,7 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
             let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(seed, k, e), rate);
             spec.iteration = k;
             spec.episode = e;
-            spec.disturbance = sigma.clone();
+            spec.disturbance = sigma.disturbance.clone();
             spec.abort_after_silence = Duration::from_secs(3600);
             let name = EpisodeName::collection(k, e, "teleop")?;
             spec.record = out.as_ref().map(|d| (d.clone(), name.to_string()));
@@ -630,12 +622,8 @@ pub fn train(a: TrainArgs) -> Result<()> {
         cfg.policy.epochs = e;
     }
     args::check_training(&cfg).map_err(anyhow::Error::msg)?;
+    // The cap is checked with the rest of `[safety]` (`SafetyConfig::validate`).
     let safety = c.safety()?;
-    if let Some(cap) = safety.max_sigma_trace
-        && !(cap.is_finite() && cap >= 0.0)
-    {
-        bail!("safety.max_sigma_trace = {cap}: must be a finite number ≥ 0");
-    }
     eprintln!("training {} on {} episodes …", method.name(), ds.len());
     let meter = crate::progress::Meter::new("training", cfg.policy.epochs as u64, "epochs", a.quiet);
     let o = tawdi_bridge::train::train_iteration_with_progress(

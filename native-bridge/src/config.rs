@@ -733,6 +733,22 @@ drop_rate = 0.2
     }
 
     /// The example configuration of docs/bridge.md, read from the file.
+    /// The one check of the Σ cap (`train` had a second one): a negative cap
+    /// is refused with the file, and by `safety()` for any task (`train`
+    /// switches to the recording's task before it asks).
+    #[test]
+    fn a_negative_sigma_cap_is_refused_by_the_safety_table() {
+        let e = BridgeConfig::parse("[safety]\nmax_sigma_trace = -0.5\n").unwrap_err().to_string();
+        assert_eq!(e, "[safety] max_sigma_trace must be a non-negative number, not -0.5");
+        let mut cap = toml::Table::new();
+        cap.insert("max_sigma_trace".into(), toml::Value::Float(-0.5));
+        for task in TaskKind::ALL {
+            let c = BridgeConfig { task: *task, safety: Some(cap.clone()), ..BridgeConfig::default() };
+            let e = c.safety().unwrap_err().to_string();
+            assert!(e.contains("max_sigma_trace must be a non-negative number"), "{task:?}: {e}");
+        }
+    }
+
     #[test]
     fn motion_capture_rates_must_be_rates() {
         for bad in ["frame_rate_hz = 0.0", "cutoff_hz = -20.0", "frame_rate_hz = 1e9"] {

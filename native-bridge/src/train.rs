@@ -7,7 +7,7 @@
 //! Eq. (rw_dart_policy)) and [`tawdi::alg1::Learner::update_disturbance`]
 //! (Eq. (rw_dart_disturbance) via Eq. (loss_dart)), giving π^k and Σ_{k+1}.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use tawdi::alg1::{IterationRecord, Learner, Method, MethodConfig};
@@ -29,6 +29,8 @@ pub struct SigmaFile {
 
 impl SigmaFile {
     pub const FORMAT: &'static str = "tawdi-sigma";
+    /// The largest `sigma.json` read (a Σ of a handful of actions is < 1 KiB).
+    pub const MAX_BYTES: u64 = 1 << 20;
 
     pub fn new(iteration: usize, d: &Disturbance) -> Self {
         Self { format: Self::FORMAT.into(), iteration, sigma: d.sigma.rows(), trace: d.trace() }
@@ -42,14 +44,97 @@ impl SigmaFile {
 
     /// Parse a `sigma.json`: the format tag, then the checks of
     /// [`SigmaFile::disturbance`].
-    pub fn parse(bytes: &[u8], dim: Option<usize>, max_trace: Option<f64>) -> Result<(Self, Disturbance), String> {
-        let f: SigmaFile = serde_json::from_slice(bytes).map_err(|e| format!("not a sigma file: {e}"))?;
+    pub fn parse(
+        bytes: &[u8],
+        dim: Option<usize>,
+        max_trace: Option<f64>,
+    ) -> Result<(Self, Disturbance), SigmaParseError> {
+        let f: SigmaFile = serde_json::from_slice(bytes).map_err(SigmaParseError::Json)?;
         if f.format != Self::FORMAT {
-            return Err(format!("format {:?} is not {:?}", f.format, Self::FORMAT));
+            return Err(SigmaParseError::Format { got: f.format });
         }
-        let d = f.disturbance(dim, max_trace).map_err(|e| e.to_string())?;
+        let d = f.disturbance(dim, max_trace)?;
         Ok((f, d))
     }
+
+    /// Read the `sigma.json` at `path` for a task of `dim` actions under the
+    /// safety layer's cap `max_trace`: a file named like `train`'s output
+    /// only as part of a whole unit of its outputs ([`check_output_file`]),
+    /// a regular file of at most [`SigmaFile::MAX_BYTES`], then
+    /// [`SigmaFile::parse`] (a Σ above the cap is refused, not scaled).
+    pub fn read(path: &Path, dim: usize, max_trace: Option<f64>) -> Result<(Self, Disturbance), SigmaFileError> {
+        check_output_file(path)?;
+        let bytes = crate::fsio::read_regular_bounded(path, Self::MAX_BYTES, "sigma file")?;
+        Self::parse(&bytes, Some(dim), max_trace)
+            .map_err(|source| SigmaFileError::Parse { path: path.to_path_buf(), source })
+    }
+
+    /// Σ_k to inject into the demonstrations of iteration `iteration`: Σ = 0
+    /// without a file, else the file's ([`SigmaFile::read`]). A file made
+    /// for another iteration is used and said so
+    /// ([`InjectedSigma::mismatch`]): recording an iteration again with the
+    /// Σ of another is a choice, not an error.
+    pub fn injected(
+        path: Option<&Path>,
+        iteration: usize,
+        dim: usize,
+        max_trace: Option<f64>,
+    ) -> Result<InjectedSigma, SigmaFileError> {
+        let Some(path) = path else {
+            return Ok(InjectedSigma { disturbance: Disturbance::zero(dim), mismatch: None });
+        };
+        let (f, disturbance) = Self::read(path, dim, max_trace)?;
+        let mismatch = (f.iteration != iteration).then(|| IterationMismatch {
+            path: path.to_path_buf(),
+            file: f.iteration,
+            recording: iteration,
+        });
+        Ok(InjectedSigma { disturbance, mismatch })
+    }
+}
+
+/// Why bytes are not a usable `sigma.json` ([`SigmaFile::parse`]).
+#[derive(Debug, thiserror::Error)]
+pub enum SigmaParseError {
+    #[error("not a sigma file: {0}")]
+    Json(serde_json::Error),
+    #[error("format {got:?} is not {:?}", SigmaFile::FORMAT)]
+    Format { got: String },
+    /// The Σ fails a check (its shape, finiteness, symmetry, PSD, the cap).
+    #[error(transparent)]
+    Sigma(#[from] SigmaError),
+}
+
+/// Why [`SigmaFile::read`] does not use a file.
+#[derive(Debug, thiserror::Error)]
+pub enum SigmaFileError {
+    /// A `sigma.json` of `train` that is not part of a whole unit of its outputs.
+    #[error(transparent)]
+    Outputs(#[from] OutputsError),
+    /// Not a regular file, too large, or unreadable (the error names it).
+    #[error(transparent)]
+    Read(#[from] crate::fsio::ReadError),
+    #[error("{path}: {source}")]
+    Parse { path: PathBuf, source: SigmaParseError },
+}
+
+/// The Σ of [`SigmaFile::injected`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct InjectedSigma {
+    pub disturbance: Disturbance,
+    /// The file is Σ for another iteration than the one recorded.
+    pub mismatch: Option<IterationMismatch>,
+}
+
+/// A `sigma.json` of another iteration than the one being recorded.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{path} is Σ for iteration {file}, recording iteration {recording}")]
+pub struct IterationMismatch {
+    pub path: PathBuf,
+    /// The iteration the file is for.
+    pub file: usize,
+    /// The iteration being recorded.
+    pub recording: usize,
 }
 
 /// What training produced.
@@ -369,6 +454,73 @@ mod tests {
         // Without a configured cap the core's limit applies.
         let e = train_iteration(&ds, Method::TawDi, &config(2), 1, None).unwrap_err();
         assert!(matches!(e, TrainError::Sigma { .. }), "{e}");
+    }
+
+    fn sigma_json(iteration: usize, rows: &str) -> String {
+        format!(r#"{{"format":"tawdi-sigma","iteration":{iteration},"sigma":{rows},"trace":0}}"#)
+    }
+
+    /// `record --sigma`'s path through the library: a Σ over the safety
+    /// layer's cap is refused (not scaled down), as are a wrong shape, a
+    /// wrong format tag, JSON that is not a sigma file and a file too large;
+    /// the error names the file and keeps the core's reason.
+    #[test]
+    fn reading_a_sigma_file_refuses_what_the_safety_layer_would_not_inject() {
+        let dir = std::env::temp_dir().join(format!("tawdi-sigma-read-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let write = |name: &str, text: &str| {
+            let p = dir.join(name);
+            std::fs::write(&p, text).unwrap();
+            p
+        };
+        let ok = write("ok.json", &sigma_json(1, "[[0.1,0],[0,0.2]]"));
+        let (f, d) = SigmaFile::read(&ok, 2, Some(0.5)).unwrap();
+        assert_eq!((f.iteration, d.trace()), (1, 0.1 + 0.2));
+        let above = write("above.json", &sigma_json(1, "[[0.4,0],[0,0.4]]"));
+        let e = SigmaFile::read(&above, 2, Some(0.5)).unwrap_err();
+        assert!(
+            matches!(&e, SigmaFileError::Parse { source: SigmaParseError::Sigma(SigmaError::AboveCap { .. }), .. }),
+            "{e}"
+        );
+        assert!(e.to_string().starts_with(&format!("{}: tr Σ", above.display())), "{e}");
+        assert!(SigmaFile::read(&above, 2, Some(1.0)).is_ok(), "under a looser cap");
+        let e = SigmaFile::read(&ok, 3, Some(0.5)).unwrap_err();
+        assert!(matches!(
+            &e,
+            SigmaFileError::Parse { source: SigmaParseError::Sigma(SigmaError::Dimension { .. }), .. }
+        ));
+        let tag = write("tag.json", &sigma_json(1, "[[0.1,0],[0,0.2]]").replace("tawdi-sigma", "other"));
+        let e = SigmaFile::read(&tag, 2, Some(0.5)).unwrap_err();
+        assert!(matches!(&e, SigmaFileError::Parse { source: SigmaParseError::Format { got }, .. } if got == "other"));
+        let e = SigmaFile::read(&write("junk.json", "[1, 2]"), 2, Some(0.5)).unwrap_err();
+        assert!(e.to_string().contains("not a sigma file"), "{e}");
+        let big = write("big.json", &" ".repeat(SigmaFile::MAX_BYTES as usize + 1));
+        let e = SigmaFile::read(&big, 2, Some(0.5)).unwrap_err();
+        assert!(matches!(e, SigmaFileError::Read(crate::fsio::ReadError::TooLarge { .. })), "{e}");
+        // A lone sigma.json, not part of a unit of train's outputs.
+        let lone = write(SIGMA_FILE, &sigma_json(1, "[[0.1,0],[0,0.2]]"));
+        assert!(matches!(SigmaFile::read(&lone, 2, Some(0.5)), Err(SigmaFileError::Outputs(_))));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_injected_sigma_is_zero_without_a_file_and_says_when_the_iteration_differs() {
+        let none = SigmaFile::injected(None, 3, 2, Some(0.5)).unwrap();
+        assert_eq!(none, InjectedSigma { disturbance: Disturbance::zero(2), mismatch: None });
+        let dir = std::env::temp_dir().join(format!("tawdi-sigma-injected-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("s.json");
+        std::fs::write(&p, sigma_json(1, "[[0.1,0],[0,0.2]]")).unwrap();
+        let same = SigmaFile::injected(Some(&p), 1, 2, Some(0.5)).unwrap();
+        assert_eq!((same.disturbance.trace(), same.mismatch), (0.1 + 0.2, None));
+        let other = SigmaFile::injected(Some(&p), 2, 2, Some(0.5)).unwrap();
+        let m = other.mismatch.unwrap();
+        assert_eq!((m.file, m.recording), (1, 2));
+        assert_eq!(m.to_string(), format!("{} is Σ for iteration 1, recording iteration 2", p.display()));
+        assert!(SigmaFile::injected(Some(&p), 1, 2, Some(0.1)).is_err(), "the cap applies");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
