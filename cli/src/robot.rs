@@ -20,7 +20,7 @@ use clap::{Args, ValueEnum};
 use tawdi::alg1::{EpisodeSeeds, Method};
 use tawdi::{Policy, TaskKind};
 use tawdi_bridge::args;
-use tawdi_bridge::config::BridgeConfig;
+use tawdi_bridge::config::{BridgeConfig, ConnectError, check_unauthenticated};
 use tawdi_bridge::emulator::{self, ClockMode};
 use tawdi_bridge::episode::{Actor, EpisodeOutcome, EpisodeSpec, Progress, run_episode};
 use tawdi_bridge::link::RobotLink;
@@ -28,7 +28,6 @@ use tawdi_bridge::recorder::EpisodeName;
 use tawdi_bridge::safety::{SafetyConfig, SafetyLayer};
 use tawdi_bridge::teleop::{KeyboardTeleop, ScriptedTeleop, Teleop};
 use tawdi_bridge::train::{InjectedSigma, SigmaFile};
-use tawdi_bridge::transport::UdpTransport;
 
 /// Options shared by the commands that talk to a robot.
 #[derive(Args, Debug, Clone)]
@@ -94,49 +93,39 @@ impl RobotArgs {
             args::check_rate_hz(r).map_err(anyhow::Error::msg)?;
         }
         // Before anything else is read or sent: no unauthenticated link off loopback.
-        check_unauthenticated(c.robot, c.auth_key()?.is_some(), self.allow_unauthenticated, "the robot's address")?;
+        c.check_link(self.allow_unauthenticated).map_err(flag_hint)?;
         Ok(c)
     }
 }
 
-/// Refuse an unauthenticated link off loopback unless the operator took the
-/// risk (`--allow-unauthenticated`): an address is not an identity.
-fn check_unauthenticated(addr: SocketAddr, keyed: bool, allowed: bool, what: &str) -> Result<()> {
-    if !keyed && !addr.ip().is_loopback() && !allowed {
-        bail!(
-            "{what} {addr} is not a loopback address and no key is configured: refusing an unauthenticated link \
-             that anyone on the network can take over (forged addresses). Configure a key (--key-file, [auth] \
-             key_file, TAWDI_KEY_FILE or TAWDI_KEY; docs/protocol.md, Authentication), or pass \
-             --allow-unauthenticated to take that risk (a cable between two machines)"
-        );
+/// A refused unauthenticated link, with the flags that change it (the
+/// library's message names the configuration only).
+fn flag_hint(e: ConnectError) -> anyhow::Error {
+    match e {
+        ConnectError::Unauthenticated(u) => anyhow::anyhow!(
+            "{u}, or pass --key-file; or pass --allow-unauthenticated to take that risk (a cable between two machines)"
+        ),
+        e => e.into(),
     }
-    Ok(())
 }
 
+/// The link to the robot ([`BridgeConfig::connect`]), and what the operator
+/// is told about it.
 fn connect(c: &BridgeConfig, allow_unauthenticated: bool) -> Result<RobotLink> {
-    let bind = if c.robot.ip().is_loopback() { "127.0.0.1:0".parse()? } else { c.bind };
-    let key = c.auth_key()?;
-    check_unauthenticated(c.robot, key.is_some(), allow_unauthenticated, "the robot's address")?;
-    if key.is_none() && !c.robot.ip().is_loopback() {
+    let link = c.connect(allow_unauthenticated).map_err(flag_hint)?;
+    if !link.authenticated && !c.robot.ip().is_loopback() {
         eprintln!(
             "WARNING (--allow-unauthenticated): anyone on the network of {} can forge this link's addresses, feed \
              the bridge false states and drive the machine",
             c.robot
         );
     }
-    eprintln!(
-        "robot link to {} only: {}",
-        c.robot,
-        if key.is_some() { "authenticated (HMAC-SHA-256)" } else { "UNAUTHENTICATED (no key configured)" }
-    );
-    let t = UdpTransport::connect_with_key(bind, c.robot, key).with_context(|| format!("binding {bind}"))?;
-    let mut link = RobotLink::new(Box::new(t));
+    let auth = if link.authenticated { "authenticated (HMAC-SHA-256)" } else { "UNAUTHENTICATED (no key configured)" };
+    eprintln!("robot link to {} only: {auth}", c.robot);
     if let Some(m) = &c.mocap {
-        let rx = m.receiver().with_context(|| format!("motion capture on {}", m.bind))?;
         eprintln!("joint state from NatNet {}.{} on {}", m.version.major, m.version.minor, m.bind);
-        link.set_mocap(rx);
     }
-    Ok(link)
+    Ok(link.link)
 }
 
 /// Progress of one episode, step by step ([`crate::progress::Meter`]).
@@ -326,7 +315,8 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
     c.faults.frozen_sensor |= a.frozen_sensor;
     c.faults.dead_link |= a.dead_link;
     args::check_emulator(&c).map_err(anyhow::Error::msg)?;
-    check_unauthenticated(c.bind, key.is_some(), a.allow_unauthenticated, "the emulator's address")?;
+    check_unauthenticated(c.bind, key.is_some(), a.allow_unauthenticated, "the emulator's address")
+        .map_err(|u| flag_hint(u.into()))?;
     let task = c.task;
     let auth = if key.is_some() { "authenticated" } else { "unauthenticated" };
     let h = emulator::spawn_with_key(c, key)?;

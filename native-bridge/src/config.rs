@@ -509,6 +509,90 @@ impl BridgeConfig {
     }
 }
 
+/// A link without a key to an address off loopback, refused unless the
+/// operator takes the risk: an address is not an identity, and anyone on
+/// that network can forge one (docs/protocol.md, "Authentication").
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "{role} {addr} is not a loopback address and no key is configured: refusing an unauthenticated link that \
+     anyone on the network can take over (forged addresses); configure a key ([auth] key_file, TAWDI_KEY_FILE or \
+     TAWDI_KEY; docs/protocol.md, Authentication)"
+)]
+pub struct UnauthenticatedLink {
+    /// Whose address it is: "the robot's address", "the emulator's address".
+    pub role: &'static str,
+    pub addr: SocketAddr,
+}
+
+/// The one rule of unauthenticated links: without a key (`keyed` false),
+/// only a loopback `addr`, unless `allowed` (the operator took the risk, a
+/// cable between two machines).
+pub fn check_unauthenticated(
+    addr: SocketAddr,
+    keyed: bool,
+    allowed: bool,
+    role: &'static str,
+) -> Result<(), UnauthenticatedLink> {
+    if !keyed && !addr.ip().is_loopback() && !allowed {
+        return Err(UnauthenticatedLink { role, addr });
+    }
+    Ok(())
+}
+
+/// Why [`BridgeConfig::connect`] made no link.
+#[derive(Debug, thiserror::Error)]
+pub enum ConnectError {
+    /// The key could not be read (or `[auth] enabled = true` without one).
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Unauthenticated(#[from] UnauthenticatedLink),
+    #[error("binding {bind}: {source}")]
+    Bind { bind: SocketAddr, source: std::io::Error },
+    #[error("motion capture on {bind}: {source}")]
+    Mocap { bind: SocketAddr, source: std::io::Error },
+}
+
+/// A link made by [`BridgeConfig::connect`], with what the operator is told
+/// about it.
+pub struct Connection {
+    pub link: crate::link::RobotLink,
+    /// Every datagram is authenticated (HMAC-SHA-256 with the configured key).
+    pub authenticated: bool,
+    /// The local address the link was bound to (as asked: port 0 is any).
+    pub bind: SocketAddr,
+}
+
+impl BridgeConfig {
+    /// The robot's address as [`check_unauthenticated`] sees it: refused
+    /// without a key off loopback unless `allow_unauthenticated`. The first
+    /// check of a command that talks to a robot, before anything is sent.
+    pub fn check_link(&self, allow_unauthenticated: bool) -> Result<(), ConnectError> {
+        check_unauthenticated(self.robot, self.auth_key()?.is_some(), allow_unauthenticated, "the robot's address")?;
+        Ok(())
+    }
+
+    /// The link to the robot at `robot`: the key (if any), the rule of
+    /// unauthenticated links ([`BridgeConfig::check_link`]), a UDP transport
+    /// bound to `127.0.0.1:0` for a robot on loopback and to `bind`
+    /// otherwise, and the motion capture receiver of `[mocap]`, if any,
+    /// as the source of the joint state.
+    pub fn connect(&self, allow_unauthenticated: bool) -> Result<Connection, ConnectError> {
+        let key = self.auth_key()?;
+        let authenticated = key.is_some();
+        check_unauthenticated(self.robot, authenticated, allow_unauthenticated, "the robot's address")?;
+        let bind = if self.robot.ip().is_loopback() { SocketAddr::from(([127, 0, 0, 1], 0)) } else { self.bind };
+        let t = crate::transport::UdpTransport::connect_with_key(bind, self.robot, key)
+            .map_err(|source| ConnectError::Bind { bind, source })?;
+        let mut link = crate::link::RobotLink::new(Box::new(t));
+        if let Some(m) = &self.mocap {
+            let rx = m.receiver().map_err(|source| ConnectError::Mocap { bind: m.bind, source })?;
+            link.set_mocap(rx);
+        }
+        Ok(Connection { link, authenticated, bind })
+    }
+}
+
 /// `method` as its paper name ([`Method::name`]); read back by any of its
 /// spellings ([`Method::from_name`]: `"DARTo"`, `"taw-di"`, …).
 mod method_name {
@@ -804,6 +888,52 @@ drop_rate = 0.2
         assert!(s.joints.iter().all(|j| j.has_position_limits));
         assert_eq!(c.training().unwrap().temperature, 1.0);
         assert_eq!(c.auth.key_file.as_deref(), Some(Path::new("/etc/tawdi/lab.key")));
+    }
+
+    #[test]
+    fn an_unauthenticated_link_off_loopback_is_refused_unless_allowed() {
+        let off: SocketAddr = "192.0.2.7:47800".parse().unwrap();
+        let on: SocketAddr = "127.0.0.1:47800".parse().unwrap();
+        let e = check_unauthenticated(off, false, false, "the robot's address").unwrap_err();
+        assert_eq!(e, UnauthenticatedLink { role: "the robot's address", addr: off });
+        let text = e.to_string();
+        assert!(text.starts_with("the robot's address 192.0.2.7:47800 is not a loopback address"), "{text}");
+        assert!(!text.contains("--"), "a library message names no flag: {text}");
+        assert!(check_unauthenticated(off, false, true, "x").is_ok(), "the risk taken");
+        assert!(check_unauthenticated(off, true, false, "x").is_ok(), "a key");
+        assert!(check_unauthenticated(on, false, false, "x").is_ok(), "loopback");
+        // Through the configuration (no key: `enabled = false`, whatever the environment holds).
+        let c = BridgeConfig {
+            robot: off,
+            auth: AuthConfig { key_file: None, enabled: Some(false) },
+            ..BridgeConfig::default()
+        };
+        assert!(matches!(c.check_link(false), Err(ConnectError::Unauthenticated(_))));
+        assert!(c.check_link(true).is_ok());
+        assert!(matches!(c.connect(false), Err(ConnectError::Unauthenticated(u)) if u.addr == off));
+    }
+
+    #[test]
+    fn connect_binds_loopback_for_a_robot_on_loopback_and_authenticates_with_a_key() {
+        let dir = std::env::temp_dir().join(format!("tawdi-connect-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let key = dir.join("lab.key");
+        std::fs::write(&key, "00112233445566778899aabbccddeeff\n").unwrap();
+        let robot: SocketAddr = "127.0.0.1:9".parse().unwrap();
+        let plain = BridgeConfig {
+            robot,
+            auth: AuthConfig { key_file: None, enabled: Some(false) },
+            ..BridgeConfig::default()
+        };
+        let c = plain.connect(false).unwrap();
+        assert!(!c.authenticated);
+        assert_eq!(c.bind, "127.0.0.1:0".parse().unwrap(), "not the configured {}", plain.bind);
+        let keyed = BridgeConfig { auth: AuthConfig { key_file: Some(key.clone()), enabled: None }, ..plain.clone() };
+        assert!(keyed.connect(false).unwrap().authenticated);
+        // A key that does not read is the configuration's error, before any socket.
+        std::fs::write(&key, "not hex").unwrap();
+        assert!(matches!(keyed.connect(false), Err(ConnectError::Config(ConfigError::Key(..)))));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
