@@ -778,7 +778,8 @@ pub struct ExportArgs {
     /// Output MCAP file.
     #[arg(long, short, default_value = "episodes.mcap")]
     pub out: PathBuf,
-    /// Control period for the time stamps (s); default from the task.
+    /// Control period for the time stamps (s); default: the recording's
+    /// rate, else the dt of its task.
     #[arg(long, value_parser = args::dt_s)]
     pub dt: Option<f64>,
     /// Use the valid steps before a corrupt line (such files are refused otherwise).
@@ -809,14 +810,7 @@ pub fn export(a: ExportArgs) -> Result<()> {
         steps += f.steps;
         trajectories.extend(f.trajectories);
     }
-    let dt = a.dt.unwrap_or_else(|| {
-        trajectories
-            .first()
-            .and_then(|t| t.header.extra.get("rate_hz").and_then(|r| r.as_f64()))
-            .filter(|r| args::check_rate_hz(*r).is_ok())
-            .map(|r| 1.0 / r)
-            .unwrap_or(0.1)
-    });
+    let dt = a.dt.unwrap_or_else(|| tawdi_bridge::mcap::control_period(&trajectories));
     let bytes = tawdi_bridge::mcap::export(&trajectories, dt)?;
     tawdi_bridge::fsio::write_atomic(&a.out, &bytes).with_context(|| a.out.display().to_string())?;
     println!("wrote {} episodes ({steps} steps, {} bytes) to {}", trajectories.len(), bytes.len(), a.out.display());

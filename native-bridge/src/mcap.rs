@@ -134,6 +134,21 @@ impl McapWriter {
 const STEP_SCHEMA: &str = r#"{"type":"object","properties":{"t":{"type":"integer"},"time_s":{"type":"number"},"obs":{"type":"array","items":{"type":"number"}},"label":{"type":"array","items":{"type":"number"}},"executed":{"type":"array","items":{"type":"number"}},"flags":{"type":"integer"},"joint_angle":{"type":"array","items":{"type":"number"}},"joint_velocity":{"type":"array","items":{"type":"number"}},"surface":{"type":"array","items":{"type":"number"}}}}"#;
 const EPISODE_SCHEMA: &str = r#"{"type":"object"}"#;
 
+/// The control period (s) of recorded episodes, for the time stamps of an
+/// export that is given none: the first episode's `rate_hz` (its header,
+/// written by the bridge), if it is a rate the bridge runs at; else the
+/// `dt` of the header's task ([`tawdi::TaskKind::info`]); else, for a task
+/// this build does not know, the `dt` of [`crate::emulator::DEFAULT_TASK`].
+pub fn control_period(trajectories: &[Trajectory]) -> f64 {
+    let first = trajectories.first().map(|t| &t.header);
+    let recorded = first
+        .and_then(|h| h.extra.get("rate_hz").and_then(|r| r.as_f64()))
+        .filter(|r| crate::args::check_rate_hz(*r).is_ok())
+        .map(|r| 1.0 / r);
+    let task = first.and_then(|h| h.task.parse::<tawdi::TaskKind>().ok()).unwrap_or(crate::emulator::DEFAULT_TASK);
+    recorded.unwrap_or_else(|| task.info().dt)
+}
+
 /// Export trajectories (one after another on the time axis) to MCAP bytes.
 /// `dt` is the control period used for the time stamps.
 pub fn export(trajectories: &[Trajectory], dt: f64) -> Result<Vec<u8>, McapError> {
@@ -406,6 +421,31 @@ mod tests {
     }
 
     /// The named joints of a 31-value observation are the observation's slices.
+    #[test]
+    fn the_control_period_is_the_recorded_rate_else_the_tasks_dt() {
+        let mut tau = excavation(0);
+        tau.header.extra.insert("rate_hz".into(), 20.0.into());
+        assert_eq!(control_period(std::slice::from_ref(&tau)), 1.0 / 20.0);
+        // A rate the bridge does not run at is not a period.
+        for bad in [0.0, -5.0, 1e12] {
+            tau.header.extra.insert("rate_hz".into(), bad.into());
+            assert_eq!(control_period(std::slice::from_ref(&tau)), tawdi::TaskKind::Excavation.info().dt, "{bad}");
+        }
+        tau.header.extra.remove("rate_hz");
+        for kind in tawdi::TaskKind::ALL {
+            tau.header.task = kind.name().to_string();
+            assert_eq!(control_period(std::slice::from_ref(&tau)), kind.info().dt, "{kind:?}");
+        }
+        assert_ne!(
+            tawdi::TaskKind::Reaching.info().dt,
+            tawdi::TaskKind::Excavation.info().dt,
+            "the test tells them apart"
+        );
+        tau.header.task = "juggling".into();
+        assert_eq!(control_period(&[tau]), crate::emulator::DEFAULT_TASK.info().dt);
+        assert_eq!(control_period(&[]), crate::emulator::DEFAULT_TASK.info().dt);
+    }
+
     #[test]
     fn excavation_steps_name_their_joints() {
         let tau = excavation(3);
