@@ -22,7 +22,7 @@ use tawdi::{Policy, TaskKind};
 use tawdi_bridge::args;
 use tawdi_bridge::config::{BridgeConfig, ConnectError, check_unauthenticated};
 use tawdi_bridge::emulator::{self, ClockMode};
-use tawdi_bridge::episode::{Actor, EpisodeOutcome, EpisodeSpec, Progress, run_episode};
+use tawdi_bridge::episode::{AbortReason, Actor, EpisodeOutcome, EpisodeSpec, Progress, run_episode};
 use tawdi_bridge::link::RobotLink;
 use tawdi_bridge::recorder::EpisodeName;
 use tawdi_bridge::safety::{SafetyConfig, SafetyLayer};
@@ -167,7 +167,7 @@ fn summary(o: &EpisodeOutcome) -> String {
 /// After an episode ended by SIGINT/SIGTERM (its stop sent, its log marked
 /// aborted): no further episode, a non-zero exit.
 fn stop_if_interrupted(o: &EpisodeOutcome, e: usize) -> Result<()> {
-    if o.aborted.as_deref() == Some(tawdi_bridge::episode::INTERRUPTED) {
+    if o.aborted == Some(AbortReason::Interrupted) {
         bail!("episode {e} interrupted by a signal: the stop was sent, the log is marked aborted");
     }
     Ok(())

@@ -334,7 +334,7 @@ fn a_state_of_another_shape_aborts_the_episode() {
     spec.answer_timeout = Some(Duration::from_millis(500));
     let o =
         run_episode(&mut link, &mut Actor::Teleop(Box::new(Steady)), &mut safety, None, &spec, &mut |_| {}).unwrap();
-    let why = o.aborted.unwrap_or_default();
+    let why = o.aborted.map(|a| a.to_string()).unwrap_or_default();
     assert!(why.contains("32 observation entries") && why.contains("31"), "{why}");
     assert!(o.trajectory.len() <= 4, "{}", o.trajectory.len());
 }
@@ -410,7 +410,7 @@ fn non_finite_observations_follow_the_documented_rule() {
         let footer = &d.complete[0].1.footer;
         match outcome {
             "aborted" => {
-                let why = o.aborted.clone().unwrap_or_default();
+                let why = o.aborted.as_ref().map(|a| a.to_string()).unwrap_or_default();
                 assert!(why.contains("non-finite observation from the robot (obs[1]"), "{token}: {why:?}");
                 assert_eq!(o.link.transport.malformed, 0, "{token}: decoded, not dropped");
                 assert_eq!(o.trajectory.len(), 5, "{token}: ends at the state that carries it");
@@ -468,7 +468,7 @@ fn a_non_finite_first_observation_aborts_at_step_zero() {
     let spec = EpisodeSpec::new(EpisodeSeeds::collection(1, 0, 0), 100.0);
     let o =
         run_episode(&mut link, &mut Actor::Teleop(Box::new(Steady)), &mut safety, None, &spec, &mut |_| {}).unwrap();
-    assert!(o.aborted.unwrap_or_default().contains("obs[1] at step 0"));
+    assert!(o.aborted.map(|a| a.to_string()).unwrap_or_default().contains("obs[1] at step 0"));
     assert_eq!(o.trajectory.len(), 0);
     wait_until("the stops", || stops.load(Relaxed) >= 3);
     stop.store(true, Relaxed);

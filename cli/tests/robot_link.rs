@@ -379,7 +379,7 @@ fn out_of_range_observation_aborts_the_episode_and_stops_the_machine() {
     spec.record = Some((dir.clone(), "nonfinite".into()));
     let o =
         run_episode(&mut link, &mut Actor::Teleop(Box::new(Steady)), &mut safety, None, &spec, &mut |_| {}).unwrap();
-    let why = o.aborted.clone().unwrap_or_default();
+    let why = o.aborted.as_ref().map(|a| a.to_string()).unwrap_or_default();
     assert!(why.contains("non-finite observation from the robot (obs[0] at step 12)"), "{why:?}");
     assert_eq!(o.link.transport.malformed, 0, "{:?}", o.link);
     // Every observation the bridge recorded was finite; it stopped at step 12.
@@ -413,7 +413,7 @@ fn episode_restarted_under_the_bridge_is_saved_as_aborted() {
     spec.record = Some((dir.clone(), "restarted".into()));
     let o =
         run_episode(&mut link, &mut Actor::Teleop(Box::new(Steady)), &mut safety, None, &spec, &mut |_| {}).unwrap();
-    assert!(o.aborted.as_deref().unwrap_or("").contains("restarted"), "{:?}", o.aborted);
+    assert!(o.aborted.as_ref().map(|a| a.to_string()).unwrap_or_default().contains("restarted"), "{:?}", o.aborted);
     let d = tawdi_bridge::recorder::read_dir(&dir).unwrap();
     assert_eq!(d.complete[0].1.footer.extra["aborted"], true);
     assert!(d.dataset().is_empty());
@@ -437,7 +437,11 @@ fn episode_ending_on_a_lost_link_is_saved_as_aborted_not_complete() {
     let o =
         run_episode(&mut link, &mut Actor::Teleop(Box::new(Steady)), &mut safety, None, &spec, &mut |_| {}).unwrap();
     assert_eq!(o.trajectory.len(), 34);
-    assert!(o.aborted.as_deref().unwrap_or("").contains("no state from the robot"), "{:?}", o.aborted);
+    assert!(
+        o.aborted.as_ref().map(|a| a.to_string()).unwrap_or_default().contains("no state from the robot"),
+        "{:?}",
+        o.aborted
+    );
     let d = tawdi_bridge::recorder::read_dir(&dir).unwrap();
     assert_eq!(d.complete[0].1.footer.extra["aborted"], true);
     assert!(d.dataset().is_empty(), "never trained on");

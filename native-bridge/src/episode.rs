@@ -108,8 +108,126 @@ pub struct EpisodeSpec {
     pub interrupt: Option<Arc<AtomicBool>>,
 }
 
-/// The abort reason of an episode ended by SIGINT/SIGTERM.
-pub const INTERRUPTED: &str = "interrupted by a signal";
+/// Why an episode ended before its horizon, as its end line records it
+/// (`abort_reason`, beside `"aborted": true`): the text is the
+/// [`Display`](std::fmt::Display) of the reason, the very strings the bridge
+/// has always written, and reads back with [`FromStr`](std::str::FromStr) or
+/// serde (a string), so old episode files still read. A text this build does
+/// not know (another version's, another recorder's) is kept as written
+/// ([`AbortReason::Other`]): reading never fails.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum AbortReason {
+    /// SIGINT or SIGTERM ([`install_signal_flag`]).
+    #[error("interrupted by a signal")]
+    Interrupted,
+    /// The robot's step counter went backwards (another peer reset it).
+    #[error("the robot restarted the episode (its step went backwards)")]
+    EpisodeRestarted,
+    /// A state whose observation has `entries` values, its reset
+    /// acknowledgement `expected`.
+    #[error("the robot's state has {entries} observation entries, its reset_ack {expected} (at step {step})")]
+    StateShape { entries: usize, expected: usize, step: usize },
+    /// `obs[index]` is NaN or infinite.
+    #[error("non-finite observation from the robot (obs[{index}] at step {step})")]
+    NonFiniteObservation { index: usize, step: usize },
+    /// No answer for longer than `abort_after_silence` (`seconds` is
+    /// written to a tenth of a second).
+    #[error("no state from the robot for {ticks} ticks ({seconds:.1} s)")]
+    Silence { ticks: u32, seconds: f64 },
+    /// The operator's quit button.
+    #[error("operator quit")]
+    OperatorQuit,
+    /// The step limit was reached with the robot silent for the last
+    /// `ticks` ticks: no demonstration of the task.
+    #[error("no state from the robot in the last {ticks} ticks of the episode")]
+    SilentEnd { ticks: u32 },
+    /// The episode ended before its first step.
+    #[error("no step was taken")]
+    NoStep,
+    /// A recorded reason this build does not know, as written.
+    #[error("{0}")]
+    Other(String),
+}
+
+impl AbortReason {
+    /// The reason recorded in an episode's end line, if it was aborted.
+    pub fn of_footer(footer: &EpisodeFooter) -> Option<Self> {
+        let aborted = footer.extra.get("aborted").and_then(|v| v.as_bool()).unwrap_or(false);
+        let reason = footer.extra.get("abort_reason").and_then(|v| v.as_str());
+        match (aborted, reason) {
+            (_, Some(r)) => Some(r.parse().unwrap_or_else(|never: std::convert::Infallible| match never {})),
+            (true, None) => Some(Self::Other(String::new())),
+            (false, None) => None,
+        }
+    }
+}
+
+/// The fields of `text` between the literal `parts` (`parts.len() - 1` of
+/// them), if `text` is `parts[0] field parts[1] field … parts[n]`.
+fn fields<'a>(text: &'a str, parts: &[&str]) -> Option<Vec<&'a str>> {
+    let (first, rest) = parts.split_first()?;
+    let mut text = text.strip_prefix(first)?;
+    let mut out = Vec::with_capacity(rest.len());
+    for (i, part) in rest.iter().enumerate() {
+        // The last part ends the text; the others are the next occurrence.
+        let end = if i + 1 == rest.len() { text.strip_suffix(part)?.len() } else { text.find(part)? };
+        out.push(&text[..end]);
+        text = &text[end + part.len()..];
+    }
+    text.is_empty().then_some(out)
+}
+
+impl std::str::FromStr for AbortReason {
+    type Err = std::convert::Infallible;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        // A number as the reason writes it (a plain unsigned decimal).
+        fn n<T: std::str::FromStr>(s: &str) -> Option<T> {
+            s.bytes().all(|b| b.is_ascii_digit()).then(|| s.parse().ok()).flatten()
+        }
+        let parsed = match text {
+            "interrupted by a signal" => Some(Self::Interrupted),
+            "the robot restarted the episode (its step went backwards)" => Some(Self::EpisodeRestarted),
+            "operator quit" => Some(Self::OperatorQuit),
+            "no step was taken" => Some(Self::NoStep),
+            _ => None,
+        }
+        .or_else(|| {
+            let f =
+                fields(text, &["the robot's state has ", " observation entries, its reset_ack ", " (at step ", ")"])?;
+            Some(Self::StateShape { entries: n(f[0])?, expected: n(f[1])?, step: n(f[2])? })
+        })
+        .or_else(|| {
+            let f = fields(text, &["non-finite observation from the robot (obs[", "] at step ", ")"])?;
+            Some(Self::NonFiniteObservation { index: n(f[0])?, step: n(f[1])? })
+        })
+        .or_else(|| {
+            let f = fields(text, &["no state from the robot in the last ", " ticks of the episode"])?;
+            Some(Self::SilentEnd { ticks: n(f[0])? })
+        })
+        .or_else(|| {
+            let f = fields(text, &["no state from the robot for ", " ticks (", " s)"])?;
+            let seconds: f64 = f[1].parse().ok().filter(|s: &f64| s.is_finite() && *s >= 0.0)?;
+            // Only the spelling the reason writes, so the text reads back the same.
+            (format!("{seconds:.1}") == f[1]).then_some(())?;
+            Some(Self::Silence { ticks: n(f[0])?, seconds })
+        });
+        Ok(parsed.unwrap_or_else(|| Self::Other(text.to_string())))
+    }
+}
+
+impl serde::Serialize for AbortReason {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for AbortReason {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        Ok(text.parse().unwrap_or_else(|never: std::convert::Infallible| match never {}))
+    }
+}
 
 /// Make SIGINT and SIGTERM set the returned flag instead of killing the
 /// process, so the control loop ends through its stop guard (a second
@@ -167,7 +285,8 @@ pub struct EpisodeOutcome {
     pub safety: SafetyCounters,
     pub latched: Option<StopReason>,
     pub loop_stats: LoopStats,
-    pub aborted: Option<String>,
+    /// Why the episode ended early, if it did.
+    pub aborted: Option<AbortReason>,
     pub duration_s: f64,
 }
 
@@ -321,7 +440,7 @@ pub fn run_episode(
         let (_, _next) = ticker.wait();
         let mut lost_in_gap = 0;
         if spec.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
-            aborted = Some(INTERRUPTED.to_string());
+            aborted = Some(AbortReason::Interrupted);
             break;
         }
         if awaited.is_some() {
@@ -338,17 +457,14 @@ pub fn run_episode(
                 silent += 1;
             }
             if link.episode_restarted() {
-                aborted = Some("the robot restarted the episode (its step went backwards)".into());
+                aborted = Some(AbortReason::EpisodeRestarted);
                 break;
             }
             if let Some(s) = link.latest() {
                 // The robot's shape was checked at the reset; a state of
                 // another size is another machine (or a broken one).
                 if s.obs.len() != od {
-                    aborted = Some(format!(
-                        "the robot's state has {} observation entries, its reset_ack {od} (at step {t})",
-                        s.obs.len()
-                    ));
+                    aborted = Some(AbortReason::StateShape { entries: s.obs.len(), expected: od, step: t });
                     break;
                 }
                 obs.clone_from(&s.obs);
@@ -363,17 +479,14 @@ pub fn run_episode(
         safety.note_link(now_received > received || awaited.is_none());
         received = now_received;
         if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
-            aborted = Some(format!("non-finite observation from the robot (obs[{i}] at step {t})"));
+            aborted = Some(AbortReason::NonFiniteObservation { index: i, step: t });
             break;
         }
         if t >= max_steps {
             break;
         }
         if last_answer.elapsed() > spec.abort_after_silence {
-            aborted = Some(format!(
-                "no state from the robot for {silent} ticks ({:.1} s)",
-                last_answer.elapsed().as_secs_f64()
-            ));
+            aborted = Some(AbortReason::Silence { ticks: silent, seconds: last_answer.elapsed().as_secs_f64() });
             break;
         }
         // 2. The actor's label.
@@ -403,7 +516,7 @@ pub fn run_episode(
             buttons.quit |= b.quit;
         }
         if buttons.quit {
-            aborted = Some("operator quit".into());
+            aborted = Some(AbortReason::OperatorQuit);
             break;
         }
         if buttons.reset {
@@ -451,10 +564,10 @@ pub fn run_episode(
     // demonstration of the task (it was saved complete, with no score, i.e.
     // R = f64::MIN in the log): aborted, never trained on.
     if aborted.is_none() && safety.silent_ticks() >= 2 {
-        aborted = Some(format!("no state from the robot in the last {} ticks of the episode", safety.silent_ticks()));
+        aborted = Some(AbortReason::SilentEnd { ticks: safety.silent_ticks() });
     }
     if aborted.is_none() && trajectory.is_empty() {
-        aborted = Some("no step was taken".into());
+        aborted = Some(AbortReason::NoStep);
     }
     let link_stats = link.stats();
     let duration_s = started.elapsed().as_secs_f64();
@@ -481,7 +594,7 @@ pub fn run_episode(
     footer.extra.insert("latched".into(), latched);
     footer.extra.insert("aborted".into(), aborted.is_some().into());
     if let Some(a) = &aborted {
-        footer.extra.insert("abort_reason".into(), a.clone().into());
+        footer.extra.insert("abort_reason".into(), a.to_string().into());
     }
     trajectory.footer = footer.clone();
     // An episode without a single step (the operator quit at once, the
@@ -509,4 +622,75 @@ pub fn run_episode(
         aborted,
         duration_s,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every reason with the exact text the bridge wrote before it was a
+    /// type (episode files hold these strings in `abort_reason`).
+    fn recorded() -> Vec<(AbortReason, &'static str)> {
+        vec![
+            (AbortReason::Interrupted, "interrupted by a signal"),
+            (AbortReason::EpisodeRestarted, "the robot restarted the episode (its step went backwards)"),
+            (
+                AbortReason::StateShape { entries: 32, expected: 31, step: 4 },
+                "the robot's state has 32 observation entries, its reset_ack 31 (at step 4)",
+            ),
+            (
+                AbortReason::NonFiniteObservation { index: 1, step: 0 },
+                "non-finite observation from the robot (obs[1] at step 0)",
+            ),
+            (AbortReason::Silence { ticks: 30, seconds: 3.1 }, "no state from the robot for 30 ticks (3.1 s)"),
+            (AbortReason::OperatorQuit, "operator quit"),
+            (AbortReason::SilentEnd { ticks: 5 }, "no state from the robot in the last 5 ticks of the episode"),
+            (AbortReason::NoStep, "no step was taken"),
+        ]
+    }
+
+    #[test]
+    fn abort_reasons_keep_their_recorded_text_and_read_back_from_it() {
+        for (reason, text) in recorded() {
+            assert_eq!(reason.to_string(), text);
+            assert_eq!(text.parse::<AbortReason>(), Ok(reason.clone()), "{text}");
+            let json = serde_json::to_value(&reason).unwrap();
+            assert_eq!(json, serde_json::Value::String(text.into()), "serialised as the same string");
+            assert_eq!(serde_json::from_value::<AbortReason>(json).unwrap(), reason);
+        }
+        // Seconds are written to a tenth of a second, and the text reads back the same.
+        let s = AbortReason::Silence { ticks: 31, seconds: 3.04 };
+        assert_eq!(s.to_string(), "no state from the robot for 31 ticks (3.0 s)");
+        assert_eq!(s.to_string().parse::<AbortReason>().unwrap().to_string(), s.to_string());
+    }
+
+    #[test]
+    fn an_unknown_abort_reason_is_kept_as_written() {
+        for text in [
+            "",
+            "the robot caught fire",
+            "interrupted by a signal ",
+            "non-finite observation from the robot (obs[x] at step 0)",
+            "no state from the robot for 30 ticks (3.10 s)",
+            "no state from the robot for -1 ticks (3.1 s)",
+            "the robot's state has 32 observation entries, its reset_ack 31 (at step 4) and more)",
+            "non-finite observation from the robot (obs[é",
+            "no state from the robot for é ticks (3.1 s)",
+        ] {
+            let r: AbortReason = text.parse().unwrap();
+            assert_eq!(r, AbortReason::Other(text.into()), "{text:?}");
+            assert_eq!(r.to_string(), text);
+        }
+    }
+
+    #[test]
+    fn the_reason_of_an_end_line_reads_from_old_files() {
+        let line =
+            r#"{"kind":"end","steps":3,"achievement":-1.0,"aborted":true,"abort_reason":"interrupted by a signal"}"#;
+        let footer: EpisodeFooter = serde_json::from_str(line).unwrap();
+        assert_eq!(AbortReason::of_footer(&footer), Some(AbortReason::Interrupted));
+        let done: EpisodeFooter =
+            serde_json::from_str(r#"{"kind":"end","steps":3,"achievement":-1.0,"aborted":false}"#).unwrap();
+        assert_eq!(AbortReason::of_footer(&done), None);
+    }
 }
