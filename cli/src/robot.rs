@@ -24,7 +24,7 @@ use tawdi_bridge::config::{BridgeConfig, ConnectError, check_unauthenticated};
 use tawdi_bridge::emulator::{self, ClockMode};
 use tawdi_bridge::episode::{AbortReason, Actor, EpisodeOutcome, EpisodeSpec, Progress, run_episode};
 use tawdi_bridge::link::RobotLink;
-use tawdi_bridge::recorder::EpisodeName;
+use tawdi_bridge::recorder::{EpisodeFileError, EpisodeName};
 use tawdi_bridge::safety::{SafetyConfig, SafetyLayer};
 use tawdi_bridge::teleop::{KeyboardTeleop, ScriptedTeleop, Teleop};
 use tawdi_bridge::train::{InjectedSigma, SigmaFile};
@@ -738,9 +738,18 @@ pub struct ReplayArgs {
     pub partial: bool,
 }
 
+/// A file refused for a damaged line, with the flag that reads its valid
+/// steps (the library's message names no flag).
+fn partial_hint(e: EpisodeFileError) -> anyhow::Error {
+    match e {
+        EpisodeFileError::Refused { .. } => anyhow::anyhow!("{e}: pass --partial to use them"),
+        e => e.into(),
+    }
+}
+
 pub fn replay(a: ReplayArgs) -> Result<()> {
     let mut c = a.robot.load()?;
-    let file = tawdi_bridge::recorder::read_file(&a.episode, a.partial).map_err(anyhow::Error::msg)?;
+    let file = tawdi_bridge::recorder::read_file(&a.episode, a.partial).map_err(partial_hint)?;
     if file.trajectories.len() > 1 {
         eprintln!("{}: {} episodes in the file, replaying the first", a.episode.display(), file.trajectories.len());
     }
@@ -803,7 +812,7 @@ pub fn export(a: ExportArgs) -> Result<()> {
     let mut trajectories = Vec::new();
     let mut steps = 0;
     for p in &files {
-        let f = tawdi_bridge::recorder::read_file(p, a.partial).map_err(anyhow::Error::msg)?;
+        let f = tawdi_bridge::recorder::read_file(p, a.partial).map_err(partial_hint)?;
         if let Some(n) = &f.note {
             eprintln!("{}: {n}", p.display());
         }

@@ -34,8 +34,8 @@ pub enum RecordError {
     )]
     PartialExists(PathBuf),
     #[error(
-        "{0} is already recorded; it is not replaced: record into another folder, move it away, or (`record`) \
-         pass --overwrite"
+        "{0} is already recorded; it is not replaced: record into another folder, move it away, or ask for it to be \
+         replaced"
     )]
     CompleteExists(PathBuf),
 }
@@ -69,8 +69,8 @@ pub enum EpisodeFileError {
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     /// A problem stops the reading and the valid prefix was not asked for
-    /// (`--partial`).
-    #[error("{path}: {problem}; refusing to use the {steps} steps before it (pass --partial to use them)")]
+    /// ([`read_file`]'s `allow_partial`; the command line's `--partial`).
+    #[error("{path}: {problem}; refusing to use the {steps} steps before it unless a partial read is asked for")]
     Refused { path: PathBuf, problem: EpisodeProblem, steps: usize },
     /// Not one episode could be read (`problem` says why).
     #[error("{path}: no episode ({problem})")]
@@ -365,8 +365,8 @@ pub struct FileEpisodes {
     pub trajectories: Vec<Trajectory>,
     /// Steps in `trajectories`.
     pub steps: usize,
-    /// What is missing or was left out (a crash's missing end line, or with
-    /// `--partial` the corrupt line and everything after it).
+    /// What is missing or was left out (a crash's missing end line, or, in
+    /// a partial read, the corrupt line and everything after it).
     pub note: Option<String>,
 }
 
@@ -408,7 +408,7 @@ pub fn read_file(path: &Path, allow_partial: bool) -> Result<FileEpisodes, Episo
         return Err(EpisodeFileError::NoEpisode { path: path.to_path_buf(), problem });
     }
     let note = match (problem, cut_short) {
-        (Some(p), _) => Some(format!("{p}: used the {steps} steps before it (--partial)")),
+        (Some(p), _) => Some(format!("{p}: used the {steps} steps before it (a partial read, as asked)")),
         (None, true) => Some(format!("no end line (a crash): used its {steps} complete steps")),
         (None, false) => None,
     };
@@ -521,6 +521,7 @@ mod tests {
         let before = std::fs::read(&done).unwrap();
         let e = EpisodeRecorder::create(&dir, "deploy_e000", &h, false).unwrap_err();
         assert!(matches!(&e, RecordError::CompleteExists(p) if *p == done), "{e}");
+        assert!(!e.to_string().contains("--"), "a library message names no flag: {e}");
         assert_eq!(std::fs::read(&done).unwrap(), before, "untouched");
         assert!(!dir.join("deploy_e000.jsonl.partial").exists(), "nothing was started");
         // Asked to replace (record --overwrite): replaced when the new episode finishes.
@@ -639,8 +640,11 @@ mod tests {
         lines[4] = "{\"kind\":\"step\",garbage".into(); // step t = 3
         let corrupt = dir.join("k00_e000_optimal.jsonl");
         std::fs::write(&corrupt, lines.join("\n") + "\n").unwrap();
-        let e = read_file(&corrupt, false).unwrap_err().to_string();
-        assert!(e.contains("line 5") && e.contains("--partial") && e.contains("3 steps"), "{e}");
+        let e = read_file(&corrupt, false).unwrap_err();
+        assert!(matches!(&e, EpisodeFileError::Refused { steps: 3, .. }), "{e}");
+        let e = e.to_string();
+        assert!(e.contains("line 5") && e.contains("3 steps"), "{e}");
+        assert!(!e.contains("--"), "a library message names no flag: {e}");
         assert!(read_episode(&corrupt).is_err());
         let f = read_file(&corrupt, true).unwrap();
         assert_eq!(f.steps, 3);
@@ -676,7 +680,7 @@ mod tests {
             refused.to_string(),
             format!(
                 "eps/k00_e000_optimal.jsonl: line 7 is longer than the limit of {limit} bytes; refusing to use the 3 \
-                 steps before it (pass --partial to use them)"
+                 steps before it unless a partial read is asked for"
             )
         );
         let no_end =
@@ -684,7 +688,7 @@ mod tests {
         assert_eq!(
             no_end.to_string(),
             "eps/k00_e000_optimal.jsonl: the end line is missing (a complete .jsonl must have one); refusing to use \
-             the 2 steps before it (pass --partial to use them)"
+             the 2 steps before it unless a partial read is asked for"
         );
         let none = EpisodeFileError::NoEpisode { path: path.clone(), problem: EpisodeProblem::NoHeader };
         assert_eq!(none.to_string(), "eps/k00_e000_optimal.jsonl: no episode (no episode header)");
