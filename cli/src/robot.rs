@@ -7,7 +7,7 @@
 //! ([`run_episodes`]).
 
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 use std::ops::Range;
@@ -18,16 +18,16 @@ use anyhow::{Context, Result, bail};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, ValueEnum};
 use tawdi::alg1::{EpisodeSeeds, Method};
-use tawdi::{Disturbance, Policy, TaskKind};
+use tawdi::{Policy, TaskKind};
 use tawdi_bridge::args;
-use tawdi_bridge::config::BridgeConfig;
+use tawdi_bridge::config::{BridgeConfig, ConnectError, check_unauthenticated};
 use tawdi_bridge::emulator::{self, ClockMode};
-use tawdi_bridge::episode::{Actor, EpisodeOutcome, EpisodeSpec, Progress, run_episode};
+use tawdi_bridge::episode::{AbortReason, Actor, EpisodeOutcome, EpisodeSpec, Progress, run_episode};
 use tawdi_bridge::link::RobotLink;
+use tawdi_bridge::recorder::{EpisodeFileError, EpisodeName};
 use tawdi_bridge::safety::{SafetyConfig, SafetyLayer};
 use tawdi_bridge::teleop::{KeyboardTeleop, ScriptedTeleop, Teleop};
-use tawdi_bridge::train::SigmaFile;
-use tawdi_bridge::transport::UdpTransport;
+use tawdi_bridge::train::{InjectedSigma, SigmaFile};
 
 /// Options shared by the commands that talk to a robot.
 #[derive(Args, Debug, Clone)]
@@ -93,49 +93,39 @@ impl RobotArgs {
             args::check_rate_hz(r).map_err(anyhow::Error::msg)?;
         }
         // Before anything else is read or sent: no unauthenticated link off loopback.
-        check_unauthenticated(c.robot, c.auth_key()?.is_some(), self.allow_unauthenticated, "the robot's address")?;
+        c.check_link(self.allow_unauthenticated).map_err(flag_hint)?;
         Ok(c)
     }
 }
 
-/// Refuse an unauthenticated link off loopback unless the operator took the
-/// risk (`--allow-unauthenticated`): an address is not an identity.
-fn check_unauthenticated(addr: SocketAddr, keyed: bool, allowed: bool, what: &str) -> Result<()> {
-    if !keyed && !addr.ip().is_loopback() && !allowed {
-        bail!(
-            "{what} {addr} is not a loopback address and no key is configured: refusing an unauthenticated link \
-             that anyone on the network can take over (forged addresses). Configure a key (--key-file, [auth] \
-             key_file, TAWDI_KEY_FILE or TAWDI_KEY; docs/protocol.md, Authentication), or pass \
-             --allow-unauthenticated to take that risk (a cable between two machines)"
-        );
+/// A refused unauthenticated link, with the flags that change it (the
+/// library's message names the configuration only).
+fn flag_hint(e: ConnectError) -> anyhow::Error {
+    match e {
+        ConnectError::Unauthenticated(u) => anyhow::anyhow!(
+            "{u}, or pass --key-file; or pass --allow-unauthenticated to take that risk (a cable between two machines)"
+        ),
+        e => e.into(),
     }
-    Ok(())
 }
 
+/// The link to the robot ([`BridgeConfig::connect`]), and what the operator
+/// is told about it.
 fn connect(c: &BridgeConfig, allow_unauthenticated: bool) -> Result<RobotLink> {
-    let bind = if c.robot.ip().is_loopback() { "127.0.0.1:0".parse()? } else { c.bind };
-    let key = c.auth_key()?;
-    check_unauthenticated(c.robot, key.is_some(), allow_unauthenticated, "the robot's address")?;
-    if key.is_none() && !c.robot.ip().is_loopback() {
+    let link = c.connect(allow_unauthenticated).map_err(flag_hint)?;
+    if !link.authenticated && !c.robot.ip().is_loopback() {
         eprintln!(
             "WARNING (--allow-unauthenticated): anyone on the network of {} can forge this link's addresses, feed \
              the bridge false states and drive the machine",
             c.robot
         );
     }
-    eprintln!(
-        "robot link to {} only: {}",
-        c.robot,
-        if key.is_some() { "authenticated (HMAC-SHA-256)" } else { "UNAUTHENTICATED (no key configured)" }
-    );
-    let t = UdpTransport::connect_with_key(bind, c.robot, key).with_context(|| format!("binding {bind}"))?;
-    let mut link = RobotLink::new(Box::new(t));
+    let auth = if link.authenticated { "authenticated (HMAC-SHA-256)" } else { "UNAUTHENTICATED (no key configured)" };
+    eprintln!("robot link to {} only: {auth}", c.robot);
     if let Some(m) = &c.mocap {
-        let rx = m.receiver().with_context(|| format!("motion capture on {}", m.bind))?;
         eprintln!("joint state from NatNet {}.{} on {}", m.version.major, m.version.minor, m.bind);
-        link.set_mocap(rx);
     }
-    Ok(link)
+    Ok(link.link)
 }
 
 /// Progress of one episode, step by step ([`crate::progress::Meter`]).
@@ -177,7 +167,7 @@ fn summary(o: &EpisodeOutcome) -> String {
 /// After an episode ended by SIGINT/SIGTERM (its stop sent, its log marked
 /// aborted): no further episode, a non-zero exit.
 fn stop_if_interrupted(o: &EpisodeOutcome, e: usize) -> Result<()> {
-    if o.aborted.as_deref() == Some(tawdi_bridge::episode::INTERRUPTED) {
+    if o.aborted == Some(AbortReason::Interrupted) {
         bail!("episode {e} interrupted by a signal: the stop was sent, the log is marked aborted");
     }
     Ok(())
@@ -325,7 +315,8 @@ pub fn emulate(a: EmulateArgs) -> Result<()> {
     c.faults.frozen_sensor |= a.frozen_sensor;
     c.faults.dead_link |= a.dead_link;
     args::check_emulator(&c).map_err(anyhow::Error::msg)?;
-    check_unauthenticated(c.bind, key.is_some(), a.allow_unauthenticated, "the emulator's address")?;
+    check_unauthenticated(c.bind, key.is_some(), a.allow_unauthenticated, "the emulator's address")
+        .map_err(|u| flag_hint(u.into()))?;
     let task = c.task;
     let auth = if key.is_some() { "authenticated" } else { "unauthenticated" };
     let h = emulator::spawn_with_key(c, key)?;
@@ -395,21 +386,11 @@ pub struct RecordArgs {
     pub overwrite: bool,
 }
 
-/// Σ_k from a `sigma.json`, checked (square, `dim × dim`, finite,
-/// symmetric, PSD, within the safety layer's `max_sigma_trace`).
-fn load_sigma(path: Option<&Path>, iteration: usize, dim: usize, max_trace: Option<f64>) -> Result<Disturbance> {
-    let Some(p) = path else {
-        return Ok(Disturbance::zero(dim));
-    };
-    // train's sigma.json only as part of a whole unit of its outputs.
-    tawdi_bridge::train::check_output_file(p)?;
-    let bytes = crate::files::read_bounded(p, crate::files::MAX_SIGMA_BYTES, "sigma file")?;
-    let (f, d) = SigmaFile::parse(&bytes, Some(dim), max_trace)
-        .map_err(|e| anyhow::anyhow!("{}: {e} (max_sigma_trace = {max_trace:?})", p.display()))?;
-    if f.iteration != iteration {
-        eprintln!("warning: {} is Σ for iteration {}, recording iteration {iteration}", p.display(), f.iteration);
+/// The warning of a `--sigma` file made for another iteration.
+fn warn_mismatch(s: &InjectedSigma) {
+    if let Some(m) = &s.mismatch {
+        eprintln!("warning: {m}");
     }
-    Ok(d)
 }
 
 pub fn record(a: RecordArgs) -> Result<()> {
@@ -417,9 +398,10 @@ pub fn record(a: RecordArgs) -> Result<()> {
     let c = a.robot.load()?;
     let kind = c.task;
     let scenario = kind.scenario();
-    let ad = scenario.task.action_dim();
+    let ad = kind.info().action_dim;
     let safety_cfg = c.safety()?;
-    let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
+    let sigma = SigmaFile::injected(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
+    warn_mismatch(&sigma);
     let rate = c.rate_hz()?;
     let seed = a.seed.unwrap_or(c.seed);
     let mut demos = scenario.demonstrators;
@@ -453,7 +435,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
                 range.start,
                 range.end,
                 names.join(", "),
-                range.end.max(next_free_episode(&a.out, a.iteration))
+                range.end.max(tawdi_bridge::recorder::next_free_episode(&a.out, a.iteration))
             );
         }
         eprintln!("--overwrite: replacing {}", names.join(", "));
@@ -472,8 +454,8 @@ pub fn record(a: RecordArgs) -> Result<()> {
             let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(seed, k, e), rate);
             spec.iteration = k;
             spec.episode = e;
-            spec.disturbance = sigma.clone();
-            spec.record = Some((out.clone(), format!("k{k:02}_e{e:03}_{}", actor.name())));
+            spec.disturbance = sigma.disturbance.clone();
+            spec.record = Some((out.clone(), EpisodeName::collection(k, e, &actor.name())?.to_string()));
             spec.replace_recording = overwrite;
             spec.answer_timeout = answer_timeout;
             spec.task = kind;
@@ -494,21 +476,6 @@ pub fn record(a: RecordArgs) -> Result<()> {
             Next::Continue
         },
     )
-}
-
-/// The first episode index after every recorded episode of iteration `k`.
-fn next_free_episode(dir: &Path, k: usize) -> usize {
-    let prefix = format!("k{k:02}_e");
-    tawdi_bridge::recorder::episode_files(dir)
-        .unwrap_or_default()
-        .iter()
-        .filter_map(|p| {
-            let name = p.file_name()?.to_str()?;
-            let rest = name.strip_prefix(&prefix)?;
-            rest.split('_').next()?.parse::<usize>().ok()
-        })
-        .max()
-        .map_or(0, |e| e + 1)
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -557,7 +524,8 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
     let c = a.robot.load()?;
     let ad = c.task.info().action_dim;
     let mut safety_cfg = c.safety()?;
-    let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
+    let sigma = SigmaFile::injected(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
+    warn_mismatch(&sigma);
     safety_cfg.require_deadman = true;
     let rate = c.rate_hz()?;
     let link = connect(&c, a.robot.allow_unauthenticated)?;
@@ -573,9 +541,10 @@ pub fn teleop(a: TeleopArgs) -> Result<()> {
             let mut spec = EpisodeSpec::new(EpisodeSeeds::collection(seed, k, e), rate);
             spec.iteration = k;
             spec.episode = e;
-            spec.disturbance = sigma.clone();
+            spec.disturbance = sigma.disturbance.clone();
             spec.abort_after_silence = Duration::from_secs(3600);
-            spec.record = out.as_ref().map(|d| (d.clone(), format!("k{k:02}_e{e:03}_teleop")));
+            let name = EpisodeName::collection(k, e, "teleop")?;
+            spec.record = out.as_ref().map(|d| (d.clone(), name.to_string()));
             spec.task = task;
             spec.interrupt = Some(interrupt.clone());
             let o =
@@ -643,12 +612,8 @@ pub fn train(a: TrainArgs) -> Result<()> {
         cfg.policy.epochs = e;
     }
     args::check_training(&cfg).map_err(anyhow::Error::msg)?;
+    // The cap is checked with the rest of `[safety]` (`SafetyConfig::validate`).
     let safety = c.safety()?;
-    if let Some(cap) = safety.max_sigma_trace
-        && !(cap.is_finite() && cap >= 0.0)
-    {
-        bail!("safety.max_sigma_trace = {cap}: must be a finite number ≥ 0");
-    }
     eprintln!("training {} on {} episodes …", method.name(), ds.len());
     let meter = crate::progress::Meter::new("training", cfg.policy.epochs as u64, "epochs", a.quiet);
     let o = tawdi_bridge::train::train_iteration_with_progress(
@@ -737,7 +702,7 @@ pub fn deploy(a: DeployArgs) -> Result<()> {
         move |j, link, safety, interrupt| {
             let mut spec = EpisodeSpec::new(EpisodeSeeds::test(seed, 0, j), rate);
             spec.episode = j;
-            spec.record = out.as_ref().map(|d| (d.clone(), format!("deploy_e{j:03}")));
+            spec.record = out.as_ref().map(|d| (d.clone(), EpisodeName::deploy(j).to_string()));
             spec.task = task;
             spec.interrupt = Some(interrupt.clone());
             let o = run_episode(
@@ -773,9 +738,18 @@ pub struct ReplayArgs {
     pub partial: bool,
 }
 
+/// A file refused for a damaged line, with the flag that reads its valid
+/// steps (the library's message names no flag).
+fn partial_hint(e: EpisodeFileError) -> anyhow::Error {
+    match e {
+        EpisodeFileError::Refused { .. } => anyhow::anyhow!("{e}: pass --partial to use them"),
+        e => e.into(),
+    }
+}
+
 pub fn replay(a: ReplayArgs) -> Result<()> {
     let mut c = a.robot.load()?;
-    let file = tawdi_bridge::recorder::read_file(&a.episode, a.partial).map_err(anyhow::Error::msg)?;
+    let file = tawdi_bridge::recorder::read_file(&a.episode, a.partial).map_err(partial_hint)?;
     if file.trajectories.len() > 1 {
         eprintln!("{}: {} episodes in the file, replaying the first", a.episode.display(), file.trajectories.len());
     }
@@ -813,7 +787,8 @@ pub struct ExportArgs {
     /// Output MCAP file.
     #[arg(long, short, default_value = "episodes.mcap")]
     pub out: PathBuf,
-    /// Control period for the time stamps (s); default from the task.
+    /// Control period for the time stamps (s); default: the recording's
+    /// rate, else the dt of its task.
     #[arg(long, value_parser = args::dt_s)]
     pub dt: Option<f64>,
     /// Use the valid steps before a corrupt line (such files are refused otherwise).
@@ -837,21 +812,14 @@ pub fn export(a: ExportArgs) -> Result<()> {
     let mut trajectories = Vec::new();
     let mut steps = 0;
     for p in &files {
-        let f = tawdi_bridge::recorder::read_file(p, a.partial).map_err(anyhow::Error::msg)?;
+        let f = tawdi_bridge::recorder::read_file(p, a.partial).map_err(partial_hint)?;
         if let Some(n) = &f.note {
             eprintln!("{}: {n}", p.display());
         }
         steps += f.steps;
         trajectories.extend(f.trajectories);
     }
-    let dt = a.dt.unwrap_or_else(|| {
-        trajectories
-            .first()
-            .and_then(|t| t.header.extra.get("rate_hz").and_then(|r| r.as_f64()))
-            .filter(|r| args::check_rate_hz(*r).is_ok())
-            .map(|r| 1.0 / r)
-            .unwrap_or(0.1)
-    });
+    let dt = a.dt.unwrap_or_else(|| tawdi_bridge::mcap::control_period(&trajectories));
     let bytes = tawdi_bridge::mcap::export(&trajectories, dt)?;
     tawdi_bridge::fsio::write_atomic(&a.out, &bytes).with_context(|| a.out.display().to_string())?;
     println!("wrote {} episodes ({steps} steps, {} bytes) to {}", trajectories.len(), bytes.len(), a.out.display());
