@@ -131,7 +131,7 @@ pub struct EmulatorConfig {
     pub fault_seed: u64,
     pub faults: Faults,
     /// Also stream synthetic NatNet 4.1 frames of the excavator's rigid
-    /// bodies (cab, boom, arm, bucket; [`crate::natnet::excavator_frame`]) to
+    /// bodies (cab, boom, arm, bucket; [`crate::natnet::chain_frame`]) to
     /// this address, one per sensor frame, sent before the state.
     pub natnet_out: Option<SocketAddr>,
 }
@@ -571,7 +571,7 @@ impl Emulator {
         let Some(ex) = self.task.as_any().downcast_ref::<tawdi::excavation::Excavation>() else {
             return;
         };
-        let f = crate::natnet::excavator_frame(frame as i32, ex.joint_angles());
+        let f = crate::natnet::chain_frame(frame as i32, &ex.joint_angles());
         let _ = self.socket.send_to(&crate::natnet::encode_frame(&f, crate::natnet::Version::V4_1), addr);
     }
 

@@ -212,14 +212,16 @@ pub struct JointState {
     pub velocities: [f64; 3],
 }
 
-/// The synthetic motion capture of an excavator whose boom, arm and bucket
+/// The synthetic motion capture of a serial chain of revolute joints whose
 /// angles are `q` (rad, each relative to its parent, rotating about +y):
-/// rigid bodies 1 (cab, identity), 2 (boom), 3 (arm), 4 (bucket). The
-/// emulator streams these; [`JointModel::default`] reads them back.
-pub fn excavator_frame(frame_number: i32, q: [f64; 3]) -> Frame {
+/// rigid body 1 the base (identity), body `i + 2` the link after joint `i`;
+/// for the excavator's boom, arm and bucket, bodies 1 (cab), 2 (boom),
+/// 3 (arm), 4 (bucket). The emulator streams these; [`JointModel::default`]
+/// reads the excavator's back.
+pub fn chain_frame(frame_number: i32, q: &[f64]) -> Frame {
     let mut link = Quat::IDENTITY;
-    let mut rigid_bodies = Vec::with_capacity(4);
-    for i in 0..4 {
+    let mut rigid_bodies = Vec::with_capacity(q.len() + 1);
+    for i in 0..=q.len() {
         if i > 0 {
             link = link.times(Quat::from_axis_angle([0.0, 1.0, 0.0], q[i - 1]));
         }
@@ -237,6 +239,16 @@ pub fn excavator_frame(frame_number: i32, q: [f64; 3]) -> Frame {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_default_model_reads_the_angles_of_an_excavator_chain_frame_back() {
+        let q = [0.4, -1.1, 0.7];
+        let f = chain_frame(9, &q);
+        assert_eq!((f.frame_number, f.rigid_bodies.len()), (9, 4));
+        let read = JointModel::default().joint_angles(&f).unwrap();
+        assert!(read.iter().zip(q).all(|(r, q)| (r - q).abs() < 1e-6), "{read:?}");
+        assert_eq!(chain_frame(1, &[]).rigid_bodies.len(), 1, "a chain without joints is its base");
+    }
 
     #[test]
     fn velocity_of_a_ramp() {

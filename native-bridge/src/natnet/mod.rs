@@ -8,7 +8,7 @@
 //!   frame is a [`NatNetError`]);
 //! - `joints.rs`: rigid-body orientations → joint angles ([`Quat`],
 //!   [`JointModel`]) and filtered joint velocities ([`VelocityEstimator`]),
-//!   giving a [`JointState`]; [`excavator_frame`] is the emulator's side;
+//!   giving a [`JointState`]; [`chain_frame`] is the emulator's side;
 //! - `receiver.rs`: the UDP socket that does both per datagram
 //!   ([`MocapReceiver`]).
 
@@ -16,6 +16,6 @@ mod joints;
 mod receiver;
 mod wire;
 
-pub use joints::{JointModel, JointState, Quat, VelocityEstimator, excavator_frame, wrap};
+pub use joints::{JointModel, JointState, Quat, VelocityEstimator, chain_frame, wrap};
 pub use receiver::MocapReceiver;
 pub use wire::{Frame, NAT_FRAMEOFDATA, NatNetError, RigidBody, Version, decode_frame, encode_frame};
