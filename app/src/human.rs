@@ -49,7 +49,7 @@ impl HumanDemo {
         let view = crate::tasks::view_for(kind);
         let mut scenario = view.scenario(Some(support_noise));
         let disturbance = session.collection_disturbance();
-        let mut demonstrator = HumanDemonstrator { action: vec![0.0; scenario.task.action_dim()] };
+        let mut demonstrator = HumanDemonstrator { action: vec![0.0; scenario.task.info().action_dim] };
         let k = session.learner().iteration();
         let seeds =
             EpisodeSeeds::collection(tawdi::rng::derive_seed(session.learner().seed(), "human", &[number]), k, 0);
@@ -70,7 +70,7 @@ impl HumanDemo {
         let task = self.scenario.task.as_mut();
         self.demonstrator.action = view.human_action(task, input);
         self.backlog += dt_real.clamp(0.0, 0.25);
-        let step_time = task.dt() * view.human_slowdown();
+        let step_time = task.info().dt * view.human_slowdown();
         while self.backlog >= step_time {
             self.backlog -= step_time;
             let episode = self.episode.as_mut()?;

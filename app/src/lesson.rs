@@ -194,7 +194,7 @@ pub fn numbers(
         sigma_first: history.get(1).map_or(0.0, |r| r.sigma_trace),
         sigma_last: last.sigma_trace,
         final_offset: mean(last_tests.iter().filter_map(info.headline.of)),
-        violation_rate: info.limit().and_then(|(indicator, _)| crate::plots::metric_rate(last, indicator.key)),
+        violation_rate: info.limit().and_then(|(indicator, _, _)| crate::plots::metric_rate(last, indicator.key)),
         sub_optimal_weight: tawdi::weighting::weight_share(
             &dataset.trajectories,
             &last.policy_weights,

@@ -233,14 +233,13 @@ pub fn achievement_ui(ui: &mut egui::Ui, sessions: &[Session], focus: usize, hei
     achievement_plot(ui, "achievement", &session_achievement_curves(sessions), focused, &[], height);
 }
 
-/// The task's limit of `session` ([`tawdi::TaskInfo::limit`]: the
-/// excavation's dangerous depth): its indicator's key and the limit in
-/// prose ("deeper than 1.5 m"), if the task has one.
+/// The task's limit of `session` ([`tawdi::TaskInfo::limit`] of the
+/// session's own task, not rebuilt: the excavation's dangerous depth): its
+/// indicator's key and the limit in prose ("deeper than 1.5 m"), if the
+/// task has one.
 pub fn task_limit(session: &Session) -> Option<(&'static str, String)> {
-    let info = session.scenario.task.name().parse::<tawdi::TaskKind>().ok()?.info();
-    let (indicator, limit) = info.limit()?;
-    let unit = info.metric(limit.quantity).map_or("", |q| q.unit);
-    Some((indicator.key, format!("{} {} {unit}", limit.past, limit.value)))
+    let (indicator, limit, quantity) = session.scenario.task.info().limit()?;
+    Some((indicator.key, format!("{} {} {}", limit.past, limit.value, quantity.unit)))
 }
 
 /// The share of an iteration's tests whose episode metric `name` is 1 (e.g.

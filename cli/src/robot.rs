@@ -417,7 +417,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
     let c = a.robot.load()?;
     let kind = c.task;
     let scenario = kind.scenario();
-    let ad = scenario.task.action_dim();
+    let ad = scenario.task.info().action_dim;
     let safety_cfg = c.safety()?;
     let sigma = load_sigma(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
     let rate = c.rate_hz()?;

@@ -104,7 +104,7 @@ fn speed() {
             let a = [((k / 37) % 3) as f32 - 1.0, ((k / 23) % 3) as f32 - 1.0, ((k / 11) % 3) as f32 - 1.0];
             task.step(&a);
         }
-        per_step.push(t.elapsed().as_secs_f64() / task.horizon() as f64);
+        per_step.push(t.elapsed().as_secs_f64() / task.info().horizon as f64);
     }
     let step = median(per_step);
     println!("bang-bang flailing: {:.3} ms/control step, real-time factor {:.0}x", step * 1e3, params.dt / step);
@@ -171,7 +171,7 @@ fn steps(repeats: usize) {
             let a = [((k / 37) % 3) as f32 - 1.0, ((k / 23) % 3) as f32 - 1.0, ((k / 11) % 3) as f32 - 1.0];
             task.step(&a);
         }
-        per_step.push((cpu_time().unwrap_or(f64::NAN) - c0) / task.horizon() as f64);
+        per_step.push((cpu_time().unwrap_or(f64::NAN) - c0) / task.info().horizon as f64);
         mix(task.achievement());
     }
     println!("steps: bang-bang flailing {:.4} ms/control step on-CPU", median(per_step) * 1e3);
@@ -333,7 +333,7 @@ fn awake(seeds: u64) {
     let shares = [0.0, 0.05, 0.25, 0.6, 1.0];
     let upper = shares.map(|u| (u * n as f64).floor() as usize);
     let mut bins = shares.map(|_| (0usize, 0.0f64));
-    let (mut obs, mut a) = (vec![0.0f32; sc.task.obs_dim()], vec![0.0f32; sc.task.action_dim()]);
+    let (mut obs, mut a) = (vec![0.0f32; sc.task.info().obs_dim], vec![0.0f32; sc.task.info().action_dim]);
     for which in 0..2 {
         for seed in 0..seeds {
             sc.task.reset(seed);

@@ -309,8 +309,8 @@ fn pytorch_script(args: &[&str]) -> Result<serde_json::Value, String> {
 /// Control steps/s of a demonstration episode (median over repeats) and
 /// the simulated seconds per step.
 fn bench_task(sc: &mut tawdi::task::Scenario, repeats: usize) -> (f64, f64) {
-    let dt = sc.task.dt();
-    let zero = Disturbance::zero(sc.task.action_dim());
+    let dt = sc.task.info().dt;
+    let zero = Disturbance::zero(sc.task.info().action_dim);
     let mut per_step = Vec::new();
     for r in 0..repeats {
         let d = sc.demonstrators[0].as_mut();
@@ -689,20 +689,8 @@ struct TimedTask {
 }
 
 impl tawdi::task::Task for TimedTask {
-    fn name(&self) -> &'static str {
-        self.inner.name()
-    }
-    fn obs_dim(&self) -> usize {
-        self.inner.obs_dim()
-    }
-    fn action_dim(&self) -> usize {
-        self.inner.action_dim()
-    }
-    fn horizon(&self) -> usize {
-        self.inner.horizon()
-    }
-    fn dt(&self) -> f64 {
-        self.inner.dt()
+    fn info(&self) -> &tawdi::task::TaskInfo {
+        self.inner.info()
     }
     fn reset(&mut self, seed: u64) {
         let t0 = Instant::now();
@@ -728,9 +716,6 @@ impl tawdi::task::Task for TimedTask {
     }
     fn episode_metrics(&self) -> Vec<(&'static str, f64)> {
         self.inner.episode_metrics()
-    }
-    fn action_limits(&self) -> Vec<f32> {
-        self.inner.action_limits()
     }
     fn as_any(&self) -> &dyn std::any::Any {
         self.inner.as_any()
@@ -795,7 +780,7 @@ fn phase_breakdown(kind: tawdi::TaskKind) -> (Phases, bool) {
     let reference = run(&mut kind.scenario(), Method::TawDi, &cfg, 0);
     let inner = std::mem::replace(&mut sc.task, kind.scenario().task);
     let mut task = TimedTask { inner, step_s: 0.0 };
-    let (obs_dim, action_dim) = (task.inner.obs_dim(), task.inner.action_dim());
+    let (obs_dim, action_dim) = (task.inner.info().obs_dim, task.inner.info().action_dim);
     let mut learner = tawdi::alg1::Learner::new(Method::TawDi, cfg.clone(), 0, obs_dim, action_dim);
     let mut p = Phases::default();
     let mut last_tests = Vec::new();

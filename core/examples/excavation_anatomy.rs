@@ -57,7 +57,7 @@ struct Measured {
 }
 
 fn episode(sc: &mut Scenario, policy: Option<&Policy>, seeds: EpisodeSeeds) -> Measured {
-    let zero = Disturbance::zero(sc.task.action_dim());
+    let zero = Disturbance::zero(sc.task.info().action_dim);
     let kind = if policy.is_some() { EpisodeKind::LearnerLabelled } else { EpisodeKind::Demonstration };
     let task = sc.task.as_mut();
     let d = sc.demonstrators[0].as_mut();

@@ -331,7 +331,7 @@ impl Results {
 /// for each seed, on episodes drawn like the test episodes.
 pub fn demonstrator_levels(scenario: &mut Scenario, seeds: &[u64], episodes: usize) -> BTreeMap<String, Summary> {
     let mut out = BTreeMap::new();
-    let zero = Disturbance::zero(scenario.task.action_dim());
+    let zero = Disturbance::zero(scenario.task.info().action_dim);
     for d in scenario.demonstrators.iter_mut() {
         let mut xs = Vec::new();
         for &seed in seeds {

@@ -27,7 +27,7 @@ use crate::task::{
     ActuatorLimits, Demonstrator, DemonstratorRole, Headline, Plane, Scenario, Task, TaskDefaults, TaskInfo,
 };
 
-/// The task's stable name ([`Task::name`], `TaskInfo::name`, the registry's).
+/// The task's stable name (`TaskInfo::name`, the registry's).
 pub const NAME: &str = "reaching";
 
 /// Parameters of the reaching task.
@@ -67,15 +67,19 @@ impl Default for ReachingParams {
 /// The reaching task.
 #[derive(Clone, Debug)]
 pub struct Reaching {
+    /// The parameters the task was made with (its [`Task::info`] is built
+    /// from them; read them, do not change them).
     pub params: ReachingParams,
     pub position: [f64; 2],
     t: usize,
+    info: TaskInfo,
 }
 
 impl Reaching {
     pub fn new(params: ReachingParams) -> Self {
         let position = params.start;
-        Self { params, position, t: 0 }
+        let info = info_with(&params);
+        Self { params, position, t: 0, info }
     }
 
     pub fn distance_to_goal(&self) -> f64 {
@@ -86,20 +90,8 @@ impl Reaching {
 }
 
 impl Task for Reaching {
-    fn name(&self) -> &'static str {
-        NAME
-    }
-    fn obs_dim(&self) -> usize {
-        2
-    }
-    fn action_dim(&self) -> usize {
-        2
-    }
-    fn horizon(&self) -> usize {
-        self.params.horizon
-    }
-    fn dt(&self) -> f64 {
-        self.params.dt
+    fn info(&self) -> &TaskInfo {
+        &self.info
     }
     fn reset(&mut self, seed: u64) {
         let mut rng = crate::rng::rng_from_seed(seed);
@@ -132,9 +124,6 @@ impl Task for Reaching {
     }
     fn achievement(&self) -> f64 {
         -self.distance_to_goal()
-    }
-    fn action_limits(&self) -> Vec<f32> {
-        vec![self.params.max_speed as f32; 2]
     }
     fn as_any(&self) -> &dyn std::any::Any {
         self
@@ -273,12 +262,19 @@ fn defaults() -> TaskDefaults {
 const ARENA: f64 = 5.0;
 
 /// The task's facts without building it (default parameters).
+pub fn info() -> TaskInfo {
+    info_with(&ReachingParams::default())
+}
+
+/// The facts of the task with parameters `p` ([`Reaching::new`]'s
+/// [`Task::info`]).
 ///
 /// Actuators: the velocity limit per axis, the arena kept 0.5 m clear as
 /// the position envelope, and 40 m/s² (the velocity limit reached in
-/// 0.025 s, half a control period).
-pub fn info() -> TaskInfo {
-    let p = ReachingParams::default();
+/// 0.025 s, half a control period). Observation bounds: the arena,
+/// `[−5, 5]` m per axis (`step` clamps the point to it; for a start inside
+/// it).
+pub fn info_with(p: &ReachingParams) -> TaskInfo {
     let axis = |name| ActuatorLimits {
         name,
         max_speed: p.max_speed,
@@ -292,6 +288,7 @@ pub fn info() -> TaskInfo {
         horizon: p.horizon,
         dt: p.dt,
         actuators: vec![axis("x"), axis("y")],
+        observation_bounds: vec![[-ARENA, ARENA]; 2],
         defaults: defaults(),
         plane: Plane {
             x_label: "x (m)",
@@ -363,6 +360,24 @@ mod tests {
             task.step(&[1.0, 0.0]);
         }
         assert!(task.position[1].abs() > 10.0 * y0.abs().max(1e-3) || task.position[1].abs() >= 5.0);
+    }
+
+    #[test]
+    fn a_task_with_other_parameters_reports_its_own_facts() {
+        let params = ReachingParams { horizon: 7, dt: 0.01, max_speed: 2.5, goal: [0.5, 0.2], ..Default::default() };
+        let mut task = Reaching::new(params);
+        let own = task.info();
+        assert_eq!((own.horizon, own.dt, own.action_limits()), (7, 0.01, vec![2.5, 2.5]));
+        assert_eq!(own.plane.marks[0], ([0.5, 0.2], "goal"));
+        task.reset(0);
+        for _ in 0..7 {
+            assert!(!task.done());
+            task.step(&[10.0, 0.0]);
+        }
+        assert!(task.done(), "the episode ends at its own horizon");
+        assert!((task.position[0] - 7.0 * 0.01 * 2.5).abs() < 0.03, "its own dt and speed limit: {:?}", task.position);
+        let default = super::info();
+        assert_eq!((default.horizon, default.dt), (60, 0.05), "the module's info is the defaults'");
     }
 
     #[test]

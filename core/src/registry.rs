@@ -159,31 +159,42 @@ mod tests {
     }
 
     #[test]
-    fn info_agrees_with_the_built_scenario() {
+    fn the_registry_info_is_the_info_of_the_task_its_scenario_builds() {
         for &k in TaskKind::ALL {
             let info = k.info();
-            let scenario = k.scenario();
-            let task = scenario.task.as_ref();
-            assert_eq!(info.name, k.name());
-            assert_eq!(task.name(), k.name());
-            assert_eq!(info.obs_dim, task.obs_dim(), "{k}");
-            assert_eq!(info.action_dim, task.action_dim(), "{k}");
-            assert_eq!(info.horizon, task.horizon(), "{k}");
-            assert_eq!(info.dt, task.dt(), "{k}");
+            let mut scenario = k.scenario();
+            let own = scenario.task.info();
+            assert_eq!((info.name, own.name), (k.name(), k.name()));
+            assert_eq!((info.obs_dim, info.action_dim), (own.obs_dim, own.action_dim), "{k}");
+            assert_eq!((info.horizon, info.dt), (own.horizon, own.dt), "{k}");
+            assert_eq!(info.actuators, own.actuators, "{k}");
+            assert_eq!(info.observation_bounds, own.observation_bounds, "{k}");
+            assert_eq!(info.metrics, own.metrics, "{k}");
+            assert_eq!(info.defaults, own.defaults, "{k}");
             assert_eq!(info.defaults, scenario.defaults, "{k}");
-            let speeds: Vec<f32> = info.actuators.iter().map(|a| a.max_speed as f32).collect();
-            assert_eq!(speeds, task.action_limits(), "{k}");
+            assert_eq!((info.plane.x_label, info.plane.y_label), (own.plane.x_label, own.plane.y_label), "{k}");
+            assert_eq!(info.plane.marks, own.plane.marks, "{k}");
+            assert_eq!((info.headline.label, info.headline.unit), (own.headline.label, own.headline.unit), "{k}");
+            // One actuator per action dimension, one bound per observation one.
+            assert_eq!((info.actuators.len(), info.observation_bounds.len()), (info.action_dim, info.obs_dim), "{k}");
             for a in &info.actuators {
                 assert!(a.position[0] < a.position[1] && a.max_acceleration > 0.0, "{k}: {a:?}");
             }
             // The metrics described are the ones an episode reports, in order.
-            let mut task = scenario.task;
+            let task = scenario.task.as_mut();
             task.reset(0);
             let reported: Vec<&str> = task.episode_metrics().iter().map(|(key, _)| *key).collect();
             let described: Vec<&str> = info.metrics.iter().map(|m| m.key).collect();
             assert_eq!(reported, described, "{k}");
-            if let Some((_, limit)) = info.limit() {
-                assert!(info.metric(limit.quantity).is_some_and(|q| q.limit.is_none()), "{k}: {limit:?}");
+            if let Some((indicator, limit, quantity)) = info.limit() {
+                assert_eq!((indicator.limit.as_ref(), quantity.key), (Some(limit), limit.quantity), "{k}");
+                assert!(quantity.limit.is_none(), "{k}: {limit:?}");
+            }
+            // The initial observation lies within the bounds.
+            let mut obs = vec![0.0; info.obs_dim];
+            task.observe(&mut obs);
+            for (o, [lo, hi]) in obs.iter().zip(&info.observation_bounds) {
+                assert!(lo < hi && *lo <= f64::from(*o) && f64::from(*o) <= *hi, "{k}: {o} not in [{lo}, {hi}]");
             }
             // The demonstrators are the protocol's roles, in order.
             let names: Vec<&str> = scenario.demonstrators.iter().map(|d| d.name()).collect();
@@ -192,11 +203,20 @@ mod tests {
         }
     }
 
+    #[test]
+    fn the_limit_comes_with_the_quantity_it_is_on() {
+        let info = TaskKind::Excavation.info();
+        let (indicator, limit, quantity) = info.limit().expect("the dangerous depth");
+        assert_eq!((indicator.key, quantity.key, quantity.unit), ("depth_violation", "deepest_cut_m", "m"));
+        assert_eq!(limit.value, 1.5);
+        assert!(TaskKind::Reaching.info().limit().is_none());
+    }
+
     /// Each demonstrator's achievement on a few seeds, of `scenario`.
     fn demonstrations(scenario: &mut Scenario) -> Vec<f64> {
         use crate::alg1::{EpisodeKind, EpisodeSeeds, run_episode};
         use crate::disturbance::Disturbance;
-        let dim = scenario.task.action_dim();
+        let dim = scenario.task.info().action_dim;
         let mut out = Vec::new();
         for d in scenario.demonstrators.iter_mut() {
             for seed in 0..2 {
@@ -233,7 +253,7 @@ mod tests {
         for &k in TaskKind::ALL {
             let info = k.info();
             let mut scenario = k.scenario();
-            let dim = scenario.task.action_dim();
+            let dim = scenario.task.info().action_dim;
             let tau = run_episode(
                 EpisodeKind::Demonstration,
                 scenario.task.as_mut(),

@@ -19,29 +19,24 @@ use std::any::Any;
 /// Implementations are deterministic given the seed of [`Task::reset`] and the
 /// sequence of actions: no hidden randomness.
 pub trait Task: Send {
-    /// A short stable name (`"reaching"`, `"excavation"`).
-    fn name(&self) -> &'static str;
-    /// Dimension of the observation `s_t`.
-    fn obs_dim(&self) -> usize;
-    /// Dimension of the action `a_t`.
-    fn action_dim(&self) -> usize;
-    /// Maximum number of steps `T` of an episode.
-    fn horizon(&self) -> usize;
-    /// Control period in seconds.
-    fn dt(&self) -> f64;
+    /// The task's facts (name, sizes, timing, actuators, …), built from the
+    /// parameters this task was made with: a task with a horizon or a control
+    /// period other than its defaults reports its own.
+    fn info(&self) -> &TaskInfo;
     /// Start a new episode; the initial-state noise is drawn from `seed`.
     fn reset(&mut self, seed: u64);
-    /// Write the current observation `s_t` into `obs` (length [`Task::obs_dim`]).
+    /// Write the current observation `s_t` into `obs` (length
+    /// [`TaskInfo::obs_dim`]).
     fn observe(&self, obs: &mut [f32]);
     /// Apply `action` for one control period. Implementations clamp the
     /// action to their actuator limits and treat non-finite components as 0.
     fn step(&mut self, action: &[f32]);
     /// Steps taken since the last reset.
     fn t(&self) -> usize;
-    /// True when the episode is over (the horizon is reached, or the task
-    /// ended early).
+    /// True when the episode is over (the horizon [`TaskInfo::horizon`] is
+    /// reached, or the task ended early).
     fn done(&self) -> bool {
-        self.t() >= self.horizon()
+        self.t() >= self.info().horizon
     }
     /// Task achievement `R(τ)` of the episode so far (meaningful when
     /// [`Task::done`]). Higher is better.
@@ -51,11 +46,17 @@ pub trait Task: Send {
     fn episode_metrics(&self) -> Vec<(&'static str, f64)> {
         Vec::new()
     }
-    /// Per-dimension actuator limit `|a_i| ≤ limit_i`.
-    fn action_limits(&self) -> Vec<f32>;
     /// The mass a scale on the task would read (kg), for tasks that move
     /// material (the excavation's dump bin); `None` for tasks without one.
     fn payload_mass(&self) -> Option<f64> {
+        None
+    }
+    /// The angles `q` (rad) of the joints of the task's machine, a serial
+    /// chain of revolute joints each relative to its parent, in the order of
+    /// [`TaskInfo::actuators`]: what a motion-capture system on the machine
+    /// measures (the bridge's emulator streams them). `None` for tasks that
+    /// are no chain of joints (the reaching point).
+    fn chain_angles(&self) -> Option<Vec<f64>> {
         None
     }
     /// For viewers that know the concrete type.
@@ -188,15 +189,17 @@ pub struct Scenario {
     pub defaults: TaskDefaults,
 }
 
-/// What callers need to know about a task without building it: sizes,
-/// timing, limits, the protocol defaults and how to draw its states.
+/// What callers need to know about a task: sizes, timing, limits, the
+/// protocol defaults and how to draw its states.
 ///
-/// Each task module provides one (`reaching::info`, `excavation::info`)
-/// from its default parameters; `registry` hands it out per
-/// `TaskKind`. A test checks that it agrees with the built scenario.
+/// A task holds the one of its own parameters ([`Task::info`]); each task
+/// module also provides the one of its default parameters without building
+/// the task (`reaching::info`, `excavation::info`), which `registry` hands
+/// out per `TaskKind`. A test checks that the latter agrees with the task
+/// the registry's scenario builds.
 #[derive(Clone, Debug)]
 pub struct TaskInfo {
-    /// The task's stable name (the same as [`Task::name`]).
+    /// The task's stable name (the registry's `TaskKind::name`).
     pub name: &'static str,
     /// Dimension of the observation `s_t`.
     pub obs_dim: usize,
@@ -208,6 +211,10 @@ pub struct TaskInfo {
     pub dt: f64,
     /// The limits of each actuated coordinate, one per action dimension.
     pub actuators: Vec<ActuatorLimits>,
+    /// The lowest and highest value of each observation dimension that the
+    /// task guarantees, `[lo_i, hi_i]` before the observation's rounding to
+    /// `f32` (infinite where the task states no bound).
+    pub observation_bounds: Vec<[f64; 2]>,
     /// The protocol defaults ([`Scenario::defaults`]).
     pub defaults: TaskDefaults,
     /// How a state is drawn in a 2-D plot.
@@ -220,9 +227,19 @@ pub struct TaskInfo {
 }
 
 impl TaskInfo {
-    /// The indicator metric of a limit and the limit, if the task has one.
-    pub fn limit(&self) -> Option<(&MetricInfo, &Limit)> {
-        self.metrics.iter().find_map(|m| m.limit.as_ref().map(|l| (m, l)))
+    /// The task's limit, if it has one: `(indicator, limit, quantity)`, the
+    /// indicator metric of the limit, the limit, and the metric of the
+    /// quantity the limit is on ([`Limit::quantity`]); `None` also when no
+    /// metric is that quantity.
+    pub fn limit(&self) -> Option<(&MetricInfo, &Limit, &MetricInfo)> {
+        let (indicator, limit) = self.metrics.iter().find_map(|m| m.limit.as_ref().map(|l| (m, l)))?;
+        Some((indicator, limit, self.metric(limit.quantity)?))
+    }
+
+    /// Per-dimension actuator limit `|a_i| ≤ limit_i` in the action's `f32`
+    /// ([`ActuatorLimits::max_speed`] of each of [`TaskInfo::actuators`]).
+    pub fn action_limits(&self) -> Vec<f32> {
+        self.actuators.iter().map(|a| a.max_speed as f32).collect()
     }
 
     /// The metric reported under `key`.

@@ -33,27 +33,22 @@ pub const ENTRY: crate::registry::TaskEntry =
     crate::registry::TaskEntry { name: NAME, info, scenario, scenario_with_noise, demonstration_noise: || AIM_NOISE };
 
 /// The point on its line.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct Toy {
     x: f64,
     t: usize,
+    info: TaskInfo,
+}
+
+impl Default for Toy {
+    fn default() -> Self {
+        Self { x: 0.0, t: 0, info: info() }
+    }
 }
 
 impl Task for Toy {
-    fn name(&self) -> &'static str {
-        NAME
-    }
-    fn obs_dim(&self) -> usize {
-        1
-    }
-    fn action_dim(&self) -> usize {
-        1
-    }
-    fn horizon(&self) -> usize {
-        HORIZON
-    }
-    fn dt(&self) -> f64 {
-        DT
+    fn info(&self) -> &TaskInfo {
+        &self.info
     }
     fn reset(&mut self, seed: u64) {
         self.x = symmetric_uniform(&mut rng_from_seed(seed), 0.05);
@@ -73,9 +68,6 @@ impl Task for Toy {
     }
     fn achievement(&self) -> f64 {
         -(self.x - GOAL).abs()
-    }
-    fn action_limits(&self) -> Vec<f32> {
-        vec![MAX_SPEED as f32]
     }
     fn as_any(&self) -> &dyn std::any::Any {
         self
@@ -133,8 +125,11 @@ fn defaults() -> TaskDefaults {
     }
 }
 
-/// The toy task's facts.
+/// The toy task's facts. Observations: `|x_t| ≤ 0.05 + T · dt · v_max` m
+/// (the start's noise plus the farthest the point can go; widened by 10⁻⁹
+/// relative for the rounding of the sum of the steps).
 pub fn info() -> TaskInfo {
+    let reach = (0.05 + HORIZON as f64 * DT * MAX_SPEED) * (1.0 + 1e-9);
     TaskInfo {
         name: NAME,
         obs_dim: 1,
@@ -147,6 +142,7 @@ pub fn info() -> TaskInfo {
             position: [-2.0, 3.0],
             max_acceleration: 20.0,
         }],
+        observation_bounds: vec![[-reach, reach]],
         defaults: defaults(),
         plane: Plane {
             x_label: "x (m)",

@@ -130,9 +130,11 @@ pub struct EmulatorConfig {
     /// Seed of the fault injector.
     pub fault_seed: u64,
     pub faults: Faults,
-    /// Also stream synthetic NatNet 4.1 frames of the excavator's rigid
-    /// bodies (cab, boom, arm, bucket; [`crate::natnet::chain_frame`]) to
-    /// this address, one per sensor frame, sent before the state.
+    /// Also stream synthetic NatNet 4.1 frames of the machine's rigid bodies
+    /// (the excavator's cab, boom, arm and bucket; [`crate::natnet::chain_frame`]
+    /// of the task's [`tawdi::task::Task::chain_angles`]) to this address, one
+    /// per sensor frame, sent before the state; nothing for a task that is no
+    /// chain of joints.
     pub natnet_out: Option<SocketAddr>,
 }
 
@@ -313,7 +315,7 @@ impl Emulator {
         stats: Arc<EmulatorStats>,
     ) -> Self {
         let task = kind.scenario().task;
-        let ad = task.action_dim();
+        let ad = task.info().action_dim;
         let rng = rng_from_seed(config.fault_seed);
         *stats.applied.lock().expect("applied lock") = vec![0.0; ad];
         Self {
@@ -346,8 +348,8 @@ impl Emulator {
     }
 
     fn run(&mut self, stop: &AtomicBool) {
-        let period =
-            millis(1e3 / self.config.rate_hz.unwrap_or(1.0 / self.task.dt()).max(1e-3)).max(Duration::from_micros(100));
+        let period = millis(1e3 / self.config.rate_hz.unwrap_or(1.0 / self.task.info().dt).max(1e-3))
+            .max(Duration::from_micros(100));
         let mut next_tick = Instant::now() + period;
         let mut buf = [0u8; MAX_DATAGRAM + 64];
         while !stop.load(Ordering::Relaxed) {
@@ -450,11 +452,11 @@ impl Emulator {
                 let obs = self.observe();
                 let ack = ResetAck {
                     seed: r.seed,
-                    task: self.task.name().into(),
-                    obs_dim: self.task.obs_dim() as u32,
-                    action_dim: self.task.action_dim() as u32,
-                    horizon: self.task.horizon() as u32,
-                    dt: self.task.dt(),
+                    task: self.task.info().name.into(),
+                    obs_dim: self.task.info().obs_dim as u32,
+                    action_dim: self.task.info().action_dim as u32,
+                    horizon: self.task.info().horizon as u32,
+                    dt: self.task.info().dt,
                     obs,
                     frame: self.frame,
                     next_state_seq: self.state_seq,
@@ -494,7 +496,7 @@ impl Emulator {
     }
 
     fn set_command(&mut self, c: &Command) {
-        let ad = self.task.action_dim();
+        let ad = self.task.info().action_dim;
         for i in 0..ad {
             let v = c.velocity.get(i).copied().unwrap_or(0.0);
             self.command[i] = if c.stop || !v.is_finite() { 0.0 } else { v };
@@ -517,7 +519,7 @@ impl Emulator {
     }
 
     fn observe(&mut self) -> Vec<f32> {
-        let mut obs = vec![0.0; self.task.obs_dim()];
+        let mut obs = vec![0.0; self.task.info().obs_dim];
         self.task.observe(&mut obs);
         obs
     }
@@ -568,10 +570,10 @@ impl Emulator {
         let Some(addr) = self.config.natnet_out else {
             return;
         };
-        let Some(ex) = self.task.as_any().downcast_ref::<tawdi::excavation::Excavation>() else {
+        let Some(q) = self.task.chain_angles() else {
             return;
         };
-        let f = crate::natnet::chain_frame(frame as i32, &ex.joint_angles());
+        let f = crate::natnet::chain_frame(frame as i32, &q);
         let _ = self.socket.send_to(&crate::natnet::encode_frame(&f, crate::natnet::Version::V4_1), addr);
     }
 
@@ -593,7 +595,7 @@ impl Emulator {
         }
         if faults.reorder_rate > 0.0 && self.rng.random::<f64>() < faults.reorder_rate {
             // Held back by more than a control period: the next one overtakes.
-            delay += 2.0 * self.task.dt() * 1e3;
+            delay += 2.0 * self.task.info().dt * 1e3;
             self.stats.states_reordered.fetch_add(1, Ordering::Relaxed);
         }
         let due = Instant::now() + millis(delay);

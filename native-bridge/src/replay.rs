@@ -88,7 +88,7 @@ pub fn dry_run(recorded: &Trajectory, kind: TaskKind, safety: SafetyConfig) -> R
         return Err(DryRunError::Dimension { got: recorded.header.action_dim, expected: layer.num_joints() });
     }
     task.reset(recorded.header.seed);
-    let mut obs = vec![0.0f32; task.obs_dim()];
+    let mut obs = vec![0.0f32; task.info().obs_dim];
     let mut replayed = Vec::new();
     let (mut limited, mut stopped) = (0, 0);
     for t in 0..recorded.len() {

@@ -18,9 +18,8 @@ pub fn moved_mass(task: &dyn Task) -> Option<f64> {
 /// ±5 m arena kept 0.5 m clear and 40 m/s²).
 pub fn default_safety(kind: TaskKind) -> SafetyConfig {
     let info = kind.info();
-    // The limits pass through f32 as the task's own `action_limits` do.
-    let speeds: Vec<f32> = info.actuators.iter().map(|a| a.max_speed as f32).collect();
-    let mut cfg = SafetyConfig::for_velocity_limits(&speeds, info.dt);
+    // The limits pass through f32 as the actions do.
+    let mut cfg = SafetyConfig::for_velocity_limits(&info.action_limits(), info.dt);
     for (j, a) in cfg.joints.iter_mut().zip(&info.actuators) {
         *j = JointLimits {
             has_position_limits: true,

@@ -161,7 +161,7 @@ impl PyTask {
     }
 
     fn observation_bounds<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
-        let b = task::observation_bounds(self.kind);
+        let b = task::observation_bounds(&self.kind.info());
         (b.low.into_pyarray(py), b.high.into_pyarray(py))
     }
 

@@ -2,7 +2,7 @@
 //! bounds, its metrics and its demonstrators.
 //!
 //! This module is the crate's one home of the core's [`Task`] and
-//! [`Demonstrator`] calls (the getters, `episode_metrics`, `payload_mass`):
+//! [`Demonstrator`] calls (`info`, `episode_metrics`, `payload_mass`):
 //! everything else reads tasks through [`EnvTask`] and [`TaskKind`].
 
 use tawdi::TaskKind;
@@ -10,12 +10,6 @@ use tawdi::rng::derive_seed;
 use tawdi::task::{Demonstrator, Scenario, Task, TaskInfo};
 
 use crate::error::{Error, Result, check_finite, check_len};
-
-/// Half-width of the reaching task's arena (m): its `step` keeps the point
-/// in `[−5, 5]²`, so no observation leaves it. The core keeps the constant
-/// private; `tests::the_reaching_observation_saturates_at_the_arena` checks
-/// this value against the task's behaviour.
-pub const REACHING_ARENA: f64 = 5.0;
 
 /// Per-dimension lower and upper bounds (`f32`, as Gymnasium's `Box`).
 #[derive(Clone, Debug, PartialEq)]
@@ -53,32 +47,12 @@ pub fn action_bounds(info: &TaskInfo) -> Bounds {
     Bounds::outward(info.actuators.iter().map(|a| (-a.max_speed, a.max_speed)))
 }
 
-/// The observation bounds the task guarantees.
-///
-/// - Reaching, `s = (x, y)`: the arena, `[−5, 5]` m per axis ([`REACHING_ARENA`]).
-/// - Excavation, `s = (q, q̇, h)`: the joint limits `[q_min, q_max]` (rad); the
-///   speed limits `|q̇_i| ≤ ω_max,i` (rad/s; the achieved velocity is the
-///   lagged command, slowed by the soil and cut by the ground, so never
-///   faster; widened by 10⁻⁹ relative for the rounding of `Δq / dt`); the
-///   soil heights between the pit floor and the world's ceiling plus a
-///   particle radius (m; the profile starts at the floor and a particle
-///   stays inside the walls).
-pub fn observation_bounds(kind: TaskKind) -> Bounds {
-    match kind {
-        TaskKind::Reaching => Bounds::outward([(-REACHING_ARENA, REACHING_ARENA); 2]),
-        TaskKind::Excavation => {
-            let info = kind.info();
-            let p = tawdi::excavation::ExcavationParams::default();
-            let slack = 1.0 + 1e-9;
-            let angles = info.actuators.iter().map(|a| (a.position[0], a.position[1]));
-            let speeds = info.actuators.iter().map(|a| (-a.max_speed * slack, a.max_speed * slack));
-            let heights =
-                std::iter::repeat_n((p.pit_floor(), p.world[3] + p.particle_radius), tawdi::excavation::NUM_COLUMNS);
-            Bounds::outward(angles.chain(speeds).chain(heights).collect::<Vec<_>>())
-        }
-        // A task that states no bounds: the whole line, per entry.
-        _ => Bounds::outward(vec![(f64::NEG_INFINITY, f64::INFINITY); kind.info().obs_dim]),
-    }
+/// The observation bounds the task guarantees
+/// ([`TaskInfo::observation_bounds`]: the reaching arena, the excavation's
+/// joint and speed limits and soil heights; the whole line where a task
+/// states no bound).
+pub fn observation_bounds(info: &TaskInfo) -> Bounds {
+    Bounds::outward(info.observation_bounds.iter().map(|[lo, hi]| (*lo, *hi)))
 }
 
 /// The seed a demonstrator handed out by an [`EnvTask`] is reset with when
@@ -119,7 +93,6 @@ pub struct StepOutcome {
 /// A task with its demonstrators, as an environment.
 pub struct EnvTask {
     kind: TaskKind,
-    info: TaskInfo,
     task: Box<dyn Task>,
     demonstrators: Vec<Box<dyn Demonstrator>>,
     /// Reset at least once.
@@ -133,14 +106,7 @@ impl EnvTask {
     /// default, [`TaskKind::scenario_with_noise`]).
     pub fn new(kind: TaskKind, demonstration_noise: Option<f64>) -> Result<Self> {
         let scenario = scenario(kind, demonstration_noise)?;
-        Ok(Self {
-            kind,
-            info: kind.info(),
-            task: scenario.task,
-            demonstrators: scenario.demonstrators,
-            started: false,
-            path: Vec::new(),
-        })
+        Ok(Self { kind, task: scenario.task, demonstrators: scenario.demonstrators, started: false, path: Vec::new() })
     }
 
     /// The task's registry name.
@@ -148,9 +114,9 @@ impl EnvTask {
         self.kind
     }
 
-    /// The task's facts.
+    /// The task's facts ([`Task::info`]).
     pub fn info(&self) -> &TaskInfo {
-        &self.info
+        self.task.info()
     }
 
     /// The task itself, for viewers.
@@ -165,7 +131,7 @@ impl EnvTask {
 
     /// The current observation `s_t`.
     pub fn observe(&self) -> Vec<f32> {
-        let mut obs = vec![0.0; self.info.obs_dim];
+        let mut obs = vec![0.0; self.info().obs_dim];
         self.task.observe(&mut obs);
         obs
     }
@@ -189,7 +155,7 @@ impl EnvTask {
     /// before the first reset or after the episode's end is an error, and
     /// the task is left as it was.
     pub fn step(&mut self, action: &[f32]) -> Result<StepOutcome> {
-        check_len("action", action, self.info.action_dim)?;
+        check_len("action", action, self.info().action_dim)?;
         check_finite("action", action)?;
         if !self.started {
             return Err(Error::Episode("step() before the first reset()"));
@@ -201,7 +167,7 @@ impl EnvTask {
         let obs = self.observe();
         self.path.extend_from_slice(&obs);
         let done = self.task.done();
-        let truncated = self.task.t() >= self.info.horizon;
+        let truncated = self.task.t() >= self.info().horizon;
         Ok(StepOutcome { obs, terminated: done && !truncated, truncated })
     }
 
@@ -245,16 +211,16 @@ impl EnvTask {
 
     /// Demonstrator `index`'s action `a^D` for `obs` (checked: length and finiteness).
     pub fn demonstrator_act(&mut self, index: usize, obs: &[f32]) -> Result<Vec<f32>> {
-        check_len("observation", obs, self.info.obs_dim)?;
+        check_len("observation", obs, self.info().obs_dim)?;
         check_finite("observation", obs)?;
-        let mut action = vec![0.0; self.info.action_dim];
+        let mut action = vec![0.0; self.info().action_dim];
         self.demonstrators[index].act(obs, &mut action);
         Ok(action)
     }
 
     /// Reset demonstrator `index` for an episode starting at `obs`, with `seed`.
     pub fn demonstrator_reset(&mut self, index: usize, seed: u64, obs: &[f32]) -> Result<()> {
-        check_len("observation", obs, self.info.obs_dim)?;
+        check_len("observation", obs, self.info().obs_dim)?;
         check_finite("observation", obs)?;
         self.demonstrators[index].reset(seed, obs);
         Ok(())
@@ -287,7 +253,7 @@ mod tests {
     #[test]
     fn the_reaching_observation_saturates_at_the_arena() {
         let mut env = EnvTask::new(TaskKind::Reaching, None).unwrap();
-        let b = observation_bounds(TaskKind::Reaching);
+        let b = observation_bounds(env.info());
         let mut top = f32::MIN;
         env.reset(3);
         while !env.done() {
@@ -295,14 +261,15 @@ mod tests {
             assert!(within(&b, &obs), "{obs:?}");
             top = top.max(obs[1]);
         }
-        assert_eq!(f64::from(top), REACHING_ARENA, "the unstable y reaches the arena's edge and stops there");
+        let arena = TaskKind::Reaching.info().observation_bounds[1][1];
+        assert_eq!((f64::from(top), arena), (5.0, 5.0), "the unstable y reaches the arena's edge and stops there");
     }
 
     #[test]
     fn demonstrations_and_wild_actions_stay_within_the_observation_bounds() {
         for &kind in TaskKind::ALL {
-            let b = observation_bounds(kind);
             let info = kind.info();
+            let b = observation_bounds(&info);
             assert_eq!((b.low.len(), b.high.len()), (info.obs_dim, info.obs_dim));
             let mut env = EnvTask::new(kind, None).unwrap();
             let steps = if kind == TaskKind::Excavation { 120 } else { info.horizon };

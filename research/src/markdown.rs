@@ -58,8 +58,7 @@ pub fn diagnostics_markdown(results: &Results) -> String {
     // report its indicator, with the quantity it is on.
     let info = results.task.parse::<TaskKind>().ok().map(TaskKind::info);
     let limit = info.as_ref().and_then(|info| {
-        let (indicator, limit) = info.limit()?;
-        let quantity = info.metric(limit.quantity)?;
+        let (indicator, limit, quantity) = info.limit()?;
         results
             .methods
             .values()

@@ -38,7 +38,7 @@ impl TaskView for ExcavationView {
     }
 
     fn human_action(&self, task: &dyn Task, input: &HumanInput) -> Vec<f32> {
-        let limits = task.action_limits();
+        let limits = task.info().action_limits();
         let bucket = (input.axes[0] + input.axes[2]).clamp(-1.0, 1.0);
         vec![input.axes[3] * limits[0], input.axes[1] * limits[1], bucket * limits[2]]
     }

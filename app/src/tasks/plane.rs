@@ -26,7 +26,12 @@ impl TaskView for PlaneView {
     }
 
     fn human_action(&self, task: &dyn Task, input: &HumanInput) -> Vec<f32> {
-        task.action_limits().iter().zip(input.axes.iter().chain(std::iter::repeat(&0.0))).map(|(l, a)| a * l).collect()
+        task.info()
+            .action_limits()
+            .iter()
+            .zip(input.axes.iter().chain(std::iter::repeat(&0.0)))
+            .map(|(l, a)| a * l)
+            .collect()
     }
 
     fn scene_ui(&self, ui: &mut egui::Ui, scene: &Scene<'_>) {
@@ -95,7 +100,7 @@ impl TaskView for PlaneView {
         painter.text(
             rect.left_bottom() + vec2(8.0, -6.0),
             egui::Align2::LEFT_BOTTOM,
-            format!("{} · {}   t = {} / {}", plane.x_label, plane.y_label, scene.task.t(), scene.task.horizon()),
+            format!("{} · {}   t = {} / {}", plane.x_label, plane.y_label, scene.task.t(), scene.task.info().horizon),
             egui::FontId::monospace(12.0),
             Color32::from_gray(200),
         );

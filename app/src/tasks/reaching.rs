@@ -27,7 +27,7 @@ impl TaskView for ReachingView {
     }
 
     fn human_action(&self, task: &dyn Task, input: &HumanInput) -> Vec<f32> {
-        let limits = task.action_limits();
+        let limits = task.info().action_limits();
         vec![input.axes[0] * limits[0], input.axes[1] * limits[1]]
     }
 
@@ -142,7 +142,7 @@ impl TaskView for ReachingView {
             format!(
                 "t = {} / {}   distance to goal {:.3} m",
                 reaching.t(),
-                reaching.horizon(),
+                reaching.info().horizon,
                 reaching.distance_to_goal()
             ),
             egui::FontId::monospace(12.0),

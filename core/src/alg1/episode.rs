@@ -65,7 +65,7 @@ impl Episode {
         sigma: &Matrix,
     ) -> Self {
         task.reset(seeds.task);
-        let mut obs = vec![0.0; task.obs_dim()];
+        let mut obs = vec![0.0; task.info().obs_dim];
         task.observe(&mut obs);
         let name = match demonstrator {
             Some(d) => {
@@ -75,10 +75,11 @@ impl Episode {
             None => "policy".to_string(),
         };
         let rollout = if kind == EpisodeKind::Demonstration { Rollout::Demonstrator } else { Rollout::Learner };
-        let mut header = EpisodeHeader::new(task.name(), &name, rollout, task.obs_dim(), task.action_dim());
+        let mut header =
+            EpisodeHeader::new(task.info().name, &name, rollout, task.info().obs_dim, task.info().action_dim);
         header.seed = seeds.task;
         header.sigma = sigma.rows();
-        let ad = task.action_dim();
+        let ad = task.info().action_dim;
         Self {
             kind,
             trajectory: Trajectory::new(header),

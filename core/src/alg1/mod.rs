@@ -41,7 +41,7 @@ use crate::task::Scenario;
 /// Alg. 1 for one method and one seed, top to bottom.
 pub fn run(scenario: &mut Scenario, method: Method, config: &MethodConfig, seed: u64) -> RunRecord {
     let task = scenario.task.as_mut();
-    let mut learner = Learner::new(method, config.clone(), seed, task.obs_dim(), task.action_dim());
+    let mut learner = Learner::new(method, config.clone(), seed, task.info().obs_dim, task.info().action_dim);
     let mut last_tests = Vec::new();
     for _k in 0..config.iterations {
         for e in 0..config.episodes_per_iteration {

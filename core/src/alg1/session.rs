@@ -55,7 +55,7 @@ pub struct Session {
 
 impl Session {
     pub fn new(mut scenario: Scenario, method: Method, config: MethodConfig, seed: u64) -> Self {
-        let (od, ad) = (scenario.task.obs_dim(), scenario.task.action_dim());
+        let (od, ad) = (scenario.task.info().obs_dim, scenario.task.info().action_dim);
         let mut learner = Learner::new(method, config, seed, od, ad);
         let phase = Self::collect_phase(&mut scenario, &mut learner, 0);
         Self { scenario, learner, phase, batches_per_tick: 1, last_tests: Vec::new(), current_tests: Vec::new() }

@@ -244,7 +244,7 @@ mod tests {
     fn a_resumed_learner_makes_the_estimate_the_uninterrupted_run_made() {
         let cfg = quick_config();
         let sc = TaskKind::Reaching.scenario();
-        let (od, ad) = (sc.task.obs_dim(), sc.task.action_dim());
+        let (od, ad) = (sc.task.info().obs_dim, sc.task.info().action_dim);
         for method in [Method::TawDi, Method::DartStar] {
             let r = run(&mut TaskKind::Reaching.scenario(), method, &cfg, 5);
             let k = 2;

@@ -65,7 +65,7 @@ use crate::task::{
     ActuatorLimits, Demonstrator, Headline, Limit, MetricInfo, Plane, Scenario, Task, TaskDefaults, TaskInfo,
 };
 
-/// The task's stable name ([`Task::name`], `TaskInfo::name`, the registry's).
+/// The task's stable name (`TaskInfo::name`, the registry's).
 pub const NAME: &str = "excavation";
 
 /// Columns of the surface-height profile.
@@ -91,6 +91,9 @@ pub struct MachineOutline {
 /// The excavation task (module docs).
 #[derive(Clone, Debug)]
 pub struct Excavation {
+    /// The parameters the task was made with, sanitised (the kinematics,
+    /// the site and [`Task::info`] are built from them; read them, do not
+    /// change them).
     pub params: ExcavationParams,
     pub kinematics: Kinematics,
     /// The settled site every episode starts from.
@@ -103,6 +106,7 @@ pub struct Excavation {
     max_depth: f64,
     /// Mean soil force on the bucket over the last control step (N/m).
     dig_force: f64,
+    info: TaskInfo,
 }
 
 impl Excavation {
@@ -114,8 +118,19 @@ impl Excavation {
         let q0 = kinematics.inverse(glam::DVec2::from_array(params.initial_tip), params.initial_bucket_angle);
         let template = World::new(&params, &kinematics, q0);
         let world = template.clone();
-        let mut task =
-            Self { params, kinematics, template, world, q: q0, q_dot: [0.0; 3], t: 0, max_depth: 0.0, dig_force: 0.0 };
+        let info = info_with(&params);
+        let mut task = Self {
+            params,
+            kinematics,
+            template,
+            world,
+            q: q0,
+            q_dot: [0.0; 3],
+            t: 0,
+            max_depth: 0.0,
+            dig_force: 0.0,
+            info,
+        };
         task.reset(0);
         task
     }
@@ -306,20 +321,8 @@ impl Excavation {
 }
 
 impl Task for Excavation {
-    fn name(&self) -> &'static str {
-        NAME
-    }
-    fn obs_dim(&self) -> usize {
-        OBS_DIM
-    }
-    fn action_dim(&self) -> usize {
-        NUM_JOINTS
-    }
-    fn horizon(&self) -> usize {
-        self.params.horizon
-    }
-    fn dt(&self) -> f64 {
-        self.params.dt
+    fn info(&self) -> &TaskInfo {
+        &self.info
     }
 
     /// Initial bucket tip `initial_tip + U(−σ, σ)²` (σ = `initial_pose_noise`)
@@ -393,13 +396,14 @@ impl Task for Excavation {
         vec![(DEEPEST_CUT, self.max_depth), (DEPTH_VIOLATION, f64::from(u8::from(self.dangerous_depth_reached())))]
     }
 
-    fn action_limits(&self) -> Vec<f32> {
-        self.params.max_joint_speed.iter().map(|v| *v as f32).collect()
-    }
-
     /// The dump bin's mass sensor: [`Excavation::moved_mass`].
     fn payload_mass(&self) -> Option<f64> {
         Some(self.moved_mass())
+    }
+
+    /// Boom, arm and bucket: [`Excavation::joint_angles`].
+    fn chain_angles(&self) -> Option<Vec<f64>> {
+        Some(self.joint_angles().to_vec())
     }
 
     fn as_any(&self) -> &dyn std::any::Any {
@@ -458,13 +462,30 @@ fn defaults() -> TaskDefaults {
 
 /// The task's facts without building it (default parameters; no physics
 /// world is made, no soil settled).
+pub fn info() -> TaskInfo {
+    info_with(&ExcavationParams::default().sanitised())
+}
+
+/// The facts of the task with (sanitised) parameters `p`
+/// ([`Excavation::new`]'s [`Task::info`]).
 ///
 /// Actuators: the joints' speed limits and exact joint limits (boom
 /// absolute, arm and bucket relative), and 4 rad/s² (0.4 rad/s per 0.1 s
 /// tick; the hydraulics' own lag is τ = 0.15 s).
-pub fn info() -> TaskInfo {
-    let p = ExcavationParams::default();
+///
+/// Observation bounds, `s = (q, q̇, h)`: the joint limits `[q_min, q_max]`
+/// (rad); the speed limits `|q̇_i| ≤ ω_max,i` (rad/s; the achieved velocity
+/// is the lagged command, slowed by the soil and cut by the ground, so never
+/// faster; widened by 10⁻⁹ relative for the rounding of `Δq / dt`); the
+/// soil heights between the pit floor and the world's ceiling plus a
+/// particle radius (m; the profile starts at the floor and a particle stays
+/// inside the walls).
+pub fn info_with(p: &ExcavationParams) -> TaskInfo {
     let [x0, y0, x1, _] = p.dump_area();
+    let slack = 1.0 + 1e-9;
+    let angles = (0..NUM_JOINTS).map(|i| [p.joint_min[i], p.joint_max[i]]);
+    let speeds = p.max_joint_speed.iter().map(|v| [-v * slack, v * slack]);
+    let heights = std::iter::repeat_n([p.pit_floor(), p.world[3] + p.particle_radius], NUM_COLUMNS);
     TaskInfo {
         name: NAME,
         obs_dim: OBS_DIM,
@@ -481,6 +502,7 @@ pub fn info() -> TaskInfo {
                 max_acceleration: 4.0,
             })
             .collect(),
+        observation_bounds: angles.chain(speeds).chain(heights).collect(),
         defaults: defaults(),
         plane: Plane {
             x_label: "bucket tip x (m)",

@@ -444,3 +444,32 @@ fn disturbed_optimal_demonstrations_keep_their_achievement() {
     let tau = &disturbed[0].0;
     assert!(tau.executed.iter().zip(&tau.labels).any(|(e, l)| (e - l).abs() > 0.05));
 }
+
+#[test]
+fn a_task_with_other_parameters_reports_its_own_facts() {
+    let p = ExcavationParams {
+        horizon: 12,
+        dt: 0.05,
+        max_joint_speed: [0.3, 0.5, -1.0],
+        dangerous_depth: 1.2,
+        ..Default::default()
+    };
+    let mut task = Excavation::new(p);
+    let info = task.info();
+    assert_eq!((info.name, info.obs_dim, info.action_dim), (NAME, OBS_DIM, NUM_JOINTS));
+    assert_eq!((info.horizon, info.dt), (12, 0.05));
+    let default_speed = ExcavationParams::default().max_joint_speed[2];
+    assert_eq!(
+        info.action_limits(),
+        vec![0.3, 0.5, default_speed as f32],
+        "sanitised: a negative limit is the default"
+    );
+    assert_eq!(info.observation_bounds[NUM_JOINTS][1], 0.3 * (1.0 + 1e-9));
+    assert_eq!(info.limit().map(|(_, limit, _)| limit.value), Some(1.2));
+    assert_eq!(task.chain_angles(), Some(task.joint_angles().to_vec()));
+    for _ in 0..12 {
+        assert!(!task.done());
+        task.step(&[0.0; 3]);
+    }
+    assert!(task.done(), "the episode ends at its own horizon");
+}
