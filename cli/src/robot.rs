@@ -398,7 +398,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
     let c = a.robot.load()?;
     let kind = c.task;
     let scenario = kind.scenario();
-    let ad = kind.info().action_dim;
+    let ad = scenario.task.info().action_dim;
     let safety_cfg = c.safety()?;
     let sigma = SigmaFile::injected(a.sigma.as_deref(), a.iteration, ad, safety_cfg.max_sigma_trace)?;
     warn_mismatch(&sigma);
