@@ -277,23 +277,9 @@ impl Default for Settings {
 mod tests {
     use super::*;
     use crate::hash::{hash_flag, hash_number};
-    use tawdi::parameter::{ITERATIONS, Kind, Range, TEMPERATURE};
+    use tawdi::parameter::{ITERATIONS, TEMPERATURE};
 
-    /// A parameter the registry does not have, shaped like its entries: the
-    /// policy's batch size.
-    const BATCH_SIZE: Parameter = Parameter {
-        key: "batch_size",
-        flag: "batch-size",
-        short: "B",
-        aliases: &[],
-        symbol: "B",
-        help: "Minibatch size of the policy update.",
-        kind: Kind::Count,
-        range: Range::count(1, 4096, "larger than any demonstration set here"),
-        field: Some("policy.batch_size"),
-        get: |s| Value::Count(s.config.policy.batch_size as u64),
-        set: |s, v| s.config.policy.batch_size = v.count(),
-    };
+    const BATCH_SIZE: Parameter = tawdi::parameter::UNLISTED_BATCH_SIZE;
 
     #[test]
     fn a_parameter_added_to_the_registry_is_in_the_link_and_read_back_from_it() {

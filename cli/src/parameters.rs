@@ -76,23 +76,9 @@ impl clap::Args for ProtocolFlags {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tawdi::parameter::{Range, Setup};
+    use tawdi::parameter::Setup;
 
-    /// A parameter the registry does not have, shaped like its entries: the
-    /// policy's batch size.
-    const BATCH_SIZE: Parameter = Parameter {
-        key: "batch_size",
-        flag: "batch-size",
-        short: "B",
-        aliases: &[],
-        symbol: "B",
-        help: "Minibatch size of the policy update.",
-        kind: Kind::Count,
-        range: Range::count(1, 4096, "larger than any demonstration set here"),
-        field: Some("policy.batch_size"),
-        get: |s| Value::Count(s.config.policy.batch_size as u64),
-        set: |s, v| s.config.policy.batch_size = v.count(),
-    };
+    const BATCH_SIZE: Parameter = tawdi::parameter::UNLISTED_BATCH_SIZE;
 
     fn registry() -> Vec<&'static Parameter> {
         PARAMETERS.iter().copied().chain([&BATCH_SIZE]).collect()

@@ -470,6 +470,24 @@ pub const TESTS: Parameter = Parameter {
     set: |s, v| s.config.tests_per_iteration = v.count(),
 };
 
+/// A parameter shaped like the registry's entries but not in it: the
+/// policy's minibatch size (`config.policy.batch_size`). The tests of the
+/// registry's readers (the CLI's flags, sweeps, the app's links) add it to
+/// [`PARAMETERS`] to see that one entry reaches each of them.
+pub const UNLISTED_BATCH_SIZE: Parameter = Parameter {
+    key: "batch_size",
+    flag: "batch-size",
+    short: "B",
+    aliases: &[],
+    symbol: "B",
+    help: "Minibatch size of the policy update.",
+    kind: Kind::Count,
+    range: Range::count(1, 4096, "larger than any demonstration set here"),
+    field: Some("policy.batch_size"),
+    get: |s| Value::Count(s.config.policy.batch_size as u64),
+    set: |s, v| s.config.policy.batch_size = v.count(),
+};
+
 /// Every protocol parameter, in the order sweeps expand them and
 /// configuration keys and links list them.
 pub const PARAMETERS: [&Parameter; 7] =

@@ -791,6 +791,27 @@ mod tests {
     }
 
     #[test]
+    fn a_parameter_added_to_the_registry_is_a_grid_key_a_configuration_key_and_a_setting() {
+        static BATCH_SIZE: Parameter = tawdi::parameter::UNLISTED_BATCH_SIZE;
+        let registry: Vec<&'static Parameter> = PARAMETERS.iter().copied().chain([&BATCH_SIZE]).collect();
+        let spec = spec(r#"{"task": "reaching", "seeds": 1, "grid": {"B": [16, 64], "K": [2]}}"#);
+        let s = Sweep::with_registry(spec.clone(), &registry).unwrap();
+        let keys: Vec<&str> = s.configurations.iter().map(|c| c.key.as_str()).collect();
+        assert_eq!(keys, ["B=16", "B=64"]);
+        assert_eq!(s.swept(), [&BATCH_SIZE]);
+        assert_eq!(s.configurations[1].parameters.get(&BATCH_SIZE), Some(Value::Count(64)));
+        assert_eq!(s.spec.grid.0[1].0, "batch_size", "kept under its key, after K in registry order");
+        let json = serde_json::to_value(&s.configurations[1].parameters).unwrap();
+        assert_eq!(json["batch_size"], 64);
+        let e = Sweep::with_registry(spec.clone(), &registry[..1]).unwrap_err().to_string();
+        assert!(e.starts_with("unknown field `B` in the grid"), "{e}");
+        let mut big = spec;
+        big.grid.0[0].1 = vec![Value::Count(5000)];
+        let e = Sweep::with_registry(big, &registry).unwrap_err().to_string();
+        assert!(e.contains("larger than any demonstration set here"), "its domain is checked: {e}");
+    }
+
+    #[test]
     fn keys_name_only_swept_parameters_and_are_filesystem_safe() {
         let s = sweep(r#"{"task": "reaching", "seeds": 1, "grid": {"sigma": [0, -0.0e0, 1e-5], "tests": [2]}}"#);
         assert!(matches!(s, Err(SweepError::Duplicate { ref value, .. }) if value == "0"), "{s:?}");
