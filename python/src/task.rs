@@ -326,7 +326,7 @@ mod tests {
         let e = env.demonstrator_index("expert").unwrap_err().to_string();
         assert_eq!(e, "task reaching has no demonstrator \"expert\" (known: optimal, sub_optimal)");
         let e = EnvTask::new(TaskKind::Reaching, Some(-1.0)).err().unwrap().to_string();
-        assert!(e.contains("σ = -1"), "{e}");
+        assert!(e.starts_with("demonstration_noise: -1 is out of range"), "{e}");
     }
 
     #[test]
