@@ -1,7 +1,7 @@
 //! `cargo xtask bench [quick]`: every performance figure, and `bench.json`.
 //!
 //! 1. Policy training in WebAssembly (simd128) under Node, when the wasm32
-//!    target, `wasm-bindgen` and `node` are there: `bench/wasm-train`
+//!    target, `node` is there (wasm-bindgen is linked into xtask): `bench/wasm-train`
 //!    (skipped with a message otherwise; `wasm_train_samples_per_s` is null).
 //! 2. `cargo bench -p tawdi --bench train`: training and inference (native,
 //!    portable build), the sgemm peak, PyTorch (`bench/pytorch_mlp.py`), the
@@ -78,10 +78,9 @@ fn wasm_train(quick: bool) -> Result<f64> {
         std::env::var("CARGO_TARGET_DIR").map(Into::into).unwrap_or_else(|_| root().join("bench/wasm-train/target"));
     let wasm = std::path::PathBuf::from(&target).join("wasm32-unknown-unknown/release/tawdi_wasm_train.wasm");
     let pkg = std::path::PathBuf::from(&target).join("wasm-train-pkg");
-    run(
-        Command::new("wasm-bindgen").args(["--target", "nodejs", "--out-dir"]).arg(&pkg).arg(&wasm),
-        "wasm-bindgen --target nodejs",
-    )?;
+    let args = ["wasm-bindgen", "--target", "nodejs", "--out-dir"].map(std::ffi::OsString::from);
+    wasm_bindgen_cli::wasm_bindgen::run_cli_with_args(args.into_iter().chain([pkg.clone().into(), wasm.into()]))
+        .map_err(|e| anyhow::anyhow!("wasm-bindgen --target nodejs: {e}"))?;
     let size = std::fs::metadata(pkg.join("tawdi_wasm_train_bg.wasm")).map(|m| m.len()).unwrap_or(0);
     step(&format!("wasm module: {:.2} MB", size as f64 / 1e6));
     let mut node = Command::new("node");

@@ -1,12 +1,15 @@
 //! Project automation, run as `cargo xtask <command>` (alias in `.cargo/config.toml`).
 //!
 //! - `cargo xtask demo`: the main job: build the browser teaching demo and serve it on
-//!   127.0.0.1 (installs trunk and the wasm target if missing).
+//!   127.0.0.1 (installs binaryen's wasm-opt from npm and the wasm target if missing;
+//!   wasm-bindgen is linked into xtask, trunk is not needed). `cargo xtask demo --dist DIR`
+//!   writes the bundle to DIR for a static host instead of serving it.
 //! - `cargo xtask test`: every test, as CI runs it: formatting, the layering check
 //!   (ARCHITECTURE.md's dependency rules), clippy with warnings denied (as `lint`), the docs
 //!   with every rustdoc warning denied (broken and private intra-doc links among them), the core's wasm32 build, the native tests of the
 //!   whole workspace (30 s of fuzzing among them), then the browser tests in headless Chromium (installs
-//!   the wasm target, libudev-dev, wasm-bindgen-cli, trunk and Chromium if missing).
+//!   the wasm target, libudev-dev, trunk (to check that Trunk.toml still builds the bundle)
+//!   and Chromium if missing; the wasm-bindgen test runner is xtask's own).
 //!   Between the two, the Python package's wheel and pytest suite (in a virtual environment
 //!   under the target directory; `cargo xtask python` alone).
 //! - `cargo xtask layers`, `cargo xtask doc`: the layering check, the docs check, alone.
@@ -35,9 +38,15 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 
 fn main() -> Result<()> {
+    // Called as `wasm-bindgen` or `wasm-bindgen-test-runner` (the copies of
+    // this binary `cargo xtask` puts on PATH for trunk and cargo's wasm32
+    // runner): the CLI of Cargo.lock's wasm-bindgen, linked in.
+    if let Some(tool) = web::called_as_wasm_bindgen_tool() {
+        return tool;
+    }
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
-        Some("demo") => web::demo(),
+        Some("demo") => web::demo(&args[1..]),
         Some("test") => test(),
         Some("lint") => lint(),
         Some("layers") => check_layers(),
@@ -49,7 +58,7 @@ fn main() -> Result<()> {
         Some("test-cluster") => test_cluster(),
         _ => {
             eprintln!(
-                "usage: cargo xtask <demo|test|test-cluster|lint|layers|doc|python|bench [quick|browser]|fuzz [seconds]>"
+                "usage: cargo xtask <demo [--dist DIR]|test|test-cluster|lint|layers|doc|python|bench [quick|browser]|fuzz [seconds]>"
             );
             bail!("unknown or missing command");
         }
@@ -356,7 +365,7 @@ const LAYERS: &[Layer] = &[
     Layer { dir: "fuzz", krate: "tawdi-fuzz", targets: Targets::Host, deps: &["tawdi", "tawdi-bridge", "tawdi-research", "anyhow", "rand", "rand_pcg", "serde_json"], never: NOT_IN_NATIVE },
     Layer { dir: "python", krate: "tawdi-python", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "serde_json", "thiserror", "pyo3", "numpy"], never: NOT_IN_PYTHON },
     Layer { dir: "static-server", krate: "tawdi-static-server", targets: Targets::Host, deps: &[], never: UI_AND_BROWSER },
-    Layer { dir: "xtask", krate: "xtask", targets: Targets::Host, deps: &["anyhow", "tawdi-static-server"], never: UI_AND_BROWSER },
+    Layer { dir: "xtask", krate: "xtask", targets: Targets::Host, deps: &["anyhow", "tawdi-static-server", "wasm-bindgen-cli"], never: UI_AND_BROWSER },
 ];
 
 /// `cargo tree -p <krate> --all-features` with `args`, for the layer's targets.

@@ -1,11 +1,15 @@
 //! The web parts of the project automation.
 //!
-//! - [`demo`] (`cargo xtask demo`): install trunk, binaryen (wasm-opt) and
-//!   the wasm target if missing, build the release bundle, serve it on
-//!   127.0.0.1.
+//! - [`demo`] (`cargo xtask demo`): install binaryen (wasm-opt, from npm) and
+//!   the wasm target if missing, build the release bundle ([`build_bundle`]:
+//!   cargo, then wasm-bindgen linked into this binary, then wasm-opt -O2:
+//!   what `trunk build --release` does, without installing trunk or
+//!   wasm-bindgen-cli), serve it on 127.0.0.1; `--dist DIR` writes it to DIR
+//!   for a static host instead.
 //! - [`test()`] (called by `cargo xtask test`): install what the browser tests
-//!   need if missing, run the wasm-bindgen tests in headless Chromium and the
-//!   end-to-end page test.
+//!   need if missing, run the wasm-bindgen tests in headless Chromium (the
+//!   test runner is this binary's), check that `trunk build --release` of
+//!   Trunk.toml still makes the same bundle, and run the end-to-end page test.
 //!
 //! Everything runs from the workspace root; `CARGO_TARGET_DIR` is honoured.
 
@@ -30,17 +34,35 @@ const BINARYEN_VERSION: &str = "132.0.0";
 /// and skipped by `cargo xtask test`, whose warm run must stay short.
 const WHOLE_RUN_TEST: &str = "whole_excavation_run_wall_time_and_fps";
 
-/// `cargo xtask demo`: build the release bundle and serve it on 127.0.0.1.
-pub fn demo() -> Result<()> {
+/// The steps of `cargo xtask demo`, for its progress lines.
+const DEMO_STEPS: usize = 4;
+
+/// `cargo xtask demo [--dist DIR]`: build the release bundle and serve it on
+/// 127.0.0.1, or write it to DIR (a folder a static host can serve as it is).
+pub fn demo(args: &[String]) -> Result<()> {
     let root = crate::root();
+    let dist = match args {
+        [] => root.join("dist"),
+        [flag, dir] if flag == "--dist" => PathBuf::from(dir),
+        _ => bail!("usage: cargo xtask demo [--dist DIR]"),
+    };
+    let started = Instant::now();
+    let progress = |n: usize, what: &str| {
+        step(&format!("demo step {n}/{DEMO_STEPS} ({:.0} s so far): {what}", started.elapsed().as_secs_f64()))
+    };
+    progress(1, "the wasm32 target");
     ensure_wasm_target()?;
-    ensure_wasm_bindgen(&root)?;
-    ensure_trunk()?;
+    progress(2, "binaryen's wasm-opt (npm; seconds)");
     let binaryen = ensure_binaryen(&root)?;
-    build_bundle(&root, &binaryen)?;
-    let dist = root.join("dist");
+    progress(3, "the release bundle (cargo's progress bar below; about 6 min cold, wasm-opt 1–2 min after it)");
+    build_bundle(&root, &binaryen, &dist)?;
     bundle_size(&dist)?;
-    serve(&dist)
+    if args.is_empty() {
+        progress(4, "serving");
+        return serve(&dist);
+    }
+    progress(4, &format!("written to {} (any static file host serves it: docs/browser.md)", dist.display()));
+    Ok(())
 }
 
 /// The browser half of `cargo xtask test`, after the tool installs that
@@ -50,10 +72,10 @@ pub fn test(installs: ToolInstalls) -> Result<()> {
     let started = Instant::now();
     installs.finish()?;
     ensure_wasm_target()?;
-    ensure_wasm_bindgen(&root)?;
     ensure_chromium()?;
     ensure_trunk()?;
     let binaryen = ensure_binaryen(&root)?;
+    let wasm_bindgen = wasm_bindgen_tools(&root)?;
 
     // The browser's numbers are compared with native ones computed now.
     let native = target_dir(&root).join("tmp").join("parity-native.json");
@@ -71,13 +93,15 @@ pub fn test(installs: ToolInstalls) -> Result<()> {
     wasm_tests
         .args(["test", "-p", "tawdi-tests", "--target", WASM_TARGET])
         .env("TAWDI_PARITY_GOLDEN", &native)
-        .env("CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER", "wasm-bindgen-test-runner")
+        .env("CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER", wasm_bindgen.join(TEST_RUNNER))
         .env("CHROMEDRIVER", CHROMEDRIVER)
         .env("WASM_BINDGEN_TEST_TIMEOUT", "900");
     run(&mut wasm_tests, "wasm-bindgen tests")?;
 
-    build_bundle(&root, &binaryen)?;
-    bundle_size(&root.join("dist"))?;
+    let dist = root.join("dist");
+    build_bundle(&root, &binaryen, &dist)?;
+    bundle_size(&dist)?;
+    trunk_builds_the_same_bundle(&root, &binaryen, &wasm_bindgen, &dist)?;
 
     step("end-to-end page test in headless Chromium");
     run(&mut page_tests(&root, &[], &["--test-threads=1", "--skip", WHOLE_RUN_TEST]), "end-to-end page test")?;
@@ -92,11 +116,9 @@ pub fn test(installs: ToolInstalls) -> Result<()> {
 pub fn browser_bench() -> Result<()> {
     let root = crate::root();
     ensure_wasm_target()?;
-    ensure_wasm_bindgen(&root)?;
     ensure_chromium()?;
-    ensure_trunk()?;
     let binaryen = ensure_binaryen(&root)?;
-    build_bundle(&root, &binaryen)?;
+    build_bundle(&root, &binaryen, &root.join("dist"))?;
     bundle_size(&root.join("dist"))?;
     step("one whole TAW-DI excavation run in headless Chromium, and natively beside it");
     run(&mut page_tests(&root, &["--release"], &["--exact", WHOLE_RUN_TEST]), "the browser whole-run bench")
@@ -238,33 +260,51 @@ pub fn locked_wasm_bindgen_version(lock: &str) -> Option<String> {
     None
 }
 
-/// The locked wasm-bindgen version, and whether the CLI and its test runner
-/// of that version are installed.
-fn wasm_bindgen_status(root: &Path) -> Result<(String, bool)> {
+/// The names under which this binary is the wasm-bindgen CLI and its test
+/// runner ([`called_as_wasm_bindgen_tool`]).
+const WASM_BINDGEN: &str = "wasm-bindgen";
+const TEST_RUNNER: &str = "wasm-bindgen-test-runner";
+
+/// When this binary was started as `wasm-bindgen` or
+/// `wasm-bindgen-test-runner` (its copies by [`wasm_bindgen_tools`]), that
+/// tool's run: the CLI of the `wasm-bindgen-cli` crate of Cargo.lock's
+/// version, linked in.
+pub fn called_as_wasm_bindgen_tool() -> Option<Result<()>> {
+    let argv0 = std::env::args_os().next()?;
+    let name = Path::new(&argv0).file_stem()?.to_str()?.to_string();
+    match name.as_str() {
+        WASM_BINDGEN => Some(wasm_bindgen_cli::wasm_bindgen::run_cli_with_args(std::env::args_os())),
+        TEST_RUNNER => Some(wasm_bindgen_cli::wasm_bindgen_test_runner::run_cli_with_args(std::env::args_os())),
+        _ => None,
+    }
+}
+
+/// A directory holding `wasm-bindgen` and `wasm-bindgen-test-runner`:
+/// copies of this binary (`<target>/tools/wasm-bindgen-<version>/`), for
+/// the tools that call them by name (trunk, cargo's wasm32 test runner).
+/// They are the crate's CLI, so they are the version of Cargo.lock's
+/// wasm-bindgen (checked).
+fn wasm_bindgen_tools(root: &Path) -> Result<PathBuf> {
     let lock = std::fs::read_to_string(root.join("Cargo.lock")).context("reading Cargo.lock")?;
     let version = locked_wasm_bindgen_version(&lock).context("no wasm-bindgen in Cargo.lock")?;
-    let have = version_of("wasm-bindgen").is_some_and(|v| v.ends_with(&version));
-    Ok((version, have && version_of("wasm-bindgen-test-runner").is_some()))
-}
-
-fn install_wasm_bindgen(version: &str, niced: bool) -> Command {
-    let mut c = cargo_install(niced);
-    c.args(["wasm-bindgen-cli", "--version", version, "--force"]);
-    c
-}
-
-fn ensure_wasm_bindgen(root: &Path) -> Result<()> {
-    let (version, present) = wasm_bindgen_status(root)?;
-    if present {
-        step(&format!("wasm-bindgen-cli: {version}"));
-        return Ok(());
+    let dir = target_dir(root).join("tools").join(format!("wasm-bindgen-{version}"));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let me = std::env::current_exe().context("the path of cargo xtask's binary")?;
+    for name in [WASM_BINDGEN, TEST_RUNNER] {
+        let copy = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+        let _ = std::fs::remove_file(&copy);
+        std::fs::copy(&me, &copy).with_context(|| format!("copying {} to {}", me.display(), copy.display()))?;
     }
-    step(&format!("installing wasm-bindgen-cli {version} (cargo install, a few minutes)"));
-    run(&mut install_wasm_bindgen(&version, false), "cargo install wasm-bindgen-cli")
+    let shown = version_of(dir.join(WASM_BINDGEN).to_str().unwrap_or_default()).unwrap_or_default();
+    if !shown.ends_with(&version) {
+        bail!("the linked wasm-bindgen CLI says {shown:?}, but Cargo.lock's wasm-bindgen is {version}: pin the same");
+    }
+    step(&format!("{shown} and its test runner: linked into cargo xtask ({})", dir.display()));
+    Ok(dir)
 }
 
-/// The `cargo install`s of the browser tests' tools (wasm-bindgen-cli,
-/// trunk), started by [`start_tool_installs`] in the background and waited
+/// The `cargo install` of the browser tests' one installed tool (trunk,
+/// for the check that Trunk.toml still builds the bundle), started by [`start_tool_installs`] in the background and waited
 /// for by [`test()`]. Dropped without [`ToolInstalls::finish`] (a native
 /// check failed first), it stops them: no install outlives the run.
 pub struct ToolInstalls {
@@ -295,10 +335,6 @@ pub fn start_tool_installs() -> Result<ToolInstalls> {
     let root = crate::root();
     let niced = version_of("nice").is_some();
     let mut commands: Vec<(String, Command)> = Vec::new();
-    let (version, present) = wasm_bindgen_status(&root)?;
-    if !present {
-        commands.push((format!("cargo install wasm-bindgen-cli {version}"), install_wasm_bindgen(&version, niced)));
-    }
     if trunk_present().is_none() {
         commands.push((format!("cargo install trunk {TRUNK_VERSION}"), install_trunk(niced)));
     }
@@ -454,17 +490,126 @@ fn ensure_chromium() -> Result<()> {
 // Building, measuring and serving the bundle.
 // ---------------------------------------------------------------------------
 
-/// `trunk build --release` with binaryen's bin directory first on PATH: trunk
-/// runs its wasm-opt (`data-wasm-opt` in www/index.html) and writes the
-/// bundle's integrity hashes after it.
-fn build_bundle(root: &Path, binaryen_bin: &Path) -> Result<()> {
-    step("building the release bundle: trunk build --release (dist/; wasm-opt -O2 included)");
+/// The app's binary and the bundle's file names' stem.
+const APP: &str = "tawdi-app";
+
+/// The release bundle in `dist`, as `trunk build --release` makes it from
+/// `www/index.html` and Trunk.toml (the one code path of the demo, the tests
+/// and the benches; [`trunk_builds_the_same_bundle`] checks trunk still
+/// agrees): `cargo build --profile web` of the app for wasm32, wasm-bindgen
+/// `--target web --no-typescript` (linked into this binary), `wasm-opt -O2`
+/// (binaryen 132), file names with the content hash, and the index page with
+/// trunk's loader script in place of its `data-trunk` link.
+fn build_bundle(root: &Path, binaryen_bin: &Path, dist: &Path) -> Result<()> {
     let start = Instant::now();
-    let mut paths = vec![binaryen_bin.to_path_buf()];
+    step("bundle 1/3: cargo build -p tawdi-app --profile web --target wasm32-unknown-unknown");
+    run(
+        cargo(root).args(["build", "-p", "tawdi-app", "--bin", APP, "--profile", "web", "--target", WASM_TARGET]),
+        "cargo build of the app for wasm32",
+    )?;
+    let wasm = target_dir(root).join(WASM_TARGET).join("web").join(format!("{APP}.wasm"));
+    let staging = target_dir(root).join("tmp").join("bundle");
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir_all(&staging).with_context(|| format!("creating {}", staging.display()))?;
+    // trunk names the files after a hash of the cargo output: the same here
+    // (any stable hash; trunk's is SeaHash).
+    let bytes = std::fs::read(&wasm).with_context(|| format!("reading {}", wasm.display()))?;
+    let name = format!("{APP}-{:016x}", fnv1a(&bytes));
+    step(&format!("bundle 2/3: wasm-bindgen --target web ({:.0} s so far)", start.elapsed().as_secs_f64()));
+    let args = ["wasm-bindgen", "--target=web", "--no-typescript"].map(std::ffi::OsString::from);
+    let out = [format!("--out-dir={}", staging.display()), format!("--out-name={name}")].map(Into::into);
+    wasm_bindgen_cli::wasm_bindgen::run_cli_with_args(args.into_iter().chain(out).chain([wasm.into_os_string()]))
+        .context("wasm-bindgen")?;
+    step(&format!("bundle 3/3: wasm-opt -O2 ({:.0} s so far; 1–2 min)", start.elapsed().as_secs_f64()));
+    let bg = staging.join(format!("{name}_bg.wasm"));
+    let optimised = staging.join("optimised.wasm");
+    run(
+        tool(binaryen_bin.join("wasm-opt").to_str().unwrap_or("wasm-opt"))
+            .arg(format!("--output={}", optimised.display()))
+            .arg("-O2")
+            .arg(&bg),
+        "wasm-opt -O2",
+    )?;
+    std::fs::rename(&optimised, &bg)?;
+    let page = std::fs::read_to_string(root.join("www").join("index.html")).context("reading www/index.html")?;
+    let page = index_page(&page, &name)?;
+    let _ = std::fs::remove_dir_all(dist);
+    std::fs::create_dir_all(dist).with_context(|| format!("creating {}", dist.display()))?;
+    copy_dir(&staging, dist)?;
+    std::fs::write(dist.join("index.html"), page).with_context(|| format!("writing {}", dist.display()))?;
+    step(&format!("bundle built in {:.0} s: {}", start.elapsed().as_secs_f64(), dist.display()));
+    Ok(())
+}
+
+/// `www/index.html` with its `<link data-trunk rel="rust" …/>` replaced by
+/// the module script trunk 0.21 writes for the bundle `name`.
+fn index_page(page: &str, name: &str) -> Result<String> {
+    let start = page.find("<link data-trunk rel=\"rust\"").context("www/index.html has no data-trunk rust link")?;
+    let end = start + page[start..].find("/>").context("the data-trunk link is not closed")? + 2;
+    let script = format!(
+        "<link rel=\"modulepreload\" href=\"./{name}.js\" crossorigin=\"anonymous\">\n    \
+         <link rel=\"preload\" href=\"./{name}_bg.wasm\" crossorigin=\"anonymous\" as=\"fetch\" type=\"application/wasm\">\n    \
+         <script type=\"module\">\nimport init, * as bindings from './{name}.js';\n\
+         const wasm = await init({{ module_or_path: './{name}_bg.wasm' }});\nwindow.wasmBindings = bindings;\n\
+         dispatchEvent(new CustomEvent(\"TrunkApplicationStarted\", {{detail: {{wasm}}}}));\n</script>"
+    );
+    Ok(format!("{}{script}{}", &page[..start], &page[end..]))
+}
+
+/// Copy the files and folders of `from` (wasm-bindgen's output: the glue,
+/// the wasm, any `snippets/` of inline JS) into `to`.
+fn copy_dir(from: &Path, to: &Path) -> Result<()> {
+    std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
+    for entry in std::fs::read_dir(from).with_context(|| format!("reading {}", from.display()))? {
+        let path = entry?.path();
+        let target = to.join(path.file_name().expect("an entry has a name"));
+        if path.is_dir() {
+            copy_dir(&path, &target)?;
+        } else {
+            std::fs::copy(&path, &target).with_context(|| format!("copying {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// FNV-1a, 64 bits: the bundle's file names change with its content.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3))
+}
+
+/// `trunk build --release` of Trunk.toml and www/index.html into
+/// `<target>/tmp/trunk-dist`, with this binary's wasm-bindgen and binaryen's
+/// wasm-opt on PATH: its wasm must be [`build_bundle`]'s, byte for byte (the
+/// JS glue and the page differ only in names).
+fn trunk_builds_the_same_bundle(root: &Path, binaryen_bin: &Path, wasm_bindgen: &Path, dist: &Path) -> Result<()> {
+    step("trunk build --release of Trunk.toml: the same wasm as the bundle's");
+    let out = target_dir(root).join("tmp").join("trunk-dist");
+    let mut paths = vec![binaryen_bin.to_path_buf(), wasm_bindgen.to_path_buf()];
     paths.extend(std::env::split_paths(&path_env()));
-    let path = std::env::join_paths(paths).context("binaryen's directory cannot be on PATH")?;
-    run(tool("trunk").current_dir(root).args(["build", "--release"]).env("PATH", path), "trunk build --release")?;
-    step(&format!("bundle built in {:.0} s", start.elapsed().as_secs_f64()));
+    let path = std::env::join_paths(paths).context("the tools' directories cannot be on PATH")?;
+    run(
+        tool("trunk").current_dir(root).args(["build", "--release", "--offline", "--dist"]).arg(&out).env("PATH", path),
+        "trunk build --release",
+    )?;
+    let wasm_of = |dir: &Path| -> Result<Vec<u8>> {
+        let found = std::fs::read_dir(dir)?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .find(|p| p.extension().is_some_and(|e| e == "wasm"))
+            .with_context(|| format!("no .wasm in {}", dir.display()))?;
+        Ok(std::fs::read(found)?)
+    };
+    let (ours, trunks) = (wasm_of(dist)?, wasm_of(&out)?);
+    if ours != trunks {
+        bail!(
+            "trunk's wasm ({} bytes, {}) differs from cargo xtask's ({} bytes, {}): the two ways of building \
+             the bundle no longer agree (Trunk.toml, www/index.html or build_bundle changed)",
+            trunks.len(),
+            out.display(),
+            ours.len(),
+            dist.display()
+        );
+    }
+    step(&format!("trunk's wasm is the bundle's, byte for byte ({} bytes)", ours.len()));
     Ok(())
 }
 
