@@ -1,11 +1,12 @@
-//! End to end in a real headless Chromium: load the trunk-built page from
+//! End to end in a real headless Chromium: load the release bundle's page from
 //! 127.0.0.1, wait for the app, check that the canvas shows the scene (not
 //! blank, not an error), start a run through the URL hash and see it
 //! progress; for every task. Screenshots are saved as artefacts.
 //!
-//! Needs `dist/` built by `trunk build --release` and chromedriver; run by
-//! `cargo xtask test`, or by hand:
-//! `trunk build --release && cargo test -p tawdi-tests --test e2e_page -- --ignored --nocapture`.
+//! Needs the bundle in `dist/` (`cargo xtask demo --dist dist`; `trunk build
+//! --release` makes the same) and chromedriver; run by `cargo xtask test`, or
+//! by hand: `cargo xtask demo --dist dist && cargo test -p tawdi-tests --test
+//! e2e_page -- --ignored --nocapture`.
 //! Environment: `TAWDI_DIST` (default `<workspace>/dist`), `CHROMIUM`
 //! (default `/usr/bin/chromium`), `CHROMEDRIVER` (default
 //! `/usr/bin/chromedriver`), `TAWDI_ARTEFACTS` (default `<target>/tmp/e2e`).
@@ -88,10 +89,14 @@ fn assert_scene_drawn(png_bytes: &[u8], label: &str) {
 }
 
 #[test]
-#[ignore = "needs a trunk-built dist/ and chromedriver: run by `cargo xtask test`"]
+#[ignore = "needs the bundle in dist/ (cargo xtask demo --dist dist) and chromedriver: run by `cargo xtask test`"]
 fn page_loads_draws_the_scene_and_runs_from_the_hash() {
     let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
-    assert!(dist.join("index.html").is_file(), "no {}/index.html: run `trunk build --release` first", dist.display());
+    assert!(
+        dist.join("index.html").is_file(),
+        "no {}/index.html: run `cargo xtask demo --dist dist` first",
+        dist.display()
+    );
     let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
     let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
     let artefacts = env_path("TAWDI_ARTEFACTS", concat!(env!("CARGO_TARGET_TMPDIR"), "/e2e"));
@@ -177,7 +182,7 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
 /// Prints (does not assert) the frame rate at watchable speed and in
 /// fast-forward during a run of each task, and the time to the first frame.
 #[test]
-#[ignore = "needs a trunk-built dist/ and chromedriver: run by `cargo xtask test`"]
+#[ignore = "needs the bundle in dist/ (cargo xtask demo --dist dist) and chromedriver: run by `cargo xtask test`"]
 fn frame_rate_during_runs() {
     let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
     let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
@@ -292,11 +297,15 @@ fn assert_same_numbers(page: &Value, native: &Value, label: &str) {
 /// configuration computed natively here; its sentences quote them. The step
 /// survives a reload. Screenshots: `lesson-a.png` … `lesson-e.png`.
 #[test]
-#[ignore = "needs a trunk-built dist/ and chromedriver: run by `cargo xtask test`"]
+#[ignore = "needs the bundle in dist/ (cargo xtask demo --dist dist) and chromedriver: run by `cargo xtask test`"]
 fn lesson_walks_its_steps_and_reports_the_cores_numbers() {
     let started = Instant::now();
     let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
-    assert!(dist.join("index.html").is_file(), "no {}/index.html: run `trunk build --release` first", dist.display());
+    assert!(
+        dist.join("index.html").is_file(),
+        "no {}/index.html: run `cargo xtask demo --dist dist` first",
+        dist.display()
+    );
     let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
     let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
     let artefacts = env_path("TAWDI_ARTEFACTS", concat!(env!("CARGO_TARGET_TMPDIR"), "/e2e"));
@@ -450,25 +459,29 @@ fn colour_count(png_bytes: &[u8], rgb: [u8; 3], left: usize, top: usize) -> usiz
 /// sigma.json) and a URL of another site are refused with a message while
 /// the reproduction stays shown. Screenshot: `results-view.png`.
 #[test]
-#[ignore = "needs a trunk-built dist/ and chromedriver: run by `cargo xtask test`"]
+#[ignore = "needs the bundle in dist/ (cargo xtask demo --dist dist) and chromedriver: run by `cargo xtask test`"]
 fn a_committed_reproduction_opens_by_link_with_its_findings_and_plots() {
     let started = Instant::now();
     let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
-    assert!(dist.join("index.html").is_file(), "no {}/index.html: run `trunk build --release` first", dist.display());
+    assert!(
+        dist.join("index.html").is_file(),
+        "no {}/index.html: run `cargo xtask demo --dist dist` first",
+        dist.display()
+    );
     let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
     let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
     let artefacts = env_path("TAWDI_ARTEFACTS", concat!(env!("CARGO_TARGET_TMPDIR"), "/e2e"));
     std::fs::create_dir_all(&artefacts).unwrap();
 
-    // The site: the bundle, a committed reproduction as a researcher would
-    // publish it next to the demo, and a file put there by mistake.
+    // The site: the bundle as `cargo xtask demo --dist` writes it, with the
+    // committed reproductions under results/, and a file put there by mistake.
     let site = std::env::temp_dir().join(format!("tawdi-e2e-results-site-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&site);
     copy_dir(&dist, &site);
     let json = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/results/excavation/results.json"))
         .unwrap();
-    std::fs::create_dir_all(site.join("runs/excavation")).unwrap();
-    std::fs::write(site.join("runs/excavation/results.json"), &json).unwrap();
+    let published = std::fs::read_to_string(site.join("results/excavation/results.json"));
+    assert_eq!(published.ok().as_ref(), Some(&json), "the bundle carries the committed reproduction");
     let sigma = r#"{ "format": "tawdi-sigma", "iteration": 1, "sigma": [[0.01, 0.0], [0.0, 0.02]], "trace": 0.03 }"#;
     std::fs::write(site.join("sigma.json"), sigma).unwrap();
 
@@ -484,7 +497,7 @@ fn a_committed_reproduction_opens_by_link_with_its_findings_and_plots() {
     let profile = std::env::temp_dir().join(format!("tawdi-e2e-results-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&profile);
     let session = driver.session(&chromium.to_string_lossy(), 1400, 860, &profile).unwrap();
-    session.navigate(&server.url("index.html#results=runs/excavation/results.json")).unwrap();
+    session.navigate(&server.url("index.html#results=results/excavation/results.json")).unwrap();
     let s = wait_for(&session, "the reproduction to be shown", Duration::from_secs(120), |s| {
         s["results"]["task"].is_string() && s["frames"].as_u64().unwrap_or(0) >= 3
     });
@@ -495,7 +508,7 @@ fn a_committed_reproduction_opens_by_link_with_its_findings_and_plots() {
         shown["task"],
         shown["source"]
     );
-    assert_eq!(shown["source"], "runs/excavation/results.json", "{shown}");
+    assert_eq!(shown["source"], "results/excavation/results.json", "{shown}");
     assert_eq!(shown["task"], results.task);
     assert_eq!(shown["seeds"], results.seeds.len());
     assert_eq!(shown["iterations"], results.iterations);
@@ -543,7 +556,7 @@ fn a_committed_reproduction_opens_by_link_with_its_findings_and_plots() {
         .collect();
     println!("results: findings on the page = native:\n  {}", verdicts.join("\n  "));
     let hash = session.execute("return location.hash;").unwrap();
-    assert!(hash.as_str().is_some_and(|h| h.contains("results=runs/excavation/results.json")), "hash {hash}");
+    assert!(hash.as_str().is_some_and(|h| h.contains("results=results/excavation/results.json")), "hash {hash}");
 
     // The plots are drawn: every method's colour in the plot area (right of
     // the side panel, below the legend).
@@ -572,7 +585,7 @@ fn a_committed_reproduction_opens_by_link_with_its_findings_and_plots() {
         "sigma.json was not opened: it is a sigma.json (a disturbance Σ), not a results.json of `tawdi reproduce`; the results shown stay."
     );
     assert_eq!(s["message"], error);
-    assert_eq!(s["results"]["source"], "runs/excavation/results.json", "{s}");
+    assert_eq!(s["results"]["source"], "results/excavation/results.json", "{s}");
     assert_eq!(s["results"]["findings"], findings);
     // Another site: refused without a fetch.
     session.execute("location.hash = 'results=https://example.com/results.json'; return null;").unwrap();
@@ -580,7 +593,7 @@ fn a_committed_reproduction_opens_by_link_with_its_findings_and_plots() {
         s["results_error"].as_str().is_some_and(|e| e.contains("example.com"))
     });
     assert!(s["results_error"].as_str().unwrap().contains("is on another site"), "{s}");
-    assert_eq!(s["results"]["source"], "runs/excavation/results.json", "{s}");
+    assert_eq!(s["results"]["source"], "results/excavation/results.json", "{s}");
     println!("results: the whole check took {:.0} s", started.elapsed().as_secs_f64());
     drop(session);
     let _ = std::fs::remove_dir_all(&profile);
@@ -614,10 +627,14 @@ fn quantile(xs: &[f64], q: f64) -> f64 {
 /// before and after, and the same run natively in this process. Asserts
 /// only that the page's last test achievement is the native run's.
 #[test]
-#[ignore = "a benchmark: needs a trunk-built dist/ and chromedriver; run by `cargo xtask bench browser`"]
+#[ignore = "a benchmark: needs the bundle in dist/ (cargo xtask demo --dist dist) and chromedriver; run by `cargo xtask bench browser`"]
 fn whole_excavation_run_wall_time_and_fps() {
     let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
-    assert!(dist.join("index.html").is_file(), "no {}/index.html: run `trunk build --release` first", dist.display());
+    assert!(
+        dist.join("index.html").is_file(),
+        "no {}/index.html: run `cargo xtask demo --dist dist` first",
+        dist.display()
+    );
     let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
     let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
     let server = StaticServer::start(&dist).unwrap();

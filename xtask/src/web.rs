@@ -537,7 +537,12 @@ fn build_bundle(root: &Path, binaryen_bin: &Path, dist: &Path) -> Result<()> {
     std::fs::create_dir_all(dist).with_context(|| format!("creating {}", dist.display()))?;
     copy_dir(&staging, dist)?;
     std::fs::write(dist.join("index.html"), page).with_context(|| format!("writing {}", dist.display()))?;
-    step(&format!("bundle built in {:.0} s: {}", start.elapsed().as_secs_f64(), dist.display()));
+    let linked = copy_reproductions(&root.join("docs").join("results"), &dist.join("results"))?;
+    step(&format!(
+        "bundle built in {:.0} s: {} (with {linked} committed reproductions under results/, for #results= links)",
+        start.elapsed().as_secs_f64(),
+        dist.display()
+    ));
     Ok(())
 }
 
@@ -570,6 +575,32 @@ fn copy_dir(from: &Path, to: &Path) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The committed reproductions' `results.json` (every folder of
+/// `docs/results/` that has one, sweeps' configurations included) into
+/// `to`, in the same folders: the Results view opens them by link
+/// (`#results=results/excavation/results.json`, same site only). Returns
+/// how many.
+fn copy_reproductions(from: &Path, to: &Path) -> Result<usize> {
+    let mut n = 0;
+    let mut dirs = vec![PathBuf::new()];
+    while let Some(rel) = dirs.pop() {
+        let dir = from.join(&rel);
+        for entry in std::fs::read_dir(&dir).with_context(|| format!("reading {}", dir.display()))? {
+            let path = entry?.path();
+            let name = path.file_name().expect("an entry has a name");
+            if path.is_dir() {
+                dirs.push(rel.join(name));
+            } else if name == "results.json" {
+                std::fs::create_dir_all(to.join(&rel))?;
+                std::fs::copy(&path, to.join(&rel).join(name))
+                    .with_context(|| format!("copying {}", path.display()))?;
+                n += 1;
+            }
+        }
+    }
+    Ok(n)
 }
 
 /// FNV-1a, 64 bits: the bundle's file names change with its content.
