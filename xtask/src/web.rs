@@ -511,17 +511,15 @@ fn build_bundle(root: &Path, binaryen_bin: &Path, dist: &Path) -> Result<()> {
     let staging = target_dir(root).join("tmp").join("bundle");
     let _ = std::fs::remove_dir_all(&staging);
     std::fs::create_dir_all(&staging).with_context(|| format!("creating {}", staging.display()))?;
-    // trunk names the files after a hash of the cargo output: the same here
-    // (any stable hash; trunk's is SeaHash).
-    let bytes = std::fs::read(&wasm).with_context(|| format!("reading {}", wasm.display()))?;
-    let name = format!("{APP}-{:016x}", fnv1a(&bytes));
     step(&format!("bundle 2/3: wasm-bindgen --target web ({:.0} s so far)", start.elapsed().as_secs_f64()));
+    // As trunk: `--out-name` is the app's name (it is written into the
+    // module's imports), the hash goes into the file names afterwards.
     let args = ["wasm-bindgen", "--target=web", "--no-typescript"].map(std::ffi::OsString::from);
-    let out = [format!("--out-dir={}", staging.display()), format!("--out-name={name}")].map(Into::into);
+    let out = [format!("--out-dir={}", staging.display()), format!("--out-name={APP}")].map(Into::into);
     wasm_bindgen_cli::wasm_bindgen::run_cli_with_args(args.into_iter().chain(out).chain([wasm.into_os_string()]))
         .context("wasm-bindgen")?;
     step(&format!("bundle 3/3: wasm-opt -O2 ({:.0} s so far; 1–2 min)", start.elapsed().as_secs_f64()));
-    let bg = staging.join(format!("{name}_bg.wasm"));
+    let bg = staging.join(format!("{APP}_bg.wasm"));
     let optimised = staging.join("optimised.wasm");
     run(
         tool(binaryen_bin.join("wasm-opt").to_str().unwrap_or("wasm-opt"))
@@ -530,7 +528,13 @@ fn build_bundle(root: &Path, binaryen_bin: &Path, dist: &Path) -> Result<()> {
             .arg(&bg),
         "wasm-opt -O2",
     )?;
-    std::fs::rename(&optimised, &bg)?;
+    // The file names carry a hash of the module (any stable hash; trunk's is
+    // SeaHash), so a new build never mixes with a cached old one.
+    let bytes = std::fs::read(&optimised).with_context(|| format!("reading {}", optimised.display()))?;
+    let name = format!("{APP}-{:016x}", fnv1a(&bytes));
+    std::fs::remove_file(&bg)?;
+    std::fs::rename(&optimised, staging.join(format!("{name}_bg.wasm")))?;
+    std::fs::rename(staging.join(format!("{APP}.js")), staging.join(format!("{name}.js")))?;
     let page = std::fs::read_to_string(root.join("www").join("index.html")).context("reading www/index.html")?;
     let page = index_page(&page, &name)?;
     let _ = std::fs::remove_dir_all(dist);
@@ -612,7 +616,34 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 /// `<target>/tmp/trunk-dist`, with this binary's wasm-bindgen and binaryen's
 /// wasm-opt on PATH: its wasm must be [`build_bundle`]'s, byte for byte (the
 /// JS glue and the page differ only in names).
+///
+/// Its inputs (Trunk.toml, www/index.html, the bundle's wasm) are recorded in
+/// `<target>/tmp/trunk-check.stamp` after a check that passed; when they are
+/// the same the next time (a warm run that changed none of them), the check
+/// is not repeated (trunk would run the same wasm-bindgen and the same
+/// wasm-opt on the same cargo output, two minutes for the same answer).
 fn trunk_builds_the_same_bundle(root: &Path, binaryen_bin: &Path, wasm_bindgen: &Path, dist: &Path) -> Result<()> {
+    let wasm_of = |dir: &Path| -> Result<Vec<u8>> {
+        let found = std::fs::read_dir(dir)?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .find(|p| p.extension().is_some_and(|e| e == "wasm"))
+            .with_context(|| format!("no .wasm in {}", dir.display()))?;
+        Ok(std::fs::read(found)?)
+    };
+    let ours = wasm_of(dist)?;
+    let mut inputs = Vec::new();
+    for file in ["Trunk.toml", "www/index.html"] {
+        inputs.extend(std::fs::read(root.join(file)).with_context(|| format!("reading {file}"))?);
+    }
+    inputs.extend(&ours);
+    let stamp_text = format!("trunk {TRUNK_VERSION}, inputs {:016x}\n", fnv1a(&inputs));
+    let stamp = target_dir(root).join("tmp").join("trunk-check.stamp");
+    if std::fs::read_to_string(&stamp).is_ok_and(|s| s == stamp_text) {
+        step(
+            "trunk build --release of Trunk.toml: Trunk.toml, www/index.html and the wasm as at the last check, passed",
+        );
+        return Ok(());
+    }
     step("trunk build --release of Trunk.toml: the same wasm as the bundle's");
     let out = target_dir(root).join("tmp").join("trunk-dist");
     let mut paths = vec![binaryen_bin.to_path_buf(), wasm_bindgen.to_path_buf()];
@@ -622,14 +653,7 @@ fn trunk_builds_the_same_bundle(root: &Path, binaryen_bin: &Path, wasm_bindgen: 
         tool("trunk").current_dir(root).args(["build", "--release", "--offline", "--dist"]).arg(&out).env("PATH", path),
         "trunk build --release",
     )?;
-    let wasm_of = |dir: &Path| -> Result<Vec<u8>> {
-        let found = std::fs::read_dir(dir)?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .find(|p| p.extension().is_some_and(|e| e == "wasm"))
-            .with_context(|| format!("no .wasm in {}", dir.display()))?;
-        Ok(std::fs::read(found)?)
-    };
-    let (ours, trunks) = (wasm_of(dist)?, wasm_of(&out)?);
+    let trunks = wasm_of(&out)?;
     if ours != trunks {
         bail!(
             "trunk's wasm ({} bytes, {}) differs from cargo xtask's ({} bytes, {}): the two ways of building \
@@ -641,7 +665,7 @@ fn trunk_builds_the_same_bundle(root: &Path, binaryen_bin: &Path, wasm_bindgen: 
         );
     }
     step(&format!("trunk's wasm is the bundle's, byte for byte ({} bytes)", ours.len()));
-    Ok(())
+    std::fs::write(&stamp, stamp_text).with_context(|| format!("writing {}", stamp.display()))
 }
 
 /// Print the bundle's size, raw and gzip-compressed (`gzip -9`), per file and in total.
