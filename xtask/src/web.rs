@@ -537,6 +537,13 @@ fn build_bundle(root: &Path, binaryen_bin: &Path, dist: &Path) -> Result<()> {
     std::fs::rename(staging.join(format!("{APP}.js")), staging.join(format!("{name}.js")))?;
     let page = std::fs::read_to_string(root.join("www").join("index.html")).context("reading www/index.html")?;
     let page = index_page(&page, &name)?;
+    if !replaceable(dist) {
+        bail!(
+            "{} is a folder that holds something else than an earlier bundle: refusing to replace it (give \
+             --dist a new or empty folder, or one an earlier `cargo xtask demo --dist` wrote)",
+            dist.display()
+        );
+    }
     let _ = std::fs::remove_dir_all(dist);
     std::fs::create_dir_all(dist).with_context(|| format!("creating {}", dist.display()))?;
     copy_dir(&staging, dist)?;
@@ -605,6 +612,25 @@ fn copy_reproductions(from: &Path, to: &Path) -> Result<usize> {
         }
     }
     Ok(n)
+}
+
+/// Whether `dir` may be replaced by a new bundle: it does not exist, is
+/// empty, or is an earlier bundle (an `index.html` and a `tawdi-app-…_bg.wasm`
+/// and nothing but the bundle's files and its `results/`).
+fn replaceable(dir: &Path) -> bool {
+    let Ok(entries) = std::fs::read_dir(dir) else { return !dir.exists() };
+    let names: Vec<String> =
+        entries.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+    let ours = |n: &String| {
+        n == "index.html"
+            || n == "results"
+            || n == "snippets"
+            || (n.starts_with(&format!("{APP}-")) && (n.ends_with(".js") || n.ends_with("_bg.wasm")))
+    };
+    names.is_empty()
+        || (names.iter().any(|n| n == "index.html")
+            && names.iter().any(|n| n.ends_with("_bg.wasm"))
+            && names.iter().all(ours))
 }
 
 /// FNV-1a, 64 bits: the bundle's file names change with its content.
@@ -719,6 +745,28 @@ fn serve(dist: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_a_new_empty_or_earlier_bundle_folder_is_replaced() {
+        let base = std::env::temp_dir().join(format!("xtask-dist-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        assert!(replaceable(&base.join("new")), "a folder that does not exist");
+        std::fs::create_dir_all(base.join("empty")).unwrap();
+        assert!(replaceable(&base.join("empty")));
+        let bundle = base.join("bundle");
+        std::fs::create_dir_all(bundle.join("results")).unwrap();
+        for f in ["index.html", "tawdi-app-0123_bg.wasm", "tawdi-app-0123.js"] {
+            std::fs::write(bundle.join(f), "x").unwrap();
+        }
+        assert!(replaceable(&bundle), "an earlier bundle");
+        std::fs::write(bundle.join("notes.txt"), "mine").unwrap();
+        assert!(!replaceable(&bundle), "a bundle folder with a file of someone's");
+        let home = base.join("home");
+        std::fs::create_dir_all(&home).unwrap();
+        std::fs::write(home.join("index.html"), "a page of someone's").unwrap();
+        assert!(!replaceable(&home), "a folder with an index.html but no bundle");
+        let _ = std::fs::remove_dir_all(&base);
+    }
 
     #[test]
     fn reads_the_locked_wasm_bindgen_version() {
