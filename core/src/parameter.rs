@@ -513,9 +513,11 @@ impl Values {
 
     /// Set `p` to `v`, replacing a value given before.
     pub fn set(&mut self, p: &'static Parameter, v: Value) {
+        // A count given for a real parameter is that real; a real given for
+        // a count stays as given, so that the check refuses a fraction
+        // instead of truncating it here.
         let v = match (p.kind, v) {
             (Kind::Real, v) => Value::Real(v.real()),
-            (Kind::Count, Value::Real(x)) => Value::Count(x as u64),
             (Kind::Count, v) => v,
         };
         match self.0.iter_mut().find(|(q, _)| q == &p) {
@@ -546,17 +548,21 @@ impl Values {
 
     /// Check every value against its parameter's range; the error names it.
     pub fn check(&self) -> Result<(), ParameterError> {
-        for (p, v) in self.iter() {
-            p.check(v).map_err(|source| ParameterError { key: p.key, source })?;
-        }
-        Ok(())
+        self.checked().map(drop)
     }
 
-    /// Check every value, then set each, as checked (−0 is 0), in `setup`.
+    /// Every value as its parameter's check returns it, or the first refused.
+    fn checked(&self) -> Result<Vec<(&'static Parameter, Value)>, ParameterError> {
+        self.iter()
+            .map(|(p, v)| p.check(v).map(|v| (p, v)).map_err(|source| ParameterError { key: p.key, source }))
+            .collect()
+    }
+
+    /// Check every value, then set each, as checked (−0 is 0, a whole real
+    /// of a count its count), in `setup`; nothing is set if one is refused.
     pub fn apply(&self, setup: &mut Setup) -> Result<(), ParameterError> {
-        self.check()?;
-        for (p, v) in self.iter() {
-            (p.set)(setup, p.check(v).unwrap_or(v));
+        for (p, v) in self.checked()? {
+            (p.set)(setup, v);
         }
         Ok(())
     }
@@ -669,6 +675,8 @@ mod tests {
         assert!(ITERATIONS.value(2.5).is_err() && ITERATIONS.value(-1.0).is_err());
         assert_eq!(ITERATIONS.value(3.0), Ok(Value::Count(3)));
         assert!(EPOCHS.check(Value::Count(u64::MAX)).unwrap_err().to_string().contains("training would not end"));
+        let fraction = Values::new().with(&ITERATIONS, 2.5).apply(&mut Setup::for_task(TaskKind::Reaching));
+        assert!(fraction.unwrap_err().to_string().starts_with("iterations: \"2.5\" is not a whole number"));
         let e = Values::new().with(&DISTURBANCE_SCALE, f64::NAN).check().unwrap_err();
         assert!(e.to_string().starts_with("disturbance_scale: NaN is not a finite number"), "{e}");
     }

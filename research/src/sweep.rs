@@ -89,34 +89,35 @@ pub struct Grid(pub Vec<(String, Vec<Value>)>);
 impl Serialize for Grid {
     /// A map of key → values, in the grid's order.
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        use serde::ser::SerializeMap;
-        let mut map = s.serialize_map(Some(self.0.len()))?;
-        for (k, v) in &self.0 {
-            map.serialize_entry(k, v)?;
-        }
-        map.end()
+        s.collect_map(self.0.iter().map(|(k, v)| (k, v)))
     }
 }
 
 impl<'de> Deserialize<'de> for Grid {
     /// A map of key → list of numbers, in the file's order.
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct Visitor;
-        impl<'de> serde::de::Visitor<'de> for Visitor {
-            type Value = Grid;
-            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                f.write_str("a table of parameter keys, each with a list of values")
-            }
-            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Grid, A::Error> {
-                let mut entries = Vec::new();
-                while let Some((k, v)) = map.next_entry::<String, Vec<Value>>()? {
-                    entries.push((k, v));
-                }
-                Ok(Grid(entries))
-            }
-        }
-        d.deserialize_map(Visitor)
+        ordered_map(d).map(Grid)
     }
+}
+
+/// A map's entries in the order the file gives them (serde's maps would
+/// sort them or lose duplicates).
+fn ordered_map<'de, D: Deserializer<'de>, V: Deserialize<'de>>(d: D) -> Result<Vec<(String, V)>, D::Error> {
+    struct Visitor<V>(std::marker::PhantomData<V>);
+    impl<'de, V: Deserialize<'de>> serde::de::Visitor<'de> for Visitor<V> {
+        type Value = Vec<(String, V)>;
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            f.write_str("a table of parameter keys")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+            let mut entries = Vec::new();
+            while let Some(e) = map.next_entry()? {
+                entries.push(e);
+            }
+            Ok(entries)
+        }
+    }
+    d.deserialize_map(Visitor(std::marker::PhantomData))
 }
 
 /// A parameter as sweep messages name it: `grid.temperature (β/sd(R))`.
@@ -189,19 +190,14 @@ impl Parameters {
 
 impl Serialize for Parameters {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        use serde::ser::SerializeMap;
-        let mut map = s.serialize_map(Some(self.0.len()))?;
-        for (p, v) in &self.0 {
-            map.serialize_entry(p.key, v)?;
-        }
-        map.end()
+        s.collect_map(self.0.iter().map(|(p, v)| (p.key, v)))
     }
 }
 
 impl<'de> Deserialize<'de> for Parameters {
     /// Keys of [`PARAMETERS`], each value of its parameter's kind.
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let map: Vec<(String, Value)> = Grid::deserialize_pairs(d)?;
+        let map: Vec<(String, Value)> = ordered_map(d)?;
         let mut out = Vec::with_capacity(map.len());
         for (k, v) in map {
             let p =
@@ -209,27 +205,6 @@ impl<'de> Deserialize<'de> for Parameters {
             out.push((p, p.check(v).map_err(serde::de::Error::custom)?));
         }
         Ok(Parameters(out))
-    }
-}
-
-impl Grid {
-    /// A map of key → one value, in order.
-    fn deserialize_pairs<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(String, Value)>, D::Error> {
-        struct Visitor;
-        impl<'de> serde::de::Visitor<'de> for Visitor {
-            type Value = Vec<(String, Value)>;
-            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                f.write_str("a map of parameter keys to values")
-            }
-            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
-                let mut entries = Vec::new();
-                while let Some(e) = map.next_entry::<String, Value>()? {
-                    entries.push(e);
-                }
-                Ok(entries)
-            }
-        }
-        d.deserialize_map(Visitor)
     }
 }
 
