@@ -53,15 +53,16 @@ pub struct TawdiApp {
     /// The Results view's own file picker (everything it picks is a results file).
     results_picker: platform::FilePicker,
     fetcher: platform::Fetcher,
-    /// A `#results=` URL to fetch at the next frame, and the one being fetched.
+    /// A `#results=` URL to fetch at the next frame, and the results file
+    /// being fetched (a link's or an example's).
     wanted_url: Option<String>,
-    fetching: Option<String>,
+    fetching: Option<(String, ResultsSource)>,
 }
 
 /// Where a shown `results.json` came from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ResultsSource {
-    /// A bundled example (`crate::examples`), by its folder name.
+    /// A committed example (`crate::examples`), by its folder name.
     Example(&'static str),
     /// A picked or dropped file, by name.
     File(String),
@@ -72,7 +73,7 @@ pub enum ResultsSource {
 impl ResultsSource {
     pub fn label(&self) -> String {
         match self {
-            ResultsSource::Example(name) => format!("docs/results/{name}/results.json (bundled example)"),
+            ResultsSource::Example(name) => format!("docs/results/{name}/results.json (committed example)"),
             ResultsSource::File(name) => name.clone(),
             ResultsSource::Url(url) => url.clone(),
         }
@@ -168,21 +169,34 @@ impl TawdiApp {
         self.notify(Notice::Error(text));
     }
 
-    /// Open one of the bundled reproductions.
-    pub fn open_example(&mut self, example: &crate::examples::Example) {
-        self.open_results(ResultsSource::Example(example.name), example.json.as_bytes());
+    /// Open one of the committed reproductions: fetched like a link's
+    /// (`results/<name>/results.json`, the bundle's copy; natively the
+    /// source tree's), shown when it arrives.
+    pub fn open_example(&mut self, ctx: &egui::Context, example: &crate::examples::Example) {
+        let source = ResultsSource::Example(example.name);
+        self.fetch(ctx, example.url(), source);
     }
 
     /// Start fetching `url` (from `#results=`) if it is on this site.
     fn fetch_results(&mut self, ctx: &egui::Context, url: String) {
-        let shown = self.results.as_ref().is_some_and(|r| r.source == ResultsSource::Url(url.clone()));
-        if (shown && self.show_results) || self.fetching.as_ref() == Some(&url) {
+        let source = ResultsSource::Url(url.clone());
+        self.fetch(ctx, url, source);
+    }
+
+    /// Fetch the results file at `url` (on this site only) to show it as
+    /// `source`, unless it is shown or on its way.
+    fn fetch(&mut self, ctx: &egui::Context, url: String, source: ResultsSource) {
+        if self.results.as_ref().is_some_and(|r| r.source == source) {
+            self.show_results = true;
+            return;
+        }
+        if self.fetching.as_ref().is_some_and(|(_, s)| *s == source) {
             return;
         }
         match results_view::same_origin_url(&url, platform::origin().as_deref()) {
             Ok(url) => {
                 self.fetcher.get(ctx, &url, results_view::MAX_BYTES);
-                self.fetching = Some(url);
+                self.fetching = Some((url, source));
             }
             Err(why) => self.results_refused(&why),
         }
@@ -369,7 +383,7 @@ impl TawdiApp {
                 status
             }),
             "results_error": self.results_error,
-            "results_loading": self.fetching,
+            "results_loading": self.fetching.as_ref().map(|(url, _)| url),
         })
         .to_string()
     }
@@ -448,11 +462,12 @@ impl TawdiApp {
             self.fetch_results(&ctx, url);
         }
         for (url, bytes) in self.fetcher.take() {
-            if self.fetching.as_ref() == Some(&url) {
-                self.fetching = None;
-            }
+            let source = match self.fetching.take_if(|(wanted, _)| *wanted == url) {
+                Some((_, source)) => source,
+                None => ResultsSource::Url(url.clone()),
+            };
             match bytes {
-                Ok(bytes) => self.open_results(ResultsSource::Url(url), &bytes),
+                Ok(bytes) => self.open_results(source, &bytes),
                 Err(e) => self.refuse_results(&url, &e.to_string()),
             }
         }
@@ -631,18 +646,20 @@ mod tests {
         let ticks = app.frames.ticks;
         assert_eq!(before.1, Status::Running);
         let example = &crate::examples::EXAMPLES[1];
-        app.open_example(example);
-        assert!(app.show_results && app.results_error.is_none());
+        app.open_example(&ctx, example);
+        assert!(!app.show_results && app.fetching.is_some(), "fetched, shown when it arrives");
+        frame(&ctx, &mut app);
+        assert!(app.show_results && app.results_error.is_none() && app.fetching.is_none());
         for _ in 0..5 {
             let out = frame(&ctx, &mut app);
             assert!(!out.shapes.is_empty());
         }
         assert_eq!((live_state(&app), app.frames.ticks), (before.clone(), ticks), "the live run waits");
         let status: serde_json::Value = serde_json::from_str(&app.status_json()).unwrap();
-        let parsed: tawdi::experiment::Results = serde_json::from_str(example.json).unwrap();
+        let parsed: tawdi::experiment::Results = serde_json::from_str(&example.committed_json()).unwrap();
         assert_eq!(status["results"]["task"], parsed.task);
         assert_eq!(status["results"]["findings"], serde_json::to_value(tawdi_research::findings(&parsed)).unwrap());
-        assert_eq!(status["results"]["source"], "docs/results/excavation/results.json (bundled example)");
+        assert_eq!(status["results"]["source"], "docs/results/excavation/results.json (committed example)");
         // Back to the live demo: it goes on from where it was.
         app.show_results = false;
         let status: serde_json::Value = serde_json::from_str(&app.status_json()).unwrap();
@@ -655,12 +672,15 @@ mod tests {
     #[test]
     fn a_bad_or_foreign_results_file_leaves_the_results_shown() {
         let mut app = small_app(TaskKind::Reaching, false);
+        let ctx = egui::Context::default();
         let example = &crate::examples::EXAMPLES[0];
-        app.open_example(example);
+        app.open_example(&ctx, example);
+        frame(&ctx, &mut app);
         let shown = app.results.as_ref().unwrap().view.clone();
         let live = live_state(&app);
         let sigma = br#"{ "format": "tawdi-sigma", "iteration": 1, "sigma": [[0.1]], "trace": 0.1 }"#;
-        let cut = &example.json.as_bytes()[..1000];
+        let json = example.committed_json();
+        let cut = &json.as_bytes()[..1000];
         for (name, bytes) in [("sigma.json", &sigma[..]), ("cut.json", cut), ("empty.json", b""), ("x.json", b"{}")] {
             app.receive(name, bytes);
             let error = app.results_error.clone().unwrap_or_else(|| panic!("{name}: no error"));
@@ -672,13 +692,12 @@ mod tests {
             assert_eq!(live_state(&app), live, "{name}");
         }
         // A URL of another site is refused before anything is fetched.
-        let ctx = egui::Context::default();
         app.fetch_results(&ctx, "https://example.com/results.json".into());
         assert!(app.fetching.is_none());
         assert!(app.results_error.as_deref().unwrap().contains("is on another site"), "{:?}", app.results_error);
         assert_eq!(app.results.as_ref().unwrap().view, shown);
         // A good file replaces the shown one and clears the error.
-        app.receive("excavation.json", crate::examples::EXAMPLES[1].json.as_bytes());
+        app.receive("excavation.json", crate::examples::EXAMPLES[1].committed_json().as_bytes());
         assert_eq!(app.results.as_ref().unwrap().view.task, TaskKind::Excavation);
         assert!(app.results_error.is_none());
     }

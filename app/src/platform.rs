@@ -39,9 +39,9 @@ pub enum PlatformError {
     /// A fetched file is larger than asked for (it was not read).
     #[error("it is {size} bytes, more than the {max} bytes accepted")]
     TooLarge { size: usize, max: usize },
-    /// Natively there is no page to fetch from.
-    #[error("fetching by URL works only in the browser")]
-    NoFetch,
+    /// Natively: a URL that is no relative path into the site folder.
+    #[error("{url:?} is not a path into the site folder {site}")]
+    NotOnSite { url: String, site: String },
 }
 
 /// A file read asynchronously (picked or dropped): its name and contents.
@@ -301,21 +301,69 @@ mod native {
         None
     }
 
-    /// Natively nothing is fetched by URL (no hash reaches the app): a
-    /// request is answered with [`PlatformError::NoFetch`].
+    /// The folder that natively stands for the page's site: `TAWDI_SITE`,
+    /// else the `docs/` folder of the source tree the app was built from
+    /// (the page's bundle has the committed reproductions at the same
+    /// relative paths, `results/<name>/results.json`).
+    pub fn site_dir() -> std::path::PathBuf {
+        std::env::var_os("TAWDI_SITE")
+            .map(Into::into)
+            .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../docs").into())
+    }
+
+    /// Natively, a URL is a relative path into [`site_dir`], read at once
+    /// into the inbox (the app takes it at the next frame, as on the web).
     #[derive(Clone, Default)]
     pub struct Fetcher {
         inbox: super::Inbox,
     }
 
     impl Fetcher {
-        pub fn get(&self, _ctx: &egui::Context, url: &str, _max_bytes: usize) {
-            self.inbox.borrow_mut().push((url.to_string(), Err(PlatformError::NoFetch)));
+        /// Read `url` below the site folder; at most `max_bytes` are read.
+        pub fn get(&self, _ctx: &egui::Context, url: &str, max_bytes: usize) {
+            let bytes = read_site_file(&site_dir(), url, max_bytes);
+            self.inbox.borrow_mut().push((url.to_string(), bytes));
         }
 
         pub fn take(&self) -> Vec<Received> {
             std::mem::take(&mut *self.inbox.borrow_mut())
         }
+    }
+
+    /// `url` (a relative path, `./` or `/` in front and a `?query` or
+    /// `#fragment` after it ignored) below `site`: refused when it would
+    /// leave the folder (`..`), and before reading when the file is larger
+    /// than `max_bytes`.
+    pub(super) fn read_site_file(
+        site: &std::path::Path,
+        url: &str,
+        max_bytes: usize,
+    ) -> Result<Vec<u8>, PlatformError> {
+        use std::io::Read;
+        use std::path::{Component, Path};
+        let off_site = || PlatformError::NotOnSite { url: url.to_string(), site: site.display().to_string() };
+        let rel = url.split(['?', '#']).next().unwrap_or_default();
+        let rel = rel.trim_start_matches("./").trim_start_matches('/');
+        if rel.is_empty() || Path::new(rel).components().any(|c| !matches!(c, Component::Normal(_))) {
+            return Err(off_site());
+        }
+        let path = site.join(rel);
+        let read_error = |e: std::io::Error| PlatformError::Read(format!("{}: {e}", path.display()));
+        let file = std::fs::File::open(&path).map_err(read_error)?;
+        let metadata = file.metadata().map_err(read_error)?;
+        if !metadata.is_file() {
+            return Err(PlatformError::Read(format!("{}: not a file", path.display())));
+        }
+        let size = metadata.len();
+        if size > max_bytes as u64 {
+            return Err(PlatformError::TooLarge { size: size as usize, max: max_bytes });
+        }
+        let mut bytes = Vec::new();
+        file.take((max_bytes as u64).saturating_add(1)).read_to_end(&mut bytes).map_err(read_error)?;
+        if bytes.len() > max_bytes {
+            return Err(PlatformError::TooLarge { size: bytes.len(), max: max_bytes });
+        }
+        Ok(bytes)
     }
 
     pub fn read_dropped_files(ctx: &egui::Context, picker: &FilePicker) {
@@ -349,5 +397,36 @@ mod tests {
         let picker = FilePicker::default();
         picker.open(&eframe::egui::Context::default(), ".jsonl");
         assert!(picker.take().is_empty());
+    }
+
+    #[test]
+    fn natively_a_url_is_a_bounded_read_below_the_site_folder_and_never_outside_it() {
+        let site = std::env::temp_dir().join(format!("tawdi-site-{}", std::process::id()));
+        std::fs::create_dir_all(site.join("results/r")).unwrap();
+        std::fs::write(site.join("results/r/results.json"), b"{}").unwrap();
+        std::fs::write(site.join("big.json"), vec![b' '; 100]).unwrap();
+        for url in ["results/r/results.json", "./results/r/results.json", "/results/r/results.json?x=1#y"] {
+            assert_eq!(native::read_site_file(&site, url, 10).unwrap(), b"{}", "{url}");
+        }
+        for url in ["", "../secret.json", "results/../../x", "results/r/"] {
+            let err = native::read_site_file(&site, url, 10).unwrap_err();
+            let off = matches!(err, PlatformError::NotOnSite { .. }) || matches!(err, PlatformError::Read(_));
+            assert!(off, "{url}: {err:?}");
+        }
+        let err = native::read_site_file(&site, "../x", 10).unwrap_err();
+        assert!(err.to_string().contains("is not a path into the site folder"), "{err}");
+        let err = native::read_site_file(&site, "missing.json", 10).unwrap_err();
+        assert!(err.to_string().contains("missing.json"), "{err}");
+        let err = native::read_site_file(&site, "big.json", 99).unwrap_err();
+        assert!(matches!(err, PlatformError::TooLarge { size: 100, max: 99 }), "{err:?}");
+        std::fs::remove_dir_all(&site).unwrap();
+    }
+
+    #[test]
+    fn natively_the_committed_examples_are_found_where_the_page_has_them() {
+        for example in crate::examples::EXAMPLES {
+            let bytes = native::read_site_file(&site_dir(), &example.url(), usize::MAX).unwrap();
+            assert_eq!(bytes, example.committed_json().as_bytes(), "{}", example.name);
+        }
     }
 }

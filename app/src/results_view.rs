@@ -373,16 +373,16 @@ pub fn same_origin_url(url: &str, origin: Option<&str>) -> Result<String, String
 mod tests {
     use super::*;
 
-    /// The committed reproductions (`docs/results/`), as the app bundles them.
-    fn committed() -> Vec<(&'static str, &'static str)> {
-        crate::examples::EXAMPLES.iter().map(|e| (e.name, e.json)).collect()
+    /// The committed reproductions (`docs/results/`), as the app opens them.
+    fn committed() -> Vec<(&'static str, String)> {
+        crate::examples::EXAMPLES.iter().map(|e| (e.name, e.committed_json())).collect()
     }
 
     #[test]
     fn every_committed_reproduction_loads_with_the_clis_findings() {
         for (name, json) in committed() {
             let view = ResultsView::from_json(json.as_bytes()).unwrap_or_else(|e| panic!("{name}: {e}"));
-            let parsed: Results = serde_json::from_str(json).unwrap();
+            let parsed: Results = serde_json::from_str(&json).unwrap();
             assert_eq!(view.findings, tawdi_research::findings(&parsed), "{name}");
             assert!(!view.findings.is_empty(), "{name}");
             assert_eq!(view.task.name(), parsed.task, "{name}");
@@ -410,7 +410,7 @@ mod tests {
 
     #[test]
     fn the_status_names_the_task_methods_findings_and_plots() {
-        let (_, json) = committed()[0];
+        let (_, json) = committed().swap_remove(0);
         let view = ResultsView::from_json(json.as_bytes()).unwrap();
         let s = view.status();
         assert_eq!(s["task"], view.task.name());
@@ -460,7 +460,7 @@ mod tests {
 
     #[test]
     fn a_truncated_or_huge_file_is_refused() {
-        let (_, json) = committed()[0];
+        let (_, json) = committed().swap_remove(0);
         let cut = &json.as_bytes()[..json.len() / 2];
         assert!(matches!(err(cut), ResultsError::NotJson(m) if m.contains("EOF")), "{:?}", err(cut));
         let huge = vec![b' '; MAX_BYTES + 1];
@@ -469,8 +469,8 @@ mod tests {
 
     /// A committed results.json with one edit to its JSON.
     fn edited(edit: impl FnOnce(&mut Value)) -> Vec<u8> {
-        let (_, json) = committed()[0];
-        let mut v: Value = serde_json::from_str(json).unwrap();
+        let (_, json) = committed().swap_remove(0);
+        let mut v: Value = serde_json::from_str(&json).unwrap();
         edit(&mut v);
         serde_json::to_vec(&v).unwrap()
     }
@@ -546,7 +546,7 @@ mod tests {
             let view = ResultsView::from_json(&bytes).unwrap_or_else(|e| panic!("{nan}: {e}"));
             assert!(view.results.methods["TAW-DI"].achievement.mean[0].is_nan());
         }
-        let mut results: Results = serde_json::from_str(committed()[0].1).unwrap();
+        let mut results: Results = serde_json::from_str(&committed()[0].1).unwrap();
         results.methods.get_mut("TAW-DI").unwrap().final_achievement.std = f64::NAN;
         let written = serde_json::to_vec(&results).unwrap();
         assert!(ResultsView::from_json(&written).unwrap().results.methods["TAW-DI"].final_achievement.std.is_nan());
@@ -564,7 +564,7 @@ mod tests {
 
     #[test]
     fn json_files_other_than_data_sets_go_to_the_results_view() {
-        let (_, json) = committed()[0];
+        let (_, json) = committed().swap_remove(0);
         assert!(is_results_candidate("results.json", json.as_bytes()));
         assert!(is_results_candidate("Reaching (1).JSON", json.as_bytes()));
         assert!(is_results_candidate("sigma.json", br#"{"format":"tawdi-sigma"}"#));

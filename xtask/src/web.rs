@@ -290,10 +290,17 @@ fn wasm_bindgen_tools(root: &Path) -> Result<PathBuf> {
     let dir = target_dir(root).join("tools").join(format!("wasm-bindgen-{version}"));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let me = std::env::current_exe().context("the path of cargo xtask's binary")?;
+    let built = std::fs::metadata(&me).with_context(|| format!("reading {}", me.display()))?;
     for name in [WASM_BINDGEN, TEST_RUNNER] {
         let copy = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
-        let _ = std::fs::remove_file(&copy);
-        std::fs::copy(&me, &copy).with_context(|| format!("copying {} to {}", me.display(), copy.display()))?;
+        // Copied again only when xtask was rebuilt since (a warm run keeps it).
+        let current = std::fs::metadata(&copy).is_ok_and(|c| {
+            c.len() == built.len() && matches!((c.modified(), built.modified()), (Ok(c), Ok(b)) if c >= b)
+        });
+        if !current {
+            let _ = std::fs::remove_file(&copy);
+            std::fs::copy(&me, &copy).with_context(|| format!("copying {} to {}", me.display(), copy.display()))?;
+        }
     }
     let shown = version_of(dir.join(WASM_BINDGEN).to_str().unwrap_or_default()).unwrap_or_default();
     if !shown.ends_with(&version) {
@@ -521,13 +528,27 @@ fn build_bundle(root: &Path, binaryen_bin: &Path, dist: &Path) -> Result<()> {
     step(&format!("bundle 3/3: wasm-opt -O2 ({:.0} s so far; 1–2 min)", start.elapsed().as_secs_f64()));
     let bg = staging.join(format!("{APP}_bg.wasm"));
     let optimised = staging.join("optimised.wasm");
-    run(
-        tool(binaryen_bin.join("wasm-opt").to_str().unwrap_or("wasm-opt"))
-            .arg(format!("--output={}", optimised.display()))
-            .arg("-O2")
-            .arg(&bg),
-        "wasm-opt -O2",
-    )?;
+    // wasm-opt's output for this exact module, kept from the last bundle:
+    // the same input and version give the same output, and a run that
+    // changed no code (docs only) saves its one to two minutes.
+    let input = std::fs::read(&bg).with_context(|| format!("reading {}", bg.display()))?;
+    let cache = target_dir(root).join("tmp").join("wasm-opt-cache");
+    let cached = cache.join(format!("{:016x}-{}-O2-binaryen-{BINARYEN_VERSION}.wasm", fnv1a(&input), input.len()));
+    if cached.is_file() {
+        std::fs::copy(&cached, &optimised).with_context(|| format!("copying {}", cached.display()))?;
+        step("wasm-opt -O2: this module's output kept from the last bundle");
+    } else {
+        run(
+            tool(binaryen_bin.join("wasm-opt").to_str().unwrap_or("wasm-opt"))
+                .arg(format!("--output={}", optimised.display()))
+                .arg("-O2")
+                .arg(&bg),
+            "wasm-opt -O2",
+        )?;
+        let _ = std::fs::remove_dir_all(&cache);
+        std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
+        std::fs::copy(&optimised, &cached).with_context(|| format!("writing {}", cached.display()))?;
+    }
     // The file names carry a hash of the module (any stable hash; trunk's is
     // SeaHash), so a new build never mixes with a cached old one.
     let bytes = std::fs::read(&optimised).with_context(|| format!("reading {}", optimised.display()))?;
@@ -558,10 +579,23 @@ fn build_bundle(root: &Path, binaryen_bin: &Path, dist: &Path) -> Result<()> {
 }
 
 /// `www/index.html` with its `<link data-trunk rel="rust" …/>` replaced by
-/// the module script trunk 0.21 writes for the bundle `name`.
+/// the module script trunk 0.21 writes for the bundle `name`, and its
+/// copy of the committed reproductions (which [`build_bundle`] makes with
+/// [`copy_reproductions`]) removed, as trunk removes its links. Any other
+/// `data-trunk` link is an error: this pipeline would not build it.
 fn index_page(page: &str, name: &str) -> Result<String> {
-    let start = page.find("<link data-trunk rel=\"rust\"").context("www/index.html has no data-trunk rust link")?;
-    let end = start + page[start..].find("/>").context("the data-trunk link is not closed")? + 2;
+    let link = |rel: &str| -> Result<std::ops::Range<usize>> {
+        let start = page
+            .find(&format!("<link data-trunk rel=\"{rel}\""))
+            .with_context(|| format!("www/index.html has no data-trunk {rel} link"))?;
+        let end =
+            start + page[start..].find("/>").with_context(|| format!("the data-trunk {rel} link is not closed"))?;
+        Ok(start..end + 2)
+    };
+    let (rust, copy) = (link("rust")?, link("copy-dir")?);
+    if !page[copy.clone()].contains("href=\"../docs/results\"") {
+        bail!("www/index.html's copy-dir link is not ../docs/results, which cargo xtask demo copies");
+    }
     let script = format!(
         "<link rel=\"modulepreload\" href=\"./{name}.js\" crossorigin=\"anonymous\">\n    \
          <link rel=\"preload\" href=\"./{name}_bg.wasm\" crossorigin=\"anonymous\" as=\"fetch\" type=\"application/wasm\">\n    \
@@ -569,7 +603,16 @@ fn index_page(page: &str, name: &str) -> Result<String> {
          const wasm = await init({{ module_or_path: './{name}_bg.wasm' }});\nwindow.wasmBindings = bindings;\n\
          dispatchEvent(new CustomEvent(\"TrunkApplicationStarted\", {{detail: {{wasm}}}}));\n</script>"
     );
-    Ok(format!("{}{script}{}", &page[..start], &page[end..]))
+    let mut out = page.to_string();
+    let (first, second) = if rust.start < copy.start { (rust, copy) } else { (copy, rust) };
+    for range in [second, first] {
+        let with = if page[range.clone()].contains("rel=\"rust\"") { script.as_str() } else { "" };
+        out.replace_range(range, with);
+    }
+    if out.contains("data-trunk") {
+        bail!("www/index.html has a data-trunk link that cargo xtask demo does not build");
+    }
+    Ok(out)
 }
 
 /// Copy the files and folders of `from` (wasm-bindgen's output: the glue,
@@ -638,16 +681,43 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3))
 }
 
+/// What decides whether trunk and [`build_bundle`] make the same bundle:
+/// trunk's configuration and page, the profiles and the locked versions
+/// (wasm-bindgen's among them), and xtask's own pipeline. The app's and the
+/// core's code is not among them: both pipelines compile it with the same
+/// cargo command and profile and pass the result through the same tools,
+/// so a change there cannot make them differ. A warm run whose change is in
+/// the code skips the check ([`trunk_builds_the_same_bundle`]'s stamp).
+const PIPELINE_INPUTS: [&str; 7] = [
+    "Trunk.toml",
+    "www/index.html",
+    "Cargo.toml",
+    "Cargo.lock",
+    "app/Cargo.toml",
+    "xtask/Cargo.toml",
+    "xtask/src/web.rs",
+];
+
+/// The bytes of [`PIPELINE_INPUTS`], each behind its name.
+fn pipeline_inputs(root: &Path) -> Result<Vec<u8>> {
+    let mut inputs = Vec::new();
+    for file in PIPELINE_INPUTS {
+        inputs.extend(file.as_bytes());
+        inputs.extend(std::fs::read(root.join(file)).with_context(|| format!("reading {file}"))?);
+    }
+    Ok(inputs)
+}
+
 /// `trunk build --release` of Trunk.toml and www/index.html into
 /// `<target>/tmp/trunk-dist`, with this binary's wasm-bindgen and binaryen's
 /// wasm-opt on PATH: its wasm must be [`build_bundle`]'s, byte for byte (the
 /// JS glue and the page differ only in names).
 ///
-/// Its inputs (Trunk.toml, www/index.html, the bundle's wasm) are recorded in
+/// The pipelines' inputs ([`PIPELINE_INPUTS`]) are recorded in
 /// `<target>/tmp/trunk-check.stamp` after a check that passed; when they are
-/// the same the next time (a warm run that changed none of them), the check
-/// is not repeated (trunk would run the same wasm-bindgen and the same
-/// wasm-opt on the same cargo output, two minutes for the same answer).
+/// the same the next time, the check is not repeated (trunk would run the
+/// same cargo build, wasm-bindgen and wasm-opt, two minutes for the same
+/// answer).
 fn trunk_builds_the_same_bundle(root: &Path, binaryen_bin: &Path, wasm_bindgen: &Path, dist: &Path) -> Result<()> {
     let wasm_of = |dir: &Path| -> Result<Vec<u8>> {
         let found = std::fs::read_dir(dir)?
@@ -657,17 +727,14 @@ fn trunk_builds_the_same_bundle(root: &Path, binaryen_bin: &Path, wasm_bindgen: 
         Ok(std::fs::read(found)?)
     };
     let ours = wasm_of(dist)?;
-    let mut inputs = Vec::new();
-    for file in ["Trunk.toml", "www/index.html"] {
-        inputs.extend(std::fs::read(root.join(file)).with_context(|| format!("reading {file}"))?);
-    }
-    inputs.extend(&ours);
-    let stamp_text = format!("trunk {TRUNK_VERSION}, inputs {:016x}\n", fnv1a(&inputs));
+    let stamp_text =
+        format!("trunk {TRUNK_VERSION}, binaryen {BINARYEN_VERSION}, inputs {:016x}\n", fnv1a(&pipeline_inputs(root)?));
     let stamp = target_dir(root).join("tmp").join("trunk-check.stamp");
     if std::fs::read_to_string(&stamp).is_ok_and(|s| s == stamp_text) {
-        step(
-            "trunk build --release of Trunk.toml: Trunk.toml, www/index.html and the wasm as at the last check, passed",
-        );
+        step(&format!(
+            "trunk build --release of Trunk.toml: {} as at the last check, which passed",
+            PIPELINE_INPUTS.join(", ")
+        ));
         return Ok(());
     }
     step("trunk build --release of Trunk.toml: the same wasm as the bundle's");
@@ -694,9 +761,17 @@ fn trunk_builds_the_same_bundle(root: &Path, binaryen_bin: &Path, wasm_bindgen: 
     std::fs::write(&stamp, stamp_text).with_context(|| format!("writing {}", stamp.display()))
 }
 
-/// Print the bundle's size, raw and gzip-compressed (`gzip -9`), per file and in total.
+/// The wasm module's size budget, gzip-compressed (`gzip -9`), in bytes:
+/// what a student downloads before the page starts (issue 35). The
+/// committed reproductions are not part of it: the Results view fetches
+/// them from `results/` when one is opened.
+const WASM_GZIP_BUDGET: u64 = 2_600_000;
+
+/// Print the bundle's size, raw and gzip-compressed (`gzip -9`), per file
+/// and in total, and fail when the wasm module is over [`WASM_GZIP_BUDGET`].
 fn bundle_size(dist: &Path) -> Result<()> {
     let mut total = (0u64, 0u64);
+    let mut wasm_gz = 0;
     let mut entries: Vec<PathBuf> = std::fs::read_dir(dist)
         .with_context(|| format!("reading {}", dist.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -715,6 +790,9 @@ fn bundle_size(dist: &Path) -> Result<()> {
         let gz = gz.unwrap_or(raw);
         total.0 += raw;
         total.1 += gz;
+        if path.extension().is_some_and(|e| e == "wasm") {
+            wasm_gz += gz;
+        }
         println!(
             "[web]   {:<40} {:>9.1} KiB raw {:>9.1} KiB gzip",
             path.file_name().unwrap_or_default().to_string_lossy(),
@@ -722,12 +800,34 @@ fn bundle_size(dist: &Path) -> Result<()> {
             gz as f64 / 1024.0
         );
     }
+    let results = dir_bytes(&dist.join("results"));
     println!(
-        "[web] bundle size: {:.2} MB raw, {:.2} MB gzip (budget 3 MB gzip)",
+        "[web] bundle size: {:.2} MB raw, {:.2} MB gzip, the wasm {:.2} MB gzip (budget {:.1} MB); \
+         and {:.2} MB of committed reproductions under results/, fetched when opened",
         total.0 as f64 / 1e6,
-        total.1 as f64 / 1e6
+        total.1 as f64 / 1e6,
+        wasm_gz as f64 / 1e6,
+        WASM_GZIP_BUDGET as f64 / 1e6,
+        results as f64 / 1e6
     );
+    if wasm_gz > WASM_GZIP_BUDGET {
+        bail!(
+            "the wasm module is {:.2} MB gzip-compressed, over its budget of {:.1} MB (`wasm-opt --func-metrics` \
+             names the largest functions)",
+            wasm_gz as f64 / 1e6,
+            WASM_GZIP_BUDGET as f64 / 1e6
+        );
+    }
     Ok(())
+}
+
+/// The bytes of every file below `dir` (0 when it is missing).
+fn dir_bytes(dir: &Path) -> u64 {
+    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
+    entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .map(|p| if p.is_dir() { dir_bytes(&p) } else { std::fs::metadata(&p).map_or(0, |m| m.len()) })
+        .sum()
 }
 
 /// Serve `dist` on 127.0.0.1 (port 8080, or any free one) until interrupted,
@@ -766,6 +866,20 @@ mod tests {
         std::fs::write(home.join("index.html"), "a page of someone's").unwrap();
         assert!(!replaceable(&home), "a folder with an index.html but no bundle");
         let _ = std::fs::remove_dir_all(&base);
+    }
+
+    #[test]
+    fn the_page_gets_trunks_loader_and_loses_every_trunk_link() {
+        let page = std::fs::read_to_string(crate::root().join("www").join("index.html")).unwrap();
+        let out = index_page(&page, "tawdi-app-0123").unwrap();
+        assert!(!out.contains("data-trunk"), "{out}");
+        assert!(out.contains("import init, * as bindings from './tawdi-app-0123.js';"), "{out}");
+        assert!(out.contains("'./tawdi-app-0123_bg.wasm'"), "{out}");
+        assert!(out.contains("<canvas id=\"the_canvas_id\">"), "the rest of the page stays");
+        let extra = page.replace("</head>", "<link data-trunk rel=\"css\" href=\"x.css\" />\n</head>");
+        assert!(index_page(&extra, "x").unwrap_err().to_string().contains("does not build"));
+        let moved = page.replace("href=\"../docs/results\"", "href=\"../elsewhere\"");
+        assert!(index_page(&moved, "x").is_err());
     }
 
     #[test]
