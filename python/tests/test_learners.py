@@ -10,7 +10,7 @@ import pytest
 
 import tawdi
 
-from conftest import cargo
+from conftest import rust_program
 
 # A tiny protocol, the same for the CLI and tawdi.run.
 PROTOCOL = dict(iterations=3, epochs=5, tests_per_iteration=2)
@@ -31,8 +31,8 @@ def mean(xs):
 @pytest.fixture(scope="module")
 def cli_results(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
-    cargo(
-        "run", "-q", "-p", "tawdi-cli", "--", "reproduce", "--task", "reaching",
+    rust_program(
+        "tawdi-cli", "tawdi", "reproduce", "--task", "reaching",
         "--methods", ",".join(METHODS), "--seeds", "1", "--first-seed", str(SEED),
         "--iterations", str(PROTOCOL["iterations"]), "--epochs", str(PROTOCOL["epochs"]),
         "--tests", str(PROTOCOL["tests_per_iteration"]), "--threads", "1", "--quiet", "--out", str(out),

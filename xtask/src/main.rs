@@ -89,6 +89,10 @@ fn test_cluster() -> Result<()> {
 /// built xtask from a target directory shared between checkouts (CI's cache
 /// outside the clone), and a compile-time path then names the checkout that
 /// built it, not this one.
+/// xtask's manifest: a workspace of its own (xtask/Cargo.toml says why),
+/// so every cargo command that covers it says so.
+const XTASK: &str = "xtask/Cargo.toml";
+
 fn root() -> PathBuf {
     let manifest = std::env::var_os("CARGO_MANIFEST_DIR")
         .map(PathBuf::from)
@@ -120,6 +124,7 @@ fn test() -> Result<()> {
     let started = Instant::now();
     step("cargo fmt --check");
     run(cargo().args(["fmt", "--all", "--check"]), "formatting")?;
+    run(cargo().args(["fmt", "--manifest-path", XTASK, "--check"]), "formatting (xtask)")?;
 
     step("layering: every crate's direct dependencies as ARCHITECTURE.md lists them, and none it must never have");
     check_layers()?;
@@ -151,6 +156,7 @@ fn test() -> Result<()> {
     // (fuzz/tests/every_parser_for_thirty_seconds.rs).
     step("native tests of the whole workspace (with 30 s of fuzzing every parser of outside data)");
     run(cargo().args(["test", "--workspace"]), "native tests")?;
+    run(cargo().args(["test", "--manifest-path", XTASK]), "xtask's tests")?;
 
     // ARCHITECTURE.md's promise that a task is its core module and one
     // registry entry, kept: the core's toy task (its `toy-task` feature, in
@@ -193,10 +199,12 @@ const PYTHON_PINS: &[&str] = &["maturin==1.16.0", "gymnasium==1.4.0", "numpy==2.
 /// environments, `tawdi.run`, the formats). In a virtual environment under
 /// the target directory (`<target>/python-venv`, made with `python3` if
 /// missing; the pins installed only when `pip freeze` lacks one), the wheel
-/// built by maturin with the dev profile (it reuses the test build's core
-/// and dependencies) and installed, then `pytest python/tests`. The suite
-/// runs the `task_resets` example and the `tawdi` CLI through cargo for the
-/// values it compares with.
+/// built by maturin with the dev profile and installed, then `pytest
+/// python/tests`. The wheel compiles the core and its dependencies once
+/// more: maturin builds `-p tawdi-python` with pyo3, whose features resolve
+/// differently from the workspace's test build (docs/ci.md). The suite runs
+/// the test build's `task_resets` example and `tawdi` CLI
+/// (`TAWDI_RUST_BIN_DIR`) for the values it compares with.
 fn python_tests() -> Result<()> {
     step("the Python package: wheel (maturin) and its pytest suite in <target>/python-venv");
     let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root().join("target"));
@@ -233,12 +241,20 @@ fn python_tests() -> Result<()> {
         Command::new(bin.join("pip")).args(["install", "-q", "--force-reinstall", "--no-deps"]).arg(&wheel),
         "pip install the wheel",
     )?;
+    // The Rust programs the suite compares with (the `tawdi` CLI, the
+    // `task_resets` example) as `cargo test --workspace` builds them: fresh
+    // after the native tests (a no-op then), built when `cargo xtask python`
+    // runs alone. A `cargo run -p …` of them resolved the dependencies'
+    // features for that package alone and compiled serde, rapier and the
+    // core again (about 3 min of a cold run, docs/ci.md).
+    run(cargo().args(["test", "--workspace", "--no-run"]), "the test build (the programs pytest runs)")?;
     // From the workspace root, so that `python/tawdi` (the sources without
     // the extension module) does not shadow the installed package.
     run(
         Command::new(bin.join("pytest"))
             .args(["-q", "-p", "no:cacheprovider", "python/tests"])
             .env("CARGO_TARGET_DIR", &target)
+            .env("TAWDI_RUST_BIN_DIR", target.join("debug"))
             .current_dir(root()),
         "pytest python/tests",
     )
@@ -350,28 +366,34 @@ struct Layer {
     deps: &'static [&'static str],
     /// Crates it must never depend on, directly or not (normal dependencies).
     never: &'static [&'static str],
+    /// Its manifest when it is a workspace of its own (xtask), else `None`:
+    /// a member of the project's workspace.
+    own_workspace: Option<&'static str>,
 }
 
 /// Every crate of the workspace: adding a crate is adding its row (and its
 /// paragraph in ARCHITECTURE.md).
 #[rustfmt::skip]
 const LAYERS: &[Layer] = &[
-    Layer { dir: "core", krate: "tawdi", targets: Targets::All, deps: &["glam", "libm", "rand", "rand_pcg", "rapier2d", "serde", "serde_json", "thiserror"], never: NOT_IN_CORE },
-    Layer { dir: "research", krate: "tawdi-research", targets: Targets::All, deps: &["tawdi", "serde", "serde_json", "thiserror"], never: NOT_IN_RESEARCH },
-    Layer { dir: "app", krate: "tawdi-app", targets: Targets::All, deps: &["tawdi", "tawdi-research", "eframe", "egui_plot", "serde", "serde_json", "web-time", "log", "thiserror", "wasm-bindgen", "wasm-bindgen-futures", "js-sys", "gloo-file", "gloo-events", "web-sys"], never: &["tawdi-bridge", "tawdi-cli", "tawdi-static-server"] },
-    Layer { dir: "native-bridge", krate: "tawdi-bridge", targets: Targets::Host, deps: &["tawdi", "thiserror", "serde", "serde_json", "toml", "rand", "hmac", "sha2", "signal-hook", "mcap", "gilrs"], never: NOT_IN_BRIDGE },
-    Layer { dir: "cli", krate: "tawdi-cli", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "tawdi-bridge", "anyhow", "serde_json", "toml", "clap", "indicatif"], never: NOT_IN_NATIVE },
-    Layer { dir: "tests", krate: "tawdi-tests", targets: Targets::All, deps: &["tawdi", "tawdi-research", "serde_json", "tawdi-static-server"], never: &["tawdi-app", "tawdi-bridge"] },
-    Layer { dir: "fuzz", krate: "tawdi-fuzz", targets: Targets::Host, deps: &["tawdi", "tawdi-bridge", "tawdi-research", "anyhow", "rand", "rand_pcg", "serde_json"], never: NOT_IN_NATIVE },
-    Layer { dir: "python", krate: "tawdi-python", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "serde_json", "thiserror", "pyo3", "numpy"], never: NOT_IN_PYTHON },
-    Layer { dir: "static-server", krate: "tawdi-static-server", targets: Targets::Host, deps: &[], never: UI_AND_BROWSER },
-    Layer { dir: "xtask", krate: "xtask", targets: Targets::Host, deps: &["anyhow", "tawdi-static-server", "wasm-bindgen-cli"], never: UI_AND_BROWSER },
+    Layer { dir: "core", krate: "tawdi", targets: Targets::All, deps: &["glam", "libm", "rand", "rand_pcg", "rapier2d", "serde", "serde_json", "thiserror"], never: NOT_IN_CORE, own_workspace: None },
+    Layer { dir: "research", krate: "tawdi-research", targets: Targets::All, deps: &["tawdi", "serde", "serde_json", "thiserror"], never: NOT_IN_RESEARCH, own_workspace: None },
+    Layer { dir: "app", krate: "tawdi-app", targets: Targets::All, deps: &["tawdi", "tawdi-research", "eframe", "egui_plot", "serde", "serde_json", "web-time", "log", "thiserror", "wasm-bindgen", "wasm-bindgen-futures", "js-sys", "gloo-file", "gloo-events", "web-sys"], never: &["tawdi-bridge", "tawdi-cli", "tawdi-static-server"], own_workspace: None },
+    Layer { dir: "native-bridge", krate: "tawdi-bridge", targets: Targets::Host, deps: &["tawdi", "thiserror", "serde", "serde_json", "toml", "rand", "hmac", "sha2", "signal-hook", "mcap", "gilrs"], never: NOT_IN_BRIDGE, own_workspace: None },
+    Layer { dir: "cli", krate: "tawdi-cli", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "tawdi-bridge", "anyhow", "serde_json", "toml", "clap", "indicatif"], never: NOT_IN_NATIVE, own_workspace: None },
+    Layer { dir: "tests", krate: "tawdi-tests", targets: Targets::All, deps: &["tawdi", "tawdi-research", "serde_json", "tawdi-static-server"], never: &["tawdi-app", "tawdi-bridge"], own_workspace: None },
+    Layer { dir: "fuzz", krate: "tawdi-fuzz", targets: Targets::Host, deps: &["tawdi", "tawdi-bridge", "tawdi-research", "anyhow", "rand", "rand_pcg", "serde_json"], never: NOT_IN_NATIVE, own_workspace: None },
+    Layer { dir: "python", krate: "tawdi-python", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "serde_json", "thiserror", "pyo3", "numpy"], never: NOT_IN_PYTHON, own_workspace: None },
+    Layer { dir: "static-server", krate: "tawdi-static-server", targets: Targets::Host, deps: &[], never: UI_AND_BROWSER, own_workspace: None },
+    Layer { dir: "xtask", krate: "xtask", targets: Targets::Host, deps: &["anyhow", "tawdi-static-server", "wasm-bindgen-cli"], never: UI_AND_BROWSER, own_workspace: Some(XTASK) },
 ];
 
 /// `cargo tree -p <krate> --all-features` with `args`, for the layer's targets.
 fn tree(layer: &Layer, args: &[&str]) -> Result<String> {
     let mut cmd = cargo();
     cmd.args(["tree", "-p", layer.krate, "--all-features"]).args(args);
+    if let Some(manifest) = layer.own_workspace {
+        cmd.args(["--manifest-path", manifest]);
+    }
     if layer.targets == Targets::All {
         cmd.args(["--target", "all"]);
     }
@@ -445,7 +467,7 @@ fn check_layers() -> Result<()> {
     let members = String::from_utf8_lossy(&members.stdout).into_owned();
     let mut problems = Vec::new();
     for m in package_names(&members) {
-        if !LAYERS.iter().any(|l| l.krate == m) {
+        if !LAYERS.iter().any(|l| l.krate == m && l.own_workspace.is_none()) {
             problems.push(format!("workspace crate {m} has no row in xtask's LAYERS (and ARCHITECTURE.md)"));
         }
     }
@@ -490,6 +512,7 @@ fn lint() -> Result<()> {
         cargo().args(["clippy", "--workspace", "--all-targets", "--all-features", "--", "-D", "warnings"]),
         "clippy (native, every feature)",
     )?;
+    run(cargo().args(["clippy", "--manifest-path", XTASK, "--all-targets", "--", "-D", "warnings"]), "clippy (xtask)")?;
     step("clippy, warnings denied: the core for wasm32-unknown-unknown");
     ensure_wasm_target()?;
     run(
@@ -500,10 +523,22 @@ fn lint() -> Result<()> {
 
 /// The API docs of every crate of the workspace, every rustdoc warning
 /// denied: a broken intra-doc link, and a public item's link to a private
-/// one (which renders as plain text in the published docs).
+/// one (which renders as plain text in the published docs). Every feature
+/// on, as clippy's pass: the same feature resolution, so rustdoc reuses
+/// clippy's check build of the dependencies, and the gamepad teleop, the
+/// Python bindings and the toy task are documented too.
 fn doc() -> Result<()> {
-    step("cargo doc --workspace --no-deps, rustdoc warnings denied");
-    run(cargo().args(["doc", "--workspace", "--no-deps"]).env("RUSTDOCFLAGS", "-D warnings"), "docs")
+    step("cargo doc --workspace --no-deps --all-features (and xtask), rustdoc warnings denied");
+    run(
+        cargo().args(["doc", "--workspace", "--no-deps", "--all-features"]).env("RUSTDOCFLAGS", "-D warnings"),
+        "docs",
+    )?;
+    run(
+        cargo()
+            .args(["doc", "--manifest-path", XTASK, "--no-deps", "--document-private-items"])
+            .env("RUSTDOCFLAGS", "-D warnings"),
+        "docs (xtask)",
+    )
 }
 
 /// libudev's development files, which gilrs (the bridge's `gamepad` feature)
@@ -543,8 +578,14 @@ fn ensure_libudev() -> Result<()> {
 mod tests {
     use super::*;
 
-    const CORE: Layer =
-        Layer { dir: "core", krate: "tawdi", targets: Targets::All, deps: &["libm", "serde"], never: NOT_IN_CORE };
+    const CORE: Layer = Layer {
+        dir: "core",
+        krate: "tawdi",
+        targets: Targets::All,
+        deps: &["libm", "serde"],
+        never: NOT_IN_CORE,
+        own_workspace: None,
+    };
 
     const DOC: &str =
         "# A\n\n**`core/` — crate `tawdi`.** Depends on libm\nand serde.\n\n**`app/` — crate `tawdi-app`.** egui.\n";

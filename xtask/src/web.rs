@@ -275,8 +275,71 @@ pub fn called_as_wasm_bindgen_tool() -> Option<Result<()>> {
     match name.as_str() {
         WASM_BINDGEN => Some(wasm_bindgen_cli::wasm_bindgen::run_cli_with_args(std::env::args_os())),
         TEST_RUNNER => Some(wasm_bindgen_cli::wasm_bindgen_test_runner::run_cli_with_args(std::env::args_os())),
+        WASM_OPT => Some(remembering_wasm_opt()),
         _ => None,
     }
+}
+
+/// The name under which this binary is binaryen's wasm-opt with a memory
+/// ([`remembering_wasm_opt`]), for trunk in the trunk check; and where that
+/// copy finds the real one and the kept outputs.
+const WASM_OPT: &str = "wasm-opt";
+const REAL_WASM_OPT: &str = "TAWDI_REAL_WASM_OPT";
+const WASM_OPT_CACHE: &str = "TAWDI_WASM_OPT_CACHE";
+
+/// wasm-opt for trunk's build in [`trunk_builds_the_same_bundle`]: an
+/// optimisation (`--output=OUT -O<n> IN`, what trunk passes) of a module
+/// whose output is kept ([`wasm_opt`]) copies it, anything else (trunk's
+/// `--version`, a module or level not seen) runs the real wasm-opt. The
+/// check still compares what trunk hands wasm-opt: a different module or
+/// level is a miss, optimised afresh, and the wasm compared differs.
+fn remembering_wasm_opt() -> Result<()> {
+    let real = PathBuf::from(std::env::var_os(REAL_WASM_OPT).with_context(|| format!("{REAL_WASM_OPT} is not set"))?);
+    let args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
+    let texts: Option<Vec<&str>> = args.iter().map(|a| a.to_str()).collect();
+    let cache = std::env::var_os(WASM_OPT_CACHE).map(PathBuf::from);
+    if let (Some((level, input, output)), Some(cache)) = (texts.as_deref().and_then(optimisation), cache) {
+        wasm_opt(&real, &cache, level, Path::new(input), Path::new(output))?;
+        return Ok(());
+    }
+    let status = Command::new(&real).args(&args).status().with_context(|| format!("starting {}", real.display()))?;
+    if !status.success() {
+        std::process::exit(status.code().unwrap_or(1));
+    }
+    Ok(())
+}
+
+/// `(level, input, output)` when `args` are exactly `--output=OUT`, `-O<n>`
+/// and one input, in any order.
+fn optimisation<'a>(args: &[&'a str]) -> Option<(&'a str, &'a str, &'a str)> {
+    let [_, _, _] = args else { return None };
+    let output = args.iter().find_map(|a| a.strip_prefix("--output="))?;
+    let level = *args.iter().find(|a| a.len() == 3 && a.starts_with("-O"))?;
+    let input = *args.iter().find(|a| !a.starts_with('-'))?;
+    Some((level, input, output))
+}
+
+/// `wasm-opt <level> input --output=output` with binaryen's `real`
+/// wasm-opt, or its output for this exact module kept in `cache` from the
+/// last run: the same input, level and version give the same output, so a
+/// run that changed no code (docs only) and trunk's check of the same
+/// module save its one to two minutes. Only the last module's output is
+/// kept. Whether it was kept.
+fn wasm_opt(real: &Path, cache: &Path, level: &str, input: &Path, output: &Path) -> Result<bool> {
+    let module = std::fs::read(input).with_context(|| format!("reading {}", input.display()))?;
+    let kept = cache.join(format!("{:016x}-{}{level}-binaryen-{BINARYEN_VERSION}.wasm", fnv1a(&module), module.len()));
+    if kept.is_file() {
+        std::fs::copy(&kept, output).with_context(|| format!("copying {}", kept.display()))?;
+        return Ok(true);
+    }
+    run(
+        tool(real.to_str().unwrap_or("wasm-opt")).arg(format!("--output={}", output.display())).arg(level).arg(input),
+        &format!("wasm-opt {level}"),
+    )?;
+    let _ = std::fs::remove_dir_all(cache);
+    std::fs::create_dir_all(cache).with_context(|| format!("creating {}", cache.display()))?;
+    std::fs::copy(output, &kept).with_context(|| format!("writing {}", kept.display()))?;
+    Ok(false)
 }
 
 /// A directory holding `wasm-bindgen` and `wasm-bindgen-test-runner`:
@@ -289,18 +352,8 @@ fn wasm_bindgen_tools(root: &Path) -> Result<PathBuf> {
     let version = locked_wasm_bindgen_version(&lock).context("no wasm-bindgen in Cargo.lock")?;
     let dir = target_dir(root).join("tools").join(format!("wasm-bindgen-{version}"));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let me = std::env::current_exe().context("the path of cargo xtask's binary")?;
-    let built = std::fs::metadata(&me).with_context(|| format!("reading {}", me.display()))?;
     for name in [WASM_BINDGEN, TEST_RUNNER] {
-        let copy = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
-        // Copied again only when xtask was rebuilt since (a warm run keeps it).
-        let current = std::fs::metadata(&copy).is_ok_and(|c| {
-            c.len() == built.len() && matches!((c.modified(), built.modified()), (Ok(c), Ok(b)) if c >= b)
-        });
-        if !current {
-            let _ = std::fs::remove_file(&copy);
-            std::fs::copy(&me, &copy).with_context(|| format!("copying {} to {}", me.display(), copy.display()))?;
-        }
+        copy_of_this_binary(&dir, name)?;
     }
     let shown = version_of(dir.join(WASM_BINDGEN).to_str().unwrap_or_default()).unwrap_or_default();
     if !shown.ends_with(&version) {
@@ -308,6 +361,22 @@ fn wasm_bindgen_tools(root: &Path) -> Result<PathBuf> {
     }
     step(&format!("{shown} and its test runner: linked into cargo xtask ({})", dir.display()));
     Ok(dir)
+}
+
+/// A copy of this binary named `name` in `dir` (which exists): this binary
+/// is the tool of that name ([`called_as_wasm_bindgen_tool`]). Copied again
+/// only when xtask was rebuilt since (a warm run keeps it).
+fn copy_of_this_binary(dir: &Path, name: &str) -> Result<PathBuf> {
+    let me = std::env::current_exe().context("the path of cargo xtask's binary")?;
+    let built = std::fs::metadata(&me).with_context(|| format!("reading {}", me.display()))?;
+    let copy = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    let current = std::fs::metadata(&copy)
+        .is_ok_and(|c| c.len() == built.len() && matches!((c.modified(), built.modified()), (Ok(c), Ok(b)) if c >= b));
+    if !current {
+        let _ = std::fs::remove_file(&copy);
+        std::fs::copy(&me, &copy).with_context(|| format!("copying {} to {}", me.display(), copy.display()))?;
+    }
+    Ok(copy)
 }
 
 /// The `cargo install` of the browser tests' one installed tool (trunk,
@@ -528,26 +597,9 @@ fn build_bundle(root: &Path, binaryen_bin: &Path, dist: &Path) -> Result<()> {
     step(&format!("bundle 3/3: wasm-opt -O2 ({:.0} s so far; 1–2 min)", start.elapsed().as_secs_f64()));
     let bg = staging.join(format!("{APP}_bg.wasm"));
     let optimised = staging.join("optimised.wasm");
-    // wasm-opt's output for this exact module, kept from the last bundle:
-    // the same input and version give the same output, and a run that
-    // changed no code (docs only) saves its one to two minutes.
-    let input = std::fs::read(&bg).with_context(|| format!("reading {}", bg.display()))?;
     let cache = target_dir(root).join("tmp").join("wasm-opt-cache");
-    let cached = cache.join(format!("{:016x}-{}-O2-binaryen-{BINARYEN_VERSION}.wasm", fnv1a(&input), input.len()));
-    if cached.is_file() {
-        std::fs::copy(&cached, &optimised).with_context(|| format!("copying {}", cached.display()))?;
+    if wasm_opt(&binaryen_bin.join("wasm-opt"), &cache, "-O2", &bg, &optimised)? {
         step("wasm-opt -O2: this module's output kept from the last bundle");
-    } else {
-        run(
-            tool(binaryen_bin.join("wasm-opt").to_str().unwrap_or("wasm-opt"))
-                .arg(format!("--output={}", optimised.display()))
-                .arg("-O2")
-                .arg(&bg),
-            "wasm-opt -O2",
-        )?;
-        let _ = std::fs::remove_dir_all(&cache);
-        std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
-        std::fs::copy(&optimised, &cached).with_context(|| format!("writing {}", cached.display()))?;
     }
     // The file names carry a hash of the module (any stable hash; trunk's is
     // SeaHash), so a new build never mixes with a cached old one.
@@ -739,11 +791,22 @@ fn trunk_builds_the_same_bundle(root: &Path, binaryen_bin: &Path, wasm_bindgen: 
     }
     step("trunk build --release of Trunk.toml: the same wasm as the bundle's");
     let out = target_dir(root).join("tmp").join("trunk-dist");
-    let mut paths = vec![binaryen_bin.to_path_buf(), wasm_bindgen.to_path_buf()];
+    // trunk's wasm-opt: this binary, which copies the bundle's kept output
+    // when trunk hands it the same module and level (remembering_wasm_opt).
+    let remembering = target_dir(root).join("tools").join("wasm-opt-remembering");
+    std::fs::create_dir_all(&remembering).with_context(|| format!("creating {}", remembering.display()))?;
+    copy_of_this_binary(&remembering, WASM_OPT)?;
+    let mut paths = vec![remembering, wasm_bindgen.to_path_buf()];
     paths.extend(std::env::split_paths(&path_env()));
     let path = std::env::join_paths(paths).context("the tools' directories cannot be on PATH")?;
     run(
-        tool("trunk").current_dir(root).args(["build", "--release", "--offline", "--dist"]).arg(&out).env("PATH", path),
+        tool("trunk")
+            .current_dir(root)
+            .args(["build", "--release", "--offline", "--dist"])
+            .arg(&out)
+            .env("PATH", path)
+            .env(REAL_WASM_OPT, binaryen_bin.join("wasm-opt"))
+            .env(WASM_OPT_CACHE, target_dir(root).join("tmp").join("wasm-opt-cache")),
         "trunk build --release",
     )?;
     let trunks = wasm_of(&out)?;
@@ -880,6 +943,21 @@ mod tests {
         assert!(index_page(&extra, "x").unwrap_err().to_string().contains("does not build"));
         let moved = page.replace("href=\"../docs/results\"", "href=\"../elsewhere\"");
         assert!(index_page(&moved, "x").is_err());
+    }
+
+    #[test]
+    fn only_trunks_optimisation_of_one_module_is_remembered() {
+        let trunk = ["--output=/o/x.wasm", "-O2", "/s/x_bg.wasm"];
+        assert_eq!(optimisation(&trunk), Some(("-O2", "/s/x_bg.wasm", "/o/x.wasm")));
+        assert_eq!(optimisation(&["-Oz", "in.wasm", "--output=out.wasm"]), Some(("-Oz", "in.wasm", "out.wasm")));
+        for other in [
+            &["--version"][..],
+            &["--output=o", "-O2", "a", "b"],
+            &["--output=o", "-O2", "--debuginfo"],
+            &["--output=o", "-O", "in"],
+        ] {
+            assert_eq!(optimisation(other), None, "{other:?}");
+        }
     }
 
     #[test]
