@@ -228,12 +228,16 @@ fn cargo_install(niced: bool) -> Command {
     c
 }
 
-/// `cargo install trunk`. trunk's own release profile is fat LTO with one
-/// codegen unit, most of a cold install's time; the tool only drives cargo,
-/// wasm-bindgen and wasm-opt, so it is built without them (README, Set up).
+/// `cargo install trunk`, for the trunk check only (the demo does not use
+/// it). trunk's own release profile is fat LTO with one codegen unit, most
+/// of a cold install's time; the tool only drives cargo, wasm-bindgen and
+/// wasm-opt, so it is built without them. And without its default features:
+/// no TLS (rustls with aws-lc-sys, a C build) and no update check, since the
+/// check runs it `--offline` with the tools on PATH, so it never downloads
+/// (7.4 min cold on 2 cores instead of 14–20, docs/ci.md).
 fn install_trunk(niced: bool) -> Command {
     let mut c = cargo_install(niced);
-    c.args(["trunk", "--version", TRUNK_VERSION, "--locked"])
+    c.args(["trunk", "--version", TRUNK_VERSION, "--locked", "--no-default-features"])
         .env("CARGO_PROFILE_RELEASE_LTO", "false")
         .env("CARGO_PROFILE_RELEASE_CODEGEN_UNITS", "16");
     c
