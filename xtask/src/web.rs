@@ -70,10 +70,8 @@ pub fn demo(args: &[String]) -> Result<()> {
 pub fn test(installs: ToolInstalls) -> Result<()> {
     let root = crate::root();
     let started = Instant::now();
-    installs.finish()?;
     ensure_wasm_target()?;
     ensure_chromium()?;
-    ensure_trunk()?;
     let binaryen = ensure_binaryen(&root)?;
     let wasm_bindgen = wasm_bindgen_tools(&root)?;
 
@@ -101,10 +99,16 @@ pub fn test(installs: ToolInstalls) -> Result<()> {
     let dist = root.join("dist");
     build_bundle(&root, &binaryen, &dist)?;
     bundle_size(&dist)?;
-    trunk_builds_the_same_bundle(&root, &binaryen, &wasm_bindgen, &dist)?;
 
     step("end-to-end page test in headless Chromium");
     run(&mut page_tests(&root, &[], &["--test-threads=1", "--skip", WHOLE_RUN_TEST]), "end-to-end page test")?;
+
+    // Last: on a cold machine trunk's install (in the background since the
+    // native checks began) gets the page test's minutes too before it is
+    // waited for (docs/ci.md).
+    installs.finish()?;
+    ensure_trunk()?;
+    trunk_builds_the_same_bundle(&root, &binaryen, &wasm_bindgen, &dist)?;
     println!("[web] all browser tests passed in {:.0} s", started.elapsed().as_secs_f64());
     Ok(())
 }
@@ -342,7 +346,11 @@ fn wasm_opt(real: &Path, cache: &Path, level: &str, input: &Path, output: &Path)
     )?;
     let _ = std::fs::remove_dir_all(cache);
     std::fs::create_dir_all(cache).with_context(|| format!("creating {}", cache.display()))?;
-    std::fs::copy(output, &kept).with_context(|| format!("writing {}", kept.display()))?;
+    // Written beside it and renamed: a run stopped while writing leaves no
+    // torn module to be copied into the next bundle.
+    let part = cache.join("writing.part");
+    std::fs::copy(output, &part).with_context(|| format!("writing {}", part.display()))?;
+    std::fs::rename(&part, &kept).with_context(|| format!("writing {}", kept.display()))?;
     Ok(false)
 }
 
