@@ -70,8 +70,13 @@ pub fn demo(args: &[String]) -> Result<()> {
 pub fn test(installs: ToolInstalls) -> Result<()> {
     let root = crate::root();
     let started = Instant::now();
+    // Waited for first: measured cold, the page test beside trunk's
+    // background install took 106 s longer and the install 378 s longer
+    // than the wait they saved (docs/ci.md).
+    installs.finish()?;
     ensure_wasm_target()?;
     ensure_chromium()?;
+    ensure_trunk()?;
     let binaryen = ensure_binaryen(&root)?;
     let wasm_bindgen = wasm_bindgen_tools(&root)?;
 
@@ -100,15 +105,10 @@ pub fn test(installs: ToolInstalls) -> Result<()> {
     build_bundle(&root, &binaryen, &dist)?;
     bundle_size(&dist)?;
 
+    trunk_builds_the_same_bundle(&root, &binaryen, &wasm_bindgen, &dist)?;
+
     step("end-to-end page test in headless Chromium");
     run(&mut page_tests(&root, &[], &["--test-threads=1", "--skip", WHOLE_RUN_TEST]), "end-to-end page test")?;
-
-    // Last: on a cold machine trunk's install (in the background since the
-    // native checks began) gets the page test's minutes too before it is
-    // waited for (docs/ci.md).
-    installs.finish()?;
-    ensure_trunk()?;
-    trunk_builds_the_same_bundle(&root, &binaryen, &wasm_bindgen, &dist)?;
     println!("[web] all browser tests passed in {:.0} s", started.elapsed().as_secs_f64());
     Ok(())
 }
