@@ -84,15 +84,15 @@ fn test_cluster() -> Result<()> {
     Ok(())
 }
 
+/// xtask's manifest: a workspace of its own (xtask/Cargo.toml says why),
+/// so every cargo command that covers it says so.
+const XTASK: &str = "xtask/Cargo.toml";
+
 /// The workspace this xtask was started in. Read at run time (`cargo run`
 /// sets `CARGO_MANIFEST_DIR`), not baked in with `env!`: cargo reuses a
 /// built xtask from a target directory shared between checkouts (CI's cache
 /// outside the clone), and a compile-time path then names the checkout that
 /// built it, not this one.
-/// xtask's manifest: a workspace of its own (xtask/Cargo.toml says why),
-/// so every cargo command that covers it says so.
-const XTASK: &str = "xtask/Cargo.toml";
-
 fn root() -> PathBuf {
     let manifest = std::env::var_os("CARGO_MANIFEST_DIR")
         .map(PathBuf::from)

@@ -110,7 +110,7 @@ impl TawdiApp {
             {
                 match &self.results {
                     Some(_) => self.show_results = true,
-                    None => self.open_example(&ui.ctx().clone(), &crate::examples::EXAMPLES[0]),
+                    None => self.open_example(ui.ctx(), &crate::examples::EXAMPLES[0]),
                 }
             }
             ui.separator();

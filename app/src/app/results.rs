@@ -43,7 +43,7 @@ impl TawdiApp {
                     .on_hover_text(format!("docs/results/{}/results.json, committed with the code", example.name))
                     .clicked()
                 {
-                    self.open_example(&ui.ctx().clone(), example);
+                    self.open_example(ui.ctx(), example);
                 }
             }
             if platform::HAS_FILE_PICKER {
