@@ -49,7 +49,7 @@ fn main() -> Result<()> {
         Some("demo") => web::demo(&args[1..]),
         Some("test") => test(),
         Some("lint") => lint(),
-        Some("layers") => check_layers(),
+        Some("layers") => check_layers().and_then(|()| check_feature_alignment()),
         Some("doc") => doc(),
         Some("python") => python_tests(),
         Some("bench") if args.get(1).map(String::as_str) == Some("browser") => web::browser_bench(),
@@ -128,6 +128,8 @@ fn test() -> Result<()> {
 
     step("layering: every crate's direct dependencies as ARCHITECTURE.md lists them, and none it must never have");
     check_layers()?;
+    step("feature alignment: the toy task's and the wheel's builds reuse the test build's dependencies of the core");
+    check_feature_alignment()?;
 
     // What the browser tests need is installed while the native checks run
     // (a cold machine only; web::start_tool_installs).
@@ -165,14 +167,7 @@ fn test() -> Result<()> {
     // app's settings and views (the app's tests over every registered task).
     step("a third task: the core's toy task through reproduce, the reports and the app");
     run(
-        cargo().args([
-            "test",
-            "-p",
-            "tawdi-cli",
-            "-p",
-            "tawdi-app",
-            "--features",
-            "tawdi-cli/toy-task,tawdi-app/toy-task",
+        cargo().arg("test").args(TOY_SELECTION).args([
             "--test",
             "third_task",
             "--lib",
@@ -200,9 +195,10 @@ const PYTHON_PINS: &[&str] = &["maturin==1.16.0", "gymnasium==1.4.0", "numpy==2.
 /// the target directory (`<target>/python-venv`, made with `python3` if
 /// missing; the pins installed only when `pip freeze` lacks one), the wheel
 /// built by maturin with the dev profile and installed, then `pytest
-/// python/tests`. The wheel compiles the core and its dependencies once
-/// more: maturin builds `-p tawdi-python` with pyo3, whose features resolve
-/// differently from the workspace's test build (docs/ci.md). The suite runs
+/// python/tests`. After the workspace's test build the wheel compiles only
+/// pyo3, numpy and the bindings: `tawdi-workspace-hack` makes maturin's `-p
+/// tawdi-python` resolve the core's dependencies as the test build does
+/// ([`check_feature_alignment`], docs/ci.md). The suite runs
 /// the test build's `task_resets` example and `tawdi` CLI
 /// (`TAWDI_RUST_BIN_DIR`) for the values it compares with.
 fn python_tests() -> Result<()> {
@@ -342,6 +338,21 @@ const NOT_IN_NATIVE: &[&str] = &["egui", "eframe", "winit", "web-sys", "tawdi-ap
 const NOT_IN_PYTHON: &[&str] =
     &["egui", "eframe", "winit", "web-sys", "clap", "anyhow", "tawdi-app", "tawdi-bridge", "tawdi-cli"];
 
+/// The features-only crate: no code, so nothing of this workspace (and no UI
+/// crate: it is in the wheel's build).
+const NOT_IN_WORKSPACE_HACK: &[&str] = &[
+    "egui",
+    "eframe",
+    "winit",
+    "web-sys",
+    "tawdi",
+    "tawdi-research",
+    "tawdi-app",
+    "tawdi-bridge",
+    "tawdi-cli",
+    "tawdi-static-server",
+];
+
 /// For which targets a crate's dependency tree is read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Targets {
@@ -382,7 +393,8 @@ const LAYERS: &[Layer] = &[
     Layer { dir: "cli", krate: "tawdi-cli", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "tawdi-bridge", "anyhow", "serde_json", "toml", "clap", "indicatif"], never: NOT_IN_NATIVE, own_workspace: None },
     Layer { dir: "tests", krate: "tawdi-tests", targets: Targets::All, deps: &["tawdi", "tawdi-research", "serde_json", "tawdi-static-server"], never: &["tawdi-app", "tawdi-bridge"], own_workspace: None },
     Layer { dir: "fuzz", krate: "tawdi-fuzz", targets: Targets::Host, deps: &["tawdi", "tawdi-bridge", "tawdi-research", "anyhow", "rand", "rand_pcg", "serde_json"], never: NOT_IN_NATIVE, own_workspace: None },
-    Layer { dir: "python", krate: "tawdi-python", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "serde_json", "thiserror", "pyo3", "numpy"], never: NOT_IN_PYTHON, own_workspace: None },
+    Layer { dir: "python", krate: "tawdi-python", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "serde_json", "thiserror", "pyo3", "numpy", "tawdi-workspace-hack"], never: NOT_IN_PYTHON, own_workspace: None },
+    Layer { dir: "workspace-hack", krate: "tawdi-workspace-hack", targets: Targets::Host, deps: &["serde", "bitflags", "bytemuck", "either", "log", "smallvec", "matrixmultiply", "num-complex", "num-integer", "proc-macro2", "syn"], never: NOT_IN_WORKSPACE_HACK, own_workspace: None },
     Layer { dir: "static-server", krate: "tawdi-static-server", targets: Targets::Host, deps: &[], never: UI_AND_BROWSER, own_workspace: None },
     Layer { dir: "xtask", krate: "xtask", targets: Targets::Host, deps: &["anyhow", "tawdi-static-server", "wasm-bindgen-cli"], never: UI_AND_BROWSER, own_workspace: Some(XTASK) },
 ];
@@ -491,6 +503,111 @@ fn check_layers() -> Result<()> {
 }
 
 // ---------------------------------------------------------------------------
+// One build of the core for every native build of the test command.
+// ---------------------------------------------------------------------------
+
+/// The toy task's build (a package selection of its own, with the core's
+/// `toy-task` feature). `tawdi-python` is in it for its feature alignment
+/// (python/Cargo.toml): without it this selection resolved nalgebra's and
+/// syn's features for the CLI and the app alone, and compiled rapier again.
+const TOY_SELECTION: &[&str] = &[
+    "-p",
+    "tawdi-cli",
+    "-p",
+    "tawdi-app",
+    "-p",
+    "tawdi-python",
+    "--features",
+    "tawdi-cli/toy-task,tawdi-app/toy-task",
+];
+
+/// The wheel's build as maturin runs it (`-p tawdi-python` with the
+/// `python` feature that pyproject.toml turns on; no dev-dependencies).
+const WHEEL_SELECTION: &[&str] = &["-p", "tawdi-python", "--features", "tawdi-python/python"];
+
+/// That the native builds after the workspace's test build (the toy task's,
+/// the wheel's) resolve the same features for every registry crate the core
+/// depends on, so cargo reuses the test build's serde, rapier and (for the
+/// wheel) core instead of compiling them again: a cold run's 3 min each
+/// (docs/ci.md). Each crate's feature sets in a selection (one per build
+/// kind: host, target) must be among the test build's. Read from `cargo
+/// tree -e features`' flat listing, which resolves as the builds do; checked
+/// against the builds' artifact hashes when written (docs/ci.md).
+fn check_feature_alignment() -> Result<()> {
+    let t0 = Instant::now();
+    let flat = |selection: &[&str], edges: &str| -> Result<String> {
+        let out = cargo()
+            .args(["tree", "--prefix", "none", "-f", "{p} [{f}]", "-e", edges])
+            .args(selection)
+            .output()
+            .context("running cargo tree")?;
+        if !out.status.success() {
+            bail!("cargo tree {} failed: {}", selection.join(" "), String::from_utf8_lossy(&out.stderr));
+        }
+        Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+    };
+    let reference = flat(&["--workspace"], "normal,build,dev")?;
+    let core = flat(&["-p", "tawdi"], "normal,build")?;
+    let closure: Vec<&str> = feature_sets(&core).into_iter().map(|(p, _)| p).collect();
+    let mut problems = Vec::new();
+    for (what, selection, edges) in [
+        ("the toy task's build", TOY_SELECTION, "normal,build,dev"),
+        ("the wheel's build", WHEEL_SELECTION, "normal,build"),
+    ] {
+        for p in misaligned(&reference, &flat(selection, edges)?, &closure) {
+            problems.push(format!("{what}: {p}"));
+        }
+    }
+    if !problems.is_empty() {
+        bail!(
+            "a native build would compile the core's dependencies a second time; ask for the missing features in \
+             workspace-hack/Cargo.toml:\n  {}",
+            problems.join("\n  ")
+        );
+    }
+    step(&format!("feature alignment: ok ({:.0} s)", t0.elapsed().as_secs_f64()));
+    Ok(())
+}
+
+/// The registry crates of a flat `cargo tree -f "{p} [{f}]"` listing with
+/// their feature sets, one entry per distinct (crate, features); workspace
+/// crates (a path in parentheses) are left out: a selection may turn on
+/// their features on purpose.
+fn feature_sets(tree: &str) -> Vec<(&str, &str)> {
+    let mut sets = Vec::new();
+    for line in tree.lines() {
+        let (Some(open), Some(close)) = (line.rfind('['), line.rfind(']')) else { continue };
+        let mut words = line[..open].split_whitespace();
+        let (Some(name), Some(version)) = (words.next(), words.next()) else { continue };
+        if words.any(|w| w.starts_with('(') && w != "(proc-macro)" && w != "(*)") {
+            continue;
+        }
+        let package = &line[..name.len() + 1 + version.len()];
+        let set = (package, &line[open + 1..close]);
+        if !sets.contains(&set) {
+            sets.push(set);
+        }
+    }
+    sets
+}
+
+/// What `other` resolves differently from `reference` for the crates in
+/// `closure`: a feature set of a crate that the reference never builds.
+fn misaligned(reference: &str, other: &str, closure: &[&str]) -> Vec<String> {
+    let reference = feature_sets(reference);
+    let mut found = Vec::new();
+    for (package, features) in feature_sets(other) {
+        if !closure.contains(&package) || reference.contains(&(package, features)) {
+            continue;
+        }
+        let built: Vec<String> =
+            reference.iter().filter(|(p, _)| *p == package).map(|(_, f)| format!("[{f}]")).collect();
+        found.push(format!("{package} with [{features}]; the test build has {}", built.join(" and ")));
+    }
+    found
+}
+
+// ---------------------------------------------------------------------------
 // Clippy and the docs.
 // ---------------------------------------------------------------------------
 
@@ -589,6 +706,39 @@ mod tests {
 
     const DOC: &str =
         "# A\n\n**`core/` — crate `tawdi`.** Depends on libm\nand serde.\n\n**`app/` — crate `tawdi-app`.** egui.\n";
+
+    const REFERENCE: &str = "tawdi v0.1.0 (/w/core) []\nserde v1.0.230 [alloc,derive,rc,std]\n\
+                             syn v2.0.1 [full]\nsyn v2.0.1 [full,visit] (*)\nsyn v2.0.1 [derive,full]\n";
+
+    #[test]
+    fn feature_sets_list_registry_crates_once_per_set() {
+        assert_eq!(
+            feature_sets(REFERENCE),
+            [
+                ("serde v1.0.230", "alloc,derive,rc,std"),
+                ("syn v2.0.1", "full"),
+                ("syn v2.0.1", "full,visit"),
+                ("syn v2.0.1", "derive,full")
+            ]
+        );
+        let proc_macro = "num-derive v0.5.1 (proc-macro) []\nx v1.0.0 (C:\\w\\x) [a]\nserde v1.0.230 [std] (*)\n";
+        assert_eq!(feature_sets(proc_macro), [("num-derive v0.5.1", ""), ("serde v1.0.230", "std")]);
+    }
+
+    #[test]
+    fn a_selection_with_the_reference_sets_is_aligned() {
+        let other =
+            "tawdi v0.1.0 (/w/core) [toy-task]\nserde v1.0.230 [alloc,derive,rc,std]\nsyn v2.0.1 [full,visit]\n";
+        assert!(misaligned(REFERENCE, other, &["serde v1.0.230", "syn v2.0.1"]).is_empty());
+    }
+
+    #[test]
+    fn a_feature_set_the_reference_never_builds_is_misaligned_in_the_closure_only() {
+        let other = "serde v1.0.230 [derive,std]\nsyn v2.0.1 [full]\nlibc v0.2.1 [std]\n";
+        let found = misaligned(REFERENCE, other, &["serde v1.0.230", "syn v2.0.1"]);
+        assert_eq!(found, ["serde v1.0.230 with [derive,std]; the test build has [alloc,derive,rc,std]"]);
+        assert!(misaligned(REFERENCE, other, &["syn v2.0.1"]).is_empty());
+    }
 
     #[test]
     fn package_names_are_the_first_words_without_section_headers() {
