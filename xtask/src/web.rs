@@ -233,17 +233,22 @@ fn cargo_install(niced: bool) -> Command {
 }
 
 /// `cargo install trunk`, for the trunk check only (the demo does not use
-/// it). trunk's own release profile is fat LTO with one codegen unit, most
-/// of a cold install's time; the tool only drives cargo, wasm-bindgen and
-/// wasm-opt, so it is built without them. And without its default features:
-/// no TLS (rustls with aws-lc-sys, a C build) and no update check, since the
-/// check runs it `--offline` with the tools on PATH, so it never downloads
-/// (7.4 min cold on 2 cores instead of 14–20, docs/ci.md).
+/// it). trunk's own release profile is fat LTO with one codegen unit at
+/// opt-level 3, most of a cold install's time; the tool only drives cargo,
+/// wasm-bindgen and wasm-opt and hashes a few files, so it is built
+/// unoptimised, without LTO or debug info (its run in the check takes the
+/// same seconds). And without its default features: no TLS (rustls with
+/// aws-lc-sys, a C build) and no update check, since the check runs it
+/// `--offline` with the tools on PATH, so it never downloads. 217 s on an
+/// idle 2-core machine (441 s optimised, 14–20 min with the defaults;
+/// docs/ci.md).
 fn install_trunk(niced: bool) -> Command {
     let mut c = cargo_install(niced);
     c.args(["trunk", "--version", TRUNK_VERSION, "--locked", "--no-default-features"])
         .env("CARGO_PROFILE_RELEASE_LTO", "false")
-        .env("CARGO_PROFILE_RELEASE_CODEGEN_UNITS", "16");
+        .env("CARGO_PROFILE_RELEASE_CODEGEN_UNITS", "16")
+        .env("CARGO_PROFILE_RELEASE_OPT_LEVEL", "0")
+        .env("CARGO_PROFILE_RELEASE_DEBUG", "false");
     c
 }
 
