@@ -772,7 +772,8 @@ impl Phases {
 }
 
 /// One TAW-DI run of `kind` (the task's defaults) through the same
-/// `Learner` calls as `alg1::run`, timed per phase; also whether its final
+/// `Learner` calls and episode jobs as `alg1::run`, run serially, timed per
+/// phase; also whether its final
 /// test achievements equal `alg1::run`'s (they must: same code, same seeds).
 fn phase_breakdown(kind: tawdi::TaskKind) -> (Phases, bool) {
     let mut sc = kind.scenario();
@@ -795,7 +796,9 @@ fn phase_breakdown(kind: tawdi::TaskKind) -> (Phases, bool) {
             for e in 0..cfg.episodes_per_iteration {
                 let n = sc.demonstrators.len();
                 task.step_s = 0.0;
-                let ((), wall, cpu) = timed(|| learner.collect_episode(&mut task, sc.demonstrators[e % n].as_mut(), e));
+                let job = learner.collection_job(e, n);
+                let (tau, wall, cpu) = timed(|| job.run_with(&mut task, Some(sc.demonstrators[e % n].as_mut())));
+                learner.add_trajectory(tau, e);
                 let (sim, other) = split(cpu, wall, task.step_s);
                 p.simulation += sim;
                 p.demonstrator += other;
@@ -805,7 +808,9 @@ fn phase_breakdown(kind: tawdi::TaskKind) -> (Phases, bool) {
             let ((), wall, cpu) = timed(|| learner.update_disturbance());
             p.sigma += cpu.unwrap_or(wall);
             task.step_s = 0.0;
-            let (tests, wall, cpu) = timed(|| learner.evaluate(&mut task));
+            let jobs = learner.test_jobs();
+            let (tests, wall, cpu) = timed(|| jobs.iter().map(|j| j.run_with(&mut task, None)).collect::<Vec<_>>());
+            learner.add_tests(&tests);
             let (sim, other) = split(cpu, wall, task.step_s);
             p.simulation += sim;
             p.inference += other;

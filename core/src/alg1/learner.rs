@@ -3,16 +3,15 @@
 
 use std::collections::BTreeMap;
 
-use super::episode::{Episode, EpisodeKind, EpisodeSeeds};
+use super::episode::{EpisodeKind, EpisodeSeeds};
+use super::jobs::EpisodeJob;
 use super::record::{CollectedEpisode, SplitResidual};
 use super::sigma::{self, is_held_out, residuals};
 use super::{IterationRecord, Method, MethodConfig, RunRecord, Selection};
 use crate::dataset::{Dataset, Trajectory};
 use crate::disturbance::Disturbance;
-use crate::linalg::Matrix;
 use crate::policy::{Policy, Trainer, TrainingData};
 use crate::rng::derive_seed;
-use crate::task::{Demonstrator, Task};
 use crate::weighting::{achievement_weights, effective_sample_size, threshold_weights, weight_share};
 
 /// State of one method's run between the steps of Alg. 1.
@@ -182,11 +181,26 @@ impl Learner {
         if self.method.injects_disturbance() { self.disturbance.clone() } else { Disturbance::zero(self.action_dim) }
     }
 
-    /// Alg. 1 line 3: start collecting `τ_k^e ~ p(τ, o=1 | π_{θ^D}, ψ_k)`.
-    pub fn start_collection(&mut self, task: &mut dyn Task, demonstrator: &mut dyn Demonstrator, e: usize) -> Episode {
-        let k = self.iteration();
-        let sigma = self.collection_disturbance().sigma;
-        Episode::start(self.episode_kind(), task, Some(demonstrator), EpisodeSeeds::collection(self.seed, k, e), &sigma)
+    /// Alg. 1 line 3 as jobs: the `E` episodes `τ_k^e ~ p(τ, o=1 | π_{θ^D},
+    /// ψ_k)` of this iteration (DAgger's learner-labelled ones once π
+    /// exists), episode `e` with demonstrator `e % demonstrators`. They are
+    /// independent: run them anywhere, in any order ([`super::jobs`]).
+    pub fn collection_jobs(&self, demonstrators: usize) -> Vec<EpisodeJob> {
+        (0..self.config.episodes_per_iteration).map(|e| self.collection_job(e, demonstrators)).collect()
+    }
+
+    /// Collection episode `e` of this iteration as a job.
+    pub fn collection_job(&self, e: usize, demonstrators: usize) -> EpisodeJob {
+        let kind = self.episode_kind();
+        EpisodeJob {
+            kind,
+            index: e,
+            seeds: EpisodeSeeds::collection(self.seed, self.iteration(), e),
+            demonstrator: Some(e % demonstrators.max(1)),
+            // A demonstration never calls the learner's policy.
+            policy: if kind == EpisodeKind::Demonstration { None } else { self.policy.clone() },
+            disturbance: self.collection_disturbance(),
+        }
     }
 
     /// File a finished collected episode.
@@ -198,13 +212,12 @@ impl Learner {
         self.dataset.trajectories.push(tau);
     }
 
-    /// Collect episode `e` of the current iteration in one call.
-    pub fn collect_episode(&mut self, task: &mut dyn Task, demonstrator: &mut dyn Demonstrator, e: usize) {
-        let disturbance = self.collection_disturbance();
-        let mut ep = self.start_collection(task, demonstrator, e);
-        while !ep.step(task, Some(demonstrator), self.policy.as_ref(), &disturbance) {}
-        let tau = ep.finish(task);
-        self.add_trajectory(tau, e);
+    /// File this iteration's collected episodes, the trajectories of
+    /// [`Learner::collection_jobs`] in the jobs' order (however they ran).
+    pub fn add_collected(&mut self, taus: Vec<Trajectory>) {
+        for (e, tau) in taus.into_iter().enumerate() {
+            self.add_trajectory(tau, e);
+        }
     }
 
     /// Weights of trajectories in scope for this method.
@@ -366,35 +379,50 @@ impl Learner {
             .collect()
     }
 
-    /// Start test episode `j` of π^k.
-    pub fn start_test(&self, task: &mut dyn Task, j: usize) -> Episode {
-        let seeds = EpisodeSeeds::test(self.seed, self.iteration(), j);
-        Episode::start(EpisodeKind::Test, task, None, seeds, &Matrix::zeros(self.action_dim))
+    /// The `tests_per_iteration` test episodes of π^k as jobs: the learner
+    /// acts alone, undisturbed, from the test seeds of this iteration.
+    pub fn test_jobs(&self) -> Vec<EpisodeJob> {
+        (0..self.config.tests_per_iteration).map(|j| self.test_job(j)).collect()
+    }
+
+    /// Test episode `j` of π^k as a job.
+    pub fn test_job(&self, j: usize) -> EpisodeJob {
+        EpisodeJob {
+            kind: EpisodeKind::Test,
+            index: j,
+            seeds: EpisodeSeeds::test(self.seed, self.iteration(), j),
+            demonstrator: None,
+            policy: self.policy.clone(),
+            disturbance: Disturbance::zero(self.action_dim),
+        }
     }
 
     /// File a finished test episode.
     pub fn add_test(&mut self, tau: &Trajectory) {
-        let rec = self.pending();
-        rec.test_achievements.push(tau.achievement());
-        for (name, value) in &tau.footer.extra {
-            if let Some(v) = value.as_f64() {
-                rec.test_metrics.entry(name.clone()).or_default().push(v);
-            }
+        file_test(self.pending(), tau);
+    }
+
+    /// File the test episodes of [`Learner::test_jobs`], in the jobs' order.
+    pub fn add_tests(&mut self, taus: &[Trajectory]) {
+        for tau in taus {
+            self.add_test(tau);
         }
     }
 
-    /// Test π^k `tests_per_iteration` times; returns the test episodes.
-    pub fn evaluate(&mut self, task: &mut dyn Task) -> Vec<Trajectory> {
-        let zero = Disturbance::zero(self.action_dim);
-        let mut out = Vec::new();
-        for j in 0..self.config.tests_per_iteration {
-            let mut ep = self.start_test(task, j);
-            while !ep.step(task, None, self.policy.as_ref(), &zero) {}
-            let tau = ep.finish(task);
-            self.add_test(&tau);
-            out.push(tau);
+    /// File the test episodes of iteration `k`'s π^k (the trajectories of
+    /// that iteration's [`Learner::test_jobs`], in order) after the
+    /// iteration was closed: nothing of a later iteration reads them, so a
+    /// scheduler may run them beside the next iteration's work
+    /// ([`super::run_on`]). The record ends as if they had been filed before
+    /// [`Learner::end_iteration`]. `k` is a closed iteration or the current one.
+    pub fn add_tests_of(&mut self, k: usize, taus: &[Trajectory]) {
+        if k >= self.history.len() {
+            self.add_tests(taus);
+            return;
         }
-        out
+        for tau in taus {
+            file_test(&mut self.history[k], tau);
+        }
     }
 
     /// What the Σ estimator reads of this learner.
@@ -416,6 +444,16 @@ impl Learner {
         let rec = self.pending().clone();
         self.pending = None;
         self.history.push(rec);
+    }
+}
+
+/// A test episode's achievement and measurements into its iteration's record.
+fn file_test(rec: &mut IterationRecord, tau: &Trajectory) {
+    rec.test_achievements.push(tau.achievement());
+    for (name, value) in &tau.footer.extra {
+        if let Some(v) = value.as_f64() {
+            rec.test_metrics.entry(name.clone()).or_default().push(v);
+        }
     }
 }
 

@@ -2,10 +2,10 @@
 //!
 //! ```text
 //! for k = 0..K:
-//!     for e = 0..E:   collect τ_k^e ~ p(τ, o=1 | π_{θ^D}, ψ_k)      [collect_episode]
+//!     for e = 0..E:   collect τ_k^e ~ p(τ, o=1 | π_{θ^D}, ψ_k)      [collection_jobs]
 //!     π_{θ^R}^k  ← Eq. (rw_dart_policy)                             [update_policy]
 //!     ψ_{k+1}    ← Eq. (rw_dart_disturbance)                        [update_disturbance]
-//!     test π^k n times                                              [evaluate]
+//!     test π^k n times                                              [test_jobs]
 //! ```
 //!
 //! Every method is this loop with two switches: which trajectories count and
@@ -15,10 +15,16 @@
 //!
 //! [`run`] is the loop as one readable function; [`Session`] is the same loop
 //! cut into small ticks for callers with a frame budget (the browser demo).
-//! Both call the same [`Learner`] steps and give identical results (tested).
+//! Both are built on the same [`EpisodeJob`]s (`jobs.rs`): an iteration's
+//! collection and test episodes are independent, so [`run_on`] hands each
+//! phase's jobs to an [`EpisodeRunner`], a scheduler the caller provides
+//! (the scenario itself runs them one after the other; the research
+//! library's thread pool on every core). Every schedule gives the same
+//! results, bit for bit (tested).
 
 mod config;
 mod episode;
+mod jobs;
 mod learner;
 mod method;
 mod record;
@@ -27,6 +33,7 @@ mod sigma;
 
 pub use config::MethodConfig;
 pub use episode::{Episode, EpisodeKind, EpisodeSeeds, run_episode};
+pub use jobs::{EpisodeJob, EpisodeRunner, ScenarioShape};
 pub use learner::{Learner, PolicyMismatch};
 pub use method::{Method, Selection, UnknownMethod};
 pub(crate) use record::trace_of_rows;
@@ -38,21 +45,42 @@ pub use sigma::{
 
 use crate::task::Scenario;
 
-/// Alg. 1 for one method and one seed, top to bottom.
+/// Alg. 1 for one method and one seed, top to bottom, its episodes run one
+/// after the other on `scenario`.
 pub fn run(scenario: &mut Scenario, method: Method, config: &MethodConfig, seed: u64) -> RunRecord {
-    let task = scenario.task.as_mut();
-    let mut learner = Learner::new(method, config.clone(), seed, task.info().obs_dim, task.info().action_dim);
-    let mut last_tests = Vec::new();
-    for _k in 0..config.iterations {
-        for e in 0..config.episodes_per_iteration {
-            let num_demos = scenario.demonstrators.len();
-            let demonstrator = scenario.demonstrators[e % num_demos].as_mut();
-            learner.collect_episode(task, demonstrator, e);
+    run_on(scenario, method, config, seed)
+}
+
+/// Alg. 1 for one method and one seed, each phase's independent episodes
+/// run by `runner` (any schedule, the same bits).
+///
+/// The tests of π^k read only π^k, and nothing of iteration k+1 reads
+/// them, so they run beside iteration k+1's collection, training and Σ
+/// estimate ([`EpisodeRunner::run_beside`]): on a pool, the serial training
+/// overlaps the test episodes. They are filed into iteration k's record
+/// ([`Learner::add_tests_of`]), which ends as the loop of the module's
+/// header leaves it.
+pub fn run_on(runner: &mut dyn EpisodeRunner, method: Method, config: &MethodConfig, seed: u64) -> RunRecord {
+    let shape = runner.shape();
+    let mut learner = Learner::new(method, config.clone(), seed, shape.obs_dim, shape.action_dim);
+    // The test jobs of π^{k-1}, not yet run.
+    let mut tests: Vec<EpisodeJob> = Vec::new();
+    for k in 0..config.iterations {
+        let tested = runner.run_beside(&tests, &mut |runner: &mut dyn EpisodeRunner| {
+            let collected = runner.run_episodes(&learner.collection_jobs(shape.demonstrators));
+            learner.add_collected(collected);
+            learner.update_policy();
+            learner.update_disturbance();
+        });
+        if k > 0 {
+            learner.add_tests_of(k - 1, &tested);
         }
-        learner.update_policy();
-        learner.update_disturbance();
-        last_tests = learner.evaluate(task);
+        tests = learner.test_jobs();
         learner.end_iteration();
+    }
+    let last_tests = runner.run_episodes(&tests);
+    if let Some(k) = config.iterations.checked_sub(1) {
+        learner.add_tests_of(k, &last_tests);
     }
     learner.into_record(last_tests)
 }

@@ -1,7 +1,9 @@
 //! Alg. 1 in small ticks, for callers with a frame budget (the browser demo):
-//! the same [`Learner`] steps as [`super::run`], cut where a frame may end.
+//! the same [`Learner`] steps and [`EpisodeJob`]s as [`super::run`], cut
+//! where a frame may end.
 
-use super::episode::Episode;
+use super::episode::{Episode, EpisodeKind};
+use super::jobs::EpisodeJob;
 use super::{Learner, Method, MethodConfig, PolicyMismatch};
 use crate::dataset::Trajectory;
 use crate::disturbance::Disturbance;
@@ -11,16 +13,21 @@ use crate::task::Scenario;
 /// Where a [`Session`] is in Alg. 1.
 #[derive(Clone, Debug)]
 pub enum Phase {
+    /// Collecting episode `e` of the iteration: `job` stepped on the
+    /// session's scenario.
     Collect {
         e: usize,
+        job: EpisodeJob,
         episode: Episode,
     },
     /// Training π^k (`None` when no data is in scope).
     Train {
         trainer: Option<Trainer>,
     },
+    /// Testing π^k, episode `j`.
     Test {
         j: usize,
+        job: EpisodeJob,
         episode: Episode,
     },
     Done,
@@ -65,10 +72,15 @@ impl Session {
         if learner.is_done() {
             return Phase::Done;
         }
-        let num_demos = scenario.demonstrators.len();
-        let demonstrator = scenario.demonstrators[e % num_demos].as_mut();
-        let episode = learner.start_collection(scenario.task.as_mut(), demonstrator, e);
-        Phase::Collect { e, episode }
+        let job = learner.collection_job(e, scenario.demonstrators.len());
+        let episode = job.start(scenario);
+        Phase::Collect { e, job, episode }
+    }
+
+    fn test_phase(scenario: &mut Scenario, learner: &Learner, j: usize) -> Phase {
+        let job = learner.test_job(j);
+        let episode = job.start(scenario);
+        Phase::Test { j, job, episode }
     }
 
     pub fn is_done(&self) -> bool {
@@ -82,8 +94,18 @@ impl Session {
 
     /// Use `policy` as the current π (a policy loaded from a file); the
     /// next training replaces it.
+    ///
+    /// An episode in progress that calls the learner's policy (a test,
+    /// DAgger's learner-labelled collection) calls this one from its next
+    /// step on; a demonstration in progress stays one.
     pub fn install_policy(&mut self, policy: Policy) -> Result<(), PolicyMismatch> {
-        self.learner.install_policy(policy)
+        self.learner.install_policy(policy)?;
+        if let Phase::Collect { job, .. } | Phase::Test { job, .. } = &mut self.phase
+            && job.kind != EpisodeKind::Demonstration
+        {
+            job.policy = self.learner.policy().cloned();
+        }
+        Ok(())
     }
 
     /// The disturbance demonstrations are being collected under.
@@ -94,14 +116,10 @@ impl Session {
     /// Do one small piece of work.
     pub fn tick(&mut self) -> TickEvent {
         let phase = std::mem::replace(&mut self.phase, Phase::Done);
-        let task = self.scenario.task.as_mut();
         let (next, event) = match phase {
-            Phase::Collect { e, mut episode } => {
-                let num_demos = self.scenario.demonstrators.len();
-                let demonstrator = self.scenario.demonstrators[e % num_demos].as_mut();
-                let disturbance = self.learner.collection_disturbance();
-                if episode.step(task, Some(demonstrator), self.learner.policy(), &disturbance) {
-                    let tau = episode.finish(task);
+            Phase::Collect { e, job, mut episode } => {
+                if job.step(&mut episode, &mut self.scenario) {
+                    let tau = episode.finish(self.scenario.task.as_ref());
                     self.learner.add_trajectory(tau, e);
                     if e + 1 < self.learner.config().episodes_per_iteration {
                         (Self::collect_phase(&mut self.scenario, &mut self.learner, e + 1), TickEvent::EpisodeCollected)
@@ -109,7 +127,7 @@ impl Session {
                         (Phase::Train { trainer: self.learner.start_training() }, TickEvent::EpisodeCollected)
                     }
                 } else {
-                    (Phase::Collect { e, episode }, TickEvent::Progress)
+                    (Phase::Collect { e, job, episode }, TickEvent::Progress)
                 }
             }
             Phase::Train { mut trainer } => {
@@ -122,27 +140,26 @@ impl Session {
                         self.learner.end_iteration();
                         (Self::collect_phase(&mut self.scenario, &mut self.learner, 0), TickEvent::IterationDone)
                     } else {
-                        (Phase::Test { j: 0, episode: self.learner.start_test(task, 0) }, TickEvent::PolicyUpdated)
+                        (Self::test_phase(&mut self.scenario, &self.learner, 0), TickEvent::PolicyUpdated)
                     }
                 } else {
                     (Phase::Train { trainer }, TickEvent::Progress)
                 }
             }
-            Phase::Test { j, mut episode } => {
-                let zero = Disturbance::zero(self.learner.action_dim());
-                if episode.step(task, None, self.learner.policy(), &zero) {
-                    let tau = episode.finish(task);
+            Phase::Test { j, job, mut episode } => {
+                if job.step(&mut episode, &mut self.scenario) {
+                    let tau = episode.finish(self.scenario.task.as_ref());
                     self.learner.add_test(&tau);
                     self.current_tests.push(tau);
                     if j + 1 < self.learner.config().tests_per_iteration {
-                        (Phase::Test { j: j + 1, episode: self.learner.start_test(task, j + 1) }, TickEvent::Progress)
+                        (Self::test_phase(&mut self.scenario, &self.learner, j + 1), TickEvent::Progress)
                     } else {
                         self.learner.end_iteration();
                         self.last_tests = std::mem::take(&mut self.current_tests);
                         (Self::collect_phase(&mut self.scenario, &mut self.learner, 0), TickEvent::IterationDone)
                     }
                 } else {
-                    (Phase::Test { j, episode }, TickEvent::Progress)
+                    (Phase::Test { j, job, episode }, TickEvent::Progress)
                 }
             }
             Phase::Done => (Phase::Done, TickEvent::Finished),
