@@ -2,9 +2,11 @@
 //! and `tawdi merge`: the shards of one split back into one report.
 //!
 //! The protocol, its job grid, the shards and the report are
-//! `tawdi_research`'s; these commands parse the flags, run the jobs on plain
-//! threads (one job per (method, seed) pair, spread over the available
-//! cores) and write to `--out`: `results.json`
+//! `tawdi_research`'s; these commands parse the flags, run the jobs on one pool
+//! of worker threads (`tawdi_threads`: the (method, seed) runs spread over
+//! the available cores, and each run's episodes over the cores the runs
+//! leave idle, so one run alone uses them all; the same bytes on any number
+//! of threads) and write to `--out`: `results.json`
 //! ([`tawdi::experiment::Results`]), `results.md` (the paper's findings
 //! checked against the numbers, generated, never typed by hand), and SVG
 //! plots: `achievement.svg`, `disturbance.svg`, `convergence.svg`,
@@ -19,7 +21,6 @@
 //! `sweep.json` and a `results.md` across configurations at the top.
 
 use std::path::PathBuf;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -32,6 +33,7 @@ use tawdi_research::{
     AnyShardFile, Job, JobOutput, Merged, Overrides, Protocol, Shard, ShardFile, Sweep, SweepJob, SweepOutput,
     SweepShardFile, markdown,
 };
+use tawdi_threads::Pool;
 
 use crate::parameters::ProtocolFlags;
 use crate::progress::Meter;
@@ -109,7 +111,8 @@ pub struct MergeArgs {
 }
 
 pub fn main(args: Args) -> anyhow::Result<()> {
-    let threads = threads(args.threads);
+    let pool = Pool::new(threads(args.threads))?;
+    let pool = &pool;
     let quiet = args.quiet;
     if let Some(path) = &args.sweep {
         let sweep = crate::sweep::load(path)?;
@@ -129,14 +132,15 @@ pub fn main(args: Args) -> anyhow::Result<()> {
                 header,
                 jobs: sweep.jobs(),
                 run: |job: SweepJob| {
-                    let output = sweep.run_output(job);
+                    let output = pool.sweep_run_output(&sweep, job);
                     let line = format!("{} {:7} seed {:>3}", output.configuration, job.job.method.name(), job.job.seed);
                     let fin = output.output.summary.iterations.last().map(|it| summarize(&it.test_achievements).mean);
                     (output, line, fin)
                 },
                 shard_json: |s, outputs| Ok(SweepShardFile::new(sweep.clone(), s, outputs).to_json()?),
-                report: |outputs: Vec<SweepOutput>| write_sweep_report(&sweep, &outputs, &args.out, threads, quiet),
+                report: |outputs: Vec<SweepOutput>| write_sweep_report(&sweep, &outputs, &args.out, pool, quiet),
             },
+            pool,
         );
     }
     let overrides =
@@ -164,13 +168,14 @@ pub fn main(args: Args) -> anyhow::Result<()> {
             header,
             jobs: protocol.jobs(),
             run: |job: Job| {
-                let output = protocol.run_output(job);
+                let output = pool.run_output(&protocol, job);
                 let fin = output.summary.iterations.last().map(|it| summarize(&it.test_achievements).mean);
                 (output, format!("{:7} seed {:>3}", job.method.name(), job.seed), fin)
             },
             shard_json: |s, outputs| Ok(ShardFile::new(protocol.clone(), s, outputs).to_json()?),
             report: |outputs: Vec<JobOutput>| write_report(&protocol, &outputs, &args.out),
         },
+        pool,
     )
 }
 
@@ -186,10 +191,10 @@ struct Pipeline<J, R, S, W> {
     report: W,
 }
 
-/// Run `p`'s jobs (`--shard`'s slice of them) on `--threads` threads with
-/// progress, then write `shard.json` or the report: the one pipeline of a
-/// single protocol and a sweep.
-fn pipeline<J, O, R, S, W>(args: &Args, p: Pipeline<J, R, S, W>) -> anyhow::Result<()>
+/// Run `p`'s jobs (`--shard`'s slice of them) on the pool's (`--threads`)
+/// threads with progress, then write `shard.json` or the report: the one
+/// pipeline of a single protocol and a sweep.
+fn pipeline<J, O, R, S, W>(args: &Args, p: Pipeline<J, R, S, W>, pool: &Pool) -> anyhow::Result<()>
 where
     J: Copy + Sync,
     O: Send,
@@ -197,7 +202,7 @@ where
     S: FnOnce(Shard, Vec<O>) -> anyhow::Result<String>,
     W: FnOnce(Vec<O>) -> anyhow::Result<()>,
 {
-    let threads = threads(args.threads);
+    let threads = pool.threads();
     let quiet = args.quiet;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let total = p.jobs.len();
@@ -214,7 +219,7 @@ where
     let done = AtomicUsize::new(0);
     let meter = Meter::new(p.name, jobs.len() as u64, "runs", quiet);
     let run = &p.run;
-    let outputs = run_jobs(&jobs, threads, |job| {
+    let outputs = pool.map(&jobs, |&job| {
         let t0 = Instant::now();
         let (output, name, fin) = run(job);
         let n = done.fetch_add(1, Ordering::Relaxed) + 1;
@@ -265,20 +270,20 @@ fn threads(flag: Option<usize>) -> usize {
 }
 
 /// Write a sweep's report into `out`: each configuration's report in its
-/// folder (made on `threads` threads: each recomputes its demonstrators'
+/// folder (made on the pool's threads: each recomputes its demonstrators'
 /// levels), then `sweep.json` and `results.md`; print the findings table.
 fn write_sweep_report(
     sweep: &Sweep,
     outputs: &[SweepOutput],
     out: &std::path::Path,
-    threads: usize,
+    pool: &Pool,
     quiet: bool,
 ) -> anyhow::Result<()> {
     let groups = sweep.group(outputs);
     let meter = Meter::new("report", groups.len() as u64, "configurations", quiet);
     let done = AtomicUsize::new(0);
     let indices: Vec<usize> = (0..groups.len()).collect();
-    let reports = run_jobs(&indices, threads, |i| {
+    let reports = pool.map(&indices, |&i| {
         let (c, outs) = &groups[i];
         let report = tawdi_research::report(&c.protocol, outs);
         meter.set(done.fetch_add(1, Ordering::Relaxed) as u64 + 1);
@@ -367,46 +372,7 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<()> {
                 );
             }
             std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-            write_sweep_report(&sweep, &outputs, &args.out, threads(None), args.quiet)
+            write_sweep_report(&sweep, &outputs, &args.out, &Pool::new(threads(None))?, args.quiet)
         }
-    }
-}
-
-/// Run every job on `threads` worker threads (each takes the next job not
-/// yet taken); the records come back in the order of `jobs`.
-fn run_jobs<J: Copy + Sync, T: Send>(jobs: &[J], threads: usize, run: impl Fn(J) -> T + Sync) -> Vec<T> {
-    let next = AtomicUsize::new(0);
-    let slots: Mutex<Vec<Option<T>>> = Mutex::new(jobs.iter().map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..threads.min(jobs.len()) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&job) = jobs.get(i) else { break };
-                    let record = run(job);
-                    slots.lock().expect("no worker panicked")[i] = Some(record);
-                }
-            });
-        }
-    });
-    slots.into_inner().expect("no worker panicked").into_iter().flatten().collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn jobs_come_back_in_grid_order_whatever_the_thread_count() {
-        use tawdi::parameter::{EPOCHS, ITERATIONS, TESTS};
-        let o = Overrides::new().with(&ITERATIONS, 1).with(&EPOCHS, 1).with(&TESTS, 1);
-        let p = Protocol::new(TaskKind::Reaching, &o, vec![Method::BcAll, Method::BcStar], vec![0, 1]).unwrap();
-        let jobs = p.jobs();
-        for threads in [1, 3, 8] {
-            let runs = run_jobs(&jobs, threads, |j| p.run(j));
-            let order: Vec<(Method, u64)> = runs.iter().map(|r| (r.method, r.seed)).collect();
-            assert_eq!(order, jobs.iter().map(|j| (j.method, j.seed)).collect::<Vec<_>>(), "{threads} threads");
-        }
-        assert!(run_jobs(&[] as &[tawdi_research::Job], 4, |j| p.run(j)).is_empty());
     }
 }

@@ -45,6 +45,31 @@ fn reproduce_writes_results_and_plots() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// One run (one method, one seed): all the parallel work is its episodes,
+/// spread over the threads; every thread count writes the same bytes.
+#[test]
+fn one_two_and_seven_threads_write_the_same_results_json() {
+    let results = |threads: &str| -> String {
+        let out = std::env::temp_dir().join(format!("tawdi-threads-{}-{threads}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let status = Command::new(env!("CARGO_BIN_EXE_tawdi"))
+            .args(["reproduce", "--task", "reaching", "--seeds", "1", "--iterations", "3", "--epochs", "4"])
+            .args(["--methods", "TAW-DI", "--quiet", "--threads", threads, "--out"])
+            .arg(&out)
+            .status()
+            .expect("tawdi runs");
+        assert!(status.success(), "{threads} threads");
+        let text = std::fs::read_to_string(out.join("results.json")).unwrap();
+        let _ = std::fs::remove_dir_all(&out);
+        text
+    };
+    let one = results("1");
+    assert!(one.contains("\"TAW-DI\""), "{one}");
+    for threads in ["2", "7"] {
+        assert!(results(threads) == one, "{threads} threads wrote another results.json than 1 thread");
+    }
+}
+
 #[test]
 fn reproduce_rejects_bad_arguments() {
     for args in [

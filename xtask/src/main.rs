@@ -330,6 +330,10 @@ const NOT_IN_RESEARCH: &[&str] = &[
 const NOT_IN_BRIDGE: &[&str] =
     &["egui", "eframe", "winit", "web-sys", "clap", "tawdi-app", "tawdi-research", "tawdi-cli"];
 
+/// The native scheduler: a library (no command line, no robot, no UI).
+const NOT_IN_NATIVE_LIBRARY: &[&str] =
+    &["egui", "eframe", "winit", "web-sys", "clap", "anyhow", "tawdi-app", "tawdi-bridge", "tawdi-cli"];
+
 /// The native tools: no UI or browser crate and not the app.
 const NOT_IN_NATIVE: &[&str] = &["egui", "eframe", "winit", "web-sys", "tawdi-app"];
 
@@ -390,7 +394,8 @@ const LAYERS: &[Layer] = &[
     Layer { dir: "research", krate: "tawdi-research", targets: Targets::All, deps: &["tawdi", "serde", "serde_json", "thiserror"], never: NOT_IN_RESEARCH, own_workspace: None },
     Layer { dir: "app", krate: "tawdi-app", targets: Targets::All, deps: &["tawdi", "tawdi-research", "eframe", "egui_plot", "serde", "serde_json", "web-time", "log", "thiserror", "wasm-bindgen", "wasm-bindgen-futures", "js-sys", "gloo-file", "gloo-events", "web-sys"], never: &["tawdi-bridge", "tawdi-cli", "tawdi-static-server"], own_workspace: None },
     Layer { dir: "native-bridge", krate: "tawdi-bridge", targets: Targets::Host, deps: &["tawdi", "thiserror", "serde", "serde_json", "toml", "rand", "hmac", "sha2", "signal-hook", "mcap", "gilrs"], never: NOT_IN_BRIDGE, own_workspace: None },
-    Layer { dir: "cli", krate: "tawdi-cli", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "tawdi-bridge", "anyhow", "serde_json", "toml", "clap", "indicatif"], never: NOT_IN_NATIVE, own_workspace: None },
+    Layer { dir: "threads", krate: "tawdi-threads", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "rayon", "thiserror"], never: NOT_IN_NATIVE_LIBRARY, own_workspace: None },
+    Layer { dir: "cli", krate: "tawdi-cli", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "tawdi-bridge", "tawdi-threads", "anyhow", "serde_json", "toml", "clap", "indicatif"], never: NOT_IN_NATIVE, own_workspace: None },
     Layer { dir: "tests", krate: "tawdi-tests", targets: Targets::All, deps: &["tawdi", "tawdi-research", "serde_json", "tawdi-static-server"], never: &["tawdi-app", "tawdi-bridge"], own_workspace: None },
     Layer { dir: "fuzz", krate: "tawdi-fuzz", targets: Targets::Host, deps: &["tawdi", "tawdi-bridge", "tawdi-research", "anyhow", "rand", "rand_pcg", "serde_json"], never: NOT_IN_NATIVE, own_workspace: None },
     Layer { dir: "python", krate: "tawdi-python", targets: Targets::Host, deps: &["tawdi", "tawdi-research", "serde_json", "thiserror", "pyo3", "numpy", "tawdi-workspace-hack"], never: NOT_IN_PYTHON, own_workspace: None },
