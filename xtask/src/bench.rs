@@ -17,7 +17,13 @@
 //! interpreter instead. When the environment cannot be made (no network, no
 //! `python3 -m venv`), the bench runs without PyTorch and says why.
 //!
-//! `quick` passes fewer repeats and skips the TAW-DI run.
+//! 3. `cargo bench -p tawdi-threads --bench threads`: one TAW-DI excavation
+//!    run on one thread and on every core, side by side, with the phases
+//!    and the extrapolation to more cores (`docs/threads-bench.md`,
+//!    generated).
+//!
+//! `quick` passes fewer repeats, skips the TAW-DI run of step 2 and makes
+//! step 3's run 2 iterations long.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -61,8 +67,23 @@ pub fn bench() -> Result<()> {
     if let Some(sps) = wasm {
         cmd.env("TAWDI_WASM_TRAIN_SPS", format!("{sps}"));
     }
+    let date = cmd.get_envs().find(|(k, _)| *k == "TAWDI_BENCH_DATE").and_then(|(_, v)| v.map(ToOwned::to_owned));
     run(&mut cmd, "cargo bench -p tawdi --bench train")?;
     step(&format!("wrote {} and {}", json.display(), md.display()));
+
+    // One run on one thread and on every core (tawdi-threads).
+    let threads_md = root().join("docs").join("threads-bench.md");
+    let mut cmd = cargo();
+    cmd.args(["bench", "-p", "tawdi-threads", "--bench", "threads", "--"]);
+    if quick {
+        cmd.arg("quick");
+    }
+    cmd.env("TAWDI_THREADS_MD", &threads_md);
+    if let Some(date) = date {
+        cmd.env("TAWDI_BENCH_DATE", date);
+    }
+    run(&mut cmd, "cargo bench -p tawdi-threads --bench threads")?;
+    step(&format!("wrote {}", threads_md.display()));
     Ok(())
 }
 
