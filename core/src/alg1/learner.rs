@@ -184,7 +184,7 @@ impl Learner {
     /// Alg. 1 line 3 as jobs: the `E` episodes `τ_k^e ~ p(τ, o=1 | π_{θ^D},
     /// ψ_k)` of this iteration (DAgger's learner-labelled ones once π
     /// exists), episode `e` with demonstrator `e % demonstrators`. They are
-    /// independent: run them anywhere, in any order ([`super::jobs`]).
+    /// independent: run them anywhere, in any order ([`EpisodeJob`]).
     pub fn collection_jobs(&self, demonstrators: usize) -> Vec<EpisodeJob> {
         (0..self.config.episodes_per_iteration).map(|e| self.collection_job(e, demonstrators)).collect()
     }
