@@ -534,10 +534,12 @@ const WHEEL_SELECTION: &[&str] = &["-p", "tawdi-python", "--features", "tawdi-py
 /// the wheel's) resolve the same features for every registry crate the core
 /// depends on, so cargo reuses the test build's serde, rapier and (for the
 /// wheel) core instead of compiling them again: a cold run's 3 min each
-/// (docs/ci.md). Each crate's feature sets in a selection (one per build
-/// kind: host, target) must be among the test build's. Read from `cargo
-/// tree -e features`' flat listing, which resolves as the builds do; checked
-/// against the builds' artifact hashes when written (docs/ci.md).
+/// (docs/ci.md). Read from `cargo tree`'s flat listing with features,
+/// which resolves as the builds do, twice per build: every crate, and the
+/// crates built for the target alone (a crate built for the host, by a
+/// proc-macro or a build script, has a feature set of its own). Checked
+/// against the builds' artifact hashes when written, and by removing a
+/// feature on either side: it names the crate and the set (docs/ci.md).
 fn check_feature_alignment() -> Result<()> {
     let t0 = Instant::now();
     let flat = |selection: &[&str], edges: &str| -> Result<String> {
@@ -551,16 +553,35 @@ fn check_feature_alignment() -> Result<()> {
         }
         Ok(String::from_utf8_lossy(&out.stdout).into_owned())
     };
-    let reference = flat(&["--workspace"], "normal,build,dev")?;
     let core = flat(&["-p", "tawdi"], "normal,build")?;
     let closure: Vec<&str> = feature_sets(&core).into_iter().map(|(p, _)| p).collect();
+    // Two listings of each build: every crate (the host's proc-macros and
+    // build scripts too), where each feature set must be one the test build
+    // has, and the crates built for the target alone (`no-proc-macro`, no
+    // build-dependencies), where it must be the test build's target set:
+    // in the first listing alone, a target set equal to a host set of the
+    // test build would pass (either without `use_std` did).
     let mut problems = Vec::new();
-    for (what, selection, edges) in [
-        ("the toy task's build", TOY_SELECTION, "normal,build,dev"),
-        ("the wheel's build", WHEEL_SELECTION, "normal,build"),
-    ] {
-        for p in misaligned(&reference, &flat(selection, edges)?, &closure) {
-            problems.push(format!("{what}: {p}"));
+    for (side, host) in [("", true), (" (built for the target)", false)] {
+        let edges = |dev: bool| {
+            let mut e = vec!["normal"];
+            if host {
+                e.push("build");
+            } else {
+                e.push("no-proc-macro");
+            }
+            if dev {
+                e.push("dev");
+            }
+            e.join(",")
+        };
+        let reference = flat(&["--workspace"], &edges(true))?;
+        for (what, selection, dev) in
+            [("the toy task's build", TOY_SELECTION, true), ("the wheel's build", WHEEL_SELECTION, false)]
+        {
+            for p in misaligned(&reference, &flat(selection, &edges(dev))?, &closure) {
+                problems.push(format!("{what}{side}: {p}"));
+            }
         }
     }
     if !problems.is_empty() {
