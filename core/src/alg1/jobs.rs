@@ -18,9 +18,9 @@
 //! implements, and a [`Scenario`] is the serial one. Across iterations, π^k's
 //! tests are independent of iteration k+1 too: [`super::run_on`] hands them
 //! to the runner beside the next iteration's work
-//! ([`EpisodeRunner::run_beside`]). [`super::run_on`] is
-//! Alg. 1 over any runner, [`super::run`] over the scenario itself, and
-//! [`super::Session`] ticks the same jobs' episodes step by step.
+//! ([`EpisodeRunner::run_beside`]). [`super::run`] is [`super::run_on`]
+//! over the scenario itself, and [`super::Session`] ticks the same jobs'
+//! episodes step by step.
 //!
 //! [`Learner::add_collected`]: super::Learner::add_collected
 //! [`Learner::add_tests`]: super::Learner::add_tests

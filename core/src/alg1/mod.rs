@@ -18,8 +18,8 @@
 //! Both are built on the same [`EpisodeJob`]s (`jobs.rs`): an iteration's
 //! collection and test episodes are independent, so [`run_on`] hands each
 //! phase's jobs to an [`EpisodeRunner`], a scheduler the caller provides
-//! (the scenario itself runs them one after the other; the research
-//! library's thread pool on every core). Every schedule gives the same
+//! (the scenario itself runs them one after the other; `tawdi-threads`'
+//! pool on every core). Every schedule gives the same
 //! results, bit for bit (tested).
 
 mod config;

@@ -13,10 +13,9 @@ use crate::task::Scenario;
 /// Where a [`Session`] is in Alg. 1.
 #[derive(Clone, Debug)]
 pub enum Phase {
-    /// Collecting episode `e` of the iteration: `job` stepped on the
-    /// session's scenario.
+    /// Collecting episode `job.index` of the iteration: `job` stepped on
+    /// the session's scenario.
     Collect {
-        e: usize,
         job: EpisodeJob,
         episode: Episode,
     },
@@ -24,9 +23,8 @@ pub enum Phase {
     Train {
         trainer: Option<Trainer>,
     },
-    /// Testing π^k, episode `j`.
+    /// Testing π^k, episode `job.index`.
     Test {
-        j: usize,
         job: EpisodeJob,
         episode: Episode,
     },
@@ -74,13 +72,13 @@ impl Session {
         }
         let job = learner.collection_job(e, scenario.demonstrators.len());
         let episode = job.start(scenario);
-        Phase::Collect { e, job, episode }
+        Phase::Collect { job, episode }
     }
 
     fn test_phase(scenario: &mut Scenario, learner: &Learner, j: usize) -> Phase {
         let job = learner.test_job(j);
         let episode = job.start(scenario);
-        Phase::Test { j, job, episode }
+        Phase::Test { job, episode }
     }
 
     pub fn is_done(&self) -> bool {
@@ -117,8 +115,9 @@ impl Session {
     pub fn tick(&mut self) -> TickEvent {
         let phase = std::mem::replace(&mut self.phase, Phase::Done);
         let (next, event) = match phase {
-            Phase::Collect { e, job, mut episode } => {
+            Phase::Collect { job, mut episode } => {
                 if job.step(&mut episode, &mut self.scenario) {
+                    let e = job.index;
                     let tau = episode.finish(self.scenario.task.as_ref());
                     self.learner.add_trajectory(tau, e);
                     if e + 1 < self.learner.config().episodes_per_iteration {
@@ -127,7 +126,7 @@ impl Session {
                         (Phase::Train { trainer: self.learner.start_training() }, TickEvent::EpisodeCollected)
                     }
                 } else {
-                    (Phase::Collect { e, job, episode }, TickEvent::Progress)
+                    (Phase::Collect { job, episode }, TickEvent::Progress)
                 }
             }
             Phase::Train { mut trainer } => {
@@ -146,8 +145,9 @@ impl Session {
                     (Phase::Train { trainer }, TickEvent::Progress)
                 }
             }
-            Phase::Test { j, job, mut episode } => {
+            Phase::Test { job, mut episode } => {
                 if job.step(&mut episode, &mut self.scenario) {
+                    let j = job.index;
                     let tau = episode.finish(self.scenario.task.as_ref());
                     self.learner.add_test(&tau);
                     self.current_tests.push(tau);
@@ -159,7 +159,7 @@ impl Session {
                         (Self::collect_phase(&mut self.scenario, &mut self.learner, 0), TickEvent::IterationDone)
                     }
                 } else {
-                    (Phase::Test { j, job, episode }, TickEvent::Progress)
+                    (Phase::Test { job, episode }, TickEvent::Progress)
                 }
             }
             Phase::Done => (Phase::Done, TickEvent::Finished),
