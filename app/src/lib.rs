@@ -18,5 +18,6 @@ pub mod runner;
 pub mod settings;
 pub mod tasks;
 pub mod teaching;
+pub mod workers;
 
 pub use app::TawdiApp;

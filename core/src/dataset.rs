@@ -250,6 +250,42 @@ pub struct Dataset {
     pub trajectories: Vec<Trajectory>,
 }
 
+/// Serde writes a data set as one string, its JSON Lines
+/// ([`Dataset::to_jsonl`], every number to the bit), and reads it with
+/// [`Dataset::from_jsonl`]'s checks: a learner's state sent to a Web
+/// Worker and back (`app/src/workers.rs`).
+impl Serialize for Dataset {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&self.to_jsonl().map_err(serde::ser::Error::custom)?)
+    }
+}
+
+impl<'de> Deserialize<'de> for Dataset {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        Dataset::from_jsonl(text.as_bytes()).map_err(serde::de::Error::custom)
+    }
+}
+
+/// A trajectory as one string, its JSON Lines ([`trajectory_to_jsonl`]),
+/// read back with [`Dataset::from_jsonl`]'s checks (exactly one episode).
+impl Serialize for Trajectory {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&trajectory_to_jsonl(self).map_err(serde::ser::Error::custom)?)
+    }
+}
+
+impl<'de> Deserialize<'de> for Trajectory {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        let mut set = Dataset::from_jsonl(text.as_bytes()).map_err(serde::de::Error::custom)?;
+        match (set.trajectories.pop(), set.trajectories.is_empty()) {
+            (Some(tau), true) => Ok(tau),
+            _ => Err(serde::de::Error::custom("expected exactly one episode")),
+        }
+    }
+}
+
 /// What [`Dataset::recover_jsonl`] salvages from a log.
 #[derive(Debug, Default)]
 pub struct Recovered {

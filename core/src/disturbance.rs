@@ -34,7 +34,12 @@ pub enum SigmaError {
 }
 
 /// The disturbance distribution `N(0, Σ)` with a cached sampling factor.
+///
+/// Serde writes `Σ` alone; reading rebuilds the factor with
+/// [`Disturbance::new`] (the only way one is made), so a disturbance read
+/// back samples exactly as the one written.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(from = "SigmaOnly")]
 pub struct Disturbance {
     /// The covariance `Σ`, `d × d`.
     pub sigma: Matrix,
@@ -176,6 +181,18 @@ impl Disturbance {
     }
 }
 
+/// What serde reads of a [`Disturbance`].
+#[derive(Deserialize)]
+struct SigmaOnly {
+    sigma: Matrix,
+}
+
+impl From<SigmaOnly> for Disturbance {
+    fn from(wire: SigmaOnly) -> Self {
+        Self::new(wire.sigma)
+    }
+}
+
 // The factor is derived data: rebuild it after deserialising.
 impl Disturbance {
     /// Rebuild the sampling factor (after deserialisation).
@@ -312,6 +329,19 @@ pub fn weighted_residual_moment(residuals: &[Residuals], weights: &[f64], dim: u
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_disturbance_read_back_from_json_samples_the_same_noise() {
+        let d = Disturbance::new(Matrix::from_rows(&[vec![0.04, -0.01], vec![-0.01, 0.02]]));
+        let back: Disturbance = serde_json::from_str(&serde_json::to_string(&d).unwrap()).unwrap();
+        assert_eq!(back, d);
+        let (mut a, mut b) = (crate::rng::rng_from_seed(3), crate::rng::rng_from_seed(3));
+        let (mut ea, mut eb) = ([0.0; 2], [0.0; 2]);
+        d.sample(&mut a, &mut ea);
+        back.sample(&mut b, &mut eb);
+        assert_eq!(ea, eb);
+        assert!(ea.iter().any(|e| *e != 0.0));
+    }
     use crate::rng::rng_from_seed;
     use proptest::prelude::*;
 

@@ -9,7 +9,7 @@ use crate::rng::{TawdiRng, derive_seed, rng_from_seed};
 use crate::task::{Demonstrator, Task};
 
 /// Who acts in an episode.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum EpisodeKind {
     /// The demonstrator acts, disturbed by `N(0, Σ)`; its clean action is the label.
     Demonstration,
@@ -32,7 +32,7 @@ pub struct Episode {
 }
 
 /// Seeds of episode `e` of iteration `k`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeSeeds {
     pub task: u64,
     pub demonstrator: u64,

@@ -35,7 +35,11 @@ use crate::task::{Demonstrator, Scenario, Task};
 /// seeds, which demonstrator (by its index in [`Scenario::demonstrators`]),
 /// the policy π^{k-1} or π^k it may call and the disturbance `N(0, Σ_k)` of
 /// Eq. (prob_traj_noise) it is collected under (zero for tests).
-#[derive(Clone, Debug, PartialEq)]
+///
+/// Plain data (serde): the page sends jobs to Web Workers as JSON
+/// (`app/src/workers.rs`; `float_roundtrip` and [`Policy`]'s own encoding
+/// keep every bit).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeJob {
     /// Who acts (a demonstration, DAgger's learner-labelled episode, a test).
     pub kind: EpisodeKind,

@@ -20,7 +20,11 @@ use crate::weighting::{achievement_weights, effective_sample_size, threshold_wei
 /// from outside only through [`Learner::resume`] (a run rebuilt from logs),
 /// [`Learner::install_policy`] (a policy loaded from a file) and
 /// [`Learner::cap_disturbance`] (a robot's own Σ limit).
-#[derive(Clone, Debug)]
+///
+/// Serde: the page hands the whole state to a Web Worker for Alg. 1's
+/// lines 5–6 and takes it back (`app/src/workers.rs`); JSON with
+/// `float_roundtrip` keeps every bit (tested there).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Learner {
     method: Method,
     config: MethodConfig,

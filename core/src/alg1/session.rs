@@ -90,6 +90,14 @@ impl Session {
         &self.learner
     }
 
+    /// Take over `learner`: this session's learner advanced elsewhere on the
+    /// same jobs (the page's Web Workers, `app/src/workers.rs`, which run
+    /// the session's episodes and its lines 5–6 and keep this session as
+    /// the UI's copy). The phase is the caller's to set.
+    pub fn set_learner(&mut self, learner: Learner) {
+        self.learner = learner;
+    }
+
     /// Use `policy` as the current π (a policy loaded from a file); the
     /// next training replaces it.
     ///

@@ -45,6 +45,23 @@ const FORMAT_VERSION: &str = "1";
 /// Refuse headers larger than this (the safetensors reference does the same).
 const MAX_HEADER: usize = 100 * 1024 * 1024;
 
+/// Serde writes a policy as its safetensors bytes ([`Policy::to_safetensors`]:
+/// every weight to the bit) and reads them with [`Policy::from_safetensors`]'s
+/// checks: a policy inside a job or a learner sent to a Web Worker
+/// (`app/src/workers.rs`).
+impl Serialize for Policy {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_bytes(&self.to_safetensors())
+    }
+}
+
+impl<'de> Deserialize<'de> for Policy {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let bytes = Vec::<u8>::deserialize(d)?;
+        Policy::from_safetensors(&bytes).map_err(serde::de::Error::custom)
+    }
+}
+
 impl Policy {
     /// Serialise to the safetensors format: an 8-byte little-endian header
     /// length, a JSON header, and the raw little-endian F32 data. Tensors:
