@@ -22,6 +22,8 @@ use crate::tasks::HumanInput;
 
 /// Work done per frame at watchable speed and in fast-forward.
 const BUDGET: Duration = Duration::from_millis(8);
+/// The most workers a run takes (`#workers=N` sets another cap).
+const MAX_WORKERS: usize = 8;
 const FAST_BUDGET: Duration = Duration::from_millis(14);
 /// In fast-forward, when the browser's painting makes frames slow (software
 /// WebGL), the work per frame grows to half the last frame interval, up to
@@ -91,7 +93,29 @@ impl TawdiApp {
     /// Shared by the web and native shells.
     pub fn new(cc: &eframe::CreationContext<'_>) -> Self {
         let stored: Settings = cc.storage.and_then(|s| eframe::get_value(s, eframe::APP_KEY)).unwrap_or_default();
-        Self::with_settings(stored)
+        let cap =
+            crate::hash::hash_number(&platform::read_hash().unwrap_or_default(), "workers").unwrap_or(MAX_WORKERS);
+        Self::with_settings(stored).with_workers(cap)
+    }
+
+    /// Run on up to `cap` workers (`#workers=N`; 0: in the frame). Where
+    /// there are none to be had the run stays in the frame, with a notice.
+    pub fn with_workers(mut self, cap: usize) -> Self {
+        if cap == 0 {
+            return self;
+        }
+        match platform::spawn_workers(cap) {
+            Ok(pool) => {
+                let runner = std::mem::replace(&mut self.runner, Runner::new(self.settings.run.clone()));
+                self.runner = runner.with_pool(Some(pool));
+            }
+            Err(e) => {
+                self.notify(Notice::Info(format!(
+                    "No workers here ({e}): the run computes in the page's frames, more slowly, and the page answers between slices."
+                )));
+            }
+        }
+        self
     }
 
     pub fn with_settings(mut settings: Settings) -> Self {
@@ -252,7 +276,8 @@ impl TawdiApp {
 
     fn reset(&mut self) {
         self.human = None;
-        self.runner = Runner::new(self.settings.run.clone());
+        let pool = self.runner.take_pool();
+        self.runner = Runner::new(self.settings.run.clone()).with_pool(pool);
         self.frames.run_intervals.clear();
     }
 
@@ -361,6 +386,8 @@ impl TawdiApp {
             "method": s.learner().method().name(),
             "compare": self.runner.config.compare,
             "status": self.runner.status.name(),
+            "workers": self.runner.workers(),
+            "run_error": self.runner.error,
             "iteration": self.runner.completed_iterations(),
             "iterations": self.runner.iterations(),
             "trajectories": s.learner().dataset().len(),
@@ -370,6 +397,9 @@ impl TawdiApp {
             "run_frames": self.frames.run_intervals.len(),
             "work_ms_median": self.frames.work_ms_median(),
             "compute_ms_median": self.frames.compute_ms_median(),
+            "work_ms_p95": self.frames.work_ms_p95(),
+            "training_work_ms_median": self.frames.training_work_ms().0,
+            "training_work_ms_p95": self.frames.training_work_ms().1,
             "steps_per_frame": self.settings.steps_per_frame,
             "fast_forward": self.settings.fast_forward,
             "last_test_achievement": last,
@@ -489,6 +519,9 @@ impl TawdiApp {
         self.frames.ticks +=
             self.runner.advance(budget, self.settings.steps_per_frame, self.settings.fast_forward) as u64;
         let compute = compute_start.elapsed().as_secs_f32();
+        if let Some(e) = self.runner.new_error() {
+            self.notify(Notice::Error(format!("The run stopped: {e}. Reset starts it again.")));
+        }
         if self.runner.status == Status::Running {
             ctx.request_repaint();
         }
@@ -513,7 +546,7 @@ impl TawdiApp {
         }
         platform::set_status(&self.status_json());
         if self.runner.status == Status::Running {
-            self.frames.push_work(work_start.elapsed().as_secs_f32(), compute);
+            self.frames.push_work(work_start.elapsed().as_secs_f32(), compute, self.runner.training());
         }
     }
 }

@@ -79,6 +79,8 @@ pub struct FrameStats {
     work: Ring<f32, KEEP>,
     /// The part of `work` spent training and simulating, s.
     compute: Ring<f32, KEEP>,
+    /// `work` of the frames during which a policy was being trained, s.
+    training_work: Ring<f32, KEEP>,
 }
 
 impl FrameStats {
@@ -115,18 +117,41 @@ impl FrameStats {
 
     /// A running frame's own code took `seconds`, `compute` of it training
     /// and simulating.
-    pub fn push_work(&mut self, seconds: f32, compute: f32) {
+    /// `training`: a policy was being trained meanwhile (in the frame or on
+    /// a worker).
+    pub fn push_work(&mut self, seconds: f32, compute: f32, training: bool) {
         self.work.push(seconds);
         self.compute.push(compute);
+        if training {
+            self.training_work.push(seconds);
+        }
     }
 
     fn median_ms(xs: &[f32]) -> Option<f64> {
+        Self::quantile_ms(xs, 0.5)
+    }
+
+    /// The `q` quantile (nearest rank, upper median) of `xs` in ms.
+    fn quantile_ms(xs: &[f32], q: f64) -> Option<f64> {
         if xs.is_empty() {
             return None;
         }
         let mut v = xs.to_vec();
         v.sort_by(f32::total_cmp);
-        Some(1000.0 * v[v.len() / 2] as f64)
+        let i = (((v.len() - 1) as f64 * q).ceil() as usize).min(v.len() - 1);
+        Some(1000.0 * v[i] as f64)
+    }
+
+    /// The 95th percentile of the app's own frame code, ms.
+    pub fn work_ms_p95(&self) -> Option<f64> {
+        Self::quantile_ms(self.work.unordered(), 0.95)
+    }
+
+    /// The app's own frame code while a policy was being trained: the
+    /// median and the 95th percentile, ms.
+    pub fn training_work_ms(&self) -> (Option<f64>, Option<f64>) {
+        let xs = self.training_work.unordered();
+        (Self::quantile_ms(xs, 0.5), Self::quantile_ms(xs, 0.95))
     }
 
     /// Median time of the app's own frame code, ms.
@@ -213,7 +238,7 @@ mod tests {
                 Reference::push(&mut reference.intervals, (Duration::from_millis(ms)).as_secs_f32());
             }
             let work = (n % 13) as f32 * 1e-3;
-            stats.push_work(work, 0.5 * work);
+            stats.push_work(work, 0.5 * work, false);
             Reference::push(&mut reference.work, work);
             assert_eq!(stats.last_interval, (n > 0).then(|| Duration::from_millis(ms).as_secs_f32()));
         }

@@ -13,6 +13,11 @@ fn main() -> eframe::Result {
 fn main() {
     use eframe::wasm_bindgen::JsCast as _;
 
+    // In a Web Worker (no window) the module only answers requests
+    // (`tawdi_worker_answer`); the app starts on the page.
+    if web_sys::window().is_none() {
+        return;
+    }
     eframe::WebLogger::init(log::LevelFilter::Info).ok();
     let options = eframe::WebOptions::default();
     wasm_bindgen_futures::spawn_local(async move {
@@ -38,6 +43,17 @@ fn main() {
             }
         }
     });
+}
+
+/// A Web Worker's answer to one request of the run's pool
+/// (`tawdi_app::workers`): the request's JSON in, the reply's out.
+#[cfg(target_arch = "wasm32")]
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn tawdi_worker_answer(request: String) -> String {
+    thread_local! {
+        static WORKER: std::cell::RefCell<tawdi_app::workers::Worker> = Default::default();
+    }
+    WORKER.with(|w| w.borrow_mut().answer_json(&request))
 }
 
 /// Show a panic on the page (and in `#tawdi-status` for tests) instead of a frozen canvas.

@@ -59,6 +59,117 @@ mod web {
 
     use super::{PlatformError, Received};
 
+    /// The run's workers: as many Web Workers as the browser's cores minus
+    /// the UI thread's (`navigator.hardwareConcurrency - 1`), at least one,
+    /// at most `cap`. Each is an instance of this page's own wasm module:
+    /// the module compiled for the page is posted to it (not fetched again)
+    /// with the URL of wasm-bindgen's glue, which it imports; it answers
+    /// with [`crate::workers::Worker::answer_json`] (`tawdi_worker_answer`,
+    /// exported by `main.rs`). An error (no module script on the page, a
+    /// browser without module workers) is the caller's cue to run in the
+    /// frame instead.
+    pub fn spawn_workers(cap: usize) -> Result<crate::workers::Pool, String> {
+        let window = web_sys::window().ok_or("no window")?;
+        let cores = window.navigator().hardware_concurrency();
+        let n = if cores.is_finite() { (cores as usize).saturating_sub(1) } else { 1 }.clamp(1, cap.max(1));
+        let document = window.document().ok_or("no document")?;
+        let link = document
+            .query_selector("link[rel=modulepreload]")
+            .map_err(|e| format!("{e:?}"))?
+            .ok_or("the page names no module script (<link rel=modulepreload>)")?;
+        let href = link.get_attribute("href").ok_or("the module script link has no href")?;
+        let base = document.base_uri().ok().flatten().or_else(|| window.location().href().ok()).unwrap_or_default();
+        let glue = web_sys::Url::new_with_base(&href, &base).map_err(|e| format!("{e:?}"))?.href();
+        let glue = serde_json::to_string(&glue).map_err(|e| e.to_string())?;
+        // Messages that arrive before the module is ready wait in `queue`;
+        // a failure to start is answered as a text starting with "!".
+        let script = format!(
+            "let queue = [], answer = null, started = false;\n\
+             self.onmessage = async (event) => {{\n\
+               if (!started) {{\n\
+                 started = true;\n\
+                 try {{\n\
+                   const glue = await import({glue});\n\
+                   await glue.default({{ module_or_path: event.data }});\n\
+                   answer = glue.tawdi_worker_answer;\n\
+                   for (const m of queue.splice(0)) self.postMessage(answer(m));\n\
+                 }} catch (err) {{ self.postMessage('!' + String(err)); }}\n\
+                 return;\n\
+               }}\n\
+               if (answer) self.postMessage(answer(event.data)); else queue.push(event.data);\n\
+             }};\n"
+        );
+        let options = web_sys::BlobPropertyBag::new();
+        options.set_type("text/javascript");
+        let parts = js_sys::Array::of1(&script.into());
+        let blob = web_sys::Blob::new_with_str_sequence_and_options(&parts, &options).map_err(|e| format!("{e:?}"))?;
+        let url = web_sys::Url::create_object_url_with_blob(&blob).map_err(|e| format!("{e:?}"))?;
+        let module = wasm_bindgen::module();
+        let mut workers: Vec<Box<dyn crate::workers::Transport>> = Vec::new();
+        for _ in 0..n {
+            workers.push(Box::new(WebWorker::start(&url, &module)?));
+        }
+        Ok(crate::workers::Pool::new(workers))
+    }
+
+    type Shared<T> = std::rc::Rc<std::cell::RefCell<T>>;
+
+    /// One Web Worker: its answers and its failure, filled by its events.
+    struct WebWorker {
+        worker: web_sys::Worker,
+        answers: Shared<Vec<String>>,
+        failure: Shared<Option<String>>,
+        _listeners: [EventListener; 2],
+    }
+
+    impl WebWorker {
+        fn start(url: &str, module: &wasm_bindgen::JsValue) -> Result<Self, String> {
+            let options = web_sys::WorkerOptions::new();
+            options.set_type(web_sys::WorkerType::Module);
+            let worker = web_sys::Worker::new_with_options(url, &options).map_err(|e| format!("{e:?}"))?;
+            let answers: Shared<Vec<String>> = Default::default();
+            let failure: Shared<Option<String>> = Default::default();
+            let (a, f) = (answers.clone(), failure.clone());
+            let message = EventListener::new(&worker, "message", move |event| {
+                let data = event.dyn_ref::<web_sys::MessageEvent>().and_then(|m| m.data().as_string());
+                match data {
+                    Some(text) if text.starts_with('!') => *f.borrow_mut() = Some(text[1..].to_string()),
+                    Some(text) => a.borrow_mut().push(text),
+                    None => *f.borrow_mut() = Some("a message that is no text".to_string()),
+                }
+            });
+            let f = failure.clone();
+            let error = EventListener::new(&worker, "error", move |event| {
+                let text = event.dyn_ref::<web_sys::ErrorEvent>().map(|e| e.message()).unwrap_or_default();
+                *f.borrow_mut() = Some(format!("the worker's script failed: {text}"));
+            });
+            worker.post_message(module).map_err(|e| format!("{e:?}"))?;
+            Ok(Self { worker, answers, failure, _listeners: [message, error] })
+        }
+    }
+
+    impl crate::workers::Transport for WebWorker {
+        fn send(&mut self, text: String) {
+            if let Err(e) = self.worker.post_message(&text.into()) {
+                *self.failure.borrow_mut() = Some(format!("{e:?}"));
+            }
+        }
+
+        fn receive(&mut self) -> Vec<String> {
+            std::mem::take(&mut *self.answers.borrow_mut())
+        }
+
+        fn failure(&self) -> Option<String> {
+            self.failure.borrow().clone()
+        }
+    }
+
+    impl Drop for WebWorker {
+        fn drop(&mut self) {
+            self.worker.terminate();
+        }
+    }
+
     /// Files arrive asynchronously from the browser's file picker.
     pub const HAS_FILE_PICKER: bool = true;
 
@@ -255,6 +366,13 @@ mod native {
     use eframe::egui;
 
     use super::{PlatformError, Received};
+
+    /// The run's workers: threads, one fewer than the machine's cores (at
+    /// least one, at most `cap`).
+    pub fn spawn_workers(cap: usize) -> Result<crate::workers::Pool, String> {
+        let cores = std::thread::available_parallelism().map_or(2, usize::from);
+        Ok(crate::workers::Pool::threads(cores.saturating_sub(1).clamp(1, cap.max(1))))
+    }
 
     /// Natively, files are opened by path (or dropped on the window).
     pub const HAS_FILE_PICKER: bool = false;

@@ -63,6 +63,7 @@ pub struct Runner {
     replay: Replay,
     /// Why the run on the workers stopped (a worker's failure).
     pub error: Option<String>,
+    error_told: bool,
 }
 
 /// Where a session's run on the workers is.
@@ -124,6 +125,7 @@ impl Runner {
             remote: Vec::new(),
             replay: Replay::default(),
             error: None,
+            error_told: false,
         }
     }
 
@@ -141,6 +143,24 @@ impl Runner {
     /// The workers, handed on to the next runner (a reset).
     pub fn take_pool(&mut self) -> Option<Pool> {
         self.pool.take()
+    }
+
+    /// A policy is being trained (on a worker, or in the frame's slices).
+    pub fn training(&self) -> bool {
+        if self.pool.is_some() {
+            self.remote.iter().any(|r| matches!(r.stage, Stage::Update { .. }))
+        } else {
+            self.sessions.iter().any(|s| matches!(s.phase, Phase::Train { .. }))
+        }
+    }
+
+    /// [`Runner::error`], the first time it is asked for.
+    pub fn new_error(&mut self) -> Option<String> {
+        if self.error_told {
+            return None;
+        }
+        self.error_told = self.error.is_some();
+        self.error.clone()
     }
 
     /// How many workers the run is on (0: in the frame).

@@ -125,6 +125,9 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
         );
         assert_eq!(ready["task"], name);
         assert_eq!(ready["status"], "ready", "{ready}");
+        // The run computes in Web Workers (Chromium here has them): as many
+        // as the cores minus the UI thread's, at least one.
+        assert!(ready["workers"].as_u64().unwrap_or(0) >= 1, "no workers: {ready}");
         let panic = session.execute("return document.getElementById('tawdi-panic') ? document.getElementById('tawdi-panic').textContent : null").unwrap();
         assert!(panic.is_null(), "the page shows an error: {panic}");
         let shot = session.screenshot().unwrap();
@@ -163,6 +166,7 @@ fn page_loads_draws_the_scene_and_runs_from_the_hash() {
                 || s["status"] == "finished"
         });
         assert!(later["ticks"].as_u64() > first["ticks"].as_u64(), "{later}");
+        assert!(later["run_error"].is_null(), "{later}");
         assert!(later["last_test_achievement"].is_number(), "{later}");
         println!(
             "{name}: during the run (ff={ff}, {spf} steps/frame) fps median {} (5th percentile {}) over {} frames, app work per frame {} ms (compute {} ms); iteration {} of {}; title {title:?}",
