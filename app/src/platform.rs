@@ -114,8 +114,11 @@ mod web {
 
     type Shared<T> = std::rc::Rc<std::cell::RefCell<T>>;
 
-    /// One Web Worker: its answers and its failure, filled by its events.
+    /// One Web Worker: its answers and its failure, filled by its events,
+    /// and what it was started from (to start it again).
     struct WebWorker {
+        url: String,
+        module: wasm_bindgen::JsValue,
         worker: web_sys::Worker,
         answers: Shared<Vec<String>>,
         failure: Shared<Option<String>>,
@@ -144,7 +147,14 @@ mod web {
                 *f.borrow_mut() = Some(format!("the worker's script failed: {text}"));
             });
             worker.post_message(module).map_err(|e| format!("{e:?}"))?;
-            Ok(Self { worker, answers, failure, _listeners: [message, error] })
+            Ok(Self {
+                url: url.to_string(),
+                module: module.clone(),
+                worker,
+                answers,
+                failure,
+                _listeners: [message, error],
+            })
         }
     }
 
@@ -161,6 +171,14 @@ mod web {
 
         fn failure(&self) -> Option<String> {
             self.failure.borrow().clone()
+        }
+
+        fn restart(&mut self) {
+            self.worker.terminate();
+            match Self::start(&self.url, &self.module) {
+                Ok(fresh) => *self = fresh,
+                Err(e) => *self.failure.borrow_mut() = Some(format!("starting the worker again: {e}")),
+            }
         }
     }
 

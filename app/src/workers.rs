@@ -159,6 +159,10 @@ pub trait Transport {
     /// Why the worker stopped, if it did (a script that failed to load, a
     /// thread that ended).
     fn failure(&self) -> Option<String>;
+    /// Drop whatever the worker is doing and start it afresh (a reset while
+    /// it trains): a Web Worker is terminated and started again on the same
+    /// compiled module; a thread is left to finish alone, its answer unread.
+    fn restart(&mut self);
 }
 
 /// The workers and the requests waiting for one. Each worker has at most
@@ -225,10 +229,16 @@ impl Pool {
         replies
     }
 
-    /// Forget the queued requests (a reset). Answers to those in flight
-    /// still arrive; their ids are no longer anybody's.
+    /// Forget the queued requests and restart the workers that are busy
+    /// (a reset): the next run's first requests do not wait for the old
+    /// run's training.
     pub fn clear(&mut self) {
         self.queue.clear();
+        for (worker, busy) in &mut self.workers {
+            if busy.take().is_some() {
+                worker.restart();
+            }
+        }
     }
 
     /// Why the workers cannot go on: every one of them has stopped.
@@ -304,6 +314,10 @@ impl Transport for ThreadWorker {
 
     fn failure(&self) -> Option<String> {
         self.stopped.then(|| "the worker thread ended".to_string())
+    }
+
+    fn restart(&mut self) {
+        *self = Self::spawn();
     }
 }
 
@@ -392,5 +406,21 @@ mod tests {
         got.sort();
         assert_eq!(got, ids);
         assert!(pool.failure().is_none());
+        // A reset while both work: the queue is dropped, the busy workers
+        // start afresh and answer the next requests.
+        for e in 0..4 {
+            pool.submit(|id| Request::Episode { id, setup, job: learner.collection_job(e, shape.demonstrators) });
+        }
+        pool.poll();
+        pool.clear();
+        let next =
+            pool.submit(|id| Request::Episode { id, setup, job: learner.collection_job(9, shape.demonstrators) });
+        let mut answered = Vec::new();
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+        while !answered.contains(&next) && std::time::Instant::now() < deadline {
+            answered.extend(pool.poll().into_iter().map(|r| r.id()));
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
+        assert_eq!(answered, vec![next], "only the request after the reset is answered");
     }
 }

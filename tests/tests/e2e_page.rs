@@ -621,34 +621,27 @@ fn quantile(xs: &[f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
-/// One whole TAW-DI excavation run in the page at its default settings
-/// (K = 10, E = 2, 100 epochs, the task's β, σ and tests per iteration,
-/// seed 1: `RunConfig::for_task`, which is the native protocol's
-/// `MethodConfig::for_task`), in fast-forward as a student would press it.
-/// Prints (does not assert a time) the wall time of the run, the frame rate
-/// over the whole run (the test counts the page's frames each second: the
-/// app's own median covers only its last 2000 frames), the load average
-/// before and after, and the same run natively in this process. Asserts
-/// only that the page's last test achievement is the native run's.
-#[test]
-#[ignore = "a benchmark: needs the bundle in dist/ (cargo xtask demo --dist dist) and chromedriver; run by `cargo xtask bench browser`"]
-fn whole_excavation_run_wall_time_and_fps() {
-    let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
-    assert!(
-        dist.join("index.html").is_file(),
-        "no {}/index.html: run `cargo xtask demo --dist dist` first",
-        dist.display()
-    );
-    let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
-    let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
-    let server = StaticServer::start(&dist).unwrap();
-    let driver = ChromeDriver::start(&chromedriver.to_string_lossy()).unwrap();
-    let profile = std::env::temp_dir().join(format!("tawdi-e2e-whole-run-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&profile);
-    let session = driver.session(&chromium.to_string_lossy(), 1400, 860, &profile).unwrap();
-    let load = || std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim().to_string();
+/// One whole run in the page: wall time, frame rates and the app's own
+/// frame statistics at its end.
+struct PageRun {
+    wall: f64,
+    last: Value,
+    fps_median: f64,
+    fps_p5: f64,
+    windows: usize,
+    frames: u64,
+    load_before: String,
+    load_after: String,
+}
 
-    session.navigate(&server.url("index.html#task=excavation")).unwrap();
+/// One whole TAW-DI excavation run in a fresh page opened at `#{start}`
+/// (which may set `workers=N`), in fast-forward as a student would press it.
+fn whole_page_run(driver: &ChromeDriver, chromium: &str, server: &StaticServer, start: &str) -> PageRun {
+    let profile = std::env::temp_dir().join(format!("tawdi-e2e-whole-run-{}-{}", std::process::id(), start.len()));
+    let _ = std::fs::remove_dir_all(&profile);
+    let session = driver.session(chromium, 1400, 860, &profile).unwrap();
+    let load = || std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim().to_string();
+    session.navigate(&server.url(&format!("index.html#{start}"))).unwrap();
     wait_for(&session, "the app's first frames", Duration::from_secs(120), |s| {
         s["app"] == "tawdi" && s["frames"].as_u64().unwrap_or(0) >= 2
     });
@@ -663,6 +656,7 @@ fn whole_excavation_run_wall_time_and_fps() {
         if let Some(err) = s.get("error") {
             panic!("the app reported an error during the run: {err}");
         }
+        assert!(s["run_error"].is_null(), "the run stopped: {s}");
         let now = t0.elapsed().as_secs_f64();
         if let Some(f) = s["frames"].as_u64() {
             samples.push((now, f));
@@ -686,34 +680,83 @@ fn whole_excavation_run_wall_time_and_fps() {
         }
     }
     let frames = samples.last().map_or(0, |s| s.1) - samples.first().map_or(0, |s| s.1);
-    println!(
-        "browser whole run ({hash}): {wall:.1} s wall (±0.25 s polling), {} iterations, {} trajectories; \
-         fps over the run: median {:.1}, 5th percentile {:.1} ({} one-second windows, {frames} frames, mean {:.1}); \
-         the app's own over its last {} frames: median {}, 5th percentile {}; \
-         app work per frame {} ms, of which compute {} ms (medians)",
-        last["iterations"],
-        last["trajectories"],
-        quantile(&fps, 0.5),
-        quantile(&fps, 0.05),
-        fps.len(),
-        frames as f64 / wall,
-        last["run_frames"],
-        last["fps_median"],
-        last["fps_p5"],
-        last["work_ms_median"],
-        last["compute_ms_median"],
-    );
-    println!("browser whole run: load average before {load_before}; after {load_after}");
     drop(session);
     let _ = std::fs::remove_dir_all(&profile);
+    PageRun {
+        wall,
+        last,
+        fps_median: quantile(&fps, 0.5),
+        fps_p5: quantile(&fps, 0.05),
+        windows: fps.len(),
+        frames,
+        load_before,
+        load_after,
+    }
+}
+
+/// One whole TAW-DI excavation run at the page's default settings (K = 10,
+/// E = 2, 100 epochs, the task's β, σ and tests per iteration, seed 1:
+/// `RunConfig::for_task`, which is the native protocol's
+/// `MethodConfig::for_task`), three ways in one bench, one after the other:
+/// in the page on its Web Workers, in the page in the frame (`#workers=0`,
+/// the fallback) and natively on one thread in this process. Prints (does
+/// not assert a time) each wall time, the frame rates over the run (the
+/// test counts the page's frames each second), the UI thread's own work per
+/// frame from the app's frame statistics (median and 95th percentile, over
+/// the run and over the frames while a policy trained) and the ratios.
+/// Asserts only that both pages' last test achievement is the native run's.
+#[test]
+#[ignore = "a benchmark: needs the bundle in dist/ (cargo xtask demo --dist dist) and chromedriver; run by `cargo xtask bench browser`"]
+fn whole_excavation_run_wall_time_and_fps() {
+    let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
+    assert!(
+        dist.join("index.html").is_file(),
+        "no {}/index.html: run `cargo xtask demo --dist dist` first",
+        dist.display()
+    );
+    let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
+    let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
+    let server = StaticServer::start(&dist).unwrap();
+    let driver = ChromeDriver::start(&chromedriver.to_string_lossy()).unwrap();
+    let chromium = chromium.to_string_lossy();
+    let runs = [
+        ("workers", whole_page_run(&driver, &chromium, &server, "task=excavation")),
+        ("in the frame", whole_page_run(&driver, &chromium, &server, "task=excavation&workers=0")),
+    ];
+    let ms = |v: &Value| v.as_f64().map_or("n/a".to_string(), |x| format!("{x:.1} ms"));
+    for (name, r) in &runs {
+        let last = &r.last;
+        println!(
+            "browser whole run, {name} ({} workers): {:.1} s wall (±0.25 s polling), {} iterations, {} trajectories; \
+             fps over the run: median {:.1}, 5th percentile {:.1} ({} one-second windows, {} frames, mean {:.1}); \
+             the UI thread's own work per frame over its last {} frames: median {}, 95th percentile {} (compute median {}); \
+             while a policy trained: median {}, 95th percentile {}; load average before {}, after {}",
+            last["workers"],
+            r.wall,
+            last["iterations"],
+            last["trajectories"],
+            r.fps_median,
+            r.fps_p5,
+            r.windows,
+            r.frames,
+            r.frames as f64 / r.wall,
+            last["run_frames"],
+            ms(&last["work_ms_median"]),
+            ms(&last["work_ms_p95"]),
+            ms(&last["compute_ms_median"]),
+            ms(&last["training_work_ms_median"]),
+            ms(&last["training_work_ms_p95"]),
+            r.load_before,
+            r.load_after,
+        );
+    }
 
     // The same run natively: the page's defaults are the protocol's.
     let task = TaskKind::Excavation;
     let mut scenario = task.scenario();
     let mc = MethodConfig::for_task(&scenario.defaults);
     assert_eq!((mc.iterations, mc.episodes_per_iteration, mc.policy.epochs), (10, 2, 100));
-    assert_eq!(last["iterations"].as_u64(), Some(mc.iterations as u64), "{last}");
-    let load_native = load();
+    let load_native = std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim().to_string();
     let c0 = thread_cpu_s();
     let n0 = Instant::now();
     let run = tawdi::alg1::run(&mut scenario, Method::TawDi, &mc, 1);
@@ -721,20 +764,94 @@ fn whole_excavation_run_wall_time_and_fps() {
     let native_cpu = c0.zip(thread_cpu_s()).map(|(a, b)| b - a);
     let last_native = run.iterations.last().expect("an iteration");
     let native_achievement = mean(last_native.test_achievements.iter().copied());
-    let page_achievement = last["last_test_achievement"].as_f64().expect("the page's last test achievement");
     println!(
-        "native whole run (same configuration, seed 1; this test binary built {}): {native_wall:.1} s wall, {} on-CPU; \
-         load average before {load_native}; browser / native wall = {:.2}",
+        "native whole run (same configuration, seed 1, one thread; this test binary built {}): {native_wall:.1} s wall, {} on-CPU; \
+         load average before {load_native}",
         if cfg!(debug_assertions) {
             "in the dev profile (core at opt-level 1): use --release to compare"
         } else {
             "with --release"
         },
         native_cpu.map_or("n/a".to_string(), |c| format!("{c:.1} s")),
-        wall / native_wall,
     );
-    assert!(
-        (page_achievement - native_achievement).abs() <= 1e-9 * native_achievement.abs().max(1e-6),
-        "the page's last test achievement {page_achievement} is not the native run's {native_achievement}"
+    println!(
+        "browser / native wall: workers {:.2}, in the frame {:.2}; in the frame / workers {:.2}",
+        runs[0].1.wall / native_wall,
+        runs[1].1.wall / native_wall,
+        runs[1].1.wall / runs[0].1.wall,
     );
+    for (name, r) in &runs {
+        assert_eq!(r.last["iterations"].as_u64(), Some(mc.iterations as u64), "{name}: {}", r.last);
+        let page_achievement = r.last["last_test_achievement"].as_f64().expect("the page's last test achievement");
+        assert!(
+            (page_achievement - native_achievement).abs() <= 1e-9 * native_achievement.abs().max(1e-6),
+            "{name}: the page's last test achievement {page_achievement} is not the native run's {native_achievement}"
+        );
+    }
+    assert!(runs[0].1.last["workers"].as_u64().unwrap_or(0) >= 1, "{}", runs[0].1.last);
+    assert_eq!(runs[1].1.last["workers"].as_u64(), Some(0), "{}", runs[1].1.last);
+}
+
+/// Where no worker can start (here: a page that names no module script for
+/// them, its `<link rel=modulepreload>` removed), the page says so, runs in
+/// the frame and gets the same numbers: a short reaching run in
+/// fast-forward, checked against the core's run natively; and `#workers=0`
+/// asks for the frame on the page as it is.
+#[test]
+#[ignore = "needs the bundle in dist/ (cargo xtask demo --dist dist) and chromedriver: run by `cargo xtask test`"]
+fn without_workers_the_page_runs_in_the_frame_says_so_and_gets_the_same_numbers() {
+    let dist = env_path("TAWDI_DIST", concat!(env!("CARGO_MANIFEST_DIR"), "/../dist"));
+    let chromium = env_path("CHROMIUM", "/usr/bin/chromium");
+    let chromedriver = env_path("CHROMEDRIVER", "/usr/bin/chromedriver");
+    let site = std::env::temp_dir().join(format!("tawdi-e2e-no-workers-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&site);
+    copy_dir(&dist, &site);
+    let index = std::fs::read_to_string(site.join("index.html")).unwrap();
+    let start = index.find("<link rel=\"modulepreload\"").expect("the bundle's page preloads its module script");
+    let end = start + index[start..].find('>').unwrap() + 1;
+    std::fs::write(site.join("index.html"), format!("{}{}", &index[..start], &index[end..])).unwrap();
+
+    let task = TaskKind::Reaching;
+    let mut scenario = task.scenario();
+    let mc = MethodConfig {
+        iterations: 2,
+        episodes_per_iteration: 2,
+        policy: PolicyConfig { epochs: 5, ..Default::default() },
+        ..MethodConfig::for_task(&scenario.defaults)
+    };
+    let native = tawdi::alg1::run(&mut scenario, Method::TawDi, &mc, 4);
+    let native_achievement = mean(native.iterations.last().unwrap().test_achievements.iter().copied());
+
+    let driver = ChromeDriver::start(&chromedriver.to_string_lossy()).unwrap();
+    for (dir, extra, reason) in [(&site, "", "no module script"), (&dist, "&workers=0", "workers=0")] {
+        let server = StaticServer::start(dir).unwrap();
+        let profile = std::env::temp_dir().join(format!("tawdi-e2e-no-workers-profile-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&profile);
+        let session = driver.session(&chromium.to_string_lossy(), 1400, 860, &profile).unwrap();
+        let hash = format!("task=reaching&method=taw-di&K=2&E=2&epochs=5&seed=4&compare=0&run=1&ff=1{extra}");
+        session.navigate(&server.url(&format!("index.html#{hash}"))).unwrap();
+        let last = wait_for(&session, "the run in the frame to finish", Duration::from_secs(300), |s| {
+            s["status"] == "finished"
+        });
+        assert_eq!(last["workers"].as_u64(), Some(0), "{reason}: {last}");
+        if extra.is_empty() {
+            let message = last["message"].as_str().unwrap_or_default();
+            assert!(
+                message.contains("No workers here"),
+                "{reason}: the page does not say it runs in the frame: {last}"
+            );
+        }
+        let page = last["last_test_achievement"].as_f64().expect("a last test achievement");
+        assert!(
+            (page - native_achievement).abs() <= 1e-9 * native_achievement.abs().max(1e-6),
+            "{reason}: page {page}, native {native_achievement}"
+        );
+        println!(
+            "{reason}: in the frame, finished with the native run's achievement {page}; notice {:?}",
+            last["message"]
+        );
+        drop(session);
+        let _ = std::fs::remove_dir_all(&profile);
+    }
+    let _ = std::fs::remove_dir_all(&site);
 }

@@ -179,12 +179,21 @@ impl TawdiApp {
             );
             ui.separator();
             let k = self.runner.completed_iterations();
+            let workers = match self.runner.workers() {
+                0 => "in the frame".to_string(),
+                1 => "1 worker".to_string(),
+                n => format!("{n} workers"),
+            };
             ui.label(format!(
-                "{} · iteration {k}/{} · {:.0} fps",
+                "{} · iteration {k}/{} · {:.0} fps · {workers}",
                 self.runner.status.name(),
                 self.runner.iterations(),
                 self.frames.fps_median().unwrap_or(0.0)
-            ));
+            ))
+            .on_hover_text(
+                "Where the run computes: on workers (Web Workers in the page, threads natively) while this \
+                 thread draws, or in slices of each frame where there are none (#workers=N sets their number).",
+            );
         });
         if let Some(notice) = &self.message {
             ui.colored_label(notice.color(), notice.text());
