@@ -22,6 +22,8 @@ use crate::tasks::HumanInput;
 
 /// Work done per frame at watchable speed and in fast-forward.
 const BUDGET: Duration = Duration::from_millis(8);
+/// The longest wait between frames in fast-forward on workers.
+const FAST_FORWARD_REDRAW_MAX: Duration = Duration::from_secs(1);
 /// The most workers a run takes (`#workers=N` sets another cap).
 const MAX_WORKERS: usize = 8;
 const FAST_BUDGET: Duration = Duration::from_millis(14);
@@ -59,6 +61,8 @@ pub struct TawdiApp {
     /// being fetched (a link's or an example's).
     wanted_url: Option<String>,
     fetching: Option<(String, ResultsSource)>,
+    /// The wait asked for before this frame (fast-forward on workers).
+    redraw_delay: Duration,
 }
 
 /// Where a shown `results.json` came from.
@@ -155,6 +159,7 @@ impl TawdiApp {
             fetcher: platform::Fetcher::default(),
             wanted_url,
             fetching: None,
+            redraw_delay: Duration::ZERO,
         }
     }
 
@@ -352,9 +357,7 @@ impl TawdiApp {
         let dt = ctx.input(|i| i.stable_dt as f64);
         if let Some(tau) = demo.update(dt, &input) {
             let r = tau.achievement();
-            for s in &mut self.runner.sessions {
-                s.add_external_trajectory(tau.clone());
-            }
+            self.runner.add_external_trajectory(&tau);
             self.human = None;
             self.num_human_demos += 1;
             self.notify(Notice::Info(format!(
@@ -416,6 +419,19 @@ impl TawdiApp {
             "results_loading": self.fetching.as_ref().map(|(url, _)| url),
         })
         .to_string()
+    }
+
+    /// The wait before the next frame in fast-forward on workers: three
+    /// times what the last frame cost beyond the wait asked for before it
+    /// (at most 1 s), so drawing takes at most about a quarter of the time
+    /// and the workers the rest. With a GPU a frame costs milliseconds and
+    /// the scene animates; with software WebGL (≈ 0.3 s a frame here, spread
+    /// over the cores the workers need) the page redraws about once a second.
+    fn fast_forward_redraw(&mut self) -> Duration {
+        let interval = Duration::from_secs_f32(self.frames.last_interval.unwrap_or(0.0).max(0.0));
+        let cost = interval.saturating_sub(self.redraw_delay);
+        self.redraw_delay = (3 * cost).min(FAST_FORWARD_REDRAW_MAX);
+        self.redraw_delay
     }
 
     /// The lesson's part of the status: the step (1-based), whether the run
@@ -523,7 +539,13 @@ impl TawdiApp {
             self.notify(Notice::Error(format!("The run stopped: {e}. Reset starts it again.")));
         }
         if self.runner.status == Status::Running {
-            ctx.request_repaint();
+            if self.runner.workers() > 0 && self.settings.fast_forward {
+                ctx.request_repaint_after(self.fast_forward_redraw());
+            } else {
+                ctx.request_repaint();
+            }
+        } else {
+            self.redraw_delay = Duration::ZERO;
         }
 
         egui::Panel::top("top").show(ui, |ui| self.top_bar_ui(ui));

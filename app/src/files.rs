@@ -32,12 +32,8 @@ fn import_policy(runner: &mut Runner, name: &str, bytes: &[u8]) -> Notice {
             let seeds = EpisodeSeeds::test(runner.config.seed, 0, 0);
             let zero = Disturbance::zero(ad);
             let tau = run_episode(EpisodeKind::Test, scenario.task.as_mut(), None, Some(&p), &zero, seeds);
-            let focus = runner.focus;
-            let session = &mut runner.sessions[focus];
-            session.last_tests = vec![tau.clone()];
             // The sizes were checked above, so the learner takes it.
-            let installed = session.install_policy(p);
-            debug_assert!(installed.is_ok());
+            runner.install_policy(runner.focus, p, vec![tau.clone()]);
             Notice::Info(format!("Loaded policy {name}: a test rollout scores R = {:.3}.", tau.achievement()))
         }
         Ok(p) => Notice::Error(format!(
@@ -70,10 +66,8 @@ fn import_dataset(runner: &mut Runner, name: &str, bytes: &[u8]) -> Notice {
             task.name()
         ));
     }
-    for s in &mut runner.sessions {
-        for tau in &ds.trajectories {
-            s.add_external_trajectory(tau.clone());
-        }
+    for tau in &ds.trajectories {
+        runner.add_external_trajectory(tau);
     }
     Notice::Info(format!("Added {} trajectories from {name} to the data set.", ds.len()))
 }

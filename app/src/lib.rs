@@ -13,6 +13,7 @@ pub mod lesson;
 pub mod notice;
 pub mod platform;
 pub mod plots;
+pub mod remote;
 pub mod results_view;
 pub mod runner;
 pub mod settings;

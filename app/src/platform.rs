@@ -120,6 +120,7 @@ mod web {
         url: String,
         module: wasm_bindgen::JsValue,
         worker: web_sys::Worker,
+        wake: Shared<Option<std::rc::Rc<dyn Fn()>>>,
         answers: Shared<Vec<String>>,
         failure: Shared<Option<String>>,
         _listeners: [EventListener; 2],
@@ -132,13 +133,19 @@ mod web {
             let worker = web_sys::Worker::new_with_options(url, &options).map_err(|e| format!("{e:?}"))?;
             let answers: Shared<Vec<String>> = Default::default();
             let failure: Shared<Option<String>> = Default::default();
-            let (a, f) = (answers.clone(), failure.clone());
+            let wake: Shared<Option<std::rc::Rc<dyn Fn()>>> = Default::default();
+            let (a, f, w) = (answers.clone(), failure.clone(), wake.clone());
             let message = EventListener::new(&worker, "message", move |event| {
                 let data = event.dyn_ref::<web_sys::MessageEvent>().and_then(|m| m.data().as_string());
                 match data {
                     Some(text) if text.starts_with('!') => *f.borrow_mut() = Some(text[1..].to_string()),
                     Some(text) => a.borrow_mut().push(text),
                     None => *f.borrow_mut() = Some("a message that is no text".to_string()),
+                }
+                // File the answer now, not at the next frame.
+                let wake = w.borrow().clone();
+                if let Some(wake) = wake {
+                    wake();
                 }
             });
             let f = failure.clone();
@@ -151,6 +158,7 @@ mod web {
                 url: url.to_string(),
                 module: module.clone(),
                 worker,
+                wake,
                 answers,
                 failure,
                 _listeners: [message, error],
@@ -176,9 +184,16 @@ mod web {
         fn restart(&mut self) {
             self.worker.terminate();
             match Self::start(&self.url, &self.module) {
-                Ok(fresh) => *self = fresh,
+                Ok(fresh) => {
+                    *fresh.wake.borrow_mut() = self.wake.borrow_mut().take();
+                    *self = fresh;
+                }
                 Err(e) => *self.failure.borrow_mut() = Some(format!("starting the worker again: {e}")),
             }
+        }
+
+        fn set_wakeup(&mut self, wake: std::rc::Rc<dyn Fn()>) {
+            *self.wake.borrow_mut() = Some(wake);
         }
     }
 

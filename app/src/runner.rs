@@ -1,28 +1,30 @@
-//! The runs of Alg. 1 the app shows: one [`Session`] per method, advanced
-//! either on workers ([`crate::workers`]: the page's Web Workers, native
-//! threads) or, where there are none, in slices inside each frame's time
-//! budget on the UI thread, ticked round robin.
+//! The runs of Alg. 1 the app shows: one [`Session`] per method, computed
+//! either on workers ([`crate::workers`], driven by [`crate::remote`]: the
+//! page's Web Workers, native threads) or, where there are none, in slices
+//! inside each frame's time budget on the UI thread, ticked round robin.
 //!
-//! On workers each session is the UI thread's copy of its run: the runner
-//! sends the phase's episode jobs and the learner's lines 5–6 out, files
-//! the answers in the jobs' order exactly as [`Session::tick`] does (so the
-//! record is `alg1::run`'s, bit for bit), and replays the focused
-//! session's finished episodes into its own scenario for the scene (the
-//! recorded actions from the recorded seed: one physics step per drawn
-//! step, no policy, no training). At watchable speed the focused session
-//! waits for its replay before it files the next phase, so the student
-//! sees every episode as before; in fast-forward only the latest one is
-//! replayed and nothing waits.
+//! On workers each session is the UI thread's copy of its run: every frame
+//! takes the coordinator's learners into the sessions, and replays the
+//! focused session's finished episodes into its own scenario for the scene
+//! (the recorded actions from the recorded seed: one physics step per drawn
+//! step, no policy, no training). At watchable speed the focused run waits
+//! for that replay before it files its next phase, so the student sees
+//! every episode as before; in fast-forward only the latest one is replayed
+//! and nothing waits (docs/decisions.md §22).
 
-use std::collections::{HashMap, VecDeque};
+use std::cell::RefCell;
+use std::collections::VecDeque;
+use std::rc::Rc;
 
 use tawdi::Method;
 use tawdi::alg1::{EpisodeJob, EpisodeKind, Phase, Session, TickEvent};
 use tawdi::dataset::Trajectory;
+use tawdi::policy::Policy;
 use web_time::{Duration, Instant};
 
+use crate::remote::{Coordinator, RemoteRun};
 use crate::settings::RunConfig;
-use crate::workers::{Pool, Reply, Request, Setup};
+use crate::workers::{Pool, Setup};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Status {
@@ -55,35 +57,16 @@ pub struct Runner {
     /// (K for Run, one more for Step).
     target_iterations: usize,
     next: usize,
-    /// The workers, if the run is on them.
-    pool: Option<Pool>,
-    /// Each session's place in its run on the workers.
-    remote: Vec<Remote>,
+    /// The run on the workers, if it is on them (shared with the workers'
+    /// message events, which pump it between frames).
+    remote: Option<Rc<RefCell<Coordinator>>>,
+    /// The coordinator's run versions the sessions hold.
+    seen: Vec<u64>,
     /// The focused session's episodes being replayed for the scene.
     replay: Replay,
     /// Why the run on the workers stopped (a worker's failure).
     pub error: Option<String>,
     error_told: bool,
-}
-
-/// Where a session's run on the workers is.
-#[derive(Debug, Default)]
-enum Stage {
-    /// Between phases: the next one is the collection of an iteration.
-    #[default]
-    Start,
-    /// Waiting for the phase's episodes (collection or tests).
-    Episodes { jobs: Vec<EpisodeJob>, results: Vec<Option<Trajectory>> },
-    /// Waiting for π^k and Σ_{k+1}; `sent` is how many trajectories the
-    /// learner held when it went (any added since are added again).
-    Update { sent: usize },
-}
-
-#[derive(Debug, Default)]
-struct Remote {
-    stage: Stage,
-    /// Requests in flight: id → job index (`usize::MAX`: the update).
-    pending: HashMap<u64, usize>,
 }
 
 /// The focused session's finished episodes, replayed step by step.
@@ -121,36 +104,52 @@ impl Runner {
             status: Status::Ready,
             target_iterations: 0,
             next: 0,
-            pool: None,
-            remote: Vec::new(),
+            remote: None,
+            seen: Vec::new(),
             replay: Replay::default(),
             error: None,
             error_told: false,
         }
     }
 
-    /// Run on `pool`'s workers (`None` or no workers: in the frame).
+    /// Run on `pool`'s workers (`None` or no workers: in the frame). Call
+    /// before the first frame's [`Runner::advance`].
     pub fn with_pool(mut self, pool: Option<Pool>) -> Self {
-        if let Some(mut pool) = pool.filter(|p| !p.is_empty()) {
-            pool.clear();
-            self.remote = self.sessions.iter().map(|_| Remote::default()).collect();
-            self.replay = Replay { session: self.focus, ..Replay::default() };
-            self.pool = Some(pool);
+        let Some(mut pool) = pool.filter(|p| !p.is_empty()) else { return self };
+        pool.clear();
+        let runs =
+            self.sessions.iter().map(|s| RemoteRun::new(s.learner().clone(), s.scenario.demonstrators.len())).collect();
+        let setup = Setup { task: self.config.task, support_noise: self.config.support_noise() };
+        let coordinator = Rc::new(RefCell::new(Coordinator::new(setup, pool, runs)));
+        // A worker's answer is filed at once, between frames.
+        let weak = Rc::downgrade(&coordinator);
+        let wake: Rc<dyn Fn()> = Rc::new(move || {
+            if let Some(c) = weak.upgrade()
+                && let Ok(mut c) = c.try_borrow_mut()
+            {
+                c.pump();
+            }
+        });
+        if let Some(pool) = coordinator.borrow_mut().pool_mut() {
+            pool.set_wakeup(wake);
         }
+        self.seen = vec![0; self.sessions.len()];
+        self.replay = Replay { session: self.focus, ..Replay::default() };
+        self.remote = Some(coordinator);
+        self.sync_remote();
         self
     }
 
     /// The workers, handed on to the next runner (a reset).
     pub fn take_pool(&mut self) -> Option<Pool> {
-        self.pool.take()
+        self.remote.take().and_then(|c| c.borrow_mut().take_pool())
     }
 
     /// A policy is being trained (on a worker, or in the frame's slices).
     pub fn training(&self) -> bool {
-        if self.pool.is_some() {
-            self.remote.iter().any(|r| matches!(r.stage, Stage::Update { .. }))
-        } else {
-            self.sessions.iter().any(|s| matches!(s.phase, Phase::Train { .. }))
+        match &self.remote {
+            Some(c) => c.borrow().runs.iter().any(RemoteRun::is_training),
+            None => self.sessions.iter().any(|s| matches!(s.phase, Phase::Train { .. })),
         }
     }
 
@@ -165,7 +164,7 @@ impl Runner {
 
     /// How many workers the run is on (0: in the frame).
     pub fn workers(&self) -> usize {
-        self.pool.as_ref().map_or(0, Pool::len)
+        self.remote.as_ref().map_or(0, |c| c.borrow().workers())
     }
 
     pub fn focused(&self) -> &Session {
@@ -189,6 +188,7 @@ impl Runner {
         if !self.is_done() {
             self.target_iterations = self.iterations();
             self.status = Status::Running;
+            self.tell_remote(true);
         }
     }
 
@@ -197,12 +197,50 @@ impl Runner {
         if !self.is_done() {
             self.target_iterations = self.completed_iterations() + 1;
             self.status = Status::Running;
+            self.tell_remote(true);
         }
     }
 
     pub fn pause(&mut self) {
         if self.status == Status::Running {
             self.status = Status::Paused;
+            self.tell_remote(false);
+        }
+    }
+
+    fn tell_remote(&mut self, running: bool) {
+        if let Some(c) = &self.remote {
+            let mut c = c.borrow_mut();
+            c.target_iterations = self.target_iterations;
+            c.running = running && self.error.is_none();
+        }
+    }
+
+    /// Add a trajectory recorded elsewhere (a human demonstration, an
+    /// imported data set) to every session's current iteration.
+    pub fn add_external_trajectory(&mut self, tau: &Trajectory) {
+        for s in &mut self.sessions {
+            s.add_external_trajectory(tau.clone());
+        }
+        if let Some(c) = &self.remote {
+            c.borrow_mut().add_external_trajectory(tau);
+            self.sync_remote();
+        }
+    }
+
+    /// Use `policy` as session `i`'s π (a loaded file) until its next
+    /// training; `tests` are its rollouts, shown as the latest tests.
+    pub fn install_policy(&mut self, i: usize, policy: Policy, tests: Vec<Trajectory>) {
+        let Some(s) = self.sessions.get_mut(i) else { return };
+        if s.install_policy(policy.clone()).is_err() {
+            return;
+        }
+        s.last_tests = tests;
+        if let Some(c) = &self.remote {
+            c.borrow_mut().install_policy(i, policy);
+            // The coordinator's copy now has the policy; the sessions keep
+            // the rollouts shown until the next tests.
+            self.seen[i] = c.borrow().runs[i].version;
         }
     }
 
@@ -210,15 +248,17 @@ impl Runner {
         !s.is_done() && s.learner().history().len() < self.target_iterations
     }
 
-    /// Advance the running sessions. At watchable speed each session takes
-    /// at most `steps_per_frame` control steps (training always fills the
-    /// budget); in fast-forward every tick fills the budget. Returns the
-    /// number of ticks done.
+    /// Advance the running sessions. In the frame: at watchable speed each
+    /// session takes at most `steps_per_frame` control steps (training
+    /// always fills the budget); in fast-forward every tick fills the
+    /// budget. On workers: file what they answered and replay up to
+    /// `steps_per_frame` steps of the focused episode. Returns the number of
+    /// ticks (answers and replayed steps) done.
     pub fn advance(&mut self, budget: Duration, steps_per_frame: usize, fast_forward: bool) -> usize {
         if self.status != Status::Running {
             return 0;
         }
-        if self.pool.is_some() {
+        if self.remote.is_some() {
             return self.advance_remote(steps_per_frame, fast_forward);
         }
         let start = Instant::now();
@@ -257,160 +297,97 @@ impl Runner {
         ticks
     }
 
-    /// One frame of a run on the workers: file the answers, send what
-    /// follows, replay up to `steps_per_frame` steps of the focused episode.
-    /// Returns the number of answers filed and steps replayed.
+    /// One frame of a run on the workers.
     fn advance_remote(&mut self, steps_per_frame: usize, fast_forward: bool) -> usize {
-        let Some(pool) = self.pool.as_mut() else { return 0 };
-        let mut replies = pool.poll();
-        replies.extend(pool.lost());
-        let mut work = replies.len();
-        for reply in replies {
-            self.file(reply);
-        }
-        if self.error.is_none()
-            && let Some(failure) = self.pool.as_ref().and_then(Pool::failure)
-        {
-            self.error = Some(format!("the workers stopped: {failure}"));
-        }
-        if self.error.is_some() {
-            self.status = Status::Paused;
-            return work;
-        }
+        let Some(coordinator) = self.remote.clone() else { return 0 };
         if self.replay.session != self.focus {
             self.replay = Replay { session: self.focus, ..Replay::default() };
         }
-        work += self.replay_steps(steps_per_frame.max(1));
-        for i in 0..self.sessions.len() {
-            self.drive(i, fast_forward);
+        self.hold(fast_forward);
+        let mut work = coordinator.borrow_mut().pump();
+        work += self.sync_remote_with(fast_forward);
+        if self.error.is_some() {
+            self.status = Status::Paused;
+            self.tell_remote(false);
+            return work;
         }
-        if let Some(pool) = self.pool.as_mut() {
-            // Hand the requests just made to idle workers now, not next frame.
-            for reply in pool.poll() {
-                work += 1;
-                self.file(reply);
+        work += self.replay_steps(steps_per_frame.max(1));
+        self.hold(fast_forward);
+        if !self.replay.is_idle() || !fast_forward {
+            // Let a phase the replay just released be filed this frame.
+            work += coordinator.borrow_mut().pump();
+            work += self.sync_remote_with(fast_forward);
+        }
+        let c = coordinator.borrow();
+        for (i, s) in self.sessions.iter_mut().enumerate() {
+            let replaying = i == self.replay.session && !self.replay.is_idle();
+            if replaying {
+                continue;
+            }
+            if s.learner().is_done() && c.runs[i].is_idle() {
+                s.phase = Phase::Done;
+            } else if c.runs[i].is_training() && !matches!(s.phase, Phase::Train { .. }) {
+                s.phase = Phase::Train { trainer: None };
             }
         }
-        let idle = self.remote.iter().all(|r| matches!(r.stage, Stage::Start)) && self.replay.is_idle();
-        if idle && self.sessions.iter().all(|s| !self.active(s) && (s.is_done() || !s.learner().is_done())) {
+        let idle = c.is_idle() && self.replay.is_idle();
+        drop(c);
+        if idle && self.sessions.iter().all(|s| !self.active(s)) {
             self.status = if self.is_done() { Status::Finished } else { Status::Paused };
+            self.tell_remote(false);
         }
         work
     }
 
-    /// File one answer into the session that asked.
-    fn file(&mut self, reply: Reply) {
-        let id = reply.id();
-        let Some(i) = self.remote.iter().position(|r| r.pending.contains_key(&id)) else {
-            if let Reply::Failed { id: 0, error } = reply {
-                self.error = Some(error);
-            }
-            return; // a request of a run that was reset
-        };
-        let at = self.remote[i].pending.remove(&id).unwrap_or(usize::MAX);
-        match reply {
-            Reply::Failed { error, .. } => {
-                self.error = Some(format!("{}: {error}", self.sessions[i].learner().method()))
-            }
-            Reply::Episode { trajectory, .. } => {
-                if let Stage::Episodes { results, .. } = &mut self.remote[i].stage
-                    && let Some(slot) = results.get_mut(at)
-                {
-                    *slot = Some(*trajectory);
-                }
-            }
-            Reply::Updated { learner, .. } => {
-                let Stage::Update { sent } = self.remote[i].stage else { return };
-                let s = &mut self.sessions[i];
-                let added: Vec<Trajectory> = s.learner().dataset().trajectories.get(sent..).unwrap_or(&[]).to_vec();
-                s.set_learner(*learner);
-                for tau in added {
-                    s.add_external_trajectory(tau);
-                }
-                let tests = s.learner().test_jobs();
-                if tests.is_empty() {
-                    let mut learner = s.learner().clone();
-                    learner.end_iteration();
-                    s.set_learner(learner);
-                    self.remote[i].stage = Stage::Start;
-                } else {
-                    self.send_episodes(i, tests);
-                }
-                if i == self.focus && self.replay.is_idle() {
-                    self.sessions[i].phase = Phase::Train { trainer: None };
-                }
+    /// The focused run holds its next phase while its replay is shown at
+    /// watchable speed.
+    fn hold(&self, fast_forward: bool) {
+        if let Some(c) = &self.remote {
+            let idle = self.replay.is_idle();
+            for (i, run) in c.borrow_mut().runs.iter_mut().enumerate() {
+                run.hold = i == self.focus && !fast_forward && !idle;
             }
         }
     }
 
-    /// Send a phase's episode jobs of session `i`.
-    fn send_episodes(&mut self, i: usize, jobs: Vec<EpisodeJob>) {
-        let setup = Setup { task: self.config.task, support_noise: self.config.support_noise() };
-        let Some(pool) = self.pool.as_mut() else { return };
-        for (at, job) in jobs.iter().enumerate() {
-            let job = job.clone();
-            let id = pool.submit(|id| Request::Episode { id, setup, job });
-            self.remote[i].pending.insert(id, at);
-        }
-        let results = vec![None; jobs.len()];
-        self.remote[i].stage = Stage::Episodes { jobs, results };
+    fn sync_remote(&mut self) -> usize {
+        self.sync_remote_with(true)
     }
 
-    /// Move session `i` on once its phase's answers are in.
-    fn drive(&mut self, i: usize, fast_forward: bool) {
-        match &self.remote[i].stage {
-            Stage::Start => {
-                let s = &self.sessions[i];
-                if s.learner().is_done() {
-                    if i != self.focus || self.replay.is_idle() {
-                        self.sessions[i].phase = Phase::Done;
-                    }
-                    return;
-                }
-                if !self.active(s) {
-                    return;
-                }
-                let jobs = s.learner().collection_jobs(s.scenario.demonstrators.len());
-                self.send_episodes(i, jobs);
-            }
-            Stage::Episodes { results, .. } if results.iter().all(Option::is_some) => {
-                let watching = i == self.focus && !fast_forward;
-                if watching && !self.replay.is_idle() {
-                    return;
-                }
-                let Stage::Episodes { jobs, results } = std::mem::take(&mut self.remote[i].stage) else { return };
-                let taus: Vec<Trajectory> = results.into_iter().flatten().collect();
-                if i == self.focus {
-                    if fast_forward {
+    /// Take the coordinator's learners into the sessions, and the focused
+    /// run's filed phases into the replay. Returns the number of phases.
+    fn sync_remote_with(&mut self, fast_forward: bool) -> usize {
+        let Some(coordinator) = self.remote.clone() else { return 0 };
+        let mut c = coordinator.borrow_mut();
+        if self.error.is_none() {
+            self.error = c.error.clone();
+        }
+        let mut phases = 0;
+        for (i, run) in c.runs.iter_mut().enumerate() {
+            let filed = run.take_filed();
+            phases += filed.len();
+            if i == self.focus {
+                if fast_forward {
+                    if let Some((jobs, taus)) = filed.last()
+                        && let (Some(job), Some(tau)) = (jobs.last(), taus.last())
+                    {
                         self.replay.queue.clear();
-                        if let (Some(job), Some(tau)) = (jobs.last(), taus.last()) {
-                            self.replay.queue.push_back((job.clone(), tau.clone()));
-                        }
-                    } else {
-                        self.replay.queue.extend(jobs.iter().cloned().zip(taus.iter().cloned()));
+                        self.replay.queue.push_back((job.clone(), tau.clone()));
+                    }
+                } else {
+                    for (jobs, taus) in filed {
+                        self.replay.queue.extend(jobs.into_iter().zip(taus));
                     }
                 }
-                let testing = jobs.first().is_some_and(|j| j.kind == EpisodeKind::Test);
-                let s = &mut self.sessions[i];
-                let mut learner = s.learner().clone();
-                if testing {
-                    learner.add_tests(&taus);
-                    learner.end_iteration();
-                    s.set_learner(learner);
-                    s.last_tests = taus;
-                    self.remote[i].stage = Stage::Start;
-                } else {
-                    learner.add_collected(taus);
-                    let sent = learner.dataset().len();
-                    s.set_learner(learner.clone());
-                    let Some(pool) = self.pool.as_mut() else { return };
-                    let id = pool.submit(|id| Request::Update { id, learner: Box::new(learner) });
-                    self.remote[i].pending.insert(id, usize::MAX);
-                    self.remote[i].stage = Stage::Update { sent };
-                }
             }
-            _ => {}
+            if self.seen.get(i) != Some(&run.version) {
+                let s = &mut self.sessions[i];
+                s.set_learner(run.learner.clone());
+                s.last_tests = run.last_tests.clone();
+                self.seen[i] = run.version;
+            }
         }
+        phases
     }
 
     /// Replay up to `steps` steps of the focused session's finished
@@ -538,6 +515,34 @@ mod tests {
         run_frames(&mut next, 5, true);
         assert_eq!(next.status, Status::Finished);
         assert_eq!(next.focused().learner().history().len(), 2);
+    }
+
+    #[test]
+    fn a_trajectory_added_while_the_workers_train_is_kept() {
+        let config = RunConfig { compare: true, ..small() };
+        let mut runner = Runner::new(config.clone()).with_pool(Some(Pool::threads(1)));
+        let view = crate::tasks::view_for(config.task);
+        let mut scenario = view.scenario(Some(config.support_noise()));
+        let job = runner.focused().learner().collection_job(0, scenario.demonstrators.len());
+        let mut tau = job.run(&mut scenario);
+        tau.header.demonstrator = "outside".into();
+        runner.run();
+        // Until some method's policy is out on a worker.
+        for _ in 0..200_000 {
+            runner.advance(Duration::from_millis(5), 5, true);
+            if runner.training() {
+                break;
+            }
+            std::thread::sleep(Duration::from_micros(50));
+        }
+        assert!(runner.training(), "no training was seen in flight");
+        runner.add_external_trajectory(&tau);
+        run_frames(&mut runner, 5, true);
+        assert_eq!(runner.status, Status::Finished, "{:?}", runner.error);
+        for s in &runner.sessions {
+            let n = s.learner().dataset().trajectories.iter().filter(|t| t.header.demonstrator == "outside").count();
+            assert_eq!(n, 1, "{}", s.learner().method());
+        }
     }
 
     #[test]

@@ -39,7 +39,7 @@ impl Setup {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub enum Request {
     /// Run one episode job to its end.
-    Episode { id: u64, setup: Setup, job: EpisodeJob },
+    Episode { id: u64, setup: Setup, job: Box<EpisodeJob> },
     /// Alg. 1 lines 5–6 on this learner: train π^k by Eq. (rw_dart_policy),
     /// then Σ_{k+1} by Eq. (rw_dart_disturbance).
     Update { id: u64, learner: Box<Learner> },
@@ -163,6 +163,11 @@ pub trait Transport {
     /// it trains): a Web Worker is terminated and started again on the same
     /// compiled module; a thread is left to finish alone, its answer unread.
     fn restart(&mut self);
+    /// Call `wake` whenever an answer arrives (the page's workers: their
+    /// message event); a worker that cannot is polled at each frame.
+    fn set_wakeup(&mut self, wake: std::rc::Rc<dyn Fn()>) {
+        let _ = wake;
+    }
 }
 
 /// The workers and the requests waiting for one. Each worker has at most
@@ -187,6 +192,13 @@ impl Pool {
 
     pub fn len(&self) -> usize {
         self.workers.len()
+    }
+
+    /// Call `wake` whenever a worker answers (where workers can say so).
+    pub fn set_wakeup(&mut self, wake: std::rc::Rc<dyn Fn()>) {
+        for (worker, _) in &mut self.workers {
+            worker.set_wakeup(wake.clone());
+        }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -361,7 +373,7 @@ mod tests {
         assert_eq!(a.history(), b.history());
         // A test job of the trained policy, through the wire.
         let job = b.test_job(1);
-        let text = encode(&Request::Episode { id: 8, setup, job: job.clone() });
+        let text = encode(&Request::Episode { id: 8, setup, job: Box::new(job.clone()) });
         let reply: Reply = serde_json::from_str(&worker.answer_json(&text)).unwrap();
         let Reply::Episode { id: 8, trajectory } = reply else { panic!("{reply:?}") };
         assert_eq!(*trajectory, job.run(&mut scenario));
@@ -378,7 +390,7 @@ mod tests {
         let reaching = Setup { task: TaskKind::Reaching, support_noise: TaskKind::Reaching.demonstration_noise() };
         let learner = Learner::new(Method::BcAll, crate::settings::RunConfig::default().method_config(), 1, 9, 4);
         let job = learner.collection_job(0, 2);
-        let reply = worker.answer(Request::Episode { id: 4, setup: reaching, job });
+        let reply = worker.answer(Request::Episode { id: 4, setup: reaching, job: Box::new(job) });
         assert!(matches!(reply, Reply::Failed { id: 4, .. }), "{reply:?}");
     }
 
@@ -392,7 +404,11 @@ mod tests {
         let learner = Learner::new(Method::DartAll, config.method_config(), 2, shape.obs_dim, shape.action_dim);
         let ids: Vec<u64> = (0..5)
             .map(|e| {
-                pool.submit(|id| Request::Episode { id, setup, job: learner.collection_job(e, shape.demonstrators) })
+                pool.submit(|id| Request::Episode {
+                    id,
+                    setup,
+                    job: Box::new(learner.collection_job(e, shape.demonstrators)),
+                })
             })
             .collect();
         let mut got = Vec::new();
@@ -409,12 +425,19 @@ mod tests {
         // A reset while both work: the queue is dropped, the busy workers
         // start afresh and answer the next requests.
         for e in 0..4 {
-            pool.submit(|id| Request::Episode { id, setup, job: learner.collection_job(e, shape.demonstrators) });
+            pool.submit(|id| Request::Episode {
+                id,
+                setup,
+                job: Box::new(learner.collection_job(e, shape.demonstrators)),
+            });
         }
         pool.poll();
         pool.clear();
-        let next =
-            pool.submit(|id| Request::Episode { id, setup, job: learner.collection_job(9, shape.demonstrators) });
+        let next = pool.submit(|id| Request::Episode {
+            id,
+            setup,
+            job: Box::new(learner.collection_job(9, shape.demonstrators)),
+        });
         let mut answered = Vec::new();
         let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
         while !answered.contains(&next) && std::time::Instant::now() < deadline {

@@ -1,0 +1,273 @@
+//! A run of Alg. 1 on the workers ([`crate::workers`]): the learners, the
+//! phase each is in, and the requests in flight. [`Coordinator::pump`] files
+//! the answers that have arrived and sends what follows; in the page it runs
+//! as soon as a worker answers (the worker's message event), not at the next
+//! frame, so a phase's turnaround does not wait for the browser to paint.
+//! The runner ([`crate::runner`]) copies the learners into its sessions for
+//! the views each frame.
+//!
+//! The answers are filed exactly as [`tawdi::alg1::Session::tick`] files
+//! them: a phase's trajectories in its jobs' order (`add_collected`,
+//! `add_tests`), then lines 5–6 on a worker, so the record is `alg1::run`'s.
+
+use std::collections::HashMap;
+
+use tawdi::alg1::{EpisodeJob, EpisodeKind, Learner};
+use tawdi::dataset::Trajectory;
+use tawdi::policy::Policy;
+
+use crate::workers::{Pool, Reply, Request, Setup};
+
+/// Where one method's run is.
+#[derive(Debug, Default)]
+enum Stage {
+    /// Between phases: the next one is the collection of an iteration.
+    #[default]
+    Start,
+    /// Waiting for the phase's episodes (collection or tests).
+    Episodes { jobs: Vec<EpisodeJob>, results: Vec<Option<Trajectory>> },
+    /// Waiting for π^k and Σ_{k+1}; `sent` is how many trajectories the
+    /// learner held when it went (any added since are added again).
+    Update { sent: usize },
+}
+
+/// One method's run on the workers.
+pub struct RemoteRun {
+    /// The learner, as the answers filed so far leave it.
+    pub learner: Learner,
+    /// The latest iteration's test episodes.
+    pub last_tests: Vec<Trajectory>,
+    /// Phases filed since [`RemoteRun::take_filed`]: their jobs and
+    /// trajectories (for the scene's replay).
+    filed: Vec<(Vec<EpisodeJob>, Vec<Trajectory>)>,
+    /// Don't file a finished phase yet (the scene is still replaying the
+    /// previous one at watchable speed).
+    pub hold: bool,
+    /// Bumped whenever `learner` or `last_tests` changes.
+    pub version: u64,
+    demonstrators: usize,
+    stage: Stage,
+    /// Requests in flight: id → job index (`usize::MAX`: the update).
+    pending: HashMap<u64, usize>,
+}
+
+impl RemoteRun {
+    pub fn new(learner: Learner, demonstrators: usize) -> Self {
+        Self {
+            learner,
+            last_tests: Vec::new(),
+            filed: Vec::new(),
+            hold: false,
+            version: 0,
+            demonstrators,
+            stage: Stage::Start,
+            pending: HashMap::new(),
+        }
+    }
+
+    /// Between phases (nothing in flight).
+    pub fn is_idle(&self) -> bool {
+        matches!(self.stage, Stage::Start)
+    }
+
+    /// A policy is out being trained.
+    pub fn is_training(&self) -> bool {
+        matches!(self.stage, Stage::Update { .. })
+    }
+
+    /// The phases filed since the last call.
+    pub fn take_filed(&mut self) -> Vec<(Vec<EpisodeJob>, Vec<Trajectory>)> {
+        std::mem::take(&mut self.filed)
+    }
+}
+
+/// The runs of one configuration on one pool.
+pub struct Coordinator {
+    setup: Setup,
+    pool: Option<Pool>,
+    pub runs: Vec<RemoteRun>,
+    /// Runs stop sending phases once they have this many iterations.
+    pub target_iterations: usize,
+    /// False: paused (nothing is filed or sent; answers wait in the pool).
+    pub running: bool,
+    /// Why the run stopped (a worker's failure).
+    pub error: Option<String>,
+}
+
+impl Coordinator {
+    pub fn new(setup: Setup, pool: Pool, runs: Vec<RemoteRun>) -> Self {
+        Self { setup, pool: Some(pool), runs, target_iterations: 0, running: false, error: None }
+    }
+
+    pub fn workers(&self) -> usize {
+        self.pool.as_ref().map_or(0, Pool::len)
+    }
+
+    /// The pool, for the next run (a reset).
+    pub fn take_pool(&mut self) -> Option<Pool> {
+        self.pool.take()
+    }
+
+    /// The pool, to hook its workers' message events to this coordinator.
+    pub fn pool_mut(&mut self) -> Option<&mut Pool> {
+        self.pool.as_mut()
+    }
+
+    /// Every run is between phases.
+    pub fn is_idle(&self) -> bool {
+        self.runs.iter().all(RemoteRun::is_idle)
+    }
+
+    fn active(&self, i: usize) -> bool {
+        let l = &self.runs[i].learner;
+        self.running && !l.is_done() && l.history().len() < self.target_iterations
+    }
+
+    /// File the answers that arrived, then send what follows. Returns the
+    /// number of answers filed.
+    pub fn pump(&mut self) -> usize {
+        if !self.running || self.error.is_some() {
+            return 0;
+        }
+        let Some(pool) = self.pool.as_mut() else { return 0 };
+        let mut replies = pool.poll();
+        replies.extend(pool.lost());
+        let mut filed = replies.len();
+        for reply in replies {
+            self.file(reply);
+        }
+        if self.error.is_none()
+            && let Some(failure) = self.pool.as_ref().and_then(Pool::failure)
+        {
+            self.error = Some(format!("the workers stopped: {failure}"));
+        }
+        if self.error.is_some() {
+            return filed;
+        }
+        for i in 0..self.runs.len() {
+            self.drive(i);
+        }
+        // Hand the requests just made to idle workers now.
+        if let Some(pool) = self.pool.as_mut() {
+            for reply in pool.poll() {
+                filed += 1;
+                self.file(reply);
+            }
+        }
+        filed
+    }
+
+    /// Add a trajectory recorded elsewhere (a human's, an imported one) to
+    /// every run's current iteration, as `Session::add_external_trajectory`.
+    pub fn add_external_trajectory(&mut self, tau: &Trajectory) {
+        for run in &mut self.runs {
+            add_external(&mut run.learner, tau.clone());
+            run.version += 1;
+        }
+    }
+
+    /// Use `policy` as run `i`'s π (a loaded file) until its next training;
+    /// test jobs already out keep the policy they were sent with.
+    pub fn install_policy(&mut self, i: usize, policy: Policy) {
+        if let Some(run) = self.runs.get_mut(i)
+            && run.learner.install_policy(policy).is_ok()
+        {
+            run.version += 1;
+        }
+    }
+
+    /// File one answer into the run that asked.
+    fn file(&mut self, reply: Reply) {
+        let id = reply.id();
+        let Some(i) = self.runs.iter().position(|r| r.pending.contains_key(&id)) else {
+            if let Reply::Failed { id: 0, error } = reply {
+                self.error = Some(error);
+            }
+            return; // a request of a run that was reset
+        };
+        let run = &mut self.runs[i];
+        let at = run.pending.remove(&id).unwrap_or(usize::MAX);
+        match reply {
+            Reply::Failed { error, .. } => self.error = Some(format!("{}: {error}", run.learner.method())),
+            Reply::Episode { trajectory, .. } => {
+                if let Stage::Episodes { results, .. } = &mut run.stage
+                    && let Some(slot) = results.get_mut(at)
+                {
+                    *slot = Some(*trajectory);
+                }
+            }
+            Reply::Updated { learner, .. } => {
+                let Stage::Update { sent } = run.stage else { return };
+                let added: Vec<Trajectory> = run.learner.dataset().trajectories.get(sent..).unwrap_or(&[]).to_vec();
+                run.learner = *learner;
+                for tau in added {
+                    add_external(&mut run.learner, tau);
+                }
+                run.version += 1;
+                let tests = run.learner.test_jobs();
+                if tests.is_empty() {
+                    run.learner.end_iteration();
+                    run.stage = Stage::Start;
+                } else {
+                    self.send_episodes(i, tests);
+                }
+            }
+        }
+    }
+
+    /// Send a phase's episode jobs of run `i`.
+    fn send_episodes(&mut self, i: usize, jobs: Vec<EpisodeJob>) {
+        let setup = self.setup;
+        let Some(pool) = self.pool.as_mut() else { return };
+        let run = &mut self.runs[i];
+        for (at, job) in jobs.iter().enumerate() {
+            let job = Box::new(job.clone());
+            let id = pool.submit(|id| Request::Episode { id, setup, job });
+            run.pending.insert(id, at);
+        }
+        let results = vec![None; jobs.len()];
+        run.stage = Stage::Episodes { jobs, results };
+    }
+
+    /// Move run `i` on once its phase's answers are in.
+    fn drive(&mut self, i: usize) {
+        let active = self.active(i);
+        let run = &mut self.runs[i];
+        match &run.stage {
+            Stage::Start if active => {
+                let jobs = run.learner.collection_jobs(run.demonstrators);
+                self.send_episodes(i, jobs);
+            }
+            Stage::Episodes { results, .. } if !run.hold && results.iter().all(Option::is_some) => {
+                let Stage::Episodes { jobs, results } = std::mem::take(&mut run.stage) else { return };
+                let taus: Vec<Trajectory> = results.into_iter().flatten().collect();
+                let testing = jobs.first().is_some_and(|j| j.kind == EpisodeKind::Test);
+                run.filed.push((jobs, taus.clone()));
+                run.version += 1;
+                if testing {
+                    run.learner.add_tests(&taus);
+                    run.learner.end_iteration();
+                    run.last_tests = taus;
+                    run.stage = Stage::Start;
+                } else {
+                    run.learner.add_collected(taus);
+                    let sent = run.learner.dataset().len();
+                    let learner = Box::new(run.learner.clone());
+                    run.stage = Stage::Update { sent };
+                    let Some(pool) = self.pool.as_mut() else { return };
+                    let id = pool.submit(|id| Request::Update { id, learner });
+                    self.runs[i].pending.insert(id, usize::MAX);
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// `Session::add_external_trajectory` on a bare learner: the trajectory
+/// joins the current iteration after those already in it.
+fn add_external(learner: &mut Learner, tau: Trajectory) {
+    let k = learner.iteration();
+    let e = learner.dataset().trajectories.iter().filter(|t| t.header.iteration == k).count();
+    learner.add_trajectory(tau, e);
+}
