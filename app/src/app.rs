@@ -390,6 +390,7 @@ impl TawdiApp {
             "compare": self.runner.config.compare,
             "status": self.runner.status.name(),
             "workers": self.runner.workers(),
+            "worker_stats": self.runner.worker_stats(),
             "run_error": self.runner.error,
             "iteration": self.runner.completed_iterations(),
             "iterations": self.runner.iterations(),

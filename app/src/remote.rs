@@ -92,11 +92,15 @@ pub struct Coordinator {
     pub running: bool,
     /// Why the run stopped (a worker's failure).
     pub error: Option<String>,
+    /// Calls of [`Coordinator::pump`] (a frame's or a worker's answer's),
+    /// and those of them a worker's answer made.
+    pub pumps: u64,
+    pub wakes: u64,
 }
 
 impl Coordinator {
     pub fn new(setup: Setup, pool: Pool, runs: Vec<RemoteRun>) -> Self {
-        Self { setup, pool: Some(pool), runs, target_iterations: 0, running: false, error: None }
+        Self { setup, pool: Some(pool), runs, target_iterations: 0, running: false, error: None, pumps: 0, wakes: 0 }
     }
 
     pub fn workers(&self) -> usize {
@@ -106,6 +110,12 @@ impl Coordinator {
     /// The pool, for the next run (a reset).
     pub fn take_pool(&mut self) -> Option<Pool> {
         self.pool.take()
+    }
+
+    /// The pool's counters and the pumps, for the page's status.
+    pub fn stats(&self) -> serde_json::Value {
+        let stats = self.pool.as_ref().map(|p| p.stats).unwrap_or_default();
+        serde_json::json!({ "pool": stats, "pumps": self.pumps, "wakes": self.wakes })
     }
 
     /// The pool, to hook its workers' message events to this coordinator.
@@ -126,6 +136,7 @@ impl Coordinator {
     /// File the answers that arrived, then send what follows. Returns the
     /// number of answers filed.
     pub fn pump(&mut self) -> usize {
+        self.pumps += 1;
         if !self.running || self.error.is_some() {
             return 0;
         }
@@ -145,7 +156,12 @@ impl Coordinator {
             return filed;
         }
         for i in 0..self.runs.len() {
-            self.drive(i);
+            // Tests filed, then the next collection sent, in one go.
+            for _ in 0..3 {
+                if !self.drive(i) {
+                    break;
+                }
+            }
         }
         // Hand the requests just made to idle workers now.
         if let Some(pool) = self.pool.as_mut() {
@@ -229,17 +245,18 @@ impl Coordinator {
         run.stage = Stage::Episodes { jobs, results };
     }
 
-    /// Move run `i` on once its phase's answers are in.
-    fn drive(&mut self, i: usize) {
+    /// Move run `i` on once its phase's answers are in; true if it moved.
+    fn drive(&mut self, i: usize) -> bool {
         let active = self.active(i);
         let run = &mut self.runs[i];
         match &run.stage {
             Stage::Start if active => {
                 let jobs = run.learner.collection_jobs(run.demonstrators);
                 self.send_episodes(i, jobs);
+                true
             }
             Stage::Episodes { results, .. } if !run.hold && results.iter().all(Option::is_some) => {
-                let Stage::Episodes { jobs, results } = std::mem::take(&mut run.stage) else { return };
+                let Stage::Episodes { jobs, results } = std::mem::take(&mut run.stage) else { return false };
                 let taus: Vec<Trajectory> = results.into_iter().flatten().collect();
                 let testing = jobs.first().is_some_and(|j| j.kind == EpisodeKind::Test);
                 run.filed.push((jobs, taus.clone()));
@@ -249,17 +266,19 @@ impl Coordinator {
                     run.learner.end_iteration();
                     run.last_tests = taus;
                     run.stage = Stage::Start;
+                    true
                 } else {
                     run.learner.add_collected(taus);
                     let sent = run.learner.dataset().len();
                     let learner = Box::new(run.learner.clone());
                     run.stage = Stage::Update { sent };
-                    let Some(pool) = self.pool.as_mut() else { return };
+                    let Some(pool) = self.pool.as_mut() else { return false };
                     let id = pool.submit(|id| Request::Update { id, learner });
                     self.runs[i].pending.insert(id, usize::MAX);
+                    true
                 }
             }
-            _ => {}
+            _ => false,
         }
     }
 }

@@ -69,6 +69,11 @@ pub struct Runner {
     error_told: bool,
 }
 
+/// Steps of the scene's replay per frame in fast-forward (at least; more if
+/// the steps/frame setting asks for more): an excavation episode in about
+/// 15 frames.
+const FAST_FORWARD_REPLAY_STEPS: usize = 40;
+
 /// The focused session's finished episodes, replayed step by step.
 #[derive(Debug, Default)]
 struct Replay {
@@ -127,6 +132,7 @@ impl Runner {
             if let Some(c) = weak.upgrade()
                 && let Ok(mut c) = c.try_borrow_mut()
             {
+                c.wakes += 1;
                 c.pump();
             }
         });
@@ -160,6 +166,11 @@ impl Runner {
         }
         self.error_told = self.error.is_some();
         self.error.clone()
+    }
+
+    /// The workers' traffic (`null` in the frame).
+    pub fn worker_stats(&self) -> serde_json::Value {
+        self.remote.as_ref().map_or(serde_json::Value::Null, |c| c.borrow().stats())
     }
 
     /// How many workers the run is on (0: in the frame).
@@ -311,7 +322,8 @@ impl Runner {
             self.tell_remote(false);
             return work;
         }
-        work += self.replay_steps(steps_per_frame.max(1));
+        let replay = if fast_forward { steps_per_frame.max(FAST_FORWARD_REPLAY_STEPS) } else { steps_per_frame.max(1) };
+        work += self.replay_steps(replay);
         self.hold(fast_forward);
         if !self.replay.is_idle() || !fast_forward {
             // Let a phase the replay just released be filed this frame.
@@ -330,9 +342,22 @@ impl Runner {
                 s.phase = Phase::Train { trainer: None };
             }
         }
-        let idle = c.is_idle() && self.replay.is_idle();
+        // In fast-forward the run does not wait for the scene: a replay
+        // still going when the last phase is filed is dropped.
+        let idle = c.is_idle() && (fast_forward || self.replay.is_idle());
         drop(c);
-        if idle && self.sessions.iter().all(|s| !self.active(s)) {
+        if idle
+            && self
+                .sessions
+                .iter()
+                .all(|s| s.learner().is_done() || s.learner().history().len() >= self.target_iterations)
+        {
+            self.replay = Replay { session: self.focus, ..Replay::default() };
+            for s in &mut self.sessions {
+                if s.learner().is_done() {
+                    s.phase = Phase::Done;
+                }
+            }
             self.status = if self.is_done() { Status::Finished } else { Status::Paused };
             self.tell_remote(false);
         }

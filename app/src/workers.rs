@@ -175,13 +175,46 @@ pub trait Transport {
 /// first and a pause takes effect after the jobs in flight.
 pub struct Pool {
     workers: Vec<(Box<dyn Transport>, Option<u64>)>,
+    /// When each worker's request went out.
+    sent_at: Vec<Option<web_time::Instant>>,
+    /// When each worker's last answer arrived.
+    answered_at: Vec<Option<web_time::Instant>>,
     queue: VecDeque<(u64, String)>,
     next_id: u64,
+    /// What went through the pool (for the page's status and the bench).
+    pub stats: PoolStats,
+}
+
+/// Counters of a pool's traffic.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct PoolStats {
+    /// Answers received.
+    pub answers: u64,
+    /// Seconds from sending a request to its answer, summed over the
+    /// workers (divided by the wall time and the workers: their use).
+    pub busy_s: f64,
+    /// Bytes of JSON sent and received.
+    pub bytes_sent: u64,
+    pub bytes_received: u64,
+    /// Seconds a worker waited between an answer's arrival and its next
+    /// request while requests were queued or about to be (summed), the
+    /// longest such wait, and how many waits were over 0.1 s.
+    pub idle_s: f64,
+    pub longest_idle_s: f64,
+    pub long_idles: u64,
 }
 
 impl Pool {
     pub fn new(workers: Vec<Box<dyn Transport>>) -> Self {
-        Self { workers: workers.into_iter().map(|w| (w, None)).collect(), queue: VecDeque::new(), next_id: 1 }
+        let n = workers.len();
+        Self {
+            workers: workers.into_iter().map(|w| (w, None)).collect(),
+            sent_at: vec![None; n],
+            answered_at: vec![None; n],
+            queue: VecDeque::new(),
+            next_id: 1,
+            stats: PoolStats::default(),
+        }
     }
 
     /// `n` worker threads (the native app and the tests).
@@ -217,8 +250,14 @@ impl Pool {
     /// A message a worker sends that is not a reply is a `Failed` one.
     pub fn poll(&mut self) -> Vec<Reply> {
         let mut replies = Vec::new();
-        for (worker, busy) in &mut self.workers {
+        for (n, (worker, busy)) in self.workers.iter_mut().enumerate() {
             for text in worker.receive() {
+                self.stats.answers += 1;
+                self.stats.bytes_received += text.len() as u64;
+                if let Some(at) = self.sent_at[n].take() {
+                    self.stats.busy_s += at.elapsed().as_secs_f64();
+                }
+                self.answered_at[n] = Some(web_time::Instant::now());
                 let reply = serde_json::from_str::<Reply>(&text).unwrap_or_else(|e| Reply::Failed {
                     id: busy.unwrap_or(0),
                     error: format!("a worker's answer could not be read: {e}"),
@@ -229,11 +268,19 @@ impl Pool {
                 replies.push(reply);
             }
         }
-        for (worker, busy) in &mut self.workers {
+        for (n, (worker, busy)) in self.workers.iter_mut().enumerate() {
             if busy.is_none()
                 && worker.failure().is_none()
                 && let Some((id, text)) = self.queue.pop_front()
             {
+                self.stats.bytes_sent += text.len() as u64;
+                self.sent_at[n] = Some(web_time::Instant::now());
+                if let Some(at) = self.answered_at[n].take() {
+                    let idle = at.elapsed().as_secs_f64();
+                    self.stats.idle_s += idle;
+                    self.stats.longest_idle_s = self.stats.longest_idle_s.max(idle);
+                    self.stats.long_idles += u64::from(idle > 0.1);
+                }
                 worker.send(text);
                 *busy = Some(id);
             }
@@ -445,5 +492,44 @@ mod tests {
             std::thread::sleep(std::time::Duration::from_millis(2));
         }
         assert_eq!(answered, vec![next], "only the request after the reset is answered");
+    }
+}
+
+#[cfg(test)]
+mod wire_cost {
+    use super::*;
+
+    /// Prints what one excavation episode and one learner cost on the wire
+    /// (a measurement, no assertion): `cargo test -p tawdi-app --lib -- --ignored wire_cost --nocapture`.
+    #[test]
+    #[ignore = "a measurement"]
+    fn wire_cost_of_an_excavation_episode_and_learner() {
+        let config = crate::settings::RunConfig::for_task(TaskKind::Excavation);
+        let setup = Setup { task: config.task, support_noise: config.support_noise() };
+        let mut scenario = setup.scenario();
+        let shape = tawdi::alg1::ScenarioShape::of(&scenario);
+        let learner = Learner::new(tawdi::Method::TawDi, config.method_config(), 1, shape.obs_dim, shape.action_dim);
+        let job = learner.collection_job(0, shape.demonstrators);
+        let t0 = web_time::Instant::now();
+        let tau = job.run(&mut scenario);
+        let run_s = t0.elapsed().as_secs_f64();
+        let reply = Reply::Episode { id: 1, trajectory: Box::new(tau) };
+        let t0 = web_time::Instant::now();
+        let text = encode(&reply);
+        let enc = t0.elapsed().as_secs_f64();
+        let t0 = web_time::Instant::now();
+        let back: Reply = serde_json::from_str(&text).unwrap();
+        let dec = t0.elapsed().as_secs_f64();
+        println!(
+            "episode: run {:.1} ms, {} steps, reply {} bytes, encode {:.1} ms, decode {:.1} ms",
+            run_s * 1e3,
+            match &back {
+                Reply::Episode { trajectory, .. } => trajectory.len(),
+                _ => 0,
+            },
+            text.len(),
+            enc * 1e3,
+            dec * 1e3
+        );
     }
 }

@@ -114,9 +114,11 @@ pub fn test(installs: ToolInstalls) -> Result<()> {
 }
 
 /// `cargo xtask bench browser`: build the release bundle and time one whole
-/// TAW-DI excavation run in headless Chromium beside the same run natively,
-/// with the test binary in the release profile so that the native figure is
-/// the optimised core's (docs/performance.md, Browser).
+/// TAW-DI excavation run in headless Chromium on the page's Web Workers and
+/// in the frame, beside the same run natively, with the test binary in the
+/// release profile so that the native figure is the optimised core's; the
+/// table goes to `docs/browser-bench.md` (generated; docs/performance.md,
+/// Browser).
 pub fn browser_bench() -> Result<()> {
     let root = crate::root();
     ensure_wasm_target()?;
@@ -124,8 +126,16 @@ pub fn browser_bench() -> Result<()> {
     let binaryen = ensure_binaryen(&root)?;
     build_bundle(&root, &binaryen, &root.join("dist"))?;
     bundle_size(&root.join("dist"))?;
-    step("one whole TAW-DI excavation run in headless Chromium, and natively beside it");
-    run(&mut page_tests(&root, &["--release"], &["--exact", WHOLE_RUN_TEST]), "the browser whole-run bench")
+    step("one whole TAW-DI excavation run in headless Chromium on workers, in the frame, and natively");
+    let md = root.join("docs").join("browser-bench.md");
+    let mut bench = page_tests(&root, &["--release"], &["--exact", WHOLE_RUN_TEST]);
+    bench.env("TAWDI_BROWSER_BENCH_MD", &md);
+    if let Ok(out) = Command::new("date").args(["-u", "+%Y-%m-%d %H:%M UTC"]).output() {
+        bench.env("TAWDI_BENCH_DATE", String::from_utf8_lossy(&out.stdout).trim());
+    }
+    run(&mut bench, "the browser whole-run bench")?;
+    step(&format!("wrote {}", md.display()));
+    Ok(())
 }
 
 /// `cargo test <cargo_args> --workspace --test e2e_page -- --ignored
