@@ -24,7 +24,7 @@ use crate::tasks::HumanInput;
 const BUDGET: Duration = Duration::from_millis(8);
 /// The longest wait between frames in fast-forward on workers.
 const FAST_FORWARD_REDRAW_MAX: Duration = Duration::from_secs(1);
-/// The most workers a run takes (`#workers=N` sets another cap).
+/// The most workers a run takes.
 const MAX_WORKERS: usize = 8;
 const FAST_BUDGET: Duration = Duration::from_millis(14);
 /// In fast-forward, when the browser's painting makes frames slow (software
@@ -97,18 +97,19 @@ impl TawdiApp {
     /// Shared by the web and native shells.
     pub fn new(cc: &eframe::CreationContext<'_>) -> Self {
         let stored: Settings = cc.storage.and_then(|s| eframe::get_value(s, eframe::APP_KEY)).unwrap_or_default();
-        let cap =
-            crate::hash::hash_number(&platform::read_hash().unwrap_or_default(), "workers").unwrap_or(MAX_WORKERS);
-        Self::with_settings(stored).with_workers(cap)
+        let asked = crate::hash::hash_number(&platform::read_hash().unwrap_or_default(), "workers");
+        Self::with_settings(stored).with_workers(asked)
     }
 
-    /// Run on up to `cap` workers (`#workers=N`; 0: in the frame). Where
-    /// there are none to be had the run stays in the frame, with a notice.
-    pub fn with_workers(mut self, cap: usize) -> Self {
-        if cap == 0 {
+    /// Run on workers: `Some(n)` exactly `n` (`#workers=N`, at most
+    /// [`MAX_WORKERS`]; 0: in the frame), `None` one fewer than the cores
+    /// (the UI thread keeps one), at least one, at most [`MAX_WORKERS`].
+    /// Where none start the run stays in the frame, with a notice.
+    pub fn with_workers(mut self, asked: Option<usize>) -> Self {
+        if asked == Some(0) {
             return self;
         }
-        match platform::spawn_workers(cap) {
+        match platform::spawn_workers(asked.map(|n| n.min(MAX_WORKERS)), MAX_WORKERS) {
             Ok(pool) => {
                 let runner = std::mem::replace(&mut self.runner, Runner::new(self.settings.run.clone()));
                 self.runner = runner.with_pool(Some(pool));

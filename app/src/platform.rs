@@ -59,19 +59,21 @@ mod web {
 
     use super::{PlatformError, Received};
 
-    /// The run's workers: as many Web Workers as the browser's cores minus
-    /// the UI thread's (`navigator.hardwareConcurrency - 1`), at least one,
-    /// at most `cap`. Each is an instance of this page's own wasm module:
+    /// The run's workers: `exactly` this many Web Workers, or as many as the
+    /// browser's cores minus the UI thread's
+    /// (`navigator.hardwareConcurrency - 1`), at least one, at most `cap`. Each is an instance of this page's own wasm module:
     /// the module compiled for the page is posted to it (not fetched again)
     /// with the URL of wasm-bindgen's glue, which it imports; it answers
     /// with [`crate::workers::Worker::answer_json`] (`tawdi_worker_answer`,
     /// exported by `main.rs`). An error (no module script on the page, a
     /// browser without module workers) is the caller's cue to run in the
     /// frame instead.
-    pub fn spawn_workers(cap: usize) -> Result<crate::workers::Pool, String> {
+    pub fn spawn_workers(exactly: Option<usize>, cap: usize) -> Result<crate::workers::Pool, String> {
         let window = web_sys::window().ok_or("no window")?;
         let cores = window.navigator().hardware_concurrency();
-        let n = if cores.is_finite() { (cores as usize).saturating_sub(1) } else { 1 }.clamp(1, cap.max(1));
+        let n = exactly
+            .unwrap_or_else(|| if cores.is_finite() { (cores as usize).saturating_sub(1) } else { 1 })
+            .clamp(1, cap.max(1));
         let document = window.document().ok_or("no document")?;
         let link = document
             .query_selector("link[rel=modulepreload]")
@@ -400,11 +402,11 @@ mod native {
 
     use super::{PlatformError, Received};
 
-    /// The run's workers: threads, one fewer than the machine's cores (at
-    /// least one, at most `cap`).
-    pub fn spawn_workers(cap: usize) -> Result<crate::workers::Pool, String> {
+    /// The run's workers: `exactly` this many threads, or one fewer than
+    /// the machine's cores (at least one, at most `cap`).
+    pub fn spawn_workers(exactly: Option<usize>, cap: usize) -> Result<crate::workers::Pool, String> {
         let cores = std::thread::available_parallelism().map_or(2, usize::from);
-        Ok(crate::workers::Pool::threads(cores.saturating_sub(1).clamp(1, cap.max(1))))
+        Ok(crate::workers::Pool::threads(exactly.unwrap_or(cores.saturating_sub(1)).clamp(1, cap.max(1))))
     }
 
     /// Natively, files are opened by path (or dropped on the window).

@@ -70,9 +70,9 @@ pub struct Runner {
 }
 
 /// Steps of the scene's replay per frame in fast-forward (at least; more if
-/// the steps/frame setting asks for more): an excavation episode in about
-/// 15 frames.
-const FAST_FORWARD_REPLAY_STEPS: usize = 40;
+/// the steps/frame setting asks for more): an excavation episode in 50
+/// frames, at a few milliseconds of physics a frame.
+const FAST_FORWARD_REPLAY_STEPS: usize = 12;
 
 /// The focused session's finished episodes, replayed step by step.
 #[derive(Debug, Default)]

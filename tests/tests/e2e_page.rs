@@ -638,7 +638,11 @@ struct PageRun {
 /// One whole TAW-DI excavation run in a fresh page opened at `#{start}`
 /// (which may set `workers=N`), in fast-forward as a student would press it.
 fn whole_page_run(driver: &ChromeDriver, chromium: &str, server: &StaticServer, start: &str) -> PageRun {
-    let profile = std::env::temp_dir().join(format!("tawdi-e2e-whole-run-{}-{}", std::process::id(), start.len()));
+    let profile = std::env::temp_dir().join(format!(
+        "tawdi-e2e-whole-run-{}-{}",
+        std::process::id(),
+        start.replace(['=', '&'], "-")
+    ));
     let _ = std::fs::remove_dir_all(&profile);
     let session = driver.session(chromium, 1400, 860, &profile).unwrap();
     let load = || std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim().to_string();
@@ -698,9 +702,10 @@ fn whole_page_run(driver: &ChromeDriver, chromium: &str, server: &StaticServer, 
 /// One whole TAW-DI excavation run at the page's default settings (K = 10,
 /// E = 2, 100 epochs, the task's β, σ and tests per iteration, seed 1:
 /// `RunConfig::for_task`, which is the native protocol's
-/// `MethodConfig::for_task`), three ways in one bench, one after the other:
-/// in the page on its Web Workers, in the page in the frame (`#workers=0`,
-/// the fallback) and natively on one thread in this process. Prints (does
+/// `MethodConfig::for_task`), four ways in one bench, one after the other:
+/// in the page on its Web Workers (cores − 1), in the page in the frame
+/// (`#workers=0`, the fallback), in the page on two workers
+/// (`#workers=2`) and natively on one thread in this process. Prints (does
 /// not assert a time) each wall time, the frame rates over the run (the
 /// test counts the page's frames each second), the UI thread's own work per
 /// frame from the app's frame statistics (median and 95th percentile, over
@@ -725,6 +730,9 @@ fn whole_excavation_run_wall_time_and_fps() {
     let runs = [
         ("workers", workers),
         ("in the frame", whole_page_run(&driver, &chromium, &server, "task=excavation&workers=0")),
+        // Both cores on workers (#workers=2 asks for exactly two): what a
+        // second core gives while the UI thread only draws.
+        ("two workers", whole_page_run(&driver, &chromium, &server, "task=excavation&workers=2")),
     ];
     let ms = |v: &Value| v.as_f64().map_or("n/a".to_string(), |x| format!("{x:.1} ms"));
     for (name, r) in &runs {
@@ -778,9 +786,10 @@ fn whole_excavation_run_wall_time_and_fps() {
         native_cpu.map_or("n/a".to_string(), |c| format!("{c:.1} s")),
     );
     println!(
-        "browser / native wall: workers {:.2}, in the frame {:.2}; in the frame / workers {:.2}",
+        "browser / native wall: workers {:.2}, in the frame {:.2}, two workers {:.2}; in the frame / workers {:.2}",
         runs[0].1.wall / native_wall,
         runs[1].1.wall / native_wall,
+        runs[2].1.wall / native_wall,
         runs[1].1.wall / runs[0].1.wall,
     );
     if let Ok(path) = std::env::var("TAWDI_BROWSER_BENCH_MD") {
@@ -840,6 +849,7 @@ fn whole_excavation_run_wall_time_and_fps() {
     }
     assert!(runs[0].1.last["workers"].as_u64().unwrap_or(0) >= 1, "{}", runs[0].1.last);
     assert_eq!(runs[1].1.last["workers"].as_u64(), Some(0), "{}", runs[1].1.last);
+    assert_eq!(runs[2].1.last["workers"].as_u64(), Some(2), "{}", runs[2].1.last);
 }
 
 /// Where no worker can start (here: a page that names no module script for
