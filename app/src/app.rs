@@ -22,7 +22,8 @@ use crate::tasks::HumanInput;
 
 /// Work done per frame at watchable speed and in fast-forward.
 const BUDGET: Duration = Duration::from_millis(8);
-/// The longest wait between frames in fast-forward on workers.
+/// The shortest and longest wait between frames in fast-forward on workers.
+const FAST_FORWARD_REDRAW_MIN: Duration = Duration::from_millis(750);
 const FAST_FORWARD_REDRAW_MAX: Duration = Duration::from_secs(1);
 /// The most workers a run takes.
 const MAX_WORKERS: usize = 8;
@@ -424,15 +425,17 @@ impl TawdiApp {
     }
 
     /// The wait before the next frame in fast-forward on workers: three
-    /// times what the last frame cost beyond the wait asked for before it
-    /// (at most 1 s), so drawing takes at most about a quarter of the time
-    /// and the workers the rest. With a GPU a frame costs milliseconds and
-    /// the scene animates; with software WebGL (≈ 0.3 s a frame here, spread
-    /// over the cores the workers need) the page redraws about once a second.
+    /// times what the last frame cost beyond the wait asked for before it,
+    /// between [`FAST_FORWARD_REDRAW_MIN`] and [`FAST_FORWARD_REDRAW_MAX`]:
+    /// fast-forward shows progress about once a second (input still redraws
+    /// at once) and leaves the cores to the workers. Measured with software
+    /// WebGL, where painting a frame takes ≈ 0.1–0.3 s of the main thread
+    /// and more of the rasteriser's threads on the cores the workers need
+    /// (docs/browser-bench.md).
     fn fast_forward_redraw(&mut self) -> Duration {
         let interval = Duration::from_secs_f32(self.frames.last_interval.unwrap_or(0.0).max(0.0));
         let cost = interval.saturating_sub(self.redraw_delay);
-        self.redraw_delay = (3 * cost).min(FAST_FORWARD_REDRAW_MAX);
+        self.redraw_delay = (3 * cost).clamp(FAST_FORWARD_REDRAW_MIN, FAST_FORWARD_REDRAW_MAX);
         self.redraw_delay
     }
 
