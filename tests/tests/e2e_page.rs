@@ -710,7 +710,7 @@ fn whole_page_run(driver: &ChromeDriver, chromium: &str, server: &StaticServer, 
 /// test counts the page's frames each second), the UI thread's own work per
 /// frame from the app's frame statistics (median and 95th percentile, over
 /// the run and over the frames while a policy trained) and the ratios.
-/// Asserts only that both pages' last test achievement is the native run's.
+/// Asserts only that each page's last test achievement is the native run's.
 #[test]
 #[ignore = "a benchmark: needs the bundle in dist/ (cargo xtask demo --dist dist) and chromedriver; run by `cargo xtask bench browser`"]
 fn whole_excavation_run_wall_time_and_fps() {
@@ -801,7 +801,7 @@ fn whole_excavation_run_wall_time_and_fps() {
              default excavation settings (K = 10, E = 2, 100 epochs, 10 tests per iteration, seed 1) \
              in fast-forward, in headless Chromium (software WebGL, 1400×860) on this machine ({} \
              cores), one run after the other; then the same run natively on one thread (test binary \
-             built {}). The page's last test achievement equals the native run's in both (asserted).\n\n\
+             built {}). The page's last test achievement equals the native run's in every page run (asserted).\n\n\
              | | workers | wall (s) | × native | fps median (p5) | UI work per frame p50 / p95 (ms) | while training p50 / p95 (ms) | load before → after |\n\
              |---|---|---|---|---|---|---|---|\n",
             std::env::var("TAWDI_BENCH_DATE").unwrap_or_else(|_| "an unrecorded date".into()),
