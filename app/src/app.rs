@@ -103,8 +103,8 @@ impl TawdiApp {
     }
 
     /// Run on workers: `Some(n)` exactly `n` (`#workers=N`, at most
-    /// [`MAX_WORKERS`]; 0: in the frame), `None` one fewer than the cores
-    /// (the UI thread keeps one), at least one, at most [`MAX_WORKERS`].
+    /// `MAX_WORKERS`; 0: in the frame), `None` one fewer than the cores
+    /// (the UI thread keeps one), at least one, at most `MAX_WORKERS`.
     /// Where none start the run stays in the frame, with a notice.
     pub fn with_workers(mut self, asked: Option<usize>) -> Self {
         if asked == Some(0) {
@@ -426,7 +426,7 @@ impl TawdiApp {
 
     /// The wait before the next frame in fast-forward on workers: three
     /// times what the last frame cost beyond the wait asked for before it,
-    /// between [`FAST_FORWARD_REDRAW_MIN`] and [`FAST_FORWARD_REDRAW_MAX`]:
+    /// between `FAST_FORWARD_REDRAW_MIN` and `FAST_FORWARD_REDRAW_MAX`:
     /// fast-forward shows progress about once a second (input still redraws
     /// at once) and leaves the cores to the workers. Measured with software
     /// WebGL, where painting a frame takes ≈ 0.1–0.3 s of the main thread
