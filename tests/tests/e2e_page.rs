@@ -204,8 +204,12 @@ fn frame_rate_during_runs() {
             let session = driver.session(&chromium.to_string_lossy(), 1400, 860, &profile).unwrap();
             let hash = format!("task={name}&method=taw-di&K=10&seed=1&run=1&ff={ff}&spf=2");
             session.navigate(&server.url(&format!("index.html#{hash}"))).unwrap();
+            // 120 frames, or 30 s of them: fast-forward on workers redraws
+            // about once a second by design (docs/decisions.md §22).
+            let t0 = Instant::now();
             let s = wait_for(&session, "frames of a run", Duration::from_secs(300), |s| {
-                s["run_frames"].as_u64().unwrap_or(0) >= 120 || s["status"] == "finished"
+                let frames = s["run_frames"].as_u64().unwrap_or(0);
+                frames >= 120 || s["status"] == "finished" || (frames >= 10 && t0.elapsed() >= Duration::from_secs(30))
             });
             println!(
                 "fps {name} {}: median {:.1}, 5th percentile {:.1} over {} frames; app work per frame {:.1} ms, of which compute {:.1} ms (medians); first frame {:.0} ms after navigation start",
