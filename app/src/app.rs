@@ -111,10 +111,7 @@ impl TawdiApp {
             return self;
         }
         match platform::spawn_workers(asked.map(|n| n.min(MAX_WORKERS)), MAX_WORKERS) {
-            Ok(pool) => {
-                let runner = std::mem::replace(&mut self.runner, Runner::new(self.settings.run.clone()));
-                self.runner = runner.with_pool(Some(pool));
-            }
+            Ok(pool) => self.runner.use_pool(Some(pool)),
             Err(e) => {
                 self.notify(Notice::Info(format!(
                     "No workers here ({e}): the run computes in the page's frames, more slowly, and the page answers between slices."

@@ -182,12 +182,14 @@ impl Coordinator {
         }
     }
 
-    /// Use `policy` as run `i`'s π (a loaded file) until its next training;
-    /// test jobs already out keep the policy they were sent with.
-    pub fn install_policy(&mut self, i: usize, policy: Policy) {
+    /// Use `policy` as run `i`'s π (a loaded file) until its next training,
+    /// `tests` (its rollouts) as the latest tests until the next ones; test
+    /// jobs already out keep the policy they were sent with.
+    pub fn install_policy(&mut self, i: usize, policy: Policy, tests: Vec<Trajectory>) {
         if let Some(run) = self.runs.get_mut(i)
             && run.learner.install_policy(policy).is_ok()
         {
+            run.last_tests = tests;
             run.version += 1;
         }
     }

@@ -120,7 +120,13 @@ impl Runner {
     /// Run on `pool`'s workers (`None` or no workers: in the frame). Call
     /// before the first frame's [`Runner::advance`].
     pub fn with_pool(mut self, pool: Option<Pool>) -> Self {
-        let Some(mut pool) = pool.filter(|p| !p.is_empty()) else { return self };
+        self.use_pool(pool);
+        self
+    }
+
+    /// [`Runner::with_pool`] on this runner, in place.
+    pub fn use_pool(&mut self, pool: Option<Pool>) {
+        let Some(mut pool) = pool.filter(|p| !p.is_empty()) else { return };
         pool.clear();
         let runs =
             self.sessions.iter().map(|s| RemoteRun::new(s.learner().clone(), s.scenario.demonstrators.len())).collect();
@@ -142,8 +148,6 @@ impl Runner {
         self.seen = vec![0; self.sessions.len()];
         self.replay = Replay { session: self.focus, ..Replay::default() };
         self.remote = Some(coordinator);
-        self.sync_remote();
-        self
     }
 
     /// The workers, handed on to the next runner (a reset).
@@ -235,7 +239,6 @@ impl Runner {
         }
         if let Some(c) = &self.remote {
             c.borrow_mut().add_external_trajectory(tau);
-            self.sync_remote();
         }
     }
 
@@ -246,12 +249,9 @@ impl Runner {
         if s.install_policy(policy.clone()).is_err() {
             return;
         }
-        s.last_tests = tests;
+        s.last_tests = tests.clone();
         if let Some(c) = &self.remote {
-            c.borrow_mut().install_policy(i, policy);
-            // The coordinator's copy now has the policy; the sessions keep
-            // the rollouts shown until the next tests.
-            self.seen[i] = c.borrow().runs[i].version;
+            c.borrow_mut().install_policy(i, policy, tests);
         }
     }
 
@@ -316,7 +316,7 @@ impl Runner {
         }
         self.hold(fast_forward);
         let mut work = coordinator.borrow_mut().pump();
-        work += self.sync_remote_with(fast_forward);
+        work += self.sync_remote(fast_forward);
         if self.error.is_some() {
             self.status = Status::Paused;
             self.tell_remote(false);
@@ -328,7 +328,7 @@ impl Runner {
         if !self.replay.is_idle() || !fast_forward {
             // Let a phase the replay just released be filed this frame.
             work += coordinator.borrow_mut().pump();
-            work += self.sync_remote_with(fast_forward);
+            work += self.sync_remote(fast_forward);
         }
         let c = coordinator.borrow();
         for (i, s) in self.sessions.iter_mut().enumerate() {
@@ -375,13 +375,9 @@ impl Runner {
         }
     }
 
-    fn sync_remote(&mut self) -> usize {
-        self.sync_remote_with(true)
-    }
-
     /// Take the coordinator's learners into the sessions, and the focused
     /// run's filed phases into the replay. Returns the number of phases.
-    fn sync_remote_with(&mut self, fast_forward: bool) -> usize {
+    fn sync_remote(&mut self, fast_forward: bool) -> usize {
         let Some(coordinator) = self.remote.clone() else { return 0 };
         let mut c = coordinator.borrow_mut();
         if self.error.is_none() {
