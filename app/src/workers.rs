@@ -53,6 +53,33 @@ impl Request {
     }
 }
 
+/// What a worker sends back: its reply and what it spent on it.
+#[derive(Clone, Debug, Deserialize)]
+struct Answer {
+    #[serde(default)]
+    times: WorkerTimes,
+    reply: Reply,
+}
+
+/// Seconds a worker spent on one request, by its own clock: reading the
+/// request's JSON, running the episode or the update, writing the reply's.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct WorkerTimes {
+    pub read_s: f64,
+    pub episode_s: f64,
+    pub update_s: f64,
+    pub write_s: f64,
+}
+
+impl WorkerTimes {
+    fn add(&mut self, other: WorkerTimes) {
+        self.read_s += other.read_s;
+        self.episode_s += other.episode_s;
+        self.update_s += other.update_s;
+        self.write_s += other.write_s;
+    }
+}
+
 /// What a worker answers.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub enum Reply {
@@ -116,13 +143,33 @@ impl Worker {
         }
     }
 
-    /// [`Worker::answer`] on the wire: a request's JSON in, the reply's out.
+    /// [`Worker::answer`] on the wire: a request's JSON in, the answer's
+    /// out (the reply and how long the worker took to read the request, do
+    /// it and write the reply: [`Answer`]).
     pub fn answer_json(&mut self, text: &str) -> String {
-        let reply = match serde_json::from_str::<Request>(text) {
-            Ok(request) => self.answer(request),
-            Err(e) => Reply::Failed { id: 0, error: format!("a request the worker cannot read: {e}") },
+        let t0 = web_time::Instant::now();
+        let request = serde_json::from_str::<Request>(text);
+        let read_s = t0.elapsed().as_secs_f64();
+        let t1 = web_time::Instant::now();
+        let (reply, update) = match request {
+            Ok(request) => {
+                let update = matches!(request, Request::Update { .. });
+                (self.answer(request), update)
+            }
+            Err(e) => (Reply::Failed { id: 0, error: format!("a request the worker cannot read: {e}") }, false),
         };
-        encode(&reply)
+        let work_s = t1.elapsed().as_secs_f64();
+        let t2 = web_time::Instant::now();
+        let reply = encode(&reply);
+        let times = WorkerTimes {
+            read_s,
+            episode_s: if update { 0.0 } else { work_s },
+            update_s: if update { work_s } else { 0.0 },
+            write_s: t2.elapsed().as_secs_f64(),
+        };
+        // The reply is already JSON: the envelope is written around it
+        // rather than parsed back into a value.
+        format!("{{\"times\":{},\"reply\":{reply}}}", encode(&times))
     }
 
     fn scenario(&mut self, setup: Setup) -> &mut Scenario {
@@ -170,19 +217,45 @@ pub trait Transport {
     }
 }
 
-/// The workers and the requests waiting for one. Each worker has at most
-/// one request at a time, so a queued request goes to whichever is free
-/// first and a pause takes effect after the jobs in flight.
+/// The workers and the requests waiting for one.
+///
+/// A free worker takes the next request; a worker whose one request is an
+/// episode also takes the one after it ([`DEPTH`]), so that it starts on it
+/// the moment it answers instead of waiting for the UI thread to read the
+/// answer and send the next (in the page that wait is the UI thread's
+/// frame, often as long as an episode). An update (a training, seconds
+/// long) is never followed on its worker: the requests behind it go to
+/// the others. Requests sent with [`Pool::submit`] go before those sent
+/// with [`Pool::submit_later`] (the tests of a closed iteration, which
+/// nothing waits for). Which worker runs what, and in which order, does
+/// not change a result: each request carries all its inputs.
 pub struct Pool {
-    workers: Vec<(Box<dyn Transport>, Option<u64>)>,
-    /// When each worker's request went out.
-    sent_at: Vec<Option<web_time::Instant>>,
-    /// When each worker's last answer arrived.
+    /// Each worker and its requests in flight, oldest first.
+    workers: Vec<(Box<dyn Transport>, VecDeque<InFlight>)>,
+    /// Since when each worker has had a request (its busy stretch).
+    busy_since: Vec<Option<web_time::Instant>>,
+    /// When each worker's last answer arrived with nothing left in flight.
     answered_at: Vec<Option<web_time::Instant>>,
-    queue: VecDeque<(u64, String)>,
+    queue: VecDeque<Queued>,
+    later: VecDeque<Queued>,
     next_id: u64,
     /// What went through the pool (for the page's status and the bench).
     pub stats: PoolStats,
+}
+
+/// Requests a worker holds at most: the one it runs and the next.
+pub const DEPTH: usize = 2;
+
+struct Queued {
+    id: u64,
+    text: String,
+    episode: bool,
+}
+
+#[derive(Clone, Copy)]
+struct InFlight {
+    id: u64,
+    episode: bool,
 }
 
 /// Counters of a pool's traffic.
@@ -190,8 +263,9 @@ pub struct Pool {
 pub struct PoolStats {
     /// Answers received.
     pub answers: u64,
-    /// Seconds from sending a request to its answer, summed over the
-    /// workers (divided by the wall time and the workers: their use).
+    /// Seconds in which a worker had a request in flight, from sending it
+    /// to reading the last answer, summed over the workers (divided by the
+    /// wall time and the workers: their use).
     pub busy_s: f64,
     /// Bytes of JSON sent and received.
     pub bytes_sent: u64,
@@ -202,16 +276,24 @@ pub struct PoolStats {
     pub idle_s: f64,
     pub longest_idle_s: f64,
     pub long_idles: u64,
+    /// The workers' own account of their busy time, summed ([`WorkerTimes`]):
+    /// what `busy_s` has beyond it is the messages' passage and the wait for
+    /// the UI thread to take the answer.
+    pub worker: WorkerTimes,
+    /// Seconds the UI thread spent writing requests and reading answers.
+    pub ui_write_s: f64,
+    pub ui_read_s: f64,
 }
 
 impl Pool {
     pub fn new(workers: Vec<Box<dyn Transport>>) -> Self {
         let n = workers.len();
         Self {
-            workers: workers.into_iter().map(|w| (w, None)).collect(),
-            sent_at: vec![None; n],
+            workers: workers.into_iter().map(|w| (w, VecDeque::new())).collect(),
+            busy_since: vec![None; n],
             answered_at: vec![None; n],
             queue: VecDeque::new(),
+            later: VecDeque::new(),
             next_id: 1,
             stats: PoolStats::default(),
         }
@@ -238,54 +320,109 @@ impl Pool {
         self.workers.is_empty()
     }
 
-    /// Queue the request `make` builds with its id; returns the id.
+    /// Queue the request `make` builds with its id, before those of
+    /// [`Pool::submit_later`]; returns the id.
     pub fn submit(&mut self, make: impl FnOnce(u64) -> Request) -> u64 {
-        let id = self.next_id;
-        self.next_id += 1;
-        self.queue.push_back((id, encode(&make(id))));
+        let queued = self.encode(make);
+        let id = queued.id;
+        self.queue.push_back(queued);
         id
     }
 
-    /// Collect the answers, then give every free worker the next request.
+    /// Queue a request that nothing waits for: it goes after every request
+    /// of [`Pool::submit`], queued now or later.
+    pub fn submit_later(&mut self, make: impl FnOnce(u64) -> Request) -> u64 {
+        let queued = self.encode(make);
+        let id = queued.id;
+        self.later.push_back(queued);
+        id
+    }
+
+    fn encode(&mut self, make: impl FnOnce(u64) -> Request) -> Queued {
+        let id = self.next_id;
+        self.next_id += 1;
+        let t0 = web_time::Instant::now();
+        let request = make(id);
+        let episode = matches!(request, Request::Episode { .. });
+        let text = encode(&request);
+        self.stats.ui_write_s += t0.elapsed().as_secs_f64();
+        Queued { id, text, episode }
+    }
+
+    /// Requests waiting for a worker.
+    pub fn queued(&self) -> usize {
+        self.queue.len() + self.later.len()
+    }
+
+    /// Collect the answers, then hand out the queued requests.
     /// A message a worker sends that is not a reply is a `Failed` one.
     pub fn poll(&mut self) -> Vec<Reply> {
         let mut replies = Vec::new();
-        for (n, (worker, busy)) in self.workers.iter_mut().enumerate() {
+        for (n, (worker, flight)) in self.workers.iter_mut().enumerate() {
             for text in worker.receive() {
                 self.stats.answers += 1;
                 self.stats.bytes_received += text.len() as u64;
-                if let Some(at) = self.sent_at[n].take() {
-                    self.stats.busy_s += at.elapsed().as_secs_f64();
+                let t0 = web_time::Instant::now();
+                let reply = match serde_json::from_str::<Answer>(&text) {
+                    Ok(answer) => {
+                        self.stats.worker.add(answer.times);
+                        answer.reply
+                    }
+                    Err(e) => Reply::Failed {
+                        id: flight.front().map_or(0, |f| f.id),
+                        error: format!("a worker's answer could not be read: {e}"),
+                    },
+                };
+                self.stats.ui_read_s += t0.elapsed().as_secs_f64();
+                // A worker answers in order; an answer it could not tie to
+                // a request (id 0) is its oldest one's.
+                match flight.iter().position(|f| f.id == reply.id()) {
+                    Some(at) => {
+                        flight.remove(at);
+                    }
+                    None if reply.id() == 0 => {
+                        flight.pop_front();
+                    }
+                    None => {}
                 }
-                self.answered_at[n] = Some(web_time::Instant::now());
-                let reply = serde_json::from_str::<Reply>(&text).unwrap_or_else(|e| Reply::Failed {
-                    id: busy.unwrap_or(0),
-                    error: format!("a worker's answer could not be read: {e}"),
-                });
-                if *busy == Some(reply.id()) || reply.id() == 0 {
-                    *busy = None;
+                if flight.is_empty() {
+                    if let Some(at) = self.busy_since[n].take() {
+                        self.stats.busy_s += at.elapsed().as_secs_f64();
+                    }
+                    self.answered_at[n] = Some(web_time::Instant::now());
                 }
                 replies.push(reply);
             }
         }
-        for (n, (worker, busy)) in self.workers.iter_mut().enumerate() {
-            if busy.is_none()
-                && worker.failure().is_none()
-                && let Some((id, text)) = self.queue.pop_front()
-            {
-                self.stats.bytes_sent += text.len() as u64;
-                self.sent_at[n] = Some(web_time::Instant::now());
-                if let Some(at) = self.answered_at[n].take() {
-                    let idle = at.elapsed().as_secs_f64();
-                    self.stats.idle_s += idle;
-                    self.stats.longest_idle_s = self.stats.longest_idle_s.max(idle);
-                    self.stats.long_idles += u64::from(idle > 0.1);
+        self.dispatch();
+        replies
+    }
+
+    /// Every free worker takes a request, then every worker running one
+    /// episode takes the next ([`Pool`]).
+    fn dispatch(&mut self) {
+        for depth in 0..DEPTH {
+            for n in 0..self.workers.len() {
+                let (worker, flight) = &mut self.workers[n];
+                let takes = flight.len() == depth && (depth == 0 || flight.iter().all(|f| f.episode));
+                if !takes || worker.failure().is_some() {
+                    continue;
                 }
-                worker.send(text);
-                *busy = Some(id);
+                let Some(q) = self.queue.pop_front().or_else(|| self.later.pop_front()) else { return };
+                self.stats.bytes_sent += q.text.len() as u64;
+                if flight.is_empty() {
+                    self.busy_since[n] = Some(web_time::Instant::now());
+                    if let Some(at) = self.answered_at[n].take() {
+                        let idle = at.elapsed().as_secs_f64();
+                        self.stats.idle_s += idle;
+                        self.stats.longest_idle_s = self.stats.longest_idle_s.max(idle);
+                        self.stats.long_idles += u64::from(idle > 0.1);
+                    }
+                }
+                worker.send(q.text);
+                flight.push_back(InFlight { id: q.id, episode: q.episode });
             }
         }
-        replies
     }
 
     /// Forget the queued requests and restart the workers that are busy
@@ -293,9 +430,12 @@ impl Pool {
     /// run's training.
     pub fn clear(&mut self) {
         self.queue.clear();
-        for (worker, busy) in &mut self.workers {
-            if busy.take().is_some() {
+        self.later.clear();
+        for (n, (worker, flight)) in self.workers.iter_mut().enumerate() {
+            if !flight.is_empty() {
+                flight.clear();
                 worker.restart();
+                self.busy_since[n] = None;
             }
         }
     }
@@ -306,15 +446,15 @@ impl Pool {
         (!self.workers.is_empty() && failures.len() == self.workers.len()).then(|| failures.join("; "))
     }
 
-    /// A request in flight on a worker that has stopped: it will never be
-    /// answered, so it is answered `Failed` here (once).
+    /// The requests in flight on a worker that has stopped: they will never
+    /// be answered, so they are answered `Failed` here (once).
     pub fn lost(&mut self) -> Vec<Reply> {
         let mut lost = Vec::new();
-        for (worker, busy) in &mut self.workers {
-            if let Some(failure) = worker.failure()
-                && let Some(id) = busy.take()
-            {
-                lost.push(Reply::Failed { id, error: format!("the worker stopped: {failure}") });
+        for (worker, flight) in &mut self.workers {
+            if let Some(failure) = worker.failure() {
+                for f in flight.drain(..) {
+                    lost.push(Reply::Failed { id: f.id, error: format!("the worker stopped: {failure}") });
+                }
             }
         }
         lost
@@ -407,7 +547,7 @@ mod tests {
         learner.add_collected(taus);
         let mut worker = Worker::default();
         let text = encode(&Request::Update { id: 7, learner: Box::new(learner.clone()) });
-        let reply: Reply = serde_json::from_str(&worker.answer_json(&text)).unwrap();
+        let reply = serde_json::from_str::<Answer>(&worker.answer_json(&text)).unwrap().reply;
         let Reply::Updated { id: 7, learner: remote } = reply else { panic!("{reply:?}") };
         learner.update_policy();
         learner.update_disturbance();
@@ -421,7 +561,7 @@ mod tests {
         // A test job of the trained policy, through the wire.
         let job = b.test_job(1);
         let text = encode(&Request::Episode { id: 8, setup, job: Box::new(job.clone()) });
-        let reply: Reply = serde_json::from_str(&worker.answer_json(&text)).unwrap();
+        let reply = serde_json::from_str::<Answer>(&worker.answer_json(&text)).unwrap().reply;
         let Reply::Episode { id: 8, trajectory } = reply else { panic!("{reply:?}") };
         assert_eq!(*trajectory, job.run(&mut scenario));
     }
@@ -430,7 +570,7 @@ mod tests {
     fn a_request_that_cannot_be_read_or_done_is_a_failed_reply() {
         let mut worker = Worker::default();
         for text in ["", "{", "{\"Episode\":{\"id\":3}}", "[1,2]"] {
-            let reply: Reply = serde_json::from_str(&worker.answer_json(text)).unwrap();
+            let reply = serde_json::from_str::<Answer>(&worker.answer_json(text)).unwrap().reply;
             assert!(matches!(reply, Reply::Failed { id: 0, .. }), "{text}: {reply:?}");
         }
         // A job for another task's sizes.
@@ -442,7 +582,7 @@ mod tests {
     }
 
     #[test]
-    fn the_pool_gives_each_worker_one_request_at_a_time_and_loses_none() {
+    fn the_pool_gives_each_worker_at_most_two_requests_and_loses_none() {
         let mut pool = Pool::threads(2);
         let config = crate::settings::RunConfig::default();
         let setup = Setup { task: config.task, support_noise: config.support_noise() };
@@ -461,14 +601,18 @@ mod tests {
         let mut got = Vec::new();
         let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
         while got.len() < ids.len() && std::time::Instant::now() < deadline {
-            let busy = pool.workers.iter().filter(|(_, b)| b.is_some()).count();
-            assert!(busy <= pool.len());
+            assert!(pool.workers.iter().all(|(_, flight)| flight.len() <= DEPTH));
             got.extend(pool.poll().into_iter().map(|r| r.id()));
             std::thread::sleep(std::time::Duration::from_millis(2));
         }
         got.sort();
         assert_eq!(got, ids);
         assert!(pool.failure().is_none());
+        // The workers' own account of the episodes fits inside the pool's.
+        let (busy, worker) = (pool.stats.busy_s, pool.stats.worker);
+        assert!(worker.episode_s > 0.0 && worker.update_s == 0.0, "{worker:?}");
+        assert!(worker.read_s + worker.episode_s + worker.write_s <= busy, "{worker:?} in {busy} s");
+        assert!(pool.stats.ui_write_s > 0.0 && pool.stats.ui_read_s > 0.0, "{:?}", pool.stats);
         // A reset while both work: the queue is dropped, the busy workers
         // start afresh and answer the next requests.
         for e in 0..4 {
@@ -492,5 +636,77 @@ mod tests {
             std::thread::sleep(std::time::Duration::from_millis(2));
         }
         assert_eq!(answered, vec![next], "only the request after the reset is answered");
+    }
+
+    /// A worker the test answers by hand: what it was sent, in order.
+    #[derive(Clone, Default)]
+    struct Fake(std::rc::Rc<std::cell::RefCell<(Vec<u64>, Vec<String>)>>);
+
+    impl Transport for Fake {
+        fn send(&mut self, text: String) {
+            let id = serde_json::from_str::<Request>(&text).unwrap().id();
+            self.0.borrow_mut().0.push(id);
+        }
+        fn receive(&mut self) -> Vec<String> {
+            std::mem::take(&mut self.0.borrow_mut().1)
+        }
+        fn failure(&self) -> Option<String> {
+            None
+        }
+        fn restart(&mut self) {}
+    }
+
+    impl Fake {
+        fn sent(&self) -> Vec<u64> {
+            self.0.borrow().0.clone()
+        }
+        fn answer(&self, id: u64) {
+            let reply = Reply::Failed { id, error: "answered".into() };
+            let text = format!("{{\"times\":{},\"reply\":{}}}", encode(&WorkerTimes::default()), encode(&reply));
+            self.0.borrow_mut().1.push(text);
+        }
+    }
+
+    #[test]
+    fn a_worker_takes_a_second_request_only_behind_an_episode_and_the_tests_go_last() {
+        let (a, b) = (Fake::default(), Fake::default());
+        let mut pool = Pool::new(vec![Box::new(a.clone()), Box::new(b.clone())]);
+        let config = crate::settings::RunConfig::default();
+        let setup = Setup { task: config.task, support_noise: config.support_noise() };
+        let learner = Learner::new(Method::TawDi, config.method_config(), 2, 9, 4);
+        let episode = |pool: &mut Pool, later: bool| {
+            let make = |id| Request::Episode { id, setup, job: Box::new(learner.collection_job(0, 2)) };
+            if later { pool.submit_later(make) } else { pool.submit(make) }
+        };
+        let update = |pool: &mut Pool| pool.submit(|id| Request::Update { id, learner: Box::new(learner.clone()) });
+        let u1 = update(&mut pool);
+        let t1 = episode(&mut pool, true);
+        let t2 = episode(&mut pool, true);
+        let c1 = episode(&mut pool, false);
+        pool.poll();
+        // The update and the collection go first, one to each; the
+        // collection's worker also takes a test, the update's none.
+        assert_eq!((a.sent(), b.sent()), (vec![u1], vec![c1, t1]));
+        assert_eq!(pool.queued(), 1);
+        b.answer(c1);
+        let replies = pool.poll();
+        assert_eq!(replies.iter().map(Reply::id).collect::<Vec<_>>(), vec![c1]);
+        assert_eq!((a.sent(), b.sent()), (vec![u1], vec![c1, t1, t2]));
+        // An update behind an episode is taken; nothing goes behind it.
+        let u2 = update(&mut pool);
+        let t3 = episode(&mut pool, true);
+        pool.poll();
+        assert_eq!(b.sent(), vec![c1, t1, t2]);
+        b.answer(t1);
+        pool.poll();
+        assert_eq!(b.sent(), vec![c1, t1, t2, u2]);
+        b.answer(t2);
+        pool.poll();
+        assert_eq!((a.sent(), b.sent()), (vec![u1], vec![c1, t1, t2, u2]), "t3 waits for a free worker");
+        a.answer(u1);
+        pool.poll();
+        assert_eq!(a.sent(), vec![u1, t3]);
+        assert_eq!(pool.queued(), 0);
+        assert_eq!(pool.stats.answers, 4);
     }
 }

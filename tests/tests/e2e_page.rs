@@ -764,6 +764,7 @@ fn whole_excavation_run_wall_time_and_fps() {
             r.load_before,
             r.load_after,
         );
+        println!("  {name}: the workers' traffic {}", last["worker_stats"]);
     }
 
     // The same run natively: the page's defaults are the protocol's.
@@ -831,15 +832,44 @@ fn whole_excavation_run_wall_time_and_fps() {
         }
         md.push_str(&format!(
             "| native, one thread | — | {native_wall:.1} | 1.00 | — | — | — | {} |\n\n\
-             The workers' traffic on the workers' run (the page's `worker_stats`): {}.\n\n\
              In the frame / on workers: {:.2}×. \"UI work per frame\" is the app's own code in a frame \
              of the run (filing the workers' answers, the scene's replay, the layout; not the \
              browser's painting), over the app's last 2000 frames; \"while training\" the same over \
-             the frames while a policy was being trained.\n",
+             the frames while a policy was being trained.\n\n\
+             Where the workers' time went (the page's `worker_stats`, seconds summed over the \
+             workers): *busy* is from a request's sending to its answer's reading on the UI \
+             thread; the workers' own clocks split it into the episodes, the updates (training π \
+             and estimating Σ) and reading and writing the JSON; the rest of *busy* is the \
+             messages' passage and the wait for the UI thread to take the answer. *Idle* is a \
+             worker's wait between an answer and its next request.\n\n\
+             | | workers | busy | episodes | updates | worker JSON | rest of busy | UI JSON write / read | idle | MB sent / received |\n\
+             |---|---|---|---|---|---|---|---|---|---|\n",
             load_native.split_whitespace().next().unwrap_or("?"),
-            runs[0].1.last["worker_stats"],
             runs[1].1.wall / runs[0].1.wall,
         ));
+        for (name, r) in &runs {
+            let p = &r.last["worker_stats"]["pool"];
+            let g = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
+            if p.is_null() {
+                continue;
+            }
+            let w = &p["worker"];
+            let own = g(&w["episode_s"]) + g(&w["update_s"]) + g(&w["read_s"]) + g(&w["write_s"]);
+            md.push_str(&format!(
+                "| page, {name} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} / {:.1} | {:.1} | {:.1} / {:.1} |\n",
+                r.last["workers"],
+                g(&p["busy_s"]),
+                g(&w["episode_s"]),
+                g(&w["update_s"]),
+                g(&w["read_s"]) + g(&w["write_s"]),
+                g(&p["busy_s"]) - own,
+                g(&p["ui_write_s"]),
+                g(&p["ui_read_s"]),
+                g(&p["idle_s"]),
+                g(&p["bytes_sent"]) / 1e6,
+                g(&p["bytes_received"]) / 1e6,
+            ));
+        }
         std::fs::write(&path, md).unwrap_or_else(|e| panic!("writing {path}: {e}"));
         println!("wrote {path}");
     }
