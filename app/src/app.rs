@@ -103,8 +103,9 @@ impl TawdiApp {
     }
 
     /// Run on workers: `Some(n)` exactly `n` (`#workers=N`, at most
-    /// `MAX_WORKERS`; 0: in the frame), `None` one fewer than the cores
-    /// (the UI thread keeps one), at least one, at most `MAX_WORKERS`.
+    /// `MAX_WORKERS`; 0: in the frame), `None` one per core, at most
+    /// `MAX_WORKERS`; while the scene animates one of them sits out if they
+    /// take every core ([`crate::workers::worker_count`]).
     /// Where none start the run stays in the frame, with a notice.
     pub fn with_workers(mut self, asked: Option<usize>) -> Self {
         if asked == Some(0) {
@@ -373,11 +374,15 @@ impl TawdiApp {
 
     pub(crate) fn status_json(&self) -> String {
         let s = self.runner.focused();
+        // The latest iteration whose tests are in (π^k's tests may still
+        // be running beside iteration k+1).
         let last = s
             .learner()
             .history()
-            .last()
-            .map(|r| r.test_achievements.iter().sum::<f64>() / r.test_achievements.len().max(1) as f64);
+            .iter()
+            .rev()
+            .find(|r| !r.test_achievements.is_empty())
+            .map(|r| r.test_achievements.iter().sum::<f64>() / r.test_achievements.len() as f64);
         let last_violation_rate = crate::plots::task_limit(s)
             .and_then(|(key, _)| s.learner().history().last().and_then(|r| crate::plots::metric_rate(r, key)));
         serde_json::json!({
@@ -389,6 +394,7 @@ impl TawdiApp {
             "compare": self.runner.config.compare,
             "status": self.runner.status.name(),
             "workers": self.runner.workers(),
+            "workers_active": self.runner.active_workers(),
             "worker_stats": self.runner.worker_stats(),
             "run_error": self.runner.error,
             "iteration": self.runner.completed_iterations(),

@@ -59,9 +59,10 @@ mod web {
 
     use super::{PlatformError, Received};
 
-    /// The run's workers: `exactly` this many Web Workers, or as many as the
-    /// browser's cores minus the UI thread's
-    /// (`navigator.hardwareConcurrency - 1`), at least one, at most `cap`. Each is an instance of this page's own wasm module:
+    /// The run's workers: `exactly` this many Web Workers, or one for each
+    /// of the browser's cores (`navigator.hardwareConcurrency`), at most
+    /// `cap`, one of them sitting out while the scene animates if they take
+    /// every core ([`crate::workers::worker_count`]). Each is an instance of this page's own wasm module:
     /// the module compiled for the page is posted to it (not fetched again)
     /// with the URL of wasm-bindgen's glue, which it imports; it answers
     /// with [`crate::workers::Worker::answer_json`] (`tawdi_worker_answer`,
@@ -71,9 +72,8 @@ mod web {
     pub fn spawn_workers(exactly: Option<usize>, cap: usize) -> Result<crate::workers::Pool, String> {
         let window = web_sys::window().ok_or("no window")?;
         let cores = window.navigator().hardware_concurrency();
-        let n = exactly
-            .unwrap_or_else(|| if cores.is_finite() { (cores as usize).saturating_sub(1) } else { 1 })
-            .clamp(1, cap.max(1));
+        let cores = (cores.is_finite() && cores >= 1.0).then_some(cores as usize);
+        let (n, spare) = crate::workers::worker_count(cores, exactly, cap);
         let document = window.document().ok_or("no document")?;
         let link = document
             .query_selector("link[rel=modulepreload]")
@@ -111,7 +111,7 @@ mod web {
         for _ in 0..n {
             workers.push(Box::new(WebWorker::start(&url, &module)?));
         }
-        Ok(crate::workers::Pool::new(workers))
+        Ok(crate::workers::Pool::new(workers).with_spare(spare))
     }
 
     type Shared<T> = std::rc::Rc<std::cell::RefCell<T>>;
@@ -405,8 +405,9 @@ mod native {
     /// The run's workers: `exactly` this many threads, or one fewer than
     /// the machine's cores (at least one, at most `cap`).
     pub fn spawn_workers(exactly: Option<usize>, cap: usize) -> Result<crate::workers::Pool, String> {
-        let cores = std::thread::available_parallelism().map_or(2, usize::from);
-        Ok(crate::workers::Pool::threads(exactly.unwrap_or(cores.saturating_sub(1)).clamp(1, cap.max(1))))
+        let cores = std::thread::available_parallelism().ok().map(usize::from);
+        let (n, spare) = crate::workers::worker_count(cores, exactly, cap);
+        Ok(crate::workers::Pool::threads(n).with_spare(spare))
     }
 
     /// Natively, files are opened by path (or dropped on the window).

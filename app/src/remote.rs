@@ -9,8 +9,12 @@
 //! The answers are filed exactly as [`tawdi::alg1::Session::tick`] files
 //! them: a phase's trajectories in its jobs' order (`add_collected`,
 //! `add_tests`), then lines 5–6 on a worker, so the record is `alg1::run`'s.
+//! As in [`tawdi::alg1::run_on`], the tests of π^k may run beside iteration
+//! k+1 ([`RemoteRun::overlap`]): nothing of iteration k+1 reads them, and
+//! they are filed into iteration k's record when they are in
+//! (`add_tests_of`), so the record is the same.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 
 use tawdi::alg1::{EpisodeJob, EpisodeKind, Learner};
 use tawdi::dataset::Trajectory;
@@ -27,8 +31,30 @@ enum Stage {
     /// Waiting for the phase's episodes (collection or tests).
     Episodes { jobs: Vec<EpisodeJob>, results: Vec<Option<Trajectory>> },
     /// Waiting for π^k and Σ_{k+1}; `sent` is how many trajectories the
-    /// learner held when it went (any added since are added again).
-    Update { sent: usize },
+    /// learner held when it went (any added since are added again), and
+    /// `tests` the tests of earlier iterations filed since (filed again).
+    Update { sent: usize, tests: Vec<(usize, Vec<Trajectory>)> },
+}
+
+/// The tests of a closed iteration `k`, running beside the next one.
+#[derive(Debug)]
+struct Beside {
+    k: usize,
+    jobs: Vec<EpisodeJob>,
+    results: Vec<Option<Trajectory>>,
+}
+
+/// What a request in flight is for.
+#[derive(Clone, Copy, Debug)]
+enum Slot {
+    /// Job `at` of the stage's phase.
+    Phase(usize),
+    /// Test `at` of iteration `k`'s tests beside the next iteration.
+    Beside {
+        k: usize,
+        at: usize,
+    },
+    Update,
 }
 
 /// One method's run on the workers.
@@ -43,12 +69,20 @@ pub struct RemoteRun {
     /// Don't file a finished phase yet (the scene is still replaying the
     /// previous one at watchable speed).
     pub hold: bool,
+    /// Run π^k's tests beside iteration k+1 when the run goes on to it
+    /// (the runner's choice: fast-forward, or a run the scene does not
+    /// show); else they are a phase of their own, before k+1.
+    pub overlap: bool,
     /// Bumped whenever `learner` or `last_tests` changes.
     pub version: u64,
     demonstrators: usize,
     stage: Stage,
-    /// Requests in flight: id → job index (`usize::MAX`: the update).
-    pending: HashMap<u64, usize>,
+    /// Tests of closed iterations still running, oldest first.
+    beside: VecDeque<Beside>,
+    /// The iteration `last_tests` are of.
+    last_tested: Option<usize>,
+    /// Requests in flight.
+    pending: HashMap<u64, Slot>,
 }
 
 impl RemoteRun {
@@ -58,16 +92,39 @@ impl RemoteRun {
             last_tests: Vec::new(),
             filed: Vec::new(),
             hold: false,
+            overlap: false,
             version: 0,
             demonstrators,
             stage: Stage::Start,
+            beside: VecDeque::new(),
+            last_tested: None,
             pending: HashMap::new(),
         }
     }
 
-    /// Between phases (nothing in flight).
+    /// Between phases, nothing in flight.
     pub fn is_idle(&self) -> bool {
-        matches!(self.stage, Stage::Start)
+        matches!(self.stage, Stage::Start) && self.beside.is_empty()
+    }
+
+    /// File iteration `k`'s tests (in its jobs' order): into its record,
+    /// and as the latest tests unless a later iteration's are in.
+    fn file_tests(&mut self, k: usize, jobs: Vec<EpisodeJob>, taus: Vec<Trajectory>) {
+        self.learner.add_tests_of(k, &taus);
+        if let Stage::Update { tests, .. } = &mut self.stage {
+            tests.push((k, taus.clone()));
+        }
+        if self.last_tested.is_none_or(|last| last <= k) {
+            self.last_tests = taus.clone();
+            self.last_tested = Some(k);
+        }
+        self.filed.push((jobs, taus));
+        self.version += 1;
+    }
+
+    /// Closed iterations whose tests are still running beside a later one.
+    pub fn tests_beside(&self) -> usize {
+        self.beside.len()
     }
 
     /// A policy is out being trained.
@@ -203,34 +260,72 @@ impl Coordinator {
             }
             return; // a request of a run that was reset
         };
+        let running = self.running;
+        let target = self.target_iterations;
         let run = &mut self.runs[i];
-        let at = run.pending.remove(&id).unwrap_or(usize::MAX);
-        match reply {
-            Reply::Failed { error, .. } => self.error = Some(format!("{}: {error}", run.learner.method())),
-            Reply::Episode { trajectory, .. } => {
+        let Some(slot) = run.pending.remove(&id) else { return };
+        match (reply, slot) {
+            (Reply::Failed { error, .. }, _) => self.error = Some(format!("{}: {error}", run.learner.method())),
+            (Reply::Episode { trajectory, .. }, Slot::Phase(at)) => {
                 if let Stage::Episodes { results, .. } = &mut run.stage
                     && let Some(slot) = results.get_mut(at)
                 {
                     *slot = Some(*trajectory);
                 }
             }
-            Reply::Updated { learner, .. } => {
-                let Stage::Update { sent } = run.stage else { return };
+            (Reply::Episode { trajectory, .. }, Slot::Beside { k, at }) => {
+                if let Some(slot) = run.beside.iter_mut().find(|b| b.k == k).and_then(|b| b.results.get_mut(at)) {
+                    *slot = Some(*trajectory);
+                }
+            }
+            (Reply::Updated { learner, .. }, Slot::Update) => {
+                if !matches!(run.stage, Stage::Update { .. }) {
+                    return;
+                }
+                let Stage::Update { sent, tests } = std::mem::take(&mut run.stage) else { return };
                 let added: Vec<Trajectory> = run.learner.dataset().trajectories.get(sent..).unwrap_or(&[]).to_vec();
                 run.learner = *learner;
                 for tau in added {
                     add_external(&mut run.learner, tau);
                 }
+                for (k, taus) in tests {
+                    run.learner.add_tests_of(k, &taus);
+                }
                 run.version += 1;
                 let tests = run.learner.test_jobs();
+                let next = run.learner.iteration() + 1;
+                let goes_on = running && next < target && next < run.learner.config().iterations;
                 if tests.is_empty() {
                     run.learner.end_iteration();
                     run.stage = Stage::Start;
+                } else if run.overlap && goes_on {
+                    let k = run.learner.iteration();
+                    run.learner.end_iteration();
+                    run.stage = Stage::Start;
+                    self.send_beside(i, k, tests);
                 } else {
                     self.send_episodes(i, tests);
                 }
             }
+            (reply, slot) => {
+                self.error = Some(format!("an answer that does not fit its request: {reply:?} for {slot:?}"));
+            }
         }
+    }
+
+    /// Send iteration `k`'s test jobs of run `i` to run beside the next
+    /// iteration, after every other request.
+    fn send_beside(&mut self, i: usize, k: usize, jobs: Vec<EpisodeJob>) {
+        let setup = self.setup;
+        let Some(pool) = self.pool.as_mut() else { return };
+        let run = &mut self.runs[i];
+        for (at, job) in jobs.iter().enumerate() {
+            let job = Box::new(job.clone());
+            let id = pool.submit_later(|id| Request::Episode { id, setup, job });
+            run.pending.insert(id, Slot::Beside { k, at });
+        }
+        let results = vec![None; jobs.len()];
+        run.beside.push_back(Beside { k, jobs, results });
     }
 
     /// Send a phase's episode jobs of run `i`.
@@ -241,7 +336,7 @@ impl Coordinator {
         for (at, job) in jobs.iter().enumerate() {
             let job = Box::new(job.clone());
             let id = pool.submit(|id| Request::Episode { id, setup, job });
-            run.pending.insert(id, at);
+            run.pending.insert(id, Slot::Phase(at));
         }
         let results = vec![None; jobs.len()];
         run.stage = Stage::Episodes { jobs, results };
@@ -251,6 +346,11 @@ impl Coordinator {
     fn drive(&mut self, i: usize) -> bool {
         let active = self.active(i);
         let run = &mut self.runs[i];
+        if run.beside.front().is_some_and(|b| b.results.iter().all(Option::is_some)) {
+            let Some(Beside { k, jobs, results }) = run.beside.pop_front() else { return false };
+            run.file_tests(k, jobs, results.into_iter().flatten().collect());
+            return true;
+        }
         match &run.stage {
             Stage::Start if active => {
                 let jobs = run.learner.collection_jobs(run.demonstrators);
@@ -261,22 +361,22 @@ impl Coordinator {
                 let Stage::Episodes { jobs, results } = std::mem::take(&mut run.stage) else { return false };
                 let taus: Vec<Trajectory> = results.into_iter().flatten().collect();
                 let testing = jobs.first().is_some_and(|j| j.kind == EpisodeKind::Test);
-                run.filed.push((jobs, taus.clone()));
-                run.version += 1;
                 if testing {
-                    run.learner.add_tests(&taus);
+                    let k = run.learner.iteration();
+                    run.file_tests(k, jobs, taus);
                     run.learner.end_iteration();
-                    run.last_tests = taus;
                     run.stage = Stage::Start;
                     true
                 } else {
+                    run.filed.push((jobs, taus.clone()));
+                    run.version += 1;
                     run.learner.add_collected(taus);
                     let sent = run.learner.dataset().len();
                     let learner = Box::new(run.learner.clone());
-                    run.stage = Stage::Update { sent };
+                    run.stage = Stage::Update { sent, tests: Vec::new() };
                     let Some(pool) = self.pool.as_mut() else { return false };
                     let id = pool.submit(|id| Request::Update { id, learner });
-                    self.runs[i].pending.insert(id, usize::MAX);
+                    self.runs[i].pending.insert(id, Slot::Update);
                     true
                 }
             }

@@ -182,6 +182,12 @@ impl Runner {
         self.remote.as_ref().map_or(0, |c| c.borrow().workers())
     }
 
+    /// The workers that take requests now (one may sit out while the scene
+    /// animates, [`crate::workers::worker_count`]).
+    pub fn active_workers(&self) -> usize {
+        self.remote.as_ref().map_or(0, |c| c.borrow_mut().pool_mut().map_or(0, |p| p.active()))
+    }
+
     pub fn focused(&self) -> &Session {
         &self.sessions[self.focus]
     }
@@ -365,12 +371,22 @@ impl Runner {
     }
 
     /// The focused run holds its next phase while its replay is shown at
-    /// watchable speed.
+    /// watchable speed, and runs its tests as a phase of their own there
+    /// (the scene shows them before the next collection); every other run,
+    /// and the focused one in fast-forward, tests π^k beside iteration k+1.
+    /// At watchable speed the pool's spare worker sits out (the UI thread
+    /// draws every frame).
     fn hold(&self, fast_forward: bool) {
         if let Some(c) = &self.remote {
             let idle = self.replay.is_idle();
-            for (i, run) in c.borrow_mut().runs.iter_mut().enumerate() {
-                run.hold = i == self.focus && !fast_forward && !idle;
+            let mut c = c.borrow_mut();
+            for (i, run) in c.runs.iter_mut().enumerate() {
+                let shown = i == self.focus && !fast_forward;
+                run.hold = shown && !idle;
+                run.overlap = !shown;
+            }
+            if let Some(pool) = c.pool_mut() {
+                pool.set_watching(!fast_forward);
             }
         }
     }
@@ -475,12 +491,20 @@ mod tests {
     }
 
     /// Advance until the status leaves Running (bounded in frames).
-    fn run_frames(runner: &mut Runner, steps_per_frame: usize, fast_forward: bool) {
+    /// Returns, per session, whether its tests were seen running beside a
+    /// later iteration while a policy was out training.
+    fn run_frames(runner: &mut Runner, steps_per_frame: usize, fast_forward: bool) -> Vec<bool> {
+        let mut beside = vec![false; runner.sessions.len()];
         for _ in 0..2_000_000 {
             if runner.status != Status::Running {
-                return;
+                return beside;
             }
             runner.advance(Duration::from_millis(5), steps_per_frame, fast_forward);
+            if let Some(c) = &runner.remote {
+                for (seen, run) in beside.iter_mut().zip(&c.borrow().runs) {
+                    *seen |= run.tests_beside() > 0 && run.is_training();
+                }
+            }
             std::thread::sleep(Duration::from_micros(50));
         }
         panic!("the run did not stop");
@@ -490,11 +514,18 @@ mod tests {
     fn a_run_on_workers_is_the_core_loop_for_every_method_at_either_speed() {
         for (fast_forward, steps) in [(true, 40), (false, 7)] {
             let config = RunConfig { compare: true, ..small() };
-            let mut runner = Runner::new(config.clone()).with_pool(Some(Pool::threads(2)));
+            let mut runner = Runner::new(config.clone()).with_pool(Some(Pool::threads(2).with_spare(1)));
             assert_eq!(runner.workers(), 2);
             runner.run();
-            run_frames(&mut runner, steps, fast_forward);
+            let beside = run_frames(&mut runner, steps, fast_forward);
             assert_eq!(runner.status, Status::Finished, "{:?}", runner.error);
+            // The spare worker sat out at watchable speed.
+            assert_eq!(runner.active_workers(), if fast_forward { 2 } else { 1 });
+            // π^k's tests ran beside π^{k+1}'s training, except the focused
+            // run's at watchable speed (the scene shows them in order).
+            for (i, seen) in beside.iter().enumerate() {
+                assert_eq!(*seen, fast_forward || i != runner.focus, "session {i}, fast-forward {fast_forward}");
+            }
             for s in &runner.sessions {
                 let view = crate::tasks::view_for(config.task);
                 let mut scenario = view.scenario(Some(config.support_noise()));

@@ -239,12 +239,33 @@ pub struct Pool {
     queue: VecDeque<Queued>,
     later: VecDeque<Queued>,
     next_id: u64,
+    /// Workers that take no request while `watching` ([`worker_count`]).
+    spare: usize,
+    watching: bool,
     /// What went through the pool (for the page's status and the bench).
     pub stats: PoolStats,
 }
 
 /// Requests a worker holds at most: the one it runs and the next.
 pub const DEPTH: usize = 2;
+
+/// How many workers to start on a machine of `cores` cores (`None`: not
+/// known) when `exactly` may name a number, at most `cap`, and how many of
+/// them sit out while the scene animates ([`Pool::set_watching`]).
+///
+/// By default every core gets a worker: in fast-forward the UI thread
+/// draws about once a second and needs a few percent of a core, and
+/// keeping a core for it would halve a 2-core machine's run (measured:
+/// docs/performance.md, "The page on Web Workers"). While the scene
+/// animates at watchable speed the UI thread draws every frame, so when
+/// the workers take every core one of them sits out: the UI thread keeps
+/// a core whenever it uses one (docs/decisions.md §22).
+pub fn worker_count(cores: Option<usize>, exactly: Option<usize>, cap: usize) -> (usize, usize) {
+    let cap = cap.max(1);
+    let n = exactly.or(cores).unwrap_or(2).clamp(1, cap);
+    let spare = usize::from(n > 1 && cores.is_none_or(|c| n >= c));
+    (n, spare)
+}
 
 struct Queued {
     id: u64,
@@ -295,8 +316,31 @@ impl Pool {
             queue: VecDeque::new(),
             later: VecDeque::new(),
             next_id: 1,
+            spare: 0,
+            watching: false,
             stats: PoolStats::default(),
         }
+    }
+
+    /// This pool with `spare` of its workers sitting out while watching.
+    pub fn with_spare(mut self, spare: usize) -> Self {
+        self.spare = spare.min(self.workers.len().saturating_sub(1));
+        self
+    }
+
+    /// While `watching` (the scene animates at watchable speed) the last
+    /// `spare` workers take no new request; the rest, and all of them
+    /// otherwise, do.
+    pub fn set_watching(&mut self, watching: bool) {
+        if self.watching != watching {
+            self.watching = watching;
+            self.dispatch();
+        }
+    }
+
+    /// The workers that take requests now.
+    pub fn active(&self) -> usize {
+        self.workers.len() - if self.watching { self.spare } else { 0 }
     }
 
     /// `n` worker threads (the native app and the tests).
@@ -401,8 +445,9 @@ impl Pool {
     /// Every free worker takes a request, then every worker running one
     /// episode takes the next ([`Pool`]).
     fn dispatch(&mut self) {
+        let active = self.active();
         for depth in 0..DEPTH {
-            for n in 0..self.workers.len() {
+            for n in 0..active {
                 let (worker, flight) = &mut self.workers[n];
                 let takes = flight.len() == depth && (depth == 0 || flight.iter().all(|f| f.episode));
                 if !takes || worker.failure().is_some() {
@@ -708,5 +753,38 @@ mod tests {
         assert_eq!(a.sent(), vec![u1, t3]);
         assert_eq!(pool.queued(), 0);
         assert_eq!(pool.stats.answers, 4);
+    }
+
+    #[test]
+    fn every_core_gets_a_worker_and_one_sits_out_while_the_scene_animates() {
+        assert_eq!(worker_count(Some(2), None, 8), (2, 1));
+        assert_eq!(worker_count(Some(8), None, 8), (8, 1));
+        // More cores than the cap: the UI thread has cores to spare.
+        assert_eq!(worker_count(Some(16), None, 8), (8, 0));
+        assert_eq!(worker_count(Some(1), None, 8), (1, 0));
+        assert_eq!(worker_count(None, None, 8), (2, 1));
+        // Asked for: as many, capped; one sits out if they take every core.
+        assert_eq!(worker_count(Some(4), Some(2), 8), (2, 0));
+        assert_eq!(worker_count(Some(2), Some(2), 8), (2, 1));
+        assert_eq!(worker_count(Some(2), Some(50), 8), (8, 1));
+        assert_eq!(worker_count(Some(2), Some(1), 8), (1, 0));
+    }
+
+    #[test]
+    fn while_watching_the_spare_worker_takes_nothing_new() {
+        let (a, b) = (Fake::default(), Fake::default());
+        let mut pool = Pool::new(vec![Box::new(a.clone()), Box::new(b.clone())]).with_spare(1);
+        let config = crate::settings::RunConfig::default();
+        let setup = Setup { task: config.task, support_noise: config.support_noise() };
+        let learner = Learner::new(Method::TawDi, config.method_config(), 2, 9, 4);
+        let mut episode =
+            || pool.submit(|id| Request::Episode { id, setup, job: Box::new(learner.collection_job(0, 2)) });
+        let ids: Vec<u64> = (0..3).map(|_| episode()).collect();
+        pool.set_watching(true);
+        assert_eq!(pool.active(), 1);
+        pool.poll();
+        assert_eq!((a.sent(), b.sent()), (ids[..2].to_vec(), vec![]));
+        pool.set_watching(false);
+        assert_eq!((a.sent(), b.sent()), (ids[..2].to_vec(), vec![ids[2]]));
     }
 }

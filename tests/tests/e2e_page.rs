@@ -707,9 +707,10 @@ fn whole_page_run(driver: &ChromeDriver, chromium: &str, server: &StaticServer, 
 /// E = 2, 100 epochs, the task's β, σ and tests per iteration, seed 1:
 /// `RunConfig::for_task`, which is the native protocol's
 /// `MethodConfig::for_task`), four ways in one bench, one after the other:
-/// in the page on its Web Workers (cores − 1), in the page in the frame
-/// (`#workers=0`, the fallback), in the page on two workers
-/// (`#workers=2`) and natively on one thread in this process. Prints (does
+/// in the page on its default Web Workers (one per core), in the page in
+/// the frame (`#workers=0`, the fallback), in the page on one worker fewer
+/// (`#workers=N`: a core kept for the UI thread) and natively on one
+/// thread in this process. Prints (does
 /// not assert a time) each wall time, the frame rates over the run (the
 /// test counts the page's frames each second), the UI thread's own work per
 /// frame from the app's frame statistics (median and 95th percentile, over
@@ -730,13 +731,16 @@ fn whole_excavation_run_wall_time_and_fps() {
     let driver = ChromeDriver::start(&chromedriver.to_string_lossy()).unwrap();
     let chromium = chromium.to_string_lossy();
     let workers = whole_page_run(&driver, &chromium, &server, "task=excavation");
+    let default_workers = workers.last["workers"].as_u64().unwrap_or(1);
+    let fewer = default_workers.saturating_sub(1).max(1);
     println!("on workers: {:.1} s wall; the workers' traffic: {}", workers.wall, workers.last["worker_stats"]);
     let runs = [
         ("workers", workers),
         ("in the frame", whole_page_run(&driver, &chromium, &server, "task=excavation&workers=0")),
-        // Both cores on workers (#workers=2 asks for exactly two): what a
-        // second core gives while the UI thread only draws.
-        ("two workers", whole_page_run(&driver, &chromium, &server, "task=excavation&workers=2")),
+        // One worker fewer than the cores where the default takes them all
+        // (#workers=N asks for exactly N): what the core kept for the UI
+        // thread would cost.
+        ("one worker fewer", whole_page_run(&driver, &chromium, &server, &format!("task=excavation&workers={fewer}"))),
     ];
     let ms = |v: &Value| v.as_f64().map_or("n/a".to_string(), |x| format!("{x:.1} ms"));
     for (name, r) in &runs {
@@ -791,7 +795,7 @@ fn whole_excavation_run_wall_time_and_fps() {
         native_cpu.map_or("n/a".to_string(), |c| format!("{c:.1} s")),
     );
     println!(
-        "browser / native wall: workers {:.2}, in the frame {:.2}, two workers {:.2}; in the frame / workers {:.2}",
+        "browser / native wall: workers {:.2}, in the frame {:.2}, one worker fewer {:.2}; in the frame / workers {:.2}",
         runs[0].1.wall / native_wall,
         runs[1].1.wall / native_wall,
         runs[2].1.wall / native_wall,
@@ -883,7 +887,7 @@ fn whole_excavation_run_wall_time_and_fps() {
     }
     assert!(runs[0].1.last["workers"].as_u64().unwrap_or(0) >= 1, "{}", runs[0].1.last);
     assert_eq!(runs[1].1.last["workers"].as_u64(), Some(0), "{}", runs[1].1.last);
-    assert_eq!(runs[2].1.last["workers"].as_u64(), Some(2), "{}", runs[2].1.last);
+    assert_eq!(runs[2].1.last["workers"].as_u64(), Some(fewer), "{}", runs[2].1.last);
 }
 
 /// Where no worker can start (here: a page that names no module script for

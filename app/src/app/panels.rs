@@ -179,10 +179,11 @@ impl TawdiApp {
             );
             ui.separator();
             let k = self.runner.completed_iterations();
-            let workers = match self.runner.workers() {
-                0 => "in the frame".to_string(),
-                1 => "1 worker".to_string(),
-                n => format!("{n} workers"),
+            let workers = match (self.runner.workers(), self.runner.active_workers()) {
+                (0, _) => "in the frame".to_string(),
+                (1, _) => "1 worker".to_string(),
+                (n, a) if a < n => format!("{a} of {n} workers"),
+                (n, _) => format!("{n} workers"),
             };
             ui.label(format!(
                 "{} · iteration {k}/{} · {:.0} fps · {workers}",
