@@ -787,4 +787,27 @@ mod tests {
         pool.set_watching(false);
         assert_eq!((a.sent(), b.sent()), (ids[..2].to_vec(), vec![ids[2]]));
     }
+
+    #[test]
+    fn a_worker_waiting_for_work_counts_as_idle_and_one_at_work_as_busy() {
+        let a = Fake::default();
+        let mut pool = Pool::new(vec![Box::new(a.clone())]);
+        let config = crate::settings::RunConfig::default();
+        let setup = Setup { task: config.task, support_noise: config.support_noise() };
+        let learner = Learner::new(Method::TawDi, config.method_config(), 2, 9, 4);
+        let job = || Box::new(learner.collection_job(0, 2));
+        let pause = std::time::Duration::from_millis(30);
+        let first = pool.submit(|id| Request::Episode { id, setup, job: job() });
+        pool.poll();
+        std::thread::sleep(pause);
+        a.answer(first);
+        pool.poll();
+        assert!(pool.stats.busy_s >= pause.as_secs_f64(), "{:?}", pool.stats);
+        assert_eq!(pool.stats.idle_s, 0.0);
+        std::thread::sleep(pause);
+        pool.submit(|id| Request::Episode { id, setup, job: job() });
+        pool.poll();
+        assert!(pool.stats.idle_s >= pause.as_secs_f64(), "{:?}", pool.stats);
+        assert!(pool.stats.busy_s < 2.0 * pause.as_secs_f64() + 0.02, "{:?}", pool.stats);
+    }
 }
