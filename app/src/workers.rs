@@ -145,7 +145,7 @@ impl Worker {
 
     /// [`Worker::answer`] on the wire: a request's JSON in, the answer's
     /// out (the reply and how long the worker took to read the request, do
-    /// it and write the reply: [`Answer`]).
+    /// it and write the reply, the private `Answer`).
     pub fn answer_json(&mut self, text: &str) -> String {
         let t0 = web_time::Instant::now();
         let request = serde_json::from_str::<Request>(text);
