@@ -98,8 +98,18 @@ impl TawdiApp {
     /// Shared by the web and native shells.
     pub fn new(cc: &eframe::CreationContext<'_>) -> Self {
         let stored: Settings = cc.storage.and_then(|s| eframe::get_value(s, eframe::APP_KEY)).unwrap_or_default();
-        let asked = crate::hash::hash_number(&platform::read_hash().unwrap_or_default(), "workers");
-        Self::with_settings(stored).with_workers(asked)
+        let hash = platform::read_hash().unwrap_or_default();
+        let (asked, problem) = crate::hash::hash_count(&hash, "workers", MAX_WORKERS);
+        let mut app = Self::with_settings(stored).with_workers(asked);
+        if let Some(problem) = problem {
+            // Beside the notice that no worker started, if there is one.
+            let text = match app.message.take() {
+                Some(earlier) => format!("{problem} {earlier}"),
+                None => problem,
+            };
+            app.notify(Notice::Error(text));
+        }
+        app
     }
 
     /// Run on workers: `Some(n)` exactly `n` (`#workers=N`, at most

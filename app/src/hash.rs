@@ -126,6 +126,19 @@ pub fn hash_number(hash: &str, key: &str) -> Option<usize> {
     pairs(hash.trim_start_matches('#')).find(|(k, _)| k == key).and_then(|(_, v)| v.parse().ok())
 }
 
+/// A count in the hash (`workers=N`), at most `max`: the count to use
+/// (`None`: the hash does not set it, or not as a whole number, so the
+/// default) and, for a value that is not a whole number or is over `max`,
+/// the sentence to show.
+pub fn hash_count(hash: &str, key: &str, max: usize) -> (Option<usize>, Option<String>) {
+    let Some((_, v)) = pairs(hash.trim_start_matches('#')).find(|(k, _)| k == key) else { return (None, None) };
+    match v.parse::<usize>() {
+        Ok(n) if n <= max => (Some(n), None),
+        Ok(n) => (Some(max), Some(format!("#{key}={n} asks for more than {max}; the page uses {max}."))),
+        Err(_) => (None, Some(format!("#{key}={v} is not a whole number; the page uses its default."))),
+    }
+}
+
 /// The `key=value` pairs of a hash (without its `#`), values percent-decoded.
 pub(crate) fn pairs(hash: &str) -> impl Iterator<Item = (String, String)> + '_ {
     hash.split('&').filter(|p| !p.is_empty()).map(|p| {

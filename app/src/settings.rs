@@ -366,6 +366,18 @@ mod tests {
         assert_eq!(hash_flag("#task=reaching", "ff"), None);
         assert_eq!(hash_number("#spf=12&ff=0", "spf"), Some(12));
         assert_eq!(hash_number("#spf=x", "spf"), None);
+        use crate::hash::hash_count;
+        assert_eq!(hash_count("#task=reaching", "workers", 8), (None, None));
+        assert_eq!(hash_count("#workers=0&ff=1", "workers", 8), (Some(0), None));
+        assert_eq!(hash_count("#workers=8", "workers", 8), (Some(8), None));
+        let (n, e) = hash_count("#workers=50", "workers", 8);
+        assert_eq!(n, Some(8));
+        assert!(e.is_some_and(|e| e.contains("more than 8")));
+        for hash in ["#workers=two", "#workers=-1", "#workers=", "#workers=1e3"] {
+            let (n, e) = hash_count(hash, "workers", 8);
+            assert_eq!(n, None, "{hash}");
+            assert!(e.as_deref().is_some_and(|e| e.contains("not a whole number")), "{hash}: {e:?}");
+        }
         let (c, _, problems) = RunConfig::from_hash("#ff=1&seed=5", &RunConfig::default());
         assert!(problems.is_empty());
         assert_eq!(c.seed, 5);
