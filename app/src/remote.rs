@@ -302,9 +302,9 @@ impl Coordinator {
                     let k = run.learner.iteration();
                     run.learner.end_iteration();
                     run.stage = Stage::Start;
-                    self.send_beside(i, k, tests);
+                    self.send_episodes(i, tests, Some(k));
                 } else {
-                    self.send_episodes(i, tests);
+                    self.send_episodes(i, tests, None);
                 }
             }
             (reply, slot) => {
@@ -313,33 +313,27 @@ impl Coordinator {
         }
     }
 
-    /// Send iteration `k`'s test jobs of run `i` to run beside the next
-    /// iteration, after every other request.
-    fn send_beside(&mut self, i: usize, k: usize, jobs: Vec<EpisodeJob>) {
+    /// Send a phase's episode jobs of run `i`; with `beside: Some(k)` they
+    /// are iteration `k`'s tests, to run beside the next iteration after
+    /// every other request.
+    fn send_episodes(&mut self, i: usize, jobs: Vec<EpisodeJob>, beside: Option<usize>) {
         let setup = self.setup;
         let Some(pool) = self.pool.as_mut() else { return };
         let run = &mut self.runs[i];
         for (at, job) in jobs.iter().enumerate() {
             let job = Box::new(job.clone());
-            let id = pool.submit_later(|id| Request::Episode { id, setup, job });
-            run.pending.insert(id, Slot::Beside { k, at });
+            let request = |id| Request::Episode { id, setup, job };
+            let (id, slot) = match beside {
+                Some(k) => (pool.submit_later(request), Slot::Beside { k, at }),
+                None => (pool.submit(request), Slot::Phase(at)),
+            };
+            run.pending.insert(id, slot);
         }
         let results = vec![None; jobs.len()];
-        run.beside.push_back(Beside { k, jobs, results });
-    }
-
-    /// Send a phase's episode jobs of run `i`.
-    fn send_episodes(&mut self, i: usize, jobs: Vec<EpisodeJob>) {
-        let setup = self.setup;
-        let Some(pool) = self.pool.as_mut() else { return };
-        let run = &mut self.runs[i];
-        for (at, job) in jobs.iter().enumerate() {
-            let job = Box::new(job.clone());
-            let id = pool.submit(|id| Request::Episode { id, setup, job });
-            run.pending.insert(id, Slot::Phase(at));
+        match beside {
+            Some(k) => run.beside.push_back(Beside { k, jobs, results }),
+            None => run.stage = Stage::Episodes { jobs, results },
         }
-        let results = vec![None; jobs.len()];
-        run.stage = Stage::Episodes { jobs, results };
     }
 
     /// Move run `i` on once its phase's answers are in; true if it moved.
@@ -354,7 +348,7 @@ impl Coordinator {
         match &run.stage {
             Stage::Start if active => {
                 let jobs = run.learner.collection_jobs(run.demonstrators);
-                self.send_episodes(i, jobs);
+                self.send_episodes(i, jobs, None);
                 true
             }
             Stage::Episodes { results, .. } if !run.hold && results.iter().all(Option::is_some) => {
