@@ -121,7 +121,7 @@ impl TawdiApp {
         if asked == Some(0) {
             return self;
         }
-        match platform::spawn_workers(asked.map(|n| n.min(MAX_WORKERS)), MAX_WORKERS) {
+        match platform::spawn_workers(asked, MAX_WORKERS) {
             Ok(pool) => self.runner.use_pool(Some(pool)),
             Err(e) => {
                 self.notify(Notice::Info(format!(

@@ -402,8 +402,9 @@ mod native {
 
     use super::{PlatformError, Received};
 
-    /// The run's workers: `exactly` this many threads, or one fewer than
-    /// the machine's cores (at least one, at most `cap`).
+    /// The run's workers: `exactly` this many threads, or one per core, at
+    /// most `cap`, one of them sitting out while the scene animates if they
+    /// take every core ([`crate::workers::worker_count`]).
     pub fn spawn_workers(exactly: Option<usize>, cap: usize) -> Result<crate::workers::Pool, String> {
         let cores = std::thread::available_parallelism().ok().map(usize::from);
         let (n, spare) = crate::workers::worker_count(cores, exactly, cap);

@@ -22,6 +22,11 @@ use tawdi::policy::Policy;
 
 use crate::workers::{Pool, Reply, Request, Setup};
 
+/// Moves of one run in one pump, at most ([`Coordinator::pump`]): more
+/// than it can make (the tests beside of a few iterations, a phase, the
+/// next collection).
+const MAX_MOVES: usize = 16;
+
 /// Where one method's run is.
 #[derive(Debug, Default)]
 enum Stage {
@@ -164,6 +169,11 @@ impl Coordinator {
         self.pool.as_ref().map_or(0, Pool::len)
     }
 
+    /// The workers that take requests now ([`Pool::active`]).
+    pub fn active_workers(&self) -> usize {
+        self.pool.as_ref().map_or(0, Pool::active)
+    }
+
     /// The pool, for the next run (a reset).
     pub fn take_pool(&mut self) -> Option<Pool> {
         self.pool.take()
@@ -213,8 +223,10 @@ impl Coordinator {
             return filed;
         }
         for i in 0..self.runs.len() {
-            // Tests filed, then the next collection sent, in one go.
-            for _ in 0..3 {
+            // Every move the answers allow, in one go (tests beside filed,
+            // a phase's tests filed, the next collection sent): each move
+            // files or sends a phase, so there are a few at most.
+            for _ in 0..MAX_MOVES {
                 if !self.drive(i) {
                     break;
                 }
@@ -279,10 +291,10 @@ impl Coordinator {
                 }
             }
             (Reply::Updated { learner, .. }, Slot::Update) => {
-                if !matches!(run.stage, Stage::Update { .. }) {
-                    return;
-                }
-                let Stage::Update { sent, tests } = std::mem::take(&mut run.stage) else { return };
+                let (sent, tests) = match &mut run.stage {
+                    Stage::Update { sent, tests } => (*sent, std::mem::take(tests)),
+                    _ => return,
+                };
                 let added: Vec<Trajectory> = run.learner.dataset().trajectories.get(sent..).unwrap_or(&[]).to_vec();
                 run.learner = *learner;
                 for tau in added {

@@ -185,7 +185,7 @@ impl Runner {
     /// The workers that take requests now (one may sit out while the scene
     /// animates, [`crate::workers::worker_count`]).
     pub fn active_workers(&self) -> usize {
-        self.remote.as_ref().map_or(0, |c| c.borrow_mut().pool_mut().map_or(0, |p| p.active()))
+        self.remote.as_ref().map_or(0, |c| c.borrow().active_workers())
     }
 
     pub fn focused(&self) -> &Session {
