@@ -72,6 +72,12 @@ pub struct WorkerTimes {
 }
 
 impl WorkerTimes {
+    /// Every time is a finite, non-negative number of seconds (an answer
+    /// with others is still filed; its times are not counted).
+    fn is_valid(&self) -> bool {
+        [self.read_s, self.episode_s, self.update_s, self.write_s].iter().all(|t| t.is_finite() && *t >= 0.0)
+    }
+
     fn add(&mut self, other: WorkerTimes) {
         self.read_s += other.read_s;
         self.episode_s += other.episode_s;
@@ -291,9 +297,9 @@ pub struct PoolStats {
     /// Bytes of JSON sent and received.
     pub bytes_sent: u64,
     pub bytes_received: u64,
-    /// Seconds a worker waited between an answer's arrival and its next
-    /// request while requests were queued or about to be (summed), the
-    /// longest such wait, and how many waits were over 0.1 s.
+    /// Seconds a worker waited between its last answer's arrival and its
+    /// next request (summed; a wait the run's end cuts short is not
+    /// counted), the longest such wait, and how many were over 0.1 s.
     pub idle_s: f64,
     pub longest_idle_s: f64,
     pub long_idles: u64,
@@ -409,7 +415,9 @@ impl Pool {
                 let t0 = web_time::Instant::now();
                 let reply = match serde_json::from_str::<Answer>(&text) {
                     Ok(answer) => {
-                        self.stats.worker.add(answer.times);
+                        if answer.times.is_valid() {
+                            self.stats.worker.add(answer.times);
+                        }
                         answer.reply
                     }
                     Err(e) => Reply::Failed {
@@ -706,8 +714,11 @@ mod tests {
             self.0.borrow().0.clone()
         }
         fn answer(&self, id: u64) {
+            self.answer_with(id, WorkerTimes::default());
+        }
+        fn answer_with(&self, id: u64, times: WorkerTimes) {
             let reply = Reply::Failed { id, error: "answered".into() };
-            let text = format!("{{\"times\":{},\"reply\":{}}}", encode(&WorkerTimes::default()), encode(&reply));
+            let text = format!("{{\"times\":{},\"reply\":{}}}", encode(&times), encode(&reply));
             self.0.borrow_mut().1.push(text);
         }
     }
@@ -809,5 +820,23 @@ mod tests {
         pool.poll();
         assert!(pool.stats.idle_s >= pause.as_secs_f64(), "{:?}", pool.stats);
         assert!(pool.stats.busy_s < 2.0 * pause.as_secs_f64() + 0.02, "{:?}", pool.stats);
+    }
+
+    #[test]
+    fn an_answer_with_absurd_times_is_filed_without_them() {
+        let a = Fake::default();
+        let mut pool = Pool::new(vec![Box::new(a.clone())]);
+        let learner = Learner::new(Method::TawDi, crate::settings::RunConfig::default().method_config(), 2, 9, 4);
+        let ids: Vec<u64> =
+            (0..2).map(|_| pool.submit(|id| Request::Update { id, learner: Box::new(learner.clone()) })).collect();
+        pool.poll();
+        a.answer_with(ids[0], WorkerTimes { read_s: -1.0, update_s: 2.0, ..WorkerTimes::default() });
+        let replies = pool.poll();
+        assert_eq!(replies.iter().map(Reply::id).collect::<Vec<_>>(), vec![ids[0]]);
+        assert_eq!(pool.stats.worker, WorkerTimes::default());
+        // The next answer, with valid times, is counted.
+        a.answer_with(ids[1], WorkerTimes { update_s: 0.5, ..WorkerTimes::default() });
+        pool.poll();
+        assert_eq!(pool.stats.worker.update_s, 0.5);
     }
 }
